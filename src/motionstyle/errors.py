@@ -1,0 +1,72 @@
+"""Exceptions: one type per domain, each a :class:`MotionStyleError` the user can fix.
+
+The CLI turns every :class:`MotionStyleError` into a one-line message and exit status 2;
+any other exception is a bug and keeps its traceback.
+"""
+
+from __future__ import annotations
+
+from os import PathLike
+
+
+class MotionStyleError(Exception):
+    """A problem the user can fix (bad file, unknown joint, ...); the CLI exits 2."""
+
+
+class BvhError(MotionStyleError, ValueError):
+    """A BVH file that cannot be read or written.
+
+    The message reads like a compiler's: ``walk.bvh:57:12: CHANNELS needs 3 or 6 names, got 4``.
+
+    Attributes
+    ----------
+    path : str or None
+        The file, when known.
+    line : int or None
+        1-based line number, when the problem sits on one line.
+    column : int or None
+        1-based column, when known.
+    reason : str
+        The problem, without the location.
+    """
+
+    def __init__(
+        self,
+        reason: str,
+        path: str | PathLike[str] | None = None,
+        line: int | None = None,
+        column: int | None = None,
+    ) -> None:
+        self.reason = reason
+        self.path = None if path is None else str(path)
+        self.line = line
+        self.column = column
+        super().__init__(self._format())
+
+    def _format(self) -> str:
+        where = [self.path or "<bvh>"]
+        if self.line is not None:
+            where.append(str(self.line))
+            if self.column is not None:
+                where.append(str(self.column))
+        return f"{':'.join(where)}: {self.reason}"
+
+
+class SkeletonError(MotionStyleError, ValueError):
+    """Unknown joint or group, no joint in common, mismatched skeletons."""
+
+
+class StatisticsError(MotionStyleError, ValueError):
+    """Statistics that cannot be computed (no frames, non-finite values)."""
+
+
+class NotFittedError(MotionStyleError, AttributeError):
+    """A transfer map used before :meth:`fit`."""
+
+
+class MotionStyleWarning(UserWarning):
+    """Something was done that the user should know about (joints skipped, variance floored)."""
+
+
+class OutputError(MotionStyleError):
+    """An output that may not be written (exists without ``force``, same file as an input)."""

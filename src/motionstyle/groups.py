@@ -1,0 +1,138 @@
+"""Body-part groups found from the hierarchy, so they work on any humanoid naming scheme.
+
+How the groups are found
+------------------------
+* ``root``: the chain from the ROOT joint down to the first joint with several children
+  (the pelvis); on the Bandai-Namco skeleton that is ``joint_Root`` and ``Hips``.
+* Of the pelvis' children, the one with the largest subtree starts the ``upper-body``; the
+  others are legs (``lower-body``).
+* ``spine``: from the upper body's first joint down to the first joint with several children
+  (the chest), inclusive. The chest's children with a side are arms, the rest ``head``.
+* Sides come from the name (``Left``/``Right``, ``L``/``R`` as a word or prefix:
+  ``UpperLeg_L``, ``LeftUpLeg``, ``mixamorig:LeftArm``, ``LHipJoint``, ``lShldr``); for
+  unnamed sides, from the rest-pose position of the two subtrees along the axis where they
+  lie furthest apart, the positive one taken as left (a Y-up skeleton facing +Z, as CMU and
+  Mixamo are).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SkeletonError
+from .skeleton import Skeleton
+
+GROUP_NAMES = (
+    "all", "root", "upper-body", "lower-body", "spine", "head",
+    "left-arm", "right-arm", "left-leg", "right-leg",
+)
+_WORD = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
+
+
+def name_side(name: str) -> str | None:
+    """``"left"``, ``"right"`` or None, from a joint name's words."""
+    words = {w.lower() for w in _WORD.findall(name.split(":")[-1])}
+    left = bool(words & {"left", "l", "lft"})
+    right = bool(words & {"right", "r", "rt", "rgt"})
+    return "left" if left and not right else "right" if right and not left else None
+
+
+@dataclass(frozen=True)
+class BodyGroups:
+    """Named groups of joint indices of one skeleton (see the module docstring).
+
+    Attributes
+    ----------
+    skeleton : Skeleton
+    groups : dict of str to tuple of int
+        Joint indices of each group in :data:`GROUP_NAMES`, in file order; a group the
+        hierarchy does not have (no arms, say) is empty.
+    """
+
+    skeleton: Skeleton
+    groups: dict[str, tuple[int, ...]]
+
+    @classmethod
+    def from_skeleton(cls, skeleton: Skeleton) -> "BodyGroups":
+        """Find the groups of ``skeleton``."""
+        kids = skeleton.children
+        rest = _rest_positions(skeleton)
+        root = int(np.flatnonzero(skeleton.parents < 0)[0])
+        chain = _single_child_chain(skeleton, root)
+        pelvis = chain[-1]
+        branches = sorted(kids[pelvis], key=lambda j: len(skeleton.subtree(j)), reverse=True)
+        groups: dict[str, list[int]] = {name: [] for name in GROUP_NAMES}
+        groups["all"] = list(range(skeleton.n_joints))
+        groups["root"] = chain
+        if branches:
+            upper, legs = branches[0], branches[1:]
+            groups["upper-body"] = skeleton.subtree(upper)
+            for leg in legs:
+                groups["lower-body"] += skeleton.subtree(leg)
+            for leg, side in _sides(skeleton, legs, rest).items():
+                groups[f"{side}-leg"] += skeleton.subtree(leg)
+            spine = _single_child_chain(skeleton, upper)
+            groups["spine"] = spine
+            limbs = list(kids[spine[-1]])
+            sides = _sides(skeleton, limbs, rest)
+            for limb in limbs:
+                if limb in sides:
+                    groups[f"{sides[limb]}-arm"] += skeleton.subtree(limb)
+                else:
+                    groups["head"] += skeleton.subtree(limb)
+        return cls(skeleton, {k: tuple(sorted(v)) for k, v in groups.items()})
+
+    def select(self, spec: str | Iterable[str]) -> list[int]:
+        """Joint indices named by ``spec``: group names and/or joint names, comma separated.
+
+        Raises
+        ------
+        SkeletonError
+            For a name that is neither a group nor a joint of this skeleton.
+        """
+        items = [s.strip() for s in spec.split(",")] if isinstance(spec, str) else list(spec)
+        chosen: set[int] = set()
+        for item in filter(None, items):
+            if item in self.groups:
+                chosen.update(self.groups[item])
+            elif item in self.skeleton:
+                chosen.add(self.skeleton.index(item))
+            else:
+                raise SkeletonError(
+                    f"{item!r} is neither a joint of this skeleton nor a group "
+                    f"({', '.join(GROUP_NAMES)})"
+                )
+        if not chosen:
+            raise SkeletonError("no joints selected")
+        return sorted(chosen)
+
+
+def _single_child_chain(skeleton: Skeleton, start: int) -> list[int]:
+    chain = [start]
+    while len(skeleton.children[chain[-1]]) == 1:
+        chain.append(skeleton.children[chain[-1]][0])
+    return chain
+
+
+def _rest_positions(skeleton: Skeleton) -> np.ndarray:
+    pos = np.zeros((skeleton.n_joints, 3))
+    for j, p in enumerate(skeleton.parents):
+        pos[j] = skeleton.offsets[j] + (pos[p] if p >= 0 else 0.0)
+    return pos
+
+
+def _sides(skeleton: Skeleton, joints: list[int], rest: np.ndarray) -> dict[int, str]:
+    """Side of each of ``joints`` that has one: by name, else by rest-pose position."""
+    by_name = {j: s for j in joints if (s := name_side(skeleton.names[j])) is not None}
+    if by_name or len(joints) < 2:
+        return by_name
+    centres = np.array([rest[skeleton.subtree(j)].mean(axis=0) for j in joints])
+    spread = centres.max(axis=0) - centres.min(axis=0)
+    axis = int(np.argmax(spread))
+    if spread[axis] <= 1e-9:
+        return {}
+    return {joints[int(np.argmax(centres[:, axis]))]: "left", joints[int(np.argmin(centres[:, axis]))]: "right"}
