@@ -9,12 +9,22 @@ from .errors import (
     SkeletonError,
     StatisticsError,
 )
+from .demo import demo_clips, demo_walk
+from .groups import BodyGroups
 from .io import read_bvh, write_bvh
 from .motion import Motion
 from .skeleton import Skeleton
+from .stats import JointStats, gaussian_w2
+from .transfer import StyleTransfer
 
 __all__ = [
+    "BodyGroups",
     "BvhError",
+    "JointStats",
+    "StyleTransfer",
+    "demo_clips",
+    "demo_walk",
+    "gaussian_w2",
     "Motion",
     "MotionStyleError",
     "MotionStyleWarning",

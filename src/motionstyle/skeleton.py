@@ -172,7 +172,7 @@ class Skeleton:
                 emit(child, depth + 1)
             end = self.end_sites[j]
             if end is not None:
-                lines += [f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {_fmt3(end)}", f"{pad}  }}"]
+                lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {_fmt3(end)}", f"{pad}  }}"])
             lines.append(f"{pad}}}")
 
         for root in np.flatnonzero(self.parents < 0):
@@ -181,4 +181,4 @@ class Skeleton:
 
 
 def _fmt3(values: np.ndarray) -> str:
-    return " ".join(repr(float(v)) for v in values)
+    return " ".join(repr(float(v)).removesuffix(".0") for v in values)

@@ -1,0 +1,264 @@
+"""Style transfer maps: fit offline on two clips, apply per frame as an affine map.
+
+For each joint the Euler triples of all frames are samples of a 3-D Gaussian; the map
+``x' = matrix_ @ x + offset_`` sends the input clip's Gaussian onto the reference's
+(Kilias & Mousas 2017, Eq. 2)::
+
+    x' = μ_ref + U_ref · Λ_ref^½ · Λ_in^-½ · U_inᵀ · (x − μ_in)
+
+Conventions and choices where the paper is silent
+--------------------------------------------------
+* Angles are unwrapped along time before any statistic; a clip transformed later is moved
+  by whole turns onto the branch the map was fitted on.
+* Eigen-axes are paired by sorting eigenvalues in descending order (the paper's pairing).
+  Each reference axis is then oriented to agree with its paired input axis
+  (``u_ref · u_in ≥ 0``): of all sign choices this keeps the map's rotation part closest to
+  the identity, so motion is not mirrored (knees keep bending forwards).
+* Input eigenvalues below ``min_variance`` (deg²) are raised to it before ``Λ_in^-½``: a
+  joint that does not move in the input stays at the reference's mean pose instead of
+  producing inf/NaN. Reference eigenvalues need no floor (√0 = 0): a joint that never
+  moves in the reference is held at the reference's mean. Both cases emit a warning.
+* Reference angles in another rotation order than the input's are first re-expressed in
+  the input's order (same rotations, other Euler numbers).
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import NotFittedError, SkeletonError, StatisticsError, MotionStyleWarning
+from .groups import BodyGroups
+from .motion import Motion
+from .rotations import align_turns_deg, near_gimbal_lock, reorder_euler_deg, unwrap_deg
+from .stats import JointStats
+
+METHODS = ("paper",)
+
+
+def paper_map(
+    source: JointStats, reference: JointStats, min_variance: float = 1e-6
+) -> tuple[np.ndarray, np.ndarray]:
+    """Kilias & Mousas Eq. 2 with √λ_ref, as ``matrix (J, 3, 3)`` and ``offset (J, 3)``."""
+    lam_in, u_in = source.eigen()
+    lam_ref, u_ref = reference.eigen()
+    signs = np.where(np.einsum("jak,jak->jk", u_ref, u_in) < 0, -1.0, 1.0)
+    u_ref = u_ref * signs[:, None, :]
+    scale = np.sqrt(lam_ref / np.maximum(lam_in, min_variance))
+    matrix = (u_ref * scale[:, None, :]) @ u_in.transpose(0, 2, 1)
+    offset = reference.mean - np.einsum("jab,jb->ja", matrix, source.mean)
+    return matrix, offset
+
+
+_MAPS = {"paper": paper_map}
+
+
+def apply_affine(angles_deg: np.ndarray, matrix: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """``matrix[j] @ x[f, j] + offset[j]`` for every frame and joint, shape (n_frames, n_joints, 3)."""
+    out = np.matmul(angles_deg.transpose(1, 0, 2), matrix.transpose(0, 2, 1))
+    out += offset[:, None, :]
+    return out.transpose(1, 0, 2)
+
+
+@dataclass(frozen=True)
+class _Plan:
+    """Where the fitted joints live in a skeleton."""
+
+    joints: np.ndarray  # joint indices in the skeleton
+    columns: np.ndarray  # (J, 3) channel columns of their rotations
+
+
+class StyleTransfer:
+    """Transfer the style of a reference clip onto an input clip, per joint.
+
+    Parameters
+    ----------
+    joints : str or list of str, default "all"
+        Joint names and/or groups (``upper-body``, ``lower-body``, ``spine``, ``head``,
+        ``left-arm``, ``right-arm``, ``left-leg``, ``right-leg``, ``all``), comma separated.
+        Every channel of a joint not selected is returned exactly as read.
+    include_root : bool, default False
+        Also transfer the root chain's rotation (``joint_Root``/``Hips``...). Root positions
+        are never changed.
+    method : {"paper"}, default "paper"
+        The map: ``paper`` is Kilias & Mousas Eq. 2.
+    min_variance : float, default 1e-6
+        Floor (deg²) for the input's eigenvalues before dividing by their square root.
+
+    Attributes
+    ----------
+    joints_ : tuple of str
+        The joints the map was fitted for (selected, in both clips, with rotations).
+    source_stats_, reference_stats_ : JointStats
+        Unwrapped statistics of the input and reference clips on ``joints_``.
+    matrix_ : ndarray of shape (n_joints, 3, 3)
+    offset_ : ndarray of shape (n_joints, 3)
+        The fitted map: ``x' = matrix_[j] @ x + offset_[j]`` on unwrapped angles.
+    rotation_orders_ : tuple of str
+        The input's rotation order of each fitted joint.
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> neutral, proud = ms.demo_clips()
+    >>> styled = ms.StyleTransfer(joints="upper-body").fit(neutral, proud).transform(neutral)
+    >>> styled.n_frames == neutral.n_frames
+    True
+    """
+
+    def __init__(
+        self,
+        joints: str | list[str] = "all",
+        *,
+        include_root: bool = False,
+        method: str = "paper",
+        min_variance: float = 1e-6,
+    ) -> None:
+        self.joints = joints
+        self.include_root = include_root
+        self.method = method
+        self.min_variance = min_variance
+
+    def __repr__(self) -> str:
+        return (f"StyleTransfer(joints={self.joints!r}, include_root={self.include_root}, "
+                f"method={self.method!r}, min_variance={self.min_variance})")
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, source: Motion, reference: Motion) -> "StyleTransfer":
+        """Learn the map from ``source``'s statistics to ``reference``'s.
+
+        Raises
+        ------
+        SkeletonError
+            Unknown joint or group, or no selected joint with rotations in both clips.
+        StatisticsError
+            A clip without frames.
+        """
+        if self.method not in _MAPS:
+            raise ValueError(f"unknown method {self.method!r}; choose from {', '.join(_MAPS)}")
+        if not self.min_variance > 0:
+            raise ValueError("min_variance must be positive")
+        names = self._select(source)
+        skel_ref = reference.skeleton
+        missing = [n for n in names if n not in skel_ref or not skel_ref.has_rotation(skel_ref.index(n))]
+        if missing:
+            _warn(f"left unchanged, not in the reference {_quote(missing)}")
+        names = [n for n in names if n not in missing]
+        if not names:
+            raise SkeletonError("the input and the reference have no selected joint in common")
+        src_plan = _plan(source.skeleton, names)
+        ref_plan = _plan(skel_ref, names)
+        orders = tuple(source.skeleton.rotation_order(j) for j in src_plan.joints)
+        src_angles = unwrap_deg(source.channels[:, src_plan.columns])
+        ref_angles = reference.channels[:, ref_plan.columns]
+        for k, j in enumerate(ref_plan.joints):
+            ref_order = skel_ref.rotation_order(j)
+            if ref_order != orders[k]:
+                ref_angles[:, k] = reorder_euler_deg(ref_angles[:, k], ref_order, orders[k])
+        locked = near_gimbal_lock(src_angles) | near_gimbal_lock(ref_angles)
+        if locked.any():
+            _warn(f"near gimbal lock (middle angle close to ±90°), their Euler statistics are"
+                  f" unreliable {_quote(np.array(names)[locked])}")
+        ref_angles = unwrap_deg(ref_angles)
+        self.source_stats_ = JointStats.from_angles(src_angles, tuple(names))
+        self.reference_stats_ = JointStats.from_angles(ref_angles, tuple(names))
+        self._warn_degenerate()
+        self.matrix_, self.offset_ = _MAPS[self.method](
+            self.source_stats_, self.reference_stats_, self.min_variance
+        )
+        self.joints_ = tuple(names)
+        self.rotation_orders_ = orders
+        return self
+
+    def _select(self, source: Motion) -> list[str]:
+        skel = source.skeleton
+        groups = BodyGroups.from_skeleton(skel)
+        chosen = groups.select(self.joints)
+        if not self.include_root:
+            root = set(groups.groups["root"])
+            items = self.joints.split(",") if isinstance(self.joints, str) else self.joints
+            explicit = [n.strip() for n in items if n.strip() in skel and skel.index(n.strip()) in root]
+            if explicit:
+                _warn(f"left unchanged, root joints need include_root=True {_quote(explicit)}")
+            chosen = [j for j in chosen if j not in root]
+        names = [skel.names[j] for j in chosen if skel.has_rotation(j)]
+        if not names:
+            raise SkeletonError("no selected joint has rotation channels")
+        return names
+
+    def _warn_degenerate(self) -> None:
+        lam_in, _ = self.source_stats_.eigen()
+        lam_ref, _ = self.reference_stats_.eigen()
+        names = np.array(self.source_stats_.names)
+        still_in = names[lam_in.min(axis=1) < self.min_variance]
+        still_ref = names[lam_ref.min(axis=1) < self.min_variance]
+        if still_in.size:
+            _warn(f"barely move along some axis in the input (variance < {self.min_variance:g} deg²);"
+                  f" along it they take the reference's mean {_quote(still_in)}")
+        if still_ref.size:
+            _warn(f"barely move along some axis in the reference; the output holds the"
+                  f" reference's mean there {_quote(still_ref)}")
+
+    # ------------------------------------------------------------------ applying
+    def transform(self, motion: Motion) -> Motion:
+        """A new Motion with the fitted joints' rotations mapped; all other channels as read.
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        SkeletonError
+            If ``motion`` lacks a fitted joint or has another rotation order for it.
+        """
+        if not hasattr(self, "matrix_"):
+            raise NotFittedError("call fit(source, reference) before transform()")
+        plan = _plan(motion.skeleton, self.joints_)
+        for k, j in enumerate(plan.joints):
+            if motion.skeleton.rotation_order(j) != self.rotation_orders_[k]:
+                raise SkeletonError(
+                    f"joint {self.joints_[k]!r} has rotation order {motion.skeleton.rotation_order(j)}"
+                    f", the map was fitted on {self.rotation_orders_[k]}"
+                )
+        angles = self._aligned_angles(motion, plan)
+        out = np.array(motion.channels, order="K")
+        out[:, plan.columns] = apply_affine(angles, self.matrix_, self.offset_)
+        return motion.with_channels(out)
+
+    def joint_angles(self, motion: Motion) -> np.ndarray:
+        """The fitted joints' angles of ``motion`` as the map sees them: unwrapped along time
+        and moved by whole turns onto the branch of the fitted input, shape (n_frames, n_joints, 3)."""
+        if not hasattr(self, "matrix_"):
+            raise NotFittedError("call fit(source, reference) before joint_angles()")
+        return self._aligned_angles(motion, _plan(motion.skeleton, self.joints_))
+
+    def _aligned_angles(self, motion: Motion, plan: _Plan) -> np.ndarray:
+        if motion.n_frames == 0:
+            return np.zeros((0, len(self.joints_), 3))
+        return align_turns_deg(unwrap_deg(motion.channels[:, plan.columns]), self.source_stats_.mean)
+
+    def fit_transform(self, source: Motion, reference: Motion) -> Motion:
+        """``fit(source, reference).transform(source)``."""
+        return self.fit(source, reference).transform(source)
+
+
+def _plan(skeleton, names) -> _Plan:
+    missing = [n for n in names if n not in skeleton]
+    if missing:
+        raise SkeletonError(f"joints not in this skeleton {_quote(missing)}")
+    joints = np.array([skeleton.index(n) for n in names], dtype=np.intp)
+    columns = skeleton.rotation_index[joints]
+    if np.any(columns < 0):
+        raise SkeletonError("a fitted joint has no rotation channels in this skeleton")
+    return _Plan(joints, columns)
+
+
+def _quote(names) -> str:
+    names = list(names)
+    shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+    return f"({len(names)}): {shown}"
+
+
+def _warn(message: str) -> None:
+    warnings.warn(f"joints {message}", MotionStyleWarning, stacklevel=3)
