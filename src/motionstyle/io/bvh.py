@@ -226,7 +226,7 @@ def _channel_list(tokens: _Tokens, keyword: tuple[str, int, int], joint: str) ->
 
 
 _FRAMES = re.compile(rb"[ \t]*Frames:[ \t]*(\S*)[ \t]*\r?(?:\n|$)")
-_FRAME_TIME = re.compile(rb"[ \t]*Frame Time:[ \t]*(\S*)[ \t]*\r?(?:\n|$)")
+_FRAME_TIME = re.compile(rb"[ \t]*Frame[ \t]+Time:[ \t]*(\S*)[ \t]*\r?(?:\n|$)")
 
 
 def _parse_motion_header(
