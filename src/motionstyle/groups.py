@@ -63,6 +63,8 @@ class BodyGroups:
         rest = _rest_positions(skeleton)
         root = int(np.flatnonzero(skeleton.parents < 0)[0])
         chain = _single_child_chain(skeleton, root)
+        if not kids[chain[-1]]:  # a plain chain has no pelvis: only the ROOT is the root
+            chain = [root]
         pelvis = chain[-1]
         branches = sorted(kids[pelvis], key=lambda j: len(skeleton.subtree(j)), reverse=True)
         groups: dict[str, list[int]] = {name: [] for name in GROUP_NAMES}

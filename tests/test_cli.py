@@ -1,0 +1,101 @@
+"""The command line: demo, info, transfer, exit codes and safe outputs."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import motionstyle as ms
+from motionstyle.cli import main
+from conftest import bandai
+
+
+def test_demo_writes_three_files_and_reports_distances(tmp_path, capsys):
+    assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
+    out = capsys.readouterr().out
+    files = sorted(p.name for p in (tmp_path / "demo").iterdir())
+    assert files == ["neutral_walk.bvh", "neutral_walk_proud.bvh", "proud_walk.bvh"]
+    mean_line = next(line for line in out.splitlines() if line.strip().startswith("mean"))
+    before, after = map(float, mean_line.split()[1:])
+    assert before > 1.0 and after < 0.01
+    styled = ms.read_bvh(tmp_path / "demo" / "neutral_walk_proud.bvh")
+    neutral = ms.read_bvh(tmp_path / "demo" / "neutral_walk.bvh")
+    assert styled.n_frames == neutral.n_frames == 120
+    assert main(["demo", "-o", str(tmp_path / "demo")]) == 2  # exists: refuses without --force
+    assert "already exists" in capsys.readouterr().err
+    assert main(["demo", "-o", str(tmp_path / "demo"), "--force"]) == 0
+
+
+def test_info_prints_tree_and_groups(capsys):
+    assert main(["info", str(bandai("walk_normal_001"))]) == 0
+    out = capsys.readouterr().out
+    assert "195 frames" in out and "30.00 fps" in out and "22 joints" in out
+    assert "order ZXY" in out
+    assert "left-leg    UpperLeg_L, LowerLeg_L, Foot_L, Toes_L" in out
+
+
+def test_transfer_upper_body_and_named_joints(tmp_path, capsys):
+    src, ref = bandai("walk_normal_001"), bandai("walk_proud_001")
+    out = tmp_path / "out.bvh"
+    assert main(["transfer", str(src), "--style", str(ref), "--joints", "upper-body", "-o", str(out)]) == 0
+    assert "12 joints restyled" in capsys.readouterr().err
+    styled, source = ms.read_bvh(out), ms.read_bvh(src)
+    legs = [j for j, n in enumerate(source.skeleton.names) if "Leg" in n or "Foot" in n or "Toes" in n]
+    cols = np.concatenate([source.skeleton.channel_starts[j] + np.arange(6) for j in legs])
+    assert np.array_equal(styled.channels[:, cols], source.channels[:, cols])
+    expected = ms.StyleTransfer(joints="upper-body").fit(source, ms.read_bvh(ref)).transform(source)
+    assert np.array_equal(styled.channels, expected.channels)
+    out2 = tmp_path / "out2.bvh"
+    assert main(["transfer", str(src), "--style", str(ref), "--joints", "Spine,Chest,Neck,Head", "-o", str(out2)]) == 0
+
+
+def test_transfer_refuses_existing_output_and_input_as_output(tmp_path, capsys):
+    src = tmp_path / "walk.bvh"
+    src.write_bytes(bandai("walk_normal_001").read_bytes())
+    ref = bandai("walk_proud_001")
+    original = src.read_bytes()
+    for target in (str(src), str(tmp_path / "." / "walk.bvh")):
+        assert main(["transfer", str(src), "--style", str(ref), "-o", target, "--force"]) == 2
+        assert "refusing to write over the input" in capsys.readouterr().err
+    (tmp_path / "link.bvh").symlink_to(src)
+    assert main(["transfer", str(src), "--style", str(ref), "-o", str(tmp_path / "link.bvh"), "--force"]) == 2
+    assert src.read_bytes() == original
+    existing = tmp_path / "existing.bvh"
+    existing.write_text("mine")
+    assert main(["transfer", str(src), "--style", str(ref), "-o", str(existing)]) == 2
+    assert existing.read_text() == "mine"
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["transfer", "{bad}", "--style", "{ref}", "-o", "{out}"], r"bad.bvh:9:14: CHANNELS says 6 but lists 5 names"),
+        (["transfer", "{missing}", "--style", "{ref}", "-o", "{out}"], r"missing.bvh: cannot read"),
+        (["transfer", "{ref}", "--style", "{ref}", "-o", "{out}", "--joints", "Tail"], r"'Tail' is neither a joint"),
+        (["info", "{bad}"], r"bad.bvh:9:14"),
+        (["transfer", "{ref}"], r"the following arguments are required"),
+        (["frobnicate"], r"invalid choice"),
+    ],
+    ids=["bad-file", "missing-file", "unknown-joint", "info-bad-file", "missing-args", "bad-command"],
+)
+def test_user_errors_exit_2_with_one_line_and_no_traceback(args, message, tmp_path):
+    lines = bandai("walk_normal_001").read_text().splitlines(keepends=True)
+    lines[8] = lines[8].replace(" Yrotation", "")  # Hips: CHANNELS 6 with five names
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("".join(lines))
+    paths = {"bad": bad, "ref": bandai("walk_proud_001"), "out": tmp_path / "o.bvh", "missing": tmp_path / "missing.bvh"}
+    argv = [a.format(**paths) for a in args]
+    proc = subprocess.run([sys.executable, "-m", "motionstyle", *argv], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert __import__("re").search(message, proc.stderr), proc.stderr
+    assert not (tmp_path / "o.bvh").exists()
+
+
+def test_help_everywhere():
+    for argv in ([], ["demo"], ["info"], ["transfer"]):
+        proc = subprocess.run([sys.executable, "-m", "motionstyle", *argv, "--help"], capture_output=True, text=True)
+        assert proc.returncode == 0 and "usage: motionstyle" in proc.stdout
