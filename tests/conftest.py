@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -9,6 +10,8 @@ import pytest
 import motionstyle as ms
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bandai-namco-1"
+if os.environ.get("CI") and not DATA.exists():
+    raise RuntimeError(f"CI needs the real test data in {DATA}")
 STYLES = ("active", "angry", "childish", "chimpira", "feminine", "giant", "happy", "masculinity",
           "musical", "not-confident", "old", "proud", "sad", "tired")
 
