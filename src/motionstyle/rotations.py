@@ -15,19 +15,42 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 
-def unwrap_deg(angles_deg: np.ndarray) -> np.ndarray:
-    """Remove ±360° jumps between consecutive frames (axis 0), keeping the first frame's value."""
-    return np.unwrap(np.asarray(angles_deg, dtype=np.float64), period=360.0, axis=0)
+def unwrap_deg(angles_deg: np.ndarray, start_deg: np.ndarray | None = None) -> np.ndarray:
+    """Remove ±360° jumps between consecutive frames (axis 0).
 
+    Each frame is moved by the whole number of turns K that brings it within 180° of the
+    previous one: ``K[i] = K[i-1] + floor((x[i] - x[i-1]) / 360 + 1/2)``, result ``x - 360 K``.
+    :class:`~motionstyle.stream.UnwrapState` applies the same rule frame by frame, with the
+    same floating-point operations, so streaming and whole-clip results are identical.
 
-def align_turns_deg(angles_deg: np.ndarray, target_mean_deg: np.ndarray) -> np.ndarray:
-    """Shift each channel by whole turns so that its mean lies within 180° of ``target_mean_deg``.
-
-    Two clips unwrapped independently can sit on different 360° branches; a map fitted on
-    one must see the other on the same branch.
+    Parameters
+    ----------
+    angles_deg : ndarray of shape (n_frames, ...)
+    start_deg : ndarray of shape (...), optional
+        If given, the first frame is moved by whole turns to within 180° of it (so a clip
+        lands on the branch a map was fitted on); otherwise the first frame is kept.
     """
-    turns = np.round((angles_deg.mean(axis=0) - target_mean_deg) / 360.0)
-    return angles_deg - 360.0 * turns if np.any(turns) else angles_deg
+    x = np.asarray(angles_deg, dtype=np.float64)
+    if x.shape[0] == 0:
+        return x.copy()
+    turns = first_turns(x[0], start_deg)
+    steps = np.floor(np.diff(x, axis=0) / 360.0 + 0.5)
+    if not steps.any() and not turns.any():
+        return x.copy()
+    np.cumsum(steps, axis=0, out=steps)
+    steps += turns
+    out = np.empty_like(x)
+    out[0] = x[0] - 360.0 * turns
+    np.multiply(steps, 360.0, out=steps)
+    np.subtract(x[1:], steps, out=out[1:])
+    return out
+
+
+def first_turns(first_deg: np.ndarray, start_deg: np.ndarray | None) -> np.ndarray:
+    """Whole turns to subtract from a first frame to bring it within 180° of ``start_deg``."""
+    if start_deg is None:
+        return np.zeros_like(first_deg)
+    return np.floor((first_deg - start_deg) / 360.0 + 0.5)
 
 
 def reorder_euler_deg(angles_deg: np.ndarray, from_order: str, to_order: str) -> np.ndarray:

@@ -9,7 +9,8 @@ For each joint the Euler triples of all frames are samples of a 3-D Gaussian; th
 Conventions and choices where the paper is silent
 --------------------------------------------------
 * Angles are unwrapped along time before any statistic; a clip transformed later is moved
-  by whole turns onto the branch the map was fitted on.
+  by whole turns so that its first frame lies within 180° of the fitted input's first frame
+  (the branch the map was fitted on).
 * Eigen-axes are paired by sorting eigenvalues in descending order (the paper's pairing).
   Each reference axis is then oriented to agree with its paired input axis
   (``u_ref · u_in ≥ 0``): of all sign choices this keeps the map's rotation part closest to
@@ -32,7 +33,7 @@ import numpy as np
 from .errors import NotFittedError, SkeletonError, StatisticsError, MotionStyleWarning
 from .groups import BodyGroups
 from .motion import Motion
-from .rotations import align_turns_deg, near_gimbal_lock, reorder_euler_deg, unwrap_deg
+from .rotations import near_gimbal_lock, reorder_euler_deg, unwrap_deg
 from .stats import JointStats
 
 METHODS = ("paper",)
@@ -57,9 +58,36 @@ _MAPS = {"paper": paper_map}
 
 def apply_affine(angles_deg: np.ndarray, matrix: np.ndarray, offset: np.ndarray) -> np.ndarray:
     """``matrix[j] @ x[f, j] + offset[j]`` for every frame and joint, shape (n_frames, n_joints, 3)."""
-    out = np.matmul(angles_deg.transpose(1, 0, 2), matrix.transpose(0, 2, 1))
-    out += offset[:, None, :]
-    return out.transpose(1, 0, 2)
+    n_frames, n_joints, _ = angles_deg.shape
+    columns = np.arange(3 * n_joints).reshape(n_joints, 3)
+    flat = np.asfortranarray(angles_deg.reshape(n_frames, 3 * n_joints))
+    out = np.empty_like(flat, order="F")
+    affine_into(flat, matrix, offset, out, columns)
+    return out.reshape(n_frames, n_joints, 3)
+
+
+def affine_into(
+    angles: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, out_columns: np.ndarray
+) -> None:
+    """Write ``matrix[j] @ angles[:, 3j:3j+3] + offset[j]`` into ``out[:, out_columns[j]]``.
+
+    The hot loop of :meth:`StyleTransfer.transform`: per joint and output axis, three
+    scaled column additions over all frames, ``((x0·m0 + b) + x1·m1) + x2·m2``; on
+    column-major arrays (what :func:`~motionstyle.io.read_bvh` returns) every operand is a
+    contiguous column. :class:`~motionstyle.stream.StyleStream` evaluates the same
+    expression in the same order, so both give identical bits.
+    """
+    tmp = np.empty(angles.shape[0])
+    for j in range(matrix.shape[0]):
+        x0, x1, x2 = angles[:, 3 * j], angles[:, 3 * j + 1], angles[:, 3 * j + 2]
+        for a in range(3):
+            dst = out[:, out_columns[j, a]]
+            np.multiply(x0, matrix[j, a, 0], out=dst)
+            dst += offset[j, a]
+            np.multiply(x1, matrix[j, a, 1], out=tmp)
+            dst += tmp
+            np.multiply(x2, matrix[j, a, 2], out=tmp)
+            dst += tmp
 
 
 @dataclass(frozen=True)
@@ -98,6 +126,9 @@ class StyleTransfer:
         The fitted map: ``x' = matrix_[j] @ x + offset_[j]`` on unwrapped angles.
     rotation_orders_ : tuple of str
         The input's rotation order of each fitted joint.
+    source_start_ : ndarray of shape (n_joints, 3)
+        The fitted input's first frame (unwrapped): a clip transformed later is moved by
+        whole turns so that its first frame lies within 180° of it.
 
     Examples
     --------
@@ -170,6 +201,7 @@ class StyleTransfer:
         )
         self.joints_ = tuple(names)
         self.rotation_orders_ = orders
+        self.source_start_ = src_angles[0]
         return self
 
     def _select(self, source: Motion) -> list[str]:
@@ -223,7 +255,7 @@ class StyleTransfer:
                 )
         angles = self._aligned_angles(motion, plan)
         out = np.array(motion.channels, order="K")
-        out[:, plan.columns] = apply_affine(angles, self.matrix_, self.offset_)
+        affine_into(angles.reshape(motion.n_frames, -1), self.matrix_, self.offset_, out, plan.columns)
         return motion.with_channels(out)
 
     def joint_angles(self, motion: Motion) -> np.ndarray:
@@ -234,9 +266,8 @@ class StyleTransfer:
         return self._aligned_angles(motion, _plan(motion.skeleton, self.joints_))
 
     def _aligned_angles(self, motion: Motion, plan: _Plan) -> np.ndarray:
-        if motion.n_frames == 0:
-            return np.zeros((0, len(self.joints_), 3))
-        return align_turns_deg(unwrap_deg(motion.channels[:, plan.columns]), self.source_stats_.mean)
+        flat = motion.channels[:, plan.columns.ravel()]  # column-major stays column-major
+        return unwrap_deg(flat, self.source_start_.ravel()).reshape(motion.n_frames, -1, 3)
 
     def fit_transform(self, source: Motion, reference: Motion) -> Motion:
         """``fit(source, reference).transform(source)``."""
