@@ -143,7 +143,7 @@ def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all
         write_bvh(motion, path, overwrite=overwrite)
     ref = transfer.reference_stats_
     before = transfer.source_stats_
-    after = JointStats.from_angles(transfer.joint_angles(styled), transfer.joints_)
+    after = JointStats.from_angles(transfer.joint_angles(styled), transfer.joints_, transfer.rotation_orders_)
     return DemoReport(
         files,
         transfer.joints_,

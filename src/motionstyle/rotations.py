@@ -70,10 +70,9 @@ def reorder_euler_deg(angles_deg: np.ndarray, from_order: str, to_order: str) ->
     return rot.as_euler(to_order, degrees=True).reshape(shape)
 
 
-def near_gimbal_lock(angles_deg: np.ndarray, margin_deg: float = 10.0, fraction: float = 0.05) -> np.ndarray:
-    """Joints whose middle Euler angle is within ``margin_deg`` of ±90° in more than
-    ``fraction`` of the frames: their first and third angles are then nearly the same axis
-    and Euler statistics are unreliable. ``angles_deg`` has shape (n_frames, n_joints, 3)."""
+def gimbal_lock_fraction(angles_deg: np.ndarray, margin_deg: float = 10.0) -> np.ndarray:
+    """Per joint, the fraction of frames whose middle Euler angle is within ``margin_deg`` of
+    ±90°, where the first and third angles turn about nearly the same axis and Euler
+    statistics become unreliable. ``angles_deg`` has shape (n_frames, n_joints, 3)."""
     middle = np.abs((angles_deg[..., 1] + 180.0) % 360.0 - 180.0)
-    locked = np.abs(middle - 90.0) < margin_deg
-    return locked.mean(axis=0) > fraction
+    return (np.abs(middle - 90.0) < margin_deg).mean(axis=0)

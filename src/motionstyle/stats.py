@@ -11,31 +11,42 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import StatisticsError
+from .motion import Motion
+from .rotations import gimbal_lock_fraction, reorder_euler_deg, unwrap_deg
 
 
 @dataclass(frozen=True, eq=False)
 class JointStats:
-    """Mean and covariance of each joint's three angles.
+    """Mean and covariance of each joint's three (unwrapped) Euler angles.
 
     Attributes
     ----------
     names : tuple of str
         Joint names, one per row of ``mean``.
+    orders : tuple of str
+        Each joint's rotation order (the meaning of its three angles), e.g. ``"ZXY"``.
     mean : ndarray of shape (n_joints, 3)
         Mean angles in degrees, in each joint's channel order.
     cov : ndarray of shape (n_joints, 3, 3)
         Covariance in degrees², ``ddof=0``.
     n_frames : int
         Number of samples the statistics come from.
+    first : ndarray of shape (n_joints, 3)
+        The first sample (unwrapped): the 360° branch the statistics live on.
+    gimbal_fraction : ndarray of shape (n_joints,)
+        Fraction of frames whose middle angle is within 10° of ±90° (gimbal lock).
     """
 
     names: tuple[str, ...]
+    orders: tuple[str, ...]
     mean: np.ndarray
     cov: np.ndarray
     n_frames: int
+    first: np.ndarray
+    gimbal_fraction: np.ndarray
 
     @classmethod
-    def from_angles(cls, angles_deg: np.ndarray, names: tuple[str, ...]) -> "JointStats":
+    def from_angles(cls, angles_deg: np.ndarray, names: tuple[str, ...], orders: tuple[str, ...]) -> "JointStats":
         """Statistics of already unwrapped angles of shape (n_frames, n_joints, 3).
 
         Raises
@@ -44,7 +55,7 @@ class JointStats:
             If there are no frames or a value is not finite.
         """
         x = np.asarray(angles_deg, dtype=np.float64)
-        if x.ndim != 3 or x.shape[1:] != (len(names), 3):
+        if x.ndim != 3 or x.shape[1:] != (len(names), 3) or len(orders) != len(names):
             raise StatisticsError(f"angles must have shape (n_frames, {len(names)}, 3), got {x.shape}")
         if x.shape[0] == 0:
             raise StatisticsError("no frames to compute statistics from")
@@ -53,7 +64,42 @@ class JointStats:
         mean = x.mean(axis=0)
         centred = x - mean
         cov = np.einsum("fja,fjb->jab", centred, centred) / x.shape[0]
-        return cls(tuple(names), mean, 0.5 * (cov + cov.transpose(0, 2, 1)), x.shape[0])
+        return cls(tuple(names), tuple(orders), mean, 0.5 * (cov + cov.transpose(0, 2, 1)),
+                   x.shape[0], x[0].copy(), gimbal_lock_fraction(x))
+
+    @classmethod
+    def from_motion(cls, motion: Motion, names: tuple[str, ...] | list[str],
+                    orders: tuple[str, ...] | None = None) -> "JointStats":
+        """Statistics of the named joints of ``motion``, unwrapped along time.
+
+        ``orders`` re-expresses each joint's rotations in another Euler order first (default:
+        the motion's own orders).
+        """
+        skel = motion.skeleton
+        joints = [skel.index(n) for n in names]
+        own = tuple(skel.rotation_order(j) for j in joints)
+        if any(not o for o in own):
+            raise StatisticsError("a requested joint has no rotation channels")
+        orders = own if orders is None else tuple(orders)
+        angles = motion.channels[:, skel.rotation_index[joints]]
+        for k, (have, want) in enumerate(zip(own, orders)):
+            if have != want:
+                angles[:, k] = reorder_euler_deg(angles[:, k], have, want)
+        flat = unwrap_deg(angles.reshape(motion.n_frames, -1))
+        return cls.from_angles(flat.reshape(motion.n_frames, -1, 3), tuple(names), orders)
+
+    def combine(self, later: "JointStats") -> "JointStats":
+        """Statistics of this clip followed by ``later`` (Chan et al.'s pairwise update), so
+        long clips can be summarised chunk by chunk and several clips pooled."""
+        if later.names != self.names or later.orders != self.orders:
+            raise StatisticsError("cannot combine statistics of different joints or rotation orders")
+        n_a, n_b = self.n_frames, later.n_frames
+        n = n_a + n_b
+        delta = later.mean - self.mean
+        mean = self.mean + delta * (n_b / n)
+        cov = (self.cov * n_a + later.cov * n_b) / n + np.einsum("ja,jb->jab", delta, delta) * (n_a * n_b / n**2)
+        gimbal = (self.gimbal_fraction * n_a + later.gimbal_fraction * n_b) / n
+        return JointStats(self.names, self.orders, mean, cov, n, self.first, gimbal)
 
     def eigen(self) -> tuple[np.ndarray, np.ndarray]:
         """Eigenvalues (descending, clipped at 0) and eigenvectors (columns) of each covariance.
@@ -70,7 +116,8 @@ class JointStats:
     def subset(self, names: list[str] | tuple[str, ...]) -> "JointStats":
         """The statistics of the named joints only, in that order."""
         rows = [self.names.index(n) for n in names]
-        return JointStats(tuple(names), self.mean[rows], self.cov[rows], self.n_frames)
+        return JointStats(tuple(names), tuple(self.orders[r] for r in rows), self.mean[rows],
+                          self.cov[rows], self.n_frames, self.first[rows], self.gimbal_fraction[rows])
 
 
 def sqrtm_psd(cov: np.ndarray) -> np.ndarray:

@@ -33,7 +33,8 @@ import numpy as np
 from .errors import NotFittedError, SkeletonError, StatisticsError, MotionStyleWarning
 from .groups import BodyGroups
 from .motion import Motion
-from .rotations import near_gimbal_lock, reorder_euler_deg, unwrap_deg
+from .rotations import unwrap_deg
+from .skeleton import Skeleton
 from .stats import JointStats
 
 METHODS = ("paper",)
@@ -157,8 +158,15 @@ class StyleTransfer:
                 f"method={self.method!r}, min_variance={self.min_variance})")
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, source: Motion, reference: Motion) -> "StyleTransfer":
+    def fit(self, source: Motion, reference: Motion | JointStats) -> "StyleTransfer":
         """Learn the map from ``source``'s statistics to ``reference``'s.
+
+        Parameters
+        ----------
+        source : Motion
+            The clip to restyle (its statistics are the input's).
+        reference : Motion or JointStats
+            The clip with the wanted style, or its statistics (e.g. a saved style model).
 
         Raises
         ------
@@ -167,45 +175,58 @@ class StyleTransfer:
         StatisticsError
             A clip without frames.
         """
+        names = self.select_joints(source.skeleton)
+        if isinstance(reference, JointStats):
+            available = set(reference.names)
+        else:
+            ref_skel = reference.skeleton
+            available = {n for n in names if n in ref_skel and ref_skel.has_rotation(ref_skel.index(n))}
+        missing = [n for n in names if n not in available]
+        if missing:
+            _warn(f"left unchanged, not in the reference {_quote(missing)}")
+        names = [n for n in names if n in available]
+        if not names:
+            raise SkeletonError("the input and the reference have no selected joint in common")
+        source_stats = JointStats.from_motion(source, names)
+        if isinstance(reference, JointStats):
+            reference_stats = reference.subset(names)
+        else:
+            reference_stats = JointStats.from_motion(reference, names, orders=source_stats.orders)
+        return self.fit_stats(source_stats, reference_stats)
+
+    def fit_stats(self, source_stats: JointStats, reference_stats: JointStats) -> "StyleTransfer":
+        """Learn the map from statistics alone (both for the same joints, in the same order).
+
+        This is what :meth:`fit` calls once it has the statistics; file pipelines that
+        summarise a long clip chunk by chunk call it directly.
+        """
         if self.method not in _MAPS:
             raise ValueError(f"unknown method {self.method!r}; choose from {', '.join(_MAPS)}")
         if not self.min_variance > 0:
             raise ValueError("min_variance must be positive")
-        names = self._select(source)
-        skel_ref = reference.skeleton
-        missing = [n for n in names if n not in skel_ref or not skel_ref.has_rotation(skel_ref.index(n))]
-        if missing:
-            _warn(f"left unchanged, not in the reference {_quote(missing)}")
-        names = [n for n in names if n not in missing]
-        if not names:
-            raise SkeletonError("the input and the reference have no selected joint in common")
-        src_plan = _plan(source.skeleton, names)
-        ref_plan = _plan(skel_ref, names)
-        orders = tuple(source.skeleton.rotation_order(j) for j in src_plan.joints)
-        src_angles = unwrap_deg(source.channels[:, src_plan.columns])
-        ref_angles = reference.channels[:, ref_plan.columns]
-        for k, j in enumerate(ref_plan.joints):
-            ref_order = skel_ref.rotation_order(j)
-            if ref_order != orders[k]:
-                ref_angles[:, k] = reorder_euler_deg(ref_angles[:, k], ref_order, orders[k])
-        locked = near_gimbal_lock(src_angles) | near_gimbal_lock(ref_angles)
+        if source_stats.names != reference_stats.names:
+            raise SkeletonError("source and reference statistics are for different joints")
+        for name, have, want in zip(source_stats.names, reference_stats.orders, source_stats.orders):
+            if have != want:
+                raise SkeletonError(f"joint {name!r}: the reference statistics are in rotation order "
+                                    f"{have}, the input is in {want}")
+        self.source_stats_ = source_stats
+        self.reference_stats_ = reference_stats
+        locked = (source_stats.gimbal_fraction > 0.05) | (reference_stats.gimbal_fraction > 0.05)
         if locked.any():
             _warn(f"near gimbal lock (middle angle close to ±90°), their Euler statistics are"
-                  f" unreliable {_quote(np.array(names)[locked])}")
-        ref_angles = unwrap_deg(ref_angles)
-        self.source_stats_ = JointStats.from_angles(src_angles, tuple(names))
-        self.reference_stats_ = JointStats.from_angles(ref_angles, tuple(names))
+                  f" unreliable {_quote(np.array(source_stats.names)[locked])}")
         self._warn_degenerate()
-        self.matrix_, self.offset_ = _MAPS[self.method](
-            self.source_stats_, self.reference_stats_, self.min_variance
-        )
-        self.joints_ = tuple(names)
-        self.rotation_orders_ = orders
-        self.source_start_ = src_angles[0]
+        self.matrix_, self.offset_ = _MAPS[self.method](source_stats, reference_stats, self.min_variance)
+        self.joints_ = source_stats.names
+        self.rotation_orders_ = source_stats.orders
+        self.source_start_ = source_stats.first
         return self
 
-    def _select(self, source: Motion) -> list[str]:
-        skel = source.skeleton
+    def select_joints(self, skeleton: Skeleton) -> list[str]:
+        """Names of the joints this transfer's settings select in ``skeleton`` (root chain
+        excluded unless ``include_root``; joints without rotation channels dropped)."""
+        skel = skeleton
         groups = BodyGroups.from_skeleton(skel)
         chosen = groups.select(self.joints)
         if not self.include_root:
