@@ -14,7 +14,9 @@ from pathlib import Path
 from . import __version__
 from .errors import MotionStyleError
 from .groups import GROUP_NAMES, BodyGroups
-from .io import check_output_path, read_bvh, write_bvh
+from .io import check_output_path, read_bvh
+from .pipeline import transfer_file
+from .progress import progress_bar
 from .transfer import METHODS, StyleTransfer
 
 EXIT_OK, EXIT_BUG, EXIT_USER, EXIT_INTERRUPT = 0, 1, 2, 130
@@ -131,11 +133,10 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 def _cmd_transfer(args: argparse.Namespace) -> int:
     check_output_path(args.output, [args.input, args.style], overwrite=args.force)
-    source = read_bvh(args.input)
     reference = read_bvh(args.style)
     transfer = StyleTransfer(joints=args.joints, include_root=args.include_root, method=args.method)
-    styled = transfer.fit(source, reference).transform(source)
-    write_bvh(styled, args.output, overwrite=args.force)
-    print(f"wrote {args.output}: {len(transfer.joints_)} joints restyled, {styled.n_frames} frames",
-          file=sys.stderr)
+    with progress_bar(f"restyling {args.input.name}") as progress:
+        transfer_file(args.input, reference, args.output, transfer, overwrite=args.force, progress=progress)
+    print(f"wrote {args.output}: {len(transfer.joints_)} joints restyled, "
+          f"{transfer.source_stats_.n_frames} frames", file=sys.stderr)
     return EXIT_OK

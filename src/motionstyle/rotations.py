@@ -11,6 +11,8 @@ angles_deg : ndarray of shape (n_frames, n_joints, 3)
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Iterator
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -44,6 +46,28 @@ def unwrap_deg(angles_deg: np.ndarray, start_deg: np.ndarray | None = None) -> n
     np.multiply(steps, 360.0, out=steps)
     np.subtract(x[1:], steps, out=out[1:])
     return out
+
+
+def unwrap_chunks(
+    chunks: Iterable[np.ndarray], columns: np.ndarray, start_deg: np.ndarray | None = None
+) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """:func:`unwrap_deg` of ``block[:, columns]`` over consecutive blocks of frames.
+
+    Yields ``(block, unwrapped angles)``; the turn count carries over between blocks, so the
+    concatenated results equal ``unwrap_deg`` of the whole clip exactly (turn counts are
+    whole numbers: no rounding differs).
+    """
+    last_raw = last = None
+    for block in chunks:
+        if block.shape[0] == 0:
+            continue
+        angles = block[:, columns]
+        if last is None:
+            out = unwrap_deg(angles, start_deg)
+        else:
+            out = unwrap_deg(np.concatenate([last_raw, angles]), last)[1:]
+        last_raw, last = angles[-1:], out[-1]
+        yield block, out
 
 
 def first_turns(first_deg: np.ndarray, start_deg: np.ndarray | None) -> np.ndarray:

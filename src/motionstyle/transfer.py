@@ -26,6 +26,7 @@ Conventions and choices where the paper is silent
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,7 +34,7 @@ import numpy as np
 from .errors import NotFittedError, SkeletonError, StatisticsError, MotionStyleWarning
 from .groups import BodyGroups
 from .motion import Motion
-from .rotations import unwrap_deg
+from .rotations import unwrap_chunks, unwrap_deg
 from .skeleton import Skeleton
 from .stats import JointStats
 
@@ -175,7 +176,20 @@ class StyleTransfer:
         StatisticsError
             A clip without frames.
         """
-        names = self.select_joints(source.skeleton)
+        names = self.common_joints(source.skeleton, reference)
+        source_stats = JointStats.from_motion(source, names)
+        return self.fit_stats(source_stats, reference_stats(reference, names, source_stats.orders))
+
+    def common_joints(self, skeleton: Skeleton, reference: Motion | JointStats) -> list[str]:
+        """The selected joints of ``skeleton`` that ``reference`` also has (with rotations);
+        warns about the others, which stay unchanged.
+
+        Raises
+        ------
+        SkeletonError
+            If no selected joint is in both.
+        """
+        names = self.select_joints(skeleton)
         if isinstance(reference, JointStats):
             available = set(reference.names)
         else:
@@ -187,12 +201,7 @@ class StyleTransfer:
         names = [n for n in names if n in available]
         if not names:
             raise SkeletonError("the input and the reference have no selected joint in common")
-        source_stats = JointStats.from_motion(source, names)
-        if isinstance(reference, JointStats):
-            reference_stats = reference.subset(names)
-        else:
-            reference_stats = JointStats.from_motion(reference, names, orders=source_stats.orders)
-        return self.fit_stats(source_stats, reference_stats)
+        return names
 
     def fit_stats(self, source_stats: JointStats, reference_stats: JointStats) -> "StyleTransfer":
         """Learn the map from statistics alone (both for the same joints, in the same order).
@@ -265,26 +274,45 @@ class StyleTransfer:
         SkeletonError
             If ``motion`` lacks a fitted joint or has another rotation order for it.
         """
-        if not hasattr(self, "matrix_"):
-            raise NotFittedError("call fit(source, reference) before transform()")
-        plan = _plan(motion.skeleton, self.joints_)
-        for k, j in enumerate(plan.joints):
-            if motion.skeleton.rotation_order(j) != self.rotation_orders_[k]:
-                raise SkeletonError(
-                    f"joint {self.joints_[k]!r} has rotation order {motion.skeleton.rotation_order(j)}"
-                    f", the map was fitted on {self.rotation_orders_[k]}"
-                )
+        self._check_fitted()
+        plan = self._plan_for(motion.skeleton)
         angles = self._aligned_angles(motion, plan)
         out = np.array(motion.channels, order="K")
         affine_into(angles.reshape(motion.n_frames, -1), self.matrix_, self.offset_, out, plan.columns)
         return motion.with_channels(out)
 
+    def transform_chunks(self, skeleton: Skeleton, chunks: Iterable[np.ndarray]) -> Iterator[np.ndarray]:
+        """Transform a clip that arrives as consecutive blocks of channel rows.
+
+        Unwrapping carries over from block to block, so the result equals :meth:`transform`
+        of the whole clip, bit for bit, with memory proportional to one block.
+        """
+        self._check_fitted()
+        plan = self._plan_for(skeleton)
+        for rows, angles in unwrap_chunks(chunks, plan.columns.ravel(), self.source_start_.ravel()):
+            out = np.array(rows, order="K")
+            affine_into(angles, self.matrix_, self.offset_, out, plan.columns)
+            yield out
+
     def joint_angles(self, motion: Motion) -> np.ndarray:
         """The fitted joints' angles of ``motion`` as the map sees them: unwrapped along time
         and moved by whole turns onto the branch of the fitted input, shape (n_frames, n_joints, 3)."""
-        if not hasattr(self, "matrix_"):
-            raise NotFittedError("call fit(source, reference) before joint_angles()")
+        self._check_fitted()
         return self._aligned_angles(motion, _plan(motion.skeleton, self.joints_))
+
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "matrix_"):
+            raise NotFittedError("call fit(source, reference) first")
+
+    def _plan_for(self, skeleton: Skeleton) -> _Plan:
+        plan = _plan(skeleton, self.joints_)
+        for k, j in enumerate(plan.joints):
+            if skeleton.rotation_order(j) != self.rotation_orders_[k]:
+                raise SkeletonError(
+                    f"joint {self.joints_[k]!r} has rotation order {skeleton.rotation_order(j)}"
+                    f", the map was fitted on {self.rotation_orders_[k]}"
+                )
+        return plan
 
     def _aligned_angles(self, motion: Motion, plan: _Plan) -> np.ndarray:
         flat = motion.channels[:, plan.columns.ravel()]  # column-major stays column-major
@@ -295,7 +323,25 @@ class StyleTransfer:
         return self.fit(source, reference).transform(source)
 
 
-def _plan(skeleton, names) -> _Plan:
+def reference_stats(reference: Motion | JointStats, names: list[str], orders: tuple[str, ...]) -> JointStats:
+    """Statistics of a reference (clip or saved statistics) for ``names`` in the input's ``orders``."""
+    if isinstance(reference, JointStats):
+        return reference.subset(names)
+    return JointStats.from_motion(reference, names, orders=orders)
+
+
+def joint_columns(skeleton: Skeleton, names) -> np.ndarray:
+    """Channel columns (n_joints, 3) of the named joints' rotations in ``skeleton``.
+
+    Raises
+    ------
+    SkeletonError
+        If a joint is missing or has no rotation channels.
+    """
+    return _plan(skeleton, names).columns
+
+
+def _plan(skeleton: Skeleton, names) -> _Plan:
     missing = [n for n in names if n not in skeleton]
     if missing:
         raise SkeletonError(f"joints not in this skeleton {_quote(missing)}")

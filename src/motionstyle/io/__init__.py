@@ -1,6 +1,16 @@
 """File formats: parsing and formatting only, with atomic writes."""
 
-from .bvh import parse_bvh, read_bvh, write_bvh
+from .bvh import BvhHeader, iter_bvh_frames, parse_bvh, read_bvh, read_bvh_header, write_bvh, write_bvh_chunks
 from .files import atomic_write, check_output_path
 
-__all__ = ["atomic_write", "check_output_path", "parse_bvh", "read_bvh", "write_bvh"]
+__all__ = [
+    "BvhHeader",
+    "atomic_write",
+    "check_output_path",
+    "iter_bvh_frames",
+    "parse_bvh",
+    "read_bvh",
+    "read_bvh_header",
+    "write_bvh",
+    "write_bvh_chunks",
+]

@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 import os
 import re
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -57,23 +59,97 @@ def read_bvh(path: str | os.PathLike[str]) -> Motion:
 
 def parse_bvh(data: bytes, path: str | os.PathLike[str] | None = None) -> Motion:
     """Parse BVH content already in memory (``path`` only names it in errors)."""
-    if data.startswith(_BOM):
-        data = data[len(_BOM) :]
-    match = _MOTION_LINE.search(data)
+    header = _parse_header(data, path)
+    rows = _parse_rows(data[header.data_start:], header.skeleton.n_channels, header.data_line,
+                       path, header.frames)
+    _check_frame_count(rows.shape[0], header, data.count(b"\n") + 1, path)
+    rows.flags.writeable = False
+    return header.empty_motion().with_channels(rows)
+
+
+@dataclass(frozen=True)
+class BvhHeader:
+    """Everything before the first motion line: skeleton, declared frames, timing, layout."""
+
+    skeleton: Skeleton
+    frames: int
+    frame_time_text: str
+    newline: str
+    data_start: int  # byte offset of the first motion line (after any BOM)
+    data_line: int  # its line number
+    bom: int  # bytes of UTF-8 BOM skipped at the start
+
+    def empty_motion(self) -> Motion:
+        """A zero-frame Motion with this header's skeleton and timing."""
+        rows = np.zeros((0, self.skeleton.n_channels))
+        return Motion(self.skeleton, rows, float(self.frame_time_text), self.frame_time_text, self.newline)
+
+
+def _parse_header(data: bytes, path: str | os.PathLike[str] | None) -> BvhHeader:
+    bom = len(_BOM) if data.startswith(_BOM) else 0
+    match = _MOTION_LINE.search(data, bom)
     if match is None:
-        if not data.strip():
+        if not data[bom:].strip():
             raise BvhError("empty file", path)
-        skeleton = _parse_hierarchy(_decode(data), path)  # reports hierarchy errors first
+        _parse_hierarchy(_decode(data[bom:]), path)  # reports hierarchy errors first
         raise BvhError("no MOTION section after the hierarchy", path, data.count(b"\n") + 1)
-    header = data[: match.start()]
-    skeleton = _parse_hierarchy(_decode(header), path)
-    motion_line = header.count(b"\n") + 1
-    frames, frame_time_text, data_start, data_line = _parse_motion_header(
-        data, match.end(), motion_line, path
-    )
-    channels = _parse_frames(data[data_start:], frames, skeleton.n_channels, data_line, path)
-    newline = "\r\n" if header.endswith(b"\r\n") else "\n"
-    return Motion(skeleton, channels, float(frame_time_text), frame_time_text, newline)
+    head = data[bom : match.start()]
+    skeleton = _parse_hierarchy(_decode(head), path)
+    motion_line = head.count(b"\n") + 1
+    frames, frame_time_text, data_start, data_line = _parse_motion_header(data, match.end(), motion_line, path)
+    newline = "\r\n" if head.endswith(b"\r\n") else "\n"
+    return BvhHeader(skeleton, frames, frame_time_text, newline, data_start, data_line, bom)
+
+
+def _check_frame_count(count: int, header: BvhHeader, last_line: int, path) -> None:
+    if count != header.frames:
+        raise BvhError(f"'Frames: {header.frames}' declared but the file has {count} frames", path, last_line)
+
+
+def read_bvh_header(path: str | os.PathLike[str], block: int = 1 << 20) -> BvhHeader:
+    """Read and check only the header of a BVH file (hierarchy, ``Frames:``, ``Frame Time:``)."""
+    try:
+        with open(path, "rb") as handle:
+            data = b""
+            while more := handle.read(block):
+                data += more
+                motion = _MOTION_LINE.search(data)
+                if motion is not None and data.count(b"\n", motion.end()) >= 3:
+                    break
+    except OSError as exc:
+        raise BvhError(f"cannot read: {exc.strerror}", path) from None
+    return _parse_header(data, path)
+
+
+def iter_bvh_frames(path: str | os.PathLike[str], chunk_frames: int = 65536,
+                    header: BvhHeader | None = None) -> Iterator[np.ndarray]:
+    """The motion rows of a BVH file in chunks of about ``chunk_frames`` frames.
+
+    Memory stays proportional to the chunk, whatever the file size; every chunk is checked
+    as :func:`read_bvh` checks the whole file, and the total against ``Frames:``.
+    """
+    header = header or read_bvh_header(path)
+    n_channels = header.skeleton.n_channels
+    block = max(1 << 16, chunk_frames * n_channels * 10)
+    line, done, carry = header.data_line, 0, b""
+    try:
+        with open(path, "rb") as handle:
+            handle.seek(header.data_start)
+            while True:
+                more = handle.read(block)
+                data = carry + more
+                cut = data.rfind(b"\n") + 1 if more else len(data)
+                chunk, carry = data[:cut], data[cut:]
+                if chunk.strip():
+                    rows = _parse_rows(chunk, n_channels, line, path, header.frames - done, done)
+                    done += rows.shape[0]
+                    yield rows
+                line += chunk.count(b"\n")
+                if not more:
+                    break
+    except OSError as exc:
+        raise BvhError(f"cannot read: {exc.strerror}", path) from None
+    _check_frame_count(done, header, line, path)
 
 
 def _decode(raw: bytes) -> str:
@@ -258,16 +334,16 @@ def _parse_motion_header(
     return frames, frame_time_text, match.end(), line + 1
 
 
-def _parse_frames(
-    data: bytes, frames: int, n_channels: int, first_line: int, path: str | os.PathLike[str] | None
+def _parse_rows(
+    data: bytes, n_channels: int, first_line: int, path: str | os.PathLike[str] | None, limit: int,
+    first_frame: int = 0,
 ) -> np.ndarray:
-    """Motion rows as a read-only float64 array; the fast path is one polars CSV call."""
+    """Motion rows (at most ``limit``) as float64; the fast path is one polars CSV call."""
     values = _read_table(data, n_channels)
     if values is None and (normalised := _normalise_whitespace(data)) is not data:
         values = _read_table(normalised, n_channels)
-    if values is None or values.shape[0] != frames or not np.isfinite(values).all():
-        values = _diagnose_frames(data, frames, n_channels, first_line, path)
-    values.flags.writeable = False
+    if values is None or values.shape[0] > limit or not np.isfinite(values).all():
+        values = _diagnose_rows(data, n_channels, first_line, path, limit, first_frame)
     return values
 
 
@@ -298,21 +374,21 @@ def _normalise_whitespace(data: bytes) -> bytes:
     return re.sub(rb"\n[ \n]*", b"\n", data).lstrip(b" \n")
 
 
-def _diagnose_frames(
-    data: bytes, frames: int, n_channels: int, first_line: int, path: str | os.PathLike[str] | None
+def _diagnose_rows(
+    data: bytes, n_channels: int, first_line: int, path: str | os.PathLike[str] | None, limit: int,
+    first_frame: int,
 ) -> np.ndarray:
-    """Slow line-by-line parse: return the frames, or raise naming the first bad line."""
+    """Slow line-by-line parse: return the rows, or raise naming the first bad line."""
     rows: list[list[float]] = []
     for lineno, line in enumerate(data.splitlines(), start=first_line):
         tokens = line.split()
         if not tokens:
             continue
-        if len(rows) == frames:
-            raise BvhError(f"more data than 'Frames: {frames}' declares", path, lineno)
+        frame = first_frame + len(rows) + 1
+        if len(rows) == limit:
+            raise BvhError(f"more data than 'Frames: {first_frame + limit}' declares", path, lineno)
         if len(tokens) != n_channels:
-            raise BvhError(
-                f"frame {len(rows) + 1} has {len(tokens)} values, expected {n_channels}", path, lineno
-            )
+            raise BvhError(f"frame {frame} has {len(tokens)} values, expected {n_channels}", path, lineno)
         row = []
         column = 0
         for token in tokens:
@@ -325,14 +401,11 @@ def _diagnose_frames(
             else:
                 bad = f"non-finite value '{token.decode('latin-1')}'"
             if not math.isfinite(value):
-                raise BvhError(f"frame {len(rows) + 1}: {bad}", path, lineno, column)
+                raise BvhError(f"frame {frame}: {bad}", path, lineno, column)
             row.append(value)
             column += len(token) - 1
         rows.append(row)
-    if len(rows) != frames:
-        last = first_line + len(data.splitlines())
-        raise BvhError(f"'Frames: {frames}' declared but the file has {len(rows)} frames", path, last)
-    return np.array(rows, dtype=np.float64).reshape(frames, n_channels)
+    return np.array(rows, dtype=np.float64).reshape(len(rows), n_channels)
 
 
 # ---------------------------------------------------------------------------- writing
@@ -349,17 +422,32 @@ def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool =
     MotionStyleError
         If a value is NaN or infinite (it would make an unreadable file).
     """
-    if not np.isfinite(motion.channels).all():
-        raise MotionStyleError(f"{path}: refusing to write NaN or infinite values")
-    nl = motion.newline
-    frame_time = motion.frame_time_text or repr(motion.frame_time)
-    header = motion.skeleton.to_hierarchy_text(nl)
+    write_bvh_chunks(motion, motion.n_frames, [motion.channels], path, overwrite=overwrite)
+
+
+def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarray],
+                     path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+    """Write a BVH file whose motion rows arrive in chunks (skeleton and timing of ``template``).
+
+    Like :func:`write_bvh`, atomic: if the chunks stop early, raise, or do not add up to
+    ``n_frames``, nothing is left at ``path``.
+    """
+    nl = template.newline
+    frame_time = template.frame_time_text or repr(template.frame_time)
+    header = template.skeleton.to_hierarchy_text(nl)
     if not header.endswith(("\n", "\r")):
         header += nl
-    header += f"MOTION{nl}Frames: {motion.n_frames}{nl}Frame Time: {frame_time}{nl}"
+    header += f"MOTION{nl}Frames: {n_frames}{nl}Frame Time: {frame_time}{nl}"
     with atomic_write(path, overwrite=overwrite) as handle:
         handle.write(header.encode("utf-8"))
-        write_frames(motion.channels, handle, nl)
+        written = 0
+        for rows in chunks:
+            if not np.isfinite(rows).all():
+                raise MotionStyleError(f"{path}: refusing to write NaN or infinite values")
+            write_frames(rows, handle, nl)
+            written += rows.shape[0]
+        if written != n_frames:
+            raise MotionStyleError(f"{path}: {written} frames written, {n_frames} announced")
 
 
 def write_frames(values: np.ndarray, handle, newline: str = "\n") -> None:
