@@ -15,12 +15,15 @@ from .io import read_bvh, write_bvh
 from .motion import Motion
 from .skeleton import Skeleton
 from .stats import JointStats, gaussian_w2
+from .stream import OnlineStyleStream, StyleStream
 from .transfer import StyleTransfer
 
 __all__ = [
     "BodyGroups",
     "BvhError",
     "JointStats",
+    "OnlineStyleStream",
+    "StyleStream",
     "StyleTransfer",
     "demo_clips",
     "demo_walk",

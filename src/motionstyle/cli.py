@@ -7,6 +7,7 @@ one line ``motionstyle: error: ...`` on stderr; 1 a bug (traceback shown); 130 o
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -62,13 +63,55 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("input", type=Path, help="BVH clip to restyle (the content)")
     p.add_argument("--style", required=True, type=Path, metavar="REF", help="BVH clip with the wanted style")
     p.add_argument("-o", "--output", required=True, type=Path, help="BVH file to write")
+    _add_transfer_options(p)
+    p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
+    p.set_defaults(func=_cmd_transfer)
+
+    p = sub.add_parser("batch", help="restyle every BVH file under a folder (resumable, parallel)",
+                       description="Restyle every *.bvh under IN_DIR into OUT_DIR, mirroring the folder "
+                       "layout. Outputs that already exist are skipped, so an interrupted batch is "
+                       "finished by running it again. A failing file is reported and the batch goes on; "
+                       "the exit status is non-zero if any file failed.",
+                       epilog="example: motionstyle batch takes/ --style proud.bvh -o styled/ --workers 2")
+    p.add_argument("input_dir", type=Path, metavar="IN_DIR", help="folder with BVH files (searched recursively)")
+    p.add_argument("--style", required=True, type=Path, metavar="REF", help="BVH clip with the wanted style")
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR", help="output folder")
+    _add_transfer_options(p)
+    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+                   help="worker processes (default: one per core)")
+    p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
+                   "(e.g. tcp://10.0.0.5:8786); workers must share the file system")
+    p.set_defaults(func=_cmd_batch)
+
+    p = sub.add_parser("stream", help="restyle motion lines live, from stdin or a TCP socket",
+                       description="Read BVH motion lines (one frame per line, channels as in SKEL.bvh) "
+                       "from stdin, or from each client of --listen, and write the styled lines back, "
+                       "flushed per frame. The map is fitted offline on SKEL.bvh's motion (the performer's "
+                       "own neutral clip); with --online the input's statistics are learned as frames "
+                       "arrive instead.",
+                       epilog="example: tail -n +200 walk.bvh | motionstyle stream --style proud.bvh "
+                       "--skeleton walk.bvh")
+    p.add_argument("--style", required=True, type=Path, metavar="REF", help="BVH clip with the wanted style")
+    p.add_argument("--skeleton", required=True, type=Path, metavar="SKEL",
+                   help="BVH file giving the incoming channel layout (and, unless --online, the input statistics)")
+    _add_transfer_options(p)
+    p.add_argument("--listen", metavar="HOST:PORT", help="serve TCP clients instead of stdin/stdout")
+    p.add_argument("--online", action="store_true", help="estimate the input statistics on the fly")
+    p.add_argument("--warmup", type=int, default=60, metavar="N",
+                   help="--online: frames passed through unchanged while statistics gather (default 60)")
+    p.add_argument("--forgetting", type=float, default=0.999, metavar="F",
+                   help="--online: weight decay per frame, 1 = remember everything (default 0.999)")
+    p.add_argument("--refit-every", type=int, default=10, metavar="N",
+                   help="--online: refit the map every N frames (default 10)")
+    p.set_defaults(func=_cmd_stream)
+    return parser
+
+
+def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
     p.add_argument("--include-root", action="store_true",
                    help="also restyle the root's rotation (this moves the heading too)")
     p.add_argument("--method", default="paper", choices=METHODS, help="transfer map (default: paper)")
-    p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
-    p.set_defaults(func=_cmd_transfer)
-    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -134,9 +177,67 @@ def _cmd_info(args: argparse.Namespace) -> int:
 def _cmd_transfer(args: argparse.Namespace) -> int:
     check_output_path(args.output, [args.input, args.style], overwrite=args.force)
     reference = read_bvh(args.style)
-    transfer = StyleTransfer(joints=args.joints, include_root=args.include_root, method=args.method)
+    transfer = _transfer_from(args)
     with progress_bar(f"restyling {args.input.name}") as progress:
         transfer_file(args.input, reference, args.output, transfer, overwrite=args.force, progress=progress)
     print(f"wrote {args.output}: {len(transfer.joints_)} joints restyled, "
           f"{transfer.source_stats_.n_frames} frames", file=sys.stderr)
+    return EXIT_OK
+
+
+def _transfer_from(args: argparse.Namespace) -> StyleTransfer:
+    return StyleTransfer(joints=args.joints, include_root=args.include_root, method=args.method)
+
+
+def _cmd_batch(args: argparse.Namespace) -> int:
+    from .batch import run_batch
+
+    reference = read_bvh(args.style)
+    with progress_bar(f"restyling {args.input_dir}") as progress:
+        report = run_batch(args.input_dir, reference, args.output, _transfer_from(args),
+                           workers=args.workers, dask_address=args.dask, progress=progress)
+    for result in report.done:
+        for message in result.warnings:
+            print(f"motionstyle: warning: {result.source}: {message}", file=sys.stderr)
+    for result in report.failed:
+        print(f"motionstyle: failed: {result.error.rstrip()}" if result.user_error
+              else f"motionstyle: crashed on {result.source}:\n{result.error}", file=sys.stderr)
+    print(f"{len(report.done)} restyled, {len(report.skipped)} skipped (output exists), "
+          f"{len(report.failed)} failed", file=sys.stderr)
+    return report.return_code
+
+
+def _cmd_stream(args: argparse.Namespace) -> int:
+    from .stream import OnlineStyleStream, StyleStream, run_line_stream, serve_tcp
+    from .transfer import reference_stats
+
+    skeleton_clip = read_bvh(args.skeleton)
+    reference = read_bvh(args.style)
+    skel = skeleton_clip.skeleton
+    if args.online:
+        settings = _transfer_from(args)
+        names = settings.common_joints(skel, reference)
+        orders = tuple(skel.rotation_order(skel.index(n)) for n in names)
+        ref_stats = reference_stats(reference, names, orders)
+
+        def make_stream():
+            return OnlineStyleStream(ref_stats, skel, _transfer_from(args), warmup=args.warmup,
+                                     forgetting=args.forgetting, refit_every=args.refit_every)
+    else:
+        fitted = _transfer_from(args).fit(skeleton_clip, reference)
+
+        def make_stream():
+            return StyleStream(fitted, skel)
+
+    if args.listen:
+        host, _, port = args.listen.rpartition(":")
+        if not host or not port.isdigit():
+            raise MotionStyleError(f"--listen needs HOST:PORT, got {args.listen!r}")
+        serve_tcp(make_stream, host, int(port),
+                  on_ready=lambda addr: print(f"listening on {addr[0]}:{addr[1]}", file=sys.stderr, flush=True))
+        return EXIT_OK
+    try:
+        run_line_stream(make_stream(), sys.stdin.buffer, sys.stdout.buffer)
+    except BrokenPipeError:
+        sys.stderr.close()  # the reader went away: not an error
     return EXIT_OK

@@ -154,6 +154,11 @@ class StyleTransfer:
         self.method = method
         self.min_variance = min_variance
 
+    def get_params(self) -> dict:
+        """The settings as keyword arguments of ``StyleTransfer(**params)``."""
+        return {"joints": self.joints, "include_root": self.include_root, "method": self.method,
+                "min_variance": self.min_variance}
+
     def __repr__(self) -> str:
         return (f"StyleTransfer(joints={self.joints!r}, include_root={self.include_root}, "
                 f"method={self.method!r}, min_variance={self.min_variance})")

@@ -1,0 +1,96 @@
+"""File pipelines: chunked transfer_file and resumable batches (process pool and Dask)."""
+
+from __future__ import annotations
+
+import shutil
+import warnings
+
+import numpy as np
+import pytest
+
+import motionstyle as ms
+from motionstyle.batch import run_batch
+from motionstyle.cli import main
+from motionstyle.pipeline import transfer_file
+from conftest import bandai
+
+pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
+
+
+def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutral_walk):
+    reference = ms.read_bvh(bandai("walk_proud_001"))
+    calls = []
+    transfer_file(bandai("walk_normal_001"), reference, tmp_path / "file.bvh",
+                  ms.StyleTransfer(joints="upper-body"), progress=lambda d, t: calls.append((d, t)))
+    memory = ms.StyleTransfer(joints="upper-body").fit(neutral_walk, reference).transform(neutral_walk)
+    ms.write_bvh(memory, tmp_path / "memory.bvh")
+    assert (tmp_path / "file.bvh").read_bytes() == (tmp_path / "memory.bvh").read_bytes()
+    assert calls[-1] == (390, 390)
+
+
+def test_small_chunks_give_the_same_result(tmp_path, neutral_walk):
+    reference = ms.read_bvh(bandai("walk_sad_001"))
+    fitted = transfer_file(bandai("walk_normal_001"), reference, tmp_path / "c.bvh", chunk_frames=7)
+    whole = ms.StyleTransfer().fit(neutral_walk, reference)
+    np.testing.assert_allclose(fitted.source_stats_.cov, whole.source_stats_.cov, rtol=1e-10, atol=1e-10)
+    np.testing.assert_array_equal(fitted.source_start_, whole.source_start_)
+    np.testing.assert_allclose(ms.read_bvh(tmp_path / "c.bvh").channels, whole.transform(neutral_walk).channels,
+                               rtol=1e-9, atol=1e-9)
+
+
+def test_chunked_reader_reports_the_global_bad_line(tmp_path):
+    lines = bandai("walk_normal_001").read_text().splitlines(keepends=True)
+    lines[300] = lines[300].replace(" ", " x", 1)
+    bad = tmp_path / "bad.bvh"
+    bad.write_text("".join(lines))
+    with pytest.raises(ms.BvhError, match=r"bad.bvh:301:\d+: frame 167: 'x"):
+        list(ms.io.iter_bvh_frames(bad, chunk_frames=16))
+
+
+def make_takes(folder):
+    (folder / "day1").mkdir(parents=True)
+    (folder / "day2").mkdir()
+    for style, sub in (("normal", "day1"), ("happy", "day1"), ("old", "day2")):
+        shutil.copy(bandai(f"walk_{style}_001"), folder / sub / f"{style}.bvh")
+
+
+def test_batch_mirrors_layout_resumes_and_reports_failures(tmp_path):
+    make_takes(tmp_path / "in")
+    (tmp_path / "in" / "day2" / "broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n")
+    reference = ms.read_bvh(bandai("walk_proud_001"))
+    report = run_batch(tmp_path / "in", reference, tmp_path / "out")
+    assert sorted(r.output.relative_to(tmp_path / "out").as_posix() for r in report.done) == [
+        "day1/happy.bvh", "day1/normal.bvh", "day2/old.bvh"]
+    assert [r.source.name for r in report.failed] == ["broken.bvh"]
+    assert "broken.bvh:4" in report.failed[0].error and report.return_code == 2
+    assert not (tmp_path / "out" / "day2" / "broken.bvh").exists()
+    (tmp_path / "out" / "day1" / "happy.bvh").unlink()
+    again = run_batch(tmp_path / "in", reference, tmp_path / "out")
+    assert [r.source.name for r in again.done] == ["happy.bvh"]
+    assert sorted(p.name for p in again.skipped) == ["normal.bvh", "old.bvh"]
+
+
+def test_batch_two_workers_and_dask_are_byte_identical_to_one(tmp_path):
+    distributed = pytest.importorskip("distributed", reason="Dask distributed is not installed")
+    make_takes(tmp_path / "in")
+    reference = ms.read_bvh(bandai("walk_childish_001"))
+    transfer = ms.StyleTransfer(joints="upper-body,left-leg")
+    run_batch(tmp_path / "in", reference, tmp_path / "one", transfer, workers=1)
+    run_batch(tmp_path / "in", reference, tmp_path / "two", transfer, workers=2)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        report = run_batch(tmp_path / "in", reference, tmp_path / "dask", transfer, dask_address=cluster.scheduler_address)
+    assert len(report.done) == 3 and not report.failed
+    for rel in ("day1/normal.bvh", "day1/happy.bvh", "day2/old.bvh"):
+        one = (tmp_path / "one" / rel).read_bytes()
+        assert one == (tmp_path / "two" / rel).read_bytes() == (tmp_path / "dask" / rel).read_bytes()
+
+
+def test_cli_batch_exit_status(tmp_path, capsys):
+    make_takes(tmp_path / "in")
+    ref = str(bandai("walk_proud_001"))
+    assert main(["batch", str(tmp_path / "in"), "--style", ref, "-o", str(tmp_path / "out"), "--workers", "1"]) == 0
+    assert "3 restyled, 0 skipped" in capsys.readouterr().err
+    (tmp_path / "in" / "junk.bvh").write_bytes(b"\x00\x01 binary")
+    assert main(["batch", str(tmp_path / "in"), "--style", ref, "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "0 restyled, 3 skipped (output exists), 1 failed" in err and "junk.bvh:1:1: not a BVH file" in err

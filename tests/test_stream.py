@@ -1,0 +1,150 @@
+"""Live streaming: frame-by-frame equals whole clip, the line protocol, TCP, online estimation."""
+
+from __future__ import annotations
+
+import io
+import socket
+import subprocess
+import sys
+import threading
+import warnings
+
+import numpy as np
+import pytest
+
+import motionstyle as ms
+from motionstyle.stream import OnlineStyleStream, StyleStream, run_line_stream, serve_tcp
+from motionstyle.transfer import reference_stats
+from conftest import bandai
+from make_fixtures import chain_skeleton, random_motion
+
+
+def fitted(source, reference, **kw):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        return ms.StyleTransfer(**kw).fit(source, reference)
+
+
+def motion_lines(motion: ms.Motion) -> bytes:
+    return b"".join(b" ".join(repr(v).encode() for v in row) + b"\n" for row in motion.channels.tolist())
+
+
+def test_frame_by_frame_equals_whole_clip_bit_for_bit(neutral_walk):
+    reference = ms.read_bvh(bandai("walk_angry_001"))
+    transfer = fitted(neutral_walk, reference)
+    whole = transfer.transform(neutral_walk)
+    stream = StyleStream(transfer, neutral_walk.skeleton)
+    frames = np.array([stream.process(f) for f in neutral_walk.channels])
+    assert np.array_equal(frames, whole.channels)
+    stream.reset()
+    again = np.array([stream.process(f) for f in neutral_walk.channels])
+    assert np.array_equal(again, whole.channels)
+
+
+def test_line_protocol_keeps_untouched_tokens_and_equals_transform(neutral_walk):
+    reference = ms.read_bvh(bandai("walk_proud_001"))
+    transfer = fitted(neutral_walk, reference, joints="upper-body")
+    text = bandai("walk_normal_001").read_bytes().split(b"Frame Time:")[1].split(b"\n", 1)[1]
+    sink = io.BytesIO()
+    count = run_line_stream(StyleStream(transfer, neutral_walk.skeleton), io.BytesIO(text), sink)
+    assert count == 195
+    out_lines = sink.getvalue().splitlines()
+    values = np.array([np.array(line.split(), float) for line in out_lines])
+    assert np.array_equal(values, transfer.transform(neutral_walk).channels)
+    # tokens of channels the stream does not touch are passed through as written ("-0" stays "-0")
+    assert out_lines[0].split()[:6] == text.splitlines()[0].split()[:6]
+
+
+def test_line_protocol_rejects_a_bad_line():
+    skel = chain_skeleton(3)
+    clip = random_motion(skel)
+    stream = StyleStream(ms.StyleTransfer().fit(clip, clip), skel)
+    with pytest.raises(ms.BvhError, match=r"<stdin>:2: frame has 2 values, expected 12"):
+        run_line_stream(stream, io.BytesIO(motion_lines(clip)[:200].split(b"\n")[0] + b"\n1 2\n"), io.BytesIO())
+
+
+def test_tcp_round_trip_on_loopback():
+    skel = chain_skeleton(4)
+    source, reference = random_motion(skel, seed=1), random_motion(skel, seed=2)
+    transfer = ms.StyleTransfer().fit(source, reference)
+    ready = threading.Event()
+    address = {}
+
+    def on_ready(addr):
+        address["addr"] = addr
+        ready.set()
+
+    server = threading.Thread(target=serve_tcp, args=(lambda: StyleStream(transfer, skel), "127.0.0.1", 0),
+                              kwargs={"on_ready": on_ready, "max_connections": 1}, daemon=True)
+    server.start()
+    assert ready.wait(10)
+    with socket.create_connection(address["addr"], timeout=10) as conn:
+        conn.sendall(motion_lines(source))
+        conn.shutdown(socket.SHUT_WR)
+        received = b""
+        while chunk := conn.recv(1 << 16):
+            received += chunk
+    server.join(10)
+    values = np.array([np.array(line.split(), float) for line in received.splitlines()])
+    assert np.array_equal(values, transfer.transform(source).channels)
+
+
+def test_cli_stream_through_a_pipe(tmp_path):
+    src, ref = bandai("walk_normal_001"), bandai("walk_tired_001")
+    lines = src.read_bytes().split(b"Frame Time:")[1].split(b"\n", 1)[1]
+    proc = subprocess.run([sys.executable, "-m", "motionstyle", "stream", "--style", str(ref), "--skeleton", str(src)],
+                          input=lines, capture_output=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    values = np.array([np.array(line.split(), float) for line in proc.stdout.splitlines()])
+    source = ms.read_bvh(src)
+    expected = fitted(source, ms.read_bvh(ref)).transform(source)
+    assert np.array_equal(values, expected.channels)
+
+
+def test_online_converges_to_offline_map_on_a_long_stationary_clip():
+    skel = chain_skeleton(4)
+    rng = np.random.default_rng(3)
+    n = 20000
+    base = random_motion(skel, n_frames=n, seed=4)
+    values = np.array(base.channels)
+    from scipy.spatial.transform import Rotation
+
+    for j in range(1, skel.n_joints):  # well separated eigenvalues: a stable axis pairing
+        axes = Rotation.random(random_state=j).as_matrix()
+        values[:, skel.rotation_index[j]] = (rng.normal(size=(n, 3)) * [2.0, 5.0, 12.0]) @ axes + 20
+    source = base.with_channels(values)
+    reference = random_motion(skel, n_frames=500, seed=5, scale=30)
+    offline = ms.StyleTransfer().fit(source, reference)
+    names = list(offline.joints_)
+    ref_stats = reference_stats(reference, names, offline.rotation_orders_)
+    exact = OnlineStyleStream(ref_stats, skel, forgetting=1.0, warmup=50, refit_every=1)
+    fading = OnlineStyleStream(ref_stats, skel, forgetting=0.9995, warmup=50, refit_every=50)
+    for frame in source.channels:
+        last_exact = exact.process(frame)
+        fading.process(frame)
+    np.testing.assert_allclose(exact.transfer.matrix_, offline.matrix_, atol=1e-9)
+    np.testing.assert_allclose(last_exact, offline.transform(source).channels[-1], atol=1e-7)
+    # with forgetting the estimate follows the recent ~2000 frames: close, not exact
+    assert np.abs(fading.transfer.matrix_ - offline.matrix_).max() < 0.15
+    assert np.abs(fading.transfer.matrix_ - offline.matrix_).max() > 1e-6
+
+
+def test_online_warmup_passes_input_through():
+    skel = chain_skeleton(3)
+    clip = random_motion(skel, n_frames=100)
+    ref_stats = reference_stats(clip, ["J1", "J2"], ("ZXY", "ZXY"))
+    stream = OnlineStyleStream(ref_stats, skel, warmup=30)
+    out = np.array([stream.process(f) for f in clip.channels])
+    assert np.array_equal(out[:29], clip.channels[:29])
+    assert not np.array_equal(out[40:], clip.channels[40:])
+    assert stream.source_stats().n_frames == 100
+
+
+def test_stream_needs_fitted_transfer_and_right_frame_size():
+    skel = chain_skeleton(3)
+    with pytest.raises(ms.NotFittedError):
+        StyleStream(ms.StyleTransfer(), skel)
+    clip = random_motion(skel)
+    stream = StyleStream(ms.StyleTransfer().fit(clip, clip), skel)
+    with pytest.raises(ms.MotionStyleError, match="needs 12 values"):
+        stream.process(np.zeros(5))
