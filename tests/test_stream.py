@@ -41,7 +41,7 @@ def test_frame_by_frame_equals_whole_clip_bit_for_bit(neutral_walk):
     assert np.array_equal(again, whole.channels)
 
 
-def test_line_protocol_keeps_untouched_tokens_and_equals_transform(neutral_walk):
+def test_line_protocol_equals_transform(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
     transfer = fitted(neutral_walk, reference, joints="upper-body")
     text = bandai("walk_normal_001").read_bytes().split(b"Frame Time:")[1].split(b"\n", 1)[1]
@@ -51,15 +51,14 @@ def test_line_protocol_keeps_untouched_tokens_and_equals_transform(neutral_walk)
     out_lines = sink.getvalue().splitlines()
     values = np.array([np.array(line.split(), float) for line in out_lines])
     assert np.array_equal(values, transfer.transform(neutral_walk).channels)
-    # tokens of channels the stream does not touch are passed through as written ("-0" stays "-0")
-    assert out_lines[0].split()[:6] == text.splitlines()[0].split()[:6]
+    assert np.array_equal(np.signbit(values), np.signbit(transfer.transform(neutral_walk).channels))  # "-0" stays -0
 
 
 def test_line_protocol_rejects_a_bad_line():
     skel = chain_skeleton(3)
     clip = random_motion(skel)
     stream = StyleStream(ms.StyleTransfer().fit(clip, clip), skel)
-    with pytest.raises(ms.BvhError, match=r"<stdin>:2: frame has 2 values, expected 12"):
+    with pytest.raises(ms.BvhError, match=r"<stdin>:2: frame 2 has 2 values, expected 12"):
         run_line_stream(stream, io.BytesIO(motion_lines(clip)[:200].split(b"\n")[0] + b"\n1 2\n"), io.BytesIO())
 
 

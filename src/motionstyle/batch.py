@@ -7,6 +7,7 @@ existing one is always complete). A file that fails is recorded and the batch go
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 import traceback
@@ -133,8 +134,26 @@ def _execute(todo, reference, params, workers, dask_address):
         for src, dst in todo:
             yield restyle_one(src, dst, reference, params)
     else:
-        # spawn, not fork: polars' thread pool does not survive a fork
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        # spawn, not fork: polars' thread pool does not survive a fork; one polars thread per
+        # worker process, since the processes already use every core
+        with _environment(POLARS_MAX_THREADS="1"), ProcessPoolExecutor(
+            max_workers=workers, mp_context=multiprocessing.get_context("spawn")
+        ) as pool:
             futures = [pool.submit(restyle_one, src, dst, reference, params) for src, dst in todo]
             for future in as_completed(futures):
                 yield future.result()
+
+
+@contextlib.contextmanager
+def _environment(**values: str):
+    """Set environment variables for processes started inside the block."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value

@@ -20,7 +20,8 @@ class Motion:
         The hierarchy the channels belong to.
     channels : ndarray of shape (n_frames, n_channels)
         Every frame's values in the file's channel order: degrees for rotations, file units
-        for positions. Stored read-only as float64 (C or Fortran order).
+        for positions. Stored read-only as float64 in column-major order, so that each
+        channel's frames are contiguous (what the transfer kernel and the writer stream over).
     frame_time : float
         Seconds per frame.
     frame_time_text : str or None
@@ -44,8 +45,8 @@ class Motion:
             )
         if not (np.isfinite(self.frame_time) and self.frame_time > 0):
             raise MotionStyleError(f"frame time must be positive, got {self.frame_time}")
-        if arr.flags.writeable:
-            arr = arr.copy(order="K")
+        if arr.flags.writeable or not arr.flags.f_contiguous:
+            arr = np.array(arr, order="F")
             arr.flags.writeable = False
         object.__setattr__(self, "channels", arr)
 

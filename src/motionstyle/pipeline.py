@@ -30,7 +30,7 @@ def transfer_file(
     transfer: StyleTransfer | None = None,
     *,
     overwrite: bool = False,
-    chunk_frames: int = 65536,
+    chunk_frames: int = 16384,
     progress: Progress | None = None,
 ) -> StyleTransfer:
     """Restyle the BVH file ``input_path`` after ``reference`` and write ``output_path``.

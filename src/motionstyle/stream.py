@@ -10,6 +10,7 @@ it estimates the input's statistics as frames arrive and refits the map as it go
 
 from __future__ import annotations
 
+import io
 import socket
 import warnings
 from collections.abc import Callable
@@ -17,7 +18,8 @@ from typing import BinaryIO
 
 import numpy as np
 
-from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError
+from .errors import MotionStyleError, MotionStyleWarning, NotFittedError
+from .io.bvh import parse_motion_lines, write_frames
 from .rotations import first_turns
 from .skeleton import Skeleton
 from .stats import JointStats
@@ -25,19 +27,23 @@ from .transfer import StyleTransfer, joint_columns
 
 
 class _FrameKernel:
-    """Per-frame unwrap + affine map into preallocated buffers (shared by both streams)."""
+    """Per-frame unwrap + affine map into preallocated buffers (shared by both streams).
+
+    Every view is made once here, so processing a frame allocates no Python object: no
+    garbage-collector pauses on the live path.
+    """
 
     def __init__(self, skeleton: Skeleton, joints: tuple[str, ...]) -> None:
         self.columns = joint_columns(skeleton, joints)
         self.flat = self.columns.ravel()
         self.n_channels = skeleton.n_channels
         n = self.flat.size
-        self._x = np.empty(n)
-        self._step = np.empty(n)
-        self._prev = np.empty(n)
-        self._turns = np.empty(n)
+        self._x, self._step, self._prev, self._turns = (np.empty(n) for _ in range(4))
         self._u = np.empty((n // 3, 3))
+        self._u_flat = self._u.reshape(-1)
+        self._u_axes = [self._u[:, k : k + 1] for k in range(3)]
         self._y = np.empty((n // 3, 3))
+        self._y_flat = self._y.reshape(-1)
         self._t = np.empty((n // 3, 3))
         self.started = False
 
@@ -47,34 +53,33 @@ class _FrameKernel:
 
     def unwrap(self, frame: np.ndarray, start: np.ndarray | None) -> np.ndarray:
         """Unwrapped angles of the fitted joints, shape (n_joints, 3) (a reused buffer)."""
-        x = self._x
+        x, step, u = self._x, self._step, self._u_flat
         np.take(frame, self.flat, out=x)
         if not self.started:
             self._turns[:] = first_turns(x, start)
             self.started = True
         else:
-            np.subtract(x, self._prev, out=self._step)
-            np.divide(self._step, 360.0, out=self._step)
-            self._step += 0.5
-            np.floor(self._step, out=self._step)
-            self._turns += self._step
+            np.subtract(x, self._prev, out=step)
+            np.divide(step, 360.0, out=step)
+            step += 0.5
+            np.floor(step, out=step)
+            self._turns += step
         self._prev[:] = x
-        u = self._u.reshape(-1)
         np.multiply(self._turns, 360.0, out=u)
         np.subtract(x, u, out=u)
         return self._u
 
-    def apply(self, u: np.ndarray, frame: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """``out = frame`` with the fitted joints replaced by the map of ``u``."""
-        y, t = self._y, self._t
-        np.multiply(u[:, 0:1], self._m[0], out=y)
+    def apply(self, frame: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """``out = frame`` with the fitted joints replaced by the map of the unwrapped angles."""
+        y, t, (u0, u1, u2), (m0, m1, m2) = self._y, self._t, self._u_axes, self._m
+        np.multiply(u0, m0, out=y)
         y += self._offset
-        np.multiply(u[:, 1:2], self._m[1], out=t)
+        np.multiply(u1, m1, out=t)
         y += t
-        np.multiply(u[:, 2:3], self._m[2], out=t)
+        np.multiply(u2, m2, out=t)
         y += t
         out[...] = frame
-        out[self.flat] = y.reshape(-1)
+        out[self.flat] = self._y_flat
         return out
 
     def check(self, frame: np.ndarray) -> np.ndarray:
@@ -126,7 +131,8 @@ class StyleStream:
         """Styled copy of one frame of shape (n_channels,) (written into ``out`` if given)."""
         frame = self._kernel.check(frame)
         out = np.empty_like(frame) if out is None else out
-        return self._kernel.apply(self._kernel.unwrap(frame, self._start), frame, out)
+        self._kernel.unwrap(frame, self._start)
+        return self._kernel.apply(frame, out)
 
 
 class OnlineStyleStream:
@@ -196,8 +202,7 @@ class OnlineStyleStream:
         """Update the statistics with one frame and return it styled (unchanged in warm-up)."""
         frame = self._kernel.check(frame)
         out = np.empty_like(frame) if out is None else out
-        u = self._kernel.unwrap(frame, None)
-        self._update(u)
+        self._update(self._kernel.unwrap(frame, None))
         if self.n_seen_ < self.warmup:
             out[...] = frame
             return out
@@ -207,7 +212,7 @@ class OnlineStyleStream:
                     warnings.simplefilter("ignore", MotionStyleWarning)
                 self.transfer.fit_stats(self.source_stats(), self.reference)
             self._kernel.set_map(self.transfer.matrix_, self.transfer.offset_)
-        return self._kernel.apply(u, frame, out)
+        return self._kernel.apply(frame, out)
 
     def _update(self, u: np.ndarray) -> None:
         if self._first is None:
@@ -223,9 +228,12 @@ class OnlineStyleStream:
 # ---------------------------------------------------------------------------- line protocol
 def run_line_stream(stream: StyleStream | OnlineStyleStream, source: BinaryIO, sink: BinaryIO,
                     name: str = "<stdin>") -> int:
-    """Read BVH motion lines from ``source``, write styled lines to ``sink`` (flushed per frame).
+    """Read BVH motion lines from ``source``, write styled lines to ``sink``, flushed per frame.
 
-    Blank lines are skipped. Returns the number of frames written.
+    Whatever input is already waiting is parsed and formatted in one block (polars), but
+    every frame still goes through ``stream.process`` in order and is flushed on its own, so
+    a live sender sees each styled frame as soon as its line is complete. Blank lines are
+    skipped. Returns the number of frames written.
 
     Raises
     ------
@@ -233,29 +241,27 @@ def run_line_stream(stream: StyleStream | OnlineStyleStream, source: BinaryIO, s
         For a line with the wrong number of values or a non-numeric or non-finite value.
     """
     n_channels = stream.skeleton.n_channels
-    frame = np.empty(n_channels)
-    out = np.empty(n_channels)
-    styled = stream.columns
-    count = 0
-    for lineno, line in enumerate(source, start=1):
-        tokens = line.split()
-        if not tokens:
-            continue
-        if len(tokens) != n_channels:
-            raise BvhError(f"frame has {len(tokens)} values, expected {n_channels}", name, lineno)
-        try:
-            frame[:] = tokens
-        except ValueError:
-            raise BvhError("frame has a value that is not a number", name, lineno) from None
-        if not np.isfinite(frame).all():
-            raise BvhError("frame has a non-finite value", name, lineno)
-        stream.process(frame, out)
-        for c, value in zip(styled, out[styled].tolist()):
-            tokens[c] = repr(value).encode()
-        sink.write(b" ".join(tokens) + b"\n")
-        sink.flush()
-        count += 1
-    return count
+    read = source.read1 if hasattr(source, "read1") else source.readline
+    pending, line, count = b"", 1, 0
+    while True:
+        data = read(1 << 16)
+        pending += data
+        cut = pending.rfind(b"\n") + 1 if data else len(pending)
+        block, pending = pending[:cut], pending[cut:]
+        if block.strip():
+            frames = parse_motion_lines(block, n_channels, line, name, first_frame=count)
+            styled = np.empty_like(frames)
+            for i in range(frames.shape[0]):
+                stream.process(frames[i], styled[i])
+            text = io.BytesIO()
+            write_frames(styled, text)
+            for out_line in text.getvalue().splitlines(keepends=True):
+                sink.write(out_line)
+                sink.flush()
+            count += frames.shape[0]
+        line += block.count(b"\n")
+        if not data:
+            return count
 
 
 def serve_tcp(make_stream: Callable[[], StyleStream | OnlineStyleStream], host: str, port: int,

@@ -39,6 +39,7 @@ from .skeleton import Skeleton
 from .stats import JointStats
 
 METHODS = ("paper",)
+_BLOCK = 4096  # frames per block in transform(): the working set of unwrap + map stays in cache
 
 
 def paper_map(
@@ -281,9 +282,12 @@ class StyleTransfer:
         """
         self._check_fitted()
         plan = self._plan_for(motion.skeleton)
-        angles = self._aligned_angles(motion, plan)
-        out = np.array(motion.channels, order="K")
-        affine_into(angles.reshape(motion.n_frames, -1), self.matrix_, self.offset_, out, plan.columns)
+        out = np.array(motion.channels, order="F")
+        blocks = (motion.channels[start : start + _BLOCK] for start in range(0, motion.n_frames, _BLOCK))
+        start = 0
+        for _, angles in unwrap_chunks(blocks, plan.columns.ravel(), self.source_start_.ravel()):
+            affine_into(angles, self.matrix_, self.offset_, out[start : start + angles.shape[0]], plan.columns)
+            start += angles.shape[0]
         return motion.with_channels(out)
 
     def transform_chunks(self, skeleton: Skeleton, chunks: Iterable[np.ndarray]) -> Iterator[np.ndarray]:

@@ -60,7 +60,7 @@ def read_bvh(path: str | os.PathLike[str]) -> Motion:
 def parse_bvh(data: bytes, path: str | os.PathLike[str] | None = None) -> Motion:
     """Parse BVH content already in memory (``path`` only names it in errors)."""
     header = _parse_header(data, path)
-    rows = _parse_rows(data[header.data_start:], header.skeleton.n_channels, header.data_line,
+    rows = parse_motion_lines(data[header.data_start:], header.skeleton.n_channels, header.data_line,
                        path, header.frames)
     _check_frame_count(rows.shape[0], header, data.count(b"\n") + 1, path)
     rows.flags.writeable = False
@@ -141,7 +141,7 @@ def iter_bvh_frames(path: str | os.PathLike[str], chunk_frames: int = 65536,
                 cut = data.rfind(b"\n") + 1 if more else len(data)
                 chunk, carry = data[:cut], data[cut:]
                 if chunk.strip():
-                    rows = _parse_rows(chunk, n_channels, line, path, header.frames - done, done)
+                    rows = parse_motion_lines(chunk, n_channels, line, path, header.frames - done, done)
                     done += rows.shape[0]
                     yield rows
                 line += chunk.count(b"\n")
@@ -334,11 +334,22 @@ def _parse_motion_header(
     return frames, frame_time_text, match.end(), line + 1
 
 
-def _parse_rows(
-    data: bytes, n_channels: int, first_line: int, path: str | os.PathLike[str] | None, limit: int,
-    first_frame: int = 0,
+def parse_motion_lines(
+    data: bytes, n_channels: int, first_line: int = 1, path: str | os.PathLike[str] | None = None,
+    limit: int | None = None, first_frame: int = 0,
 ) -> np.ndarray:
-    """Motion rows (at most ``limit``) as float64; the fast path is one polars CSV call."""
+    """Motion lines (complete lines of ``n_channels`` numbers) as a float64 array.
+
+    The fast path is one polars CSV call; anything irregular is normalised or diagnosed.
+    ``first_line`` and ``first_frame`` number the lines and frames in error messages.
+
+    Raises
+    ------
+    BvhError
+        For a line with the wrong count, a non-numeric or non-finite value, or more than
+        ``limit`` rows.
+    """
+    limit = math.inf if limit is None else limit
     values = _read_table(data, n_channels)
     if values is None and (normalised := _normalise_whitespace(data)) is not data:
         values = _read_table(normalised, n_channels)
@@ -348,19 +359,23 @@ def _parse_rows(
 
 
 def _read_table(data: bytes, n_channels: int) -> np.ndarray | None:
-    """Rows of exactly ``n_channels`` single-space separated numbers (a trailing space is
-    allowed), or None if the data does not have that shape."""
+    """Rows of exactly ``n_channels`` single-space separated numbers (a trailing space on the
+    lines is allowed), or None if the data does not have that shape."""
     if n_channels == 0 or not data.strip():
         return None
     schema = {f"c{i}": pl.Float64 for i in range(n_channels)}
-    schema["trailing"] = pl.String
+    first_line = data[: data.find(b"\n")].rstrip(b"\r")
+    trailing = first_line.endswith(b" ")
+    if trailing:  # "1 2 3 \n": polars sees one more, empty, field
+        schema["trailing"] = pl.String
     try:
         table = pl.read_csv(data, separator=" ", has_header=False, schema=schema, quote_char=None)
     except (pl.exceptions.PolarsError, ValueError):
         return None
-    if table["trailing"].null_count() != table.height:
-        return None
-    table = table.drop("trailing")
+    if trailing:
+        if table["trailing"].null_count() != table.height:
+            return None
+        table = table.drop("trailing")
     if any(count for count in table.null_count().row(0)):
         return None
     return table.to_numpy()

@@ -1,0 +1,227 @@
+"""motionstyle speed benchmarks: every figure beside its baseline, measured in the same run.
+
+    python benchmarks/run.py            # everything (about 2 minutes, ~1 GB of temporary files)
+    python benchmarks/run.py --quick    # skip the one-hour large-file run
+
+Needs the benchmark extra (``pip install '.[bench]'``) for the pybvh comparison.
+Figures are medians of at least 5 runs on a generated CMU-layout clip (31 joints: root
+6 channels + 30 joints x 3 = 96 channels), so nothing here depends on downloaded data.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+import motionstyle as ms
+import motionstyle.batch
+from motionstyle.stream import StyleStream
+from motionstyle.transfer import affine_into, apply_affine
+
+CMU = [("Hips", None, (0, 0, 0))]
+for _s, _x in (("Left", 1), ("Right", -1)):
+    _p = _s[0]
+    CMU += [(f"{_p}HipJoint", "Hips", (0, 0, 0)), (f"{_s}UpLeg", f"{_p}HipJoint", (_x * 1.6, -1.8, 0.8)),
+            (f"{_s}Leg", f"{_s}UpLeg", (_x * 2.4, -6.6, 0)), (f"{_s}Foot", f"{_s}Leg", (_x * 2.5, -6.9, 0)),
+            (f"{_s}ToeBase", f"{_s}Foot", (0.2, -0.6, 2.2))]
+CMU += [("LowerBack", "Hips", (0, 0, 0)), ("Spine", "LowerBack", (0, 2.0, 0)), ("Spine1", "Spine", (0, 2.0, 0)),
+        ("Neck", "Spine1", (0, 1.9, 0)), ("Neck1", "Neck", (0, 1.5, 0)), ("Head", "Neck1", (0, 1.5, 0))]
+for _s, _x in (("Left", 1), ("Right", -1)):
+    _p = _s[0]
+    CMU += [(f"{_s}Shoulder", "Spine1", (0, 0, 0)), (f"{_s}Arm", f"{_s}Shoulder", (_x * 3.2, 0.8, 0)),
+            (f"{_s}ForeArm", f"{_s}Arm", (_x * 5.2, 0, 0)), (f"{_s}Hand", f"{_s}ForeArm", (_x * 3.7, 0, 0)),
+            (f"{_s}FingerBase", f"{_s}Hand", (_x * 0.6, 0, 0)), (f"{_s}HandIndex1", f"{_s}FingerBase", (_x * 0.6, 0, 0)),
+            (f"{_p}Thumb", f"{_s}Hand", (_x * 0.5, 0, 0.5))]
+
+
+def cmu_skeleton() -> ms.Skeleton:
+    names = tuple(r[0] for r in CMU)
+    parents = np.array([-1 if p is None else names.index(p) for _, p, _ in CMU])
+    rot = ("Zrotation", "Yrotation", "Xrotation")
+    channels = tuple((("Xposition", "Yposition", "Zposition") + rot) if p is None else rot for _, p, _ in CMU)
+    kids = {p for _, p, _ in CMU}
+    ends = tuple(None if n in kids else np.array([0.0, 1.0, 0.0]) for n in names)
+    return ms.Skeleton(names, parents, np.array([o for *_, o in CMU], float), channels, ends)
+
+
+def cmu_motion(n_frames: int, seed: int = 0, scale: float = 20.0) -> ms.Motion:
+    """Smooth random motion with CMU-like values (4 decimals, as exported by common tools)."""
+    skel = cmu_skeleton()
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_frames)[:, None] / 120.0
+    freq = rng.uniform(0.3, 2.0, skel.n_channels)
+    phase = rng.uniform(0, 6.3, skel.n_channels)
+    values = scale * np.sin(2 * np.pi * freq * t + phase) + rng.normal(0, 40, skel.n_channels)
+    values[:, :3] = np.hstack([10 * np.sin(t), 17 + np.sin(3 * t), 50 * t])
+    return ms.Motion(skel, np.round(values, 4), 1 / 120, "0.008333")
+
+
+def median_time(fn, repeat: int = 7) -> float:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+ROWS: list[tuple[str, str, str, str, str]] = []
+
+
+def row(name: str, ours: str, baseline: str, ratio: str, target: str) -> None:
+    ROWS.append((name, ours, baseline, ratio, target))
+    print(f"  {name:<38} {ours:>16} {baseline:>26} {ratio:>8}  {target}", flush=True)
+
+
+def bench_kernel() -> None:
+    print("transfer kernel (31 joints, 96 channels, float64, 200,000 frames)")
+    source, reference = cmu_motion(200_000, seed=1), cmu_motion(2_000, seed=2, scale=30)
+    transfer = ms.StyleTransfer().fit(source, reference)
+    n = source.n_frames
+    copy = median_time(lambda: source.channels.copy(order="K"))
+    cols = transfer._plan_for(source.skeleton).columns
+    angles = np.asfortranarray(source.channels[:, cols.ravel()])
+    out = np.array(source.channels, order="K")
+    kernel = median_time(lambda: affine_into(angles, transfer.matrix_, transfer.offset_, out, cols))
+    full = median_time(lambda: transfer.transform(source))
+    x3 = angles.reshape(n, -1, 3)
+    einsum = median_time(lambda: np.einsum("jab,fjb->fja", transfer.matrix_, x3) + transfer.offset_, repeat=5)
+    row("memory copy of the channel array", f"{n / copy / 1e6:.2f} M frames/s", "", "", "(reference)")
+    row("map kernel (affine_into)", f"{n / kernel / 1e6:.2f} M frames/s", f"copy {n / copy / 1e6:.2f} M/s",
+        f"{copy / kernel:.2f}x", ">= 1 M frames/s, ~1/4 of a copy")
+    row("einsum of the same map", f"{n / einsum / 1e6:.2f} M frames/s", "", f"{einsum / kernel:.1f}x slower", "")
+    row("full transform (unwrap+map+copy)", f"{n / full / 1e6:.2f} M frames/s", "", "", "")
+
+
+def bench_io(tmp: Path) -> None:
+    print("BVH read/write (10,000 frames, 31 joints) vs pybvh 0.9.0")
+    motion = cmu_motion(10_000, seed=3)
+    path = tmp / "io.bvh"
+    ms.write_bvh(motion, path)
+    size = path.stat().st_size / 1e6
+    ours_read = median_time(lambda: ms.read_bvh(path))
+    ours_write = median_time(lambda: ms.write_bvh(motion, tmp / "w.bvh", overwrite=True))
+    again = ms.read_bvh(tmp / "w.bvh")
+    assert np.array_equal(again.channels, motion.channels), "round trip must be exact"
+    try:
+        import pybvh
+    except ImportError:
+        row("read", f"{size / ours_read:.0f} MB/s", "pybvh not installed", "", ">= 1.5x pybvh")
+        row("write", f"{size / ours_write:.0f} MB/s", "pybvh not installed", "", ">= 2x pybvh")
+        return
+    theirs = pybvh.read_bvh_file(path)
+    their_read = median_time(lambda: pybvh.read_bvh_file(path))
+    their_write = median_time(lambda: pybvh.write_bvh_file(theirs, tmp / "p.bvh", overwrite=True))
+    row("read", f"{size / ours_read:.0f} MB/s", f"pybvh {size / their_read:.0f} MB/s",
+        f"{their_read / ours_read:.2f}x", ">= 1.5x pybvh")
+    row("write (exact round trip)", f"{size / ours_write:.0f} MB/s", f"pybvh {size / their_write:.0f} MB/s",
+        f"{their_write / ours_write:.2f}x", ">= 2x pybvh")
+
+
+def bench_stream(tmp: Path) -> None:
+    print("live stream (31 joints)")
+    source, reference = cmu_motion(2_000, seed=4), cmu_motion(2_000, seed=5, scale=30)
+    transfer = ms.StyleTransfer().fit(source, reference)
+    stream = StyleStream(transfer, source.skeleton)
+    out = np.empty(source.skeleton.n_channels)
+    frames = source.channels.copy()
+    latencies = np.empty(20_000)
+    clock = time.perf_counter_ns
+    for i in range(latencies.size):
+        frame = frames[i % 2_000]
+        start = clock()
+        stream.process(frame, out)
+        latencies[i] = clock() - start
+    p50, p99, p999 = np.percentile(latencies, [50, 99, 99.9]) / 1e3
+    copy = np.percentile([_time_ns(lambda: frames[0].copy()) for _ in range(2000)], 50) / 1e3
+    row("per-frame latency p50 / p99", f"{p50:.1f} / {p99:.1f} us", f"frame copy {copy:.2f} us", "", "p99 <= 20 us")
+    row("per-frame latency p99.9", f"{p999:.1f} us", "", "", "")
+    skel_path, ref_path = tmp / "skel.bvh", tmp / "ref.bvh"
+    ms.write_bvh(source, skel_path, overwrite=True)
+    ms.write_bvh(reference, ref_path, overwrite=True)
+    lines = b"".join(b" ".join(repr(v).encode() for v in r) + b"\n" for r in cmu_motion(50_000, seed=6).channels.tolist())
+    cmd = [sys.executable, "-m", "motionstyle", "stream", "--style", str(ref_path), "--skeleton", str(skel_path)]
+    start = time.perf_counter()
+    proc = subprocess.run(cmd, input=lines, capture_output=True, check=True)
+    elapsed = time.perf_counter() - start
+    cat = time.perf_counter()
+    subprocess.run(["cat"], input=lines, capture_output=True, check=True)
+    cat = time.perf_counter() - cat
+    assert proc.stdout.count(b"\n") == 50_000
+    row("pipe throughput (flush per frame)", f"{50_000 / elapsed:,.0f} frames/s", f"cat {50_000 / cat:,.0f} frames/s",
+        "", ">= 10,000 frames/s")
+
+
+def _time_ns(fn) -> int:
+    start = time.perf_counter_ns()
+    fn()
+    return time.perf_counter_ns() - start
+
+
+def bench_batch(tmp: Path) -> None:
+    print("batch (24 files of 20,000 frames)")
+    folder = tmp / "batch_in"
+    folder.mkdir()
+    for i in range(24):
+        ms.write_bvh(cmu_motion(20_000, seed=10 + i), folder / f"take_{i:02d}.bvh")
+    reference = cmu_motion(2_000, seed=9, scale=30)
+    rates = {}
+    for workers in (1, 2):
+        start = time.perf_counter()
+        report = ms.batch.run_batch(folder, reference, tmp / f"batch_out_{workers}", workers=workers)
+        rates[workers] = len(report.done) / (time.perf_counter() - start)
+    row("files/s, 1 worker vs 2", f"{rates[2]:.1f} files/s (2)", f"{rates[1]:.1f} files/s (1)",
+        f"{rates[2] / rates[1]:.2f}x", "2 cores: up to 2x")
+
+
+def bench_large(tmp: Path) -> None:
+    print("large file: one hour at 120 fps (432,000 frames x 96 channels)")
+    n = 432_000
+    path = tmp / "hour.bvh"
+    chunks = (cmu_motion(43_200, seed=20 + k).channels for k in range(10))
+    ms.io.write_bvh_chunks(cmu_motion(1), n, chunks, path)
+    ref_path = tmp / "hour_ref.bvh"
+    ms.write_bvh(cmu_motion(5_000, seed=30, scale=30), ref_path)
+    array_mb = n * 96 * 8 / 1e6
+    # VmHWM (peak RSS of this process image); ru_maxrss would include the parent's RSS at fork
+    peak = "print(next(l.split()[1] for l in open('/proc/self/status') if l.startswith('VmHWM')))"
+    script = f"import sys; from motionstyle.cli import main; rc = main(sys.argv[1:]); {peak}; sys.exit(rc)"
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-c", script, "transfer", str(path), "--style", str(ref_path),
+                           "-o", str(tmp / "hour_out.bvh")], capture_output=True, text=True, check=True)
+    elapsed = time.perf_counter() - start
+    peak_mb = int(proc.stdout.split()[-1]) / 1e3
+    base = subprocess.run([sys.executable, "-c", f"import motionstyle.cli; {peak}"],
+                          capture_output=True, text=True, check=True)
+    base_mb = int(base.stdout.split()[-1]) / 1e3
+    row("peak memory, end to end", f"{peak_mb:.0f} MB", f"array {array_mb:.0f} MB", f"{peak_mb / array_mb:.2f}x",
+        "<= 3x the array")
+    row("  of which importing motionstyle", f"{base_mb:.0f} MB", "", "", "")
+    row("time, end to end", f"{elapsed:.1f} s", f"{path.stat().st_size / 1e6:.0f} MB file", "", "")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="skip the large-file run")
+    args = parser.parse_args()
+    print(f"motionstyle {ms.__version__}, numpy {np.__version__}, {os.cpu_count()} cores")
+    print(f"  {'figure':<38} {'motionstyle':>16} {'baseline (same run)':>26} {'ratio':>8}  target")
+    with tempfile.TemporaryDirectory() as tmp:
+        bench_kernel()
+        bench_io(Path(tmp))
+        bench_stream(Path(tmp))
+        bench_batch(Path(tmp))
+        if not args.quick:
+            bench_large(Path(tmp))
+
+
+if __name__ == "__main__":
+    main()
