@@ -10,7 +10,7 @@ import pytest
 import motionstyle as ms
 from motionstyle.groups import BodyGroups
 from motionstyle.rotations import unwrap_deg
-from motionstyle.transfer import paper_map
+from motionstyle.maps import paper_map
 from conftest import STYLES, bandai
 from make_fixtures import ORDERS, chain_skeleton, random_motion, wrap_deg
 

@@ -18,7 +18,8 @@ from .groups import GROUP_NAMES, BodyGroups
 from .io import check_output_path, read_bvh
 from .pipeline import transfer_file
 from .progress import progress_bar
-from .transfer import METHODS, StyleTransfer
+from .maps import MAPS
+from .transfer import StyleTransfer
 
 EXIT_OK, EXIT_BUG, EXIT_USER, EXIT_INTERRUPT = 0, 1, 2, 130
 
@@ -111,7 +112,7 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
     p.add_argument("--include-root", action="store_true",
                    help="also restyle the root's rotation (this moves the heading too)")
-    p.add_argument("--method", default="paper", choices=METHODS, help="transfer map (default: paper)")
+    p.add_argument("--method", default="paper", choices=list(MAPS), help="transfer map (default: paper)")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -100,3 +100,127 @@ def gimbal_lock_fraction(angles_deg: np.ndarray, margin_deg: float = 10.0) -> np
     statistics become unreliable. ``angles_deg`` has shape (n_frames, n_joints, 3)."""
     middle = np.abs((angles_deg[..., 1] + 180.0) % 360.0 - 180.0)
     return (np.abs(middle - 90.0) < margin_deg).mean(axis=0)
+
+
+# ---------------------------------------------------------------------------- rotations
+def euler_to_quat(angles_deg: np.ndarray, orders: tuple[str, ...]) -> np.ndarray:
+    """Quaternions (x, y, z, w) of per-joint Euler angles: (n_frames, n_joints, 3) -> (n_frames, n_joints, 4)."""
+    n_frames, n_joints, _ = angles_deg.shape
+    out = np.empty((n_frames, n_joints, 4))
+    for order, joints in _by_order(orders):
+        rot = Rotation.from_euler(order, angles_deg[:, joints].reshape(-1, 3), degrees=True)
+        out[:, joints] = rot.as_quat().reshape(n_frames, len(joints), 4)
+    return out
+
+
+def quat_to_euler_near(quats: np.ndarray, orders: tuple[str, ...], near_deg: np.ndarray) -> np.ndarray:
+    """Euler angles of the rotations, each frame written as the one of its equivalent triples
+    (a, b, c) or (a+180°, 180°−b, c+180°), plus whole turns, that lies closest to ``near_deg``.
+
+    Writing output near the input's own angles keeps curves continuous and in the file's
+    representation (no 360° jumps, no gimbal-lock swaps).
+    """
+    n_frames, n_joints, _ = quats.shape
+    out = np.empty((n_frames, n_joints, 3))
+    for order, joints in _by_order(orders):
+        rot = Rotation.from_quat(quats[:, joints].reshape(-1, 4))
+        canonical = rot.as_euler(order, degrees=True).reshape(n_frames, len(joints), 3)
+        alternative = canonical * [1.0, -1.0, 1.0] + [180.0, 180.0, 180.0]
+        near = near_deg[:, joints]
+        best = None
+        for candidate in (canonical, alternative):
+            shifted = candidate + 360.0 * np.round((near - candidate) / 360.0)
+            distance = np.sum((shifted - near) ** 2, axis=-1)
+            if best is None:
+                best, best_distance = shifted, distance
+            else:
+                closer = distance < best_distance
+                best = np.where(closer[..., None], shifted, best)
+        out[:, joints] = best
+    return out
+
+
+def mean_rotation(quats: np.ndarray) -> np.ndarray:
+    """Chordal L2 mean rotation of each joint (Markley et al. 2007): the principal eigenvector
+    of Σ q qᵀ, which ignores the sign of each quaternion. (n_frames, n_joints, 4) -> (n_joints, 4)."""
+    scatter = np.einsum("fja,fjb->jab", quats, quats)
+    _, vectors = np.linalg.eigh(scatter)
+    mean = vectors[:, :, -1]
+    return mean * np.where(mean[:, 3:] < 0, -1.0, 1.0)
+
+
+def log_map_deg(anchor: np.ndarray, quats: np.ndarray) -> np.ndarray:
+    """Rotation vectors (degrees) of ``anchor⁻¹ · q``: each rotation relative to the joint's
+    anchor, in the anchor's frame. anchor (n_joints, 4), quats (n_frames, n_joints, 4)."""
+    n_frames, n_joints, _ = quats.shape
+    base = Rotation.from_quat(np.broadcast_to(anchor, quats.shape).reshape(-1, 4))
+    rel = base.inv() * Rotation.from_quat(quats.reshape(-1, 4))
+    return rel.as_rotvec(degrees=True).reshape(n_frames, n_joints, 3)
+
+
+def exp_map_deg(anchor: np.ndarray, rotvec_deg: np.ndarray) -> np.ndarray:
+    """Inverse of :func:`log_map_deg`: quaternions ``anchor · exp(v)``."""
+    n_frames, n_joints, _ = rotvec_deg.shape
+    base = Rotation.from_quat(np.broadcast_to(anchor, (n_frames, n_joints, 4)).reshape(-1, 4))
+    rot = base * Rotation.from_rotvec(rotvec_deg.reshape(-1, 3), degrees=True)
+    return rot.as_quat().reshape(n_frames, n_joints, 4)
+
+
+def slerp_quat(start: np.ndarray, end: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """``start · exp(t · log(start⁻¹ · end))`` per frame and joint; ``fraction`` (n_joints,)."""
+    n_frames, n_joints, _ = start.shape
+    a = Rotation.from_quat(start.reshape(-1, 4))
+    delta = (a.inv() * Rotation.from_quat(end.reshape(-1, 4))).as_rotvec()
+    scale = np.broadcast_to(np.asarray(fraction, float), (n_frames, n_joints)).reshape(-1, 1)
+    return (a * Rotation.from_rotvec(delta * scale)).as_quat().reshape(n_frames, n_joints, 4)
+
+
+def swing_twist(quats: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split q = twist · tilt with twist about ``axis`` (the heading, applied last) and tilt
+    a rotation about an axis perpendicular to it. quats (..., 4) -> (twist, tilt), both (..., 4)."""
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    along = quats[..., :3] @ axis
+    twist = np.concatenate([along[..., None] * axis, quats[..., 3:]], axis=-1)
+    norm = np.linalg.norm(twist, axis=-1, keepdims=True)
+    twist = np.where(norm > 1e-12, twist / np.where(norm > 1e-12, norm, 1.0), [0.0, 0.0, 0.0, 1.0])
+    shape = quats.shape
+    tilt = Rotation.from_quat(twist.reshape(-1, 4)).inv() * Rotation.from_quat(quats.reshape(-1, 4))
+    return twist, tilt.as_quat().reshape(shape)
+
+
+def compose_quat(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+    """Quaternion product ``first · second`` (apply ``second``, then ``first``)."""
+    shape = np.broadcast_shapes(first.shape, second.shape)
+    a = Rotation.from_quat(np.broadcast_to(first, shape).reshape(-1, 4))
+    b = Rotation.from_quat(np.broadcast_to(second, shape).reshape(-1, 4))
+    return (a * b).as_quat().reshape(shape)
+
+
+def _by_order(orders: tuple[str, ...]) -> list[tuple[str, list[int]]]:
+    groups: dict[str, list[int]] = {}
+    for j, order in enumerate(orders):
+        groups.setdefault(order, []).append(j)
+    return list(groups.items())
+
+
+def euler_flip_frames(angles_deg: np.ndarray, orders: tuple[str, ...], threshold_deg: float = 90.0) -> np.ndarray:
+    """Frames where a joint's Euler triple jumps although its rotation barely moves: single-frame
+    180° flips and gimbal-lock swaps, which plain unwrapping cannot undo.
+
+    A step from frame i-1 to i counts when the unwrapped angles move by more than
+    ``threshold_deg`` while the rotation itself turns by less than half of that.
+
+    Returns
+    -------
+    ndarray of bool, shape (n_frames, n_joints)
+        True at frame i if the step into it is such a jump.
+    """
+    flips = np.zeros(angles_deg.shape[:2], bool)
+    if angles_deg.shape[0] < 2:
+        return flips
+    step = np.linalg.norm(np.diff(unwrap_deg(angles_deg), axis=0), axis=-1)
+    quats = euler_to_quat(angles_deg, orders)
+    dot = np.abs(np.sum(quats[1:] * quats[:-1], axis=-1))
+    turn = np.degrees(2.0 * np.arccos(np.clip(dot, 0.0, 1.0)))
+    flips[1:] = (step > threshold_deg) & (turn < threshold_deg / 2)
+    return flips

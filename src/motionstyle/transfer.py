@@ -36,27 +36,10 @@ from .groups import BodyGroups
 from .motion import Motion
 from .rotations import unwrap_chunks, unwrap_deg
 from .skeleton import Skeleton
+from .maps import MAPS
 from .stats import JointStats
 
-METHODS = ("paper",)
 _BLOCK = 4096  # frames per block in transform(): the working set of unwrap + map stays in cache
-
-
-def paper_map(
-    source: JointStats, reference: JointStats, min_variance: float = 1e-6
-) -> tuple[np.ndarray, np.ndarray]:
-    """Kilias & Mousas Eq. 2 with √λ_ref, as ``matrix (J, 3, 3)`` and ``offset (J, 3)``."""
-    lam_in, u_in = source.eigen()
-    lam_ref, u_ref = reference.eigen()
-    signs = np.where(np.einsum("jak,jak->jk", u_ref, u_in) < 0, -1.0, 1.0)
-    u_ref = u_ref * signs[:, None, :]
-    scale = np.sqrt(lam_ref / np.maximum(lam_in, min_variance))
-    matrix = (u_ref * scale[:, None, :]) @ u_in.transpose(0, 2, 1)
-    offset = reference.mean - np.einsum("jab,jb->ja", matrix, source.mean)
-    return matrix, offset
-
-
-_MAPS = {"paper": paper_map}
 
 
 def apply_affine(angles_deg: np.ndarray, matrix: np.ndarray, offset: np.ndarray) -> np.ndarray:
@@ -215,8 +198,8 @@ class StyleTransfer:
         This is what :meth:`fit` calls once it has the statistics; file pipelines that
         summarise a long clip chunk by chunk call it directly.
         """
-        if self.method not in _MAPS:
-            raise ValueError(f"unknown method {self.method!r}; choose from {', '.join(_MAPS)}")
+        if self.method not in MAPS:
+            raise ValueError(f"unknown method {self.method!r}; choose from {', '.join(MAPS)}")
         if not self.min_variance > 0:
             raise ValueError("min_variance must be positive")
         if source_stats.names != reference_stats.names:
@@ -232,7 +215,7 @@ class StyleTransfer:
             _warn(f"near gimbal lock (middle angle close to ±90°), their Euler statistics are"
                   f" unreliable {_quote(np.array(source_stats.names)[locked])}")
         self._warn_degenerate()
-        self.matrix_, self.offset_ = _MAPS[self.method](source_stats, reference_stats, self.min_variance)
+        self.matrix_, self.offset_ = MAPS[self.method](source_stats, reference_stats, self.min_variance)
         self.joints_ = source_stats.names
         self.rotation_orders_ = source_stats.orders
         self.source_start_ = source_stats.first

@@ -1,0 +1,97 @@
+"""Forward kinematics with BVH semantics: world positions of joints and End Sites.
+
+Each joint's local rotation is its Euler channels read with SciPy's upper-case (intrinsic)
+sequence equal to the channel order; its local translation is its position channels when it
+has them (they replace the OFFSET, as MotionBuilder-style files that write positions on every
+joint expect), else its OFFSET. World rotation and position follow parent first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .groups import BodyGroups
+from .motion import Motion
+
+
+@dataclass(frozen=True, eq=False)
+class Pose:
+    """World positions of every joint and End Site over a clip.
+
+    Attributes
+    ----------
+    positions : ndarray of shape (n_frames, n_points, 3)
+        Joints first (file order), then End Sites, in file units.
+    parents : ndarray of shape (n_points,)
+        Parent point of each point (-1 for roots): the bones are (parent, point) pairs.
+    names : tuple of str
+        Joint names, End Sites named ``"<joint>_end"``.
+    rotations : ndarray of shape (n_frames, n_joints, 4)
+        World rotation of each joint as quaternions (x, y, z, w).
+    """
+
+    positions: np.ndarray
+    parents: np.ndarray
+    names: tuple[str, ...]
+    rotations: np.ndarray
+
+
+def forward_kinematics(motion: Motion) -> Pose:
+    """World positions and rotations of ``motion``'s joints and End Sites for every frame."""
+    skel = motion.skeleton
+    n_frames, n_joints = motion.n_frames, skel.n_joints
+    ends = [j for j in range(n_joints) if skel.end_sites[j] is not None]
+    positions = np.zeros((n_frames, n_joints + len(ends), 3))
+    world = [None] * n_joints
+    quats = np.zeros((n_frames, n_joints, 4))
+    for j in range(n_joints):
+        order = skel.rotation_order(j)
+        if order:
+            local = Rotation.from_euler(order, motion.channels[:, skel.rotation_index[j]], degrees=True)
+        else:
+            local = Rotation.identity(n_frames)
+        translation = _translation(motion, j)
+        parent = skel.parents[j]
+        if parent < 0:
+            world[j] = local
+            positions[:, j] = translation
+        else:
+            world[j] = world[parent] * local
+            positions[:, j] = positions[:, parent] + world[parent].apply(translation)
+        quats[:, j] = world[j].as_quat()
+    for k, j in enumerate(ends):
+        positions[:, n_joints + k] = positions[:, j] + world[j].apply(skel.end_sites[j])
+    parents = np.concatenate([skel.parents, np.array(ends, dtype=np.intp)])
+    names = skel.names + tuple(f"{skel.names[j]}_end" for j in ends)
+    return Pose(positions, parents, names, quats)
+
+
+def _translation(motion: Motion, j: int) -> np.ndarray:
+    skel = motion.skeleton
+    axes = skel.position_axes(j)
+    if len(axes) != 3:
+        return np.tile(skel.offsets[j], (motion.n_frames, 1))
+    columns = skel.channel_starts[j] + np.array(
+        [i for i, c in enumerate(skel.channels[j]) if c.lower().endswith("position")]
+    )
+    order = np.argsort([ord(a) for a in axes])  # columns as X, Y, Z
+    return motion.channels[:, columns[order]]
+
+
+def up_axis(motion: Motion) -> np.ndarray:
+    """The world up direction, a signed unit axis such as ``[0, 1, 0]``, found from the data:
+    the mean direction from the feet (leg groups' lowest points) to the head (head group),
+    snapped to the nearest axis. Falls back to +Y for a skeleton without legs or head."""
+    groups = BodyGroups.from_skeleton(motion.skeleton).groups
+    head, legs = list(groups["head"]), list(groups["lower-body"])
+    if not head or not legs:
+        return np.array([0.0, 1.0, 0.0])
+    pose = forward_kinematics(motion)
+    direction = (pose.positions[:, head].mean(axis=1) - pose.positions[:, legs].mean(axis=1)).mean(axis=0)
+    axis = int(np.argmax(np.abs(direction)))
+    up = np.zeros(3)
+    up[axis] = np.sign(direction[axis]) or 1.0
+    return up
