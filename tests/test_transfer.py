@@ -110,9 +110,9 @@ def test_partial_body_named_joints_only(neutral_walk):
     assert np.array_equal(styled.channels[:, keep], neutral_walk.channels[:, keep])
 
 
-def test_include_root_transfers_hips_rotation_but_never_position(neutral_walk):
+def test_root_full_transfers_hips_rotation_but_never_position(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    transfer = fit_quietly(ms.StyleTransfer(include_root=True), neutral_walk, reference)
+    transfer = fit_quietly(ms.StyleTransfer(root="full"), neutral_walk, reference)
     styled = transfer.transform(neutral_walk)
     assert "Hips" in transfer.joints_
     skel = neutral_walk.skeleton

@@ -6,6 +6,7 @@ from .errors import (
     MotionStyleWarning,
     NotFittedError,
     OutputError,
+    SettingsError,
     SkeletonError,
     StatisticsError,
 )
@@ -33,6 +34,7 @@ __all__ = [
     "MotionStyleWarning",
     "NotFittedError",
     "OutputError",
+    "SettingsError",
     "Skeleton",
     "SkeletonError",
     "StatisticsError",

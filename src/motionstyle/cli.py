@@ -19,7 +19,8 @@ from .io import check_output_path, read_bvh
 from .pipeline import transfer_file
 from .progress import progress_bar
 from .maps import MAPS
-from .transfer import StyleTransfer
+from .stats import SPACES
+from .transfer import DEFAULT_METHOD, DEFAULT_SPACE, ROOT_MODES, StyleTransfer
 
 EXIT_OK, EXIT_BUG, EXIT_USER, EXIT_INTERRUPT = 0, 1, 2, 130
 
@@ -110,9 +111,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
-    p.add_argument("--include-root", action="store_true",
-                   help="also restyle the root's rotation (this moves the heading too)")
-    p.add_argument("--method", default="paper", choices=list(MAPS), help="transfer map (default: paper)")
+    p.add_argument("--method", default=DEFAULT_METHOD, choices=list(MAPS),
+                   help=f"map between the distributions: paper = Kilias & Mousas Eq. 2, mk = minimum-"
+                   f"displacement Monge-Kantorovich map, diagonal = per-channel mean/std (default: {DEFAULT_METHOD})")
+    p.add_argument("--space", default=DEFAULT_SPACE, choices=list(SPACES),
+                   help=f"statistics on the file's Euler angles (euler, as the paper) or on rotation "
+                   f"vectors about each joint's mean rotation (rotvec; order- and gimbal-lock-free) "
+                   f"(default: {DEFAULT_SPACE})")
+    p.add_argument("--strength", default="1", metavar="S",
+                   help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
+    p.add_argument("--root", default="keep", choices=list(ROOT_MODES),
+                   help="root rotation: keep it, transfer only the pelvis tilt (keeps the heading and "
+                   "trajectory), or transfer it in full (default: keep)")
+    p.add_argument("--include-root", dest="root", action="store_const", const="full",
+                   help="same as --root full: also restyle the root's rotation (this moves the heading too)")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -187,7 +199,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
 
 
 def _transfer_from(args: argparse.Namespace) -> StyleTransfer:
-    return StyleTransfer(joints=args.joints, include_root=args.include_root, method=args.method)
+    return StyleTransfer(joints=args.joints, method=args.method, space=args.space,
+                         strength=args.strength, root=args.root)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:

@@ -52,6 +52,10 @@ class BvhError(MotionStyleError, ValueError):
         return f"{':'.join(where)}: {self.reason}"
 
 
+class SettingsError(MotionStyleError, ValueError):
+    """An invalid setting: unknown method, space or root mode, strength out of range."""
+
+
 class SkeletonError(MotionStyleError, ValueError):
     """Unknown joint or group, no joint in common, mismatched skeletons."""
 

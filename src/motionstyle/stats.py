@@ -6,13 +6,22 @@ alike, so a linear map fitted on them reproduces the reference covariance exactl
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from .errors import StatisticsError
 from .motion import Motion
-from .rotations import gimbal_lock_fraction, reorder_euler_deg, unwrap_deg
+from .rotations import (
+    euler_to_quat,
+    gimbal_lock_fraction,
+    log_map_deg,
+    mean_rotation,
+    reorder_euler_deg,
+    unwrap_deg,
+)
+
+SPACES = ("euler", "rotvec")
 
 
 @dataclass(frozen=True, eq=False)
@@ -35,6 +44,11 @@ class JointStats:
         The first sample (unwrapped): the 360° branch the statistics live on.
     gimbal_fraction : ndarray of shape (n_joints,)
         Fraction of frames whose middle angle is within 10° of ±90° (gimbal lock).
+    space : {"euler", "rotvec"}
+        What the samples are: the file's Euler angles (unwrapped), or rotation vectors
+        (degrees) of each rotation relative to ``anchor``.
+    anchor : ndarray of shape (n_joints, 4) or None
+        ``rotvec`` only: each joint's mean rotation (chordal mean quaternion, x y z w).
     """
 
     names: tuple[str, ...]
@@ -44,6 +58,8 @@ class JointStats:
     n_frames: int
     first: np.ndarray
     gimbal_fraction: np.ndarray
+    space: str = "euler"
+    anchor: np.ndarray | None = None
 
     @classmethod
     def from_angles(cls, angles_deg: np.ndarray, names: tuple[str, ...], orders: tuple[str, ...]) -> "JointStats":
@@ -69,37 +85,75 @@ class JointStats:
 
     @classmethod
     def from_motion(cls, motion: Motion, names: tuple[str, ...] | list[str],
-                    orders: tuple[str, ...] | None = None) -> "JointStats":
-        """Statistics of the named joints of ``motion``, unwrapped along time.
+                    orders: tuple[str, ...] | None = None, space: str = "euler") -> "JointStats":
+        """Statistics of the named joints of ``motion`` (see :meth:`from_motions`)."""
+        return cls.from_motions([motion], names, orders, space)
 
-        ``orders`` re-expresses each joint's rotations in another Euler order first (default:
-        the motion's own orders).
+    @classmethod
+    def from_motions(cls, motions: list[Motion], names: tuple[str, ...] | list[str],
+                     orders: tuple[str, ...] | None = None, space: str = "euler") -> "JointStats":
+        """Pooled statistics of the named joints over one or more clips.
+
+        Parameters
+        ----------
+        motions : list of Motion
+            Clips with these joints (matched by name).
+        orders : tuple of str, optional
+            Rotation order to express each joint's angles in (default: the first clip's).
+        space : {"euler", "rotvec"}
+            ``euler``: angles unwrapped along time per clip, later clips moved by whole turns
+            onto the first clip's branch. ``rotvec``: rotation vectors relative to the
+            joint's chordal mean rotation over all clips (order-independent).
         """
-        skel = motion.skeleton
-        joints = [skel.index(n) for n in names]
-        own = tuple(skel.rotation_order(j) for j in joints)
-        if any(not o for o in own):
-            raise StatisticsError("a requested joint has no rotation channels")
-        orders = own if orders is None else tuple(orders)
-        angles = motion.channels[:, skel.rotation_index[joints]]
-        for k, (have, want) in enumerate(zip(own, orders)):
-            if have != want:
-                angles[:, k] = reorder_euler_deg(angles[:, k], have, want)
-        flat = unwrap_deg(angles.reshape(motion.n_frames, -1))
-        return cls.from_angles(flat.reshape(motion.n_frames, -1, 3), tuple(names), orders)
+        if space not in SPACES:
+            raise StatisticsError(f"unknown space {space!r}; choose from {', '.join(SPACES)}")
+        names = tuple(names)
+        raw = []
+        for motion in motions:
+            skel = motion.skeleton
+            joints = [skel.index(n) for n in names]
+            own = tuple(skel.rotation_order(j) for j in joints)
+            if any(not o for o in own):
+                raise StatisticsError("a requested joint has no rotation channels")
+            orders = own if orders is None else tuple(orders)
+            angles = motion.channels[:, skel.rotation_index[joints]]
+            for k, (have, want) in enumerate(zip(own, orders)):
+                if have != want:
+                    angles[:, k] = reorder_euler_deg(angles[:, k], have, want)
+            raw.append(angles)
+        if space == "rotvec":
+            quats = [euler_to_quat(a, orders) for a in raw]
+            anchor = mean_rotation(np.concatenate(quats))
+            samples = [log_map_deg(anchor, q) for q in quats]
+        else:
+            anchor = None
+            samples = []
+            for angles in raw:
+                flat = unwrap_deg(angles.reshape(angles.shape[0], -1)).reshape(angles.shape)
+                if samples:
+                    flat = flat - 360.0 * np.round((flat.mean(axis=0) - samples[0].mean(axis=0)) / 360.0)
+                samples.append(flat)
+        stats = None
+        for angles, sample in zip(raw, samples):
+            part = cls.from_angles(sample, names, orders)
+            part = replace(part, space=space, anchor=anchor, gimbal_fraction=gimbal_lock_fraction(angles))
+            stats = part if stats is None else stats.combine(part)
+        return stats
 
     def combine(self, later: "JointStats") -> "JointStats":
         """Statistics of this clip followed by ``later`` (Chan et al.'s pairwise update), so
         long clips can be summarised chunk by chunk and several clips pooled."""
-        if later.names != self.names or later.orders != self.orders:
-            raise StatisticsError("cannot combine statistics of different joints or rotation orders")
+        if later.names != self.names or later.orders != self.orders or later.space != self.space:
+            raise StatisticsError("cannot combine statistics of different joints, orders or spaces")
+        if self.anchor is not None and not np.array_equal(self.anchor, later.anchor):
+            raise StatisticsError("cannot combine rotation-vector statistics about different anchors")
         n_a, n_b = self.n_frames, later.n_frames
         n = n_a + n_b
         delta = later.mean - self.mean
         mean = self.mean + delta * (n_b / n)
         cov = (self.cov * n_a + later.cov * n_b) / n + np.einsum("ja,jb->jab", delta, delta) * (n_a * n_b / n**2)
         gimbal = (self.gimbal_fraction * n_a + later.gimbal_fraction * n_b) / n
-        return JointStats(self.names, self.orders, mean, cov, n, self.first, gimbal)
+        return replace(self, mean=mean, cov=cov, n_frames=n, gimbal_fraction=gimbal)
 
     def eigen(self) -> tuple[np.ndarray, np.ndarray]:
         """Eigenvalues (descending, clipped at 0) and eigenvectors (columns) of each covariance.
@@ -116,8 +170,10 @@ class JointStats:
     def subset(self, names: list[str] | tuple[str, ...]) -> "JointStats":
         """The statistics of the named joints only, in that order."""
         rows = [self.names.index(n) for n in names]
-        return JointStats(tuple(names), tuple(self.orders[r] for r in rows), self.mean[rows],
-                          self.cov[rows], self.n_frames, self.first[rows], self.gimbal_fraction[rows])
+        return replace(self, names=tuple(names), orders=tuple(self.orders[r] for r in rows),
+                       mean=self.mean[rows], cov=self.cov[rows], first=self.first[rows],
+                       gimbal_fraction=self.gimbal_fraction[rows],
+                       anchor=None if self.anchor is None else self.anchor[rows])
 
 
 def sqrtm_psd(cov: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ from typing import BinaryIO
 
 import numpy as np
 
-from .errors import MotionStyleError, MotionStyleWarning, NotFittedError
+from .errors import MotionStyleError, MotionStyleWarning, NotFittedError, SettingsError
 from .io.bvh import parse_motion_lines, write_frames
 from .rotations import first_turns
 from .skeleton import Skeleton
@@ -112,6 +112,7 @@ class StyleStream:
     def __init__(self, transfer: StyleTransfer, skeleton: Skeleton) -> None:
         if not hasattr(transfer, "matrix_"):
             raise NotFittedError("StyleStream needs a fitted StyleTransfer")
+        _check_streamable(transfer)
         self.transfer = transfer
         self.skeleton = skeleton
         self._kernel = _FrameKernel(skeleton, transfer.joints_)
@@ -166,6 +167,7 @@ class OnlineStyleStream:
         if warmup < 2 or refit_every < 1:
             raise MotionStyleError("warmup must be at least 2 frames and refit_every at least 1")
         self.transfer = transfer or StyleTransfer()
+        _check_streamable(self.transfer)
         names = [n for n in self.transfer.select_joints(skeleton) if n in reference.names]
         if not names:
             raise MotionStyleError("the stream and the reference have no selected joint in common")
@@ -223,6 +225,13 @@ class OnlineStyleStream:
         self._mean += delta / self._weight
         self._m2 *= self.forgetting
         self._m2 += delta[:, :, None] * (u - self._mean)[:, None, :]
+
+
+def _check_streamable(transfer: StyleTransfer) -> None:
+    partial = np.any(getattr(transfer, "strength_", np.ones(1)) < 1) or transfer.strength not in (1, 1.0, "1")
+    if transfer.space != "euler" or transfer.root == "tilt" or partial:
+        raise SettingsError("live streaming applies space='euler' maps at full strength with root "
+                            "'keep' or 'full'; use transform() or `motionstyle transfer` for the others")
 
 
 # ---------------------------------------------------------------------------- line protocol

@@ -31,14 +31,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import NotFittedError, SkeletonError, StatisticsError, MotionStyleWarning
+from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
 from .groups import BodyGroups
 from .motion import Motion
-from .rotations import unwrap_chunks, unwrap_deg
+from .fk import up_axis
+from .rotations import (
+    compose_quat,
+    euler_to_quat,
+    exp_map_deg,
+    log_map_deg,
+    mean_rotation,
+    quat_to_euler_near,
+    slerp_quat,
+    swing_twist,
+    unwrap_chunks,
+    unwrap_deg,
+)
 from .skeleton import Skeleton
 from .maps import MAPS
-from .stats import JointStats
+from .model import StyleModel
+from .stats import SPACES, JointStats
 
+ROOT_MODES = ("keep", "tilt", "full")
+DEFAULT_METHOD, DEFAULT_SPACE = "paper", "euler"
 _BLOCK = 4096  # frames per block in transform(): the working set of unwrap + map stays in cache
 
 
@@ -93,28 +108,46 @@ class StyleTransfer:
         Joint names and/or groups (``upper-body``, ``lower-body``, ``spine``, ``head``,
         ``left-arm``, ``right-arm``, ``left-leg``, ``right-leg``, ``all``), comma separated.
         Every channel of a joint not selected is returned exactly as read.
-    include_root : bool, default False
-        Also transfer the root chain's rotation (``joint_Root``/``Hips``...). Root positions
-        are never changed.
-    method : {"paper"}, default "paper"
-        The map: ``paper`` is Kilias & Mousas Eq. 2.
+    method : {"paper", "mk", "diagonal"}, default "paper"
+        The map between the Gaussians (see :mod:`motionstyle.maps`): ``paper`` is Kilias &
+        Mousas Eq. 2, ``mk`` the minimum-displacement Monge–Kantorovich map, ``diagonal``
+        per-channel mean/std matching.
+    space : {"euler", "rotvec"}, default "euler"
+        Samples the statistics are taken on: ``euler`` the file's own channels (unwrapped),
+        as in the paper; ``rotvec`` each rotation relative to the joint's mean rotation as a
+        rotation vector, which does not depend on the rotation order or gimbal lock.
+    strength : float, str or dict, default 1.0
+        How far to go from the input (0) to the full transfer (1), blended on the rotation
+        (slerp). Per group or joint as ``"upper-body=1,lower-body=0.4"`` or a dict; joints not
+        named get 1.
+    root : {"keep", "tilt", "full"}, default "keep"
+        The root chain's rotation (``joint_Root``/``Hips``...): ``keep`` it; ``tilt``
+        transfers only the pelvis tilt (the swing away from the up axis), keeping the heading
+        and so the trajectory; ``full`` transfers the whole rotation, heading included.
+        Root positions are never changed.
+    up : array-like of shape (3,), optional
+        World up axis for ``root="tilt"``; found from the data when omitted.
     min_variance : float, default 1e-6
-        Floor (deg²) for the input's eigenvalues before dividing by their square root.
+        Floor (deg²) for the input's variances before dividing by their square root.
 
     Attributes
     ----------
     joints_ : tuple of str
         The joints the map was fitted for (selected, in both clips, with rotations).
     source_stats_, reference_stats_ : JointStats
-        Unwrapped statistics of the input and reference clips on ``joints_``.
+        Statistics of the input and reference clips on ``joints_`` in ``space``.
     matrix_ : ndarray of shape (n_joints, 3, 3)
     offset_ : ndarray of shape (n_joints, 3)
-        The fitted map: ``x' = matrix_[j] @ x + offset_[j]`` on unwrapped angles.
+        The fitted map ``x' = matrix_[j] @ x + offset_[j]`` on the samples.
     rotation_orders_ : tuple of str
         The input's rotation order of each fitted joint.
+    strength_ : ndarray of shape (n_joints,)
+        Strength of each fitted joint.
     source_start_ : ndarray of shape (n_joints, 3)
         The fitted input's first frame (unwrapped): a clip transformed later is moved by
         whole turns so that its first frame lies within 180° of it.
+    tilt_ : TiltTransfer or None
+        The fitted pelvis-tilt transfer when ``root="tilt"``.
 
     Examples
     --------
@@ -129,34 +162,50 @@ class StyleTransfer:
         self,
         joints: str | list[str] = "all",
         *,
-        include_root: bool = False,
-        method: str = "paper",
+        method: str = DEFAULT_METHOD,
+        space: str = DEFAULT_SPACE,
+        strength: float | str | dict = 1.0,
+        root: str = "keep",
+        up: np.ndarray | list[float] | None = None,
         min_variance: float = 1e-6,
     ) -> None:
         self.joints = joints
-        self.include_root = include_root
         self.method = method
+        self.space = space
+        self.strength = strength
+        self.root = root
+        self.up = up
         self.min_variance = min_variance
 
     def get_params(self) -> dict:
         """The settings as keyword arguments of ``StyleTransfer(**params)``."""
-        return {"joints": self.joints, "include_root": self.include_root, "method": self.method,
+        return {"joints": self.joints, "method": self.method, "space": self.space,
+                "strength": self.strength, "root": self.root, "up": self.up,
                 "min_variance": self.min_variance}
 
     def __repr__(self) -> str:
-        return (f"StyleTransfer(joints={self.joints!r}, include_root={self.include_root}, "
-                f"method={self.method!r}, min_variance={self.min_variance})")
+        return f"StyleTransfer({', '.join(f'{k}={v!r}' for k, v in self.get_params().items())})"
+
+    def _check_params(self) -> None:
+        if self.method not in MAPS:
+            raise SettingsError(f"unknown method {self.method!r}; choose from {', '.join(MAPS)}")
+        if self.space not in SPACES:
+            raise SettingsError(f"unknown space {self.space!r}; choose from {', '.join(SPACES)}")
+        if self.root not in ROOT_MODES:
+            raise SettingsError(f"unknown root mode {self.root!r}; choose from {', '.join(ROOT_MODES)}")
+        if not self.min_variance > 0:
+            raise SettingsError("min_variance must be positive")
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, source: Motion, reference: Motion | JointStats) -> "StyleTransfer":
+    def fit(self, source: Motion, reference: Motion | JointStats | StyleModel) -> "StyleTransfer":
         """Learn the map from ``source``'s statistics to ``reference``'s.
 
         Parameters
         ----------
         source : Motion
             The clip to restyle (its statistics are the input's).
-        reference : Motion or JointStats
-            The clip with the wanted style, or its statistics (e.g. a saved style model).
+        reference : Motion, StyleModel or JointStats
+            The clip with the wanted style, a saved style model, or statistics.
 
         Raises
         ------
@@ -165,9 +214,19 @@ class StyleTransfer:
         StatisticsError
             A clip without frames.
         """
+        self._check_params()
+        if isinstance(reference, StyleModel):
+            reference = reference.stats(self.space)
         names = self.common_joints(source.skeleton, reference)
-        source_stats = JointStats.from_motion(source, names)
-        return self.fit_stats(source_stats, reference_stats(reference, names, source_stats.orders))
+        source_stats = JointStats.from_motion(source, names, space=self.space)
+        self.fit_stats(source_stats, reference_stats(reference, names, source_stats.orders, self.space),
+                       skeleton=source.skeleton)
+        self.tilt_ = None
+        if self.root == "tilt":
+            if not isinstance(reference, Motion):
+                raise SkeletonError("root='tilt' needs a reference clip, not statistics")
+            self.tilt_ = TiltTransfer(self.method, self.up, self.min_variance).fit(source, reference)
+        return self
 
     def common_joints(self, skeleton: Skeleton, reference: Motion | JointStats) -> list[str]:
         """The selected joints of ``skeleton`` that ``reference`` also has (with rotations);
@@ -192,49 +251,54 @@ class StyleTransfer:
             raise SkeletonError("the input and the reference have no selected joint in common")
         return names
 
-    def fit_stats(self, source_stats: JointStats, reference_stats: JointStats) -> "StyleTransfer":
+    def fit_stats(self, source_stats: JointStats, reference_stats: JointStats,
+                  skeleton: Skeleton | None = None) -> "StyleTransfer":
         """Learn the map from statistics alone (both for the same joints, in the same order).
 
         This is what :meth:`fit` calls once it has the statistics; file pipelines that
-        summarise a long clip chunk by chunk call it directly.
+        summarise a long clip chunk by chunk call it directly. ``skeleton`` resolves a
+        per-group ``strength``.
         """
-        if self.method not in MAPS:
-            raise ValueError(f"unknown method {self.method!r}; choose from {', '.join(MAPS)}")
-        if not self.min_variance > 0:
-            raise ValueError("min_variance must be positive")
+        self._check_params()
         if source_stats.names != reference_stats.names:
             raise SkeletonError("source and reference statistics are for different joints")
+        if source_stats.space != self.space or reference_stats.space != self.space:
+            raise SkeletonError(f"statistics in space {reference_stats.space!r}, the transfer works in {self.space!r}")
         for name, have, want in zip(source_stats.names, reference_stats.orders, source_stats.orders):
-            if have != want:
+            if have != want and self.space == "euler":
                 raise SkeletonError(f"joint {name!r}: the reference statistics are in rotation order "
                                     f"{have}, the input is in {want}")
         self.source_stats_ = source_stats
         self.reference_stats_ = reference_stats
         locked = (source_stats.gimbal_fraction > 0.05) | (reference_stats.gimbal_fraction > 0.05)
-        if locked.any():
+        if locked.any() and self.space == "euler":
             _warn(f"near gimbal lock (middle angle close to ±90°), their Euler statistics are"
-                  f" unreliable {_quote(np.array(source_stats.names)[locked])}")
+                  f" unreliable; space='rotvec' avoids this {_quote(np.array(source_stats.names)[locked])}")
         self._warn_degenerate()
         self.matrix_, self.offset_ = MAPS[self.method](source_stats, reference_stats, self.min_variance)
         self.joints_ = source_stats.names
         self.rotation_orders_ = source_stats.orders
-        self.source_start_ = source_stats.first
+        self.source_start_ = source_stats.first if self.space == "euler" else np.zeros_like(source_stats.first)
+        self.strength_ = resolve_strength(self.strength, self.joints_, skeleton)
+        self.tilt_ = None
         return self
 
     def select_joints(self, skeleton: Skeleton) -> list[str]:
-        """Names of the joints this transfer's settings select in ``skeleton`` (root chain
-        excluded unless ``include_root``; joints without rotation channels dropped)."""
+        """Names of the joints this transfer's settings select in ``skeleton`` (the root chain
+        only with ``root="full"``; joints without rotation channels or with strength 0 dropped)."""
         skel = skeleton
         groups = BodyGroups.from_skeleton(skel)
         chosen = groups.select(self.joints)
-        if not self.include_root:
+        if self.root != "full":
             root = set(groups.groups["root"])
             items = self.joints.split(",") if isinstance(self.joints, str) else self.joints
             explicit = [n.strip() for n in items if n.strip() in skel and skel.index(n.strip()) in root]
             if explicit:
-                _warn(f"left unchanged, root joints need include_root=True {_quote(explicit)}")
+                _warn(f"left unchanged, root joints need root='full' {_quote(explicit)}")
             chosen = [j for j in chosen if j not in root]
         names = [skel.names[j] for j in chosen if skel.has_rotation(j)]
+        strength = resolve_strength(self.strength, tuple(names), skel)
+        names = [n for n, value in zip(names, strength) if value > 0]
         if not names:
             raise SkeletonError("no selected joint has rotation channels")
         return names
@@ -268,9 +332,11 @@ class StyleTransfer:
         out = np.array(motion.channels, order="F")
         blocks = (motion.channels[start : start + _BLOCK] for start in range(0, motion.n_frames, _BLOCK))
         start = 0
-        for _, angles in unwrap_chunks(blocks, plan.columns.ravel(), self.source_start_.ravel()):
-            affine_into(angles, self.matrix_, self.offset_, out[start : start + angles.shape[0]], plan.columns)
-            start += angles.shape[0]
+        for rows, near in unwrap_chunks(blocks, plan.columns.ravel(), self.source_start_.ravel()):
+            self._map_block(rows, near, out[start : start + rows.shape[0]], plan)
+            start += rows.shape[0]
+        if self.tilt_ is not None:
+            out = self.tilt_.apply(motion.skeleton, out)
         return motion.with_channels(out)
 
     def transform_chunks(self, skeleton: Skeleton, chunks: Iterable[np.ndarray]) -> Iterator[np.ndarray]:
@@ -281,16 +347,41 @@ class StyleTransfer:
         """
         self._check_fitted()
         plan = self._plan_for(skeleton)
-        for rows, angles in unwrap_chunks(chunks, plan.columns.ravel(), self.source_start_.ravel()):
-            out = np.array(rows, order="K")
-            affine_into(angles, self.matrix_, self.offset_, out, plan.columns)
+        if self.tilt_ is not None:
+            raise SkeletonError("root='tilt' needs the whole clip: use transform()")
+        for rows, near in unwrap_chunks(chunks, plan.columns.ravel(), self.source_start_.ravel()):
+            out = np.array(rows, order="F")
+            self._map_block(rows, near, out, plan)
             yield out
 
+    def _map_block(self, rows: np.ndarray, near: np.ndarray, out: np.ndarray, plan: _Plan) -> None:
+        """Write the styled angles of one block of frames into ``out`` (same shape as ``rows``).
+
+        ``near`` holds the fitted joints' input angles, unwrapped, shape (n_frames, 3·n_joints).
+        """
+        n = rows.shape[0]
+        if self.space == "euler":
+            affine_into(near, self.matrix_, self.offset_, out, plan.columns)
+        else:
+            quats = euler_to_quat(rows[:, plan.columns], self.rotation_orders_)
+            tangent = log_map_deg(self.source_stats_.anchor, quats)
+            styled = exp_map_deg(self.reference_stats_.anchor, apply_affine(tangent, self.matrix_, self.offset_))
+            out[:, plan.columns] = quat_to_euler_near(styled, self.rotation_orders_, near.reshape(n, -1, 3))
+        partial = np.flatnonzero(self.strength_ < 1.0)
+        if partial.size:
+            orders = tuple(self.rotation_orders_[k] for k in partial)
+            cols = plan.columns[partial]
+            start = euler_to_quat(rows[:, cols], orders)
+            end = euler_to_quat(out[:, cols], orders)
+            blend = slerp_quat(start, end, self.strength_[partial])
+            out[:, cols] = quat_to_euler_near(blend, orders, near.reshape(n, -1, 3)[:, partial])
+
     def joint_angles(self, motion: Motion) -> np.ndarray:
-        """The fitted joints' angles of ``motion`` as the map sees them: unwrapped along time
-        and moved by whole turns onto the branch of the fitted input, shape (n_frames, n_joints, 3)."""
+        """The fitted joints' angles of ``motion``, unwrapped along time and moved by whole
+        turns onto the branch of the fitted input, shape (n_frames, n_joints, 3)."""
         self._check_fitted()
-        return self._aligned_angles(motion, _plan(motion.skeleton, self.joints_))
+        flat = motion.channels[:, _plan(motion.skeleton, self.joints_).columns.ravel()]
+        return unwrap_deg(flat, self.source_start_.ravel()).reshape(motion.n_frames, -1, 3)
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "matrix_"):
@@ -306,20 +397,92 @@ class StyleTransfer:
                 )
         return plan
 
-    def _aligned_angles(self, motion: Motion, plan: _Plan) -> np.ndarray:
-        flat = motion.channels[:, plan.columns.ravel()]  # column-major stays column-major
-        return unwrap_deg(flat, self.source_start_.ravel()).reshape(motion.n_frames, -1, 3)
-
     def fit_transform(self, source: Motion, reference: Motion) -> Motion:
         """``fit(source, reference).transform(source)``."""
         return self.fit(source, reference).transform(source)
 
 
-def reference_stats(reference: Motion | JointStats, names: list[str], orders: tuple[str, ...]) -> JointStats:
+def resolve_strength(strength: float | str | dict, names: tuple[str, ...], skeleton: Skeleton | None) -> np.ndarray:
+    """Per-joint strength in [0, 1] from a number, ``"group=value,..."`` or a dict."""
+    if isinstance(strength, str) and "=" not in strength:
+        strength = _number(strength)
+    if isinstance(strength, (int, float)):
+        values = np.full(len(names), float(strength))
+    else:
+        items = strength.items() if isinstance(strength, dict) else (
+            item.split("=", 1) for item in strength.split(",") if item.strip())
+        values = np.ones(len(names))
+        if skeleton is None:
+            raise SettingsError("a per-group strength needs the skeleton")
+        groups = BodyGroups.from_skeleton(skeleton)
+        for spec, value in items:
+            chosen = {skeleton.names[j] for j in groups.select(spec.strip())}
+            values[[k for k, n in enumerate(names) if n in chosen]] = _number(value)
+    if np.any((values < 0) | (values > 1)) or not np.isfinite(values).all():
+        raise SettingsError(f"strength must be between 0 and 1, got {strength!r}")
+    return values
+
+
+def _number(text) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        raise SettingsError(f"strength must be a number between 0 and 1, got {text!r}") from None
+
+
+class TiltTransfer:
+    """Transfer of the pelvis tilt only: the root rotation split into heading (twist about the
+    up axis) and tilt (the swing away from it); the tilt's distribution is mapped in rotation-
+    vector space about its mean, the heading is kept, so the trajectory stays the input's."""
+
+    def __init__(self, method: str = "mk", up=None, min_variance: float = 1e-6) -> None:
+        self.method, self.up, self.min_variance = method, up, min_variance
+
+    def fit(self, source: Motion, reference: Motion) -> "TiltTransfer":
+        groups = BodyGroups.from_skeleton(source.skeleton)
+        pelvis = [j for j in groups.groups["root"] if source.skeleton.has_rotation(j)]
+        if not pelvis:
+            raise SkeletonError("root='tilt': the root chain has no rotation channels")
+        self.joint_ = source.skeleton.names[pelvis[-1]]
+        self.up_ = np.asarray(self.up, float) if self.up is not None else up_axis(source)
+        self.order_ = source.skeleton.rotation_order(pelvis[-1])
+        src = self._tilts(source)
+        ref = self._tilts(reference)
+        anchors = mean_rotation(src[:, None]), mean_rotation(ref[:, None])
+        stats = [JointStats.from_angles(log_map_deg(a, t[:, None]), (self.joint_,), (self.order_,))
+                 for a, t in zip(anchors, (src, ref))]
+        self.source_anchor_, self.reference_anchor_ = anchors
+        self.matrix_, self.offset_ = MAPS[self.method](stats[0], stats[1], self.min_variance)
+        return self
+
+    def _tilts(self, motion: Motion) -> np.ndarray:
+        skel = motion.skeleton
+        if self.joint_ not in skel:
+            raise SkeletonError(f"root='tilt': the reference has no joint {self.joint_!r}")
+        j = skel.index(self.joint_)
+        quats = euler_to_quat(motion.channels[:, skel.rotation_index[j]][:, None], (skel.rotation_order(j),))
+        return swing_twist(quats[:, 0], self.up_)[1]
+
+    def apply(self, skeleton: Skeleton, channels: np.ndarray) -> np.ndarray:
+        """``channels`` with the pelvis tilt mapped (a new array)."""
+        j = skeleton.index(self.joint_)
+        cols = skeleton.rotation_index[j]
+        raw = channels[:, cols][:, None]
+        heading, tilt = swing_twist(euler_to_quat(raw, (self.order_,))[:, 0], self.up_)
+        tangent = log_map_deg(self.source_anchor_, tilt[:, None])
+        styled = exp_map_deg(self.reference_anchor_, apply_affine(tangent, self.matrix_, self.offset_))
+        quats = compose_quat(heading[:, None], styled)
+        out = np.array(channels, order="F")
+        out[:, cols] = quat_to_euler_near(quats, (self.order_,), unwrap_deg(raw))[:, 0]
+        return out
+
+
+def reference_stats(reference: Motion | JointStats, names: list[str], orders: tuple[str, ...],
+                    space: str = "euler") -> JointStats:
     """Statistics of a reference (clip or saved statistics) for ``names`` in the input's ``orders``."""
     if isinstance(reference, JointStats):
         return reference.subset(names)
-    return JointStats.from_motion(reference, names, orders=orders)
+    return JointStats.from_motion(reference, names, orders=orders, space=space)
 
 
 def joint_columns(skeleton: Skeleton, names) -> np.ndarray:

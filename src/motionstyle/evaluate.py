@@ -1,0 +1,151 @@
+"""Measure a transfer: style reached, content kept, feet planted, motion smooth.
+
+All angles in degrees. Per joint (the joints with rotations present in all three clips that
+move in at least one of them):
+
+``style_distance``
+    2-Wasserstein distance between the output's and the reference's per-joint Gaussians of
+    rotation vectors about the reference's mean rotation (order- and gimbal-lock-free).
+``style_distance_before``
+    The same for the input: how far the style had to go.
+``content_change``
+    Mean geodesic angle between output and input rotations, frame by frame.
+``jitter_ratio``
+    Mean angular acceleration of the output over the input's (1 = as smooth as the input).
+
+And overall, from forward kinematics: ``foot_sliding`` (mean horizontal speed, file units per
+second, of each foot's lowest point while it is in ground contact, i.e. within 3% of the body
+height of that foot's lowest height), for the output and the input.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from .errors import SkeletonError
+from .fk import forward_kinematics, up_axis
+from .groups import BodyGroups
+from .motion import Motion
+from .rotations import euler_to_quat, log_map_deg, mean_rotation
+from .stats import JointStats, gaussian_w2
+
+
+@dataclass(frozen=True, eq=False)
+class Evaluation:
+    """Per-joint and overall measures of one transfer (see the module docstring)."""
+
+    joints: tuple[str, ...]
+    style_distance: np.ndarray
+    style_distance_before: np.ndarray
+    content_change: np.ndarray
+    jitter_ratio: np.ndarray
+    foot_sliding: float
+    foot_sliding_before: float
+
+    def summary(self) -> dict[str, float]:
+        """Overall figures: means over joints, foot sliding of output and input."""
+        return {
+            "style_distance": float(self.style_distance.mean()),
+            "style_distance_before": float(self.style_distance_before.mean()),
+            "content_change": float(self.content_change.mean()),
+            "jitter_ratio": float(np.exp(np.log(np.maximum(self.jitter_ratio, 1e-12)).mean())),
+            "foot_sliding": self.foot_sliding,
+            "foot_sliding_before": self.foot_sliding_before,
+        }
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict: ``summary`` and ``joints`` (one dict per joint)."""
+        return {
+            "summary": self.summary(),
+            "joints": [
+                {"joint": n, "style_distance": float(a), "style_distance_before": float(b),
+                 "content_change": float(c), "jitter_ratio": float(d)}
+                for n, a, b, c, d in zip(self.joints, self.style_distance, self.style_distance_before,
+                                         self.content_change, self.jitter_ratio)
+            ],
+        }
+
+
+def evaluate(input_motion: Motion, output: Motion, reference: Motion) -> Evaluation:
+    """Evaluate ``output`` (a restyled ``input_motion``) against the style ``reference``.
+
+    Raises
+    ------
+    SkeletonError
+        If input and output differ in skeleton, or no joint is shared with the reference.
+    """
+    skel, ref_skel = input_motion.skeleton, reference.skeleton
+    if output.skeleton.names != skel.names or output.n_frames != input_motion.n_frames:
+        raise SkeletonError("the output must have the input's skeleton and frame count")
+    names = [n for j, n in enumerate(skel.names) if skel.has_rotation(j)
+             and n in ref_skel and ref_skel.has_rotation(ref_skel.index(n))]
+    if not names:
+        raise SkeletonError("the reference shares no joint with the input")
+    q_in, q_out, q_ref = (_quats(m, names) for m in (input_motion, output, reference))
+    moving = [k for k in range(len(names))
+              if max(_spread(q[:, k]) for q in (q_in, q_out, q_ref)) > 1e-6]
+    names = [names[k] for k in moving]
+    q_in, q_out, q_ref = q_in[:, moving], q_out[:, moving], q_ref[:, moving]
+    anchor = mean_rotation(q_ref)
+    orders = ("XYZ",) * len(names)  # unused by rotation-vector statistics
+    ref_stats, out_stats, in_stats = (
+        JointStats.from_angles(log_map_deg(anchor, q), tuple(names), orders) for q in (q_ref, q_out, q_in))
+    style = gaussian_w2(out_stats.mean, out_stats.cov, ref_stats.mean, ref_stats.cov)
+    before = gaussian_w2(in_stats.mean, in_stats.cov, ref_stats.mean, ref_stats.cov)
+    change = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(q_in * q_out, axis=-1)), 0, 1))).mean(axis=0)
+    jitter = _angular_acceleration(q_out) / np.maximum(_angular_acceleration(q_in), 1e-12)
+    up = up_axis(input_motion)
+    return Evaluation(tuple(names), style, before, change, jitter,
+                      foot_sliding(output, up), foot_sliding(input_motion, up))
+
+
+def _quats(motion: Motion, names: list[str]) -> np.ndarray:
+    skel = motion.skeleton
+    joints = [skel.index(n) for n in names]
+    return euler_to_quat(motion.channels[:, skel.rotation_index[joints]],
+                         tuple(skel.rotation_order(j) for j in joints))
+
+
+def _spread(quats: np.ndarray) -> float:
+    return float(np.ptp(quats, axis=0).max()) if quats.shape[0] > 1 else 0.0
+
+
+def _angular_acceleration(quats: np.ndarray) -> np.ndarray:
+    """Mean |ω[i+1] − ω[i]| per joint, ω the rotation vector between consecutive frames."""
+    if quats.shape[0] < 3:
+        return np.zeros(quats.shape[1])
+    a = Rotation.from_quat(quats[:-1].reshape(-1, 4))
+    b = Rotation.from_quat(quats[1:].reshape(-1, 4))
+    omega = (a.inv() * b).as_rotvec(degrees=True).reshape(quats.shape[0] - 1, quats.shape[1], 3)
+    return np.linalg.norm(np.diff(omega, axis=0), axis=-1).mean(axis=0)
+
+
+def foot_sliding(motion: Motion, up: np.ndarray | None = None) -> float:
+    """Mean horizontal speed (file units/s) of each foot's lowest point while in ground contact."""
+    skel = motion.skeleton
+    groups = BodyGroups.from_skeleton(skel).groups
+    pose = forward_kinematics(motion)
+    up = up_axis(motion) if up is None else np.asarray(up, float)
+    axis = int(np.argmax(np.abs(up)))
+    height = pose.positions[..., axis] * np.sign(up[axis])
+    body = float(np.percentile(height.max(axis=1) - height.min(axis=1), 90))
+    speeds = []
+    for leg in ("left-leg", "right-leg"):
+        joints = set(groups[leg])
+        points = [p for p in range(len(pose.names))
+                  if (p < skel.n_joints and p in joints) or (p >= skel.n_joints and pose.parents[p] in joints)]
+        if not points or motion.n_frames < 2:
+            continue
+        lowest = np.argmin(height[:, points], axis=1)
+        foot = pose.positions[np.arange(motion.n_frames), np.array(points)[lowest]]
+        foot_height = height[np.arange(motion.n_frames), np.array(points)[lowest]]
+        contact = foot_height <= foot_height.min() + 0.03 * body
+        horizontal = np.delete(np.diff(foot, axis=0), axis, axis=1)
+        speed = np.linalg.norm(horizontal, axis=1) / motion.frame_time
+        both = contact[1:] & contact[:-1]
+        if both.any():
+            speeds.append(float(speed[both].mean()))
+    return float(np.mean(speeds)) if speeds else 0.0
