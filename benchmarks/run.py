@@ -176,7 +176,8 @@ def bench_batch(tmp: Path) -> None:
     rates = {}
     for workers in (1, 2):
         start = time.perf_counter()
-        report = ms.batch.run_batch(folder, reference, tmp / f"batch_out_{workers}", workers=workers)
+        report = ms.batch.run_batch(folder, [(ms.StyleTransfer(), reference)], tmp / f"batch_out_{workers}",
+                                    workers=workers)
         rates[workers] = len(report.done) / (time.perf_counter() - start)
     row("files/s, 1 worker vs 2", f"{rates[2]:.1f} files/s (2)", f"{rates[1]:.1f} files/s (1)",
         f"{rates[2] / rates[1]:.2f}x", "2 cores: up to 2x")

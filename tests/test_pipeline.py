@@ -20,8 +20,8 @@ pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning"
 def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
     calls = []
-    transfer_file(bandai("walk_normal_001"), reference, tmp_path / "file.bvh",
-                  ms.StyleTransfer(joints="upper-body"), progress=lambda d, t: calls.append((d, t)))
+    transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(joints="upper-body"), reference)],
+                  tmp_path / "file.bvh", progress=lambda d, t: calls.append((d, t)))
     memory = ms.StyleTransfer(joints="upper-body").fit(neutral_walk, reference).transform(neutral_walk)
     ms.write_bvh(memory, tmp_path / "memory.bvh")
     assert (tmp_path / "file.bvh").read_bytes() == (tmp_path / "memory.bvh").read_bytes()
@@ -30,7 +30,8 @@ def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutra
 
 def test_small_chunks_give_the_same_result(tmp_path, neutral_walk):
     reference = ms.read_bvh(bandai("walk_sad_001"))
-    fitted = transfer_file(bandai("walk_normal_001"), reference, tmp_path / "c.bvh", chunk_frames=7)
+    (fitted,) = transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], tmp_path / "c.bvh",
+                              chunk_frames=7)
     whole = ms.StyleTransfer().fit(neutral_walk, reference)
     np.testing.assert_allclose(fitted.source_stats_.cov, whole.source_stats_.cov, rtol=1e-10, atol=1e-10)
     np.testing.assert_array_equal(fitted.source_start_, whole.source_start_)
@@ -58,14 +59,14 @@ def test_batch_mirrors_layout_resumes_and_reports_failures(tmp_path):
     make_takes(tmp_path / "in")
     (tmp_path / "in" / "day2" / "broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n")
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    report = run_batch(tmp_path / "in", reference, tmp_path / "out")
+    report = run_batch(tmp_path / "in", [(ms.StyleTransfer(), reference)], tmp_path / "out")
     assert sorted(r.output.relative_to(tmp_path / "out").as_posix() for r in report.done) == [
         "day1/happy.bvh", "day1/normal.bvh", "day2/old.bvh"]
     assert [r.source.name for r in report.failed] == ["broken.bvh"]
     assert "broken.bvh:4" in report.failed[0].error and report.return_code == 2
     assert not (tmp_path / "out" / "day2" / "broken.bvh").exists()
     (tmp_path / "out" / "day1" / "happy.bvh").unlink()
-    again = run_batch(tmp_path / "in", reference, tmp_path / "out")
+    again = run_batch(tmp_path / "in", [(ms.StyleTransfer(), reference)], tmp_path / "out")
     assert [r.source.name for r in again.done] == ["happy.bvh"]
     assert sorted(p.name for p in again.skipped) == ["normal.bvh", "old.bvh"]
 
@@ -74,11 +75,11 @@ def test_batch_two_workers_and_dask_are_byte_identical_to_one(tmp_path):
     distributed = pytest.importorskip("distributed", reason="Dask distributed is not installed")
     make_takes(tmp_path / "in")
     reference = ms.read_bvh(bandai("walk_childish_001"))
-    transfer = ms.StyleTransfer(joints="upper-body,left-leg")
-    run_batch(tmp_path / "in", reference, tmp_path / "one", transfer, workers=1)
-    run_batch(tmp_path / "in", reference, tmp_path / "two", transfer, workers=2)
+    parts = [(ms.StyleTransfer(joints="upper-body,left-leg"), reference)]
+    run_batch(tmp_path / "in", parts, tmp_path / "one", workers=1)
+    run_batch(tmp_path / "in", parts, tmp_path / "two", workers=2)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-        report = run_batch(tmp_path / "in", reference, tmp_path / "dask", transfer, dask_address=cluster.scheduler_address)
+        report = run_batch(tmp_path / "in", parts, tmp_path / "dask", dask_address=cluster.scheduler_address)
     assert len(report.done) == 3 and not report.failed
     for rel in ("day1/normal.bvh", "day1/happy.bvh", "day2/old.bvh"):
         one = (tmp_path / "one" / rel).read_bytes()

@@ -18,9 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import MotionStyleError, OutputError
-from .motion import Motion
-from .pipeline import transfer_file
-from .stats import JointStats
+from .pipeline import Reference, transfer_file
 from .transfer import StyleTransfer
 
 
@@ -65,14 +63,15 @@ def plan_batch(input_dir: str | os.PathLike[str], output_dir: str | os.PathLike[
     return pairs
 
 
-def restyle_one(source: Path, output: Path, reference: Motion | JointStats, params: dict) -> FileResult:
-    """Restyle one file (runs in a worker process); never raises for a bad input."""
+def restyle_one(source: Path, output: Path, parts: list[tuple[dict, object]]) -> FileResult:
+    """Restyle one file (runs in a worker process) with ``(settings, reference)`` parts;
+    never raises for a bad input."""
     result = FileResult(source, output)
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             output.parent.mkdir(parents=True, exist_ok=True)
-            transfer_file(source, reference, output, StyleTransfer(**params))
+            transfer_file(source, [(StyleTransfer(**params), ref) for params, ref in parts], output)
         result.warnings = [str(w.message) for w in caught]
     except MotionStyleError as exc:
         result.error = str(exc)
@@ -84,9 +83,8 @@ def restyle_one(source: Path, output: Path, reference: Motion | JointStats, para
 
 def run_batch(
     input_dir: str | os.PathLike[str],
-    reference: Motion | JointStats,
+    parts: list[tuple[StyleTransfer, Reference]],
     output_dir: str | os.PathLike[str],
-    transfer: StyleTransfer | None = None,
     *,
     workers: int = 1,
     dask_address: str | None = None,
@@ -96,6 +94,8 @@ def run_batch(
 
     Parameters
     ----------
+    parts : list of (StyleTransfer, reference)
+        As in :func:`~motionstyle.pipeline.transfer_file`; each file is fitted anew.
     workers : int
         Processes for a local run (1: in this process).
     dask_address : str, optional
@@ -104,7 +104,7 @@ def run_batch(
     progress : callable, optional
         ``progress(files_finished, files_to_do)``.
     """
-    params = (transfer or StyleTransfer()).get_params()
+    settings = [(transfer.get_params(), reference) for transfer, reference in parts]
     report = BatchReport()
     todo = []
     for src, dst in plan_batch(input_dir, output_dir):
@@ -112,7 +112,7 @@ def run_batch(
             report.skipped.append(src)
         else:
             todo.append((src, dst))
-    for finished, result in enumerate(_execute(todo, reference, params, workers, dask_address), start=1):
+    for finished, result in enumerate(_execute(todo, settings, workers, dask_address), start=1):
         (report.failed if result.error else report.done).append(result)
         if progress is not None:
             progress(finished, len(todo))
@@ -121,25 +121,24 @@ def run_batch(
     return report
 
 
-def _execute(todo, reference, params, workers, dask_address):
+def _execute(todo, parts, workers, dask_address):
     if dask_address is not None:
         from distributed import Client, as_completed as dask_completed
 
         with Client(dask_address) as client:
-            ref = client.scatter(reference, broadcast=True)
-            futures = [client.submit(restyle_one, src, dst, ref, params, pure=False) for src, dst in todo]
+            futures = [client.submit(restyle_one, src, dst, parts, pure=False) for src, dst in todo]
             for future in dask_completed(futures):
                 yield future.result()
     elif workers <= 1 or len(todo) <= 1:
         for src, dst in todo:
-            yield restyle_one(src, dst, reference, params)
+            yield restyle_one(src, dst, parts)
     else:
         # spawn, not fork: polars' thread pool does not survive a fork; one polars thread per
         # worker process, since the processes already use every core
         with _environment(POLARS_MAX_THREADS="1"), ProcessPoolExecutor(
             max_workers=workers, mp_context=multiprocessing.get_context("spawn")
         ) as pool:
-            futures = [pool.submit(restyle_one, src, dst, reference, params) for src, dst in todo]
+            futures = [pool.submit(restyle_one, src, dst, parts) for src, dst in todo]
             for future in as_completed(futures):
                 yield future.result()
 

@@ -7,13 +7,16 @@ one line ``motionstyle: error: ...`` on stderr; 1 a bug (traceback shown); 130 o
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import warnings
 from pathlib import Path
 
 from . import __version__
-from .errors import MotionStyleError
+from .errors import MotionStyleError, SettingsError
+from .evaluate import evaluate
+from .model import StyleModel, fit_style_model, load_reference, save_style_model
 from .groups import GROUP_NAMES, BodyGroups
 from .io import check_output_path, read_bvh
 from .pipeline import transfer_file
@@ -63,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="example: motionstyle transfer walk.bvh --style proud_walk.bvh "
                        "--joints upper-body -o walk_proud.bvh")
     p.add_argument("input", type=Path, help="BVH clip to restyle (the content)")
-    p.add_argument("--style", required=True, type=Path, metavar="REF", help="BVH clip with the wanted style")
+    _add_style_option(p)
     p.add_argument("-o", "--output", required=True, type=Path, help="BVH file to write")
     _add_transfer_options(p)
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
@@ -76,7 +79,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "the exit status is non-zero if any file failed.",
                        epilog="example: motionstyle batch takes/ --style proud.bvh -o styled/ --workers 2")
     p.add_argument("input_dir", type=Path, metavar="IN_DIR", help="folder with BVH files (searched recursively)")
-    p.add_argument("--style", required=True, type=Path, metavar="REF", help="BVH clip with the wanted style")
+    _add_style_option(p)
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR", help="output folder")
     _add_transfer_options(p)
     p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
@@ -93,10 +96,10 @@ def build_parser() -> argparse.ArgumentParser:
                        "arrive instead.",
                        epilog="example: tail -n +200 walk.bvh | motionstyle stream --style proud.bvh "
                        "--skeleton walk.bvh")
-    p.add_argument("--style", required=True, type=Path, metavar="REF", help="BVH clip with the wanted style")
+    _add_style_option(p)
     p.add_argument("--skeleton", required=True, type=Path, metavar="SKEL",
                    help="BVH file giving the incoming channel layout (and, unless --online, the input statistics)")
-    _add_transfer_options(p)
+    _add_transfer_options(p, live=True)
     p.add_argument("--listen", metavar="HOST:PORT", help="serve TCP clients instead of stdin/stdout")
     p.add_argument("--online", action="store_true", help="estimate the input statistics on the fly")
     p.add_argument("--warmup", type=int, default=60, metavar="N",
@@ -106,18 +109,50 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--refit-every", type=int, default=10, metavar="N",
                    help="--online: refit the map every N frames (default 10)")
     p.set_defaults(func=_cmd_stream)
+
+    p = sub.add_parser("fit", help="pool one or more style clips into a saved style model",
+                       description="Pool the clips' per-joint distributions (Euler and rotation-vector "
+                       "statistics) into one style model file, usable wherever --style takes a BVH file.",
+                       epilog="example: motionstyle fit proud_1.bvh proud_2.bvh -o proud.style")
+    p.add_argument("clips", nargs="+", type=Path, metavar="CLIP", help="BVH clips of one style")
+    p.add_argument("-o", "--output", required=True, type=Path, help="model file to write (.style)")
+    p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
+    p.set_defaults(func=_cmd_fit)
+
+    p = sub.add_parser("evaluate", help="measure a transfer: style reached, content kept, feet, jitter",
+                       description="Per joint and overall: distance of OUTPUT's distribution to REFERENCE's "
+                       "(2-Wasserstein between Gaussians of rotation vectors, degrees), content change "
+                       "(mean angle between OUTPUT and INPUT rotations, degrees), jitter (angular "
+                       "acceleration of OUTPUT over INPUT) and foot sliding (horizontal foot speed in "
+                       "ground contact, file units/s).")
+    p.add_argument("input", type=Path, help="the clip before the transfer")
+    p.add_argument("output", type=Path, help="the restyled clip")
+    p.add_argument("reference", type=Path, help="the style clip")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.set_defaults(func=_cmd_evaluate)
     return parser
 
 
-def _add_transfer_options(p: argparse.ArgumentParser) -> None:
+def _add_style_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--style", required=True, action="append", metavar="[PART=]REF",
+                   help="the wanted style: a BVH clip or a style model from `motionstyle fit`; repeat "
+                   "with a part for a style per body part, e.g. --style upper-body=proud.style "
+                   "--style lower-body=tired.bvh")
+
+
+def _add_transfer_options(p: argparse.ArgumentParser, live: bool = False) -> None:
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
     p.add_argument("--method", default=DEFAULT_METHOD, choices=list(MAPS),
                    help=f"map between the distributions: paper = Kilias & Mousas Eq. 2, mk = minimum-"
                    f"displacement Monge-Kantorovich map, diagonal = per-channel mean/std (default: {DEFAULT_METHOD})")
-    p.add_argument("--space", default=DEFAULT_SPACE, choices=list(SPACES),
+    space = "euler" if live else DEFAULT_SPACE
+    p.add_argument("--space", default=space, choices=["euler"] if live else list(SPACES),
                    help=f"statistics on the file's Euler angles (euler, as the paper) or on rotation "
                    f"vectors about each joint's mean rotation (rotvec; order- and gimbal-lock-free) "
-                   f"(default: {DEFAULT_SPACE})")
+                   f"(default: {space})")
+    if live:
+        p.set_defaults(strength="1", root="keep")
+        return
     p.add_argument("--strength", default="1", metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
     p.add_argument("--root", default="keep", choices=list(ROOT_MODES),
@@ -188,28 +223,76 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_transfer(args: argparse.Namespace) -> int:
-    check_output_path(args.output, [args.input, args.style], overwrite=args.force)
-    reference = read_bvh(args.style)
-    transfer = _transfer_from(args)
+    styles = [Path(spec.partition("=")[2] if _is_part(spec) else spec) for spec in args.style]
+    check_output_path(args.output, [args.input, *styles], overwrite=args.force)
+    parts = _transfer_parts(args)
     with progress_bar(f"restyling {args.input.name}") as progress:
-        transfer_file(args.input, reference, args.output, transfer, overwrite=args.force, progress=progress)
-    print(f"wrote {args.output}: {len(transfer.joints_)} joints restyled, "
-          f"{transfer.source_stats_.n_frames} frames", file=sys.stderr)
+        fitted = transfer_file(args.input, parts, args.output, overwrite=args.force, progress=progress)
+    print(f"wrote {args.output}: {sum(len(t.joints_) for t in fitted)} joints restyled, "
+          f"{fitted[0].source_stats_.n_frames} frames", file=sys.stderr)
     return EXIT_OK
 
 
-def _transfer_from(args: argparse.Namespace) -> StyleTransfer:
-    return StyleTransfer(joints=args.joints, method=args.method, space=args.space,
+def _is_part(spec: str) -> bool:
+    """``PART=FILE`` unless the whole argument names an existing file."""
+    return "=" in spec and not Path(spec).exists()
+
+
+def _style_parts(args: argparse.Namespace) -> list[tuple[str, object]]:
+    """(joint spec, loaded reference) per --style argument."""
+    parts = []
+    for spec in args.style:
+        joints, _, path = spec.partition("=") if _is_part(spec) else (args.joints, "", spec)
+        parts.append((joints, load_reference(path)))
+    return parts
+
+
+def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, object]]:
+    parts = _style_parts(args)
+    if len(parts) > 1 and args.joints != "all":
+        raise SettingsError("with several --style PART=REF, the parts select the joints, not --joints")
+    return [(_transfer_from(args, joints), reference) for joints, reference in parts]
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    check_output_path(args.output, args.clips, overwrite=args.force)
+    model = fit_style_model([read_bvh(p) for p in args.clips], [str(p) for p in args.clips])
+    save_style_model(model, args.output, overwrite=args.force)
+    print(f"wrote {args.output}: {len(model.joints)} joints, {model.euler.n_frames} frames from "
+          f"{len(args.clips)} clip(s)", file=sys.stderr)
+    return EXIT_OK
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    result = evaluate(read_bvh(args.input), read_bvh(args.output), read_bvh(args.reference))
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+        return EXIT_OK
+    print(f"  {'joint':<16} {'style dist':>10} {'before':>8} {'content':>8} {'jitter':>7}")
+    for row in result.to_dict()["joints"]:
+        print(f"  {row['joint']:<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
+              f"{row['content_change']:8.2f} {row['jitter_ratio']:7.2f}")
+    summary = result.summary()
+    print(f"  {'overall':<16} {summary['style_distance']:10.2f} {summary['style_distance_before']:8.2f} "
+          f"{summary['content_change']:8.2f} {summary['jitter_ratio']:7.2f}")
+    print(f"foot sliding: {summary['foot_sliding']:.2f} units/s (input {summary['foot_sliding_before']:.2f})")
+    print("style dist: 2-Wasserstein to the reference (deg); content: mean angle to the input (deg); "
+          "jitter: angular acceleration / input's")
+    return EXIT_OK
+
+
+def _transfer_from(args: argparse.Namespace, joints: str | None = None) -> StyleTransfer:
+    return StyleTransfer(joints=joints or args.joints, method=args.method, space=args.space,
                          strength=args.strength, root=args.root)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     from .batch import run_batch
 
-    reference = read_bvh(args.style)
+    parts = _transfer_parts(args)
     with progress_bar(f"restyling {args.input_dir}") as progress:
-        report = run_batch(args.input_dir, reference, args.output, _transfer_from(args),
-                           workers=args.workers, dask_address=args.dask, progress=progress)
+        report = run_batch(args.input_dir, parts, args.output, workers=args.workers,
+                           dask_address=args.dask, progress=progress)
     for result in report.done:
         for message in result.warnings:
             print(f"motionstyle: warning: {result.source}: {message}", file=sys.stderr)
@@ -226,7 +309,12 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     from .transfer import reference_stats
 
     skeleton_clip = read_bvh(args.skeleton)
-    reference = read_bvh(args.style)
+    parts = _style_parts(args)
+    if len(parts) != 1:
+        raise SettingsError("stream takes one --style")
+    args.joints, reference = parts[0]
+    if isinstance(reference, StyleModel):
+        reference = reference.stats(args.space)
     skel = skeleton_clip.skeleton
     if args.online:
         settings = _transfer_from(args)

@@ -143,7 +143,16 @@ def quat_to_euler_near(quats: np.ndarray, orders: tuple[str, ...], near_deg: np.
 def mean_rotation(quats: np.ndarray) -> np.ndarray:
     """Chordal L2 mean rotation of each joint (Markley et al. 2007): the principal eigenvector
     of Σ q qᵀ, which ignores the sign of each quaternion. (n_frames, n_joints, 4) -> (n_joints, 4)."""
-    scatter = np.einsum("fja,fjb->jab", quats, quats)
+    return rotation_from_scatter(quaternion_scatter(quats))
+
+
+def quaternion_scatter(quats: np.ndarray) -> np.ndarray:
+    """Σ q qᵀ per joint, (n_frames, n_joints, 4) -> (n_joints, 4, 4); sums of chunks add up."""
+    return np.einsum("fja,fjb->jab", quats, quats)
+
+
+def rotation_from_scatter(scatter: np.ndarray) -> np.ndarray:
+    """The chordal mean quaternion (w ≥ 0) from a :func:`quaternion_scatter`."""
     _, vectors = np.linalg.eigh(scatter)
     mean = vectors[:, :, -1]
     return mean * np.where(mean[:, 3:] < 0, -1.0, 1.0)
