@@ -20,7 +20,9 @@ def test_demo_writes_three_files_and_reports_distances(tmp_path, capsys):
     assert files == ["neutral_walk.bvh", "neutral_walk_proud.bvh", "proud_walk.bvh"]
     mean_line = next(line for line in out.splitlines() if line.strip().startswith("mean"))
     before, after = map(float, mean_line.split()[1:])
-    assert before > 1.0 and after < 0.01
+    assert before > 1.0 and after < 0.1  # the root (kept) is the only joint not at ~0
+    spine = next(line for line in out.splitlines() if line.strip().startswith("Spine "))
+    assert float(spine.split()[2]) < 0.01
     styled = ms.read_bvh(tmp_path / "demo" / "neutral_walk_proud.bvh")
     neutral = ms.read_bvh(tmp_path / "demo" / "neutral_walk.bvh")
     assert styled.n_frames == neutral.n_frames == 120

@@ -25,18 +25,19 @@ def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutra
     memory = ms.StyleTransfer(joints="upper-body").fit(neutral_walk, reference).transform(neutral_walk)
     ms.write_bvh(memory, tmp_path / "memory.bvh")
     assert (tmp_path / "file.bvh").read_bytes() == (tmp_path / "memory.bvh").read_bytes()
-    assert calls[-1] == (390, 390)
+    assert calls[-1] == (585, 585)  # three passes: anchors, statistics, mapping
 
 
-def test_small_chunks_give_the_same_result(tmp_path, neutral_walk):
+@pytest.mark.parametrize("space, tolerance", [("euler", 1e-9), ("rotvec", 1e-6)])
+def test_small_chunks_give_the_same_result(tmp_path, neutral_walk, space, tolerance):
     reference = ms.read_bvh(bandai("walk_sad_001"))
-    (fitted,) = transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], tmp_path / "c.bvh",
-                              chunk_frames=7)
-    whole = ms.StyleTransfer().fit(neutral_walk, reference)
+    (fitted,) = transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(space=space), reference)],
+                              tmp_path / "c.bvh", chunk_frames=7)
+    whole = ms.StyleTransfer(space=space).fit(neutral_walk, reference)
     np.testing.assert_allclose(fitted.source_stats_.cov, whole.source_stats_.cov, rtol=1e-10, atol=1e-10)
     np.testing.assert_array_equal(fitted.source_start_, whole.source_start_)
     np.testing.assert_allclose(ms.read_bvh(tmp_path / "c.bvh").channels, whole.transform(neutral_walk).channels,
-                               rtol=1e-9, atol=1e-9)
+                               rtol=tolerance, atol=tolerance)
 
 
 def test_chunked_reader_reports_the_global_bad_line(tmp_path):

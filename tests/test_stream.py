@@ -19,10 +19,13 @@ from conftest import bandai
 from make_fixtures import chain_skeleton, random_motion
 
 
+EULER = {"space": "euler"}  # streaming applies Euler-space maps
+
+
 def fitted(source, reference, **kw):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        return ms.StyleTransfer(**kw).fit(source, reference)
+        return ms.StyleTransfer(**EULER, **kw).fit(source, reference)
 
 
 def motion_lines(motion: ms.Motion) -> bytes:
@@ -57,7 +60,7 @@ def test_line_protocol_equals_transform(neutral_walk):
 def test_line_protocol_rejects_a_bad_line():
     skel = chain_skeleton(3)
     clip = random_motion(skel)
-    stream = StyleStream(ms.StyleTransfer().fit(clip, clip), skel)
+    stream = StyleStream(ms.StyleTransfer(**EULER).fit(clip, clip), skel)
     with pytest.raises(ms.BvhError, match=r"<stdin>:2: frame 2 has 2 values, expected 12"):
         run_line_stream(stream, io.BytesIO(motion_lines(clip)[:200].split(b"\n")[0] + b"\n1 2\n"), io.BytesIO())
 
@@ -65,7 +68,7 @@ def test_line_protocol_rejects_a_bad_line():
 def test_tcp_round_trip_on_loopback():
     skel = chain_skeleton(4)
     source, reference = random_motion(skel, seed=1), random_motion(skel, seed=2)
-    transfer = ms.StyleTransfer().fit(source, reference)
+    transfer = ms.StyleTransfer(**EULER).fit(source, reference)
     ready = threading.Event()
     address = {}
 
@@ -113,7 +116,7 @@ def test_online_converges_to_offline_map_on_a_long_stationary_clip():
         values[:, skel.rotation_index[j]] = (rng.normal(size=(n, 3)) * [2.0, 5.0, 12.0]) @ axes + 20
     source = base.with_channels(values)
     reference = random_motion(skel, n_frames=500, seed=5, scale=30)
-    offline = ms.StyleTransfer().fit(source, reference)
+    offline = ms.StyleTransfer(**EULER).fit(source, reference)
     names = list(offline.joints_)
     ref_stats = reference_stats(reference, names, offline.rotation_orders_)
     exact = OnlineStyleStream(ref_stats, skel, forgetting=1.0, warmup=50, refit_every=1)
@@ -142,8 +145,8 @@ def test_online_warmup_passes_input_through():
 def test_stream_needs_fitted_transfer_and_right_frame_size():
     skel = chain_skeleton(3)
     with pytest.raises(ms.NotFittedError):
-        StyleStream(ms.StyleTransfer(), skel)
+        StyleStream(ms.StyleTransfer(**EULER), skel)
     clip = random_motion(skel)
-    stream = StyleStream(ms.StyleTransfer().fit(clip, clip), skel)
+    stream = StyleStream(ms.StyleTransfer(**EULER).fit(clip, clip), skel)
     with pytest.raises(ms.MotionStyleError, match="needs 12 values"):
         stream.process(np.zeros(5))

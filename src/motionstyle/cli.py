@@ -251,7 +251,9 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, objec
     parts = _style_parts(args)
     if len(parts) > 1 and args.joints != "all":
         raise SettingsError("with several --style PART=REF, the parts select the joints, not --joints")
-    return [(_transfer_from(args, joints), reference) for joints, reference in parts]
+    # the root mode belongs to the first style; later parts never touch the root
+    return [(_transfer_from(args, joints, root=args.root if k == 0 else "keep"), reference)
+            for k, (joints, reference) in enumerate(parts)]
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
@@ -281,9 +283,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _transfer_from(args: argparse.Namespace, joints: str | None = None) -> StyleTransfer:
+def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: str | None = None) -> StyleTransfer:
     return StyleTransfer(joints=joints or args.joints, method=args.method, space=args.space,
-                         strength=args.strength, root=args.root)
+                         strength=args.strength, root=root or args.root)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:

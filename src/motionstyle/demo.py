@@ -17,7 +17,7 @@ import numpy as np
 from .io import check_output_path, write_bvh
 from .motion import Motion
 from .skeleton import Skeleton
-from .stats import JointStats, gaussian_w2
+from .evaluate import evaluate
 from .transfer import StyleTransfer
 
 _ROT = ("Zrotation", "Xrotation", "Yrotation")
@@ -120,7 +120,8 @@ class DemoReport:
     """What :func:`run_demo` wrote and how close each joint came to the reference.
 
     ``before[j]`` and ``after[j]`` are 2-Wasserstein distances (degrees) of the input's and
-    the output's per-joint Gaussian to the reference's.
+    the output's per-joint distribution to the reference's (rotation vectors, as
+    :func:`~motionstyle.evaluate.evaluate` measures them).
     """
 
     files: tuple[Path, ...]
@@ -141,12 +142,5 @@ def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all
         check_output_path(path, overwrite=overwrite)
     for motion, path in zip((neutral, proud, styled), files):
         write_bvh(motion, path, overwrite=overwrite)
-    ref = transfer.reference_stats_
-    before = transfer.source_stats_
-    after = JointStats.from_angles(transfer.joint_angles(styled), transfer.joints_, transfer.rotation_orders_)
-    return DemoReport(
-        files,
-        transfer.joints_,
-        gaussian_w2(before.mean, before.cov, ref.mean, ref.cov),
-        gaussian_w2(after.mean, after.cov, ref.mean, ref.cov),
-    )
+    scores = evaluate(neutral, styled, proud)
+    return DemoReport(files, scores.joints, scores.style_distance_before, scores.style_distance)

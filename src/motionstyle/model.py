@@ -109,12 +109,18 @@ def load_style_model(path: str | os.PathLike[str]) -> StyleModel:
         For anything but a complete, consistent model of a known version.
     """
     try:
-        with np.load(path, allow_pickle=False) as archive:
-            arrays = {key: archive[key] for key in archive.files}
-    except FileNotFoundError:
-        raise ModelError(f"{path}: no such file") from None
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise ModelError(f"{path}: not a motionstyle style model ({exc.__class__.__name__}: {exc})") from None
+        with open(path, "rb") as handle:
+            if not zipfile.is_zipfile(handle):
+                raise ModelError(f"{path}: not a motionstyle style model (not an .npz archive)")
+            handle.seek(0)
+            with np.load(handle, allow_pickle=False) as archive:
+                arrays = {key: archive[key] for key in archive.files}
+    except ModelError:
+        raise
+    except OSError as exc:
+        raise ModelError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except (ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise ModelError(f"{path}: damaged style model ({exc.__class__.__name__}: {exc})") from None
     meta = _metadata(arrays, path)
     names, orders, n_frames = meta["joints"], meta["orders"], meta["n_frames"]
     n = len(names)
@@ -177,4 +183,5 @@ def load_reference(path: str | os.PathLike[str]) -> Motion | StyleModel:
             magic = handle.read(4)
     except OSError as exc:
         raise MotionStyleError(f"{path}: cannot read: {exc.strerror}") from None
-    return load_style_model(path) if magic == b"PK\x03\x04" else read_bvh(path)
+    is_model = magic == b"PK\x03\x04" or Path(path).suffix.lower() in (".style", ".npz")
+    return load_style_model(path) if is_model else read_bvh(path)

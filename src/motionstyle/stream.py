@@ -103,7 +103,7 @@ class StyleStream:
     --------
     >>> import motionstyle as ms
     >>> neutral, proud = ms.demo_clips()
-    >>> stream = ms.StyleStream(ms.StyleTransfer().fit(neutral, proud), neutral.skeleton)
+    >>> stream = ms.StyleStream(ms.StyleTransfer(space="euler").fit(neutral, proud), neutral.skeleton)
     >>> styled_first = stream.process(neutral.channels[0])
     >>> styled_first.shape == (neutral.skeleton.n_channels,)
     True
@@ -154,7 +154,8 @@ class OnlineStyleStream:
     skeleton : Skeleton
         Layout of the incoming frames.
     transfer : StyleTransfer, optional
-        Supplies the settings (joints, method, min_variance); default ``StyleTransfer()``.
+        Supplies the settings (joints, method, min_variance); must use ``space="euler"``;
+        default ``StyleTransfer(space="euler")``.
     warmup : int, default 60
     forgetting : float, default 0.999
     refit_every : int, default 10
@@ -166,7 +167,7 @@ class OnlineStyleStream:
             raise MotionStyleError("forgetting must be in (0, 1]")
         if warmup < 2 or refit_every < 1:
             raise MotionStyleError("warmup must be at least 2 frames and refit_every at least 1")
-        self.transfer = transfer or StyleTransfer()
+        self.transfer = transfer or StyleTransfer(space="euler")
         _check_streamable(self.transfer)
         names = [n for n in self.transfer.select_joints(skeleton) if n in reference.names]
         if not names:

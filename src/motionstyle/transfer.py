@@ -53,7 +53,7 @@ from .model import StyleModel
 from .stats import SPACES, JointStats
 
 ROOT_MODES = ("keep", "tilt", "full")
-DEFAULT_METHOD, DEFAULT_SPACE = "paper", "euler"
+DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
 _BLOCK = 4096  # frames per block in transform(): the working set of unwrap + map stays in cache
 
 
@@ -108,11 +108,11 @@ class StyleTransfer:
         Joint names and/or groups (``upper-body``, ``lower-body``, ``spine``, ``head``,
         ``left-arm``, ``right-arm``, ``left-leg``, ``right-leg``, ``all``), comma separated.
         Every channel of a joint not selected is returned exactly as read.
-    method : {"paper", "mk", "diagonal"}, default "paper"
+    method : {"paper", "mk", "diagonal"}, default "mk"
         The map between the Gaussians (see :mod:`motionstyle.maps`): ``paper`` is Kilias &
         Mousas Eq. 2, ``mk`` the minimum-displacement Monge–Kantorovich map, ``diagonal``
         per-channel mean/std matching.
-    space : {"euler", "rotvec"}, default "euler"
+    space : {"euler", "rotvec"}, default "rotvec"
         Samples the statistics are taken on: ``euler`` the file's own channels (unwrapped),
         as in the paper; ``rotvec`` each rotation relative to the joint's mean rotation as a
         rotation vector, which does not depend on the rotation order or gimbal lock.

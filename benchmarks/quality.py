@@ -1,0 +1,71 @@
+"""Transfer quality on real data: every method x space on every Bandai-Namco walk style.
+
+    python benchmarks/quality.py [--data ../shared/data/bandai-namco-1]
+
+Input: walk normal_001. For each of the 14 styles (take 001 as reference) and each method x
+space, measures (``motionstyle evaluate``): style distance (2-Wasserstein to the reference,
+degrees; lower is better), content change (mean angle to the input, degrees; lower keeps more
+of the content), foot sliding (horizontal foot speed in contact, cm/s; input: see last line)
+and jitter (angular acceleration over the input's; 1 = as smooth). Prints means over styles,
+then the root-mode comparison for the default method.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+import motionstyle as ms
+from motionstyle.evaluate import evaluate
+
+STYLES = ("active", "angry", "childish", "chimpira", "feminine", "giant", "happy", "masculinity",
+          "musical", "not-confident", "old", "proud", "sad", "tired")
+DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bandai-namco-1"
+
+
+def run(data: Path, settings: dict, source: ms.Motion, references: dict) -> dict:
+    rows = []
+    for style, reference in references.items():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ms.MotionStyleWarning)
+            styled = ms.StyleTransfer(**settings).fit(source, reference).transform(source)
+        rows.append(evaluate(source, styled, reference).summary())
+    return {key: float(np.mean([r[key] for r in rows])) for key in rows[0]} | {
+        "worst_style_distance": float(max(r["style_distance"] for r in rows))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--data", type=Path, default=DEFAULT)
+    args = parser.parse_args()
+    source = ms.read_bvh(args.data / "dataset-1_walk_normal_001.bvh")
+    references = {s: ms.read_bvh(args.data / f"dataset-1_walk_{s}_001.bvh") for s in STYLES}
+    start = time.perf_counter()
+    print(f"input walk_normal_001, {len(STYLES)} reference styles, means over styles")
+    print(f"| method | space | style dist (deg) | worst style | content change (deg) | foot sliding (cm/s) | jitter |")
+    print("|---|---|---:|---:|---:|---:|---:|")
+    results = {}
+    for method in ("paper", "mk", "diagonal"):
+        for space in ("euler", "rotvec"):
+            r = run(args.data, {"method": method, "space": space}, source, references)
+            results[method, space] = r
+            print(f"| {method} | {space} | {r['style_distance']:.2f} | {r['worst_style_distance']:.2f} | "
+                  f"{r['content_change']:.2f} | {r['foot_sliding']:.1f} | {r['jitter_ratio']:.2f} |", flush=True)
+    print(f"input: style distance {r['style_distance_before']:.2f}, foot sliding {r['foot_sliding_before']:.1f}")
+    print()
+    print("root modes (mk, rotvec); style distance includes the root joints")
+    print("| root | style dist (deg) | content change (deg) | foot sliding (cm/s) | jitter |")
+    print("|---|---:|---:|---:|---:|")
+    for root in ("keep", "tilt", "full"):
+        r = run(args.data, {"method": "mk", "space": "rotvec", "root": root}, source, references)
+        print(f"| {root} | {r['style_distance']:.2f} | {r['content_change']:.2f} | {r['foot_sliding']:.1f} | "
+              f"{r['jitter_ratio']:.2f} |", flush=True)
+    print(f"\n({time.perf_counter() - start:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
