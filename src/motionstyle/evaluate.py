@@ -95,7 +95,7 @@ def evaluate(input_motion: Motion, output: Motion, reference: Motion) -> Evaluat
         JointStats.from_angles(log_map_deg(anchor, q), tuple(names), orders) for q in (q_ref, q_out, q_in))
     style = gaussian_w2(out_stats.mean, out_stats.cov, ref_stats.mean, ref_stats.cov)
     before = gaussian_w2(in_stats.mean, in_stats.cov, ref_stats.mean, ref_stats.cov)
-    change = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(q_in * q_out, axis=-1)), 0, 1))).mean(axis=0)
+    change = _angle_between(q_in, q_out).mean(axis=0)
     jitter = _angular_acceleration(q_out) / np.maximum(_angular_acceleration(q_in), 1e-12)
     up = up_axis(input_motion)
     return Evaluation(tuple(names), style, before, change, jitter,
@@ -107,6 +107,12 @@ def _quats(motion: Motion, names: list[str]) -> np.ndarray:
     joints = [skel.index(n) for n in names]
     return euler_to_quat(motion.channels[:, skel.rotation_index[joints]],
                          tuple(skel.rotation_order(j) for j in joints))
+
+
+def _angle_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Geodesic angle (degrees) between rotations a and b, shape (n_frames, n_joints)."""
+    rel = Rotation.from_quat(a.reshape(-1, 4)).inv() * Rotation.from_quat(b.reshape(-1, 4))
+    return np.degrees(rel.magnitude()).reshape(a.shape[:-1])
 
 
 def _spread(quats: np.ndarray) -> float:

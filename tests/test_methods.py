@@ -1,0 +1,267 @@
+"""Maps (paper, mk, diagonal), spaces (euler, rotvec), strength, pelvis tilt, style models, evaluation."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+import motionstyle as ms
+from motionstyle.maps import MAPS, mk_map, paper_map
+from motionstyle.model import ModelError, fit_style_model, load_style_model, save_style_model
+from motionstyle.rotations import euler_flip_frames, euler_to_quat, log_map_deg, swing_twist
+from conftest import bandai
+from make_fixtures import ORDERS, chain_skeleton, random_motion
+
+pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
+
+
+def gaussian(seed: int, scale, shift) -> ms.JointStats:
+    rng = np.random.default_rng(seed)
+    x = (rng.normal(size=(4000, 2, 3)) * scale) @ Rotation.random(random_state=seed).as_matrix() + shift
+    return ms.JointStats.from_angles(x, ("A", "B"), ("ZXY", "ZXY")), x
+
+
+def joint_quats(motion: ms.Motion, names) -> np.ndarray:
+    skel = motion.skeleton
+    joints = [skel.index(n) for n in names]
+    return euler_to_quat(motion.channels[:, skel.rotation_index[joints]], tuple(skel.rotation_order(j) for j in joints))
+
+
+def output_stats(transfer: ms.StyleTransfer, styled: ms.Motion) -> ms.JointStats:
+    """The output's statistics in the transfer's own space (rotvec about the reference anchor)."""
+    if transfer.space == "euler":
+        skel = styled.skeleton
+        cols = skel.rotation_index[[skel.index(n) for n in transfer.joints_]]
+        return ms.JointStats.from_angles(styled.channels[:, cols], transfer.joints_, transfer.rotation_orders_)
+    tangent = log_map_deg(transfer.reference_stats_.anchor, joint_quats(styled, transfer.joints_))
+    return ms.JointStats.from_angles(tangent, transfer.joints_, transfer.rotation_orders_)
+
+
+@pytest.mark.parametrize("method", list(MAPS))
+def test_every_map_hits_the_reference_gaussian(method):
+    source, x = gaussian(1, [3.0, 7.0, 1.5], 10)
+    reference, _ = gaussian(2, [9.0, 2.0, 4.0], -30)
+    matrix, offset = MAPS[method](source, reference)
+    mapped = ms.JointStats.from_angles(np.einsum("jab,fjb->fja", matrix, x) + offset, ("A", "B"), ("ZXY", "ZXY"))
+    np.testing.assert_allclose(mapped.mean, reference.mean, atol=1e-9)
+    if method == "diagonal":  # matches variances only
+        np.testing.assert_allclose(np.diagonal(mapped.cov, axis1=1, axis2=2),
+                                   np.diagonal(reference.cov, axis1=1, axis2=2), rtol=1e-9)
+        assert np.abs(mapped.cov - reference.cov).max() > 0.1
+    else:
+        np.testing.assert_allclose(mapped.cov, reference.cov, rtol=1e-9, atol=1e-9)
+
+
+def test_mk_has_the_least_displacement_of_all_maps_to_the_reference_gaussian():
+    source, x = gaussian(3, [4.0, 8.0, 2.0], 0)
+    reference, _ = gaussian(4, [6.0, 3.0, 5.0], 5)
+
+    def displacement(matrix, offset):
+        return float(np.mean(np.sum((np.einsum("jab,fjb->fja", matrix, x) + offset - x) ** 2, axis=-1)))
+
+    best = displacement(*mk_map(source, reference))
+    assert best < displacement(*paper_map(source, reference))
+    # every valid map is C_ref^½ R C_in^-½ for an orthogonal R; try many random R
+    from motionstyle.stats import sqrtm_psd
+
+    root_ref, inv_root_in = sqrtm_psd(reference.cov), np.linalg.inv(sqrtm_psd(source.cov))
+    for seed in range(50):
+        rot = Rotation.random(2, random_state=seed).as_matrix()
+        matrix = root_ref @ rot @ inv_root_in
+        offset = reference.mean - np.einsum("jab,jb->ja", matrix, source.mean)
+        np.testing.assert_allclose(matrix @ source.cov @ matrix.transpose(0, 2, 1), reference.cov, atol=1e-8)
+        assert best <= displacement(matrix, offset) + 1e-9
+    matrix, _ = mk_map(source, reference)
+    np.testing.assert_allclose(matrix, matrix.transpose(0, 2, 1), atol=1e-12)
+    assert np.linalg.eigvalsh(matrix).min() > 0  # symmetric positive definite
+    same, _ = mk_map(source, source)
+    np.testing.assert_allclose(same, np.broadcast_to(np.eye(3), same.shape), atol=1e-9)
+
+
+@pytest.mark.parametrize("method", ["paper", "mk"])
+@pytest.mark.parametrize("space", ["euler", "rotvec"])
+def test_real_walk_output_matches_reference_in_each_space(method, space, neutral_walk):
+    reference = ms.read_bvh(bandai("walk_happy_001"))
+    transfer = ms.StyleTransfer(method=method, space=space, joints="Chest,Neck,Head,UpperArm_L,UpperLeg_R")
+    styled = transfer.fit(neutral_walk, reference).transform(neutral_walk)
+    out, ref = output_stats(transfer, styled), transfer.reference_stats_
+    np.testing.assert_allclose(out.mean, ref.mean, atol=1e-6)
+    np.testing.assert_allclose(out.cov, ref.cov, rtol=1e-6, atol=1e-6)
+
+
+def test_rotvec_gives_the_same_style_whatever_the_rotation_order():
+    skel = chain_skeleton(4, "ZXY")
+    source, reference = random_motion(skel, seed=20, scale=25), random_motion(skel, seed=21, scale=35)
+    results = []
+    for order in ORDERS:
+        other = chain_skeleton(4, ("ZXY",) + (order,) * 3)
+        values = np.array(source.channels)
+        for j in range(1, 4):
+            cols = skel.rotation_index[j]
+            values[:, cols] = Rotation.from_euler("ZXY", source.channels[:, cols], degrees=True).as_euler(order, degrees=True)
+        clip = ms.Motion(other, values, source.frame_time)
+        styled = ms.StyleTransfer(space="rotvec").fit(clip, reference).transform(clip)
+        results.append(joint_quats(styled, ["J1", "J2", "J3"]))
+    for quats in results[1:]:
+        dots = np.abs(np.sum(quats * results[0], axis=-1))
+        np.testing.assert_allclose(dots, 1.0, atol=1e-9)
+
+
+def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_walk):
+    reference = ms.read_bvh(bandai("walk_giant_001"))
+    full = ms.StyleTransfer().fit(neutral_walk, reference).transform(neutral_walk)
+    one = ms.StyleTransfer(strength=1.0).fit(neutral_walk, reference).transform(neutral_walk)
+    assert np.array_equal(one.channels, full.channels)
+    for nothing in (0, "upper-body=0,lower-body=0"):
+        with pytest.raises(ms.SkeletonError):  # strength 0 everywhere: nothing left to transfer
+            ms.StyleTransfer(strength=nothing).fit(neutral_walk, reference)
+    names = ["Chest", "UpperLeg_L", "LowerArm_R"]
+    half = ms.StyleTransfer(strength=0.5, joints=",".join(names)).fit(neutral_walk, reference).transform(neutral_walk)
+    q_in, q_full, q_half = (joint_quats(m, names) for m in (neutral_walk, full, half))
+    angle = lambda a, b: 2 * np.degrees(np.arccos(np.clip(np.abs(np.sum(a * b, -1)), 0, 1)))
+    np.testing.assert_allclose(angle(q_in, q_half), angle(q_in, q_full) / 2, atol=1e-6)
+    np.testing.assert_allclose(angle(q_half, q_full), angle(q_in, q_full) / 2, atol=1e-6)
+    partial = ms.StyleTransfer(strength="upper-body=1,lower-body=0").fit(neutral_walk, reference)
+    styled = partial.transform(neutral_walk)
+    legs = [j for j in ms.BodyGroups.from_skeleton(neutral_walk.skeleton).groups["lower-body"]]
+    cols = neutral_walk.skeleton.rotation_index[legs].ravel()
+    assert np.array_equal(styled.channels[:, cols], neutral_walk.channels[:, cols])
+    with pytest.raises(ms.SettingsError, match="between 0 and 1"):
+        ms.StyleTransfer(strength=1.5).fit(neutral_walk, reference)
+
+
+def test_root_tilt_keeps_the_heading_and_moves_the_tilt(neutral_walk):
+    reference = ms.read_bvh(bandai("walk_proud_001"))
+    transfer = ms.StyleTransfer(root="tilt").fit(neutral_walk, reference)
+    styled = transfer.transform(neutral_walk)
+    up = transfer.tilt_.up_
+    np.testing.assert_array_equal(up, [0, 1, 0])
+    q_in, q_out = (joint_quats(m, ["Hips"])[:, 0] for m in (neutral_walk, styled))
+    heading_in, tilt_in = swing_twist(q_in, up)
+    heading_out, tilt_out = swing_twist(q_out, up)
+    np.testing.assert_allclose(np.abs(np.sum(heading_in * heading_out, -1)), 1.0, atol=1e-9)
+    assert np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(tilt_in * tilt_out, -1)), 0, 1))).mean() > 1.0
+    positions = neutral_walk.skeleton.position_index[1]
+    assert np.array_equal(styled.channels[:, positions], neutral_walk.channels[:, positions])
+
+
+def test_flips_and_gimbal_swaps_are_detected_and_vanish_in_rotvec():
+    skel = chain_skeleton(3, "ZXY")
+    clean = random_motion(skel, seed=30, scale=15)
+    reference = random_motion(skel, seed=31, scale=25)
+    values = np.array(clean.channels)
+    cols = skel.rotation_index[1]
+    a, b, c = values[:, cols].T.copy()
+    frames = np.arange(20, 200, 37)
+    values[frames, cols[0]], values[frames, cols[1]], values[frames, cols[2]] = (
+        a[frames] + 180, 180 - b[frames], c[frames] + 180)  # the same rotations, other triples
+    flipped = clean.with_channels(values)
+    np.testing.assert_allclose(np.abs(np.sum(joint_quats(flipped, ["J1"]) * joint_quats(clean, ["J1"]), -1)), 1, atol=1e-12)
+    found = euler_flip_frames(flipped.rotations_deg([1, 2]), ("ZXY", "ZXY"))
+    assert set(np.flatnonzero(found[:, 0])) >= set(frames) and not found[:, 1].any()
+    assert not euler_flip_frames(clean.rotations_deg([1, 2]), ("ZXY", "ZXY")).any()
+    euler_clean = ms.StyleTransfer(space="euler").fit(clean, reference).source_stats_.cov[0]
+    euler_flipped = ms.StyleTransfer(space="euler").fit(flipped, reference).source_stats_.cov[0]
+    assert np.trace(euler_flipped) > 5 * np.trace(euler_clean)  # Euler statistics inflated by the flips
+    q_clean = joint_quats(ms.StyleTransfer().fit(clean, reference).transform(clean), ["J1"])
+    q_flipped = joint_quats(ms.StyleTransfer().fit(flipped, reference).transform(flipped), ["J1"])
+    np.testing.assert_allclose(np.abs(np.sum(q_clean * q_flipped, -1)), 1.0, atol=1e-9)
+
+
+def test_style_model_round_trip_and_pooling(tmp_path, neutral_walk):
+    clips = [ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_proud_002"))]
+    model = fit_style_model(clips, ["a.bvh", "b.bvh"])
+    assert model.euler.n_frames == sum(c.n_frames for c in clips)
+    save_style_model(model, tmp_path / "proud.style")
+    loaded = load_style_model(tmp_path / "proud.style")
+    assert loaded.joints == model.joints and loaded.sources == ("a.bvh", "b.bvh")
+    for space in ("euler", "rotvec"):
+        a, b = model.stats(space), loaded.stats(space)
+        assert np.array_equal(a.mean, b.mean) and np.array_equal(a.cov, b.cov)
+        from_model = ms.StyleTransfer(space=space).fit(neutral_walk, loaded).transform(neutral_walk)
+        from_memory = ms.StyleTransfer(space=space).fit(neutral_walk, model).transform(neutral_walk)
+        assert np.array_equal(from_model.channels, from_memory.channels)
+    single = fit_style_model(clips[:1])
+    direct = ms.StyleTransfer().fit(neutral_walk, clips[0]).transform(neutral_walk)
+    assert np.array_equal(ms.StyleTransfer().fit(neutral_walk, single).transform(neutral_walk).channels, direct.channels)
+
+
+def tampered(tmp_path, name, **changes):
+    source = np.load(tmp_path / "good.style", allow_pickle=False)
+    arrays = {k: source[k] for k in source.files}
+    for key, value in changes.items():
+        arrays[key] = value(arrays[key]) if callable(value) else value
+    path = tmp_path / name
+    np.savez(path, **arrays)
+    return path.with_suffix(".npz")
+
+
+def test_corrupt_or_tampered_models_are_refused(tmp_path):
+    save_style_model(fit_style_model([random_motion(chain_skeleton(3), seed=40)]), tmp_path / "good.style")
+    good = (tmp_path / "good.style").read_bytes()
+    (tmp_path / "truncated.style").write_bytes(good[: len(good) // 2])
+    (tmp_path / "text.style").write_text("not a model")
+    meta = lambda **kv: np.frombuffer(json.dumps({"format": "motionstyle.style", "version": 1, "joints": ["J0", "J1", "J2"],
+                                                  "orders": ["ZXY"] * 3, "n_frames": 200, "sources": []} | kv).encode(), np.uint8)
+    cases = {
+        tmp_path / "truncated.style": "damaged|not an .npz",
+        tmp_path / "text.style": "not an .npz",
+        tampered(tmp_path, "nan", euler_mean=lambda a: a * np.nan): "NaN",
+        tampered(tmp_path, "shape", rotvec_cov=lambda a: a[:2]): "shape",
+        tampered(tmp_path, "version", metadata=meta(version=99)): "version 99",
+        tampered(tmp_path, "names", metadata=meta(joints=["J0", "J0", "J2"])): "unique",
+        tampered(tmp_path, "cov", euler_cov=lambda a: -a - np.eye(3)): "positive semi-definite",
+        tampered(tmp_path, "anchor", rotvec_anchor=lambda a: 2 * a): "non-unit",
+        tampered(tmp_path, "missing", metadata=np.zeros(3, np.uint8)): "corrupt metadata",
+    }
+    for path, message in cases.items():
+        with pytest.raises(ModelError, match=message):
+            load_style_model(path)
+    walk = random_motion(chain_skeleton(3), seed=41)
+    ms.write_bvh(walk, tmp_path / "walk.bvh")
+    for path in (tmp_path / "truncated.style", tmp_path / "nan.npz"):
+        proc = subprocess.run([sys.executable, "-m", "motionstyle", "transfer", str(tmp_path / "walk.bvh"),
+                               "--style", str(path), "-o", str(tmp_path / "out.bvh")], capture_output=True, text=True)
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr and str(path.name) in proc.stderr
+
+
+def test_cli_fit_parts_and_evaluate(tmp_path):
+    from motionstyle.cli import main
+
+    walk, proud, tired = bandai("walk_normal_001"), bandai("walk_proud_001"), bandai("walk_tired_001")
+    assert main(["fit", str(proud), str(bandai("walk_proud_002")), "-o", str(tmp_path / "proud.style")]) == 0
+    out = tmp_path / "out.bvh"
+    assert main(["transfer", str(walk), "--style", f"upper-body={tmp_path / 'proud.style'}",
+                 "--style", f"lower-body={tired}", "-o", str(out)]) == 0
+    source, styled = ms.read_bvh(walk), ms.read_bvh(out)
+    upper = ms.StyleTransfer(joints="upper-body").fit(source, load_style_model(tmp_path / "proud.style")).transform(source)
+    both = ms.StyleTransfer(joints="lower-body").fit(source, ms.read_bvh(tired)).transform(upper)
+    assert np.array_equal(styled.channels, both.channels)
+    assert main(["transfer", str(walk), "--style", f"all={proud}", "--style", f"lower-body={tired}",
+                 "-o", str(tmp_path / "x.bvh")]) == 2
+    proc = subprocess.run([sys.executable, "-m", "motionstyle", "evaluate", str(walk), str(out), str(proud), "--json"],
+                          capture_output=True, text=True)
+    report = json.loads(proc.stdout)
+    assert report["summary"]["style_distance_before"] > 0 and len(report["joints"]) >= 20
+    table = subprocess.run([sys.executable, "-m", "motionstyle", "evaluate", str(walk), str(out), str(proud)],
+                           capture_output=True, text=True).stdout
+    assert "overall" in table and "foot sliding" in table
+
+
+def test_evaluate_scores_a_perfect_transfer_at_zero(neutral_walk):
+    from motionstyle.evaluate import evaluate
+
+    reference = ms.read_bvh(bandai("walk_sad_001"))
+    styled = ms.StyleTransfer(root="full").fit(neutral_walk, reference).transform(neutral_walk)
+    result = evaluate(neutral_walk, styled, reference)
+    assert result.style_distance.max() < 1e-4
+    assert result.style_distance_before.mean() > 1
+    same = evaluate(neutral_walk, neutral_walk, reference)
+    assert np.all(same.content_change == 0) and np.allclose(same.jitter_ratio, 1)
+    assert same.foot_sliding == same.foot_sliding_before > 0
