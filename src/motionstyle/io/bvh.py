@@ -280,7 +280,7 @@ def _channel_list(tokens: _Tokens, keyword: tuple[str, int, int], joint: str) ->
     if not items:
         raise tokens.error("CHANNELS needs a count", keyword)
     count_token, names = items[0], items[1:]
-    if not count_token[0].isdigit():
+    if not re.fullmatch(r"[0-9]{1,9}", count_token[0]):
         raise tokens.error(f"CHANNELS count must be a whole number, got '{count_token[0]}'", count_token)
     count = int(count_token[0])
     if count not in (0, 3, 6):
@@ -315,8 +315,8 @@ def _parse_motion_header(
     if match is None:
         raise BvhError("expected 'Frames: <count>' after MOTION", path, line)
     text = match.group(1).decode("latin-1")
-    if not text.isdigit():
-        raise BvhError(f"Frames: needs a whole number, got '{text}'", path, line)
+    if not re.fullmatch(r"[0-9]{1,15}", text):
+        raise BvhError(f"Frames: needs a whole number, got '{text[:40]}'", path, line)
     frames = int(text)
     if frames == 0:
         raise BvhError("Frames: 0: the file has no motion", path, line)
