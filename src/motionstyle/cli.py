@@ -51,6 +51,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="demo", type=Path, help="output folder (default: demo/)")
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
     p.add_argument("--force", action="store_true", help="overwrite existing demo files")
+    p.add_argument("--preview", choices=["mp4", "gif", "none"], default="mp4",
+                   help="also write preview.mp4 / preview.gif and stats.png (default: mp4)")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("info", help="print a BVH file's skeleton, channels, timing and joint groups",
@@ -130,6 +132,43 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("reference", type=Path, help="the style clip")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_evaluate)
+
+    p = sub.add_parser("render", help="render clips side by side as an MP4 or GIF preview",
+                       description="Draw the clips side by side as stick figures (left side blue, right "
+                       "red) on a ground grid, one panel each, the same camera following each clip's "
+                       "pelvis, with labels and a frame counter. Shorter clips loop.",
+                       epilog="example: motionstyle render walk.bvh proud.bvh out.bvh -o preview.mp4 "
+                       "--labels input,reference,styled")
+    p.add_argument("clips", nargs="+", type=Path, metavar="CLIP", help="BVH files, drawn left to right")
+    p.add_argument("-o", "--output", required=True, type=Path, help="preview file (.mp4 or .gif)")
+    p.add_argument("--labels", help="comma-separated panel titles (default: file names)")
+    p.add_argument("--fps", type=float, help="frame rate of the preview (default: the first clip's)")
+    p.add_argument("--size", type=int, default=480, help="panel size in pixels (default: 480)")
+    p.add_argument("--up", choices=["x", "y", "z", "-x", "-y", "-z"], help="up axis (default: from the data)")
+    p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
+    p.set_defaults(func=_cmd_render)
+
+    p = sub.add_parser("plot", help="plot one joint's Euler-angle distributions with covariance ellipsoids",
+                       description="The paper's Fig. 1/2 for one joint: samples of input, reference and output "
+                       "with 1σ/2σ ellipses in three projections and a 3-D view, plus every joint's distance "
+                       "to the reference before and after.")
+    p.add_argument("input", type=Path, help="the clip before the transfer")
+    p.add_argument("reference", type=Path, help="the style clip")
+    p.add_argument("output", type=Path, help="the restyled clip")
+    p.add_argument("--joint", required=True, help="joint to plot, e.g. UpperArm_L")
+    p.add_argument("-o", "--png", required=True, type=Path, dest="png_path", help="PNG file to write")
+    p.add_argument("--force", action="store_true", help="overwrite the PNG if it exists")
+    p.set_defaults(func=_cmd_plot)
+
+    p = sub.add_parser("view", help="write a self-contained HTML player of clips side by side",
+                       description="One HTML file that plays the clips in any browser with no network: "
+                       "play/pause, timeline, speed, drag to orbit, wheel to zoom.")
+    p.add_argument("clips", nargs="+", type=Path, metavar="CLIP", help="BVH files")
+    p.add_argument("-o", "--output", required=True, type=Path, help="HTML file to write")
+    p.add_argument("--labels", help="comma-separated clip titles (default: file names)")
+    p.add_argument("--up", choices=["x", "y", "z", "-x", "-y", "-z"], help="up axis (default: from the data)")
+    p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
+    p.set_defaults(func=_cmd_view)
     return parser
 
 
@@ -191,7 +230,9 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
-    report = run_demo(args.output, overwrite=args.force, joints=args.joints)
+    with progress_bar("rendering the demo preview") as progress:
+        report = run_demo(args.output, overwrite=args.force, joints=args.joints,
+                          preview=None if args.preview == "none" else args.preview, progress=progress)
     print("Distance of each joint's distribution to the reference's (2-Wasserstein, degrees):")
     print(f"  {'joint':<14} {'before':>8} {'after':>8}")
     for name, before, after in zip(report.joints, report.before, report.after):
@@ -344,4 +385,43 @@ def _cmd_stream(args: argparse.Namespace) -> int:
         run_line_stream(make_stream(), sys.stdin.buffer, sys.stdout.buffer)
     except BrokenPipeError:
         sys.stderr.close()  # the reader went away: not an error
+    return EXIT_OK
+
+
+def _labels(args: argparse.Namespace) -> list[str]:
+    labels = args.labels.split(",") if args.labels else [p.stem for p in args.clips]
+    if len(labels) != len(args.clips):
+        raise SettingsError(f"--labels has {len(labels)} names for {len(args.clips)} clips")
+    return labels
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from .render.preview import render_preview
+
+    check_output_path(args.output, args.clips, overwrite=args.force)
+    motions = [read_bvh(p) for p in args.clips]
+    with progress_bar(f"rendering {args.output.name}") as progress:
+        frames = render_preview(motions, args.output, labels=_labels(args), fps=args.fps, size=args.size,
+                                up=args.up, overwrite=args.force, progress=progress)
+    print(f"wrote {args.output}: {frames} frames, {args.size * len(motions)}x{args.size}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from .render.plot import plot_joint_stats
+
+    check_output_path(args.png_path, [args.input, args.reference, args.output], overwrite=args.force)
+    plot_joint_stats(read_bvh(args.input), read_bvh(args.reference), read_bvh(args.output), args.joint,
+                     args.png_path, overwrite=args.force)
+    print(f"wrote {args.png_path}", file=sys.stderr)
+    return EXIT_OK
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .render.viewer import write_viewer
+
+    check_output_path(args.output, args.clips, overwrite=args.force)
+    write_viewer([read_bvh(p) for p in args.clips], args.output, labels=_labels(args), up=args.up,
+                 overwrite=args.force)
+    print(f"wrote {args.output}", file=sys.stderr)
     return EXIT_OK

@@ -130,17 +130,28 @@ class DemoReport:
     after: np.ndarray
 
 
-def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all") -> DemoReport:
-    """Generate the demo clips, transfer the proud style, write three BVH files into ``out_dir``."""
+def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all",
+             preview: str | None = "mp4", progress=None) -> DemoReport:
+    """Generate the demo clips, transfer the proud style, write three BVH files into ``out_dir``,
+    and, unless ``preview`` is None, ``preview.mp4`` (or ``.gif``) and ``stats.png``."""
     neutral, proud = demo_clips()
     transfer = StyleTransfer(joints=joints).fit(neutral, proud)
     styled = transfer.transform(neutral)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     files = (out / "neutral_walk.bvh", out / "proud_walk.bvh", out / "neutral_walk_proud.bvh")
-    for path in files:
+    pictures = (out / f"preview.{preview}", out / "stats.png") if preview else ()
+    for path in files + pictures:
         check_output_path(path, overwrite=overwrite)
     for motion, path in zip((neutral, proud, styled), files):
         write_bvh(motion, path, overwrite=overwrite)
+    if preview:
+        from .render.plot import plot_joint_stats
+        from .render.preview import render_preview
+
+        render_preview([neutral, proud, styled], pictures[0], labels=["neutral", "proud (reference)", "styled"],
+                       overwrite=overwrite, progress=progress)
+        plot_joint_stats(neutral, proud, styled, "LeftArm", pictures[1], overwrite=overwrite)
+        files = files + pictures
     scores = evaluate(neutral, styled, proud)
     return DemoReport(files, scores.joints, scores.style_distance_before, scores.style_distance)

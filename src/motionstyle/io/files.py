@@ -53,8 +53,9 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
         fd, tmp_name = tempfile.mkstemp(dir=folder, prefix=f".{target.name}.", suffix=".tmp")
     except OSError as exc:
         raise OutputError(f"{target}: cannot write: {exc.strerror}") from None
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as handle:
+        with open(tmp_name, "wb") as handle:  # handle.name is the temporary path (for external writers)
             yield handle
             handle.flush()
             os.fsync(handle.fileno())

@@ -1,0 +1,102 @@
+"""The paper's Fig. 1/2 for one joint: Euler-angle samples with covariance ellipsoids, plus
+the per-joint distance to the reference before and after the transfer."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from ..errors import SkeletonError
+from ..io import atomic_write
+from ..motion import Motion
+from ..rotations import unwrap_deg
+from ..stats import JointStats
+
+CLIPS = (("input", "#3478f6"), ("reference", "#e8413c"), ("output", "#2a9d55"))
+
+
+def plot_joint_stats(
+    input_motion: Motion, reference: Motion, output: Motion, joint: str, path: str | os.PathLike[str],
+    *, overwrite: bool = False,
+) -> None:
+    """Write a PNG: the joint's three Euler angles (input order, unwrapped) for the three clips
+    as point clouds with 1σ and 2σ ellipses in three 2-D projections and ellipsoids in 3-D,
+    and a bar chart of every joint's distance to the reference before and after."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..evaluate import evaluate
+
+    skel = input_motion.skeleton
+    if joint not in skel or not skel.has_rotation(skel.index(joint)):
+        raise SkeletonError(f"no joint {joint!r} with rotation channels in the input")
+    order = skel.rotation_order(skel.index(joint))
+    samples, stats = {}, {}
+    for (name, _), motion in zip(CLIPS, (input_motion, reference, output)):
+        if joint not in motion.skeleton:
+            raise SkeletonError(f"the {name} has no joint {joint!r}")
+        stats[name] = JointStats.from_motion(motion, [joint], orders=(order,))
+        j = motion.skeleton.index(joint)
+        samples[name] = unwrap_deg(motion.channels[:, motion.skeleton.rotation_index[j]])
+        if name != "input":  # same 360° branch as the input for display
+            samples[name] = samples[name] - 360 * np.round((samples[name].mean(0) - samples["input"].mean(0)) / 360)
+    axes_names = [f"{axis} rotation (deg)" for axis in order]
+    fig = plt.figure(figsize=(15, 9.5), dpi=100)
+    grid = fig.add_gridspec(2, 3, height_ratios=[1, 1])
+    for k, (a, b) in enumerate(((0, 1), (0, 2), (1, 2))):
+        ax = fig.add_subplot(grid[0, k])
+        for name, colour in CLIPS:
+            x = samples[name]
+            ax.scatter(x[:, a], x[:, b], s=6, alpha=0.35, color=colour, label=name)
+            mean, cov = x.mean(0)[[a, b]], np.cov(x[:, [a, b]].T, ddof=0)
+            for sigma, style in ((1, "-"), (2, "--")):
+                ex, ey = _ellipse(mean, cov, sigma)
+                ax.plot(ex, ey, style, color=colour, lw=1.6)
+        ax.set_xlabel(axes_names[a])
+        ax.set_ylabel(axes_names[b])
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+        if k == 0:
+            ax.legend(loc="best", fontsize=9)
+    ax3 = fig.add_subplot(grid[1, 0], projection="3d")
+    for name, colour in CLIPS:
+        x = samples[name]
+        ax3.scatter(x[:, 0], x[:, 1], x[:, 2], s=3, alpha=0.25, color=colour)
+        ax3.plot_wireframe(*_ellipsoid(x.mean(0), np.cov(x.T, ddof=0)), color=colour, lw=0.5, alpha=0.6)
+    ax3.set_xlabel(axes_names[0], fontsize=8)
+    ax3.set_ylabel(axes_names[1], fontsize=8)
+    ax3.set_zlabel(axes_names[2], fontsize=8)
+    ax3.set_title("1σ ellipsoids", fontsize=10)
+    bars = fig.add_subplot(grid[1, 1:])
+    scores = evaluate(input_motion, output, reference)
+    index = np.arange(len(scores.joints))
+    bars.bar(index - 0.2, scores.style_distance_before, 0.4, color="#9aa0a6", label="input (before)")
+    bars.bar(index + 0.2, scores.style_distance, 0.4, color=CLIPS[2][1], label="output (after)")
+    bars.set_xticks(index, scores.joints, rotation=60, ha="right", fontsize=8)
+    bars.set_ylabel("distance to reference (W2, deg)")
+    bars.legend()
+    bars.grid(axis="y", alpha=0.3)
+    fig.suptitle(f"{joint}: Euler angles ({order}) of input, reference and output, 1σ (solid) and 2σ (dashed)")
+    fig.tight_layout()
+    with atomic_write(path, overwrite=overwrite) as handle:
+        fig.savefig(handle, format="png")
+    plt.close(fig)
+
+
+def _ellipse(mean: np.ndarray, cov: np.ndarray, sigma: float, n: int = 90) -> tuple[np.ndarray, np.ndarray]:
+    values, vectors = np.linalg.eigh(cov)
+    t = np.linspace(0, 2 * np.pi, n)
+    circle = np.stack([np.cos(t), np.sin(t)])
+    points = vectors @ (np.sqrt(np.clip(values, 0, None))[:, None] * sigma * circle)
+    return mean[0] + points[0], mean[1] + points[1]
+
+
+def _ellipsoid(mean: np.ndarray, cov: np.ndarray, n: int = 14):
+    values, vectors = np.linalg.eigh(cov)
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, n), np.linspace(0, np.pi, n // 2 + 1))
+    sphere = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
+    points = np.einsum("ab,bij->aij", vectors * np.sqrt(np.clip(values, 0, None)), sphere)
+    return mean[0] + points[0], mean[1] + points[1], mean[2] + points[2]
