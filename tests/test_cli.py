@@ -17,7 +17,7 @@ def test_demo_writes_three_files_and_reports_distances(tmp_path, capsys):
     assert main(["demo", "-o", str(tmp_path / "demo")]) == 0
     out = capsys.readouterr().out
     files = sorted(p.name for p in (tmp_path / "demo").iterdir())
-    assert files == ["neutral_walk.bvh", "neutral_walk_proud.bvh", "proud_walk.bvh"]
+    assert files == ["neutral_walk.bvh", "neutral_walk_proud.bvh", "preview.mp4", "proud_walk.bvh", "stats.png"]
     mean_line = next(line for line in out.splitlines() if line.strip().startswith("mean"))
     before, after = map(float, mean_line.split()[1:])
     assert before > 1.0 and after < 0.1  # the root (kept) is the only joint not at ~0
