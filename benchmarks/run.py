@@ -84,7 +84,7 @@ def row(name: str, ours: str, baseline: str, ratio: str, target: str) -> None:
 def bench_kernel() -> None:
     print("transfer kernel (31 joints, 96 channels, float64, 200,000 frames)")
     source, reference = cmu_motion(200_000, seed=1), cmu_motion(2_000, seed=2, scale=30)
-    transfer = ms.StyleTransfer().fit(source, reference)
+    transfer = ms.StyleTransfer(space="euler").fit(source, reference)
     n = source.n_frames
     copy = median_time(lambda: source.channels.copy(order="K"))
     cols = transfer._plan_for(source.skeleton).columns
@@ -98,7 +98,11 @@ def bench_kernel() -> None:
     row("map kernel (affine_into)", f"{n / kernel / 1e6:.2f} M frames/s", f"copy {n / copy / 1e6:.2f} M/s",
         f"{copy / kernel:.2f}x", ">= 1 M frames/s, ~1/4 of a copy")
     row("einsum of the same map", f"{n / einsum / 1e6:.2f} M frames/s", "", f"{einsum / kernel:.1f}x slower", "")
-    row("full transform (unwrap+map+copy)", f"{n / full / 1e6:.2f} M frames/s", "", "", "")
+    row("full transform, euler (unwrap+map)", f"{n / full / 1e6:.2f} M frames/s", "", "", "")
+    rotvec = ms.StyleTransfer(space="rotvec").fit(source, reference)
+    short = source.with_channels(source.channels[:50_000])
+    full_rotvec = median_time(lambda: rotvec.transform(short), repeat=5)
+    row("full transform, rotvec (default)", f"{short.n_frames / full_rotvec / 1e6:.2f} M frames/s", "", "", "")
 
 
 def bench_io(tmp: Path) -> None:
@@ -129,7 +133,7 @@ def bench_io(tmp: Path) -> None:
 def bench_stream(tmp: Path) -> None:
     print("live stream (31 joints)")
     source, reference = cmu_motion(2_000, seed=4), cmu_motion(2_000, seed=5, scale=30)
-    transfer = ms.StyleTransfer().fit(source, reference)
+    transfer = ms.StyleTransfer(space="euler").fit(source, reference)
     stream = StyleStream(transfer, source.skeleton)
     out = np.empty(source.skeleton.n_channels)
     frames = source.channels.copy()
@@ -183,6 +187,19 @@ def bench_batch(tmp: Path) -> None:
         f"{rates[2] / rates[1]:.2f}x", "2 cores: up to 2x")
 
 
+def bench_render(tmp: Path) -> None:
+    print("preview rendering (3 clips x 300 frames, 480x480 each)")
+    from motionstyle.render.preview import render_preview
+
+    clips = [cmu_motion(300, seed=40 + k).with_channels(cmu_motion(300, seed=40 + k, scale=15).channels)
+             for k in range(3)]
+    for suffix in ("mp4", "gif"):
+        start = time.perf_counter()
+        render_preview(clips, tmp / f"preview.{suffix}", labels=["a", "b", "c"], overwrite=True)
+        row(f"render {suffix}", f"{time.perf_counter() - start:.1f} s", "matplotlib 3-D: ~10 s / 120 frames",
+            "", "<= 10 s")
+
+
 def bench_large(tmp: Path) -> None:
     print("large file: one hour at 120 fps (432,000 frames x 96 channels)")
     n = 432_000
@@ -220,6 +237,7 @@ def main() -> None:
         bench_io(Path(tmp))
         bench_stream(Path(tmp))
         bench_batch(Path(tmp))
+        bench_render(Path(tmp))
         if not args.quick:
             bench_large(Path(tmp))
 

@@ -36,11 +36,11 @@ from .groups import BodyGroups
 from .motion import Motion
 from .fk import up_axis
 from .rotations import (
-    compose_quat,
     euler_to_quat,
     exp_map_deg,
     log_map_deg,
     mean_rotation,
+    quat_multiply,
     quat_to_euler_near,
     slerp_quat,
     swing_twist,
@@ -471,7 +471,7 @@ class TiltTransfer:
         heading, tilt = swing_twist(euler_to_quat(raw, (self.order_,))[:, 0], self.up_)
         tangent = log_map_deg(self.source_anchor_, tilt[:, None])
         styled = exp_map_deg(self.reference_anchor_, apply_affine(tangent, self.matrix_, self.offset_))
-        quats = compose_quat(heading[:, None], styled)
+        quats = quat_multiply(heading[:, None], styled)
         out = np.array(channels, order="F")
         out[:, cols] = quat_to_euler_near(quats, (self.order_,), unwrap_deg(raw))[:, 0]
         return out
