@@ -62,9 +62,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_info)
 
     p = sub.add_parser("transfer", help="restyle a clip with the style of a reference clip",
-                       description="Map each selected joint's Euler-angle distribution in INPUT onto "
-                       "the reference's (Kilias & Mousas 2017, Eq. 2). Root position is never changed; "
-                       "joints not selected are written exactly as read.",
+                       description="Map each selected joint's distribution of rotations in INPUT onto "
+                       "the reference's (Kilias & Mousas 2017; by default with the minimum-displacement "
+                       "map on rotation vectors, see --method and --space). Root positions are never "
+                       "changed; joints not selected are written exactly as read.",
                        epilog="example: motionstyle transfer walk.bvh --style proud_walk.bvh "
                        "--joints upper-body -o walk_proud.bvh")
     p.add_argument("input", type=Path, help="BVH clip to restyle (the content)")

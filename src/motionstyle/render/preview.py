@@ -160,12 +160,29 @@ def render_preview(
 
     with atomic_write(path, overwrite=overwrite) as handle:
         if suffix == ".gif":
-            images = list(counted())
+            palette = _palette()
+            images = [image.quantize(palette=palette, dither=Image.Dither.NONE) for image in counted()]
             images[0].save(handle, format="GIF", save_all=True, append_images=images[1:],
                            duration=int(round(1000 / fps)), loop=0, optimize=False)
         else:
             _write_mp4(handle.name, counted(), (size * len(scenes), size), fps)
     return n_frames
+
+
+def _palette() -> Image.Image:
+    """A fixed palette: the drawing colours, their blends with the background (anti-aliased
+    text and lines) and a grey ramp; quantizing to it is much faster than per-frame palettes."""
+    colours = [BACKGROUND, GRID, TEXT, *COLOURS.values()]
+    entries = []
+    for colour in colours:
+        for t in np.linspace(0.0, 1.0, 12):
+            entries.append(tuple(int(round(c * (1 - t) + b * t)) for c, b in zip(colour, BACKGROUND)))
+    entries += [(v, v, v) for v in range(0, 256, 16)]
+    entries = list(dict.fromkeys(entries))[:256]
+    flat = [c for entry in entries for c in entry] + [0] * (768 - 3 * len(entries))
+    image = Image.new("P", (1, 1))
+    image.putpalette(flat)
+    return image
 
 
 def _write_mp4(filename: str, images, frame_size: tuple[int, int], fps: float) -> None:
