@@ -36,6 +36,7 @@ from .groups import BodyGroups
 from .motion import Motion
 from .fk import up_axis
 from .rotations import (
+    euler_flip_frames,
     euler_to_quat,
     exp_map_deg,
     log_map_deg,
@@ -218,6 +219,10 @@ class StyleTransfer:
         if isinstance(reference, StyleModel):
             reference = reference.stats(self.space)
         names = self.common_joints(source.skeleton, reference)
+        if self.space == "euler":
+            _warn_flips(source, names, "input")
+            if isinstance(reference, Motion):
+                _warn_flips(reference, names, "reference")
         source_stats = JointStats.from_motion(source, names, space=self.space)
         self.fit_stats(source_stats, reference_stats(reference, names, source_stats.orders, self.space),
                        skeleton=source.skeleton)
@@ -505,6 +510,18 @@ def _plan(skeleton: Skeleton, names) -> _Plan:
     if np.any(columns < 0):
         raise SkeletonError("a fitted joint has no rotation channels in this skeleton")
     return _Plan(joints, columns)
+
+
+def _warn_flips(motion: Motion, names: list[str], which: str) -> None:
+    """Warn about single-frame Euler flips and gimbal-lock swaps, which inflate Euler statistics."""
+    skel = motion.skeleton
+    joints = [skel.index(n) for n in names]
+    flips = euler_flip_frames(motion.rotations_deg(joints), tuple(skel.rotation_order(j) for j in joints))
+    counts = flips.sum(axis=0)
+    if counts.any():
+        flagged = [f"{n} ({c} frames)" for n, c in zip(names, counts) if c]
+        _warn(f"have Euler flips or gimbal-lock swaps in the {which} that inflate Euler statistics;"
+              f" space='rotvec' is immune {_quote(flagged)}")
 
 
 def _quote(names) -> str:
