@@ -27,9 +27,9 @@ STYLES = ("active", "angry", "childish", "chimpira", "feminine", "giant", "happy
 DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bandai-namco-1"
 
 
-def run(data: Path, settings: dict, source: ms.Motion, references: dict) -> dict:
+def run(settings: dict, source: ms.Motion, references: dict) -> dict:
     rows = []
-    for style, reference in references.items():
+    for reference in references.values():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ms.MotionStyleWarning)
             styled = ms.StyleTransfer(**settings).fit(source, reference).transform(source)
@@ -46,12 +46,12 @@ def main() -> None:
     references = {s: ms.read_bvh(args.data / f"dataset-1_walk_{s}_001.bvh") for s in STYLES}
     start = time.perf_counter()
     print(f"input walk_normal_001, {len(STYLES)} reference styles, means over styles")
-    print(f"| method | space | style dist (deg) | worst style | content change (deg) | foot sliding (cm/s) | jitter |")
+    print("| method | space | style dist (deg) | worst style | content change (deg) | foot sliding (cm/s) | jitter |")
     print("|---|---|---:|---:|---:|---:|---:|")
     results = {}
     for method in ("paper", "mk", "diagonal"):
         for space in ("euler", "rotvec"):
-            r = run(args.data, {"method": method, "space": space}, source, references)
+            r = run({"method": method, "space": space}, source, references)
             results[method, space] = r
             print(f"| {method} | {space} | {r['style_distance']:.2f} | {r['worst_style_distance']:.2f} | "
                   f"{r['content_change']:.2f} | {r['foot_sliding']:.1f} | {r['jitter_ratio']:.2f} |", flush=True)
@@ -61,7 +61,7 @@ def main() -> None:
     print("| root | style dist (deg) | content change (deg) | foot sliding (cm/s) | jitter |")
     print("|---|---:|---:|---:|---:|")
     for root in ("keep", "tilt", "full"):
-        r = run(args.data, {"method": "mk", "space": "rotvec", "root": root}, source, references)
+        r = run({"method": "mk", "space": "rotvec", "root": root}, source, references)
         print(f"| {root} | {r['style_distance']:.2f} | {r['content_change']:.2f} | {r['foot_sliding']:.1f} | "
               f"{r['jitter_ratio']:.2f} |", flush=True)
     print(f"\n({time.perf_counter() - start:.0f} s)")

@@ -11,7 +11,6 @@ Figures are medians of at least 5 runs on a generated CMU-layout clip (31 joints
 from __future__ import annotations
 
 import argparse
-import io
 import os
 import subprocess
 import sys
@@ -24,7 +23,7 @@ import numpy as np
 import motionstyle as ms
 import motionstyle.batch
 from motionstyle.stream import StyleStream
-from motionstyle.transfer import affine_into, apply_affine
+from motionstyle.transfer import affine_into
 
 CMU = [("Hips", None, (0, 0, 0))]
 for _s, _x in (("Left", 1), ("Right", -1)):

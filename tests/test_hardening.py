@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 
 import motionstyle as ms
 from motionstyle.io.bvh import parse_bvh
-from conftest import all_bandai_files, bandai
+from conftest import all_bandai_files
 from fuzzing import mutate
 from make_fixtures import ORDERS, chain_skeleton, random_motion
 from test_bvh import MINIMAL

@@ -101,7 +101,7 @@ def transfer_file(
 
 def _checked(parts, skeleton):
     seen: dict[str, int] = {}
-    for k, (transfer, reference) in enumerate(parts):
+    for k, (transfer, _) in enumerate(parts):
         for name in transfer.select_joints(skeleton):
             if name in seen:
                 raise SettingsError(f"joint {name!r} is selected by style parts {seen[name] + 1} and {k + 1}")

@@ -29,7 +29,7 @@ def write_viewer(motions: list[Motion], path: str | os.PathLike[str], *, labels:
     scenes = prepare_scenes(motions, up)
     height = max(float(np.percentile(np.ptp(s.positions[..., 1], axis=1), 95)) for s in scenes) or 1.0
     clips = []
-    for scene, label, motion in zip(scenes, labels, motions):
+    for scene, label in zip(scenes, labels):
         root = int(np.argmin(np.linalg.norm(scene.positions[0] - scene.root[0], axis=1)))
         clips.append({
             "label": label,
