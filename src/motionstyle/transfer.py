@@ -381,13 +381,6 @@ class StyleTransfer:
             blend = slerp_quat(start, end, self.strength_[partial])
             out[:, cols] = quat_to_euler_near(blend, orders, near.reshape(n, -1, 3)[:, partial])
 
-    def joint_angles(self, motion: Motion) -> np.ndarray:
-        """The fitted joints' angles of ``motion``, unwrapped along time and moved by whole
-        turns onto the branch of the fitted input, shape (n_frames, n_joints, 3)."""
-        self._check_fitted()
-        flat = motion.channels[:, _plan(motion.skeleton, self.joints_).columns.ravel()]
-        return unwrap_deg(flat, self.source_start_.ravel()).reshape(motion.n_frames, -1, 3)
-
     def _check_fitted(self) -> None:
         if not hasattr(self, "matrix_"):
             raise NotFittedError("call fit(source, reference) first")
