@@ -264,3 +264,21 @@ def test_evaluate_scores_a_perfect_transfer_at_zero(neutral_walk):
     same = evaluate(neutral_walk, neutral_walk, reference)
     assert np.all(same.content_change == 0) and np.allclose(same.jitter_ratio, 1)
     assert same.foot_sliding == same.foot_sliding_before > 0
+
+
+def test_root_tilt_from_a_style_model_equals_from_the_clip(tmp_path, neutral_walk):
+    reference = ms.read_bvh(bandai("walk_proud_001"))
+    save_style_model(fit_style_model([reference]), tmp_path / "proud.style")
+    model = load_style_model(tmp_path / "proud.style")
+    assert model.tilt is not None and model.tilt.names == ("Hips",)
+    from_clip = ms.StyleTransfer(root="tilt").fit(neutral_walk, reference).transform(neutral_walk)
+    from_model = ms.StyleTransfer(root="tilt").fit(neutral_walk, model).transform(neutral_walk)
+    np.testing.assert_allclose(from_model.channels, from_clip.channels, atol=1e-9)
+    from test_bvh import MINIMAL, parse
+
+    still_root = parse(MINIMAL.replace("CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+                                       "CHANNELS 3 Xposition Yposition Zposition").replace(" 4 5 6 ", " ").replace(" 13 14 15 ", " "))
+    no_tilt = fit_style_model([still_root])
+    assert no_tilt.tilt is None
+    with pytest.raises(ms.SkeletonError, match="pelvis tilt"):
+        ms.StyleTransfer(root="tilt").fit(still_root, no_tilt)

@@ -1,5 +1,6 @@
 """motionstyle: transfer the style of one motion-capture clip onto another (Kilias & Mousas 2017)."""
 
+from .demo import demo_clips, demo_walk
 from .errors import (
     BvhError,
     MotionStyleError,
@@ -10,7 +11,6 @@ from .errors import (
     SkeletonError,
     StatisticsError,
 )
-from .demo import demo_clips, demo_walk
 from .groups import BodyGroups
 from .io import read_bvh, write_bvh
 from .motion import Motion

@@ -123,7 +123,8 @@ def run_batch(
 
 def _execute(todo, parts, workers, dask_address):
     if dask_address is not None:
-        from distributed import Client, as_completed as dask_completed
+        from distributed import Client
+        from distributed import as_completed as dask_completed
 
         with Client(dask_address) as client:
             futures = [client.submit(restyle_one, src, dst, parts, pure=False) for src, dst in todo]

@@ -16,12 +16,12 @@ from pathlib import Path
 from . import __version__
 from .errors import MotionStyleError, SettingsError
 from .evaluate import evaluate
-from .model import StyleModel, fit_style_model, load_reference, save_style_model
 from .groups import GROUP_NAMES, BodyGroups
 from .io import check_output_path, read_bvh
+from .maps import MAPS
+from .model import StyleModel, fit_style_model, load_reference, save_style_model
 from .pipeline import transfer_file
 from .progress import progress_bar
-from .maps import MAPS
 from .stats import SPACES
 from .transfer import DEFAULT_METHOD, DEFAULT_SPACE, ROOT_MODES, StyleTransfer
 

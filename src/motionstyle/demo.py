@@ -14,10 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .evaluate import evaluate
 from .io import check_output_path, write_bvh
 from .motion import Motion
 from .skeleton import Skeleton
-from .evaluate import evaluate
 from .transfer import StyleTransfer
 
 _ROT = ("Zrotation", "Xrotation", "Yrotation")

@@ -12,6 +12,9 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
 ``rotvec_mean`` (J, 3), ``rotvec_cov`` (J, 3, 3), ``rotvec_anchor`` (J, 4)
     Statistics of rotation vectors (degrees) about each joint's mean rotation ``anchor``
     (quaternion x y z w).
+``tilt_mean`` (1, 3), ``tilt_cov`` (1, 3, 3), ``tilt_anchor`` (1, 4), optional
+    The pelvis tilt (for ``--root tilt``), present when metadata ``tilt_joint`` names the
+    pelvis: rotation vectors of the root rotation's swing away from the up axis.
 
 Loading checks the format name and version, every array's presence, shape and finiteness,
 that covariances are symmetric positive semi-definite and anchors unit quaternions, and that
@@ -28,10 +31,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import MotionStyleError
+from .errors import MotionStyleError, SkeletonError
 from .io import atomic_write
 from .motion import Motion
-from .stats import JointStats
+from .stats import JointStats, tilt_stats
 
 FORMAT, VERSION = "motionstyle.style", 1
 _ORDERS = {a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if len({a, b, c}) == 3}
@@ -49,6 +52,8 @@ class StyleModel:
     ----------
     euler, rotvec : JointStats
         The distributions in Euler and rotation-vector space, for the same joints.
+    tilt : JointStats or None
+        The pelvis tilt distribution, if the clips have a rotating root chain.
     sources : tuple of str
         The clips it was fitted on.
     """
@@ -56,6 +61,7 @@ class StyleModel:
     euler: JointStats
     rotvec: JointStats
     sources: tuple[str, ...] = ()
+    tilt: JointStats | None = None
 
     @property
     def joints(self) -> tuple[str, ...]:
@@ -83,19 +89,27 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     orders = tuple(first.rotation_order(first.index(n)) for n in names)
     euler = JointStats.from_motions(clips, names, orders, "euler")
     rotvec = JointStats.from_motions(clips, names, orders, "rotvec")
-    return StyleModel(euler, rotvec, tuple(str(s) for s in sources))
+    try:
+        tilt = tilt_stats(clips)
+    except SkeletonError:
+        tilt = None
+    return StyleModel(euler, rotvec, tuple(str(s) for s in sources), tilt)
 
 
 def save_style_model(model: StyleModel, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
     """Write ``model`` as a versioned ``.npz`` (atomic; no pickle)."""
     e, r = model.euler, model.rotvec
     meta = {"format": FORMAT, "version": VERSION, "joints": list(e.names), "orders": list(e.orders),
-            "n_frames": e.n_frames, "sources": list(model.sources)}
+            "n_frames": e.n_frames, "sources": list(model.sources),
+            "tilt_joint": None if model.tilt is None else model.tilt.names[0],
+            "tilt_order": None if model.tilt is None else model.tilt.orders[0]}
     arrays = {
         "metadata": np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8),
         "euler_mean": e.mean, "euler_cov": e.cov, "euler_first": e.first, "euler_gimbal": e.gimbal_fraction,
         "rotvec_mean": r.mean, "rotvec_cov": r.cov, "rotvec_anchor": r.anchor,
     }
+    if model.tilt is not None:
+        arrays |= {"tilt_mean": model.tilt.mean, "tilt_cov": model.tilt.cov, "tilt_anchor": model.tilt.anchor}
     with atomic_write(path, overwrite=overwrite) as handle:
         np.savez(handle, **arrays)
 
@@ -126,6 +140,8 @@ def load_style_model(path: str | os.PathLike[str]) -> StyleModel:
     n = len(names)
     shapes = {"euler_mean": (n, 3), "euler_cov": (n, 3, 3), "euler_first": (n, 3), "euler_gimbal": (n,),
               "rotvec_mean": (n, 3), "rotvec_cov": (n, 3, 3), "rotvec_anchor": (n, 4)}
+    if meta.get("tilt_joint") is not None:
+        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4)}
     for key, shape in shapes.items():
         value = arrays.get(key)
         if value is None:
@@ -134,19 +150,24 @@ def load_style_model(path: str | os.PathLike[str]) -> StyleModel:
             raise ModelError(f"{path}: array {key!r} has shape {value.shape} {value.dtype}, expected {shape} float")
         if not np.isfinite(value).all():
             raise ModelError(f"{path}: array {key!r} has NaN or infinite values")
-    for key in ("euler_cov", "rotvec_cov"):
+    for key in [k for k in ("euler_cov", "rotvec_cov", "tilt_cov") if k in shapes]:
         cov = arrays[key]
         scale = max(1.0, float(np.abs(cov).max()))
         if np.abs(cov - cov.transpose(0, 2, 1)).max() > 1e-9 * scale or np.linalg.eigvalsh(cov).min() < -1e-9 * scale:
             raise ModelError(f"{path}: {key!r} is not a covariance (symmetric, positive semi-definite)")
-    if np.abs(np.linalg.norm(arrays["rotvec_anchor"], axis=1) - 1).max() > 1e-6:
-        raise ModelError(f"{path}: 'rotvec_anchor' holds non-unit quaternions")
+    for key in [k for k in ("rotvec_anchor", "tilt_anchor") if k in shapes]:
+        if np.abs(np.linalg.norm(arrays[key], axis=1) - 1).max() > 1e-6:
+            raise ModelError(f"{path}: {key!r} holds non-unit quaternions")
     names, orders = tuple(names), tuple(orders)
     euler = JointStats(names, orders, arrays["euler_mean"], arrays["euler_cov"], n_frames,
                        arrays["euler_first"], arrays["euler_gimbal"])
     rotvec = replace(euler, mean=arrays["rotvec_mean"], cov=arrays["rotvec_cov"], space="rotvec",
                      anchor=arrays["rotvec_anchor"], first=np.zeros((n, 3)))
-    return StyleModel(euler, rotvec, tuple(meta["sources"]))
+    tilt = None
+    if meta.get("tilt_joint") is not None:
+        tilt = JointStats((meta["tilt_joint"],), (meta["tilt_order"],), arrays["tilt_mean"], arrays["tilt_cov"],
+                          n_frames, np.zeros((1, 3)), np.zeros(1), space="tilt", anchor=arrays["tilt_anchor"])
+    return StyleModel(euler, rotvec, tuple(meta["sources"]), tilt)
 
 
 def _metadata(arrays: dict, path) -> dict:
@@ -171,6 +192,9 @@ def _metadata(arrays: dict, path) -> dict:
         raise ModelError(f"{path}: n_frames must be a positive integer")
     if not isinstance(meta.get("sources", []), list):
         raise ModelError(f"{path}: sources must be a list")
+    tilt_joint = meta.get("tilt_joint")
+    if tilt_joint is not None and (not isinstance(tilt_joint, str) or meta.get("tilt_order") not in _ORDERS):
+        raise ModelError(f"{path}: tilt_joint must be a joint name with a tilt_order")
     return meta
 
 

@@ -11,8 +11,8 @@ are applied in one pass.
 from __future__ import annotations
 
 import os
-from dataclasses import replace
 from collections.abc import Callable, Iterator, Sequence
+from dataclasses import replace
 
 import numpy as np
 
@@ -20,7 +20,13 @@ from .errors import SettingsError
 from .io import iter_bvh_frames, read_bvh, read_bvh_header, write_bvh, write_bvh_chunks
 from .model import StyleModel
 from .motion import Motion
-from .rotations import euler_to_quat, log_map_deg, quaternion_scatter, rotation_from_scatter, unwrap_chunks
+from .rotations import (
+    euler_to_quat,
+    log_map_deg,
+    quaternion_scatter,
+    rotation_from_scatter,
+    unwrap_chunks,
+)
 from .stats import JointStats
 from .transfer import StyleTransfer, joint_columns, reference_stats
 

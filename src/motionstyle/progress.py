@@ -14,7 +14,12 @@ def progress_bar(description: str, *, force: bool = False) -> Iterator[Callable[
     if not (force or sys.stderr.isatty()):
         yield lambda done, total: None
         return
-    from rich.progress import BarColumn, Progress, TaskProgressColumn, TimeRemainingColumn
+    from rich.progress import (
+        BarColumn,
+        Progress,
+        TaskProgressColumn,
+        TimeRemainingColumn,
+    )
 
     with Progress("[progress.description]{task.description}", BarColumn(), TaskProgressColumn(),
                   TimeRemainingColumn(), transient=True, console=_stderr_console()) as bar:

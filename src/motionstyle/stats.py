@@ -10,7 +10,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .errors import StatisticsError
+from .errors import SkeletonError, StatisticsError
+from .fk import up_axis
+from .groups import BodyGroups
 from .motion import Motion
 from .rotations import (
     euler_to_quat,
@@ -18,6 +20,7 @@ from .rotations import (
     log_map_deg,
     mean_rotation,
     reorder_euler_deg,
+    swing_twist,
     unwrap_deg,
 )
 
@@ -174,6 +177,31 @@ class JointStats:
                        mean=self.mean[rows], cov=self.cov[rows], first=self.first[rows],
                        gimbal_fraction=self.gimbal_fraction[rows],
                        anchor=None if self.anchor is None else self.anchor[rows])
+
+
+def tilt_stats(motions: list[Motion], up=None) -> JointStats:
+    """Statistics of the pelvis tilt (the root rotation's swing away from the up axis) over one or
+    more clips: rotation vectors about the mean tilt (``space="tilt"``). Each clip's up axis is
+    ``up`` or found from its own data."""
+    tilts, joint, order = [], None, None
+    for motion in motions:
+        skel = motion.skeleton
+        pelvis = [j for j in BodyGroups.from_skeleton(skel).groups["root"] if skel.has_rotation(j)]
+        if not pelvis:
+            raise SkeletonError("root='tilt': the root chain has no rotation channels")
+        if joint is not None and skel.names[pelvis[-1]] != joint:
+            raise SkeletonError(f"root='tilt': pelvis {skel.names[pelvis[-1]]!r} is not {joint!r}")
+        joint, order = skel.names[pelvis[-1]], skel.rotation_order(pelvis[-1])
+        axis = np.asarray(up, float) if up is not None else up_axis(motion)
+        quats = euler_to_quat(motion.channels[:, skel.rotation_index[pelvis[-1]]][:, None], (order,))
+        tilts.append(swing_twist(quats[:, 0], axis)[1][:, None])
+    anchor = mean_rotation(np.concatenate(tilts))
+    stats = None
+    for tilt in tilts:
+        part = replace(JointStats.from_angles(log_map_deg(anchor, tilt), (joint,), (order,)),
+                       space="tilt", anchor=anchor)
+        stats = part if stats is None else stats.combine(part)
+    return stats
 
 
 def sqrtm_psd(cov: np.ndarray) -> np.ndarray:

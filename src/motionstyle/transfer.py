@@ -32,15 +32,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
-from .groups import BodyGroups
-from .motion import Motion
 from .fk import up_axis
+from .groups import BodyGroups
+from .maps import MAPS
+from .model import StyleModel
+from .motion import Motion
 from .rotations import (
     euler_flip_frames,
     euler_to_quat,
     exp_map_deg,
     log_map_deg,
-    mean_rotation,
     quat_multiply,
     quat_to_euler_near,
     slerp_quat,
@@ -49,9 +50,7 @@ from .rotations import (
     unwrap_deg,
 )
 from .skeleton import Skeleton
-from .maps import MAPS
-from .model import StyleModel
-from .stats import SPACES, JointStats
+from .stats import SPACES, JointStats, tilt_stats
 
 ROOT_MODES = ("keep", "tilt", "full")
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
@@ -216,7 +215,9 @@ class StyleTransfer:
             A clip without frames.
         """
         self._check_params()
+        tilt_reference = reference
         if isinstance(reference, StyleModel):
+            tilt_reference = reference.tilt
             reference = reference.stats(self.space)
         names = self.common_joints(source.skeleton, reference)
         if self.space == "euler":
@@ -228,9 +229,9 @@ class StyleTransfer:
                        skeleton=source.skeleton)
         self.tilt_ = None
         if self.root == "tilt":
-            if not isinstance(reference, Motion):
-                raise SkeletonError("root='tilt' needs a reference clip, not statistics")
-            self.tilt_ = TiltTransfer(self.method, self.up, self.min_variance).fit(source, reference)
+            if tilt_reference is None or (isinstance(tilt_reference, JointStats) and tilt_reference.space != "tilt"):
+                raise SkeletonError("root='tilt' needs a reference clip or a style model with pelvis tilt")
+            self.tilt_ = TiltTransfer(self.method, self.up, self.min_variance).fit(source, tilt_reference)
         return self
 
     def common_joints(self, skeleton: Skeleton, reference: Motion | JointStats) -> list[str]:
@@ -436,30 +437,17 @@ class TiltTransfer:
     def __init__(self, method: str = "mk", up=None, min_variance: float = 1e-6) -> None:
         self.method, self.up, self.min_variance = method, up, min_variance
 
-    def fit(self, source: Motion, reference: Motion) -> "TiltTransfer":
-        groups = BodyGroups.from_skeleton(source.skeleton)
-        pelvis = [j for j in groups.groups["root"] if source.skeleton.has_rotation(j)]
-        if not pelvis:
-            raise SkeletonError("root='tilt': the root chain has no rotation channels")
-        self.joint_ = source.skeleton.names[pelvis[-1]]
+    def fit(self, source: Motion, reference: Motion | JointStats) -> "TiltTransfer":
+        """Fit on the input clip and a reference clip or its :func:`tilt_stats`."""
         self.up_ = np.asarray(self.up, float) if self.up is not None else up_axis(source)
-        self.order_ = source.skeleton.rotation_order(pelvis[-1])
-        src = self._tilts(source)
-        ref = self._tilts(reference)
-        anchors = mean_rotation(src[:, None]), mean_rotation(ref[:, None])
-        stats = [JointStats.from_angles(log_map_deg(a, t[:, None]), (self.joint_,), (self.order_,))
-                 for a, t in zip(anchors, (src, ref))]
-        self.source_anchor_, self.reference_anchor_ = anchors
-        self.matrix_, self.offset_ = MAPS[self.method](stats[0], stats[1], self.min_variance)
+        self.source_stats_ = tilt_stats([source], self.up_)
+        self.reference_stats_ = reference if isinstance(reference, JointStats) else tilt_stats([reference], self.up)
+        self.joint_, self.order_ = self.source_stats_.names[0], self.source_stats_.orders[0]
+        if self.reference_stats_.names != (self.joint_,):
+            raise SkeletonError(f"root='tilt': the reference's pelvis is {self.reference_stats_.names[0]!r}, "
+                                f"the input's {self.joint_!r}")
+        self.matrix_, self.offset_ = MAPS[self.method](self.source_stats_, self.reference_stats_, self.min_variance)
         return self
-
-    def _tilts(self, motion: Motion) -> np.ndarray:
-        skel = motion.skeleton
-        if self.joint_ not in skel:
-            raise SkeletonError(f"root='tilt': the reference has no joint {self.joint_!r}")
-        j = skel.index(self.joint_)
-        quats = euler_to_quat(motion.channels[:, skel.rotation_index[j]][:, None], (skel.rotation_order(j),))
-        return swing_twist(quats[:, 0], self.up_)[1]
 
     def apply(self, skeleton: Skeleton, channels: np.ndarray) -> np.ndarray:
         """``channels`` with the pelvis tilt mapped (a new array)."""
@@ -467,8 +455,8 @@ class TiltTransfer:
         cols = skeleton.rotation_index[j]
         raw = channels[:, cols][:, None]
         heading, tilt = swing_twist(euler_to_quat(raw, (self.order_,))[:, 0], self.up_)
-        tangent = log_map_deg(self.source_anchor_, tilt[:, None])
-        styled = exp_map_deg(self.reference_anchor_, apply_affine(tangent, self.matrix_, self.offset_))
+        tangent = log_map_deg(self.source_stats_.anchor, tilt[:, None])
+        styled = exp_map_deg(self.reference_stats_.anchor, apply_affine(tangent, self.matrix_, self.offset_))
         quats = quat_multiply(heading[:, None], styled)
         out = np.array(channels, order="F")
         out[:, cols] = quat_to_euler_near(quats, (self.order_,), unwrap_deg(raw))[:, 0]
