@@ -23,7 +23,7 @@ from .io.bvh import parse_motion_lines, write_frames
 from .rotations import first_turns
 from .skeleton import Skeleton
 from .stats import JointStats
-from .transfer import StyleTransfer, joint_columns
+from .transfer import StyleTransfer, joint_columns, resolve_strength
 
 
 class _FrameKernel:
@@ -112,7 +112,7 @@ class StyleStream:
     def __init__(self, transfer: StyleTransfer, skeleton: Skeleton) -> None:
         if not hasattr(transfer, "matrix_"):
             raise NotFittedError("StyleStream needs a fitted StyleTransfer")
-        _check_streamable(transfer)
+        _check_streamable(transfer, transfer.strength_)
         self.transfer = transfer
         self.skeleton = skeleton
         self._kernel = _FrameKernel(skeleton, transfer.joints_)
@@ -168,10 +168,10 @@ class OnlineStyleStream:
         if warmup < 2 or refit_every < 1:
             raise MotionStyleError("warmup must be at least 2 frames and refit_every at least 1")
         self.transfer = transfer or StyleTransfer(space="euler")
-        _check_streamable(self.transfer)
         names = [n for n in self.transfer.select_joints(skeleton) if n in reference.names]
         if not names:
             raise MotionStyleError("the stream and the reference have no selected joint in common")
+        _check_streamable(self.transfer, resolve_strength(self.transfer.strength, tuple(names), skeleton))
         self.reference = reference.subset(names)
         self.skeleton = skeleton
         self.warmup, self.forgetting, self.refit_every = warmup, forgetting, refit_every
@@ -228,9 +228,8 @@ class OnlineStyleStream:
         self._m2 += delta[:, :, None] * (u - self._mean)[:, None, :]
 
 
-def _check_streamable(transfer: StyleTransfer) -> None:
-    partial = np.any(getattr(transfer, "strength_", np.ones(1)) < 1) or transfer.strength not in (1, 1.0, "1")
-    if transfer.space != "euler" or transfer.root == "tilt" or partial:
+def _check_streamable(transfer: StyleTransfer, strength: np.ndarray) -> None:
+    if transfer.space != "euler" or transfer.root == "tilt" or np.any(strength < 1):
         raise SettingsError("live streaming applies space='euler' maps at full strength with root "
                             "'keep' or 'full'; use transform() or `motionstyle transfer` for the others")
 

@@ -77,7 +77,6 @@ class BvhHeader:
     newline: str
     data_start: int  # byte offset of the first motion line (after any BOM)
     data_line: int  # its line number
-    bom: int  # bytes of UTF-8 BOM skipped at the start
 
     def empty_motion(self) -> Motion:
         """A zero-frame Motion with this header's skeleton and timing."""
@@ -98,7 +97,7 @@ def _parse_header(data: bytes, path: str | os.PathLike[str] | None) -> BvhHeader
     motion_line = head.count(b"\n") + 1
     frames, frame_time_text, data_start, data_line = _parse_motion_header(data, match.end(), motion_line, path)
     newline = "\r\n" if head.endswith(b"\r\n") else "\n"
-    return BvhHeader(skeleton, frames, frame_time_text, newline, data_start, data_line, bom)
+    return BvhHeader(skeleton, frames, frame_time_text, newline, data_start, data_line)
 
 
 def _check_frame_count(count: int, header: BvhHeader, last_line: int, path) -> None:
