@@ -33,7 +33,7 @@ def run(settings: dict, source: ms.Motion, references: dict) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ms.MotionStyleWarning)
             styled = ms.StyleTransfer(**settings).fit(source, reference).transform(source)
-        rows.append(evaluate(source, styled, reference).summary())
+        rows.append(evaluate(source, reference, styled).summary())
     return {key: float(np.mean([r[key] for r in rows])) for key in rows[0]} | {
         "worst_style_distance": float(max(r["style_distance"] for r in rows))}
 

@@ -12,11 +12,12 @@ LAYERS = {
     0: ["errors"],
     1: ["skeleton", "motion"],
     2: ["rotations", "groups", "stats", "io", "io.files", "io.bvh", "fk", "progress"],
-    3: ["maps", "model", "evaluate"],
-    4: ["transfer"],
-    5: ["pipeline", "stream", "demo", "render", "render.scene", "render.preview", "render.plot", "render.viewer"],
-    6: ["batch"],
-    7: ["cli", "__main__", "__init__"],
+    3: ["spaces", "maps"],
+    4: ["model", "evaluate"],
+    5: ["transfer"],
+    6: ["pipeline", "stream", "demo", "render", "render.scene", "render.preview", "render.plot", "render.viewer"],
+    7: ["batch"],
+    8: ["cli", "__main__", "__init__"],
 }
 LEVEL = {name: level for level, names in LAYERS.items() for name in names}
 

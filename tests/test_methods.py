@@ -20,10 +20,10 @@ from make_fixtures import ORDERS, chain_skeleton, random_motion
 pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
 
 
-def gaussian(seed: int, scale, shift) -> ms.JointStats:
+def gaussian(seed: int, scale, shift) -> ms.Gaussians:
     rng = np.random.default_rng(seed)
     x = (rng.normal(size=(4000, 2, 3)) * scale) @ Rotation.random(random_state=seed).as_matrix() + shift
-    return ms.JointStats.from_angles(x, ("A", "B"), ("ZXY", "ZXY")), x
+    return ms.Gaussians.from_samples(x, ("A", "B")), x
 
 
 def joint_quats(motion: ms.Motion, names) -> np.ndarray:
@@ -32,14 +32,14 @@ def joint_quats(motion: ms.Motion, names) -> np.ndarray:
     return euler_to_quat(motion.channels[:, skel.rotation_index[joints]], tuple(skel.rotation_order(j) for j in joints))
 
 
-def output_stats(transfer: ms.StyleTransfer, styled: ms.Motion) -> ms.JointStats:
+def output_stats(transfer: ms.StyleTransfer, styled: ms.Motion) -> ms.Gaussians:
     """The output's statistics in the transfer's own space (rotvec about the reference anchor)."""
     if transfer.space == "euler":
         skel = styled.skeleton
         cols = skel.rotation_index[[skel.index(n) for n in transfer.joints_]]
-        return ms.JointStats.from_angles(styled.channels[:, cols], transfer.joints_, transfer.rotation_orders_)
-    tangent = log_map_deg(transfer.reference_stats_.anchor, joint_quats(styled, transfer.joints_))
-    return ms.JointStats.from_angles(tangent, transfer.joints_, transfer.rotation_orders_)
+        return ms.Gaussians.from_samples(styled.channels[:, cols], transfer.joints_)
+    tangent = log_map_deg(transfer.reference_space_.anchor_, joint_quats(styled, transfer.joints_))
+    return ms.Gaussians.from_samples(tangent, transfer.joints_)
 
 
 @pytest.mark.parametrize("method", list(MAPS))
@@ -47,7 +47,7 @@ def test_every_map_hits_the_reference_gaussian(method):
     source, x = gaussian(1, [3.0, 7.0, 1.5], 10)
     reference, _ = gaussian(2, [9.0, 2.0, 4.0], -30)
     matrix, offset = MAPS[method](source, reference)
-    mapped = ms.JointStats.from_angles(np.einsum("jab,fjb->fja", matrix, x) + offset, ("A", "B"), ("ZXY", "ZXY"))
+    mapped = ms.Gaussians.from_samples(np.einsum("jab,fjb->fja", matrix, x) + offset, ("A", "B"))
     np.testing.assert_allclose(mapped.mean, reference.mean, atol=1e-9)
     if method == "diagonal":  # matches variances only
         np.testing.assert_allclose(np.diagonal(mapped.cov, axis1=1, axis2=2),
@@ -139,7 +139,7 @@ def test_root_tilt_keeps_the_heading_and_moves_the_tilt(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
     transfer = ms.StyleTransfer(root="tilt").fit(neutral_walk, reference)
     styled = transfer.transform(neutral_walk)
-    up = transfer.tilt_.up_
+    up = transfer.up_
     np.testing.assert_array_equal(up, [0, 1, 0])
     q_in, q_out = (joint_quats(m, ["Hips"])[:, 0] for m in (neutral_walk, styled))
     heading_in, tilt_in = swing_twist(q_in, up)
@@ -176,7 +176,7 @@ def test_flips_and_gimbal_swaps_are_detected_and_vanish_in_rotvec():
 def test_style_model_round_trip_and_pooling(tmp_path, neutral_walk):
     clips = [ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_proud_002"))]
     model = fit_style_model(clips, ["a.bvh", "b.bvh"])
-    assert model.euler.n_frames == sum(c.n_frames for c in clips)
+    assert model.n_frames == sum(c.n_frames for c in clips)
     save_style_model(model, tmp_path / "proud.style")
     loaded = load_style_model(tmp_path / "proud.style")
     assert loaded.joints == model.joints and loaded.sources == ("a.bvh", "b.bvh")
@@ -244,11 +244,11 @@ def test_cli_fit_parts_and_evaluate(tmp_path):
     assert np.array_equal(styled.channels, both.channels)
     assert main(["transfer", str(walk), "--style", f"all={proud}", "--style", f"lower-body={tired}",
                  "-o", str(tmp_path / "x.bvh")]) == 2
-    proc = subprocess.run([sys.executable, "-m", "motionstyle", "evaluate", str(walk), str(out), str(proud), "--json"],
+    proc = subprocess.run([sys.executable, "-m", "motionstyle", "evaluate", str(walk), str(proud), str(out), "--json"],
                           capture_output=True, text=True)
     report = json.loads(proc.stdout)
     assert report["summary"]["style_distance_before"] > 0 and len(report["joints"]) >= 20
-    table = subprocess.run([sys.executable, "-m", "motionstyle", "evaluate", str(walk), str(out), str(proud)],
+    table = subprocess.run([sys.executable, "-m", "motionstyle", "evaluate", str(walk), str(proud), str(out)],
                            capture_output=True, text=True).stdout
     assert "overall" in table and "foot sliding" in table
 
@@ -258,10 +258,10 @@ def test_evaluate_scores_a_perfect_transfer_at_zero(neutral_walk):
 
     reference = ms.read_bvh(bandai("walk_sad_001"))
     styled = ms.StyleTransfer(root="full").fit(neutral_walk, reference).transform(neutral_walk)
-    result = evaluate(neutral_walk, styled, reference)
+    result = evaluate(neutral_walk, reference, styled)
     assert result.style_distance.max() < 1e-4
     assert result.style_distance_before.mean() > 1
-    same = evaluate(neutral_walk, neutral_walk, reference)
+    same = evaluate(neutral_walk, reference, neutral_walk)
     assert np.all(same.content_change == 0) and np.allclose(same.jitter_ratio, 1)
     assert same.foot_sliding == same.foot_sliding_before > 0
 
@@ -270,7 +270,7 @@ def test_root_tilt_from_a_style_model_equals_from_the_clip(tmp_path, neutral_wal
     reference = ms.read_bvh(bandai("walk_proud_001"))
     save_style_model(fit_style_model([reference]), tmp_path / "proud.style")
     model = load_style_model(tmp_path / "proud.style")
-    assert model.tilt is not None and model.tilt.names == ("Hips",)
+    assert model.pelvis == "Hips" and model.stats("tilt").names == ("Hips",)
     from_clip = ms.StyleTransfer(root="tilt").fit(neutral_walk, reference).transform(neutral_walk)
     from_model = ms.StyleTransfer(root="tilt").fit(neutral_walk, model).transform(neutral_walk)
     np.testing.assert_allclose(from_model.channels, from_clip.channels, atol=1e-9)
@@ -279,6 +279,6 @@ def test_root_tilt_from_a_style_model_equals_from_the_clip(tmp_path, neutral_wal
     still_root = parse(MINIMAL.replace("CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
                                        "CHANNELS 3 Xposition Yposition Zposition").replace(" 4 5 6 ", " ").replace(" 13 14 15 ", " "))
     no_tilt = fit_style_model([still_root])
-    assert no_tilt.tilt is None
-    with pytest.raises(ms.SkeletonError, match="pelvis tilt"):
+    assert no_tilt.pelvis is None
+    with pytest.raises(ms.SkeletonError, match="root chain has no rotation channels"):
         ms.StyleTransfer(root="tilt").fit(still_root, no_tilt)

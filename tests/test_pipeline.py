@@ -31,10 +31,10 @@ def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutra
 def test_small_chunks_give_the_same_result(tmp_path, neutral_walk, space, tolerance):
     reference = ms.read_bvh(bandai("walk_sad_001"))
     (fitted,) = transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(space=space), reference)],
-                              tmp_path / "c.bvh", chunk_frames=7)
+                              tmp_path / "c.bvh", chunk_frames=7).parts_
     whole = ms.StyleTransfer(space=space).fit(neutral_walk, reference)
     np.testing.assert_allclose(fitted.source_stats_.cov, whole.source_stats_.cov, rtol=1e-10, atol=1e-10)
-    np.testing.assert_array_equal(fitted.source_start_, whole.source_start_)
+    np.testing.assert_array_equal(fitted.source_space_.branch_, whole.source_space_.branch_)
     np.testing.assert_allclose(ms.read_bvh(tmp_path / "c.bvh").channels, whole.transform(neutral_walk).channels,
                                rtol=tolerance, atol=tolerance)
 

@@ -31,7 +31,7 @@ def test_unwrap_start_moves_first_frame_by_whole_turns():
 def test_stats_match_numpy_with_ddof0():
     rng = np.random.default_rng(0)
     x = rng.normal(size=(300, 2, 3)) @ rng.normal(size=(3, 3)) + [10, -20, 30]
-    stats = ms.JointStats.from_angles(x, ("A", "B"), ("ZXY", "XYZ"))
+    stats = ms.Gaussians.from_samples(x, ("A", "B"))
     for j in range(2):
         np.testing.assert_allclose(stats.mean[j], x[:, j].mean(axis=0))
         np.testing.assert_allclose(stats.cov[j], np.cov(x[:, j].T, ddof=0), rtol=1e-12)
@@ -43,22 +43,21 @@ def test_stats_match_numpy_with_ddof0():
 def test_combining_chunks_equals_whole_clip():
     rng = np.random.default_rng(1)
     x = rng.normal(size=(1000, 3, 3)) * 20 + 100
-    whole = ms.JointStats.from_angles(x, ("A", "B", "C"), ("ZXY",) * 3)
-    parts = [ms.JointStats.from_angles(x[a:b], ("A", "B", "C"), ("ZXY",) * 3) for a, b in [(0, 1), (1, 400), (400, 1000)]]
+    whole = ms.Gaussians.from_samples(x, ("A", "B", "C"))
+    parts = [ms.Gaussians.from_samples(x[a:b], ("A", "B", "C")) for a, b in [(0, 1), (1, 400), (400, 1000)]]
     pooled = parts[0].combine(parts[1]).combine(parts[2])
     assert pooled.n_frames == 1000
     np.testing.assert_allclose(pooled.mean, whole.mean, rtol=1e-13)
     np.testing.assert_allclose(pooled.cov, whole.cov, rtol=1e-10)
-    np.testing.assert_array_equal(pooled.first, x[0])
     with pytest.raises(ms.StatisticsError):
-        parts[0].combine(ms.JointStats.from_angles(x[:5, :2], ("A", "B"), ("ZXY",) * 2))
+        parts[0].combine(ms.Gaussians.from_samples(x[:5, :2], ("A", "B")))
 
 
 def test_empty_and_non_finite_are_statistics_errors():
     with pytest.raises(ms.StatisticsError, match="no frames"):
-        ms.JointStats.from_angles(np.zeros((0, 1, 3)), ("A",), ("ZXY",))
+        ms.Gaussians.from_samples(np.zeros((0, 1, 3)), ("A",))
     with pytest.raises(ms.StatisticsError, match="NaN"):
-        ms.JointStats.from_angles(np.full((2, 1, 3), np.nan), ("A",), ("ZXY",))
+        ms.Gaussians.from_samples(np.full((2, 1, 3), np.nan), ("A",))
 
 
 def test_w2_is_zero_for_equal_and_matches_closed_form_for_1d_like():

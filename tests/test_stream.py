@@ -14,7 +14,6 @@ import pytest
 
 import motionstyle as ms
 from motionstyle.stream import OnlineStyleStream, StyleStream, run_line_stream, serve_tcp
-from motionstyle.transfer import reference_stats
 from conftest import bandai
 from make_fixtures import chain_skeleton, random_motion
 
@@ -99,7 +98,7 @@ def test_cli_stream_through_a_pipe(tmp_path):
     assert proc.returncode == 0, proc.stderr
     values = np.array([np.array(line.split(), float) for line in proc.stdout.splitlines()])
     source = ms.read_bvh(src)
-    expected = fitted(source, ms.read_bvh(ref)).transform(source)
+    expected = ms.StyleTransfer().fit(source, ms.read_bvh(ref)).transform(source)  # the defaults, as `transfer`
     assert np.array_equal(values, expected.channels)
 
 
@@ -117,29 +116,29 @@ def test_online_converges_to_offline_map_on_a_long_stationary_clip():
     source = base.with_channels(values)
     reference = random_motion(skel, n_frames=500, seed=5, scale=30)
     offline = ms.StyleTransfer(**EULER).fit(source, reference)
-    names = list(offline.joints_)
-    ref_stats = reference_stats(reference, names, offline.rotation_orders_)
-    exact = OnlineStyleStream(ref_stats, skel, forgetting=1.0, warmup=50, refit_every=1)
-    fading = OnlineStyleStream(ref_stats, skel, forgetting=0.9995, warmup=50, refit_every=50)
+    settings = ms.StyleTransfer(**EULER)
+    exact = OnlineStyleStream(reference, skel, settings, forgetting=1.0, warmup=50, refit_every=1)
+    fading = OnlineStyleStream(reference, skel, settings, forgetting=0.9995, warmup=50, refit_every=50)
     for frame in source.channels:
         last_exact = exact.process(frame)
         fading.process(frame)
-    np.testing.assert_allclose(exact.transfer.matrix_, offline.matrix_, atol=1e-9)
+    assert not hasattr(settings, "maps_")  # the caller's transfer is never fitted in place
+    np.testing.assert_allclose(exact.maps_[0].matrix, offline.matrix_, atol=1e-9)
     np.testing.assert_allclose(last_exact, offline.transform(source).channels[-1], atol=1e-7)
     # with forgetting the estimate follows the recent ~2000 frames: close, not exact
-    assert np.abs(fading.transfer.matrix_ - offline.matrix_).max() < 0.15
-    assert np.abs(fading.transfer.matrix_ - offline.matrix_).max() > 1e-6
+    assert np.abs(fading.maps_[0].matrix - offline.matrix_).max() < 0.15
+    assert np.abs(fading.maps_[0].matrix - offline.matrix_).max() > 1e-6
 
 
 def test_online_warmup_passes_input_through():
     skel = chain_skeleton(3)
     clip = random_motion(skel, n_frames=100)
-    ref_stats = reference_stats(clip, ["J1", "J2"], ("ZXY", "ZXY"))
-    stream = OnlineStyleStream(ref_stats, skel, warmup=30)
+    reference = random_motion(skel, n_frames=100, seed=7, scale=30)
+    stream = OnlineStyleStream(reference, skel, ms.StyleTransfer(**EULER), warmup=30)
     out = np.array([stream.process(f) for f in clip.channels])
-    assert np.array_equal(out[:29], clip.channels[:29])
+    assert np.array_equal(out[:30], clip.channels[:30])
     assert not np.array_equal(out[40:], clip.channels[40:])
-    assert stream.source_stats().n_frames == 100
+    assert stream.source_stats()[0].n_frames == 100
 
 
 def test_stream_needs_fitted_transfer_and_right_frame_size():

@@ -30,8 +30,7 @@ def assert_matches_reference(transfer: ms.StyleTransfer, styled: ms.Motion) -> N
     documented floor leaves the reference variance on that paired axis scaled by
     λ_in / min_variance, and the test checks exactly that.
     """
-    out = ms.JointStats.from_angles(styled.channels[:, fitted_columns(transfer, styled)], transfer.joints_,
-                                   transfer.rotation_orders_)
+    out = ms.Gaussians.from_samples(styled.channels[:, fitted_columns(transfer, styled)], transfer.joints_)
     ref = transfer.reference_stats_
     lam_in, _ = transfer.source_stats_.eigen()
     lam_ref, u_ref = ref.eigen()
@@ -230,8 +229,8 @@ def test_one_frame_input_and_reference_give_finite_output():
 
 def test_paper_map_pairs_axes_by_eigenvalue_and_orients_them():
     rng = np.random.default_rng(15)
-    a = ms.JointStats.from_angles(rng.normal(size=(500, 1, 3)) * [5, 2, 1], ("J",), ("ZXY",))
-    b = ms.JointStats.from_angles(rng.normal(size=(500, 1, 3)) * [9, 3, 1] + 40, ("J",), ("ZXY",))
+    a = ms.Gaussians.from_samples(rng.normal(size=(500, 1, 3)) * [5, 2, 1], ("J",))
+    b = ms.Gaussians.from_samples(rng.normal(size=(500, 1, 3)) * [9, 3, 1] + 40, ("J",))
     matrix, offset = paper_map(a, b)
     np.testing.assert_allclose(matrix[0] @ a.cov[0] @ matrix[0].T, b.cov[0], rtol=1e-10)
     np.testing.assert_allclose(matrix[0] @ a.mean[0] + offset[0], b.mean[0], rtol=1e-12)

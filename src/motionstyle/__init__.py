@@ -3,6 +3,7 @@
 from .demo import demo_clips, demo_walk
 from .errors import (
     BvhError,
+    ModelError,
     MotionStyleError,
     MotionStyleWarning,
     NotFittedError,
@@ -12,33 +13,45 @@ from .errors import (
     StatisticsError,
 )
 from .groups import BodyGroups
-from .io import read_bvh, write_bvh
+from .io import BvhSource, read_bvh, write_bvh
+from .model import StyleModel, fit_style_model, load_style_model, save_style_model
 from .motion import Motion
 from .skeleton import Skeleton
-from .stats import JointStats, gaussian_w2
+from .spaces import EulerSpace, RotvecSpace, TiltSpace
+from .stats import Gaussians, gaussian_w2
 from .stream import OnlineStyleStream, StyleStream
-from .transfer import StyleTransfer
+from .transfer import PartsTransfer, StyleTransfer
 
 __all__ = [
     "BodyGroups",
     "BvhError",
-    "JointStats",
-    "OnlineStyleStream",
-    "StyleStream",
-    "StyleTransfer",
-    "demo_clips",
-    "demo_walk",
-    "gaussian_w2",
+    "BvhSource",
+    "EulerSpace",
+    "Gaussians",
+    "ModelError",
     "Motion",
     "MotionStyleError",
     "MotionStyleWarning",
     "NotFittedError",
+    "OnlineStyleStream",
     "OutputError",
+    "PartsTransfer",
+    "RotvecSpace",
     "SettingsError",
     "Skeleton",
     "SkeletonError",
     "StatisticsError",
+    "StyleModel",
+    "StyleStream",
+    "StyleTransfer",
+    "TiltSpace",
+    "demo_clips",
+    "demo_walk",
+    "fit_style_model",
+    "gaussian_w2",
+    "load_style_model",
     "read_bvh",
+    "save_style_model",
     "write_bvh",
 ]
 __version__ = "0.1.0"

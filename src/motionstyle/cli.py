@@ -19,13 +19,15 @@ from .evaluate import evaluate
 from .groups import GROUP_NAMES, BodyGroups
 from .io import check_output_path, read_bvh
 from .maps import MAPS
-from .model import StyleModel, fit_style_model, load_reference, save_style_model
+from .model import fit_style_model, load_reference, save_style_model
 from .pipeline import transfer_file
 from .progress import progress_bar
-from .stats import SPACES
-from .transfer import DEFAULT_METHOD, DEFAULT_SPACE, ROOT_MODES, StyleTransfer
+from .spaces import SPACES
+from .transfer import DEFAULT_METHOD, DEFAULT_SPACE, ROOT_MODES, PartsTransfer, StyleTransfer
 
 EXIT_OK, EXIT_BUG, EXIT_USER, EXIT_INTERRUPT = 0, 1, 2, 130
+_AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1), "-x": (-1, 0, 0), "-y": (0, -1, 0), "-z": (0, 0, -1)}
+_ORDER_HELP = "the clips in the order used by every command: INPUT REFERENCE OUTPUT"
 
 _JOINTS_HELP = (
     "joints to restyle: joint names and/or groups, comma separated "
@@ -95,14 +97,15 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Read BVH motion lines (one frame per line, channels as in SKEL.bvh) "
                        "from stdin, or from each client of --listen, and write the styled lines back, "
                        "flushed per frame. The map is fitted offline on SKEL.bvh's motion (the performer's "
-                       "own neutral clip); with --online the input's statistics are learned as frames "
-                       "arrive instead.",
+                       "own neutral clip) with the same options as `transfer`, so the styled lines equal "
+                       "what `transfer` writes for the same frames; with --online the input's statistics "
+                       "are learned as frames arrive instead (one --style).",
                        epilog="example: tail -n +200 walk.bvh | motionstyle stream --style proud.bvh "
                        "--skeleton walk.bvh")
     _add_style_option(p)
     p.add_argument("--skeleton", required=True, type=Path, metavar="SKEL",
                    help="BVH file giving the incoming channel layout (and, unless --online, the input statistics)")
-    _add_transfer_options(p, live=True)
+    _add_transfer_options(p)
     p.add_argument("--listen", metavar="HOST:PORT", help="serve TCP clients instead of stdin/stdout")
     p.add_argument("--online", action="store_true", help="estimate the input statistics on the fly")
     p.add_argument("--warmup", type=int, default=60, metavar="N",
@@ -127,10 +130,11 @@ def build_parser() -> argparse.ArgumentParser:
                        "(2-Wasserstein between Gaussians of rotation vectors, degrees), content change "
                        "(mean angle between OUTPUT and INPUT rotations, degrees), jitter (angular "
                        "acceleration of OUTPUT over INPUT) and foot sliding (horizontal foot speed in "
-                       "ground contact, file units/s).")
+                       "ground contact, file units/s). Arguments: " + _ORDER_HELP + ".",
+                       epilog="example: motionstyle evaluate walk.bvh proud.bvh walk_proud.bvh")
     p.add_argument("input", type=Path, help="the clip before the transfer")
-    p.add_argument("output", type=Path, help="the restyled clip")
     p.add_argument("reference", type=Path, help="the style clip")
+    p.add_argument("output", type=Path, help="the restyled clip")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_evaluate)
 
@@ -140,7 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "pelvis, with labels and a frame counter. Shorter clips loop.",
                        epilog="example: motionstyle render walk.bvh proud.bvh out.bvh -o preview.mp4 "
                        "--labels input,reference,styled")
-    p.add_argument("clips", nargs="+", type=Path, metavar="CLIP", help="BVH files, drawn left to right")
+    p.add_argument("clips", nargs="+", type=Path, metavar="CLIP",
+                   help="BVH files, drawn left to right; for a transfer: " + _ORDER_HELP)
     p.add_argument("-o", "--output", required=True, type=Path, help="preview file (.mp4 or .gif)")
     p.add_argument("--labels", help="comma-separated panel titles (default: file names)")
     p.add_argument("--fps", type=float, help="frame rate of the preview (default: the first clip's)")
@@ -149,14 +154,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_render)
 
-    p = sub.add_parser("plot", help="plot one joint's Euler-angle distributions with covariance ellipsoids",
+    p = sub.add_parser("plot", help="plot one joint's distributions with covariance ellipsoids",
                        description="The paper's Fig. 1/2 for one joint: samples of input, reference and output "
                        "with 1σ/2σ ellipses in three projections and a 3-D view, plus every joint's distance "
-                       "to the reference before and after.")
+                       "to the reference before and after. Arguments: " + _ORDER_HELP + ".",
+                       epilog="example: motionstyle plot walk.bvh proud.bvh walk_proud.bvh --joint UpperArm_L "
+                       "-o arm.png")
     p.add_argument("input", type=Path, help="the clip before the transfer")
     p.add_argument("reference", type=Path, help="the style clip")
     p.add_argument("output", type=Path, help="the restyled clip")
     p.add_argument("--joint", required=True, help="joint to plot, e.g. UpperArm_L")
+    p.add_argument("--space", default=DEFAULT_SPACE, choices=list(SPACES),
+                   help=f"samples to plot: Euler angles in the input's order, or rotation vectors about the "
+                   f"reference's mean rotation (what the default transfer matches) (default: {DEFAULT_SPACE})")
     p.add_argument("-o", "--png", required=True, type=Path, dest="png_path", help="PNG file to write")
     p.add_argument("--force", action="store_true", help="overwrite the PNG if it exists")
     p.set_defaults(func=_cmd_plot)
@@ -164,7 +174,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("view", help="write a self-contained HTML player of clips side by side",
                        description="One HTML file that plays the clips in any browser with no network: "
                        "play/pause, timeline, speed, drag to orbit, wheel to zoom.")
-    p.add_argument("clips", nargs="+", type=Path, metavar="CLIP", help="BVH files")
+    p.add_argument("clips", nargs="+", type=Path, metavar="CLIP",
+                   help="BVH files; for a transfer: " + _ORDER_HELP)
     p.add_argument("-o", "--output", required=True, type=Path, help="HTML file to write")
     p.add_argument("--labels", help="comma-separated clip titles (default: file names)")
     p.add_argument("--up", choices=["x", "y", "z", "-x", "-y", "-z"], help="up axis (default: from the data)")
@@ -180,19 +191,16 @@ def _add_style_option(p: argparse.ArgumentParser) -> None:
                    "--style lower-body=tired.bvh")
 
 
-def _add_transfer_options(p: argparse.ArgumentParser, live: bool = False) -> None:
+def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
     p.add_argument("--method", default=DEFAULT_METHOD, choices=list(MAPS),
                    help=f"map between the distributions: paper = Kilias & Mousas Eq. 2, mk = minimum-"
                    f"displacement Monge-Kantorovich map, diagonal = per-channel mean/std (default: {DEFAULT_METHOD})")
-    space = "euler" if live else DEFAULT_SPACE
-    p.add_argument("--space", default=space, choices=["euler"] if live else list(SPACES),
+    p.add_argument("--space", default=DEFAULT_SPACE, choices=list(SPACES),
                    help=f"statistics on the file's Euler angles (euler, as the paper) or on rotation "
                    f"vectors about each joint's mean rotation (rotvec; order- and gimbal-lock-free) "
-                   f"(default: {space})")
-    if live:
-        p.set_defaults(strength="1", root="keep")
-        return
+                   f"(default: {DEFAULT_SPACE})")
+    p.add_argument("--up", choices=list(_AXES), help="world up axis for --root tilt (default: from the data)")
     p.add_argument("--strength", default="1", metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
     p.add_argument("--root", default="keep", choices=list(ROOT_MODES),
@@ -270,8 +278,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     parts = _transfer_parts(args)
     with progress_bar(f"restyling {args.input.name}") as progress:
         fitted = transfer_file(args.input, parts, args.output, overwrite=args.force, progress=progress)
-    print(f"wrote {args.output}: {sum(len(t.joints_) for t in fitted)} joints restyled, "
-          f"{fitted[0].source_stats_.n_frames} frames", file=sys.stderr)
+    print(f"wrote {args.output}: {sum(len(t.joints_) for t in fitted.parts_)} joints restyled, "
+          f"{fitted.parts_[0].source_stats_.n_frames} frames", file=sys.stderr)
     return EXIT_OK
 
 
@@ -280,35 +288,30 @@ def _is_part(spec: str) -> bool:
     return "=" in spec and not Path(spec).exists()
 
 
-def _style_parts(args: argparse.Namespace) -> list[tuple[str, object]]:
-    """(joint spec, loaded reference) per --style argument."""
-    parts = []
-    for spec in args.style:
-        joints, _, path = spec.partition("=") if _is_part(spec) else (args.joints, "", spec)
-        parts.append((joints, load_reference(path)))
-    return parts
-
-
 def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, object]]:
-    parts = _style_parts(args)
-    if len(parts) > 1 and args.joints != "all":
+    """(settings, loaded reference) per --style argument; every setting is checked before
+    any reference is read."""
+    specs = [spec.partition("=")[::2] if _is_part(spec) else (args.joints, spec) for spec in args.style]
+    if len(specs) > 1 and args.joints != "all":
         raise SettingsError("with several --style PART=REF, the parts select the joints, not --joints")
     # the root mode belongs to the first style; later parts never touch the root
-    return [(_transfer_from(args, joints, root=args.root if k == 0 else "keep"), reference)
-            for k, (joints, reference) in enumerate(parts)]
+    transfers = [_transfer_from(args, joints, root=args.root if k == 0 else "keep")
+                 for k, (joints, _) in enumerate(specs)]
+    PartsTransfer(transfers).check_params()
+    return [(transfer, load_reference(path)) for transfer, (_, path) in zip(transfers, specs)]
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
     check_output_path(args.output, args.clips, overwrite=args.force)
     model = fit_style_model([read_bvh(p) for p in args.clips], [str(p) for p in args.clips])
     save_style_model(model, args.output, overwrite=args.force)
-    print(f"wrote {args.output}: {len(model.joints)} joints, {model.euler.n_frames} frames from "
+    print(f"wrote {args.output}: {len(model.joints)} joints, {model.n_frames} frames from "
           f"{len(args.clips)} clip(s)", file=sys.stderr)
     return EXIT_OK
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
-    result = evaluate(read_bvh(args.input), read_bvh(args.output), read_bvh(args.reference))
+    result = evaluate(read_bvh(args.input), read_bvh(args.reference), read_bvh(args.output))
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
         return EXIT_OK
@@ -327,7 +330,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: str | None = None) -> StyleTransfer:
     return StyleTransfer(joints=joints or args.joints, method=args.method, space=args.space,
-                         strength=args.strength, root=root or args.root)
+                         strength=args.strength, root=root or args.root, up=_AXES[args.up] if args.up else None)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
@@ -350,36 +353,27 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 def _cmd_stream(args: argparse.Namespace) -> int:
     from .stream import OnlineStyleStream, StyleStream, run_line_stream, serve_tcp
-    from .transfer import reference_stats
 
+    address = _listen_address(args.listen) if args.listen else None
+    parts = _transfer_parts(args)
     skeleton_clip = read_bvh(args.skeleton)
-    parts = _style_parts(args)
-    if len(parts) != 1:
-        raise SettingsError("stream takes one --style")
-    args.joints, reference = parts[0]
-    if isinstance(reference, StyleModel):
-        reference = reference.stats(args.space)
-    skel = skeleton_clip.skeleton
+    skeleton = skeleton_clip.skeleton
     if args.online:
-        settings = _transfer_from(args)
-        names = settings.common_joints(skel, reference)
-        orders = tuple(skel.rotation_order(skel.index(n)) for n in names)
-        ref_stats = reference_stats(reference, names, orders)
+        if len(parts) != 1:
+            raise SettingsError("--online takes one --style")
+        settings, reference = parts[0]
 
         def make_stream():
-            return OnlineStyleStream(ref_stats, skel, _transfer_from(args), warmup=args.warmup,
+            return OnlineStyleStream(reference, skeleton, settings, warmup=args.warmup,
                                      forgetting=args.forgetting, refit_every=args.refit_every)
     else:
-        fitted = _transfer_from(args).fit(skeleton_clip, reference)
+        fitted = PartsTransfer([t for t, _ in parts]).fit(skeleton_clip, [r for _, r in parts])
 
         def make_stream():
-            return StyleStream(fitted, skel)
+            return StyleStream(fitted, skeleton)
 
-    if args.listen:
-        host, _, port = args.listen.rpartition(":")
-        if not host or not port.isdigit():
-            raise MotionStyleError(f"--listen needs HOST:PORT, got {args.listen!r}")
-        serve_tcp(make_stream, host, int(port),
+    if address is not None:
+        serve_tcp(make_stream, *address,
                   on_ready=lambda addr: print(f"listening on {addr[0]}:{addr[1]}", file=sys.stderr, flush=True))
         return EXIT_OK
     try:
@@ -387,6 +381,13 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     except BrokenPipeError:
         sys.stderr.close()  # the reader went away: not an error
     return EXIT_OK
+
+
+def _listen_address(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise SettingsError(f"--listen needs HOST:PORT, got {text!r}")
+    return host, int(port)
 
 
 def _labels(args: argparse.Namespace) -> list[str]:
@@ -413,7 +414,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
     check_output_path(args.png_path, [args.input, args.reference, args.output], overwrite=args.force)
     plot_joint_stats(read_bvh(args.input), read_bvh(args.reference), read_bvh(args.output), args.joint,
-                     args.png_path, overwrite=args.force)
+                     args.png_path, space=args.space, overwrite=args.force)
     print(f"wrote {args.png_path}", file=sys.stderr)
     return EXIT_OK
 

@@ -153,5 +153,5 @@ def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all
                        overwrite=overwrite, progress=progress)
         plot_joint_stats(neutral, proud, styled, "LeftArm", pictures[1], overwrite=overwrite)
         files = files + pictures
-    scores = evaluate(neutral, styled, proud)
+    scores = evaluate(neutral, proud, styled)
     return DemoReport(files, scores.joints, scores.style_distance_before, scores.style_distance)

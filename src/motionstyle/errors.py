@@ -68,6 +68,22 @@ class NotFittedError(MotionStyleError, AttributeError):
     """A transfer map used before :meth:`fit`."""
 
 
+class ModelError(MotionStyleError, ValueError):
+    """A style model file that cannot be read: wrong format, version, shapes or values."""
+
+
+class MotionError(MotionStyleError, ValueError):
+    """Channel values or timing that do not fit a skeleton (wrong shape, bad frame time)."""
+
+
+class StreamError(MotionStyleError, ValueError):
+    """A live frame of the wrong size, or stream settings out of range."""
+
+
+class InputError(MotionStyleError, ValueError):
+    """An input that cannot be opened or is not what it must be (a missing file, not a folder)."""
+
+
 class MotionStyleWarning(UserWarning):
     """Something was done that the user should know about (joints skipped, variance floored)."""
 

@@ -30,7 +30,7 @@ from .fk import forward_kinematics, up_axis
 from .groups import BodyGroups
 from .motion import Motion
 from .rotations import euler_to_quat, log_map_deg, mean_rotation
-from .stats import JointStats, gaussian_w2
+from .stats import Gaussians, gaussian_w2
 
 
 @dataclass(frozen=True, eq=False)
@@ -69,8 +69,10 @@ class Evaluation:
         }
 
 
-def evaluate(input_motion: Motion, output: Motion, reference: Motion) -> Evaluation:
+def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluation:
     """Evaluate ``output`` (a restyled ``input_motion``) against the style ``reference``.
+
+    The arguments come in the order used everywhere (library and CLI): input, reference, output.
 
     Raises
     ------
@@ -90,9 +92,8 @@ def evaluate(input_motion: Motion, output: Motion, reference: Motion) -> Evaluat
     names = [names[k] for k in moving]
     q_in, q_out, q_ref = q_in[:, moving], q_out[:, moving], q_ref[:, moving]
     anchor = mean_rotation(q_ref)
-    orders = ("XYZ",) * len(names)  # unused by rotation-vector statistics
     ref_stats, out_stats, in_stats = (
-        JointStats.from_angles(log_map_deg(anchor, q), tuple(names), orders) for q in (q_ref, q_out, q_in))
+        Gaussians.from_samples(log_map_deg(anchor, q), tuple(names)) for q in (q_ref, q_out, q_in))
     style = gaussian_w2(out_stats.mean, out_stats.cov, ref_stats.mean, ref_stats.cov)
     before = gaussian_w2(in_stats.mean, in_stats.cov, ref_stats.mean, ref_stats.cov)
     change = _angle_between(q_in, q_out).mean(axis=0)

@@ -18,6 +18,7 @@ How the groups are found
 from __future__ import annotations
 
 import re
+import weakref
 from collections.abc import Iterable
 from dataclasses import dataclass
 
@@ -58,7 +59,14 @@ class BodyGroups:
 
     @classmethod
     def from_skeleton(cls, skeleton: Skeleton) -> "BodyGroups":
-        """Find the groups of ``skeleton``."""
+        """The groups of ``skeleton`` (found once per skeleton, which is immutable)."""
+        found = _FOUND.get(skeleton)
+        if found is None:
+            found = _FOUND[skeleton] = cls._find(skeleton)
+        return found
+
+    @classmethod
+    def _find(cls, skeleton: Skeleton) -> "BodyGroups":
         kids = skeleton.children
         rest = _rest_positions(skeleton)
         root = int(np.flatnonzero(skeleton.parents < 0)[0])
@@ -111,6 +119,17 @@ class BodyGroups:
         if not chosen:
             raise SkeletonError("no joints selected")
         return sorted(chosen)
+
+
+    @property
+    def pelvis(self) -> str | None:
+        """The last joint with rotations in the root chain (``Hips`` under a static
+        ``joint_Root``), or None if the root chain has no rotation channels."""
+        rotating = [j for j in self.groups["root"] if self.skeleton.has_rotation(j)]
+        return self.skeleton.names[rotating[-1]] if rotating else None
+
+
+_FOUND: "weakref.WeakKeyDictionary[Skeleton, BodyGroups]" = weakref.WeakKeyDictionary()
 
 
 def _single_child_chain(skeleton: Skeleton, start: int) -> list[int]:

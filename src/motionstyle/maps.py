@@ -17,6 +17,19 @@ input has variance along every axis), but they differ in how much they move each
 
 Input eigenvalues (variances) below ``min_variance`` are raised to it before any inverse square
 root, so joints that do not move give finite maps.
+
+:func:`apply_affine` applies a fitted map to samples: the per-frame hot path of every transfer.
+
+Examples
+--------
+>>> import numpy as np
+>>> from motionstyle.stats import Gaussians
+>>> rng = np.random.default_rng(0)
+>>> source = Gaussians.from_samples(rng.normal(size=(500, 1, 3)), ("J",))
+>>> reference = Gaussians.from_samples(rng.normal(size=(500, 1, 3)) * [3, 2, 1] + 10, ("J",))
+>>> matrix, offset = mk_map(source, reference)
+>>> bool(np.allclose(matrix @ source.mean[0] + offset, reference.mean))
+True
 """
 
 from __future__ import annotations
@@ -25,12 +38,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .stats import JointStats, sqrtm_psd
+from .stats import Gaussians, sqrtm_psd
 
-MapFunction = Callable[[JointStats, JointStats, float], tuple[np.ndarray, np.ndarray]]
+MapFunction = Callable[[Gaussians, Gaussians, float], tuple[np.ndarray, np.ndarray]]
 
 
-def paper_map(source: JointStats, reference: JointStats, min_variance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+def paper_map(source: Gaussians, reference: Gaussians, min_variance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """Kilias & Mousas Eq. 2 with √λ_ref, as ``matrix (J, 3, 3)`` and ``offset (J, 3)``."""
     lam_in, u_in = source.eigen()
     lam_ref, u_ref = reference.eigen()
@@ -41,7 +54,7 @@ def paper_map(source: JointStats, reference: JointStats, min_variance: float = 1
     return matrix, _offset(matrix, source, reference)
 
 
-def mk_map(source: JointStats, reference: JointStats, min_variance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+def mk_map(source: Gaussians, reference: Gaussians, min_variance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """Monge–Kantorovich linear map A = C_in^-½ (C_in^½ C_ref C_in^½)^½ C_in^-½."""
     lam_in, u_in = np.linalg.eigh(source.cov)
     lam_in = np.maximum(lam_in, min_variance)
@@ -53,7 +66,7 @@ def mk_map(source: JointStats, reference: JointStats, min_variance: float = 1e-6
     return matrix, _offset(matrix, source, reference)
 
 
-def diagonal_map(source: JointStats, reference: JointStats, min_variance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+def diagonal_map(source: Gaussians, reference: Gaussians, min_variance: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """Per-channel standard-deviation ratio on the diagonal (no correlations)."""
     var_in = np.maximum(np.diagonal(source.cov, axis1=1, axis2=2), min_variance)
     var_ref = np.clip(np.diagonal(reference.cov, axis1=1, axis2=2), 0.0, None)
@@ -63,8 +76,53 @@ def diagonal_map(source: JointStats, reference: JointStats, min_variance: float 
     return matrix, _offset(matrix, source, reference)
 
 
-def _offset(matrix: np.ndarray, source: JointStats, reference: JointStats) -> np.ndarray:
+def _offset(matrix: np.ndarray, source: Gaussians, reference: Gaussians) -> np.ndarray:
     return reference.mean - np.einsum("jab,jb->ja", matrix, source.mean)
 
 
 MAPS: dict[str, MapFunction] = {"paper": paper_map, "mk": mk_map, "diagonal": diagonal_map}
+
+_SMALL_BLOCK = 16  # frames: below this the per-frame (broadcast) layout is faster
+
+
+def apply_affine(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray) -> np.ndarray:
+    """``matrix[j] @ x[f, j] + offset[j]`` for every frame and joint, shape (n_frames, n_joints, 3).
+
+    Evaluated as ``((x0·m0 + b) + x1·m1) + x2·m2`` per joint and output axis whatever the
+    number of frames: long blocks column by column (:func:`affine_into`), short ones (a live
+    frame) by broadcasting over joints. Both layouts do the same floating-point operations in
+    the same order, so a clip mapped frame by frame gives the same bits as mapped whole.
+    """
+    n_frames, n_joints, _ = samples.shape
+    if n_frames < _SMALL_BLOCK:
+        out = np.multiply(samples[..., 0, None], matrix[:, :, 0])
+        out += offset
+        out += samples[..., 1, None] * matrix[:, :, 1]
+        out += samples[..., 2, None] * matrix[:, :, 2]
+        return out
+    flat = np.asfortranarray(samples.reshape(n_frames, 3 * n_joints))
+    result = np.empty_like(flat, order="F")
+    affine_into(flat, matrix, offset, result, np.arange(3 * n_joints).reshape(n_joints, 3))
+    return result.reshape(n_frames, n_joints, 3)
+
+
+def affine_into(
+    samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, out_columns: np.ndarray
+) -> None:
+    """Write ``matrix[j] @ samples[:, 3j:3j+3] + offset[j]`` into ``out[:, out_columns[j]]``.
+
+    Per joint and output axis, three scaled column additions over all frames; on
+    column-major arrays every operand is a contiguous column (about 4x faster than the
+    equivalent ``einsum``; ``benchmarks/run.py``).
+    """
+    tmp = np.empty(samples.shape[0])
+    for j in range(matrix.shape[0]):
+        x0, x1, x2 = samples[:, 3 * j], samples[:, 3 * j + 1], samples[:, 3 * j + 2]
+        for a in range(3):
+            dst = out[:, out_columns[j, a]]
+            np.multiply(x0, matrix[j, a, 0], out=dst)
+            dst += offset[j, a]
+            np.multiply(x1, matrix[j, a, 1], out=tmp)
+            dst += tmp
+            np.multiply(x2, matrix[j, a, 2], out=tmp)
+            dst += tmp

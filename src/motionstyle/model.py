@@ -12,9 +12,14 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
 ``rotvec_mean`` (J, 3), ``rotvec_cov`` (J, 3, 3), ``rotvec_anchor`` (J, 4)
     Statistics of rotation vectors (degrees) about each joint's mean rotation ``anchor``
     (quaternion x y z w).
-``tilt_mean`` (1, 3), ``tilt_cov`` (1, 3, 3), ``tilt_anchor`` (1, 4), optional
+``euler_flips`` (J,), optional
+    Frames with single-frame Euler flips per joint (a diagnostic).
+``tilt_mean`` (1, 3), ``tilt_cov`` (1, 3, 3), ``tilt_anchor`` (1, 4), ``tilt_up`` (1, 3) optional
     The pelvis tilt (for ``--root tilt``), present when metadata ``tilt_joint`` names the
-    pelvis: rotation vectors of the root rotation's swing away from the up axis.
+    pelvis: rotation vectors of the root rotation's swing away from the up axis ``tilt_up``.
+
+Each space's arrays are what its :meth:`~motionstyle.spaces.SampleSpace.arrays` gives, prefixed
+with the space's name, beside its Gaussians' ``mean`` and ``cov``.
 
 Loading checks the format name and version, every array's presence, shape and finiteness,
 that covariances are symmetric positive semi-definite and anchors unit quaternions, and that
@@ -26,90 +31,149 @@ from __future__ import annotations
 import json
 import os
 import zipfile
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from .errors import MotionStyleError, SkeletonError
+from .errors import InputError, ModelError, SettingsError, SkeletonError
+from .fk import up_axis
+from .groups import BodyGroups
 from .io import atomic_write
 from .motion import Motion
-from .stats import JointStats, tilt_stats
+from .spaces import SPACES, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space
+from .stats import Gaussians
 
 FORMAT, VERSION = "motionstyle.style", 1
 _ORDERS = {a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if len({a, b, c}) == 3}
 
-
-class ModelError(MotionStyleError, ValueError):
-    """A style model file that cannot be read: wrong format, version, shapes or values."""
+__all__ = ["ModelError", "StyleModel", "fit_style_model", "load_reference", "load_style_model", "save_style_model"]
 
 
 @dataclass(frozen=True, eq=False)
 class StyleModel:
-    """Pooled statistics of a style, in both spaces.
+    """Pooled distributions of a style: per sample space, its fitted anchors and Gaussians.
 
     Attributes
     ----------
-    euler, rotvec : JointStats
-        The distributions in Euler and rotation-vector space, for the same joints.
-    tilt : JointStats or None
-        The pelvis tilt distribution, if the clips have a rotating root chain.
+    joints : tuple of str
+        Joint names (the ``euler`` and ``rotvec`` spaces hold all of them).
+    orders : tuple of str
+        Each joint's rotation order in the fitted clips.
+    spaces : dict of str to (SampleSpace, Gaussians)
+        ``"euler"`` and ``"rotvec"`` for the joints; ``"tilt"`` for the pelvis, if the clips
+        have a rotating root chain.
     sources : tuple of str
         The clips it was fitted on.
     """
 
-    euler: JointStats
-    rotvec: JointStats
+    joints: tuple[str, ...]
+    orders: tuple[str, ...]
+    spaces: dict[str, tuple[SampleSpace, Gaussians]]
     sources: tuple[str, ...] = ()
-    tilt: JointStats | None = None
 
     @property
-    def joints(self) -> tuple[str, ...]:
-        """Joint names."""
-        return self.euler.names
+    def n_frames(self) -> int:
+        """Frames the model was fitted on."""
+        return next(iter(self.spaces.values()))[1].n_frames
 
-    def stats(self, space: str) -> JointStats:
-        """The statistics for ``space`` (``"euler"`` or ``"rotvec"``)."""
-        return self.rotvec if space == "rotvec" else self.euler
+    @property
+    def pelvis(self) -> str | None:
+        """The joint of the pelvis tilt distribution, if the model has one."""
+        tilt = self.spaces.get(TiltSpace.name)
+        return None if tilt is None else tilt[1].names[0]
+
+    def _entry(self, space: str) -> tuple[SampleSpace, Gaussians]:
+        if space not in self.spaces:
+            known = ", ".join(self.spaces)
+            raise SettingsError(f"this style model has no {space!r} statistics; it has {known}")
+        return self.spaces[space]
+
+    def stats(self, space: str) -> Gaussians:
+        """The Gaussians in ``space`` (``"euler"``, ``"rotvec"`` or ``"tilt"``).
+
+        Raises
+        ------
+        SettingsError
+            For a space the model does not hold.
+        """
+        return self._entry(space)[1]
+
+    def space(self, space: str) -> SampleSpace:
+        """The fitted sample space ``space`` (see :meth:`stats`)."""
+        return self._entry(space)[0]
+
+    def fitted(self, space: str, names: tuple[str, ...], orders: tuple[str, ...],
+               up: np.ndarray | None = None) -> tuple[SampleSpace, Gaussians]:
+        """The fitted space and Gaussians of the named joints, decoding Euler triples in
+        ``orders`` (the input's), with the input's ``up`` axis for the tilt space.
+
+        Raises
+        ------
+        SettingsError
+            For a space the model does not hold.
+        SkeletonError
+            For an Euler model in other rotation orders than ``orders``, a joint it lacks,
+            or a tilt fitted with another up axis.
+        """
+        fitted_space, gaussians = self._entry(space)
+        missing = [n for n in names if n not in gaussians.names]
+        if missing:
+            raise SkeletonError(f"the style model has no joint {missing[0]!r}")
+        rows = [gaussians.names.index(n) for n in names]
+        chosen = fitted_space.subset(rows, orders)
+        if isinstance(chosen, TiltSpace) and up is not None:
+            chosen = chosen.with_up(up)
+        return chosen, gaussians.subset(names)
 
 
 def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = ()) -> StyleModel:
     """Pool one or more clips of a style into a :class:`StyleModel`.
 
     The joints are those with rotation channels in every clip; angles are expressed in the
-    first clip's rotation orders.
+    first clip's rotation orders. Each space is fitted on all the clips together, as a
+    transfer fits it on one (:meth:`~motionstyle.spaces.SampleSpace.fit`).
+
+    Raises
+    ------
+    ModelError
+        Without clips, or if the clips have no joint with rotations in common.
     """
     if not clips:
         raise ModelError("fitting a style model needs at least one clip")
     first = clips[0].skeleton
-    names = [n for j, n in enumerate(first.names) if first.has_rotation(j)
-             and all(n in c.skeleton and c.skeleton.has_rotation(c.skeleton.index(n)) for c in clips)]
+    names = tuple(n for j, n in enumerate(first.names) if first.has_rotation(j)
+                  and all(n in c.skeleton and c.skeleton.has_rotation(c.skeleton.index(n)) for c in clips))
     if not names:
         raise ModelError("the clips have no joint with rotations in common")
-    orders = tuple(first.rotation_order(first.index(n)) for n in names)
-    euler = JointStats.from_motions(clips, names, orders, "euler")
-    rotvec = JointStats.from_motions(clips, names, orders, "rotvec")
-    try:
-        tilt = tilt_stats(clips)
-    except SkeletonError:
-        tilt = None
-    return StyleModel(euler, rotvec, tuple(str(s) for s in sources), tilt)
+    orders = JointLayout.of(first, names).orders
+    spaces = {name: _fit_pooled(make_space(name, orders), clips, names) for name in SPACES}
+    pelvis = {BodyGroups.from_skeleton(c.skeleton).pelvis for c in clips}
+    ups = {tuple(up_axis(c)) for c in clips}
+    if len(pelvis) == 1 and None not in pelvis and len(ups) == 1:
+        joint = (pelvis.pop(),)
+        tilt_order = JointLayout.of(first, joint).orders
+        spaces[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, np.array(ups.pop())), clips, joint)
+    return StyleModel(names, orders, spaces, tuple(str(s) for s in sources))
+
+
+def _fit_pooled(space: SampleSpace, clips: list[Motion], names: tuple[str, ...]) -> tuple[SampleSpace, Gaussians]:
+    blocks = [JointLayout.of(c.skeleton, names).angle_blocks(c, space.orders) for c in clips]
+    space.fit(blocks)
+    return space, space.gaussians(blocks, names)
 
 
 def save_style_model(model: StyleModel, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
     """Write ``model`` as a versioned ``.npz`` (atomic; no pickle)."""
-    e, r = model.euler, model.rotvec
-    meta = {"format": FORMAT, "version": VERSION, "joints": list(e.names), "orders": list(e.orders),
-            "n_frames": e.n_frames, "sources": list(model.sources),
-            "tilt_joint": None if model.tilt is None else model.tilt.names[0],
-            "tilt_order": None if model.tilt is None else model.tilt.orders[0]}
-    arrays = {
-        "metadata": np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8),
-        "euler_mean": e.mean, "euler_cov": e.cov, "euler_first": e.first, "euler_gimbal": e.gimbal_fraction,
-        "rotvec_mean": r.mean, "rotvec_cov": r.cov, "rotvec_anchor": r.anchor,
-    }
-    if model.tilt is not None:
-        arrays |= {"tilt_mean": model.tilt.mean, "tilt_cov": model.tilt.cov, "tilt_anchor": model.tilt.anchor}
+    tilt = model.spaces.get(TiltSpace.name)
+    meta = {"format": FORMAT, "version": VERSION, "joints": list(model.joints), "orders": list(model.orders),
+            "n_frames": model.n_frames, "sources": list(model.sources),
+            "tilt_joint": None if tilt is None else tilt[1].names[0],
+            "tilt_order": None if tilt is None else tilt[0].orders[0]}
+    arrays = {"metadata": np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)}
+    for name, (space, gaussians) in model.spaces.items():
+        arrays |= {f"{name}_mean": gaussians.mean, f"{name}_cov": gaussians.cov}
+        arrays |= {f"{name}_{key}": value for key, value in space.arrays().items()}
     with atomic_write(path, overwrite=overwrite) as handle:
         np.savez(handle, **arrays)
 
@@ -140,13 +204,15 @@ def load_style_model(path: str | os.PathLike[str]) -> StyleModel:
     n = len(names)
     shapes = {"euler_mean": (n, 3), "euler_cov": (n, 3, 3), "euler_first": (n, 3), "euler_gimbal": (n,),
               "rotvec_mean": (n, 3), "rotvec_cov": (n, 3, 3), "rotvec_anchor": (n, 4)}
+    optional = {"euler_flips": (n,), "tilt_up": (1, 3)}
     if meta.get("tilt_joint") is not None:
         shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4)}
-    for key, shape in shapes.items():
+    for key, shape in shapes.items() | {k: v for k, v in optional.items() if k in arrays}.items():
         value = arrays.get(key)
         if value is None:
             raise ModelError(f"{path}: missing array {key!r}")
-        if value.shape != shape or value.dtype.kind != "f":
+        kinds = "fi" if key == "euler_flips" else "f"
+        if value.shape != shape or value.dtype.kind not in kinds:
             raise ModelError(f"{path}: array {key!r} has shape {value.shape} {value.dtype}, expected {shape} float")
         if not np.isfinite(value).all():
             raise ModelError(f"{path}: array {key!r} has NaN or infinite values")
@@ -159,15 +225,16 @@ def load_style_model(path: str | os.PathLike[str]) -> StyleModel:
         if np.abs(np.linalg.norm(arrays[key], axis=1) - 1).max() > 1e-6:
             raise ModelError(f"{path}: {key!r} holds non-unit quaternions")
     names, orders = tuple(names), tuple(orders)
-    euler = JointStats(names, orders, arrays["euler_mean"], arrays["euler_cov"], n_frames,
-                       arrays["euler_first"], arrays["euler_gimbal"])
-    rotvec = replace(euler, mean=arrays["rotvec_mean"], cov=arrays["rotvec_cov"], space="rotvec",
-                     anchor=arrays["rotvec_anchor"], first=np.zeros((n, 3)))
-    tilt = None
+
+    def entry(name: str, cls: type[SampleSpace], joints: tuple[str, ...], joint_orders: tuple[str, ...]):
+        own = {k[len(name) + 1:]: v for k, v in arrays.items() if k.startswith(f"{name}_")}
+        gaussians = Gaussians(joints, own.pop("mean"), own.pop("cov"), n_frames)
+        return cls.from_arrays(joint_orders, own), gaussians
+
+    spaces = {"euler": entry("euler", EulerSpace, names, orders), "rotvec": entry("rotvec", RotvecSpace, names, orders)}
     if meta.get("tilt_joint") is not None:
-        tilt = JointStats((meta["tilt_joint"],), (meta["tilt_order"],), arrays["tilt_mean"], arrays["tilt_cov"],
-                          n_frames, np.zeros((1, 3)), np.zeros(1), space="tilt", anchor=arrays["tilt_anchor"])
-    return StyleModel(euler, rotvec, tuple(meta["sources"]), tilt)
+        spaces["tilt"] = entry("tilt", TiltSpace, (meta["tilt_joint"],), (meta["tilt_order"],))
+    return StyleModel(names, orders, spaces, tuple(meta["sources"]))
 
 
 def _metadata(arrays: dict, path) -> dict:
@@ -206,6 +273,6 @@ def load_reference(path: str | os.PathLike[str]) -> Motion | StyleModel:
         with open(path, "rb") as handle:
             magic = handle.read(4)
     except OSError as exc:
-        raise MotionStyleError(f"{path}: cannot read: {exc.strerror}") from None
+        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
     is_model = magic == b"PK\x03\x04" or Path(path).suffix.lower() in (".style", ".npz")
     return load_style_model(path) if is_model else read_bvh(path)

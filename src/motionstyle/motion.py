@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
+from typing import Protocol
 
 import numpy as np
 
-from .errors import MotionStyleError
+from .errors import MotionError
 from .skeleton import Skeleton
 
 
@@ -40,11 +42,11 @@ class Motion:
     def __post_init__(self) -> None:
         arr = np.asarray(self.channels, dtype=np.float64)
         if arr.ndim != 2 or arr.shape[1] != self.skeleton.n_channels:
-            raise MotionStyleError(
+            raise MotionError(
                 f"channels must have shape (n_frames, {self.skeleton.n_channels}), got {arr.shape}"
             )
         if not (np.isfinite(self.frame_time) and self.frame_time > 0):
-            raise MotionStyleError(f"frame time must be positive, got {self.frame_time}")
+            raise MotionError(f"frame time must be positive, got {self.frame_time}")
         if arr.flags.writeable or not arr.flags.f_contiguous:
             arr = np.array(arr, order="F")
             arr.flags.writeable = False
@@ -72,9 +74,32 @@ class Motion:
             joints = [j for j in range(self.skeleton.n_joints) if self.skeleton.has_rotation(j)]
         index = self.skeleton.rotation_index[np.asarray(joints, dtype=np.intp)]
         if np.any(index < 0):
-            raise MotionStyleError("a requested joint has no rotation channels")
+            raise MotionError("a requested joint has no rotation channels")
         return self.channels[:, index]
 
     def with_channels(self, channels: np.ndarray) -> "Motion":
         """A new Motion with the same skeleton and timing and new channel values."""
         return replace(self, channels=channels)
+
+    def chunks(self, n_frames: int = 4096) -> Iterator[np.ndarray]:
+        """Consecutive read-only blocks of at most ``n_frames`` rows (views, no copy): a
+        Motion is a :class:`ClipSource` like a file read in chunks."""
+        for start in range(0, self.n_frames, n_frames):
+            yield self.channels[start : start + n_frames]
+
+
+class ClipSource(Protocol):
+    """A clip that can be read, as often as needed, as consecutive blocks of channel rows.
+
+    :class:`Motion` is one (in memory); :class:`~motionstyle.io.BvhSource` is a BVH file
+    read chunk by chunk in bounded memory. Fitting and transforming take either.
+    """
+
+    @property
+    def skeleton(self) -> Skeleton:
+        """The hierarchy (channel layout) of every row."""
+        ...
+
+    def chunks(self) -> Iterator[np.ndarray]:
+        """Blocks of shape (n_frames, n_channels), in order, from the first frame."""
+        ...

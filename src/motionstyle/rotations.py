@@ -1,4 +1,7 @@
-"""Euler-angle helpers: unwrapping along time and re-expressing angles in another order.
+"""Rotation kernels on whole arrays: Euler unwrapping and reordering, quaternions, log/exp maps.
+
+Everything here is vectorised over frames and joints (NumPy broadcasting, no per-frame
+Python loop) and trusts its input: the callers validate at the boundary.
 
 Glossary
 --------
@@ -7,11 +10,16 @@ order : str
     ``"ZXY"`` means R = Rz · Rx · Ry with angles in channel order [z, x, y].
 angles_deg : ndarray of shape (n_frames, n_joints, 3)
     Euler angles in degrees, in each joint's channel order.
+quaternion : ndarray of shape (..., 4)
+    Scalar last (x, y, z, w), as SciPy's ``from_quat``.
+rotvec_deg : ndarray of shape (..., 3)
+    Rotation vector: axis times angle, in degrees.
+anchor : ndarray of shape (n_joints, 4)
+    The quaternion a joint's rotation vectors are taken about (its mean rotation).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -22,8 +30,8 @@ def unwrap_deg(angles_deg: np.ndarray, start_deg: np.ndarray | None = None) -> n
 
     Each frame is moved by the whole number of turns K that brings it within 180° of the
     previous one: ``K[i] = K[i-1] + floor((x[i] - x[i-1]) / 360 + 1/2)``, result ``x - 360 K``.
-    :class:`~motionstyle.stream.UnwrapState` applies the same rule frame by frame, with the
-    same floating-point operations, so streaming and whole-clip results are identical.
+    :class:`Unwrapper` applies the same rule block by block (a block may be one frame), so
+    streamed and whole-clip results are identical.
 
     Parameters
     ----------
@@ -48,26 +56,37 @@ def unwrap_deg(angles_deg: np.ndarray, start_deg: np.ndarray | None = None) -> n
     return out
 
 
-def unwrap_chunks(
-    chunks: Iterable[np.ndarray], columns: np.ndarray, start_deg: np.ndarray | None = None
-) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-    """:func:`unwrap_deg` of ``block[:, columns]`` over consecutive blocks of frames.
+class Unwrapper:
+    """:func:`unwrap_deg` over consecutive blocks of frames, one call per block.
 
-    Yields ``(block, unwrapped angles)``; the turn count carries over between blocks, so the
-    concatenated results equal ``unwrap_deg`` of the whole clip exactly (turn counts are
-    whole numbers: no rounding differs).
+    The turn count carries over from block to block, so the concatenated results equal
+    ``unwrap_deg`` of the whole clip exactly (turn counts are whole numbers: no rounding
+    differs), whether the blocks hold 16,384 frames or one (a live stream).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> angles = np.array([[170.0], [-170.0], [-150.0]])
+    >>> unwrap = Unwrapper()
+    >>> np.concatenate([unwrap(angles[:1]), unwrap(angles[1:])]).ravel().tolist()
+    [170.0, 190.0, 210.0]
     """
-    last_raw = last = None
-    for block in chunks:
-        if block.shape[0] == 0:
-            continue
-        angles = block[:, columns]
-        if last is None:
-            out = unwrap_deg(angles, start_deg)
+
+    def __init__(self, start_deg: np.ndarray | None = None) -> None:
+        self.start_deg = start_deg
+        self._last_raw: np.ndarray | None = None
+        self._last: np.ndarray | None = None
+
+    def __call__(self, angles_deg: np.ndarray) -> np.ndarray:
+        """The unwrapped copy of the next block, shape (n_frames, ...)."""
+        if angles_deg.shape[0] == 0:
+            return np.array(angles_deg, dtype=np.float64)
+        if self._last is None or self._last_raw is None:
+            out = unwrap_deg(angles_deg, self.start_deg)
         else:
-            out = unwrap_deg(np.concatenate([last_raw, angles]), last)[1:]
-        last_raw, last = angles[-1:], out[-1]
-        yield block, out
+            out = unwrap_deg(np.concatenate([self._last_raw, angles_deg]), self._last)[1:]
+        self._last_raw, self._last = np.array(angles_deg[-1:]), out[-1]
+        return out
 
 
 def first_turns(first_deg: np.ndarray, start_deg: np.ndarray | None) -> np.ndarray:
@@ -107,7 +126,7 @@ def euler_to_quat(angles_deg: np.ndarray, orders: tuple[str, ...]) -> np.ndarray
     """Quaternions (x, y, z, w) of per-joint Euler angles: (n_frames, n_joints, 3) -> (n_frames, n_joints, 4).
 
     Intrinsic order ``"ZXY"`` gives q = q_z(a) ⊗ q_x(b) ⊗ q_y(c), as SciPy's ``from_euler``;
-    computed with NumPy on the whole array (about 50x faster than SciPy on clips).
+    computed with NumPy on the whole array (``benchmarks/run.py`` measures it against SciPy).
     """
     half = np.radians(np.asarray(angles_deg, dtype=np.float64)) / 2.0
     out = np.empty(half.shape[:-1] + (4,))

@@ -1,10 +1,11 @@
 """Live style transfer: one frame at a time, offline-fitted or with statistics learned on the fly.
 
-:class:`StyleStream` applies a fitted :class:`~motionstyle.transfer.StyleTransfer` to single
-frames with the same floating-point operations as the whole-clip
-:meth:`~motionstyle.transfer.StyleTransfer.transform`, so a clip streamed frame by frame gives
-identical bits. :class:`OnlineStyleStream` needs no input clip in advance (a live performer):
-it estimates the input's statistics as frames arrive and refits the map as it goes.
+:class:`StyleStream` applies a fitted :class:`~motionstyle.transfer.StyleTransfer` or
+:class:`~motionstyle.transfer.PartsTransfer` to single frames through the same
+:class:`~motionstyle.transfer.Restyler` as the whole-clip ``transform``, so every setting that
+works on files works live, and a clip streamed frame by frame gives identical bits.
+:class:`OnlineStyleStream` needs no input clip in advance (a live performer): it fits on its
+first frames and then follows the input's statistics as frames arrive.
 :func:`run_line_stream` connects either to BVH motion lines on a binary pipe or socket.
 """
 
@@ -14,228 +15,207 @@ import io
 import socket
 import warnings
 from collections.abc import Callable
-from typing import BinaryIO
+from dataclasses import replace
+from typing import BinaryIO, Union
 
 import numpy as np
 
-from .errors import MotionStyleError, MotionStyleWarning, NotFittedError, SettingsError
+from .errors import MotionStyleWarning, NotFittedError, StreamError
 from .io.bvh import parse_motion_lines, write_frames
-from .rotations import first_turns
+from .maps import MAPS
+from .motion import Motion
 from .skeleton import Skeleton
-from .stats import JointStats
-from .transfer import StyleTransfer, joint_columns, resolve_strength
-
-
-class _FrameKernel:
-    """Per-frame unwrap + affine map into preallocated buffers (shared by both streams).
-
-    Every view is made once here, so processing a frame allocates no Python object: no
-    garbage-collector pauses on the live path.
-    """
-
-    def __init__(self, skeleton: Skeleton, joints: tuple[str, ...]) -> None:
-        self.columns = joint_columns(skeleton, joints)
-        self.flat = self.columns.ravel()
-        self.n_channels = skeleton.n_channels
-        n = self.flat.size
-        self._x, self._step, self._prev, self._turns = (np.empty(n) for _ in range(4))
-        self._u = np.empty((n // 3, 3))
-        self._u_flat = self._u.reshape(-1)
-        self._u_axes = [self._u[:, k : k + 1] for k in range(3)]
-        self._y = np.empty((n // 3, 3))
-        self._y_flat = self._y.reshape(-1)
-        self._t = np.empty((n // 3, 3))
-        self.started = False
-
-    def set_map(self, matrix: np.ndarray, offset: np.ndarray) -> None:
-        self._m = [np.ascontiguousarray(matrix[:, :, k]) for k in range(3)]
-        self._offset = np.ascontiguousarray(offset)
-
-    def unwrap(self, frame: np.ndarray, start: np.ndarray | None) -> np.ndarray:
-        """Unwrapped angles of the fitted joints, shape (n_joints, 3) (a reused buffer)."""
-        x, step, u = self._x, self._step, self._u_flat
-        np.take(frame, self.flat, out=x)
-        if not self.started:
-            self._turns[:] = first_turns(x, start)
-            self.started = True
-        else:
-            np.subtract(x, self._prev, out=step)
-            np.divide(step, 360.0, out=step)
-            step += 0.5
-            np.floor(step, out=step)
-            self._turns += step
-        self._prev[:] = x
-        np.multiply(self._turns, 360.0, out=u)
-        np.subtract(x, u, out=u)
-        return self._u
-
-    def apply(self, frame: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """``out = frame`` with the fitted joints replaced by the map of the unwrapped angles."""
-        y, t, (u0, u1, u2), (m0, m1, m2) = self._y, self._t, self._u_axes, self._m
-        np.multiply(u0, m0, out=y)
-        y += self._offset
-        np.multiply(u1, m1, out=t)
-        y += t
-        np.multiply(u2, m2, out=t)
-        y += t
-        out[...] = frame
-        out[self.flat] = self._y_flat
-        return out
-
-    def check(self, frame: np.ndarray) -> np.ndarray:
-        frame = np.asarray(frame, dtype=np.float64)
-        if frame.shape != (self.n_channels,):
-            raise MotionStyleError(f"a frame needs {self.n_channels} values, got shape {frame.shape}")
-        return frame
+from .stats import Gaussians
+from .transfer import FittedMap, PartsTransfer, Reference, Restyler, StyleTransfer
 
 
 class StyleStream:
-    """Apply a fitted :class:`StyleTransfer` frame by frame.
+    """Apply a fitted transfer frame by frame.
 
     Parameters
     ----------
-    transfer : StyleTransfer
-        A fitted transfer (the map is computed offline, Kilias & Mousas Sec. 4).
-    skeleton : Skeleton
-        The skeleton of the incoming frames (channel layout).
+    transfer : StyleTransfer or PartsTransfer
+        A fitted transfer (the map is computed offline, Kilias & Mousas Sec. 4), with any
+        method, space, root mode and strength.
+    skeleton : Skeleton, optional
+        The skeleton of the incoming frames (channel layout); default: the fitted input's.
 
     Examples
     --------
     >>> import motionstyle as ms
     >>> neutral, proud = ms.demo_clips()
-    >>> stream = ms.StyleStream(ms.StyleTransfer(space="euler").fit(neutral, proud), neutral.skeleton)
+    >>> stream = ms.StyleStream(ms.StyleTransfer().fit(neutral, proud))
     >>> styled_first = stream.process(neutral.channels[0])
     >>> styled_first.shape == (neutral.skeleton.n_channels,)
     True
     """
 
-    def __init__(self, transfer: StyleTransfer, skeleton: Skeleton) -> None:
-        if not hasattr(transfer, "matrix_"):
-            raise NotFittedError("StyleStream needs a fitted StyleTransfer")
-        _check_streamable(transfer, transfer.strength_)
+    def __init__(self, transfer: StyleTransfer | PartsTransfer, skeleton: Skeleton | None = None) -> None:
         self.transfer = transfer
-        self.skeleton = skeleton
-        self._kernel = _FrameKernel(skeleton, transfer.joints_)
-        self._kernel.set_map(transfer.matrix_, transfer.offset_)
-        self._start = transfer.source_start_.ravel()
-
-    @property
-    def columns(self) -> np.ndarray:
-        """Channel columns this stream changes (the fitted joints' rotations)."""
-        return self._kernel.flat
+        self._restyle = transfer.restyler(skeleton)
+        self.skeleton = self._restyle.skeleton
 
     def reset(self) -> None:
-        """Forget the previous frame (start a new take)."""
-        self._kernel.started = False
+        """Forget the previous frames (start a new take)."""
+        self._restyle.reset()
 
     def process(self, frame: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
-        """Styled copy of one frame of shape (n_channels,) (written into ``out`` if given)."""
-        frame = self._kernel.check(frame)
+        """Styled copy of one frame of shape (n_channels,) (written into ``out`` if given).
+
+        Raises
+        ------
+        StreamError
+            For a frame of the wrong shape.
+        """
+        frame = _check_frame(frame, self.skeleton.n_channels)
         out = np.empty_like(frame) if out is None else out
-        self._kernel.unwrap(frame, self._start)
-        return self._kernel.apply(frame, out)
+        self._restyle(frame[None], out[None])
+        return out
 
 
 class OnlineStyleStream:
     """Style transfer for a live input whose statistics are not known in advance.
 
-    The input's mean and covariance are estimated as frames arrive with exponential
-    forgetting: frame i has weight ``forgetting ** (age)``, so with ``forgetting=1`` the
-    estimate is the exact running (ddof=0) statistic of all frames so far and the map
-    converges to the offline one; with ``forgetting<1`` it follows a performer whose
-    movement changes, with an effective memory of about ``1 / (1 - forgetting)`` frames.
-    During the first ``warmup`` frames the input passes through unchanged while the
-    statistics gather; then the map is refitted every ``refit_every`` frames.
+    The first ``warmup`` frames pass through unchanged; on the last of them the transfer is
+    fitted (anchors and statistics of the input from those frames). From then on the input's
+    mean and covariance in each fitted space follow the frames with exponential forgetting:
+    frame i has weight ``forgetting ** age`` (the warm-up frames count as one block of weight
+    ``warmup``), so with ``forgetting=1`` the estimate is the exact running (ddof=0) statistic
+    of all frames and, in Euler space, the map converges to the offline one; with
+    ``forgetting<1`` it follows a performer whose movement changes, with a memory of about
+    ``1 / (1 - forgetting)`` frames. The map is refitted every ``refit_every`` frames.
 
     Parameters
     ----------
-    reference : JointStats
-        The reference style's statistics, in the incoming skeleton's rotation orders.
+    reference : Motion, ClipSource or StyleModel
+        The wanted style.
     skeleton : Skeleton
         Layout of the incoming frames.
     transfer : StyleTransfer, optional
-        Supplies the settings (joints, method, min_variance); must use ``space="euler"``;
-        default ``StyleTransfer(space="euler")``.
+        The settings (joints, method, space, root, strength...); it is cloned, never fitted
+        in place. Default ``StyleTransfer()``.
     warmup : int, default 60
     forgetting : float, default 0.999
     refit_every : int, default 10
+
+    Attributes
+    ----------
+    transfer_ : StyleTransfer
+        The fitted clone, once warm-up is over.
+    n_seen_ : int
+        Frames processed since the last :meth:`reset`.
     """
 
-    def __init__(self, reference: JointStats, skeleton: Skeleton, transfer: StyleTransfer | None = None, *,
+    def __init__(self, reference: Reference, skeleton: Skeleton, transfer: StyleTransfer | None = None, *,
                  warmup: int = 60, forgetting: float = 0.999, refit_every: int = 10) -> None:
         if not 0.0 < forgetting <= 1.0:
-            raise MotionStyleError("forgetting must be in (0, 1]")
+            raise StreamError(f"forgetting must be in (0, 1], got {forgetting!r}")
         if warmup < 2 or refit_every < 1:
-            raise MotionStyleError("warmup must be at least 2 frames and refit_every at least 1")
-        self.transfer = transfer or StyleTransfer(space="euler")
-        names = [n for n in self.transfer.select_joints(skeleton) if n in reference.names]
-        if not names:
-            raise MotionStyleError("the stream and the reference have no selected joint in common")
-        _check_streamable(self.transfer, resolve_strength(self.transfer.strength, tuple(names), skeleton))
-        self.reference = reference.subset(names)
+            raise StreamError("warmup must be at least 2 frames and refit_every at least 1")
+        self.transfer = transfer or StyleTransfer()
+        self.transfer.check_params()
+        self.reference = reference
         self.skeleton = skeleton
         self.warmup, self.forgetting, self.refit_every = warmup, forgetting, refit_every
-        self._kernel = _FrameKernel(skeleton, tuple(names))
         self.reset()
-
-    @property
-    def columns(self) -> np.ndarray:
-        """Channel columns this stream changes (the selected joints' rotations)."""
-        return self._kernel.flat
 
     def reset(self) -> None:
         """Forget everything seen so far."""
-        self._kernel.started = False
-        n = len(self.reference.names)
         self.n_seen_ = 0
-        self._weight = 0.0
-        self._mean = np.zeros((n, 3))
-        self._m2 = np.zeros((n, 3, 3))
-        self._first: np.ndarray | None = None
+        self._buffer = np.empty((self.warmup, self.skeleton.n_channels))
+        self._restyle: Restyler | None = None
+        self._running: list[_RunningGaussians] = []
 
-    def source_stats(self) -> JointStats:
-        """The current estimate of the input's statistics."""
-        if self.n_seen_ == 0:
-            raise NotFittedError("no frame seen yet")
-        cov = self._m2 / self._weight
-        return JointStats(self.reference.names, self.reference.orders, self._mean.copy(), cov,
-                          self.n_seen_, self._first, np.zeros(len(self.reference.names)))
+    @property
+    def maps_(self) -> list[FittedMap]:
+        """The maps in use now (refitted every ``refit_every`` frames after warm-up)."""
+        if self._restyle is None:
+            raise NotFittedError(f"the stream is fitted after {self.warmup} warm-up frames")
+        return self._restyle.maps
+
+    def source_stats(self) -> list[Gaussians]:
+        """The current estimate of the input's Gaussians, one per fitted map."""
+        if self._restyle is None:
+            raise NotFittedError(f"the input statistics exist after {self.warmup} warm-up frames")
+        return [running.gaussians() for running in self._running]
 
     def process(self, frame: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Update the statistics with one frame and return it styled (unchanged in warm-up)."""
-        frame = self._kernel.check(frame)
+        frame = _check_frame(frame, self.skeleton.n_channels)
         out = np.empty_like(frame) if out is None else out
-        self._update(self._kernel.unwrap(frame, None))
-        if self.n_seen_ < self.warmup:
+        if self._restyle is None:
+            self._buffer[self.n_seen_] = frame
+            self.n_seen_ += 1
             out[...] = frame
+            if self.n_seen_ == self.warmup:
+                self._start()
             return out
-        if (self.n_seen_ - self.warmup) % self.refit_every == 0:
-            with warnings.catch_warnings():
-                if self.n_seen_ > self.warmup:  # warn about degenerate joints once, not per refit
-                    warnings.simplefilter("ignore", MotionStyleWarning)
-                self.transfer.fit_stats(self.source_stats(), self.reference)
-            self._kernel.set_map(self.transfer.matrix_, self.transfer.offset_)
-        return self._kernel.apply(frame, out)
-
-    def _update(self, u: np.ndarray) -> None:
-        if self._first is None:
-            self._first = u.copy()
         self.n_seen_ += 1
+        for running in self._running:
+            running.update(frame[None])
+        if (self.n_seen_ - self.warmup) % self.refit_every == 0:
+            self._refit()
+        return self._restyle(frame[None], out[None])[0]
+
+    def _start(self) -> None:
+        warm = Motion(self.skeleton, self._buffer, frame_time=1.0)  # timing plays no part in fitting
+        self.transfer_ = self.transfer.clone().fit(warm, self.reference)
+        self._running = [_RunningGaussians(m, warm, self.forgetting) for m in self.transfer_.maps_]
+        self._restyle = self.transfer_.restyler(self.skeleton)
+        self._restyle(self._buffer, np.empty_like(self._buffer))  # carry the unwrapping on from warm-up
+
+    def _refit(self) -> None:
+        settings = self.transfer_
+        maps = []
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", MotionStyleWarning)  # warned once, at the first fit
+            for running in self._running:
+                fitted = running.fitted
+                matrix, offset = MAPS[settings.method](running.gaussians(), fitted.reference, settings.min_variance)
+                maps.append(replace(fitted, matrix=matrix, offset=offset))
+        self._restyle.replace_maps(maps)  # type: ignore[union-attr]
+
+
+class _RunningGaussians:
+    """Exponentially forgetting running mean and covariance of one map's input samples, one
+    frame at a time (``n_frames`` counts the frames, not their weights)."""
+
+    def __init__(self, fitted: FittedMap, warm: Motion, forgetting: float) -> None:
+        self.fitted, self.forgetting = fitted, forgetting
+        self._columns = fitted.layout.flat
+        self._unwrap = fitted.unwrapper()
+        self._unwrap(warm.channels[:, self._columns])
+        self._count = fitted.source.n_frames
+        self._weight = float(self._count)
+        self._mean = fitted.source.mean.copy()
+        self._m2 = fitted.source.cov * self._weight
+
+    def update(self, rows: np.ndarray) -> None:
+        near = self._unwrap(rows[:, self._columns]).reshape(-1, len(self.fitted.layout.names), 3)
+        u = self.fitted.source_space.encode(near)[0]
+        self._count += rows.shape[0]
         self._weight = self.forgetting * self._weight + 1.0
         delta = u - self._mean
         self._mean += delta / self._weight
         self._m2 *= self.forgetting
         self._m2 += delta[:, :, None] * (u - self._mean)[:, None, :]
 
+    def gaussians(self) -> Gaussians:
+        return Gaussians(self.fitted.source.names, self._mean.copy(), self._m2 / self._weight, self._count)
 
-def _check_streamable(transfer: StyleTransfer, strength: np.ndarray) -> None:
-    if transfer.space != "euler" or transfer.root == "tilt" or np.any(strength < 1):
-        raise SettingsError("live streaming applies space='euler' maps at full strength with root "
-                            "'keep' or 'full'; use transform() or `motionstyle transfer` for the others")
+
+def _check_frame(frame: np.ndarray, n_channels: int) -> np.ndarray:
+    frame = np.asarray(frame, dtype=np.float64)
+    if frame.shape != (n_channels,):
+        raise StreamError(f"a frame needs {n_channels} values, got shape {frame.shape}")
+    return frame
+
+
+AnyStream = Union[StyleStream, OnlineStyleStream]
 
 
 # ---------------------------------------------------------------------------- line protocol
-def run_line_stream(stream: StyleStream | OnlineStyleStream, source: BinaryIO, sink: BinaryIO,
+def run_line_stream(stream: AnyStream, source: BinaryIO, sink: BinaryIO,
                     name: str = "<stdin>") -> int:
     """Read BVH motion lines from ``source``, write styled lines to ``sink``, flushed per frame.
 
@@ -273,7 +253,7 @@ def run_line_stream(stream: StyleStream | OnlineStyleStream, source: BinaryIO, s
             return count
 
 
-def serve_tcp(make_stream: Callable[[], StyleStream | OnlineStyleStream], host: str, port: int,
+def serve_tcp(make_stream: Callable[[], AnyStream], host: str, port: int,
               on_ready: Callable[[tuple[str, int]], None] | None = None,
               max_connections: int | None = None) -> None:
     """Serve the line protocol on TCP: each connection sends motion lines and receives the

@@ -1,105 +1,205 @@
-"""Style transfer maps: fit offline on two clips, apply per frame as an affine map.
+"""The estimators: :class:`StyleTransfer` (one style) and :class:`PartsTransfer` (a style per body part).
 
-For each joint the Euler triples of all frames are samples of a 3-D Gaussian; the map
-``x' = matrix_ @ x + offset_`` sends the input clip's Gaussian onto the reference's
-(Kilias & Mousas 2017, Eq. 2)::
+For each selected joint, the frames of a clip are samples of a 3-D Gaussian in a sample space
+(:mod:`motionstyle.spaces`); an affine map per joint (:mod:`motionstyle.maps`) sends the
+input's Gaussian onto the reference's (Kilias & Mousas 2017, Eq. 2, or the default
+minimum-displacement map), and is applied frame by frame::
 
-    x' = μ_ref + U_ref · Λ_ref^½ · Λ_in^-½ · U_inᵀ · (x − μ_in)
+    read ──> unwrap ──> space.encode ──> x' = A x + b ──> space.decode ──> (slerp by strength) ──> write
 
-Conventions and choices where the paper is silent
---------------------------------------------------
-* Angles are unwrapped along time before any statistic; a clip transformed later is moved
-  by whole turns so that its first frame lies within 180° of the fitted input's first frame
-  (the branch the map was fitted on).
-* Eigen-axes are paired by sorting eigenvalues in descending order (the paper's pairing).
-  Each reference axis is then oriented to agree with its paired input axis
-  (``u_ref · u_in ≥ 0``): of all sign choices this keeps the map's rotation part closest to
-  the identity, so motion is not mirrored (knees keep bending forwards).
-* Input eigenvalues below ``min_variance`` (deg²) are raised to it before ``Λ_in^-½``: a
-  joint that does not move in the input stays at the reference's mean pose instead of
-  producing inf/NaN. Reference eigenvalues need no floor (√0 = 0): a joint that never
-  moves in the reference is held at the reference's mean. Both cases emit a warning.
-* Reference angles in another rotation order than the input's are first re-expressed in
-  the input's order (same rotations, other Euler numbers).
+There is one fitting path: :meth:`StyleTransfer.fit` takes a :class:`~motionstyle.motion.Motion`
+or any re-readable :class:`~motionstyle.motion.ClipSource` (a BVH file read in bounded memory
+is :class:`~motionstyle.io.BvhSource`), so clips in memory, long files and the live stream's
+offline fit all run the same code, with the same checks and warnings.
+
+Conventions where the paper is silent
+-------------------------------------
+* Settings are checked before any data is read (:meth:`StyleTransfer.check_params`).
+* Euler angles are unwrapped along time before any statistic; a clip transformed later is
+  moved by whole turns so that its first frame lies within 180° of the fitted input's first
+  frame (the branch the map was fitted on).
+* Input variances below ``min_variance`` are raised to it before ``Λ_in^-½``: a joint that does
+  not move in the input stays at the reference's mean pose instead of producing inf/NaN. A
+  joint that never moves in the reference is held at the reference's mean. Both are warned.
+* Reference rotations in another rotation order than the input's are re-expressed in the
+  input's order (same rotations, other Euler numbers); output is always in the input's order.
 """
 
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any, Union
 
 import numpy as np
 
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
 from .fk import up_axis
 from .groups import BodyGroups
-from .maps import MAPS
+from .maps import MAPS, apply_affine
 from .model import StyleModel
-from .motion import Motion
-from .rotations import (
-    euler_flip_frames,
-    euler_to_quat,
-    exp_map_deg,
-    log_map_deg,
-    quat_multiply,
-    quat_to_euler_near,
-    slerp_quat,
-    swing_twist,
-    unwrap_chunks,
-    unwrap_deg,
-)
+from .motion import ClipSource, Motion
+from .rotations import Unwrapper, euler_to_quat, quat_to_euler_near, slerp_quat
 from .skeleton import Skeleton
-from .stats import SPACES, JointStats, tilt_stats
+from .spaces import JointLayout, SampleSpace, TiltSpace, check_space, make_space, quote
+from .stats import Gaussians
 
 ROOT_MODES = ("keep", "tilt", "full")
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
-_BLOCK = 4096  # frames per block in transform(): the working set of unwrap + map stays in cache
+Reference = Union[Motion, ClipSource, StyleModel]
+"""What ``fit`` takes as the style: a clip (in memory or a file source) or a saved style model."""
 
 
-def apply_affine(angles_deg: np.ndarray, matrix: np.ndarray, offset: np.ndarray) -> np.ndarray:
-    """``matrix[j] @ x[f, j] + offset[j]`` for every frame and joint, shape (n_frames, n_joints, 3)."""
-    n_frames, n_joints, _ = angles_deg.shape
-    columns = np.arange(3 * n_joints).reshape(n_joints, 3)
-    flat = np.asfortranarray(angles_deg.reshape(n_frames, 3 * n_joints))
-    out = np.empty_like(flat, order="F")
-    affine_into(flat, matrix, offset, out, columns)
-    return out.reshape(n_frames, n_joints, 3)
+@dataclass(frozen=True, eq=False)
+class FittedMap:
+    """One fitted map over a set of joints: their spaces, Gaussians and the affine map.
 
-
-def affine_into(
-    angles: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, out_columns: np.ndarray
-) -> None:
-    """Write ``matrix[j] @ angles[:, 3j:3j+3] + offset[j]`` into ``out[:, out_columns[j]]``.
-
-    The hot loop of :meth:`StyleTransfer.transform`: per joint and output axis, three
-    scaled column additions over all frames, ``((x0·m0 + b) + x1·m1) + x2·m2``; on
-    column-major arrays (what :func:`~motionstyle.io.read_bvh` returns) every operand is a
-    contiguous column. :class:`~motionstyle.stream.StyleStream` evaluates the same
-    expression in the same order, so both give identical bits.
+    Attributes
+    ----------
+    layout : JointLayout
+        The joints in the fitted input's skeleton.
+    source_space, reference_space : SampleSpace
+        Fitted on the input and on the reference (decoding uses the reference's anchors).
+    source, reference : Gaussians
+    matrix : ndarray of shape (n_joints, 3, 3)
+    offset : ndarray of shape (n_joints, 3)
+        ``x' = matrix[j] @ x + offset[j]`` on the samples.
+    strength : ndarray of shape (n_joints,)
     """
-    tmp = np.empty(angles.shape[0])
-    for j in range(matrix.shape[0]):
-        x0, x1, x2 = angles[:, 3 * j], angles[:, 3 * j + 1], angles[:, 3 * j + 2]
-        for a in range(3):
-            dst = out[:, out_columns[j, a]]
-            np.multiply(x0, matrix[j, a, 0], out=dst)
-            dst += offset[j, a]
-            np.multiply(x1, matrix[j, a, 1], out=tmp)
-            dst += tmp
-            np.multiply(x2, matrix[j, a, 2], out=tmp)
-            dst += tmp
+
+    layout: JointLayout
+    source_space: SampleSpace
+    reference_space: SampleSpace
+    source: Gaussians
+    reference: Gaussians
+    matrix: np.ndarray
+    offset: np.ndarray
+    strength: np.ndarray
+
+    def unwrapper(self) -> Unwrapper:
+        """A fresh unwrapping state for one clip, starting on the fitted branch."""
+        branch = self.source_space.branch_
+        return Unwrapper(None if branch is None else branch.ravel())
+
+    def apply(self, rows: np.ndarray, layout: JointLayout, unwrap: Unwrapper, out: np.ndarray) -> None:
+        """Write the styled angles of the block ``rows`` into ``out`` (same shape) at ``layout``."""
+        n = rows.shape[0]
+        near = unwrap(rows[:, layout.flat]).reshape(n, -1, 3)
+        mapped = apply_affine(self.source_space.encode(near), self.matrix, self.offset)
+        styled = self.reference_space.decode(mapped, near)
+        partial = np.flatnonzero(self.strength < 1.0)
+        if partial.size:
+            orders = tuple(layout.orders[k] for k in partial)
+            start = euler_to_quat(near[:, partial], orders)
+            end = euler_to_quat(styled[:, partial], orders)
+            blend = slerp_quat(start, end, self.strength[partial])
+            styled[:, partial] = quat_to_euler_near(blend, orders, near[:, partial])
+        out[:, layout.flat] = styled.reshape(n, -1)
 
 
-@dataclass(frozen=True)
-class _Plan:
-    """Where the fitted joints live in a skeleton."""
+class Restyler:
+    """A fitted transfer applied to one clip's consecutive blocks of rows (of any length, a
+    single frame included), carrying the unwrapping state from block to block.
 
-    joints: np.ndarray  # joint indices in the skeleton
-    columns: np.ndarray  # (J, 3) channel columns of their rotations
+    Made by :meth:`StyleTransfer.restyler`; :meth:`StyleTransfer.transform`, the file pipeline
+    and :class:`~motionstyle.stream.StyleStream` all apply a transfer through one.
+    """
+
+    def __init__(self, steps: list[tuple[FittedMap, JointLayout]], skeleton: Skeleton) -> None:
+        self.skeleton = skeleton
+        self._steps = steps
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new clip (forget the previous frames)."""
+        self._unwrappers = [fitted.unwrapper() for fitted, _ in self._steps]
+
+    @property
+    def maps(self) -> list[FittedMap]:
+        """The fitted maps, in the order they are applied."""
+        return [fitted for fitted, _ in self._steps]
+
+    def replace_maps(self, maps: list[FittedMap]) -> None:
+        """Apply refitted maps (same joints, in the same order) from the next block on,
+        keeping the unwrapping state (what a live stream that refits needs)."""
+        if [m.layout.names for m in maps] != [m.layout.names for m, _ in self._steps]:
+            raise SkeletonError("the refitted maps are for other joints")
+        self._steps = [(m, layout) for m, (_, layout) in zip(maps, self._steps)]
+
+    def __call__(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Write the styled block into ``out``: a copy of ``rows`` with the fitted joints mapped."""
+        if out is not rows:
+            out[...] = rows
+        for (fitted, layout), unwrap in zip(self._steps, self._unwrappers):
+            fitted.apply(rows, layout, unwrap, out)
+        return out
 
 
-class StyleTransfer:
+class _Estimator:
+    """Settings as keyword arguments (scikit-learn's ``get_params``/``set_params`` contract)."""
+
+    _params: tuple[str, ...] = ()
+
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The settings, as keyword arguments of the constructor."""
+        return {name: getattr(self, name) for name in self._params}
+
+    def set_params(self, **params: Any) -> "_Estimator":
+        """Change settings; returns ``self``. Takes effect at the next ``fit``."""
+        unknown = sorted(set(params) - set(self._params))
+        if unknown:
+            raise SettingsError(f"unknown setting {unknown[0]!r} for {type(self).__name__}; "
+                                f"choose from {', '.join(self._params)}")
+        for name, value in params.items():
+            setattr(self, name, value)
+        return self
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in self.get_params(deep=False).items())})"
+
+    def clone(self) -> "_Estimator":
+        """An unfitted copy with the same settings."""
+        return type(self)(**self.get_params(deep=False))
+
+    def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
+        """A :class:`Restyler` applying this fitted transfer to clips of ``skeleton``."""
+        raise NotImplementedError
+
+    def transform(self, motion: Motion) -> Motion:
+        """A new Motion with the fitted joints' rotations styled; all other channels as read.
+
+        Raises
+        ------
+        NotFittedError
+            Before :meth:`fit`.
+        SkeletonError
+            If ``motion`` lacks a fitted joint or has another rotation order for it.
+        """
+        restyle = self.restyler(motion.skeleton)
+        out = np.array(motion.channels, order="F")
+        start = 0
+        for rows in motion.chunks():
+            restyle(rows, out[start : start + rows.shape[0]])
+            start += rows.shape[0]
+        return motion.with_channels(out)
+
+    def transform_chunks(self, chunks: Iterable[np.ndarray], skeleton: Skeleton | None = None) -> Iterator[np.ndarray]:
+        """Transform a clip that arrives as consecutive blocks of channel rows (bounded memory).
+
+        Unwrapping carries over from block to block, so the result equals :meth:`transform`
+        of the whole clip, bit for bit.
+        """
+        restyle = self.restyler(skeleton)
+        for rows in chunks:
+            yield restyle(rows, np.array(rows, order="F"))
+
+    def fit_transform(self, source: Motion, reference: Any) -> Motion:
+        """``fit(source, reference).transform(source)``."""
+        return self.fit(source, reference).transform(source)  # type: ignore[attr-defined]
+
+
+class StyleTransfer(_Estimator):
     """Transfer the style of a reference clip onto an input clip, per joint.
 
     Parameters
@@ -113,9 +213,9 @@ class StyleTransfer:
         Mousas Eq. 2, ``mk`` the minimum-displacement Monge–Kantorovich map, ``diagonal``
         per-channel mean/std matching.
     space : {"euler", "rotvec"}, default "rotvec"
-        Samples the statistics are taken on: ``euler`` the file's own channels (unwrapped),
-        as in the paper; ``rotvec`` each rotation relative to the joint's mean rotation as a
-        rotation vector, which does not depend on the rotation order or gimbal lock.
+        Samples the statistics are taken on (see :mod:`motionstyle.spaces`): ``euler`` the
+        file's own channels (unwrapped), as in the paper; ``rotvec`` rotation vectors about
+        each joint's mean rotation, which do not depend on the rotation order or gimbal lock.
     strength : float, str or dict, default 1.0
         How far to go from the input (0) to the full transfer (1), blended on the rotation
         (slerp). Per group or joint as ``"upper-body=1,lower-body=0.4"`` or a dict; joints not
@@ -126,28 +226,31 @@ class StyleTransfer:
         and so the trajectory; ``full`` transfers the whole rotation, heading included.
         Root positions are never changed.
     up : array-like of shape (3,), optional
-        World up axis for ``root="tilt"``; found from the data when omitted.
+        World up axis for ``root="tilt"``; found from each clip's first chunk when omitted.
     min_variance : float, default 1e-6
         Floor (deg²) for the input's variances before dividing by their square root.
 
     Attributes
     ----------
     joints_ : tuple of str
-        The joints the map was fitted for (selected, in both clips, with rotations).
-    source_stats_, reference_stats_ : JointStats
-        Statistics of the input and reference clips on ``joints_`` in ``space``.
+        The joints the body map was fitted for (selected, in both clips, with rotations).
+    rotation_orders_ : tuple of str
+        The input's rotation order of each fitted joint.
+    source_space_, reference_space_ : SampleSpace
+        The fitted sample spaces of the input and the reference on ``joints_``.
+    source_stats_, reference_stats_ : Gaussians
+        The Gaussians of the input and the reference on ``joints_``.
     matrix_ : ndarray of shape (n_joints, 3, 3)
     offset_ : ndarray of shape (n_joints, 3)
         The fitted map ``x' = matrix_[j] @ x + offset_[j]`` on the samples.
-    rotation_orders_ : tuple of str
-        The input's rotation order of each fitted joint.
     strength_ : ndarray of shape (n_joints,)
         Strength of each fitted joint.
-    source_start_ : ndarray of shape (n_joints, 3)
-        The fitted input's first frame (unwrapped): a clip transformed later is moved by
-        whole turns so that its first frame lies within 180° of it.
-    tilt_ : TiltTransfer or None
-        The fitted pelvis-tilt transfer when ``root="tilt"``.
+    tilt_ : FittedMap or None
+        The pelvis map in the tilt space when ``root="tilt"``.
+    maps_ : list of FittedMap
+        Every fitted map, applied in order (body, then pelvis tilt).
+    skeleton_ : Skeleton
+        The fitted input's skeleton.
 
     Examples
     --------
@@ -157,6 +260,8 @@ class StyleTransfer:
     >>> styled.n_frames == neutral.n_frames
     True
     """
+
+    _params = ("joints", "method", "space", "strength", "root", "up", "min_variance")
 
     def __init__(
         self,
@@ -177,339 +282,339 @@ class StyleTransfer:
         self.up = up
         self.min_variance = min_variance
 
-    def get_params(self) -> dict:
-        """The settings as keyword arguments of ``StyleTransfer(**params)``."""
-        return {"joints": self.joints, "method": self.method, "space": self.space,
-                "strength": self.strength, "root": self.root, "up": self.up,
-                "min_variance": self.min_variance}
-
-    def __repr__(self) -> str:
-        return f"StyleTransfer({', '.join(f'{k}={v!r}' for k, v in self.get_params().items())})"
-
-    def _check_params(self) -> None:
-        if self.method not in MAPS:
-            raise SettingsError(f"unknown method {self.method!r}; choose from {', '.join(MAPS)}")
-        if self.space not in SPACES:
-            raise SettingsError(f"unknown space {self.space!r}; choose from {', '.join(SPACES)}")
-        if self.root not in ROOT_MODES:
-            raise SettingsError(f"unknown root mode {self.root!r}; choose from {', '.join(ROOT_MODES)}")
-        if not self.min_variance > 0:
-            raise SettingsError("min_variance must be positive")
-
-    # ------------------------------------------------------------------ fitting
-    def fit(self, source: Motion, reference: Motion | JointStats | StyleModel) -> "StyleTransfer":
-        """Learn the map from ``source``'s statistics to ``reference``'s.
-
-        Parameters
-        ----------
-        source : Motion
-            The clip to restyle (its statistics are the input's).
-        reference : Motion, StyleModel or JointStats
-            The clip with the wanted style, a saved style model, or statistics.
+    def check_params(self) -> None:
+        """Check every setting that can be checked without data.
 
         Raises
         ------
+        SettingsError
+            For an unknown method, space or root mode, a strength out of [0, 1], a bad up
+            axis or ``min_variance``.
+        """
+        if self.method not in MAPS:
+            raise SettingsError(f"unknown method {self.method!r}; choose from {', '.join(MAPS)}")
+        check_space(self.space)
+        if self.root not in ROOT_MODES:
+            raise SettingsError(f"unknown root mode {self.root!r}; choose from {', '.join(ROOT_MODES)}")
+        if not (isinstance(self.min_variance, (int, float)) and np.isfinite(self.min_variance)
+                and self.min_variance > 0):
+            raise SettingsError(f"min_variance must be a positive number, got {self.min_variance!r}")
+        if self.up is not None:
+            up = np.asarray(self.up, dtype=np.float64)
+            if up.shape != (3,) or not np.isfinite(up).all() or not np.any(up):
+                raise SettingsError(f"up must be a non-zero 3-vector, got {self.up!r}")
+        if not isinstance(self.joints, (str, list, tuple)) or not self.joints:
+            raise SettingsError(f"joints must be a name, group or list of them, got {self.joints!r}")
+        parse_strength(self.strength)
+
+    # ------------------------------------------------------------------ fitting
+    def fit(self, source: Motion | ClipSource, reference: Reference) -> "StyleTransfer":
+        """Learn the map from ``source``'s distributions to ``reference``'s.
+
+        Parameters
+        ----------
+        source : Motion or ClipSource
+            The clip to restyle (its statistics are the input's); a
+            :class:`~motionstyle.io.BvhSource` reads a file in bounded memory.
+        reference : Motion, ClipSource or StyleModel
+            The clip with the wanted style, or a saved style model.
+
+        Raises
+        ------
+        SettingsError
+            For a bad setting, before any data is read.
         SkeletonError
             Unknown joint or group, or no selected joint with rotations in both clips.
         StatisticsError
             A clip without frames.
         """
-        self._check_params()
-        tilt_reference = reference
-        if isinstance(reference, StyleModel):
-            tilt_reference = reference.tilt
-            reference = reference.stats(self.space)
-        names = self.common_joints(source.skeleton, reference)
-        if self.space == "euler":
-            _warn_flips(source, names, "input")
-            if isinstance(reference, Motion):
-                _warn_flips(reference, names, "reference")
-        source_stats = JointStats.from_motion(source, names, space=self.space)
-        self.fit_stats(source_stats, reference_stats(reference, names, source_stats.orders, self.space),
-                       skeleton=source.skeleton)
-        self.tilt_ = None
-        if self.root == "tilt":
-            if tilt_reference is None or (isinstance(tilt_reference, JointStats) and tilt_reference.space != "tilt"):
-                raise SkeletonError("root='tilt' needs a reference clip or a style model with pelvis tilt")
-            self.tilt_ = TiltTransfer(self.method, self.up, self.min_variance).fit(source, tilt_reference)
-        return self
-
-    def common_joints(self, skeleton: Skeleton, reference: Motion | JointStats) -> list[str]:
-        """The selected joints of ``skeleton`` that ``reference`` also has (with rotations);
-        warns about the others, which stay unchanged.
-
-        Raises
-        ------
-        SkeletonError
-            If no selected joint is in both.
-        """
-        names = self.select_joints(skeleton)
-        if isinstance(reference, JointStats):
-            available = set(reference.names)
-        else:
-            ref_skel = reference.skeleton
-            available = {n for n in names if n in ref_skel and ref_skel.has_rotation(ref_skel.index(n))}
+        self.check_params()
+        skeleton = source.skeleton
+        names, notes = self._selection(skeleton)
+        available = _reference_joints(reference)
         missing = [n for n in names if n not in available]
         if missing:
-            _warn(f"left unchanged, not in the reference {_quote(missing)}")
+            notes.append(f"left unchanged, not in the reference {quote(missing)}")
         names = [n for n in names if n in available]
         if not names:
             raise SkeletonError("the input and the reference have no selected joint in common")
-        return names
-
-    def fit_stats(self, source_stats: JointStats, reference_stats: JointStats,
-                  skeleton: Skeleton | None = None) -> "StyleTransfer":
-        """Learn the map from statistics alone (both for the same joints, in the same order).
-
-        This is what :meth:`fit` calls once it has the statistics; file pipelines that
-        summarise a long clip chunk by chunk call it directly. ``skeleton`` resolves a
-        per-group ``strength``.
-        """
-        self._check_params()
-        if source_stats.names != reference_stats.names:
-            raise SkeletonError("source and reference statistics are for different joints")
-        if source_stats.space != self.space or reference_stats.space != self.space:
-            raise SkeletonError(f"statistics in space {reference_stats.space!r}, the transfer works in {self.space!r}")
-        for name, have, want in zip(source_stats.names, reference_stats.orders, source_stats.orders):
-            if have != want and self.space == "euler":
-                raise SkeletonError(f"joint {name!r}: the reference statistics are in rotation order "
-                                    f"{have}, the input is in {want}")
-        self.source_stats_ = source_stats
-        self.reference_stats_ = reference_stats
-        locked = (source_stats.gimbal_fraction > 0.05) | (reference_stats.gimbal_fraction > 0.05)
-        if locked.any() and self.space == "euler":
-            _warn(f"near gimbal lock (middle angle close to ±90°), their Euler statistics are"
-                  f" unreliable; space='rotvec' avoids this {_quote(np.array(source_stats.names)[locked])}")
-        self._warn_degenerate()
-        self.matrix_, self.offset_ = MAPS[self.method](source_stats, reference_stats, self.min_variance)
-        self.joints_ = source_stats.names
-        self.rotation_orders_ = source_stats.orders
-        self.source_start_ = source_stats.first if self.space == "euler" else np.zeros_like(source_stats.first)
-        self.strength_ = resolve_strength(self.strength, self.joints_, skeleton)
+        strength = resolve_strength(self.strength, tuple(names), skeleton)
+        body = self._fit_map(JointLayout.of(skeleton, names), source, reference, self.space, strength, notes)
+        maps = [body]
         self.tilt_ = None
+        if self.root == "tilt":
+            self.tilt_ = self._fit_tilt(skeleton, source, reference, notes)
+            maps.append(self.tilt_)
+        self.maps_, self.skeleton_ = maps, skeleton
+        self.joints_, self.rotation_orders_ = body.layout.names, body.layout.orders
+        self.source_space_, self.reference_space_ = body.source_space, body.reference_space
+        self.source_stats_, self.reference_stats_ = body.source, body.reference
+        self.matrix_, self.offset_, self.strength_ = body.matrix, body.offset, body.strength
+        for note in notes:
+            warnings.warn(f"joints {note}", MotionStyleWarning, stacklevel=2)
         return self
 
-    def select_joints(self, skeleton: Skeleton) -> list[str]:
-        """Names of the joints this transfer's settings select in ``skeleton`` (the root chain
-        only with ``root="full"``; joints without rotation channels or with strength 0 dropped)."""
-        skel = skeleton
-        groups = BodyGroups.from_skeleton(skel)
+    def _fit_map(self, layout: JointLayout, source: ClipSource, reference: Reference, space: str,
+                 strength: np.ndarray, notes: list[str], up: np.ndarray | None = None) -> FittedMap:
+        """Fit one map: both spaces, both Gaussians, the affine map; notes what to warn about."""
+        names, orders = layout.names, layout.orders
+        clip = layout.angle_blocks(source)
+        source_space = make_space(space, orders, up).fit([clip])
+        source_stats = source_space.gaussians([clip], names)
+        if isinstance(reference, StyleModel):
+            reference_space, reference_stats = reference.fitted(space, names, orders, up)
+        else:
+            ref_layout = JointLayout.of(reference.skeleton, names)
+            ref_up = None if up is None else _clip_up(reference, self.up)
+            if up is not None and ref_up is not None and not np.array_equal(up, ref_up):
+                raise SkeletonError(f"root='tilt': the input's up axis is {up.tolist()}, the reference's "
+                                    f"{ref_up.tolist()}; set up= (--up) to the axis both use")
+            ref_clip = ref_layout.angle_blocks(reference, orders)
+            reference_space = make_space(space, orders, ref_up).fit([ref_clip])
+            reference_stats = reference_space.gaussians([ref_clip], names)
+        notes += source_space.warnings(names, "input") + reference_space.warnings(names, "reference")
+        notes += _degenerate(source_stats, reference_stats, self.min_variance)
+        matrix, offset = MAPS[self.method](source_stats, reference_stats, self.min_variance)
+        return FittedMap(layout, source_space, reference_space, source_stats, reference_stats, matrix, offset,
+                         strength)
+
+    def _fit_tilt(self, skeleton: Skeleton, source: ClipSource, reference: Reference, notes: list[str]) -> FittedMap:
+        pelvis = pelvis_joint(skeleton)
+        if isinstance(reference, StyleModel):
+            if reference.pelvis is None:
+                raise SkeletonError("root='tilt' needs a reference clip or a style model with pelvis tilt")
+            if reference.pelvis != pelvis:
+                raise SkeletonError(f"root='tilt': the reference's pelvis is {reference.pelvis!r}, "
+                                    f"the input's {pelvis!r}")
+        elif pelvis_joint(reference.skeleton) != pelvis:
+            raise SkeletonError(f"root='tilt': the reference's pelvis is {pelvis_joint(reference.skeleton)!r}, "
+                                f"the input's {pelvis!r}")
+        up = _clip_up(source, self.up)
+        self.up_ = up
+        strength = resolve_strength(self.strength, (pelvis,), skeleton)
+        return self._fit_map(JointLayout.of(skeleton, [pelvis]), source, reference, TiltSpace.name, strength,
+                             notes, up)
+
+    def _selection(self, skeleton: Skeleton) -> tuple[list[str], list[str]]:
+        """The joints the settings select in ``skeleton`` (root chain only with ``root="full"``,
+        joints without rotation channels or with strength 0 dropped), and notes for warnings."""
+        groups = BodyGroups.from_skeleton(skeleton)
         chosen = groups.select(self.joints)
+        notes = []
         if self.root != "full":
             root = set(groups.groups["root"])
             items = self.joints.split(",") if isinstance(self.joints, str) else self.joints
-            explicit = [n.strip() for n in items if n.strip() in skel and skel.index(n.strip()) in root]
+            explicit = [n.strip() for n in items if n.strip() in skeleton and skeleton.index(n.strip()) in root]
             if explicit:
-                _warn(f"left unchanged, root joints need root='full' {_quote(explicit)}")
+                notes.append(f"left unchanged, root joints need root='full' {quote(explicit)}")
             chosen = [j for j in chosen if j not in root]
-        names = [skel.names[j] for j in chosen if skel.has_rotation(j)]
-        strength = resolve_strength(self.strength, tuple(names), skel)
+        names = [skeleton.names[j] for j in chosen if skeleton.has_rotation(j)]
+        strength = resolve_strength(self.strength, tuple(names), skeleton)
         names = [n for n, value in zip(names, strength) if value > 0]
         if not names:
             raise SkeletonError("no selected joint has rotation channels")
-        return names
+        return names, notes
 
-    def _warn_degenerate(self) -> None:
-        lam_in, _ = self.source_stats_.eigen()
-        lam_ref, _ = self.reference_stats_.eigen()
-        names = np.array(self.source_stats_.names)
-        still_in = names[lam_in.min(axis=1) < self.min_variance]
-        still_ref = names[lam_ref.min(axis=1) < self.min_variance]
-        if still_in.size:
-            _warn(f"barely move along some axis in the input (variance < {self.min_variance:g} deg²);"
-                  f" along it they take the reference's mean {_quote(still_in)}")
-        if still_ref.size:
-            _warn(f"barely move along some axis in the reference; the output holds the"
-                  f" reference's mean there {_quote(still_ref)}")
+    def select_joints(self, skeleton: Skeleton) -> list[str]:
+        """Names of the joints this transfer's settings select in ``skeleton`` (the pelvis too
+        with ``root="tilt"``), whether or not a reference has them."""
+        self.check_params()
+        names = self._selection(skeleton)[0]
+        return names + ([pelvis_joint(skeleton)] if self.root == "tilt" else [])
 
     # ------------------------------------------------------------------ applying
-    def transform(self, motion: Motion) -> Motion:
-        """A new Motion with the fitted joints' rotations mapped; all other channels as read.
+    def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
+        """A :class:`Restyler` applying this fitted transfer to clips of ``skeleton``
+        (default: the fitted input's).
 
         Raises
         ------
         NotFittedError
             Before :meth:`fit`.
         SkeletonError
-            If ``motion`` lacks a fitted joint or has another rotation order for it.
+            If ``skeleton`` lacks a fitted joint or has another rotation order for it.
         """
-        self._check_fitted()
-        plan = self._plan_for(motion.skeleton)
-        out = np.array(motion.channels, order="F")
-        blocks = (motion.channels[start : start + _BLOCK] for start in range(0, motion.n_frames, _BLOCK))
-        start = 0
-        for rows, near in unwrap_chunks(blocks, plan.columns.ravel(), self.source_start_.ravel()):
-            self._map_block(rows, near, out[start : start + rows.shape[0]], plan)
-            start += rows.shape[0]
-        if self.tilt_ is not None:
-            out = self.tilt_.apply(motion.skeleton, out)
-        return motion.with_channels(out)
+        if not hasattr(self, "maps_"):
+            raise NotFittedError(f"call fit(source, reference) before using this {type(self).__name__}")
+        skeleton = skeleton or self.skeleton_
+        return Restyler([(m, _layout_for(m, skeleton)) for m in self.maps_], skeleton)
 
-    def transform_chunks(self, skeleton: Skeleton, chunks: Iterable[np.ndarray]) -> Iterator[np.ndarray]:
-        """Transform a clip that arrives as consecutive blocks of channel rows.
 
-        Unwrapping carries over from block to block, so the result equals :meth:`transform`
-        of the whole clip, bit for bit, with memory proportional to one block.
+class PartsTransfer(_Estimator):
+    """A style per body part, in one pass: like scikit-learn's ``ColumnTransformer``.
+
+    Parameters
+    ----------
+    parts : list of StyleTransfer
+        Each part's ``joints`` selects its joints; the parts must not overlap. At most one
+        part may own the root (``root`` other than ``"keep"``).
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> neutral, proud = ms.demo_clips()
+    >>> parts = ms.PartsTransfer([ms.StyleTransfer("upper-body"), ms.StyleTransfer("lower-body", strength=0.5)])
+    >>> styled = parts.fit(neutral, [proud, proud]).transform(neutral)
+    >>> [len(p.joints_) > 0 for p in parts.parts_]
+    [True, True]
+    """
+
+    _params = ("parts",)
+
+    def __init__(self, parts: Sequence[StyleTransfer]) -> None:
+        self.parts = parts
+
+    def check_params(self) -> None:
+        """Check every part's settings and that at most one part owns the root.
+
+        Raises
+        ------
+        SettingsError
         """
-        self._check_fitted()
-        plan = self._plan_for(skeleton)
-        if self.tilt_ is not None:
-            raise SkeletonError("root='tilt' needs the whole clip: use transform()")
-        for rows, near in unwrap_chunks(chunks, plan.columns.ravel(), self.source_start_.ravel()):
-            out = np.array(rows, order="F")
-            self._map_block(rows, near, out, plan)
-            yield out
+        if not self.parts or not all(isinstance(p, StyleTransfer) for p in self.parts):
+            raise SettingsError("parts must be a non-empty list of StyleTransfer")
+        for part in self.parts:
+            part.check_params()
+        owners = [k + 1 for k, p in enumerate(self.parts) if p.root != "keep"]
+        if len(owners) > 1:
+            raise SettingsError(f"style parts {' and '.join(map(str, owners))} both set the root "
+                                f"(root={self.parts[owners[0] - 1].root!r}); only one part may own it")
 
-    def _map_block(self, rows: np.ndarray, near: np.ndarray, out: np.ndarray, plan: _Plan) -> None:
-        """Write the styled angles of one block of frames into ``out`` (same shape as ``rows``).
+    def check_overlap(self, skeleton: Skeleton) -> None:
+        """Raise :class:`SettingsError` if two parts select the same joint of ``skeleton``."""
+        seen: dict[str, int] = {}
+        for k, part in enumerate(self.parts):
+            for name in part.select_joints(skeleton):
+                if name in seen:
+                    raise SettingsError(f"joint {name!r} is selected by style parts {seen[name] + 1} and {k + 1}")
+                seen[name] = k
 
-        ``near`` holds the fitted joints' input angles, unwrapped, shape (n_frames, 3·n_joints).
+    def fit(self, source: Motion | ClipSource, references: Sequence[Reference]) -> "PartsTransfer":
+        """Fit each part on ``source`` with its own reference (one per part, in order).
+
+        Raises
+        ------
+        SettingsError
+            For a bad setting (before any data is read), a reference count that is not one
+            per part, or parts that overlap.
         """
-        n = rows.shape[0]
-        if self.space == "euler":
-            affine_into(near, self.matrix_, self.offset_, out, plan.columns)
-        else:
-            quats = euler_to_quat(rows[:, plan.columns], self.rotation_orders_)
-            tangent = log_map_deg(self.source_stats_.anchor, quats)
-            styled = exp_map_deg(self.reference_stats_.anchor, apply_affine(tangent, self.matrix_, self.offset_))
-            out[:, plan.columns] = quat_to_euler_near(styled, self.rotation_orders_, near.reshape(n, -1, 3))
-        partial = np.flatnonzero(self.strength_ < 1.0)
-        if partial.size:
-            orders = tuple(self.rotation_orders_[k] for k in partial)
-            cols = plan.columns[partial]
-            start = euler_to_quat(rows[:, cols], orders)
-            end = euler_to_quat(out[:, cols], orders)
-            blend = slerp_quat(start, end, self.strength_[partial])
-            out[:, cols] = quat_to_euler_near(blend, orders, near.reshape(n, -1, 3)[:, partial])
-
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "matrix_"):
-            raise NotFittedError("call fit(source, reference) first")
-
-    def _plan_for(self, skeleton: Skeleton) -> _Plan:
-        plan = _plan(skeleton, self.joints_)
-        for k, j in enumerate(plan.joints):
-            if skeleton.rotation_order(j) != self.rotation_orders_[k]:
-                raise SkeletonError(
-                    f"joint {self.joints_[k]!r} has rotation order {skeleton.rotation_order(j)}"
-                    f", the map was fitted on {self.rotation_orders_[k]}"
-                )
-        return plan
-
-    def fit_transform(self, source: Motion, reference: Motion) -> Motion:
-        """``fit(source, reference).transform(source)``."""
-        return self.fit(source, reference).transform(source)
-
-
-def resolve_strength(strength: float | str | dict, names: tuple[str, ...], skeleton: Skeleton | None) -> np.ndarray:
-    """Per-joint strength in [0, 1] from a number, ``"group=value,..."`` or a dict."""
-    if isinstance(strength, str) and "=" not in strength:
-        strength = _number(strength)
-    if isinstance(strength, (int, float)):
-        values = np.full(len(names), float(strength))
-    else:
-        items = strength.items() if isinstance(strength, dict) else (
-            item.split("=", 1) for item in strength.split(",") if item.strip())
-        values = np.ones(len(names))
-        if skeleton is None:
-            raise SettingsError("a per-group strength needs the skeleton")
-        groups = BodyGroups.from_skeleton(skeleton)
-        for spec, value in items:
-            chosen = {skeleton.names[j] for j in groups.select(spec.strip())}
-            values[[k for k, n in enumerate(names) if n in chosen]] = _number(value)
-    if np.any((values < 0) | (values > 1)) or not np.isfinite(values).all():
-        raise SettingsError(f"strength must be between 0 and 1, got {strength!r}")
-    return values
-
-
-def _number(text) -> float:
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        raise SettingsError(f"strength must be a number between 0 and 1, got {text!r}") from None
-
-
-class TiltTransfer:
-    """Transfer of the pelvis tilt only: the root rotation split into heading (twist about the
-    up axis) and tilt (the swing away from it); the tilt's distribution is mapped in rotation-
-    vector space about its mean, the heading is kept, so the trajectory stays the input's."""
-
-    def __init__(self, method: str = "mk", up=None, min_variance: float = 1e-6) -> None:
-        self.method, self.up, self.min_variance = method, up, min_variance
-
-    def fit(self, source: Motion, reference: Motion | JointStats) -> "TiltTransfer":
-        """Fit on the input clip and a reference clip or its :func:`tilt_stats`."""
-        self.up_ = np.asarray(self.up, float) if self.up is not None else up_axis(source)
-        self.source_stats_ = tilt_stats([source], self.up_)
-        self.reference_stats_ = reference if isinstance(reference, JointStats) else tilt_stats([reference], self.up)
-        self.joint_, self.order_ = self.source_stats_.names[0], self.source_stats_.orders[0]
-        if self.reference_stats_.names != (self.joint_,):
-            raise SkeletonError(f"root='tilt': the reference's pelvis is {self.reference_stats_.names[0]!r}, "
-                                f"the input's {self.joint_!r}")
-        self.matrix_, self.offset_ = MAPS[self.method](self.source_stats_, self.reference_stats_, self.min_variance)
+        self.check_params()
+        if len(references) != len(self.parts):
+            raise SettingsError(f"{len(self.parts)} parts need {len(self.parts)} references, got {len(references)}")
+        self.check_overlap(source.skeleton)
+        self.parts_ = [part.clone().fit(source, ref) for part, ref in zip(self.parts, references)]
         return self
 
-    def apply(self, skeleton: Skeleton, channels: np.ndarray) -> np.ndarray:
-        """``channels`` with the pelvis tilt mapped (a new array)."""
-        j = skeleton.index(self.joint_)
-        cols = skeleton.rotation_index[j]
-        raw = channels[:, cols][:, None]
-        heading, tilt = swing_twist(euler_to_quat(raw, (self.order_,))[:, 0], self.up_)
-        tangent = log_map_deg(self.source_stats_.anchor, tilt[:, None])
-        styled = exp_map_deg(self.reference_stats_.anchor, apply_affine(tangent, self.matrix_, self.offset_))
-        quats = quat_multiply(heading[:, None], styled)
-        out = np.array(channels, order="F")
-        out[:, cols] = quat_to_euler_near(quats, (self.order_,), unwrap_deg(raw))[:, 0]
-        return out
+    def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
+        """A :class:`Restyler` applying every fitted part (see :meth:`StyleTransfer.restyler`)."""
+        if not hasattr(self, "parts_"):
+            raise NotFittedError("call fit(source, references) before using this PartsTransfer")
+        skeleton = skeleton or self.parts_[0].skeleton_
+        steps = [(m, _layout_for(m, skeleton)) for part in self.parts_ for m in part.maps_]
+        return Restyler(steps, skeleton)
 
 
-def reference_stats(reference: Motion | JointStats, names: list[str], orders: tuple[str, ...],
-                    space: str = "euler") -> JointStats:
-    """Statistics of a reference (clip or saved statistics) for ``names`` in the input's ``orders``."""
-    if isinstance(reference, JointStats):
-        return reference.subset(names)
-    return JointStats.from_motion(reference, names, orders=orders, space=space)
-
-
-def joint_columns(skeleton: Skeleton, names) -> np.ndarray:
-    """Channel columns (n_joints, 3) of the named joints' rotations in ``skeleton``.
+def pelvis_joint(skeleton: Skeleton) -> str:
+    """The pelvis (see :attr:`BodyGroups.pelvis`) for ``root="tilt"``.
 
     Raises
     ------
     SkeletonError
-        If a joint is missing or has no rotation channels.
+        If the root chain has no rotation channels.
     """
-    return _plan(skeleton, names).columns
+    pelvis = BodyGroups.from_skeleton(skeleton).pelvis
+    if pelvis is None:
+        raise SkeletonError("root='tilt': the root chain has no rotation channels")
+    return pelvis
 
 
-def _plan(skeleton: Skeleton, names) -> _Plan:
-    missing = [n for n in names if n not in skeleton]
-    if missing:
-        raise SkeletonError(f"joints not in this skeleton {_quote(missing)}")
-    joints = np.array([skeleton.index(n) for n in names], dtype=np.intp)
-    columns = skeleton.rotation_index[joints]
-    if np.any(columns < 0):
-        raise SkeletonError("a fitted joint has no rotation channels in this skeleton")
-    return _Plan(joints, columns)
+def parse_strength(strength: float | str | dict) -> float | list[tuple[str, float]]:
+    """A strength setting as a number or ``[(group or joint, value), ...]``, values in [0, 1].
+
+    Raises
+    ------
+    SettingsError
+        For a value that is not a number in [0, 1] or an item without ``=``.
+    """
+    if isinstance(strength, str) and "=" not in strength:
+        strength = _number(strength)
+    if isinstance(strength, (int, float)) and not isinstance(strength, bool):
+        return _number(strength)
+    if isinstance(strength, dict):
+        items = [(str(k), _number(v)) for k, v in strength.items()]
+    elif isinstance(strength, str):
+        items = []
+        for item in (i for i in strength.split(",") if i.strip()):
+            spec, sep, value = item.partition("=")
+            if not sep or not spec.strip():
+                raise SettingsError(f"strength item {item!r} must be GROUP=VALUE")
+            items.append((spec.strip(), _number(value)))
+    else:
+        raise SettingsError(f"strength must be a number, 'group=value,...' or a dict, got {strength!r}")
+    return items
 
 
-def _warn_flips(motion: Motion, names: list[str], which: str) -> None:
-    """Warn about single-frame Euler flips and gimbal-lock swaps, which inflate Euler statistics."""
-    skel = motion.skeleton
-    joints = [skel.index(n) for n in names]
-    flips = euler_flip_frames(motion.rotations_deg(joints), tuple(skel.rotation_order(j) for j in joints))
-    counts = flips.sum(axis=0)
-    if counts.any():
-        flagged = [f"{n} ({c} frames)" for n, c in zip(names, counts) if c]
-        _warn(f"have Euler flips or gimbal-lock swaps in the {which} that inflate Euler statistics;"
-              f" space='rotvec' is immune {_quote(flagged)}")
+def resolve_strength(strength: float | str | dict, names: tuple[str, ...], skeleton: Skeleton) -> np.ndarray:
+    """Per-joint strength in [0, 1] of the named joints from a number, ``"group=value,..."``
+    or a dict (joints not named get 1)."""
+    parsed = parse_strength(strength)
+    if isinstance(parsed, float):
+        return np.full(len(names), parsed)
+    values = np.ones(len(names))
+    groups = BodyGroups.from_skeleton(skeleton)
+    for spec, value in parsed:
+        chosen = {skeleton.names[j] for j in groups.select(spec)}
+        values[[k for k, n in enumerate(names) if n in chosen]] = value
+    return values
 
 
-def _quote(names) -> str:
-    names = list(names)
-    shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
-    return f"({len(names)}): {shown}"
+def _number(text: Any) -> float:
+    try:
+        value = float(text)
+    except (TypeError, ValueError):
+        raise SettingsError(f"strength must be a number between 0 and 1, got {text!r}") from None
+    if not 0.0 <= value <= 1.0:
+        raise SettingsError(f"strength must be between 0 and 1, got {text!r}")
+    return value
 
 
-def _warn(message: str) -> None:
-    warnings.warn(f"joints {message}", MotionStyleWarning, stacklevel=3)
+def _clip_up(clip: ClipSource, up: Any) -> np.ndarray:
+    """``up`` if set, else the up axis found from the clip's first chunk."""
+    if up is not None:
+        axis = np.asarray(up, dtype=np.float64)
+        return axis / np.linalg.norm(axis)
+    first = next(iter(clip.chunks()), None)
+    if first is None or first.shape[0] == 0:
+        return np.array([0.0, 1.0, 0.0])
+    return up_axis(Motion(clip.skeleton, first, frame_time=1.0))  # timing plays no part in the up axis
+
+
+def _reference_joints(reference: Reference) -> set[str]:
+    if isinstance(reference, StyleModel):
+        return set(reference.joints)
+    skel = reference.skeleton
+    return {n for j, n in enumerate(skel.names) if skel.has_rotation(j)}
+
+
+def _layout_for(fitted: FittedMap, skeleton: Skeleton) -> JointLayout:
+    layout = fitted.layout if skeleton is None else JointLayout.of(skeleton, fitted.layout.names)
+    for name, have, want in zip(layout.names, layout.orders, fitted.layout.orders):
+        if have != want:
+            raise SkeletonError(f"joint {name!r} has rotation order {have}, the map was fitted on {want}")
+    return layout
+
+
+def _degenerate(source: Gaussians, reference: Gaussians, min_variance: float) -> list[str]:
+    lam_in, _ = source.eigen()
+    lam_ref, _ = reference.eigen()
+    names = np.array(source.names)
+    still_in = names[lam_in.min(axis=1) < min_variance]
+    still_ref = names[lam_ref.min(axis=1) < min_variance]
+    notes = []
+    if still_in.size:
+        notes.append(f"barely move along some axis in the input (variance < {min_variance:g} deg²);"
+                     f" along it they take the reference's mean {quote(still_in)}")
+    if still_ref.size:
+        notes.append(f"barely move along some axis in the reference; the output holds the"
+                     f" reference's mean there {quote(still_ref)}")
+    return notes

@@ -2,6 +2,7 @@
 
 from .bvh import (
     BvhHeader,
+    BvhSource,
     iter_bvh_frames,
     parse_bvh,
     read_bvh,
@@ -13,6 +14,7 @@ from .files import atomic_write, check_output_path
 
 __all__ = [
     "BvhHeader",
+    "BvhSource",
     "atomic_write",
     "check_output_path",
     "iter_bvh_frames",

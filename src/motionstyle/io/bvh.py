@@ -13,14 +13,14 @@ from __future__ import annotations
 import math
 import os
 import re
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import polars as pl
 
-from ..errors import BvhError, MotionStyleError
+from ..errors import BvhError, MotionError, OutputError
 from ..motion import Motion
 from ..skeleton import VALID_CHANNELS, Skeleton
 from .files import atomic_write
@@ -149,6 +149,87 @@ def iter_bvh_frames(path: str | os.PathLike[str], chunk_frames: int = 65536,
     except OSError as exc:
         raise BvhError(f"cannot read: {exc.strerror}", path) from None
     _check_frame_count(done, header, line, path)
+
+
+class BvhSource:
+    """A BVH file as a :class:`~motionstyle.motion.ClipSource`: its motion rows in chunks, as
+    often as fitting and writing need them.
+
+    A file of at most ``cache_bytes`` is read once and kept in memory; a larger one is read
+    again for each pass, chunk by chunk, so memory stays proportional to ``chunk_frames``.
+    Nothing is read before the first use.
+
+    Parameters
+    ----------
+    path : str or PathLike
+    chunk_frames : int, default 16384
+        Frames per chunk.
+    cache_bytes : int, default 256 MiB
+        Largest file kept in memory after its first read.
+    progress : callable, optional
+        ``progress(done, total)`` after each chunk: frames read over all passes so far, out of
+        ``passes × n_frames`` (``passes`` is what the caller expects, at least the passes begun).
+
+    Examples
+    --------
+    >>> import motionstyle as ms, tempfile, pathlib
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "walk.bvh"
+    >>> ms.write_bvh(ms.demo_walk(), path)
+    >>> source = BvhSource(path)
+    >>> sum(rows.shape[0] for rows in source.chunks()) == source.n_frames
+    True
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, chunk_frames: int = 16384, cache_bytes: int = 1 << 28,
+                 progress: Callable[[int, int], None] | None = None) -> None:
+        self.path = path
+        self.chunk_frames = chunk_frames
+        self.cache_bytes = cache_bytes
+        self.progress = progress
+        self.passes = 1
+        self._header: BvhHeader | None = None
+        self._motion: Motion | None = None
+        self._passes_begun = 0
+        self._done = 0
+
+    @property
+    def header(self) -> BvhHeader:
+        """The file's header (read and checked on first use)."""
+        if self._header is None:
+            self._header = read_bvh_header(self.path)
+        return self._header
+
+    @property
+    def skeleton(self) -> Skeleton:
+        """The file's hierarchy."""
+        return self.header.skeleton
+
+    @property
+    def n_frames(self) -> int:
+        """Frames declared by the header (checked against the data on every pass)."""
+        return self.header.frames
+
+    def chunks(self) -> Iterator[np.ndarray]:
+        """The motion rows, chunk by chunk, from the first frame."""
+        self._passes_begun += 1
+        total = max(self.passes, self._passes_begun) * self.n_frames
+        for rows in self._rows():
+            self._done += rows.shape[0]
+            if self.progress is not None:
+                self.progress(self._done, total)
+            yield rows
+
+    def _rows(self) -> Iterator[np.ndarray]:
+        if self._motion is not None:
+            return self._motion.chunks(self.chunk_frames)
+        try:
+            small = os.stat(self.path).st_size <= self.cache_bytes
+        except OSError as exc:
+            raise BvhError(f"cannot read: {exc.strerror}", self.path) from None
+        if small:
+            self._motion = read_bvh(self.path)
+            return self._motion.chunks(self.chunk_frames)
+        return iter_bvh_frames(self.path, self.chunk_frames, self.header)
 
 
 def _decode(raw: bytes) -> str:
@@ -433,7 +514,7 @@ def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool =
     ------
     OutputError
         If ``path`` exists and ``overwrite`` is false, or cannot be written.
-    MotionStyleError
+    MotionError
         If a value is NaN or infinite (it would make an unreadable file).
     """
     write_bvh_chunks(motion, motion.n_frames, [motion.channels], path, overwrite=overwrite)
@@ -457,11 +538,11 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
         written = 0
         for rows in chunks:
             if not np.isfinite(rows).all():
-                raise MotionStyleError(f"{path}: refusing to write NaN or infinite values")
+                raise MotionError(f"{path}: refusing to write NaN or infinite values")
             write_frames(rows, handle, nl)
             written += rows.shape[0]
         if written != n_frames:
-            raise MotionStyleError(f"{path}: {written} frames written, {n_frames} announced")
+            raise OutputError(f"{path}: {written} frames written, {n_frames} announced")
 
 
 def write_frames(values: np.ndarray, handle, newline: str = "\n") -> None:

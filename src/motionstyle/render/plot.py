@@ -1,5 +1,11 @@
-"""The paper's Fig. 1/2 for one joint: Euler-angle samples with covariance ellipsoids, plus
-the per-joint distance to the reference before and after the transfer."""
+"""The paper's Fig. 1/2 for one joint: its samples with covariance ellipsoids, plus the per-joint
+distance to the reference before and after the transfer.
+
+The samples are those of a sample space (:mod:`motionstyle.spaces`): ``euler`` shows the
+unwrapped Euler angles in the input's rotation order (the reference re-expressed in it, every
+clip on the input's 360° branch); ``rotvec`` the rotation vectors about the reference's mean
+rotation, which is what the default transfer matches, and is readable near gimbal lock.
+"""
 
 from __future__ import annotations
 
@@ -10,19 +16,26 @@ import numpy as np
 from ..errors import SkeletonError
 from ..io import atomic_write
 from ..motion import Motion
-from ..rotations import unwrap_deg
-from ..stats import JointStats
+from ..spaces import JointLayout, make_space
 
 CLIPS = (("input", "#3478f6"), ("reference", "#e8413c"), ("output", "#2a9d55"))
 
 
 def plot_joint_stats(
     input_motion: Motion, reference: Motion, output: Motion, joint: str, path: str | os.PathLike[str],
-    *, overwrite: bool = False,
+    *, space: str = "rotvec", overwrite: bool = False,
 ) -> None:
-    """Write a PNG: the joint's three Euler angles (input order, unwrapped) for the three clips
-    as point clouds with 1σ and 2σ ellipses in three 2-D projections and ellipsoids in 3-D,
-    and a bar chart of every joint's distance to the reference before and after."""
+    """Write a PNG: the joint's samples in ``space`` for the three clips as point clouds with
+    1σ and 2σ ellipses in three 2-D projections and ellipsoids in 3-D, and a bar chart of every
+    joint's distance to the reference before and after.
+
+    Raises
+    ------
+    SkeletonError
+        If a clip lacks the joint.
+    SettingsError
+        For an unknown space.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -30,20 +43,14 @@ def plot_joint_stats(
 
     from ..evaluate import evaluate
 
-    skel = input_motion.skeleton
-    if joint not in skel or not skel.has_rotation(skel.index(joint)):
-        raise SkeletonError(f"no joint {joint!r} with rotation channels in the input")
-    order = skel.rotation_order(skel.index(joint))
-    samples, stats = {}, {}
-    for (name, _), motion in zip(CLIPS, (input_motion, reference, output)):
-        if joint not in motion.skeleton:
-            raise SkeletonError(f"the {name} has no joint {joint!r}")
-        stats[name] = JointStats.from_motion(motion, [joint], orders=(order,))
-        j = motion.skeleton.index(joint)
-        samples[name] = unwrap_deg(motion.channels[:, motion.skeleton.rotation_index[j]])
-        if name != "input":  # same 360° branch as the input for display
-            samples[name] = samples[name] - 360 * np.round((samples[name].mean(0) - samples["input"].mean(0)) / 360)
-    axes_names = [f"{axis} rotation (deg)" for axis in order]
+    samples = joint_samples((input_motion, reference, output), joint, space)
+    order = JointLayout.of(input_motion.skeleton, [joint]).orders[0]
+    if make_space(space, (order,)).order_dependent:
+        axes_names = [f"{axis} rotation (deg)" for axis in order]
+        title = f"Euler angles ({order})"
+    else:
+        axes_names = [f"rotation vector {axis} (deg)" for axis in "xyz"]
+        title = f"rotation vectors about the reference's mean ({space})"
     fig = plt.figure(figsize=(15, 9.5), dpi=100)
     grid = fig.add_gridspec(2, 3, height_ratios=[1, 1])
     for k, (a, b) in enumerate(((0, 1), (0, 2), (1, 2))):
@@ -71,7 +78,7 @@ def plot_joint_stats(
     ax3.set_zlabel(axes_names[2], fontsize=8)
     ax3.set_title("1σ ellipsoids", fontsize=10)
     bars = fig.add_subplot(grid[1, 1:])
-    scores = evaluate(input_motion, output, reference)
+    scores = evaluate(input_motion, reference, output)
     index = np.arange(len(scores.joints))
     bars.bar(index - 0.2, scores.style_distance_before, 0.4, color="#9aa0a6", label="input (before)")
     bars.bar(index + 0.2, scores.style_distance, 0.4, color=CLIPS[2][1], label="output (after)")
@@ -79,11 +86,32 @@ def plot_joint_stats(
     bars.set_ylabel("distance to reference (W2, deg)")
     bars.legend()
     bars.grid(axis="y", alpha=0.3)
-    fig.suptitle(f"{joint}: Euler angles ({order}) of input, reference and output, 1σ (solid) and 2σ (dashed)")
+    fig.suptitle(f"{joint}: {title} of input, reference and output, 1σ (solid) and 2σ (dashed)")
     fig.tight_layout()
     with atomic_write(path, overwrite=overwrite) as handle:
         fig.savefig(handle, format="png")
     plt.close(fig)
+
+
+def joint_samples(clips: tuple[Motion, Motion, Motion], joint: str, space: str) -> dict[str, np.ndarray]:
+    """The joint's samples in ``space`` for (input, reference, output), keyed by clip name,
+    each of shape (n_frames, 3): the space is fitted on the reference, Euler angles are in the
+    input's rotation order and on the input's 360° branch."""
+    orders = None
+    layouts = {}
+    for (name, _), motion in zip(CLIPS, clips):
+        if joint not in motion.skeleton:
+            raise SkeletonError(f"the {name} has no joint {joint!r}")
+        layouts[name] = JointLayout.of(motion.skeleton, [joint])
+        orders = orders or layouts[name].orders
+    blocks = {name: layouts[name].angle_blocks(motion, orders) for (name, _), motion in zip(CLIPS, clips)}
+    fitted = make_space(space, orders).fit([blocks["reference"]])
+    samples = {name: np.concatenate([fitted.encode(b) for b in blocks[name]()])[:, 0] for name in blocks}
+    if fitted.branch_ is not None:  # Euler: show every clip on the input's 360° branch
+        for name in ("reference", "output"):
+            turns = np.round((samples[name].mean(0) - samples["input"].mean(0)) / 360)
+            samples[name] = samples[name] - 360 * turns
+    return samples
 
 
 def _ellipse(mean: np.ndarray, cov: np.ndarray, sigma: float, n: int = 90) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,403 @@
+"""Sample spaces: how a joint's rotations become the 3-D samples of its Gaussian, and back.
+
+Kilias & Mousas treat each joint's Euler triples as samples (:class:`EulerSpace`). Euler
+numbers depend on the rotation order and break down near gimbal lock, so the default is
+:class:`RotvecSpace`: each rotation relative to the joint's mean rotation as a rotation
+vector. :class:`TiltSpace` samples only the pelvis' tilt (its swing away from the up axis),
+so a transfer can restyle posture while keeping the heading and so the trajectory.
+
+A space is fitted on one or more clips (its *anchors*: the Euler branch, a mean rotation),
+then ``encode`` maps unwrapped Euler triples to samples and ``decode`` maps samples back to
+the Euler triples nearest given angles. Both are vectorised over frames and take a block of
+any length, one frame included, with the same floating-point operations: a live stream and a
+whole-clip transform give the same bits. Spaces are created by name through :func:`make_space`
+(the only place that knows the names).
+
+Examples
+--------
+>>> import motionstyle as ms
+>>> neutral, proud = ms.demo_clips()
+>>> layout = JointLayout.of(neutral.skeleton, ["Spine", "Neck"])
+>>> clip = layout.angle_blocks(neutral)
+>>> space = make_space("rotvec", layout.orders).fit([clip])
+>>> gaussians = space.gaussians([clip], layout.names)
+>>> gaussians.mean.shape, space.anchor_.shape
+((2, 3), (2, 4))
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from .errors import SettingsError, SkeletonError, StatisticsError
+from .motion import ClipSource
+from .rotations import (
+    Unwrapper,
+    euler_flip_frames,
+    euler_to_quat,
+    exp_map_deg,
+    gimbal_lock_fraction,
+    log_map_deg,
+    quat_multiply,
+    quat_to_euler_near,
+    quaternion_scatter,
+    reorder_euler_deg,
+    rotation_from_scatter,
+    swing_twist,
+)
+from .skeleton import Skeleton
+from .stats import Gaussians, pooled
+
+AngleBlocks = Callable[[], Iterable[np.ndarray]]
+"""A re-readable clip: each call yields, in order, blocks of shape (n_frames, n_joints, 3) of
+the joints' unwrapped Euler angles (degrees) in the space's rotation orders."""
+
+
+@dataclass(frozen=True, eq=False)
+class JointLayout:
+    """Where some joints' rotations live in a skeleton's channel rows.
+
+    Attributes
+    ----------
+    names : tuple of str
+    columns : ndarray of shape (n_joints, 3)
+        Channel columns of each joint's three rotation channels, in channel order.
+    orders : tuple of str
+        Each joint's own rotation order (its channel order, e.g. ``"ZXY"``).
+    """
+
+    names: tuple[str, ...]
+    columns: np.ndarray
+    orders: tuple[str, ...]
+
+    @classmethod
+    def of(cls, skeleton: Skeleton, names: Sequence[str]) -> "JointLayout":
+        """The layout of the named joints in ``skeleton``.
+
+        Raises
+        ------
+        SkeletonError
+            If a joint is missing or has no rotation channels.
+        """
+        missing = [n for n in names if n not in skeleton]
+        if missing:
+            raise SkeletonError(f"joints not in this skeleton: {', '.join(missing)}")
+        joints = [skeleton.index(n) for n in names]
+        still = [n for n, j in zip(names, joints) if not skeleton.has_rotation(j)]
+        if still:
+            raise SkeletonError(f"joints without rotation channels: {', '.join(still)}")
+        columns = skeleton.rotation_index[np.asarray(joints, dtype=np.intp)]
+        return cls(tuple(names), columns, tuple(skeleton.rotation_order(j) for j in joints))
+
+    @property
+    def flat(self) -> np.ndarray:
+        """The channel columns as one index array of length 3·n_joints."""
+        return self.columns.ravel()
+
+    def angles(self, rows: np.ndarray, orders: tuple[str, ...] | None = None) -> np.ndarray:
+        """The joints' Euler angles in ``rows``, shape (n_frames, n_joints, 3), re-expressed
+        in ``orders`` where a joint's own order differs (default: their own)."""
+        angles = rows[:, self.columns]
+        for k, (have, want) in enumerate(zip(self.orders, orders or self.orders)):
+            if have != want:
+                angles[:, k] = reorder_euler_deg(angles[:, k], have, want)
+        return angles
+
+    def angle_blocks(self, source: ClipSource, orders: tuple[str, ...] | None = None,
+                     start_deg: np.ndarray | None = None) -> AngleBlocks:
+        """``source`` as a re-readable clip of unwrapped angles (see :data:`AngleBlocks`)."""
+
+        def blocks() -> Iterator[np.ndarray]:
+            unwrap = Unwrapper(start_deg)
+            for rows in source.chunks():
+                raw = self.angles(rows, orders)
+                yield unwrap(raw.reshape(raw.shape[0], -1)).reshape(raw.shape)
+
+        return blocks
+
+
+class SampleSpace:
+    """What a joint's samples are; subclasses define ``fit``, ``encode`` and ``decode``.
+
+    Parameters
+    ----------
+    orders : tuple of str
+        Rotation order of each joint's Euler triples, as given to ``encode`` and returned
+        by ``decode``.
+    """
+
+    name: ClassVar[str]
+    order_dependent: ClassVar[bool] = False
+    """Whether the samples mean something else in another rotation order (Euler angles do)."""
+    branch_: np.ndarray | None = None
+    """Euler only: the first fitted frame; a clip transformed later is moved onto its branch."""
+
+    def __init__(self, orders: tuple[str, ...]) -> None:
+        self.orders = tuple(orders)
+
+    def fit(self, clips: Sequence[AngleBlocks]) -> "SampleSpace":
+        """Find the anchors from one or more clips; returns ``self``."""
+        raise NotImplementedError
+
+    def encode(self, angles_deg: np.ndarray) -> np.ndarray:
+        """Samples (n_frames, n_joints, 3) of unwrapped Euler angles of the same shape."""
+        raise NotImplementedError
+
+    def decode(self, samples: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
+        """Euler angles of ``samples``, each the equivalent triple closest to ``near_deg``."""
+        raise NotImplementedError
+
+    def gaussians(self, clips: Sequence[AngleBlocks], names: tuple[str, ...]) -> Gaussians:
+        """The Gaussians of all the clips' samples, pooled (one pass over each clip)."""
+        per_clip = [pooled([Gaussians.from_samples(self.encode(block), names) for block in clip()])
+                    for clip in clips]
+        return self._pool(per_clip)
+
+    def _pool(self, per_clip: list[Gaussians]) -> Gaussians:
+        return pooled(per_clip)
+
+    def warnings(self, names: tuple[str, ...], which: str) -> list[str]:
+        """Problems of the fitted clips worth telling the user (``which``: "input", ...)."""
+        return []
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The fitted anchors as named arrays, one row per joint (for style model files)."""
+        raise NotImplementedError
+
+    @classmethod
+    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> "SampleSpace":
+        """A fitted space from :meth:`arrays`."""
+        raise NotImplementedError
+
+    def subset(self, rows: Sequence[int], orders: tuple[str, ...] | None = None) -> "SampleSpace":
+        """The fitted space of some joints (by row), for Euler triples in ``orders`` (default:
+        the fitted ones).
+
+        Raises
+        ------
+        SkeletonError
+            If the samples depend on the rotation order and ``orders`` differ from the fitted ones.
+        """
+        rows = list(rows)
+        fitted = tuple(self.orders[r] for r in rows)
+        orders = fitted if orders is None else tuple(orders)
+        if self.order_dependent and orders != fitted:
+            bad = next(k for k, (a, b) in enumerate(zip(orders, fitted)) if a != b)
+            raise SkeletonError(f"the {self.name} statistics of joint {bad + 1} are in rotation order "
+                                f"{fitted[bad]}, the input is in {orders[bad]}; use space='rotvec'")
+        return type(self).from_arrays(orders, {k: v[rows] for k, v in self.arrays().items()})
+
+    def _check_fitted(self, attribute: str) -> None:
+        if not hasattr(self, attribute):
+            raise StatisticsError(f"{type(self).__name__} used before fit()")
+
+
+class EulerSpace(SampleSpace):
+    """The paper's samples: each joint's unwrapped Euler triple, in its rotation order.
+
+    Attributes
+    ----------
+    branch_ : ndarray of shape (n_joints, 3)
+        The first frame of the first fitted clip (unwrapped from it): the 360° branch the
+        statistics live on. Later clips are moved onto it by whole turns.
+    gimbal_fraction_ : ndarray of shape (n_joints,)
+        Fraction of frames within 10° of gimbal lock (middle angle ±90°).
+    flips_ : ndarray of shape (n_joints,)
+        Frames with single-frame Euler flips or gimbal-lock swaps.
+    """
+
+    name = "euler"
+    order_dependent = True
+
+    def fit(self, clips: Sequence[AngleBlocks]) -> "EulerSpace":
+        first, n, gimbal, flips = None, 0, 0.0, 0
+        for clip in clips:
+            previous = None
+            for block in clip():
+                if first is None:
+                    first = block[0].copy()
+                n += block.shape[0]
+                gimbal = gimbal + gimbal_lock_fraction(block) * block.shape[0]
+                steps = block if previous is None else np.concatenate([previous, block])
+                flips = flips + euler_flip_frames(steps, self.orders).sum(axis=0)
+                previous = block[-1:]
+        if first is None:
+            raise StatisticsError("no frames to compute statistics from")
+        self.branch_, self.gimbal_fraction_ = first, gimbal / n
+        self.flips_ = np.asarray(flips, dtype=np.int64) * np.ones(len(self.orders), dtype=np.int64)
+        return self
+
+    def encode(self, angles_deg: np.ndarray) -> np.ndarray:
+        return angles_deg
+
+    def decode(self, samples: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
+        return samples
+
+    def _pool(self, per_clip: list[Gaussians]) -> Gaussians:
+        """Later clips moved by whole turns onto the first clip's branch, then pooled."""
+        first = per_clip[0].mean
+        return pooled([g.shifted(-360.0 * np.round((g.mean - first) / 360.0)) for g in per_clip])
+
+    def warnings(self, names: tuple[str, ...], which: str) -> list[str]:
+        self._check_fitted("branch_")
+        found = []
+        flagged = [f"{n} ({c} frames)" for n, c in zip(names, self.flips_) if c]
+        if flagged:
+            found.append(f"have Euler flips or gimbal-lock swaps in the {which} that inflate Euler statistics;"
+                         f" space='rotvec' is immune {quote(flagged)}")
+        locked = [n for n, f in zip(names, self.gimbal_fraction_) if f > 0.05]
+        if locked:
+            found.append(f"are near gimbal lock in the {which} (middle angle close to ±90°), their Euler"
+                         f" statistics are unreliable; space='rotvec' avoids this {quote(locked)}")
+        return found
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        self._check_fitted("branch_")
+        return {"first": self.branch_, "gimbal": self.gimbal_fraction_, "flips": self.flips_}
+
+    @classmethod
+    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> "EulerSpace":
+        """A fitted space from :meth:`arrays` (``flips`` optional)."""
+        space = cls(orders)
+        space.branch_, space.gimbal_fraction_ = arrays["first"], arrays["gimbal"]
+        space.flips_ = arrays.get("flips", np.zeros(len(orders), dtype=np.int64))
+        return space
+
+
+class RotvecSpace(SampleSpace):
+    """Rotation vectors (degrees) of each rotation relative to the joint's mean rotation:
+    ``log(anchor⁻¹ · q)``. Independent of the rotation order and free of gimbal lock.
+
+    Attributes
+    ----------
+    anchor_ : ndarray of shape (n_joints, 4)
+        Each joint's chordal mean rotation over all fitted frames (quaternion, w ≥ 0).
+    """
+
+    name = "rotvec"
+
+    def fit(self, clips: Sequence[AngleBlocks]) -> "RotvecSpace":
+        scatter = None
+        for clip in clips:
+            for block in clip():
+                part = quaternion_scatter(self._rotations(block))
+                scatter = part if scatter is None else scatter + part
+        if scatter is None:
+            raise StatisticsError("no frames to compute statistics from")
+        self.anchor_ = rotation_from_scatter(scatter)
+        return self
+
+    def _rotations(self, angles_deg: np.ndarray) -> np.ndarray:
+        return euler_to_quat(angles_deg, self.orders)
+
+    def encode(self, angles_deg: np.ndarray) -> np.ndarray:
+        return log_map_deg(self.anchor_, self._rotations(angles_deg))
+
+    def decode(self, samples: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
+        return quat_to_euler_near(exp_map_deg(self.anchor_, samples), self.orders, near_deg)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        self._check_fitted("anchor_")
+        return {"anchor": self.anchor_}
+
+    @classmethod
+    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> "RotvecSpace":
+        """A fitted space from :meth:`arrays`."""
+        space = cls(orders)
+        space.anchor_ = arrays["anchor"]
+        return space
+
+
+class TiltSpace(RotvecSpace):
+    """The pelvis' tilt only: its rotation split into heading (twist about the up axis,
+    applied last) and tilt (the swing away from it); samples are rotation vectors of the
+    tilt about the mean tilt. ``decode`` puts back the heading of ``near_deg``, so the
+    trajectory stays the input's.
+
+    Parameters
+    ----------
+    orders : tuple of str
+        The pelvis' rotation order (one joint).
+    up : array-like of shape (3,)
+        World up axis of the clips (see :func:`motionstyle.fk.up_axis`).
+    """
+
+    name = "tilt"
+
+    def __init__(self, orders: tuple[str, ...], up: np.ndarray | Sequence[float] | None = None) -> None:
+        super().__init__(orders)
+        if len(self.orders) != 1:
+            raise SkeletonError("the tilt space holds one joint, the pelvis")
+        self.up = None if up is None else np.asarray(up, dtype=np.float64)
+
+    def _rotations(self, angles_deg: np.ndarray) -> np.ndarray:
+        return swing_twist(euler_to_quat(angles_deg, self.orders), self._up())[1]
+
+    def _up(self) -> np.ndarray:
+        if self.up is None:
+            raise SettingsError("the tilt space needs the up axis")
+        return self.up
+
+    def decode(self, samples: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
+        heading, _ = swing_twist(euler_to_quat(near_deg, self.orders), self._up())
+        styled = quat_multiply(heading, exp_map_deg(self.anchor_, samples))
+        return quat_to_euler_near(styled, self.orders, near_deg)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return super().arrays() | ({} if self.up is None else {"up": self.up[None]})
+
+    @classmethod
+    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> "TiltSpace":
+        """A fitted space from :meth:`arrays` (``up`` optional, shape (1, 3))."""
+        up = arrays.get("up")
+        space = cls(orders, None if up is None else up[0])
+        space.anchor_ = arrays["anchor"]
+        return space
+
+    def with_up(self, up: np.ndarray) -> "TiltSpace":
+        """This fitted space for clips whose up axis is ``up``.
+
+        Raises
+        ------
+        SkeletonError
+            If the space was fitted with another up axis.
+        """
+        if self.up is not None and not np.array_equal(self.up, up):
+            raise SkeletonError(f"root='tilt': the input's up axis is {np.asarray(up).tolist()}, the "
+                                f"reference's {self.up.tolist()}; set up= (--up) to the axis both use")
+        return TiltSpace.from_arrays(self.orders, self.arrays() | {"up": np.asarray(up, dtype=np.float64)[None]})
+
+
+SPACES: dict[str, type[SampleSpace]] = {"euler": EulerSpace, "rotvec": RotvecSpace}
+"""The spaces a transfer's ``space`` setting names (the tilt space is chosen by ``root``)."""
+
+
+def make_space(name: str, orders: tuple[str, ...], up: np.ndarray | None = None) -> SampleSpace:
+    """A new, unfitted space of the given name (``"tilt"`` takes the clip's ``up`` axis).
+
+    Raises
+    ------
+    SettingsError
+        For a name not in :data:`SPACES` nor ``"tilt"``.
+    """
+    if name == TiltSpace.name:
+        return TiltSpace(orders, up)
+    check_space(name)
+    return SPACES[name](orders)
+
+
+def check_space(name: str) -> None:
+    """Raise :class:`SettingsError` unless ``name`` is a space in :data:`SPACES`."""
+    if name not in SPACES:
+        raise SettingsError(f"unknown space {name!r}; choose from {', '.join(SPACES)}")
+
+
+def quote(names: Iterable[str]) -> str:
+    """``"(n): a, b, c"``, at most 8 names shown: how warnings list joints."""
+    names = list(names)
+    shown = ", ".join(names[:8]) + (f" and {len(names) - 8} more" if len(names) > 8 else "")
+    return f"({len(names)}): {shown}"
