@@ -20,7 +20,7 @@ def bandai(name: str) -> Path:
     """Path of ``dataset-1_{name}.bvh``; skips the test if the shared data is absent."""
     path = DATA / f"dataset-1_{name}.bvh"
     if not path.exists():
-        pytest.skip(f"real test data not found: {path} (see DEVELOPERS.md: ../shared/data)")
+        pytest.skip(f"real test data not found: {path} (the shared test data: ../shared/data, see its README)")
     return path
 
 

@@ -51,6 +51,7 @@ def test_gif_has_expected_frames_and_size(tmp_path, clips):
         assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 4  # figures, grid, text: not blank
 
 
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # imageio-ffmpeg's reader leaves its pipes to the GC
 def test_mp4_has_expected_frames_and_size(tmp_path, clips):
     import imageio_ffmpeg
 

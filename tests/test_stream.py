@@ -102,6 +102,7 @@ def test_cli_stream_through_a_pipe(tmp_path):
     assert np.array_equal(values, expected.channels)
 
 
+@pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")  # degenerate joints of generated data
 def test_online_converges_to_offline_map_on_a_long_stationary_clip():
     skel = chain_skeleton(4)
     rng = np.random.default_rng(3)

@@ -149,6 +149,7 @@ def test_unknown_joint_is_an_error():
         ms.StyleTransfer(**PAPER, joints="Tail").fit(motion, motion)
 
 
+@pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")  # degenerate joints of generated data
 @pytest.mark.parametrize("order", ORDERS)
 def test_every_rotation_order_matches_reference(order):
     source = random_motion(chain_skeleton(4, order), seed=4)
@@ -173,6 +174,7 @@ def test_reference_in_another_order_is_reexpressed_in_the_input_order():
     np.testing.assert_allclose(reordered.channels, same.channels, atol=1e-8)
 
 
+@pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")  # degenerate joints of generated data
 def test_wrapped_input_gives_the_same_rotations_as_unwrapped():
     skel = chain_skeleton(3)
     source = random_motion(skel, seed=8, scale=120)  # spans well past ±180°

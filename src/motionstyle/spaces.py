@@ -133,6 +133,8 @@ class SampleSpace:
     name: ClassVar[str]
     order_dependent: ClassVar[bool] = False
     """Whether the samples mean something else in another rotation order (Euler angles do)."""
+    dimensions: ClassVar[int] = 3
+    """Axes along which the samples can vary (the tilt has none along the up axis)."""
     branch_: np.ndarray | None = None
     """Euler only: the first fitted frame; a clip transformed later is moved onto its branch."""
 
@@ -327,6 +329,7 @@ class TiltSpace(RotvecSpace):
     """
 
     name = "tilt"
+    dimensions = 2
 
     def __init__(self, orders: tuple[str, ...], up: np.ndarray | Sequence[float] | None = None) -> None:
         super().__init__(orders)

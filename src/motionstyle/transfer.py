@@ -373,7 +373,7 @@ class StyleTransfer(_Estimator):
             reference_space = make_space(space, orders, ref_up).fit([ref_clip])
             reference_stats = reference_space.gaussians([ref_clip], names)
         notes += source_space.warnings(names, "input") + reference_space.warnings(names, "reference")
-        notes += _degenerate(source_stats, reference_stats, self.min_variance)
+        notes += _degenerate(source_stats, reference_stats, self.min_variance, source_space.dimensions)
         matrix, offset = MAPS[self.method](source_stats, reference_stats, self.min_variance)
         return FittedMap(layout, source_space, reference_space, source_stats, reference_stats, matrix, offset,
                          strength)
@@ -604,12 +604,13 @@ def _layout_for(fitted: FittedMap, skeleton: Skeleton) -> JointLayout:
     return layout
 
 
-def _degenerate(source: Gaussians, reference: Gaussians, min_variance: float) -> list[str]:
+def _degenerate(source: Gaussians, reference: Gaussians, min_variance: float, dimensions: int) -> list[str]:
+    """Notes on joints that barely move along one of the ``dimensions`` axes they can move along."""
     lam_in, _ = source.eigen()
     lam_ref, _ = reference.eigen()
     names = np.array(source.names)
-    still_in = names[lam_in.min(axis=1) < min_variance]
-    still_ref = names[lam_ref.min(axis=1) < min_variance]
+    still_in = names[lam_in[:, dimensions - 1] < min_variance]
+    still_ref = names[lam_ref[:, dimensions - 1] < min_variance]
     notes = []
     if still_in.size:
         notes.append(f"barely move along some axis in the input (variance < {min_variance:g} deg²);"
