@@ -77,8 +77,10 @@ def mixamo_skeleton() -> ms.Skeleton:
             (f"{p}Spine1", f"{p}Spine", (0, 10, 0)), (f"{p}Spine2", f"{p}Spine1", (0, 10, 0)),
             (f"{p}Neck", f"{p}Spine2", (0, 15, 0)), (f"{p}Head", f"{p}Neck", (0, 10, 0))]
     for side, x in (("Left", 1), ("Right", -1)):
-        spec += [(f"{p}{side}Shoulder", f"{p}Spine2", (x * 6, 12, 0)), (f"{p}{side}Arm", f"{p}{side}Shoulder", (x * 12, 0, 0)),
-                 (f"{p}{side}ForeArm", f"{p}{side}Arm", (x * 27, 0, 0)), (f"{p}{side}Hand", f"{p}{side}ForeArm", (x * 27, 0, 0))]
+        spec += [(f"{p}{side}Shoulder", f"{p}Spine2", (x * 6, 12, 0)),
+                 (f"{p}{side}Arm", f"{p}{side}Shoulder", (x * 12, 0, 0)),
+                 (f"{p}{side}ForeArm", f"{p}{side}Arm", (x * 27, 0, 0)),
+                 (f"{p}{side}Hand", f"{p}{side}ForeArm", (x * 27, 0, 0))]
     for side, x in (("Left", 1), ("Right", -1)):
         spec += [(f"{p}{side}UpLeg", f"{p}Hips", (x * 9, -6, 0)), (f"{p}{side}Leg", f"{p}{side}UpLeg", (0, -42, 0)),
                  (f"{p}{side}Foot", f"{p}{side}Leg", (0, -41, 0)), (f"{p}{side}ToeBase", f"{p}{side}Foot", (0, -6, 13))]

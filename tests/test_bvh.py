@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import DATA, all_bandai_files, bandai
+from make_fixtures import ORDERS, chain_skeleton, random_motion
 
 import motionstyle as ms
 from motionstyle.io.bvh import parse_bvh
-from conftest import DATA, all_bandai_files, bandai
-from make_fixtures import ORDERS, chain_skeleton, random_motion
 
 MINIMAL = """HIERARCHY
 ROOT Hips
@@ -109,8 +109,12 @@ def test_crlf_file_is_written_back_with_crlf(tmp_path):
 
 def test_position_channels_below_root_and_three_channel_root():
     text = MINIMAL.replace(
-        "CHANNELS 3 Zrotation Xrotation Yrotation", "CHANNELS 6 Xrotation Yrotation Zrotation Xposition Yposition Zposition"
-    ).replace("CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation", "CHANNELS 3 Xposition Yposition Zposition")
+        "CHANNELS 3 Zrotation Xrotation Yrotation",
+        "CHANNELS 6 Xrotation Yrotation Zrotation Xposition Yposition Zposition",
+    ).replace(
+        "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+        "CHANNELS 3 Xposition Yposition Zposition",
+    )
     motion = parse(text)
     skel = motion.skeleton
     assert skel.rotation_order(0) == "" and not skel.has_rotation(0)
@@ -150,18 +154,23 @@ def test_write_refuses_to_overwrite_without_flag(tmp_path):
         (lambda t: t.replace("Frame Time: 0.0333333", "Frame Time: -1"), r":18: Frame Time: must be positive"),
         (lambda t: t.replace("Frame Time: 0.0333333", "Frame Time: 0"), r":18: Frame Time: must be positive"),
         (lambda t: t.replace("Frames: 2", "Frames: 0"), r":17: Frames: 0"),
-        (lambda t: t.replace("CHANNELS 3 Z", "CHANNELS 4 Z"), r"test.bvh:9:14: CHANNELS needs 0, 3 or 6 names, got 4"),
-        (lambda t: t.replace("CHANNELS 3 Zrotation Xrotation Yrotation", "CHANNELS 3 Zrotation Xrotation"), r":9:14: CHANNELS says 3 but lists 2"),
-        (lambda t: t.replace("Xrotation Yrotation\n    End", "Wrotation Yrotation\n    End"), r":9:26: unknown channel 'Wrotation'"),
+        (lambda t: t.replace("CHANNELS 3 Z", "CHANNELS 4 Z"),
+         r"test.bvh:9:14: CHANNELS needs 0, 3 or 6 names, got 4"),
+        (lambda t: t.replace("CHANNELS 3 Zrotation Xrotation Yrotation", "CHANNELS 3 Zrotation Xrotation"),
+         r":9:14: CHANNELS says 3 but lists 2"),
+        (lambda t: t.replace("Xrotation Yrotation\n    End", "Wrotation Yrotation\n    End"),
+         r":9:26: unknown channel 'Wrotation'"),
         (lambda t: t.replace("JOINT Leg", "JOINT Hips"), r":6:9: duplicate joint name 'Hips' \(first at line 2\)"),
-        (lambda t: t.replace("    }\n  }\n}", "    }\n  }"), r"unexpected end of hierarchy, expected '}' closing joint 'Hips'"),
+        (lambda t: t.replace("    }\n  }\n}", "    }\n  }"),
+         r"unexpected end of hierarchy, expected '}' closing joint 'Hips'"),
         (lambda t: t.replace("OFFSET 0 -10 0", "OFFSET 0 x 0"), r":8:14: expected a number, got 'x'"),
         (lambda t: t.replace("7 8 9\n", "7 8\n"), r"test.bvh:19: frame 1 has 8 values, expected 9"),
         (lambda t: t.replace("7 8 9\n", "7 8 9 10\n"), r"test.bvh:19: frame 1 has 10 values, expected 9"),
         (lambda t: t.replace("16 17 18", "16 x7 18"), r"test.bvh:20:22: frame 2: 'x7' is not a number"),
         (lambda t: t.replace("16 17 18", "16 nan 18"), r"test.bvh:20:22: frame 2: non-finite value 'nan'"),
         (lambda t: t.replace("Frames: 2", "Frames: 3"), r"'Frames: 3' declared but the file has 2 frames"),
-        (lambda t: t.replace("Frames: 2", "Frames: 999999999999"), r"'Frames: 999999999999' declared but the file has 2"),
+        (lambda t: t.replace("Frames: 2", "Frames: 999999999999"),
+         r"'Frames: 999999999999' declared but the file has 2"),
         (lambda t: t + "1 2 3 4 5 6 7 8 9\n", r"test.bvh:21: more data than 'Frames: 2' declares"),
         (lambda t: t + "END OF FILE\n", r"test.bvh:21: more data than 'Frames: 2' declares"),
     ],

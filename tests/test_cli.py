@@ -7,10 +7,10 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import bandai
 
 import motionstyle as ms
 from motionstyle.cli import main
-from conftest import bandai
 
 
 def test_demo_writes_three_files_and_reports_distances(tmp_path, capsys):
@@ -88,7 +88,8 @@ def test_user_errors_exit_2_with_one_line_and_no_traceback(args, message, tmp_pa
     lines[8] = lines[8].replace(" Yrotation", "")  # Hips: CHANNELS 6 with five names
     bad = tmp_path / "bad.bvh"
     bad.write_text("".join(lines))
-    paths = {"bad": bad, "ref": bandai("walk_proud_001"), "out": tmp_path / "o.bvh", "missing": tmp_path / "missing.bvh"}
+    paths = {"bad": bad, "ref": bandai("walk_proud_001"), "out": tmp_path / "o.bvh",
+             "missing": tmp_path / "missing.bvh"}
     argv = [a.format(**paths) for a in args]
     proc = subprocess.run([sys.executable, "-m", "motionstyle", *argv], capture_output=True, text=True)
     assert proc.returncode == 2

@@ -10,10 +10,10 @@ import warnings
 
 import numpy as np
 import pytest
-
-import motionstyle as ms
 from conftest import bandai
 from make_fixtures import chain_skeleton, random_motion
+
+import motionstyle as ms
 from motionstyle.cli import build_parser, main
 from motionstyle.evaluate import evaluate
 from motionstyle.model import fit_style_model

@@ -5,10 +5,10 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+from make_fixtures import cmu_skeleton, mixamo_skeleton
 
 import motionstyle as ms
 from motionstyle.groups import BodyGroups, name_side
-from make_fixtures import cmu_skeleton, mixamo_skeleton
 
 
 def names(groups: BodyGroups, group: str) -> set[str]:
@@ -32,7 +32,9 @@ def test_cmu_groups():
     assert names(g, "left-leg") == {"LHipJoint", "LeftUpLeg", "LeftLeg", "LeftFoot", "LeftToeBase"}
     assert names(g, "spine") == {"LowerBack", "Spine", "Spine1"}
     assert names(g, "head") == {"Neck", "Neck1", "Head"}
-    assert names(g, "right-arm") == {"RightShoulder", "RightArm", "RightForeArm", "RightHand", "RightFingerBase", "RThumb"}
+    assert names(g, "right-arm") == {
+        "RightShoulder", "RightArm", "RightForeArm", "RightHand", "RightFingerBase", "RThumb"
+    }
 
 
 def test_mixamo_groups():

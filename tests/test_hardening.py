@@ -12,15 +12,15 @@ import warnings
 
 import numpy as np
 import pytest
+from conftest import all_bandai_files
+from fuzzing import mutate
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from make_fixtures import ORDERS, chain_skeleton, random_motion
+from test_bvh import MINIMAL
 
 import motionstyle as ms
 from motionstyle.io.bvh import parse_bvh
-from conftest import all_bandai_files
-from fuzzing import mutate
-from make_fixtures import ORDERS, chain_skeleton, random_motion
-from test_bvh import MINIMAL
 
 REAL = [p.read_bytes() for p in all_bandai_files()[::15]]
 
@@ -97,7 +97,9 @@ def transfer_warnings(source, reference, **kw):
 def test_constant_joint_on_both_sides(kw):
     skel = chain_skeleton(3)
     source, reference = random_motion(skel, seed=1), random_motion(skel, seed=2)
-    still = lambda m, pose: m.with_channels(_set(m.channels, skel.rotation_index[2], pose))
+    def still(m, pose):
+        return m.with_channels(_set(m.channels, skel.rotation_index[2], pose))
+
     styled, said = transfer_warnings(still(source, [5, 6, 7]), still(reference, [-5, 1, 2]), **kw)
     assert "J2" in said
     np.testing.assert_allclose(styled.channels[:, skel.rotation_index[2]], np.tile([-5, 1, 2], (200, 1)), atol=1e-6)
@@ -130,8 +132,10 @@ def test_reference_still_input_moving_and_the_reverse(kw):
 def test_collinear_one_dof_knee(kw):
     skel = chain_skeleton(3)
     source, reference = random_motion(skel, seed=7), random_motion(skel, seed=8)
-    knee = lambda m, amp: m.with_channels(_set(m.channels, skel.rotation_index[2],
-                                               np.outer(amp * (1 + np.sin(np.linspace(0, 20, 200))), [0, 1, 0])))
+    def knee(m, amp):
+        return m.with_channels(_set(m.channels, skel.rotation_index[2],
+                                    np.outer(amp * (1 + np.sin(np.linspace(0, 20, 200))), [0, 1, 0])))
+
     styled, said = transfer_warnings(knee(source, 30), knee(reference, 45), **kw)
     assert "J2" in said
     angles = styled.channels[:, skel.rotation_index[2]]
@@ -188,7 +192,9 @@ def test_sigkill_during_a_large_transfer_leaves_no_output(tmp_path):
     cmd = [sys.executable, "-m", "motionstyle", "transfer", str(big), "--style", str(ref), "-o", str(out),
            "--space", "euler"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    temp_started = lambda: any(p.name.startswith(".out.bvh.") and p.stat().st_size > 1_000_000 for p in tmp_path.iterdir())
+    def temp_started():
+        return any(p.name.startswith(".out.bvh.") and p.stat().st_size > 1_000_000 for p in tmp_path.iterdir())
+
     assert _kill_when(proc, temp_started), "the transfer ended before it could be killed"
     assert not out.exists()
     assert subprocess.run(cmd, capture_output=True).returncode == 0
@@ -205,7 +211,9 @@ def test_sigkill_during_a_batch_then_rerun_completes(tmp_path):
     cmd = [sys.executable, "-m", "motionstyle", "batch", str(tmp_path / "in"), "--style", str(ref),
            "-o", str(tmp_path / "out"), "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    done = lambda: (tmp_path / "out").exists() and len(list((tmp_path / "out").glob("*.bvh"))) >= 2
+    def done():
+        return (tmp_path / "out").exists() and len(list((tmp_path / "out").glob("*.bvh"))) >= 2
+
     assert _kill_when(proc, done), "the batch ended before it could be killed"
     finished = sorted((tmp_path / "out").glob("*.bvh"))
     assert 2 <= len(finished) < 8

@@ -8,14 +8,14 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import bandai
+from make_fixtures import ORDERS, chain_skeleton, random_motion
 from scipy.spatial.transform import Rotation
 
 import motionstyle as ms
 from motionstyle.maps import MAPS, mk_map, paper_map
 from motionstyle.model import ModelError, fit_style_model, load_style_model, save_style_model
 from motionstyle.rotations import euler_flip_frames, euler_to_quat, log_map_deg, swing_twist
-from conftest import bandai
-from make_fixtures import ORDERS, chain_skeleton, random_motion
 
 pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
 
@@ -103,7 +103,9 @@ def test_rotvec_gives_the_same_style_whatever_the_rotation_order():
         values = np.array(source.channels)
         for j in range(1, 4):
             cols = skel.rotation_index[j]
-            values[:, cols] = Rotation.from_euler("ZXY", source.channels[:, cols], degrees=True).as_euler(order, degrees=True)
+            values[:, cols] = Rotation.from_euler("ZXY", source.channels[:, cols], degrees=True).as_euler(
+                order, degrees=True
+            )
         clip = ms.Motion(other, values, source.frame_time)
         styled = ms.StyleTransfer(space="rotvec").fit(clip, reference).transform(clip)
         results.append(joint_quats(styled, ["J1", "J2", "J3"]))
@@ -123,7 +125,9 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
     names = ["Chest", "UpperLeg_L", "LowerArm_R"]
     half = ms.StyleTransfer(strength=0.5, joints=",".join(names)).fit(neutral_walk, reference).transform(neutral_walk)
     q_in, q_full, q_half = (joint_quats(m, names) for m in (neutral_walk, full, half))
-    angle = lambda a, b: 2 * np.degrees(np.arccos(np.clip(np.abs(np.sum(a * b, -1)), 0, 1)))
+    def angle(a, b):
+        return 2 * np.degrees(np.arccos(np.clip(np.abs(np.sum(a * b, -1)), 0, 1)))
+
     np.testing.assert_allclose(angle(q_in, q_half), angle(q_in, q_full) / 2, atol=1e-6)
     np.testing.assert_allclose(angle(q_half, q_full), angle(q_in, q_full) / 2, atol=1e-6)
     partial = ms.StyleTransfer(strength="upper-body=1,lower-body=0").fit(neutral_walk, reference)
@@ -161,7 +165,9 @@ def test_flips_and_gimbal_swaps_are_detected_and_vanish_in_rotvec():
     values[frames, cols[0]], values[frames, cols[1]], values[frames, cols[2]] = (
         a[frames] + 180, 180 - b[frames], c[frames] + 180)  # the same rotations, other triples
     flipped = clean.with_channels(values)
-    np.testing.assert_allclose(np.abs(np.sum(joint_quats(flipped, ["J1"]) * joint_quats(clean, ["J1"]), -1)), 1, atol=1e-12)
+    np.testing.assert_allclose(
+        np.abs(np.sum(joint_quats(flipped, ["J1"]) * joint_quats(clean, ["J1"]), -1)), 1, atol=1e-12
+    )
     found = euler_flip_frames(flipped.rotations_deg([1, 2]), ("ZXY", "ZXY"))
     assert set(np.flatnonzero(found[:, 0])) >= set(frames) and not found[:, 1].any()
     assert not euler_flip_frames(clean.rotations_deg([1, 2]), ("ZXY", "ZXY")).any()
@@ -188,7 +194,9 @@ def test_style_model_round_trip_and_pooling(tmp_path, neutral_walk):
         assert np.array_equal(from_model.channels, from_memory.channels)
     single = fit_style_model(clips[:1])
     direct = ms.StyleTransfer().fit(neutral_walk, clips[0]).transform(neutral_walk)
-    assert np.array_equal(ms.StyleTransfer().fit(neutral_walk, single).transform(neutral_walk).channels, direct.channels)
+    assert np.array_equal(
+        ms.StyleTransfer().fit(neutral_walk, single).transform(neutral_walk).channels, direct.channels
+    )
 
 
 def tampered(tmp_path, name, **changes):
@@ -206,8 +214,11 @@ def test_corrupt_or_tampered_models_are_refused(tmp_path):
     good = (tmp_path / "good.style").read_bytes()
     (tmp_path / "truncated.style").write_bytes(good[: len(good) // 2])
     (tmp_path / "text.style").write_text("not a model")
-    meta = lambda **kv: np.frombuffer(json.dumps({"format": "motionstyle.style", "version": 1, "joints": ["J0", "J1", "J2"],
-                                                  "orders": ["ZXY"] * 3, "n_frames": 200, "sources": []} | kv).encode(), np.uint8)
+    def meta(**kv):
+        return np.frombuffer(json.dumps({"format": "motionstyle.style", "version": 1, "joints": ["J0", "J1", "J2"],
+                                         "orders": ["ZXY"] * 3, "n_frames": 200, "sources": []} | kv).encode(),
+                             np.uint8)
+
     cases = {
         tmp_path / "truncated.style": "damaged|not an .npz",
         tmp_path / "text.style": "not an .npz",
@@ -239,7 +250,9 @@ def test_cli_fit_parts_and_evaluate(tmp_path):
     assert main(["transfer", str(walk), "--style", f"upper-body={tmp_path / 'proud.style'}",
                  "--style", f"lower-body={tired}", "-o", str(out)]) == 0
     source, styled = ms.read_bvh(walk), ms.read_bvh(out)
-    upper = ms.StyleTransfer(joints="upper-body").fit(source, load_style_model(tmp_path / "proud.style")).transform(source)
+    upper = (ms.StyleTransfer(joints="upper-body")
+             .fit(source, load_style_model(tmp_path / "proud.style"))
+             .transform(source))
     both = ms.StyleTransfer(joints="lower-body").fit(source, ms.read_bvh(tired)).transform(upper)
     assert np.array_equal(styled.channels, both.channels)
     assert main(["transfer", str(walk), "--style", f"all={proud}", "--style", f"lower-body={tired}",
@@ -277,7 +290,8 @@ def test_root_tilt_from_a_style_model_equals_from_the_clip(tmp_path, neutral_wal
     from test_bvh import MINIMAL, parse
 
     still_root = parse(MINIMAL.replace("CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
-                                       "CHANNELS 3 Xposition Yposition Zposition").replace(" 4 5 6 ", " ").replace(" 13 14 15 ", " "))
+                                       "CHANNELS 3 Xposition Yposition Zposition")
+                       .replace(" 4 5 6 ", " ").replace(" 13 14 15 ", " "))
     no_tilt = fit_style_model([still_root])
     assert no_tilt.pelvis is None
     with pytest.raises(ms.SkeletonError, match="root chain has no rotation channels"):

@@ -6,12 +6,12 @@ import shutil
 
 import numpy as np
 import pytest
+from conftest import bandai
 
 import motionstyle as ms
 from motionstyle.batch import run_batch
 from motionstyle.cli import main
 from motionstyle.pipeline import transfer_file
-from conftest import bandai
 
 pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
 

@@ -7,13 +7,13 @@ import subprocess
 
 import numpy as np
 import pytest
+from conftest import bandai
 from PIL import Image
 
 import motionstyle as ms
 from motionstyle.cli import main
 from motionstyle.fk import forward_kinematics
 from motionstyle.render.preview import render_preview
-from conftest import bandai
 
 pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -33,7 +33,9 @@ def test_fk_bone_lengths_are_constant_on_real_data():
         moving = {j for j in range(skel.n_joints) if skel.position_index[j, 0] >= 0
                   and np.ptp(motion.channels[:, skel.position_index[j]], axis=0).max() > 1e-6}
         bones = [(p, c) for c, p in enumerate(pose.parents) if p >= 0 and c not in moving]
-        lengths = np.linalg.norm(pose.positions[:, [c for _, c in bones]] - pose.positions[:, [p for p, _ in bones]], axis=-1)
+        lengths = np.linalg.norm(
+            pose.positions[:, [c for _, c in bones]] - pose.positions[:, [p for p, _ in bones]], axis=-1
+        )
         assert np.ptp(lengths, axis=0).max() < 1e-3
         head = pose.positions[:, skel.index("Head"), 1]
         feet = pose.positions[:, [skel.index("Toes_L"), skel.index("Toes_R")], 1].min(axis=1)
@@ -51,7 +53,8 @@ def test_gif_has_expected_frames_and_size(tmp_path, clips):
         assert len(np.unique(pixels.reshape(-1, 3), axis=0)) > 4  # figures, grid, text: not blank
 
 
-@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # imageio-ffmpeg's reader leaves its pipes to the GC
+# imageio-ffmpeg's reader leaves its pipes to the GC
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 def test_mp4_has_expected_frames_and_size(tmp_path, clips):
     import imageio_ffmpeg
 
@@ -103,6 +106,7 @@ def test_html_viewer_loads_and_draws_in_headless_chromium(tmp_path):
                    capture_output=True, timeout=120)
     pixels = np.asarray(Image.open(shot).convert("RGB"))
     background = np.array([247, 247, 244])
-    figure = np.all(np.abs(pixels[60:] - [232, 65, 60]) < 40, axis=-1) | np.all(np.abs(pixels[60:] - [52, 120, 246]) < 40, axis=-1)
+    figure = (np.all(np.abs(pixels[60:] - [232, 65, 60]) < 40, axis=-1)
+              | np.all(np.abs(pixels[60:] - [52, 120, 246]) < 40, axis=-1))
     assert figure.sum() > 200  # the stick figures (red and blue bones) were drawn
     assert (np.abs(pixels - background).sum(axis=-1) > 30).mean() > 0.01

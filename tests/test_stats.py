@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from make_fixtures import wrap_deg
 
 import motionstyle as ms
 from motionstyle.rotations import unwrap_deg
 from motionstyle.stats import gaussian_w2, sqrtm_psd
-from make_fixtures import wrap_deg
 
 
 def test_real_data_wraps_and_unwrapping_removes_every_jump(neutral_walk):

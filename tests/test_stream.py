@@ -11,12 +11,11 @@ import warnings
 
 import numpy as np
 import pytest
-
-import motionstyle as ms
-from motionstyle.stream import OnlineStyleStream, StyleStream, run_line_stream, serve_tcp
 from conftest import bandai
 from make_fixtures import chain_skeleton, random_motion
 
+import motionstyle as ms
+from motionstyle.stream import OnlineStyleStream, StyleStream, run_line_stream, serve_tcp
 
 EULER = {"space": "euler"}  # streaming applies Euler-space maps
 

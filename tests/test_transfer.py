@@ -6,14 +6,13 @@ import warnings
 
 import numpy as np
 import pytest
-
-import motionstyle as ms
-from motionstyle.groups import BodyGroups
-from motionstyle.rotations import unwrap_deg
-from motionstyle.maps import paper_map
 from conftest import STYLES, bandai
 from make_fixtures import ORDERS, chain_skeleton, random_motion, wrap_deg
 
+import motionstyle as ms
+from motionstyle.groups import BodyGroups
+from motionstyle.maps import paper_map
+from motionstyle.rotations import unwrap_deg
 
 PAPER = {"method": "paper", "space": "euler"}  # the paper's map on Euler angles (the baseline)
 
@@ -164,7 +163,9 @@ def test_reference_in_another_order_is_reexpressed_in_the_input_order():
     from scipy.spatial.transform import Rotation
 
     cols = reference.skeleton.rotation_index[1:].ravel()
-    xyz = Rotation.from_euler("ZXY", reference.channels[:, cols].reshape(-1, 3), degrees=True).as_euler("XYZ", degrees=True)
+    xyz = Rotation.from_euler("ZXY", reference.channels[:, cols].reshape(-1, 3), degrees=True).as_euler(
+        "XYZ", degrees=True
+    )
     other_skel = chain_skeleton(3, ("ZXY", "XYZ", "XYZ"))
     values = np.array(reference.channels)
     values[:, cols] = xyz.reshape(values.shape[0], -1)
@@ -213,7 +214,9 @@ def test_still_joint_in_reference_holds_its_pose_with_warning():
     with pytest.warns(ms.MotionStyleWarning, match=r"in the reference; .* \(1\): J1"):
         transfer = ms.StyleTransfer(**PAPER).fit(source, reference)
     styled = transfer.transform(source)
-    np.testing.assert_allclose(styled.channels[:, skel.rotation_index[1]], [[-5.0, 0.0, 5.0]] * source.n_frames, atol=1e-9)
+    np.testing.assert_allclose(
+        styled.channels[:, skel.rotation_index[1]], [[-5.0, 0.0, 5.0]] * source.n_frames, atol=1e-9
+    )
 
 
 def test_one_frame_input_and_reference_give_finite_output():

@@ -22,10 +22,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 import numpy as np  # noqa: E402
+from fuzzing import mutate  # noqa: E402
 
 import motionstyle as ms  # noqa: E402
 from motionstyle.io.bvh import parse_bvh  # noqa: E402
-from fuzzing import mutate  # noqa: E402
 
 DEFAULT = Path(__file__).resolve().parents[2] / "shared" / "data" / "bandai-namco-1"
 

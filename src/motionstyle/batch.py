@@ -17,9 +17,9 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import MotionStyleError, OutputError
-from .pipeline import Reference, transfer_file
-from .transfer import StyleTransfer
+from .errors import InputError, MotionStyleError, OutputError
+from .pipeline import transfer_file
+from .transfer import Reference, StyleTransfer
 
 
 @dataclass
@@ -53,7 +53,7 @@ def plan_batch(input_dir: str | os.PathLike[str], output_dir: str | os.PathLike[
     """(input, output) pairs for every ``*.bvh`` under ``input_dir``, outputs mirrored under ``output_dir``."""
     root, out = Path(input_dir), Path(output_dir)
     if not root.is_dir():
-        raise MotionStyleError(f"{root}: not a folder")
+        raise InputError(f"{root}: not a folder")
     sources = sorted(p for p in root.rglob("*") if p.suffix.lower() == ".bvh" and p.is_file())
     # an output folder inside the input folder: its files are outputs, never inputs
     pairs = [(src, out / src.relative_to(root)) for src in sources if out.resolve() not in src.resolve().parents]
@@ -63,7 +63,7 @@ def plan_batch(input_dir: str | os.PathLike[str], output_dir: str | os.PathLike[
     return pairs
 
 
-def restyle_one(source: Path, output: Path, parts: list[tuple[dict, object]]) -> FileResult:
+def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]]) -> FileResult:
     """Restyle one file (runs in a worker process) with ``(settings, reference)`` parts;
     never raises for a bad input."""
     result = FileResult(source, output)

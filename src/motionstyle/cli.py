@@ -23,10 +23,11 @@ from .model import fit_style_model, load_reference, save_style_model
 from .pipeline import transfer_file
 from .progress import progress_bar
 from .spaces import SPACES
-from .transfer import DEFAULT_METHOD, DEFAULT_SPACE, ROOT_MODES, PartsTransfer, StyleTransfer
+from .transfer import DEFAULT_METHOD, DEFAULT_SPACE, ROOT_MODES, PartsTransfer, Reference, StyleTransfer
 
 EXIT_OK, EXIT_BUG, EXIT_USER, EXIT_INTERRUPT = 0, 1, 2, 130
-_AXES = {"x": (1, 0, 0), "y": (0, 1, 0), "z": (0, 0, 1), "-x": (-1, 0, 0), "-y": (0, -1, 0), "-z": (0, 0, -1)}
+_AXES: dict[str, list[float]] = {"x": [1, 0, 0], "y": [0, 1, 0], "z": [0, 0, 1], "-x": [-1, 0, 0], "-y": [0, -1, 0],
+                                 "-z": [0, 0, -1]}
 _ORDER_HELP = "the clips in the order used by every command: INPUT REFERENCE OUTPUT"
 
 _JOINTS_HELP = (
@@ -288,7 +289,7 @@ def _is_part(spec: str) -> bool:
     return "=" in spec and not Path(spec).exists()
 
 
-def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, object]]:
+def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Reference]]:
     """(settings, loaded reference) per --style argument; every setting is checked before
     any reference is read."""
     specs = [spec.partition("=")[::2] if _is_part(spec) else (args.joints, spec) for spec in args.style]
@@ -344,7 +345,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         for message in result.warnings:
             print(f"motionstyle: warning: {result.source}: {message}", file=sys.stderr)
     for result in report.failed:
-        print(f"motionstyle: failed: {result.error.rstrip()}" if result.user_error
+        print(f"motionstyle: failed: {(result.error or '').rstrip()}" if result.user_error
               else f"motionstyle: crashed on {result.source}:\n{result.error}", file=sys.stderr)
     print(f"{len(report.done)} restyled, {len(report.skipped)} skipped (output exists), "
           f"{len(report.failed)} failed", file=sys.stderr)

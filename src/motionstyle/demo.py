@@ -94,7 +94,9 @@ def demo_walk(style: str = "neutral", seconds: float = 4.0, fps: int = 30, seed:
         angles[f"{side}Shoulder"][:] = np.stack([sign * 2 * ls, 0 * ls, sign * p["shoulders"] + ls], axis=1)
         # arm hangs down (Z) and swings opposite to the leg of its side (Y)
         angles[f"{side}Arm"][:] = np.stack([-sign * 72 + 2 * lc, 4 * ls, -sign * p["arm_swing"] * ls], axis=1)
-        angles[f"{side}ForeArm"][:] = np.stack([0 * ls, 0 * ls, -sign * (p["elbow"] + 0.5 * p["elbow"] * (1 - ls))], axis=1)
+        angles[f"{side}ForeArm"][:] = np.stack(
+            [0 * ls, 0 * ls, -sign * (p["elbow"] + 0.5 * p["elbow"] * (1 - ls))], axis=1
+        )
         angles[f"{side}Hand"][:] = np.stack([sign * 4 * ls, 3 * lc, 0 * ls], axis=1)
         angles[f"{side}UpLeg"][:] = np.stack([sign * 2 * lc, -p["stride"] * ls - 4, sign * 3 * ls], axis=1)
         knee = 4 + p["knee"] * (1 + np.sin(leg_phase + 1.3))
@@ -139,8 +141,8 @@ def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all
     styled = transfer.transform(neutral)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    files = (out / "neutral_walk.bvh", out / "proud_walk.bvh", out / "neutral_walk_proud.bvh")
-    pictures = (out / f"preview.{preview}", out / "stats.png") if preview else ()
+    files: tuple[Path, ...] = (out / "neutral_walk.bvh", out / "proud_walk.bvh", out / "neutral_walk_proud.bvh")
+    pictures: tuple[Path, ...] = (out / f"preview.{preview}", out / "stats.png") if preview else ()
     for path in files + pictures:
         check_output_path(path, overwrite=overwrite)
     for motion, path in zip((neutral, proud, styled), files):

@@ -45,7 +45,7 @@ def forward_kinematics(motion: Motion) -> Pose:
     n_frames, n_joints = motion.n_frames, skel.n_joints
     ends = [j for j in range(n_joints) if skel.end_sites[j] is not None]
     positions = np.zeros((n_frames, n_joints + len(ends), 3))
-    world = [None] * n_joints
+    world: list[Rotation] = []
     quats = np.zeros((n_frames, n_joints, 4))
     for j in range(n_joints):
         order = skel.rotation_order(j)
@@ -56,10 +56,10 @@ def forward_kinematics(motion: Motion) -> Pose:
         translation = _translation(motion, j)
         parent = skel.parents[j]
         if parent < 0:
-            world[j] = local
+            world.append(local)
             positions[:, j] = translation
         else:
-            world[j] = world[parent] * local
+            world.append(world[parent] * local)
             positions[:, j] = positions[:, parent] + world[parent].apply(translation)
         quats[:, j] = world[j].as_quat()
     for k, j in enumerate(ends):

@@ -58,7 +58,7 @@ class BodyGroups:
     groups: dict[str, tuple[int, ...]]
 
     @classmethod
-    def from_skeleton(cls, skeleton: Skeleton) -> "BodyGroups":
+    def from_skeleton(cls, skeleton: Skeleton) -> BodyGroups:
         """The groups of ``skeleton`` (found once per skeleton, which is immutable)."""
         found = _FOUND.get(skeleton)
         if found is None:
@@ -66,7 +66,7 @@ class BodyGroups:
         return found
 
     @classmethod
-    def _find(cls, skeleton: Skeleton) -> "BodyGroups":
+    def _find(cls, skeleton: Skeleton) -> BodyGroups:
         kids = skeleton.children
         rest = _rest_positions(skeleton)
         root = int(np.flatnonzero(skeleton.parents < 0)[0])
@@ -129,7 +129,7 @@ class BodyGroups:
         return self.skeleton.names[rotating[-1]] if rotating else None
 
 
-_FOUND: "weakref.WeakKeyDictionary[Skeleton, BodyGroups]" = weakref.WeakKeyDictionary()
+_FOUND: weakref.WeakKeyDictionary[Skeleton, BodyGroups] = weakref.WeakKeyDictionary()
 
 
 def _single_child_chain(skeleton: Skeleton, start: int) -> list[int]:

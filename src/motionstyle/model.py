@@ -150,8 +150,9 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     spaces = {name: _fit_pooled(make_space(name, orders), clips, names) for name in SPACES}
     pelvis = {BodyGroups.from_skeleton(c.skeleton).pelvis for c in clips}
     ups = {tuple(up_axis(c)) for c in clips}
-    if len(pelvis) == 1 and None not in pelvis and len(ups) == 1:
-        joint = (pelvis.pop(),)
+    found = pelvis.pop() if len(pelvis) == 1 else None
+    if found is not None and len(ups) == 1:
+        joint = (found,)
         tilt_order = JointLayout.of(first, joint).orders
         spaces[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, np.array(ups.pop())), clips, joint)
     return StyleModel(names, orders, spaces, tuple(str(s) for s in sources))
@@ -175,7 +176,7 @@ def save_style_model(model: StyleModel, path: str | os.PathLike[str], *, overwri
         arrays |= {f"{name}_mean": gaussians.mean, f"{name}_cov": gaussians.cov}
         arrays |= {f"{name}_{key}": value for key, value in space.arrays().items()}
     with atomic_write(path, overwrite=overwrite) as handle:
-        np.savez(handle, **arrays)
+        np.savez(handle, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
 
 
 def load_style_model(path: str | os.PathLike[str]) -> StyleModel:

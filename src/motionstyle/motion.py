@@ -77,7 +77,7 @@ class Motion:
             raise MotionError("a requested joint has no rotation channels")
         return self.channels[:, index]
 
-    def with_channels(self, channels: np.ndarray) -> "Motion":
+    def with_channels(self, channels: np.ndarray) -> Motion:
         """A new Motion with the same skeleton and timing and new channel values."""
         return replace(self, channels=channels)
 

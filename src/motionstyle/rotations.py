@@ -20,7 +20,6 @@ anchor : ndarray of shape (n_joints, 4)
 
 from __future__ import annotations
 
-
 import numpy as np
 from scipy.spatial.transform import Rotation
 

@@ -75,7 +75,7 @@ class JointLayout:
     orders: tuple[str, ...]
 
     @classmethod
-    def of(cls, skeleton: Skeleton, names: Sequence[str]) -> "JointLayout":
+    def of(cls, skeleton: Skeleton, names: Sequence[str]) -> JointLayout:
         """The layout of the named joints in ``skeleton``.
 
         Raises
@@ -141,7 +141,7 @@ class SampleSpace:
     def __init__(self, orders: tuple[str, ...]) -> None:
         self.orders = tuple(orders)
 
-    def fit(self, clips: Sequence[AngleBlocks]) -> "SampleSpace":
+    def fit(self, clips: Sequence[AngleBlocks]) -> SampleSpace:
         """Find the anchors from one or more clips; returns ``self``."""
         raise NotImplementedError
 
@@ -171,11 +171,11 @@ class SampleSpace:
         raise NotImplementedError
 
     @classmethod
-    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> "SampleSpace":
+    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> SampleSpace:
         """A fitted space from :meth:`arrays`."""
         raise NotImplementedError
 
-    def subset(self, rows: Sequence[int], orders: tuple[str, ...] | None = None) -> "SampleSpace":
+    def subset(self, rows: Sequence[int], orders: tuple[str, ...] | None = None) -> SampleSpace:
         """The fitted space of some joints (by row), for Euler triples in ``orders`` (default:
         the fitted ones).
 
@@ -214,9 +214,12 @@ class EulerSpace(SampleSpace):
 
     name = "euler"
     order_dependent = True
+    gimbal_fraction_: np.ndarray
+    flips_: np.ndarray
 
-    def fit(self, clips: Sequence[AngleBlocks]) -> "EulerSpace":
-        first, n, gimbal, flips = None, 0, 0.0, 0
+    def fit(self, clips: Sequence[AngleBlocks]) -> EulerSpace:
+        first: np.ndarray | None = None
+        n, gimbal, flips = 0, np.zeros(len(self.orders)), np.zeros(len(self.orders), dtype=np.int64)
         for clip in clips:
             previous = None
             for block in clip():
@@ -229,8 +232,7 @@ class EulerSpace(SampleSpace):
                 previous = block[-1:]
         if first is None:
             raise StatisticsError("no frames to compute statistics from")
-        self.branch_, self.gimbal_fraction_ = first, gimbal / n
-        self.flips_ = np.asarray(flips, dtype=np.int64) * np.ones(len(self.orders), dtype=np.int64)
+        self.branch_, self.gimbal_fraction_, self.flips_ = first, gimbal / n, flips
         return self
 
     def encode(self, angles_deg: np.ndarray) -> np.ndarray:
@@ -245,7 +247,7 @@ class EulerSpace(SampleSpace):
         return pooled([g.shifted(-360.0 * np.round((g.mean - first) / 360.0)) for g in per_clip])
 
     def warnings(self, names: tuple[str, ...], which: str) -> list[str]:
-        self._check_fitted("branch_")
+        self._check_fitted("gimbal_fraction_")
         found = []
         flagged = [f"{n} ({c} frames)" for n, c in zip(names, self.flips_) if c]
         if flagged:
@@ -258,11 +260,11 @@ class EulerSpace(SampleSpace):
         return found
 
     def arrays(self) -> dict[str, np.ndarray]:
-        self._check_fitted("branch_")
-        return {"first": self.branch_, "gimbal": self.gimbal_fraction_, "flips": self.flips_}
+        self._check_fitted("gimbal_fraction_")
+        return {"first": np.asarray(self.branch_), "gimbal": self.gimbal_fraction_, "flips": self.flips_}
 
     @classmethod
-    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> "EulerSpace":
+    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> EulerSpace:
         """A fitted space from :meth:`arrays` (``flips`` optional)."""
         space = cls(orders)
         space.branch_, space.gimbal_fraction_ = arrays["first"], arrays["gimbal"]
@@ -282,7 +284,7 @@ class RotvecSpace(SampleSpace):
 
     name = "rotvec"
 
-    def fit(self, clips: Sequence[AngleBlocks]) -> "RotvecSpace":
+    def fit(self, clips: Sequence[AngleBlocks]) -> RotvecSpace:
         scatter = None
         for clip in clips:
             for block in clip():
@@ -307,7 +309,7 @@ class RotvecSpace(SampleSpace):
         return {"anchor": self.anchor_}
 
     @classmethod
-    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> "RotvecSpace":
+    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> RotvecSpace:
         """A fitted space from :meth:`arrays`."""
         space = cls(orders)
         space.anchor_ = arrays["anchor"]
@@ -354,14 +356,14 @@ class TiltSpace(RotvecSpace):
         return super().arrays() | ({} if self.up is None else {"up": self.up[None]})
 
     @classmethod
-    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> "TiltSpace":
+    def from_arrays(cls, orders: tuple[str, ...], arrays: dict[str, np.ndarray]) -> TiltSpace:
         """A fitted space from :meth:`arrays` (``up`` optional, shape (1, 3))."""
         up = arrays.get("up")
         space = cls(orders, None if up is None else up[0])
         space.anchor_ = arrays["anchor"]
         return space
 
-    def with_up(self, up: np.ndarray) -> "TiltSpace":
+    def with_up(self, up: np.ndarray) -> TiltSpace:
         """This fitted space for clips whose up axis is ``up``.
 
         Raises

@@ -47,7 +47,7 @@ class Gaussians:
     n_frames: int
 
     @classmethod
-    def from_samples(cls, samples: np.ndarray, names: tuple[str, ...] | list[str]) -> "Gaussians":
+    def from_samples(cls, samples: np.ndarray, names: tuple[str, ...] | list[str]) -> Gaussians:
         """The Gaussians of samples of shape (n_frames, n_joints, 3).
 
         Raises
@@ -67,7 +67,7 @@ class Gaussians:
         cov = np.einsum("fja,fjb->jab", centred, centred) / x.shape[0]
         return cls(tuple(names), mean, 0.5 * (cov + cov.transpose(0, 2, 1)), x.shape[0])
 
-    def combine(self, later: "Gaussians") -> "Gaussians":
+    def combine(self, later: Gaussians) -> Gaussians:
         """The Gaussians of these samples and ``later``'s together (Chan et al.'s pairwise
         update), so long clips are summarised chunk by chunk and clips are pooled exactly."""
         if later.names != self.names:
@@ -79,7 +79,7 @@ class Gaussians:
         cov = (self.cov * n_a + later.cov * n_b) / n + np.einsum("ja,jb->jab", delta, delta) * (n_a * n_b / n**2)
         return replace(self, mean=mean, cov=cov, n_frames=n)
 
-    def shifted(self, delta: np.ndarray) -> "Gaussians":
+    def shifted(self, delta: np.ndarray) -> Gaussians:
         """The same Gaussians with every sample moved by ``delta`` (n_joints, 3)."""
         return replace(self, mean=self.mean + delta)
 
@@ -95,7 +95,7 @@ class Gaussians:
         values, vectors = np.linalg.eigh(self.cov)
         return np.clip(values[:, ::-1], 0.0, None), vectors[:, :, ::-1]
 
-    def subset(self, names: list[str] | tuple[str, ...]) -> "Gaussians":
+    def subset(self, names: list[str] | tuple[str, ...]) -> Gaussians:
         """The Gaussians of the named joints only, in that order."""
         rows = [self.names.index(n) for n in names]
         return replace(self, names=tuple(names), mean=self.mean[rows], cov=self.cov[rows])

@@ -16,7 +16,7 @@ import socket
 import warnings
 from collections.abc import Callable
 from dataclasses import replace
-from typing import BinaryIO, Union
+from typing import BinaryIO
 
 import numpy as np
 
@@ -211,7 +211,7 @@ def _check_frame(frame: np.ndarray, n_channels: int) -> np.ndarray:
     return frame
 
 
-AnyStream = Union[StyleStream, OnlineStyleStream]
+AnyStream = StyleStream | OnlineStyleStream
 
 
 # ---------------------------------------------------------------------------- line protocol

@@ -30,7 +30,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import Any, Union
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -47,7 +47,7 @@ from .stats import Gaussians
 
 ROOT_MODES = ("keep", "tilt", "full")
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
-Reference = Union[Motion, ClipSource, StyleModel]
+Reference = Motion | ClipSource | StyleModel
 """What ``fit`` takes as the style: a clip (in memory or a file source) or a saved style model."""
 
 
@@ -136,6 +136,9 @@ class Restyler:
         return out
 
 
+_E = TypeVar("_E", bound="_Estimator")
+
+
 class _Estimator:
     """Settings as keyword arguments (scikit-learn's ``get_params``/``set_params`` contract)."""
 
@@ -145,7 +148,7 @@ class _Estimator:
         """The settings, as keyword arguments of the constructor."""
         return {name: getattr(self, name) for name in self._params}
 
-    def set_params(self, **params: Any) -> "_Estimator":
+    def set_params(self: _E, **params: Any) -> _E:
         """Change settings; returns ``self``. Takes effect at the next ``fit``."""
         unknown = sorted(set(params) - set(self._params))
         if unknown:
@@ -158,9 +161,13 @@ class _Estimator:
     def __repr__(self) -> str:
         return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in self.get_params(deep=False).items())})"
 
-    def clone(self) -> "_Estimator":
+    def clone(self: _E) -> _E:
         """An unfitted copy with the same settings."""
         return type(self)(**self.get_params(deep=False))
+
+    def fit(self: _E, source: Motion | ClipSource, reference: Any) -> _E:
+        """Learn the map; see :meth:`StyleTransfer.fit`."""
+        raise NotImplementedError
 
     def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
         """A :class:`Restyler` applying this fitted transfer to clips of ``skeleton``."""
@@ -196,7 +203,7 @@ class _Estimator:
 
     def fit_transform(self, source: Motion, reference: Any) -> Motion:
         """``fit(source, reference).transform(source)``."""
-        return self.fit(source, reference).transform(source)  # type: ignore[attr-defined]
+        return self.fit(source, reference).transform(source)
 
 
 class StyleTransfer(_Estimator):
@@ -308,7 +315,7 @@ class StyleTransfer(_Estimator):
         parse_strength(self.strength)
 
     # ------------------------------------------------------------------ fitting
-    def fit(self, source: Motion | ClipSource, reference: Reference) -> "StyleTransfer":
+    def fit(self, source: Motion | ClipSource, reference: Reference) -> StyleTransfer:
         """Learn the map from ``source``'s distributions to ``reference``'s.
 
         Parameters
@@ -489,7 +496,7 @@ class PartsTransfer(_Estimator):
                     raise SettingsError(f"joint {name!r} is selected by style parts {seen[name] + 1} and {k + 1}")
                 seen[name] = k
 
-    def fit(self, source: Motion | ClipSource, references: Sequence[Reference]) -> "PartsTransfer":
+    def fit(self, source: Motion | ClipSource, references: Sequence[Reference]) -> PartsTransfer:
         """Fit each part on ``source`` with its own reference (one per part, in order).
 
         Raises

@@ -429,12 +429,12 @@ def parse_motion_lines(
         For a line with the wrong count, a non-numeric or non-finite value, or more than
         ``limit`` rows.
     """
-    limit = math.inf if limit is None else limit
+    most = math.inf if limit is None else limit
     values = _read_table(data, n_channels)
     if values is None and (normalised := _normalise_whitespace(data)) is not data:
         values = _read_table(normalised, n_channels)
-    if values is None or values.shape[0] > limit or not np.isfinite(values).all():
-        values = _diagnose_rows(data, n_channels, first_line, path, limit, first_frame)
+    if values is None or values.shape[0] > most or not np.isfinite(values).all():
+        values = _diagnose_rows(data, n_channels, first_line, path, most, first_frame)
     return values
 
 
@@ -443,7 +443,7 @@ def _read_table(data: bytes, n_channels: int) -> np.ndarray | None:
     lines is allowed), or None if the data does not have that shape."""
     if n_channels == 0 or not data.strip():
         return None
-    schema = {f"c{i}": pl.Float64 for i in range(n_channels)}
+    schema: dict[str, type[pl.DataType]] = {f"c{i}": pl.Float64 for i in range(n_channels)}
     first_line = data[: data.find(b"\n")].rstrip(b"\r")
     trailing = first_line.endswith(b" ")
     if trailing:  # "1 2 3 \n": polars sees one more, empty, field
@@ -470,7 +470,7 @@ def _normalise_whitespace(data: bytes) -> bytes:
 
 
 def _diagnose_rows(
-    data: bytes, n_channels: int, first_line: int, path: str | os.PathLike[str] | None, limit: int,
+    data: bytes, n_channels: int, first_line: int, path: str | os.PathLike[str] | None, limit: float,
     first_frame: int,
 ) -> np.ndarray:
     """Slow line-by-line parse: return the rows, or raise naming the first bad line."""

@@ -97,7 +97,7 @@ def joint_samples(clips: tuple[Motion, Motion, Motion], joint: str, space: str) 
     """The joint's samples in ``space`` for (input, reference, output), keyed by clip name,
     each of shape (n_frames, 3): the space is fitted on the reference, Euler angles are in the
     input's rotation order and on the input's 360° branch."""
-    orders = None
+    orders: tuple[str, ...] = ()
     layouts = {}
     for (name, _), motion in zip(CLIPS, clips):
         if joint not in motion.skeleton:
