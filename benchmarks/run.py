@@ -16,14 +16,17 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 import motionstyle as ms
 import motionstyle.batch
+from motionstyle.maps import affine_into
+from motionstyle.rotations import euler_to_quat
+from motionstyle.spaces import JointLayout
 from motionstyle.stream import StyleStream
-from motionstyle.transfer import affine_into
 
 CMU = [("Hips", None, (0, 0, 0))]
 for _s, _x in (("Left", 1), ("Right", -1)):
@@ -37,7 +40,8 @@ for _s, _x in (("Left", 1), ("Right", -1)):
     _p = _s[0]
     CMU += [(f"{_s}Shoulder", "Spine1", (0, 0, 0)), (f"{_s}Arm", f"{_s}Shoulder", (_x * 3.2, 0.8, 0)),
             (f"{_s}ForeArm", f"{_s}Arm", (_x * 5.2, 0, 0)), (f"{_s}Hand", f"{_s}ForeArm", (_x * 3.7, 0, 0)),
-            (f"{_s}FingerBase", f"{_s}Hand", (_x * 0.6, 0, 0)), (f"{_s}HandIndex1", f"{_s}FingerBase", (_x * 0.6, 0, 0)),
+            (f"{_s}FingerBase", f"{_s}Hand", (_x * 0.6, 0, 0)),
+            (f"{_s}HandIndex1", f"{_s}FingerBase", (_x * 0.6, 0, 0)),
             (f"{_p}Thumb", f"{_s}Hand", (_x * 0.5, 0, 0.5))]
 
 
@@ -80,13 +84,20 @@ def row(name: str, ours: str, baseline: str, ratio: str, target: str) -> None:
     print(f"  {name:<38} {ours:>16} {baseline:>26} {ratio:>8}  {target}", flush=True)
 
 
+def quiet_fit(settings: ms.StyleTransfer, source, reference):
+    """Fit without printing the (expected) warnings about generated data."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        return settings.fit(source, reference)
+
+
 def bench_kernel() -> None:
     print("transfer kernel (31 joints, 96 channels, float64, 200,000 frames)")
     source, reference = cmu_motion(200_000, seed=1), cmu_motion(2_000, seed=2, scale=30)
-    transfer = ms.StyleTransfer(space="euler").fit(source, reference)
+    transfer = quiet_fit(ms.StyleTransfer(space="euler"), source, reference)
     n = source.n_frames
     copy = median_time(lambda: source.channels.copy(order="K"))
-    cols = transfer._plan_for(source.skeleton).columns
+    cols = JointLayout.of(source.skeleton, transfer.joints_).columns
     angles = np.asfortranarray(source.channels[:, cols.ravel()])
     out = np.array(source.channels, order="K")
     kernel = median_time(lambda: affine_into(angles, transfer.matrix_, transfer.offset_, out, cols))
@@ -98,10 +109,22 @@ def bench_kernel() -> None:
         f"{copy / kernel:.2f}x", ">= 1 M frames/s, ~1/4 of a copy")
     row("einsum of the same map", f"{n / einsum / 1e6:.2f} M frames/s", "", f"{einsum / kernel:.1f}x slower", "")
     row("full transform, euler (unwrap+map)", f"{n / full / 1e6:.2f} M frames/s", "", "", "")
-    rotvec = ms.StyleTransfer(space="rotvec").fit(source, reference)
+    rotvec = quiet_fit(ms.StyleTransfer(space="rotvec"), source, reference)
     short = source.with_channels(source.channels[:50_000])
     full_rotvec = median_time(lambda: rotvec.transform(short), repeat=5)
     row("full transform, rotvec (default)", f"{short.n_frames / full_rotvec / 1e6:.2f} M frames/s", "", "", "")
+    orders = transfer.rotation_orders_
+    x = short.channels[:, cols.ravel()].reshape(short.n_frames, -1, 3)
+    ours = median_time(lambda: euler_to_quat(x, orders), repeat=5)
+    scipy = median_time(lambda: _scipy_quats(x, orders), repeat=5)
+    row("euler_to_quat (NumPy)", f"{short.n_frames / ours / 1e6:.2f} M frames/s",
+        f"SciPy {short.n_frames / scipy / 1e6:.2f} M frames/s", f"{scipy / ours:.1f}x", "faster than SciPy")
+
+
+def _scipy_quats(angles: np.ndarray, orders: tuple[str, ...]) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    return np.stack([Rotation.from_euler(o, angles[:, k], degrees=True).as_quat() for k, o in enumerate(orders)], 1)
 
 
 def bench_io(tmp: Path) -> None:
@@ -129,38 +152,46 @@ def bench_io(tmp: Path) -> None:
         f"{their_write / ours_write:.2f}x", ">= 2x pybvh")
 
 
+STREAM_SETTINGS = [("euler", "keep", 1.0), ("rotvec", "keep", 1.0), ("rotvec", "tilt", 1.0), ("rotvec", "tilt", 0.5)]
+
+
 def bench_stream(tmp: Path) -> None:
-    print("live stream (31 joints)")
+    print("live stream (31 joints), per frame, by setting (space, root, strength)")
     source, reference = cmu_motion(2_000, seed=4), cmu_motion(2_000, seed=5, scale=30)
-    transfer = ms.StyleTransfer(space="euler").fit(source, reference)
-    stream = StyleStream(transfer, source.skeleton)
-    out = np.empty(source.skeleton.n_channels)
     frames = source.channels.copy()
-    latencies = np.empty(20_000)
+    out = np.empty(source.skeleton.n_channels)
     clock = time.perf_counter_ns
-    for i in range(latencies.size):
-        frame = frames[i % 2_000]
-        start = clock()
-        stream.process(frame, out)
-        latencies[i] = clock() - start
-    p50, p99, p999 = np.percentile(latencies, [50, 99, 99.9]) / 1e3
     copy = np.percentile([_time_ns(lambda: frames[0].copy()) for _ in range(2000)], 50) / 1e3
-    row("per-frame latency p50 / p99", f"{p50:.1f} / {p99:.1f} us", f"frame copy {copy:.2f} us", "", "p99 <= 20 us")
-    row("per-frame latency p99.9", f"{p999:.1f} us", "", "", "")
+    for space, root, strength in STREAM_SETTINGS:
+        settings = ms.StyleTransfer(space=space, root=root, strength=strength, up=[0, 1, 0])
+        transfer = quiet_fit(settings, source, reference)
+        stream = StyleStream(transfer, source.skeleton)
+        latencies = np.empty(5_000)
+        for i in range(latencies.size):
+            frame = frames[i % 2_000]
+            start = clock()
+            stream.process(frame, out)
+            latencies[i] = clock() - start
+        p50, p99 = np.percentile(latencies, [50, 99]) / 1e3
+        row(f"latency p50 / p99 {space} {root} {strength:g}", f"{p50:.1f} / {p99:.1f} us",
+            f"frame copy {copy:.2f} us", "", "p99 <= 200 us")
     skel_path, ref_path = tmp / "skel.bvh", tmp / "ref.bvh"
     ms.write_bvh(source, skel_path, overwrite=True)
     ms.write_bvh(reference, ref_path, overwrite=True)
-    lines = b"".join(b" ".join(repr(v).encode() for v in r) + b"\n" for r in cmu_motion(50_000, seed=6).channels.tolist())
-    cmd = [sys.executable, "-m", "motionstyle", "stream", "--style", str(ref_path), "--skeleton", str(skel_path)]
-    start = time.perf_counter()
-    proc = subprocess.run(cmd, input=lines, capture_output=True, check=True)
-    elapsed = time.perf_counter() - start
+    rows = cmu_motion(20_000, seed=6).channels.tolist()
+    lines = b"".join(b" ".join(repr(v).encode() for v in r) + b"\n" for r in rows)
     cat = time.perf_counter()
     subprocess.run(["cat"], input=lines, capture_output=True, check=True)
     cat = time.perf_counter() - cat
-    assert proc.stdout.count(b"\n") == 50_000
-    row("pipe throughput (flush per frame)", f"{50_000 / elapsed:,.0f} frames/s", f"cat {50_000 / cat:,.0f} frames/s",
-        "", ">= 10,000 frames/s")
+    for space in ("euler", "rotvec"):
+        cmd = [sys.executable, "-W", "ignore", "-m", "motionstyle", "stream", "--style", str(ref_path),
+               "--skeleton", str(skel_path), "--space", space]
+        start = time.perf_counter()
+        proc = subprocess.run(cmd, input=lines, capture_output=True, check=True)
+        elapsed = time.perf_counter() - start
+        assert proc.stdout.count(b"\n") == len(rows)
+        row(f"pipe throughput {space} (flush per frame)", f"{len(rows) / elapsed:,.0f} frames/s",
+            f"cat {len(rows) / cat:,.0f} frames/s", "", ">= 10,000 frames/s")
 
 
 def _time_ns(fn) -> int:

@@ -36,9 +36,6 @@ from motionstyle.rotations import (
 
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
-# SciPy warns (UserWarning) when as_euler meets a gimbal-locked rotation; quat_to_euler_near and
-# reorder_euler_deg call as_euler, so tests that feed them exact gimbal lock ignore that one warning.
-IGNORE_GIMBAL_WARNING = pytest.mark.filterwarnings("ignore:Gimbal lock detected:UserWarning")
 SPECIAL_DEG = (-540.0, -360.0, -180.0, -179.9999999, -90.0, -89.9999, -45.0, -1e-9, 0.0, 1e-9, 30.0,
                89.9999, 90.0, 179.9999999, 180.0, 180.0000001, 270.0, 360.0, 720.0)
 SETTINGS = settings(max_examples=200, deadline=None)
@@ -453,7 +450,9 @@ def test_quaternion_scatter_of_chunks_adds_up():
 def family_distance_brute_force(quats: np.ndarray, order: str, near: np.ndarray) -> np.ndarray:
     """Smallest squared distance to ``near`` over (a, b, c), (a+180, 180-b, c+180) and whole turns,
     searched exhaustively over -4..4 turns per channel."""
-    canonical = Rotation.from_quat(quats.reshape(-1, 4)).as_euler(order, degrees=True)
+    with warnings.catch_warnings():  # this reference computation meets exact gimbal lock on purpose
+        warnings.filterwarnings("ignore", "Gimbal lock detected", UserWarning)
+        canonical = Rotation.from_quat(quats.reshape(-1, 4)).as_euler(order, degrees=True)
     alternative = canonical * [1.0, -1.0, 1.0] + 180.0
     turns = 360.0 * np.array(list(itertools.product(range(-4, 5), repeat=3)))
     near = near.reshape(-1, 3)
@@ -502,10 +501,11 @@ def test_quat_to_euler_near_mixed_orders():
         np.testing.assert_array_equal(out[:, j:j + 1], one)
 
 
-@IGNORE_GIMBAL_WARNING
 @pytest.mark.parametrize("order", ORDERS)
 @pytest.mark.parametrize("middle", [90.0, -90.0, 270.0, 89.9, -89.9])
 def test_quat_to_euler_near_at_and_near_gimbal_lock(order, middle):
+    """Exact gimbal lock: the same rotation comes back, and SciPy's warning does not leak out
+    (pytest runs with warnings as errors)."""
     rng = np.random.default_rng(0)
     angles = rng.uniform(-180.0, 180.0, size=(50, 1, 3))
     angles[:, 0, 1] = middle

@@ -20,6 +20,8 @@ anchor : ndarray of shape (n_joints, 4)
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -58,9 +60,9 @@ def unwrap_deg(angles_deg: np.ndarray, start_deg: np.ndarray | None = None) -> n
 class Unwrapper:
     """:func:`unwrap_deg` over consecutive blocks of frames, one call per block.
 
-    The turn count carries over from block to block, so the concatenated results equal
-    ``unwrap_deg`` of the whole clip exactly (turn counts are whole numbers: no rounding
-    differs), whether the blocks hold 16,384 frames or one (a live stream).
+    It keeps each channel's whole number of turns and last raw value, so the concatenated
+    results equal ``unwrap_deg`` of the whole clip exactly (turn counts are whole numbers: no
+    rounding differs), whether the blocks hold 16,384 frames or one (a live stream).
 
     Examples
     --------
@@ -73,19 +75,34 @@ class Unwrapper:
 
     def __init__(self, start_deg: np.ndarray | None = None) -> None:
         self.start_deg = start_deg
+        self._turns: np.ndarray | None = None
         self._last_raw: np.ndarray | None = None
-        self._last: np.ndarray | None = None
 
     def __call__(self, angles_deg: np.ndarray) -> np.ndarray:
         """The unwrapped copy of the next block, shape (n_frames, ...)."""
-        if angles_deg.shape[0] == 0:
-            return np.array(angles_deg, dtype=np.float64)
-        if self._last is None or self._last_raw is None:
-            out = unwrap_deg(angles_deg, self.start_deg)
+        x = np.asarray(angles_deg, dtype=np.float64)
+        if x.shape[0] == 0:
+            return x.copy()
+        if self._turns is None or self._last_raw is None:
+            first = first_turns(x[0], self.start_deg)
+            steps = np.empty_like(x)
+            steps[0] = first
+            np.subtract(x[1:], x[:-1], out=steps[1:])
+            steps[1:] /= 360.0
+            steps[1:] += 0.5
+            np.floor(steps[1:], out=steps[1:])
         else:
-            out = unwrap_deg(np.concatenate([self._last_raw, angles_deg]), self._last)[1:]
-        self._last_raw, self._last = np.array(angles_deg[-1:]), out[-1]
-        return out
+            steps = np.empty_like(x)
+            np.subtract(x[:1], self._last_raw, out=steps[:1])
+            np.subtract(x[1:], x[:-1], out=steps[1:])
+            steps /= 360.0
+            steps += 0.5
+            np.floor(steps, out=steps)
+            steps[0] += self._turns
+        np.cumsum(steps, axis=0, out=steps)
+        self._turns, self._last_raw = steps[-1].copy(), x[-1].copy()
+        steps *= 360.0
+        return np.subtract(x, steps, out=steps)
 
 
 def first_turns(first_deg: np.ndarray, start_deg: np.ndarray | None) -> np.ndarray:
@@ -109,7 +126,9 @@ def reorder_euler_deg(angles_deg: np.ndarray, from_order: str, to_order: str) ->
         return angles_deg
     shape = angles_deg.shape
     rot = Rotation.from_euler(from_order, angles_deg.reshape(-1, 3), degrees=True)
-    return rot.as_euler(to_order, degrees=True).reshape(shape)
+    with warnings.catch_warnings():  # at exact gimbal lock SciPy warns; the triple is still right
+        warnings.filterwarnings("ignore", "Gimbal lock detected", UserWarning)
+        return rot.as_euler(to_order, degrees=True).reshape(shape)
 
 
 def gimbal_lock_fraction(angles_deg: np.ndarray, margin_deg: float = 10.0) -> np.ndarray:
@@ -125,28 +144,39 @@ def euler_to_quat(angles_deg: np.ndarray, orders: tuple[str, ...]) -> np.ndarray
     """Quaternions (x, y, z, w) of per-joint Euler angles: (n_frames, n_joints, 3) -> (n_frames, n_joints, 4).
 
     Intrinsic order ``"ZXY"`` gives q = q_z(a) ⊗ q_x(b) ⊗ q_y(c), as SciPy's ``from_euler``;
-    computed with NumPy on the whole array (``benchmarks/run.py`` measures it against SciPy).
+    computed in closed form on the whole array (``benchmarks/run.py`` measures it against SciPy).
+    With axes i, j, k and s = +1 for an even permutation of x, y, z (−1 for odd), half angles
+    a, b, c: q_i = sa·cb·cc + s·ca·sb·sc, q_j = ca·sb·cc − s·sa·cb·sc,
+    q_k = ca·cb·sc + s·sa·sb·cc, w = ca·cb·cc − s·sa·sb·sc.
     """
     half = np.radians(np.asarray(angles_deg, dtype=np.float64)) / 2.0
     out = np.empty(half.shape[:-1] + (4,))
     sin, cos = np.sin(half), np.cos(half)
     for order, joints in _by_order(orders):
-        q = None
-        for k, axis in enumerate(order):
-            e = np.zeros(half.shape[:-2] + (len(joints), 4))
-            e[..., "XYZ".index(axis)] = sin[..., joints, k]
-            e[..., 3] = cos[..., joints, k]
-            q = e if q is None else quat_multiply(q, e)
+        i, j, k = ("XYZ".index(axis) for axis in order)
+        sign = 1.0 if (j - i) % 3 == 1 else -1.0
+        sa, sb, sc = sin[..., joints, 0], sin[..., joints, 1], sin[..., joints, 2]
+        ca, cb, cc = cos[..., joints, 0], cos[..., joints, 1], cos[..., joints, 2]
+        cbcc, sbsc, cbsc, sbcc = cb * cc, sb * sc, cb * sc, sb * cc
+        q = np.empty(sa.shape + (4,))
+        q[..., i] = sa * cbcc + sign * (ca * sbsc)
+        q[..., j] = ca * sbcc - sign * (sa * cbsc)
+        q[..., k] = ca * cbsc + sign * (sa * sbcc)
+        q[..., 3] = ca * cbcc - sign * (sa * sbsc)
         out[..., joints, :] = q
     return out
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product ``a ⊗ b`` of quaternions (x, y, z, w) (apply ``b``, then ``a``), broadcasting."""
-    av, aw = a[..., :3], a[..., 3:]
-    bv, bw = b[..., :3], b[..., 3:]
-    return np.concatenate([aw * bv + bw * av + np.cross(av, bv),
-                           aw * bw - np.sum(av * bv, axis=-1, keepdims=True)], axis=-1)
+    ax, ay, az, aw = a[..., 0], a[..., 1], a[..., 2], a[..., 3]
+    bx, by, bz, bw = b[..., 0], b[..., 1], b[..., 2], b[..., 3]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = aw * bx + bw * ax + (ay * bz - az * by)
+    out[..., 1] = aw * by + bw * ay + (az * bx - ax * bz)
+    out[..., 2] = aw * bz + bw * az + (ax * by - ay * bx)
+    out[..., 3] = aw * bw - (ax * bx + ay * by + az * bz)
+    return out
 
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
@@ -177,13 +207,17 @@ def quat_to_euler_near(quats: np.ndarray, orders: tuple[str, ...], near_deg: np.
     (a, b, c) or (a+180°, 180°−b, c+180°), plus whole turns, that lies closest to ``near_deg``.
 
     Writing output near the input's own angles keeps curves continuous and in the file's
-    representation (no 360° jumps, no gimbal-lock swaps).
+    representation: no 360° jumps and no 180° flips. At exact gimbal lock (middle angle ±90°)
+    only the sum or difference of the outer angles is defined; the triple returned is then
+    SciPy's, which encodes the same rotation but may lie further from ``near_deg``.
     """
     n_frames, n_joints, _ = quats.shape
     out = np.empty((n_frames, n_joints, 3))
     for order, joints in _by_order(orders):
         rot = Rotation.from_quat(quats[:, joints].reshape(-1, 4))
-        canonical = rot.as_euler(order, degrees=True).reshape(n_frames, len(joints), 3)
+        with warnings.catch_warnings():  # at exact gimbal lock SciPy warns; the triple is still right
+            warnings.filterwarnings("ignore", "Gimbal lock detected", UserWarning)
+            canonical = rot.as_euler(order, degrees=True).reshape(n_frames, -1, 3)
         alternative = canonical * [1.0, -1.0, 1.0] + [180.0, 180.0, 180.0]
         near = near_deg[:, joints]
         best = None
@@ -245,10 +279,13 @@ def swing_twist(quats: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.nda
     return twist, quat_multiply(quat_conjugate(twist), quats)
 
 
-def _by_order(orders: tuple[str, ...]) -> list[tuple[str, list[int]]]:
+def _by_order(orders: tuple[str, ...]) -> list[tuple[str, slice | list[int]]]:
+    """Joints grouped by rotation order; one slice when they all share one (no copies)."""
     groups: dict[str, list[int]] = {}
     for j, order in enumerate(orders):
         groups.setdefault(order, []).append(j)
+    if len(groups) == 1:
+        return [(orders[0], slice(None))]
     return list(groups.items())
 
 
