@@ -178,7 +178,7 @@ def bench_stream(tmp: Path) -> None:
     skel_path, ref_path = tmp / "skel.bvh", tmp / "ref.bvh"
     ms.write_bvh(source, skel_path, overwrite=True)
     ms.write_bvh(reference, ref_path, overwrite=True)
-    rows = cmu_motion(20_000, seed=6).channels.tolist()
+    rows = cmu_motion(50_000, seed=6).channels.tolist()
     lines = b"".join(b" ".join(repr(v).encode() for v in r) + b"\n" for r in rows)
     cat = time.perf_counter()
     subprocess.run(["cat"], input=lines, capture_output=True, check=True)

@@ -29,24 +29,20 @@ class Pose:
         Parent point of each point (-1 for roots): the bones are (parent, point) pairs.
     names : tuple of str
         Joint names, End Sites named ``"<joint>_end"``.
-    rotations : ndarray of shape (n_frames, n_joints, 4)
-        World rotation of each joint as quaternions (x, y, z, w).
     """
 
     positions: np.ndarray
     parents: np.ndarray
     names: tuple[str, ...]
-    rotations: np.ndarray
 
 
 def forward_kinematics(motion: Motion) -> Pose:
-    """World positions and rotations of ``motion``'s joints and End Sites for every frame."""
+    """World positions of ``motion``'s joints and End Sites for every frame."""
     skel = motion.skeleton
     n_frames, n_joints = motion.n_frames, skel.n_joints
     ends = [j for j in range(n_joints) if skel.end_sites[j] is not None]
     positions = np.zeros((n_frames, n_joints + len(ends), 3))
     world: list[Rotation] = []
-    quats = np.zeros((n_frames, n_joints, 4))
     for j in range(n_joints):
         order = skel.rotation_order(j)
         if order:
@@ -61,12 +57,11 @@ def forward_kinematics(motion: Motion) -> Pose:
         else:
             world.append(world[parent] * local)
             positions[:, j] = positions[:, parent] + world[parent].apply(translation)
-        quats[:, j] = world[j].as_quat()
     for k, j in enumerate(ends):
         positions[:, n_joints + k] = positions[:, j] + world[j].apply(skel.end_sites[j])
     parents = np.concatenate([skel.parents, np.array(ends, dtype=np.intp)])
     names = skel.names + tuple(f"{skel.names[j]}_end" for j in ends)
-    return Pose(positions, parents, names, quats)
+    return Pose(positions, parents, names)
 
 
 def _translation(motion: Motion, j: int) -> np.ndarray:

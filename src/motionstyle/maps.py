@@ -106,6 +106,28 @@ def apply_affine(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray) ->
     return result.reshape(n_frames, n_joints, 3)
 
 
+class FrameAffine:
+    """:func:`apply_affine` for one frame of shape (n_joints, 3), into a reused buffer: the same
+    operations in the same order (so the same bits), with no allocation per frame."""
+
+    def __init__(self, matrix: np.ndarray, offset: np.ndarray) -> None:
+        self._columns = [np.ascontiguousarray(matrix[:, :, k]) for k in range(3)]
+        self._offset = np.ascontiguousarray(offset)
+        self._out = np.empty_like(self._offset)
+        self._tmp = np.empty_like(self._offset)
+
+    def __call__(self, samples: np.ndarray) -> np.ndarray:
+        """The mapped frame (a buffer reused by the next call)."""
+        (m0, m1, m2), y, t = self._columns, self._out, self._tmp
+        np.multiply(samples[:, 0:1], m0, out=y)
+        y += self._offset
+        np.multiply(samples[:, 1:2], m1, out=t)
+        y += t
+        np.multiply(samples[:, 2:3], m2, out=t)
+        y += t
+        return y
+
+
 def affine_into(
     samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, out_columns: np.ndarray
 ) -> None:

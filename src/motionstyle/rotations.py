@@ -104,6 +104,21 @@ class Unwrapper:
         steps *= 360.0
         return np.subtract(x, steps, out=steps)
 
+    def next_frame(self, frame_deg: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """The next single frame (shape (...)) unwrapped into ``out``, allocating nothing once
+        started: the same operations as a block of one frame, so the same bits."""
+        if self._turns is None or self._last_raw is None:
+            out[...] = self(frame_deg[None])[0]
+            return out
+        np.subtract(frame_deg, self._last_raw, out=out)
+        out /= 360.0
+        out += 0.5
+        np.floor(out, out=out)
+        self._turns += out
+        self._last_raw[...] = frame_deg
+        np.multiply(self._turns, 360.0, out=out)
+        return np.subtract(frame_deg, out, out=out)
+
 
 def first_turns(first_deg: np.ndarray, start_deg: np.ndarray | None) -> np.ndarray:
     """Whole turns to subtract from a first frame to bring it within 180° of ``start_deg``."""

@@ -68,9 +68,7 @@ class StyleStream:
             For a frame of the wrong shape.
         """
         frame = _check_frame(frame, self.skeleton.n_channels)
-        out = np.empty_like(frame) if out is None else out
-        self._restyle(frame[None], out[None])
-        return out
+        return self._restyle.frame(frame, np.empty_like(frame) if out is None else out)
 
 
 class OnlineStyleStream:
@@ -155,7 +153,7 @@ class OnlineStyleStream:
             running.update(frame[None])
         if (self.n_seen_ - self.warmup) % self.refit_every == 0:
             self._refit()
-        return self._restyle(frame[None], out[None])[0]
+        return self._restyle.frame(frame, out)
 
     def _start(self) -> None:
         warm = Motion(self.skeleton, self._buffer, frame_time=1.0)  # timing plays no part in fitting

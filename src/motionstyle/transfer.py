@@ -29,7 +29,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 import numpy as np
@@ -37,7 +37,7 @@ import numpy as np
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
 from .fk import up_axis
 from .groups import BodyGroups
-from .maps import MAPS, apply_affine
+from .maps import MAPS, FrameAffine, apply_affine
 from .model import StyleModel
 from .motion import ClipSource, Motion
 from .rotations import Unwrapper, euler_to_quat, quat_to_euler_near, slerp_quat
@@ -76,6 +76,11 @@ class FittedMap:
     matrix: np.ndarray
     offset: np.ndarray
     strength: np.ndarray
+    partial: np.ndarray = field(init=False, repr=False)
+    """Joints (rows) with strength below 1, blended towards the input."""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "partial", np.flatnonzero(self.strength < 1.0))
 
     def unwrapper(self) -> Unwrapper:
         """A fresh unwrapping state for one clip, starting on the fitted branch."""
@@ -87,15 +92,37 @@ class FittedMap:
         n = rows.shape[0]
         near = unwrap(rows[:, layout.flat]).reshape(n, -1, 3)
         mapped = apply_affine(self.source_space.encode(near), self.matrix, self.offset)
+        out[:, layout.flat] = self._finish(mapped, near, layout).reshape(n, -1)
+
+    def apply_frame(self, frame: np.ndarray, layout: JointLayout, unwrap: Unwrapper, out: np.ndarray,
+                    work: FrameWork) -> None:
+        """:meth:`apply` for one frame of shape (n_channels,), through ``work``'s reused buffers."""
+        np.take(frame, layout.flat, out=work.raw)
+        near = unwrap.next_frame(work.raw, work.near).reshape(1, -1, 3)
+        mapped = work.affine(self.source_space.encode(near)[0])[None]
+        out[layout.flat] = self._finish(mapped, near, layout).reshape(-1)
+
+    def _finish(self, mapped: np.ndarray, near: np.ndarray, layout: JointLayout) -> np.ndarray:
+        """Decode mapped samples to Euler angles near the input's and blend by strength."""
         styled = self.reference_space.decode(mapped, near)
-        partial = np.flatnonzero(self.strength < 1.0)
-        if partial.size:
+        if self.partial.size:
+            partial = self.partial
             orders = tuple(layout.orders[k] for k in partial)
             start = euler_to_quat(near[:, partial], orders)
             end = euler_to_quat(styled[:, partial], orders)
             blend = slerp_quat(start, end, self.strength[partial])
+            styled = styled.copy()
             styled[:, partial] = quat_to_euler_near(blend, orders, near[:, partial])
-        out[:, layout.flat] = styled.reshape(n, -1)
+        return styled
+
+
+class FrameWork:
+    """Buffers a :class:`FittedMap` reuses for one frame at a time (a live stream)."""
+
+    def __init__(self, fitted: FittedMap) -> None:
+        size = fitted.layout.flat.size
+        self.raw, self.near = np.empty(size), np.empty(size)
+        self.affine = FrameAffine(fitted.matrix, fitted.offset)
 
 
 class Restyler:
@@ -114,11 +141,21 @@ class Restyler:
     def reset(self) -> None:
         """Start a new clip (forget the previous frames)."""
         self._unwrappers = [fitted.unwrapper() for fitted, _ in self._steps]
+        self._work = [FrameWork(fitted) for fitted, _ in self._steps]
 
     @property
     def maps(self) -> list[FittedMap]:
         """The fitted maps, in the order they are applied."""
         return [fitted for fitted, _ in self._steps]
+
+    def frame(self, frame: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """One frame of shape (n_channels,) styled into ``out`` (a live stream's path): the same
+        arithmetic as a block of one frame, through reused buffers."""
+        if out is not frame:
+            out[...] = frame
+        for (fitted, layout), unwrap, work in zip(self._steps, self._unwrappers, self._work):
+            fitted.apply_frame(frame, layout, unwrap, out, work)
+        return out
 
     def replace_maps(self, maps: list[FittedMap]) -> None:
         """Apply refitted maps (same joints, in the same order) from the next block on,
@@ -126,11 +163,15 @@ class Restyler:
         if [m.layout.names for m in maps] != [m.layout.names for m, _ in self._steps]:
             raise SkeletonError("the refitted maps are for other joints")
         self._steps = [(m, layout) for m, (_, layout) in zip(maps, self._steps)]
+        self._work = [FrameWork(fitted) for fitted, _ in self._steps]
 
     def __call__(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Write the styled block into ``out``: a copy of ``rows`` with the fitted joints mapped."""
         if out is not rows:
             out[...] = rows
+        if rows.shape[0] == 1:
+            self.frame(rows[0], out[0])
+            return out
         for (fitted, layout), unwrap in zip(self._steps, self._unwrappers):
             fitted.apply(rows, layout, unwrap, out)
         return out
