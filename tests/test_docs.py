@@ -3,18 +3,32 @@
 from __future__ import annotations
 
 import doctest
+import importlib
+import pkgutil
 
 import pytest
 
-import motionstyle.stream
-import motionstyle.transfer
+import motionstyle
 from motionstyle.cli import build_parser
 
+# ``python -m motionstyle`` runs the CLI when imported, so it can hold no doctest (pytest's
+# --doctest-modules skips __main__.py as well).
+_NO_DOCTEST = {"motionstyle.__main__"}
+MODULES = ["motionstyle"] + sorted(
+    info.name for info in pkgutil.walk_packages(motionstyle.__path__, "motionstyle.") if info.name not in _NO_DOCTEST
+)
 
-@pytest.mark.parametrize("module", [motionstyle.transfer, motionstyle.stream], ids=lambda m: m.__name__)
-def test_docstring_examples_run(module):
-    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
+
+def test_the_module_list_covers_the_package():
+    assert {"motionstyle.transfer", "motionstyle.io.bvh", "motionstyle.render.viewer"} <= set(MODULES)
+
+
+@pytest.mark.parametrize("name", MODULES)
+def test_every_module_has_a_docstring_example(name):
+    # the examples themselves run under pytest --doctest-modules
+    module = importlib.import_module(name)
+    examples = sum(len(test.examples) for test in doctest.DocTestFinder().find(module))
+    assert examples > 0, f"{name} has no doctest example"
 
 
 def test_every_command_has_a_description_and_every_option_help():

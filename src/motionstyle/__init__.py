@@ -1,4 +1,15 @@
-"""motionstyle: transfer the style of one motion-capture clip onto another (Kilias & Mousas 2017)."""
+"""motionstyle: transfer the style of one motion-capture clip onto another (Kilias & Mousas 2017).
+
+Examples
+--------
+Quick start on the embedded demo walks (a BVH file works the same, through :func:`read_bvh`):
+
+>>> import motionstyle as ms
+>>> neutral, proud = ms.demo_clips()
+>>> styled = ms.StyleTransfer(joints="upper-body").fit(neutral, proud).transform(neutral)
+>>> styled.n_frames == neutral.n_frames
+True
+"""
 
 from .demo import demo_clips, demo_walk
 from .errors import (

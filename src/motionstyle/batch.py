@@ -3,6 +3,23 @@
 Outputs mirror the input folder layout; an output that already exists is skipped, so an
 interrupted batch is finished by running it again (outputs are written atomically, so an
 existing one is always complete). A file that fails is recorded and the batch goes on.
+
+Examples
+--------
+>>> import motionstyle as ms, tempfile, pathlib
+>>> root = pathlib.Path(tempfile.mkdtemp())
+>>> (root / "takes" / "day1").mkdir(parents=True)
+>>> ms.write_bvh(ms.demo_walk(), root / "takes" / "day1" / "walk.bvh")
+>>> _ = (root / "takes" / "notes.txt").write_text("not a clip")
+>>> [(src.relative_to(root).as_posix(), dst.relative_to(root).as_posix())
+...  for src, dst in plan_batch(root / "takes", root / "styled")]
+[('takes/day1/walk.bvh', 'styled/day1/walk.bvh')]
+>>> _, proud = ms.demo_clips()
+>>> report = run_batch(root / "takes", [(ms.StyleTransfer(), proud)], root / "styled")
+>>> len(report.done), len(report.skipped), report.return_code
+(1, 0, 0)
+>>> len(run_batch(root / "takes", [(ms.StyleTransfer(), proud)], root / "styled").skipped)  # run again: done
+1
 """
 
 from __future__ import annotations

@@ -212,7 +212,23 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the CLI; return the exit status."""
+    """Run the CLI; return the exit status.
+
+    Examples
+    --------
+    ``--version`` prints to stdout; a user error is one line on stderr and status 2:
+
+    >>> main(["--version"])  # doctest: +ELLIPSIS
+    motionstyle ...
+    0
+    >>> import contextlib, io
+    >>> with contextlib.redirect_stderr(io.StringIO()) as err:
+    ...     status = main(["info", "no-such-file.bvh"])
+    >>> status
+    2
+    >>> print(err.getvalue(), end="")
+    motionstyle: error: no-such-file.bvh: cannot read: No such file or directory
+    """
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

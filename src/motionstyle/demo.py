@@ -135,7 +135,17 @@ class DemoReport:
 def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all",
              preview: str | None = "mp4", progress=None) -> DemoReport:
     """Generate the demo clips, transfer the proud style, write three BVH files into ``out_dir``,
-    and, unless ``preview`` is None, ``preview.mp4`` (or ``.gif``) and ``stats.png``."""
+    and, unless ``preview`` is None, ``preview.mp4`` (or ``.gif``) and ``stats.png``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> report = run_demo(tempfile.mkdtemp(), preview=None)
+    >>> [path.name for path in report.files]
+    ['neutral_walk.bvh', 'proud_walk.bvh', 'neutral_walk_proud.bvh']
+    >>> bool(report.after.mean() < report.before.mean())  # closer to the proud walk than before
+    True
+    """
     neutral, proud = demo_clips()
     transfer = StyleTransfer(joints=joints).fit(neutral, proud)
     styled = transfer.transform(neutral)

@@ -2,6 +2,17 @@
 
 The CLI turns every :class:`MotionStyleError` into a one-line message and exit status 2;
 any other exception is a bug and keeps its traceback.
+
+Examples
+--------
+Catching :class:`MotionStyleError` catches every problem the user can fix:
+
+>>> import motionstyle as ms
+>>> try:
+...     ms.demo_walk().skeleton.index("Tail")
+... except ms.MotionStyleError as exc:
+...     print(type(exc).__name__, "-", exc)
+SkeletonError - no joint named 'Tail'
 """
 
 from __future__ import annotations
@@ -28,6 +39,14 @@ class BvhError(MotionStyleError, ValueError):
         1-based column, when known.
     reason : str
         The problem, without the location.
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> str(ms.BvhError("CHANNELS needs 3 or 6 names, got 4", "walk.bvh", 57, 12))
+    'walk.bvh:57:12: CHANNELS needs 3 or 6 names, got 4'
+    >>> str(ms.BvhError("unexpected end of file"))
+    '<bvh>: unexpected end of file'
     """
 
     def __init__(

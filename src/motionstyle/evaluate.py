@@ -78,6 +78,18 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     ------
     SkeletonError
         If input and output differ in skeleton, or no joint is shared with the reference.
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> neutral, proud = ms.demo_clips()
+    >>> styled = ms.StyleTransfer().fit(neutral, proud).transform(neutral)
+    >>> scores = evaluate(neutral, proud, styled)  # input, reference, output
+    >>> len(scores.joints), scores.joints[:3]
+    (21, ('Hips', 'Spine', 'Chest'))
+    >>> summary = scores.summary()
+    >>> round(summary["style_distance_before"]), bool(summary["style_distance"] < 0.1)
+    (6, True)
     """
     skel, ref_skel = input_motion.skeleton, reference.skeleton
     if output.skeleton.names != skel.names or output.n_frames != input_motion.n_frames:

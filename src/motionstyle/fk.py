@@ -37,7 +37,18 @@ class Pose:
 
 
 def forward_kinematics(motion: Motion) -> Pose:
-    """World positions of ``motion``'s joints and End Sites for every frame."""
+    """World positions of ``motion``'s joints and End Sites for every frame.
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> walk = ms.demo_walk()
+    >>> pose = forward_kinematics(walk)
+    >>> pose.positions.shape  # 120 frames, 21 joints + 5 End Sites
+    (120, 26, 3)
+    >>> pose.names[-1], pose.names[pose.parents[-1]]
+    ('RightToeBase_end', 'RightToeBase')
+    """
     skel = motion.skeleton
     n_frames, n_joints = motion.n_frames, skel.n_joints
     ends = [j for j in range(n_joints) if skel.end_sites[j] is not None]
@@ -79,7 +90,14 @@ def _translation(motion: Motion, j: int) -> np.ndarray:
 def up_axis(motion: Motion) -> np.ndarray:
     """The world up direction, a signed unit axis such as ``[0, 1, 0]``, found from the data:
     the mean direction from the feet (leg groups' lowest points) to the head (head group),
-    snapped to the nearest axis. Falls back to +Y for a skeleton without legs or head."""
+    snapped to the nearest axis. Falls back to +Y for a skeleton without legs or head.
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> up_axis(ms.demo_walk()).tolist()  # the demo skeleton is Y-up
+    [0.0, 1.0, 0.0]
+    """
     groups = BodyGroups.from_skeleton(motion.skeleton).groups
     head, legs = list(groups["head"]), list(groups["lower-body"])
     if not head or not legs:

@@ -35,7 +35,13 @@ _WORD = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
 
 
 def name_side(name: str) -> str | None:
-    """``"left"``, ``"right"`` or None, from a joint name's words."""
+    """``"left"``, ``"right"`` or None, from a joint name's words.
+
+    Examples
+    --------
+    >>> [name_side(n) for n in ("UpperLeg_L", "mixamorig:RightArm", "LHipJoint", "lShldr", "Spine")]
+    ['left', 'right', 'left', 'left', None]
+    """
     words = {w.lower() for w in _WORD.findall(name.split(":")[-1])}
     left = bool(words & {"left", "l", "lft"})
     right = bool(words & {"right", "r", "rt", "rgt"})
@@ -52,6 +58,16 @@ class BodyGroups:
     groups : dict of str to tuple of int
         Joint indices of each group in :data:`GROUP_NAMES`, in file order; a group the
         hierarchy does not have (no arms, say) is empty.
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> skeleton = ms.demo_walk().skeleton
+    >>> groups = ms.BodyGroups.from_skeleton(skeleton)
+    >>> [skeleton.names[j] for j in groups.groups["left-arm"]]
+    ['LeftShoulder', 'LeftArm', 'LeftForeArm', 'LeftHand']
+    >>> [skeleton.names[j] for j in groups.select("head, RightHand")], groups.pelvis
+    (['Neck', 'Head', 'RightHand'], 'Hips')
     """
 
     skeleton: Skeleton

@@ -138,6 +138,25 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     ------
     ModelError
         Without clips, or if the clips have no joint with rotations in common.
+
+    Examples
+    --------
+    Fit, save, load, and use the model wherever a reference clip is taken:
+
+    >>> import motionstyle as ms, tempfile, pathlib
+    >>> neutral, proud = ms.demo_clips()
+    >>> model = fit_style_model([proud], sources=["proud_walk.bvh"])
+    >>> len(model.joints), model.n_frames, sorted(model.spaces), model.pelvis
+    (21, 150, ['euler', 'rotvec', 'tilt'], 'Hips')
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "proud.style"
+    >>> save_style_model(model, path)
+    >>> loaded = load_style_model(path)
+    >>> loaded.joints == model.joints, loaded.sources
+    (True, ('proud_walk.bvh',))
+    >>> from_model = ms.StyleTransfer().fit(neutral, loaded).transform(neutral)
+    >>> from_clip = ms.StyleTransfer().fit(neutral, proud).transform(neutral)
+    >>> bool((from_model.channels == from_clip.channels).all())
+    True
     """
     if not clips:
         raise ModelError("fitting a style model needs at least one clip")

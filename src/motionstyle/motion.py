@@ -31,6 +31,19 @@ class Motion:
         keeps it literally; ``None`` formats ``frame_time``.
     newline : str
         Line ending used when writing (``"\\n"`` or ``"\\r\\n"``, as in the source file).
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> walk = ms.demo_walk(seconds=2.0, fps=30)
+    >>> walk.n_frames, round(walk.fps)
+    (60, 30)
+    >>> walk.rotations_deg().shape  # frames, joints with rotations, angles in channel order
+    (60, 21, 3)
+    >>> [len(block) for block in walk.chunks(25)]
+    [25, 25, 10]
+    >>> walk.channels.flags.writeable
+    False
     """
 
     skeleton: Skeleton

@@ -49,6 +49,23 @@ def transfer_file(
     ------
     SettingsError
         For a bad setting or overlapping parts, before any frame is read.
+
+    Examples
+    --------
+    The file written is byte for byte what the in-memory transfer writes:
+
+    >>> import motionstyle as ms, tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> neutral, proud = ms.demo_clips()
+    >>> ms.write_bvh(neutral, folder / "walk.bvh")
+    >>> fitted = transfer_file(folder / "walk.bvh", [(ms.StyleTransfer(joints="upper-body"), proud)],
+    ...                        folder / "walk_proud.bvh")
+    >>> len(fitted.parts_[0].joints_), ms.read_bvh(folder / "walk_proud.bvh").n_frames
+    (12, 120)
+    >>> in_memory = ms.StyleTransfer(joints="upper-body").fit(neutral, proud).transform(neutral)
+    >>> ms.write_bvh(in_memory, folder / "in_memory.bvh")
+    >>> (folder / "walk_proud.bvh").read_bytes() == (folder / "in_memory.bvh").read_bytes()
+    True
     """
     transfer = PartsTransfer([settings for settings, _ in parts])
     transfer.check_params()

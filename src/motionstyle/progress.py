@@ -10,7 +10,18 @@ from collections.abc import Callable, Iterator
 @contextlib.contextmanager
 def progress_bar(description: str) -> Iterator[Callable[[int, int], None]]:
     """A ``progress(done, total)`` callback drawing a rich bar on stderr (a no-op when stderr
-    is not a terminal, so pipes and logs stay clean)."""
+    is not a terminal, so pipes and logs stay clean).
+
+    Examples
+    --------
+    With stderr redirected to a buffer (not a terminal), nothing is drawn:
+
+    >>> import contextlib, io
+    >>> with contextlib.redirect_stderr(io.StringIO()) as err, progress_bar("restyling walk.bvh") as progress:
+    ...     progress(50, 100)
+    >>> err.getvalue()
+    ''
+    """
     if not sys.stderr.isatty():
         yield lambda done, total: None
         return

@@ -42,6 +42,22 @@ class Skeleton:
     hierarchy_text : str or None
         The hierarchy exactly as read (from ``HIERARCHY`` up to ``MOTION``); the writer
         reproduces it verbatim. ``None`` for skeletons built in code: the writer formats one.
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> skeleton = ms.demo_walk().skeleton
+    >>> skeleton.n_joints, skeleton.n_channels
+    (21, 66)
+    >>> arm = skeleton.index("LeftArm")
+    >>> skeleton.names[skeleton.parents[arm]], skeleton.rotation_order(arm), skeleton.position_axes(0)
+    ('LeftShoulder', 'ZXY', 'XYZ')
+    >>> "Tail" in skeleton
+    False
+    >>> skeleton.index("Tail")
+    Traceback (most recent call last):
+        ...
+    motionstyle.errors.SkeletonError: no joint named 'Tail'
     """
 
     names: tuple[str, ...]

@@ -1,4 +1,17 @@
-"""File formats: parsing and formatting only, with atomic writes."""
+"""File formats: parsing and formatting only, with atomic writes.
+
+Examples
+--------
+A clip written and read back keeps every channel value:
+
+>>> import motionstyle as ms, tempfile, pathlib
+>>> walk = ms.demo_walk()
+>>> path = pathlib.Path(tempfile.mkdtemp()) / "walk.bvh"
+>>> write_bvh(walk, path)
+>>> clip = read_bvh(path)
+>>> clip.n_frames, clip.skeleton.names == walk.skeleton.names, bool((clip.channels == walk.channels).all())
+(120, True, True)
+"""
 
 from .bvh import (
     BvhHeader,

@@ -24,6 +24,24 @@ def check_output_path(
     ------
     OutputError
         If ``output`` resolves to an input file, or exists and ``overwrite`` is false.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> check_output_path(folder / "styled.bvh").name
+    'styled.bvh'
+    >>> _ = (folder / "styled.bvh").write_text("taken")
+    >>> check_output_path(folder / "styled.bvh")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+        ...
+    motionstyle.errors.OutputError: ...styled.bvh: already exists (use --force to overwrite)
+    >>> check_output_path(folder / "styled.bvh", overwrite=True).name
+    'styled.bvh'
+    >>> check_output_path(folder / "walk.bvh", [folder / "walk.bvh"])  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+        ...
+    motionstyle.errors.OutputError: ...walk.bvh: refusing to write over the input file ...walk.bvh
     """
     out = Path(output)
     resolved = out.resolve()
@@ -44,6 +62,31 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
 
     A crash or exception leaves ``path`` as it was (absent or untouched) and removes the
     temporary file, so no reader ever sees a partial output.
+
+    Raises
+    ------
+    OutputError
+        If ``path`` exists and ``overwrite`` is false, or its folder cannot be written.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> with atomic_write(folder / "notes.txt") as handle:
+    ...     _ = handle.write(b"first")
+    >>> try:
+    ...     with atomic_write(folder / "notes.txt", overwrite=True) as handle:
+    ...         _ = handle.write(b"half a")
+    ...         raise RuntimeError("crash while writing")
+    ... except RuntimeError:
+    ...     pass
+    >>> (folder / "notes.txt").read_bytes(), [p.name for p in folder.iterdir()]
+    (b'first', ['notes.txt'])
+    >>> with atomic_write(folder / "notes.txt") as handle:  # doctest: +ELLIPSIS
+    ...     pass
+    Traceback (most recent call last):
+        ...
+    motionstyle.errors.OutputError: ...notes.txt: already exists (use --force to overwrite)
     """
     target = Path(path)
     if target.exists() and not overwrite:

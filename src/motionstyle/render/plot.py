@@ -96,7 +96,23 @@ def plot_joint_stats(
 def joint_samples(clips: tuple[Motion, Motion, Motion], joint: str, space: str) -> dict[str, np.ndarray]:
     """The joint's samples in ``space`` for (input, reference, output), keyed by clip name,
     each of shape (n_frames, 3): the space is fitted on the reference, Euler angles are in the
-    input's rotation order and on the input's 360° branch."""
+    input's rotation order and on the input's 360° branch.
+
+    Examples
+    --------
+    In the ``rotvec`` space the reference is centred on its own mean rotation, and so is a
+    fully transferred output:
+
+    >>> import numpy as np
+    >>> import motionstyle as ms
+    >>> neutral, proud = ms.demo_clips()
+    >>> styled = ms.StyleTransfer().fit(neutral, proud).transform(neutral)
+    >>> samples = joint_samples((neutral, proud, styled), "LeftArm", "rotvec")
+    >>> {name: x.shape for name, x in samples.items()}
+    {'input': (120, 3), 'reference': (150, 3), 'output': (120, 3)}
+    >>> [bool(np.abs(samples[name].mean(axis=0)).max() < 0.1) for name in ("reference", "output")]
+    [True, True]
+    """
     orders: tuple[str, ...] = ()
     layouts = {}
     for (name, _), motion in zip(CLIPS, clips):

@@ -25,7 +25,20 @@ BACKGROUND, GRID, TEXT = (247, 247, 244), (205, 205, 198), (30, 30, 30)
 
 
 class Camera:
-    """A perspective camera at a fixed direction and distance from a moving target (Y up)."""
+    """A perspective camera at a fixed direction and distance from a moving target (Y up).
+
+    Examples
+    --------
+    The target lands in the middle of the image, a point above it higher up:
+
+    >>> import numpy as np
+    >>> camera = Camera(distance=300.0)
+    >>> xy, depth = camera.project(np.array([[0.0, 0.0, 0.0], [0.0, 100.0, 0.0]]), np.zeros(3), size=480)
+    >>> xy[0].tolist(), float(depth[0])
+    ([240.0, 240.0], 300.0)
+    >>> bool(xy[1, 1] < xy[0, 1])
+    True
+    """
 
     def __init__(self, distance: float, azimuth_deg: float = 35.0, elevation_deg: float = 12.0,
                  focal: float = 1.6) -> None:

@@ -44,7 +44,23 @@ class ClipScene:
 
 def prepare_scenes(motions: list[Motion], up: str | None = None) -> list[ClipScene]:
     """FK and a common Y-up frame for each clip; ``up`` is ``"x"``, ``"y"``, ``"z"`` or None
-    (found from the first clip's data)."""
+    (found from the first clip's data).
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> neutral, proud = ms.demo_clips()
+    >>> scenes = prepare_scenes([neutral, proud])
+    >>> [scene.n_frames for scene in scenes], scenes[0].positions.shape, scenes[0].bones.shape
+    ([120, 150], (120, 26, 3), (25, 2))
+    >>> hand = neutral.skeleton.index("LeftHand")
+    >>> int(scenes[0].sides[hand]) == LEFT
+    True
+    >>> prepare_scenes([neutral], up="w")
+    Traceback (most recent call last):
+        ...
+    motionstyle.errors.SettingsError: up axis must be x, y or z, got 'w'
+    """
     if up is None:
         up_vector = up_axis(motions[0])
     else:

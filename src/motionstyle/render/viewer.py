@@ -22,6 +22,16 @@ def write_viewer(motions: list[Motion], path: str | os.PathLike[str], *, labels:
     The page shows play/pause, a timeline, a speed menu and the labels; drag orbits, the wheel
     zooms. When it has drawn its first frame it sets ``document.title`` to
     ``"motionstyle viewer: ready N clips; frames a,b,...; drawn"`` (used by the tests).
+
+    Examples
+    --------
+    >>> import motionstyle as ms, tempfile, pathlib
+    >>> neutral, proud = ms.demo_clips()
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "walks.html"
+    >>> write_viewer([neutral, proud], path, labels=["neutral", "proud"])
+    >>> page = path.read_text(encoding="utf-8")
+    >>> page.startswith("<!DOCTYPE html>"), '"label":"proud"' in page
+    (True, True)
     """
     labels = list(labels) if labels else [f"clip {k + 1}" for k in range(len(motions))]
     if len(labels) != len(motions):
