@@ -40,3 +40,30 @@ def test_every_command_has_a_description_and_every_option_help():
         for action in sub._actions:
             if action.dest != "help":
                 assert action.help, f"{name} {action.option_strings or action.dest}"
+
+
+def test_the_bare_cli_loads_no_heavy_library():
+    """`motionstyle --help` and `--version` import no NumPy, SciPy, polars, matplotlib, Pillow or rich."""
+    import json
+    import subprocess
+    import sys
+
+    script = ("import sys\nfrom motionstyle.cli import main\n"
+              "for argv in (['--help'], ['--version'], ['transfer', '--help']):\n"
+              "    assert main(argv) == 0\n"
+              "import json\nprint(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout
+    loaded = set(json.loads(out.strip().splitlines()[-1]))
+    assert not loaded & {"numpy", "scipy", "polars", "matplotlib", "PIL", "rich", "imageio_ffmpeg", "dask", "numba"}
+
+
+def test_option_names_match_their_registries():
+    from motionstyle import options
+    from motionstyle.maps import MAPS
+    from motionstyle.spaces import SPACES
+
+    assert tuple(MAPS) == options.METHODS and tuple(SPACES) == options.SPACES
+    import motionstyle as ms
+
+    assert set(ms.BodyGroups.from_skeleton(ms.demo_walk().skeleton).groups) == set(options.GROUP_NAMES)
+    assert sorted(ms.__all__) == sorted(set(ms.__all__)) and all(hasattr(ms, name) for name in ms.__all__)

@@ -12,22 +12,15 @@ import os
 import sys
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from . import __version__
 from .errors import MotionStyleError, SettingsError
-from .evaluate import evaluate
-from .groups import GROUP_NAMES, BodyGroups
-from .io import check_output_path, read_bvh
-from .maps import MAPS
-from .model import fit_style_model, load_reference, save_style_model
-from .pipeline import transfer_file
-from .progress import progress_bar
-from .spaces import SPACES
-from .transfer import DEFAULT_METHOD, DEFAULT_SPACE, ROOT_MODES, PartsTransfer, Reference, StyleTransfer
+from .options import AXES, DEFAULT_METHOD, DEFAULT_SPACE, GROUP_NAMES, METHODS, ROOT_MODES, SPACES, __version__
+
+if TYPE_CHECKING:  # the commands import what they use when they run: `--help` loads no NumPy
+    from .transfer import Reference, StyleTransfer
 
 EXIT_OK, EXIT_BUG, EXIT_USER, EXIT_INTERRUPT = 0, 1, 2, 130
-_AXES: dict[str, list[float]] = {"x": [1, 0, 0], "y": [0, 1, 0], "z": [0, 0, 1], "-x": [-1, 0, 0], "-y": [0, -1, 0],
-                                 "-z": [0, 0, -1]}
 _ORDER_HELP = "the clips in the order used by every command: INPUT REFERENCE OUTPUT"
 
 _JOINTS_HELP = (
@@ -194,14 +187,14 @@ def _add_style_option(p: argparse.ArgumentParser) -> None:
 
 def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
-    p.add_argument("--method", default=DEFAULT_METHOD, choices=list(MAPS),
+    p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS),
                    help=f"map between the distributions: paper = Kilias & Mousas Eq. 2, mk = minimum-"
                    f"displacement Monge-Kantorovich map, diagonal = per-channel mean/std (default: {DEFAULT_METHOD})")
     p.add_argument("--space", default=DEFAULT_SPACE, choices=list(SPACES),
                    help=f"statistics on the file's Euler angles (euler, as the paper) or on rotation "
                    f"vectors about each joint's mean rotation (rotvec; order- and gimbal-lock-free) "
                    f"(default: {DEFAULT_SPACE})")
-    p.add_argument("--up", choices=list(_AXES), help="world up axis for --root tilt (default: from the data)")
+    p.add_argument("--up", choices=list(AXES), help="world up axis for --root tilt (default: from the data)")
     p.add_argument("--strength", default="1", metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
     p.add_argument("--root", default="keep", choices=list(ROOT_MODES),
@@ -255,6 +248,7 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
+    from .progress import progress_bar
 
     with progress_bar("rendering the demo preview") as progress:
         report = run_demo(args.output, overwrite=args.force, joints=args.joints,
@@ -270,6 +264,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
+    from .groups import BodyGroups
+    from .io import read_bvh
+
     motion = read_bvh(args.input)
     skel = motion.skeleton
     print(f"{args.input}")
@@ -290,6 +287,10 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _cmd_transfer(args: argparse.Namespace) -> int:
+    from .io import check_output_path
+    from .pipeline import transfer_file
+    from .progress import progress_bar
+
     styles = [Path(spec.partition("=")[2] if _is_part(spec) else spec) for spec in args.style]
     check_output_path(args.output, [args.input, *styles], overwrite=args.force)
     parts = _transfer_parts(args)
@@ -308,6 +309,9 @@ def _is_part(spec: str) -> bool:
 def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Reference]]:
     """(settings, loaded reference) per --style argument; every setting is checked before
     any reference is read."""
+    from .model import load_reference
+    from .transfer import PartsTransfer
+
     specs = [spec.partition("=")[::2] if _is_part(spec) else (args.joints, spec) for spec in args.style]
     if len(specs) > 1 and args.joints != "all":
         raise SettingsError("with several --style PART=REF, the parts select the joints, not --joints")
@@ -319,6 +323,9 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
+    from .io import check_output_path, read_bvh
+    from .model import fit_style_model, save_style_model
+
     check_output_path(args.output, args.clips, overwrite=args.force)
     model = fit_style_model([read_bvh(p) for p in args.clips], [str(p) for p in args.clips])
     save_style_model(model, args.output, overwrite=args.force)
@@ -328,6 +335,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from .evaluate import evaluate
+    from .io import read_bvh
+
     result = evaluate(read_bvh(args.input), read_bvh(args.reference), read_bvh(args.output))
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
@@ -346,12 +356,15 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: str | None = None) -> StyleTransfer:
+    from .transfer import StyleTransfer
+
     return StyleTransfer(joints=joints or args.joints, method=args.method, space=args.space,
-                         strength=args.strength, root=root or args.root, up=_AXES[args.up] if args.up else None)
+                         strength=args.strength, root=root or args.root, up=list(AXES[args.up]) if args.up else None)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
     from .batch import run_batch
+    from .progress import progress_bar
 
     parts = _transfer_parts(args)
     with progress_bar(f"restyling {args.input_dir}") as progress:
@@ -369,7 +382,9 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 
 def _cmd_stream(args: argparse.Namespace) -> int:
+    from .io import read_bvh
     from .stream import OnlineStyleStream, StyleStream, run_line_stream, serve_tcp
+    from .transfer import PartsTransfer
 
     address = _listen_address(args.listen) if args.listen else None
     parts = _transfer_parts(args)
@@ -415,6 +430,8 @@ def _labels(args: argparse.Namespace) -> list[str]:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
+    from .io import check_output_path, read_bvh
+    from .progress import progress_bar
     from .render.preview import render_preview
 
     check_output_path(args.output, args.clips, overwrite=args.force)
@@ -427,6 +444,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    from .io import check_output_path, read_bvh
     from .render.plot import plot_joint_stats
 
     check_output_path(args.png_path, [args.input, args.reference, args.output], overwrite=args.force)
@@ -437,6 +455,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 
 def _cmd_view(args: argparse.Namespace) -> int:
+    from .io import check_output_path, read_bvh
     from .render.viewer import write_viewer
 
     check_output_path(args.output, args.clips, overwrite=args.force)

@@ -25,12 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SkeletonError
+from .options import GROUP_NAMES
 from .skeleton import Skeleton
 
-GROUP_NAMES = (
-    "all", "root", "upper-body", "lower-body", "spine", "head",
-    "left-arm", "right-arm", "left-leg", "right-leg",
-)
 _WORD = re.compile(r"[A-Z]+(?=[A-Z][a-z])|[A-Z]?[a-z]+|[A-Z]+|\d+")
 
 

@@ -40,13 +40,12 @@ from .groups import BodyGroups
 from .maps import MAPS, FrameAffine, apply_affine
 from .model import StyleModel
 from .motion import ClipSource, Motion
+from .options import DEFAULT_METHOD, DEFAULT_SPACE, ROOT_MODES
 from .rotations import Unwrapper, euler_to_quat, quat_to_euler_near, slerp_quat
 from .skeleton import Skeleton
 from .spaces import JointLayout, SampleSpace, TiltSpace, check_space, make_space, quote
 from .stats import Gaussians
 
-ROOT_MODES = ("keep", "tilt", "full")
-DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
 Reference = Motion | ClipSource | StyleModel
 """What ``fit`` takes as the style: a clip (in memory or a file source) or a saved style model."""
 

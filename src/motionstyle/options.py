@@ -1,0 +1,31 @@
+"""The names every entry point offers, and the defaults: plain data, importable in no time.
+
+The command line builds its ``--help`` from these without loading NumPy; the registries that
+implement them (:data:`motionstyle.maps.MAPS`, :data:`motionstyle.spaces.SPACES`, the body
+groups of :mod:`motionstyle.groups`) are checked against them by the tests.
+
+Examples
+--------
+>>> DEFAULT_METHOD in METHODS and DEFAULT_SPACE in SPACES
+True
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+METHODS = ("paper", "mk", "diagonal")
+"""Maps between Gaussians (``method=``)."""
+SPACES = ("euler", "rotvec")
+"""Sample spaces (``space=``); the pelvis tilt space is chosen by ``root="tilt"``."""
+ROOT_MODES = ("keep", "tilt", "full")
+"""What happens to the root chain's rotation (``root=``)."""
+DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
+GROUP_NAMES = (
+    "all", "root", "upper-body", "lower-body", "spine", "head",
+    "left-arm", "right-arm", "left-leg", "right-leg",
+)
+"""Body groups found from any hierarchy (see :mod:`motionstyle.groups`)."""
+AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
+        "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
+"""Up axes by name (``--up``)."""
