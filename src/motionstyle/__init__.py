@@ -36,7 +36,43 @@ _EXPORTS = {
     "transfer": ["PartsTransfer", "StyleTransfer"],
 }
 _MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
-__all__ = sorted(_MODULE_OF) + ["__version__"]
+__all__ = [
+    "BodyGroups",
+    "BvhError",
+    "BvhSource",
+    "ClipSource",
+    "EulerSpace",
+    "Gaussians",
+    "InputError",
+    "ModelError",
+    "Motion",
+    "MotionError",
+    "MotionStyleError",
+    "MotionStyleWarning",
+    "NotFittedError",
+    "OnlineStyleStream",
+    "OutputError",
+    "PartsTransfer",
+    "RotvecSpace",
+    "SettingsError",
+    "Skeleton",
+    "SkeletonError",
+    "StatisticsError",
+    "StreamError",
+    "StyleModel",
+    "StyleStream",
+    "StyleTransfer",
+    "TiltSpace",
+    "demo_clips",
+    "demo_walk",
+    "fit_style_model",
+    "gaussian_w2",
+    "load_style_model",
+    "read_bvh",
+    "save_style_model",
+    "write_bvh",
+    "__version__",
+]
 
 
 def __getattr__(name: str) -> Any:
