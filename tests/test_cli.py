@@ -102,3 +102,24 @@ def test_help_everywhere():
     for argv in ([], ["demo"], ["info"], ["transfer"]):
         proc = subprocess.run([sys.executable, "-m", "motionstyle", *argv, "--help"], capture_output=True, text=True)
         assert proc.returncode == 0 and "usage: motionstyle" in proc.stdout
+
+
+def test_sigterm_stops_a_transfer_with_143_and_no_temporary(tmp_path):
+    import signal
+    import time
+
+    from make_fixtures import chain_skeleton, random_motion
+
+    clip = random_motion(chain_skeleton(30), n_frames=100_000, seed=5)
+    ms.write_bvh(clip, tmp_path / "long.bvh")
+    ms.write_bvh(random_motion(chain_skeleton(30), seed=6), tmp_path / "ref.bvh")
+    proc = subprocess.Popen([sys.executable, "-m", "motionstyle", "transfer", str(tmp_path / "long.bvh"),
+                             "--style", str(tmp_path / "ref.bvh"), "-o", str(tmp_path / "out.bvh")],
+                            stderr=subprocess.PIPE, text=True)
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGTERM)
+    started = time.monotonic()
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 143, err
+    assert time.monotonic() - started < 5 and "Traceback" not in err and "terminated" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["long.bvh", "ref.bvh"]

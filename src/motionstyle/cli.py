@@ -1,16 +1,20 @@
 """Command-line interface: parse arguments, call one library function, map errors to exit codes.
 
 Exit status: 0 success; 2 a user error (bad file, bad argument, existing output) reported as
-one line ``motionstyle: error: ...`` on stderr; 1 a bug (traceback shown); 130 on Ctrl-C.
+one line ``motionstyle: error: ...`` on stderr; 1 a bug (traceback shown); 130 on Ctrl-C; 143 on SIGTERM.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import signal
 import sys
+import threading
 import warnings
+from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -20,7 +24,7 @@ from .options import AXES, DEFAULT_METHOD, DEFAULT_SPACE, GROUP_NAMES, METHODS, 
 if TYPE_CHECKING:  # the commands import what they use when they run: `--help` loads no NumPy
     from .transfer import Reference, StyleTransfer
 
-EXIT_OK, EXIT_BUG, EXIT_USER, EXIT_INTERRUPT = 0, 1, 2, 130
+EXIT_OK, EXIT_BUG, EXIT_USER, EXIT_INTERRUPT, EXIT_TERMINATED = 0, 1, 2, 130, 143
 _ORDER_HELP = "the clips in the order used by every command: INPUT REFERENCE OUTPUT"
 
 _JOINTS_HELP = (
@@ -227,7 +231,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help/--version exit 0, bad arguments exit 2
         return int(exc.code or 0)
-    with warnings.catch_warnings():
+    with warnings.catch_warnings(), _terminate_on_sigterm():
         warnings.simplefilter("always")
         warnings.showwarning = _show_warning
         try:
@@ -240,6 +244,30 @@ def main(argv: list[str] | None = None) -> int:
         except KeyboardInterrupt:
             print("motionstyle: interrupted", file=sys.stderr)
             return EXIT_INTERRUPT
+        except Terminated:
+            print("motionstyle: terminated", file=sys.stderr)
+            return EXIT_TERMINATED
+
+
+class Terminated(BaseException):
+    """SIGTERM arrived: unwinds like Ctrl-C (temporary files are removed on the way), exit 143."""
+
+
+@contextlib.contextmanager
+def _terminate_on_sigterm() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` while a command runs (main thread only)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def terminate(signum: int, frame: object) -> None:
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
