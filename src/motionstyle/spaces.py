@@ -34,16 +34,13 @@ from typing import ClassVar
 import numpy as np
 
 from .errors import SettingsError, SkeletonError, StatisticsError
+from .kernels import order_axes, rotvec_decode, rotvec_encode
 from .motion import ClipSource
 from .rotations import (
     Unwrapper,
     euler_flip_frames,
     euler_to_quat,
-    exp_map_deg,
     gimbal_lock_fraction,
-    log_map_deg,
-    quat_multiply,
-    quat_to_euler_near,
     quaternion_scatter,
     reorder_euler_deg,
     rotation_from_scatter,
@@ -295,14 +292,21 @@ class RotvecSpace(SampleSpace):
         self.anchor_ = rotation_from_scatter(scatter)
         return self
 
+    def __init__(self, orders: tuple[str, ...]) -> None:
+        super().__init__(orders)
+        self._axes = order_axes(self.orders)
+
     def _rotations(self, angles_deg: np.ndarray) -> np.ndarray:
         return euler_to_quat(angles_deg, self.orders)
 
+    def _kernel_up(self) -> np.ndarray | None:
+        return None
+
     def encode(self, angles_deg: np.ndarray) -> np.ndarray:
-        return log_map_deg(self.anchor_, self._rotations(angles_deg))
+        return rotvec_encode(angles_deg, self._axes, self.anchor_, self._kernel_up())
 
     def decode(self, samples: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
-        return quat_to_euler_near(exp_map_deg(self.anchor_, samples), self.orders, near_deg)
+        return rotvec_decode(samples, self._axes, self.anchor_, near_deg, self._kernel_up())
 
     def arrays(self) -> dict[str, np.ndarray]:
         self._check_fitted("anchor_")
@@ -340,17 +344,12 @@ class TiltSpace(RotvecSpace):
         self.up = None if up is None else np.asarray(up, dtype=np.float64)
 
     def _rotations(self, angles_deg: np.ndarray) -> np.ndarray:
-        return swing_twist(euler_to_quat(angles_deg, self.orders), self._up())[1]
+        return swing_twist(euler_to_quat(angles_deg, self.orders), self._kernel_up())[1]
 
-    def _up(self) -> np.ndarray:
+    def _kernel_up(self) -> np.ndarray:
         if self.up is None:
             raise SettingsError("the tilt space needs the up axis")
         return self.up
-
-    def decode(self, samples: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
-        heading, _ = swing_twist(euler_to_quat(near_deg, self.orders), self._up())
-        styled = quat_multiply(heading, exp_map_deg(self.anchor_, samples))
-        return quat_to_euler_near(styled, self.orders, near_deg)
 
     def arrays(self) -> dict[str, np.ndarray]:
         return super().arrays() | ({} if self.up is None else {"up": self.up[None]})

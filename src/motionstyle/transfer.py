@@ -37,11 +37,12 @@ import numpy as np
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
 from .fk import up_axis
 from .groups import BodyGroups
+from .kernels import order_axes, slerp_euler
 from .maps import MAPS, FrameAffine, apply_affine
 from .model import StyleModel
 from .motion import ClipSource, Motion
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, ROOT_MODES
-from .rotations import Unwrapper, euler_to_quat, quat_to_euler_near, slerp_quat
+from .rotations import Unwrapper
 from .skeleton import Skeleton
 from .spaces import JointLayout, SampleSpace, TiltSpace, check_space, make_space, quote
 from .stats import Gaussians
@@ -106,12 +107,9 @@ class FittedMap:
         styled = self.reference_space.decode(mapped, near)
         if self.partial.size:
             partial = self.partial
-            orders = tuple(layout.orders[k] for k in partial)
-            start = euler_to_quat(near[:, partial], orders)
-            end = euler_to_quat(styled[:, partial], orders)
-            blend = slerp_quat(start, end, self.strength[partial])
+            axes = order_axes(tuple(layout.orders[k] for k in partial))
             styled = styled.copy()
-            styled[:, partial] = quat_to_euler_near(blend, orders, near[:, partial])
+            styled[:, partial] = slerp_euler(near[:, partial], styled[:, partial], axes, self.strength[partial])
         return styled
 
 
@@ -229,6 +227,7 @@ class _Estimator:
         for rows in motion.chunks():
             restyle(rows, out[start : start + rows.shape[0]])
             start += rows.shape[0]
+        out.flags.writeable = False  # handed over to the new Motion without another copy
         return motion.with_channels(out)
 
     def transform_chunks(self, chunks: Iterable[np.ndarray], skeleton: Skeleton | None = None) -> Iterator[np.ndarray]:

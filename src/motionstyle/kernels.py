@@ -1,0 +1,234 @@
+"""Compiled per-rotation kernels of the rotation-vector and tilt spaces (Numba).
+
+The NumPy functions of :mod:`motionstyle.rotations` are the reference; these fuse the same
+steps per joint and frame — Euler angles to quaternion, relative to an anchor, log map (and
+back: exp map, Euler angles nearest the input's) — so the default rotation-vector path runs
+at kernel speed instead of through a dozen array temporaries. ``tests/test_kernels.py`` checks
+each against the NumPy reference and SciPy in all six rotation orders.
+
+Conventions as in :mod:`motionstyle.rotations`: intrinsic orders given as axis indices
+``(i, j, k)`` (``"ZXY"`` → ``(2, 0, 1)``), angles in degrees in channel order, quaternions
+scalar last (x, y, z, w), rotation vectors in degrees. Every kernel works on C-contiguous
+arrays of shape (n_frames, n_joints, ...) and any number of frames, one included, with the
+same operations per element: a live frame gives the same bits as a whole clip.
+
+Examples
+--------
+>>> import numpy as np
+>>> from motionstyle.rotations import euler_to_quat, log_map_deg
+>>> angles = np.array([[[30.0, -20.0, 50.0]]])
+>>> anchor = np.array([[0.0, 0.0, 0.0, 1.0]])
+>>> samples = rotvec_encode(angles, order_axes(("ZXY",)), anchor)
+>>> bool(np.allclose(samples, log_map_deg(anchor, euler_to_quat(angles, ("ZXY",)))))
+True
+>>> bool(np.allclose(rotvec_decode(samples, order_axes(("ZXY",)), anchor, angles), angles))
+True
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_DEG = 180.0 / math.pi
+_RAD = math.pi / 180.0
+
+
+def order_axes(orders: tuple[str, ...]) -> np.ndarray:
+    """Axis indices (n_joints, 3) of intrinsic orders such as ``"ZXY"`` → ``(2, 0, 1)``."""
+    return np.array([["XYZ".index(axis) for axis in order] for order in orders], dtype=np.int64)
+
+
+@njit(cache=True, inline="always")
+def _euler_quat(a: float, b: float, c: float, i: int, j: int, k: int, q: np.ndarray) -> None:
+    """q = q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees (closed form of rotations.euler_to_quat)."""
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    ha, hb, hc = a * _RAD / 2.0, b * _RAD / 2.0, c * _RAD / 2.0
+    sa, ca, sb, cb, sc, cc = math.sin(ha), math.cos(ha), math.sin(hb), math.cos(hb), math.sin(hc), math.cos(hc)
+    cbcc, sbsc, cbsc, sbcc = cb * cc, sb * sc, cb * sc, sb * cc
+    q[i] = sa * cbcc + sign * (ca * sbsc)
+    q[j] = ca * sbcc - sign * (sa * cbsc)
+    q[k] = ca * cbsc + sign * (sa * sbcc)
+    q[3] = ca * cbcc - sign * (sa * sbsc)
+
+
+@njit(cache=True, inline="always")
+def _multiply(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a ⊗ b (out must not alias a or b)."""
+    out[0] = a[3] * b[0] + b[3] * a[0] + (a[1] * b[2] - a[2] * b[1])
+    out[1] = a[3] * b[1] + b[3] * a[1] + (a[2] * b[0] - a[0] * b[2])
+    out[2] = a[3] * b[2] + b[3] * a[2] + (a[0] * b[1] - a[1] * b[0])
+    out[3] = a[3] * b[3] - (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+
+
+@njit(cache=True, inline="always")
+def _log(q: np.ndarray, out: np.ndarray) -> None:
+    """Rotation vector (degrees, angle ≤ 180°) of a unit quaternion."""
+    s = -1.0 if q[3] < 0.0 else 1.0
+    x, y, z, w = s * q[0], s * q[1], s * q[2], s * q[3]
+    norm = math.sqrt(x * x + y * y + z * z)
+    if norm > 1e-12:
+        scale = 2.0 * math.atan2(norm, w) / norm
+    else:
+        scale = 2.0 / max(w, 1e-12)
+    out[0], out[1], out[2] = x * scale * _DEG, y * scale * _DEG, z * scale * _DEG
+
+
+@njit(cache=True, inline="always")
+def _exp(v: np.ndarray, out: np.ndarray) -> None:
+    """Unit quaternion of a rotation vector in degrees."""
+    x, y, z = v[0] * _RAD, v[1] * _RAD, v[2] * _RAD
+    angle = math.sqrt(x * x + y * y + z * z)
+    if angle < 1e-8:
+        scale = 0.5 - angle * angle / 48.0
+    else:
+        scale = math.sin(angle / 2.0) / angle
+    out[0], out[1], out[2], out[3] = x * scale, y * scale, z * scale, math.cos(angle / 2.0)
+
+
+@njit(cache=True, inline="always")
+def _quat_euler_near(q: np.ndarray, i: int, j: int, k: int, near: np.ndarray, out: np.ndarray) -> None:
+    """The Euler triple (degrees) of q in intrinsic order (i, j, k), written as the one of
+    (a, b, c) and (a+180°, 180°−b, c+180°), plus whole turns, closest to ``near``."""
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    # the rotation matrix elements needed; R[m, n] = 2 (q_m q_n − e q_l w) off the diagonal
+    # (e = +1 when (m, n, l) is an even permutation), 1 − 2 (q_n² + q_l²) on it
+    w = q[3]
+    r_ii = 1.0 - 2.0 * (q[j] * q[j] + q[k] * q[k])
+    r_kk = 1.0 - 2.0 * (q[i] * q[i] + q[j] * q[j])
+    r_ij = 2.0 * (q[i] * q[j] - sign * q[k] * w)
+    r_ik = 2.0 * (q[i] * q[k] + sign * q[j] * w)
+    r_jk = 2.0 * (q[j] * q[k] - sign * q[i] * w)
+    b = math.atan2(sign * r_ik, math.sqrt(r_ii * r_ii + r_ij * r_ij))
+    if math.cos(b) > 1e-9:
+        a = math.atan2(-sign * r_jk, r_kk)
+        c = math.atan2(-sign * r_ij, r_ii)
+    else:  # gimbal lock: only a ± c is defined; keep the outer angle nearest the input's
+        c = near[2] * _RAD
+        # R = R_i(a) R_j(±90°) R_k(c): solve a from the remaining freedom with c fixed
+        rk = np.empty(4)
+        _euler_quat(0.0, b * _DEG, c * _DEG, i, j, k, rk)
+        conj = np.empty(4)
+        conj[0], conj[1], conj[2], conj[3] = -rk[0], -rk[1], -rk[2], rk[3]
+        qa = np.empty(4)
+        _multiply(q, conj, qa)  # q_i(a) = q ⊗ (q_j(b) q_k(c))⁻¹
+        s = -1.0 if qa[3] < 0.0 else 1.0
+        a = 2.0 * math.atan2(s * qa[i], s * qa[3])
+    a, b, c = a * _DEG, b * _DEG, c * _DEG
+    best = 1e300
+    for candidate in range(2):
+        ca_, cb_, cc_ = (a, b, c) if candidate == 0 else (a + 180.0, 180.0 - b, c + 180.0)
+        ca_ += 360.0 * np.round((near[0] - ca_) / 360.0)
+        cb_ += 360.0 * np.round((near[1] - cb_) / 360.0)
+        cc_ += 360.0 * np.round((near[2] - cc_) / 360.0)
+        distance = (ca_ - near[0]) ** 2 + (cb_ - near[1]) ** 2 + (cc_ - near[2]) ** 2
+        if distance < best:
+            best = distance
+            out[0], out[1], out[2] = ca_, cb_, cc_
+
+
+@njit(cache=True, inline="always")
+def _twist(q: np.ndarray, up: np.ndarray, out: np.ndarray) -> None:
+    """The twist of q about the unit axis ``up`` (swing-twist decomposition, q = twist · swing)."""
+    along = q[0] * up[0] + q[1] * up[1] + q[2] * up[2]
+    x, y, z, w = along * up[0], along * up[1], along * up[2], q[3]
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if norm > 1e-12:
+        out[0], out[1], out[2], out[3] = x / norm, y / norm, z / norm, w / norm
+    else:
+        out[0], out[1], out[2], out[3] = 0.0, 0.0, 0.0, 1.0
+
+
+@njit(cache=True)
+def _encode(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
+            out: np.ndarray) -> None:
+    q, rel, twist, swing, inv = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+    for j in range(angles.shape[1]):
+        inv[0], inv[1], inv[2], inv[3] = -anchor[j, 0], -anchor[j, 1], -anchor[j, 2], anchor[j, 3]
+        for f in range(angles.shape[0]):
+            _euler_quat(angles[f, j, 0], angles[f, j, 1], angles[f, j, 2], axes[j, 0], axes[j, 1], axes[j, 2], q)
+            if tilt:
+                _twist(q, up, twist)
+                twist[0], twist[1], twist[2] = -twist[0], -twist[1], -twist[2]
+                _multiply(twist, q, swing)
+                q[:] = swing
+            _multiply(inv, q, rel)
+            _log(rel, out[f, j])
+
+
+@njit(cache=True)
+def _decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
+            near: np.ndarray, out: np.ndarray) -> None:
+    e, q, heading, styled = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+    for j in range(samples.shape[1]):
+        for f in range(samples.shape[0]):
+            _exp(samples[f, j], e)
+            _multiply(anchor[j], e, q)
+            if tilt:
+                _euler_quat(near[f, j, 0], near[f, j, 1], near[f, j, 2], axes[j, 0], axes[j, 1], axes[j, 2], styled)
+                _twist(styled, up, heading)
+                _multiply(heading, q, styled)
+                q[:] = styled
+            _quat_euler_near(q, axes[j, 0], axes[j, 1], axes[j, 2], near[f, j], out[f, j])
+
+
+@njit(cache=True)
+def _blend(start: np.ndarray, end: np.ndarray, axes: np.ndarray, fraction: np.ndarray, out: np.ndarray) -> None:
+    q0, q1, rel, v, e, q = np.empty(4), np.empty(4), np.empty(4), np.empty(3), np.empty(4), np.empty(4)
+    for j in range(start.shape[1]):
+        i0, i1, i2 = axes[j, 0], axes[j, 1], axes[j, 2]
+        for f in range(start.shape[0]):
+            _euler_quat(start[f, j, 0], start[f, j, 1], start[f, j, 2], i0, i1, i2, q0)
+            _euler_quat(end[f, j, 0], end[f, j, 1], end[f, j, 2], i0, i1, i2, q1)
+            q0[0], q0[1], q0[2] = -q0[0], -q0[1], -q0[2]
+            _multiply(q0, q1, rel)
+            q0[0], q0[1], q0[2] = -q0[0], -q0[1], -q0[2]
+            _log(rel, v)
+            v[0], v[1], v[2] = v[0] * fraction[j], v[1] * fraction[j], v[2] * fraction[j]
+            _exp(v, e)
+            _multiply(q0, e, q)
+            _quat_euler_near(q, i0, i1, i2, start[f, j], out[f, j])
+
+
+def slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, axes: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """Euler angles (degrees) of ``q0 · exp(t · log(q0⁻¹ · q1))`` between the rotations of
+    ``start_deg`` (t = 0) and ``end_deg`` (t = 1), ``fraction`` t per joint, each written as the
+    triple nearest ``start_deg``. Arrays of shape (n_frames, n_joints, 3); fraction (n_joints,)."""
+    start = np.ascontiguousarray(start_deg, dtype=np.float64)
+    out = np.empty_like(start)
+    _blend(start, np.ascontiguousarray(end_deg, dtype=np.float64), axes,
+           np.ascontiguousarray(fraction, dtype=np.float64), out)
+    return out
+
+
+_NO_UP = np.zeros(3)
+
+
+def rotvec_encode(angles_deg: np.ndarray, axes: np.ndarray, anchor: np.ndarray,
+                  up: np.ndarray | None = None) -> np.ndarray:
+    """Rotation vectors (degrees) of each rotation relative to its joint's ``anchor``:
+    ``log(anchor⁻¹ · q)``; with ``up``, of the rotation's swing away from the ``up`` axis (its
+    tilt). angles (n_frames, n_joints, 3) → (n_frames, n_joints, 3)."""
+    angles = np.ascontiguousarray(angles_deg, dtype=np.float64)
+    out = np.empty_like(angles)
+    _encode(angles, axes, np.ascontiguousarray(anchor), _NO_UP if up is None else _unit(up), up is not None, out)
+    return out
+
+
+def rotvec_decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, near_deg: np.ndarray,
+                  up: np.ndarray | None = None) -> np.ndarray:
+    """Euler angles (degrees) of ``anchor · exp(v)`` — with ``up``, of ``heading(near) · anchor ·
+    exp(v)`` — each the equivalent triple nearest ``near_deg`` (see
+    :func:`motionstyle.rotations.quat_to_euler_near`). All of shape (n_frames, n_joints, 3)."""
+    v = np.ascontiguousarray(samples, dtype=np.float64)
+    near = np.ascontiguousarray(near_deg, dtype=np.float64)
+    out = np.empty_like(v)
+    _decode(v, axes, np.ascontiguousarray(anchor), _NO_UP if up is None else _unit(up), up is not None, near, out)
+    return out
+
+
+def _unit(up: np.ndarray) -> np.ndarray:
+    axis = np.asarray(up, dtype=np.float64)
+    return axis / np.linalg.norm(axis)

@@ -1,0 +1,107 @@
+"""The compiled kernels against the NumPy reference (motionstyle.rotations) and SciPy, in all six orders."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from motionstyle.kernels import order_axes, rotvec_decode, rotvec_encode, slerp_euler
+from motionstyle.rotations import (
+    euler_to_quat,
+    exp_map_deg,
+    log_map_deg,
+    mean_rotation,
+    quat_multiply,
+    quat_to_euler_near,
+    slerp_quat,
+    swing_twist,
+)
+
+ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
+
+
+def clip(order: str, n: int = 500, seed: int = 0, middle: float = 80.0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    angles = rng.uniform(-400.0, 400.0, size=(n, 2, 3))
+    angles[..., 1] = rng.uniform(-middle, middle, size=(n, 2))
+    return angles
+
+
+def same_rotation(a: np.ndarray, b: np.ndarray, orders: tuple[str, ...]) -> None:
+    qa, qb = euler_to_quat(a, orders), euler_to_quat(b, orders)
+    np.testing.assert_allclose(np.abs(np.sum(qa * qb, axis=-1)), 1.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_encode_equals_the_numpy_log_map(order):
+    angles, orders = clip(order), (order, order)
+    anchor = mean_rotation(euler_to_quat(angles, orders))
+    expected = log_map_deg(anchor, euler_to_quat(angles, orders))
+    np.testing.assert_allclose(rotvec_encode(angles, order_axes(orders), anchor), expected, atol=1e-9)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_decode_equals_the_numpy_exp_map_and_nearest_triple(order):
+    angles, orders = clip(order, seed=1), (order, order)
+    rng = np.random.default_rng(2)
+    anchor = mean_rotation(euler_to_quat(angles, orders))
+    samples = rng.normal(scale=40.0, size=angles.shape)
+    near = angles + rng.normal(scale=5.0, size=angles.shape)
+    expected = quat_to_euler_near(exp_map_deg(anchor, samples), orders, near)
+    np.testing.assert_allclose(rotvec_decode(samples, order_axes(orders), anchor, near), expected, atol=1e-7)
+    reference = Rotation.from_quat(exp_map_deg(anchor, samples).reshape(-1, 4)).as_matrix()
+    ours = Rotation.from_euler(order, rotvec_decode(samples, order_axes(orders), anchor, near).reshape(-1, 3),
+                               degrees=True).as_matrix()
+    np.testing.assert_allclose(ours, reference, atol=1e-12)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+@pytest.mark.parametrize("middle", [90.0, -90.0])
+def test_decode_at_exact_gimbal_lock_returns_the_rotation_near_the_input(order, middle):
+    angles = clip(order, n=50, seed=3)
+    angles[..., 1] = middle
+    orders = (order, order)
+    identity = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
+    samples = rotvec_encode(angles, order_axes(orders), identity)
+    out = rotvec_decode(samples, order_axes(orders), identity, angles)
+    same_rotation(out, angles, orders)
+    np.testing.assert_allclose(out, angles, atol=1e-6)  # the outer angles stay the input's
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_tilt_kernels_equal_the_swing_twist_reference(order):
+    angles, orders = clip(order, seed=4)[:, :1], (order,)
+    up = np.array([0.0, 1.0, 0.0])
+    quats = euler_to_quat(angles, orders)
+    heading, tilt = swing_twist(quats, up)
+    anchor = mean_rotation(tilt)
+    expected = log_map_deg(anchor, tilt)
+    samples = rotvec_encode(angles, order_axes(orders), anchor, up)
+    np.testing.assert_allclose(samples, expected, atol=1e-9)
+    moved = samples * 0.5
+    decoded = rotvec_decode(moved, order_axes(orders), anchor, angles, up)
+    reference = quat_multiply(heading, exp_map_deg(anchor, moved))
+    np.testing.assert_allclose(decoded, quat_to_euler_near(reference, orders, angles), atol=1e-7)
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_slerp_equals_the_numpy_slerp(order):
+    start, end = clip(order, seed=5), clip(order, seed=6)
+    orders = (order, order)
+    fraction = np.array([0.25, 0.8])
+    expected = quat_to_euler_near(slerp_quat(euler_to_quat(start, orders), euler_to_quat(end, orders), fraction),
+                                  orders, start)
+    np.testing.assert_allclose(slerp_euler(start, end, order_axes(orders), fraction), expected, atol=1e-7)
+    np.testing.assert_allclose(slerp_euler(start, end, order_axes(orders), np.zeros(2)), start, atol=1e-9)
+
+
+def test_one_frame_gives_the_same_bits_as_a_block():
+    angles, orders = clip("ZXY", seed=7), ("ZXY", "ZXY")
+    axes, anchor = order_axes(orders), mean_rotation(euler_to_quat(angles, orders))
+    block = rotvec_encode(angles, axes, anchor)
+    frames = np.concatenate([rotvec_encode(angles[f:f + 1], axes, anchor) for f in range(angles.shape[0])])
+    assert np.array_equal(block, frames)
+    decoded = rotvec_decode(block, axes, anchor, angles)
+    assert np.array_equal(decoded, np.concatenate([rotvec_decode(block[f:f + 1], axes, anchor, angles[f:f + 1])
+                                                   for f in range(angles.shape[0])]))
