@@ -101,8 +101,9 @@ def _quat_euler_near(q: np.ndarray, i: int, j: int, k: int, near: np.ndarray, ou
     r_ij = 2.0 * (q[i] * q[j] - sign * q[k] * w)
     r_ik = 2.0 * (q[i] * q[k] + sign * q[j] * w)
     r_jk = 2.0 * (q[j] * q[k] - sign * q[i] * w)
-    b = math.atan2(sign * r_ik, math.sqrt(r_ii * r_ii + r_ij * r_ij))
-    if math.cos(b) > 1e-9:
+    cos_b = math.sqrt(r_ii * r_ii + r_ij * r_ij)
+    b = math.atan2(sign * r_ik, cos_b)
+    if cos_b > 1e-9:
         a = math.atan2(-sign * r_jk, r_kk)
         c = math.atan2(-sign * r_ij, r_ii)
     else:  # gimbal lock: only a ± c is defined; keep the outer angle nearest the input's
@@ -120,9 +121,9 @@ def _quat_euler_near(q: np.ndarray, i: int, j: int, k: int, near: np.ndarray, ou
     best = 1e300
     for candidate in range(2):
         ca_, cb_, cc_ = (a, b, c) if candidate == 0 else (a + 180.0, 180.0 - b, c + 180.0)
-        ca_ += 360.0 * np.round((near[0] - ca_) / 360.0)
-        cb_ += 360.0 * np.round((near[1] - cb_) / 360.0)
-        cc_ += 360.0 * np.round((near[2] - cc_) / 360.0)
+        ca_ += 360.0 * math.floor((near[0] - ca_) / 360.0 + 0.5)
+        cb_ += 360.0 * math.floor((near[1] - cb_) / 360.0 + 0.5)
+        cc_ += 360.0 * math.floor((near[2] - cc_) / 360.0 + 0.5)
         distance = (ca_ - near[0]) ** 2 + (cb_ - near[1]) ** 2 + (cc_ - near[2]) ** 2
         if distance < best:
             best = distance
@@ -144,10 +145,12 @@ def _twist(q: np.ndarray, up: np.ndarray, out: np.ndarray) -> None:
 @njit(cache=True)
 def _encode(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
             out: np.ndarray) -> None:
-    q, rel, twist, swing, inv = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
-    for j in range(angles.shape[1]):
-        inv[0], inv[1], inv[2], inv[3] = -anchor[j, 0], -anchor[j, 1], -anchor[j, 2], anchor[j, 3]
-        for f in range(angles.shape[0]):
+    q, rel, twist, swing = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+    inverse = anchor.copy()
+    inverse[:, :3] = -inverse[:, :3]
+    for f in range(angles.shape[0]):
+        for j in range(angles.shape[1]):
+            inv = inverse[j]
             _euler_quat(angles[f, j, 0], angles[f, j, 1], angles[f, j, 2], axes[j, 0], axes[j, 1], axes[j, 2], q)
             if tilt:
                 _twist(q, up, twist)
@@ -162,8 +165,8 @@ def _encode(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.nda
 def _decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
             near: np.ndarray, out: np.ndarray) -> None:
     e, q, heading, styled = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
-    for j in range(samples.shape[1]):
-        for f in range(samples.shape[0]):
+    for f in range(samples.shape[0]):
+        for j in range(samples.shape[1]):
             _exp(samples[f, j], e)
             _multiply(anchor[j], e, q)
             if tilt:
@@ -177,9 +180,9 @@ def _decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.nd
 @njit(cache=True)
 def _blend(start: np.ndarray, end: np.ndarray, axes: np.ndarray, fraction: np.ndarray, out: np.ndarray) -> None:
     q0, q1, rel, v, e, q = np.empty(4), np.empty(4), np.empty(4), np.empty(3), np.empty(4), np.empty(4)
-    for j in range(start.shape[1]):
-        i0, i1, i2 = axes[j, 0], axes[j, 1], axes[j, 2]
-        for f in range(start.shape[0]):
+    for f in range(start.shape[0]):
+        for j in range(start.shape[1]):
+            i0, i1, i2 = axes[j, 0], axes[j, 1], axes[j, 2]
             _euler_quat(start[f, j, 0], start[f, j, 1], start[f, j, 2], i0, i1, i2, q0)
             _euler_quat(end[f, j, 0], end[f, j, 1], end[f, j, 2], i0, i1, i2, q1)
             q0[0], q0[1], q0[2] = -q0[0], -q0[1], -q0[2]
