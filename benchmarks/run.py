@@ -230,6 +230,54 @@ def bench_render(tmp: Path) -> None:
             "", "<= 10 s")
 
 
+NUMPY_SCRIPT = r"""
+import sys
+import numpy as np
+def motion(path):
+    lines = open(path).read().split("\n")
+    start = next(i for i, l in enumerate(lines) if l.startswith("Frame Time")) + 1
+    return lines[:start], np.loadtxt(lines[start:])
+head, x = motion(sys.argv[1])
+_, ref = motion(sys.argv[2])
+out = x.copy()
+for c in range(6, x.shape[1], 3):  # the paper's map per joint, Euler angles as read (no unwrapping)
+    a, b = x[:, c:c + 3], ref[:, c:c + 3]
+    la, ua = np.linalg.eigh(np.cov(a.T, bias=True))
+    lb, ub = np.linalg.eigh(np.cov(b.T, bias=True))
+    m = ub @ np.diag(np.sqrt(lb / np.maximum(la, 1e-6))) @ ua.T
+    out[:, c:c + 3] = (a - a.mean(0)) @ m.T + b.mean(0)
+with open(sys.argv[3], "w") as f:
+    f.write("\n".join(head) + "\n")
+    np.savetxt(f, out, fmt="%.6f")
+"""
+
+
+def bench_cli(tmp: Path) -> None:
+    print("motionstyle transfer end to end (31 joints, 20,000 frames) vs a 15-line NumPy script")
+    path, ref_path = tmp / "cli_in.bvh", tmp / "cli_ref.bvh"
+    ms.write_bvh(cmu_motion(20_000, seed=40), path, overwrite=True)
+    ms.write_bvh(cmu_motion(2_000, seed=41, scale=30), ref_path, overwrite=True)
+    script = tmp / "paper_map.py"
+    script.write_text(NUMPY_SCRIPT)
+
+    def run(cmd: list[str]) -> float:
+        start = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        return time.perf_counter() - start
+
+    numpy_time = min(run([sys.executable, str(script), str(path), str(ref_path), str(tmp / "np_out.bvh")])
+                     for _ in range(3))
+    base = [sys.executable, "-W", "ignore", "-m", "motionstyle", "transfer", str(path), "--style", str(ref_path),
+            "--force", "-o", str(tmp / "ms_out.bvh")]
+    for label, extra in (("default (rotvec)", []), ("--space euler", ["--space", "euler"])):
+        ours = min(run(base + extra) for _ in range(3))
+        row(f"transfer {label}", f"{ours:.2f} s", f"NumPy script {numpy_time:.2f} s", f"{ours / numpy_time:.2f}x",
+            "<= 0.5x the script")
+    startup = min(run([sys.executable, "-m", "motionstyle", "--help"]) for _ in range(5))
+    version = min(run([sys.executable, "-m", "motionstyle", "--version"]) for _ in range(5))
+    row("start-up: --help / --version", f"{startup:.3f} / {version:.3f} s", "", "", "<= 0.15 s")
+
+
 def bench_large(tmp: Path) -> None:
     print("large file: one hour at 120 fps (432,000 frames x 96 channels)")
     n = 432_000
@@ -264,6 +312,7 @@ def main() -> None:
     print(f"  {'figure':<38} {'motionstyle':>16} {'baseline (same run)':>26} {'ratio':>8}  target")
     with tempfile.TemporaryDirectory() as tmp:
         bench_kernel()
+        bench_cli(Path(tmp))
         bench_io(Path(tmp))
         bench_stream(Path(tmp))
         bench_batch(Path(tmp))

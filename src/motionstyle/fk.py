@@ -11,7 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from .groups import BodyGroups
 from .motion import Motion
@@ -53,6 +52,8 @@ def forward_kinematics(motion: Motion) -> Pose:
     n_frames, n_joints = motion.n_frames, skel.n_joints
     ends = [j for j in range(n_joints) if skel.end_sites[j] is not None]
     positions = np.zeros((n_frames, n_joints + len(ends), 3))
+    from scipy.spatial.transform import Rotation  # loaded when first needed (~0.2 s)
+
     world: list[Rotation] = []
     for j in range(n_joints):
         order = skel.rotation_order(j)

@@ -23,7 +23,6 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 def unwrap_deg(angles_deg: np.ndarray, start_deg: np.ndarray | None = None) -> np.ndarray:
@@ -140,6 +139,8 @@ def reorder_euler_deg(angles_deg: np.ndarray, from_order: str, to_order: str) ->
     if from_order == to_order:
         return angles_deg
     shape = angles_deg.shape
+    from scipy.spatial.transform import Rotation  # SciPy's spatial package loads in ~0.2 s: only when needed
+
     rot = Rotation.from_euler(from_order, angles_deg.reshape(-1, 3), degrees=True)
     with warnings.catch_warnings():  # at exact gimbal lock SciPy warns; the triple is still right
         warnings.filterwarnings("ignore", "Gimbal lock detected", UserWarning)
@@ -226,6 +227,8 @@ def quat_to_euler_near(quats: np.ndarray, orders: tuple[str, ...], near_deg: np.
     only the sum or difference of the outer angles is defined; the triple returned is then
     SciPy's, which encodes the same rotation but may lie further from ``near_deg``.
     """
+    from scipy.spatial.transform import Rotation
+
     n_frames, n_joints, _ = quats.shape
     out = np.empty((n_frames, n_joints, 3))
     for order, joints in _by_order(orders):

@@ -34,7 +34,6 @@ from typing import ClassVar
 import numpy as np
 
 from .errors import SettingsError, SkeletonError, StatisticsError
-from .kernels import order_axes, rotvec_decode, rotvec_encode
 from .motion import ClipSource
 from .rotations import (
     Unwrapper,
@@ -294,7 +293,10 @@ class RotvecSpace(SampleSpace):
 
     def __init__(self, orders: tuple[str, ...]) -> None:
         super().__init__(orders)
-        self._axes = order_axes(self.orders)
+        from . import kernels  # compiled on first use; Euler-space work never loads Numba
+
+        self._kernels = kernels
+        self._axes = kernels.order_axes(self.orders)
 
     def _rotations(self, angles_deg: np.ndarray) -> np.ndarray:
         return euler_to_quat(angles_deg, self.orders)
@@ -303,10 +305,10 @@ class RotvecSpace(SampleSpace):
         return None
 
     def encode(self, angles_deg: np.ndarray) -> np.ndarray:
-        return rotvec_encode(angles_deg, self._axes, self.anchor_, self._kernel_up())
+        return self._kernels.rotvec_encode(angles_deg, self._axes, self.anchor_, self._kernel_up())
 
     def decode(self, samples: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
-        return rotvec_decode(samples, self._axes, self.anchor_, near_deg, self._kernel_up())
+        return self._kernels.rotvec_decode(samples, self._axes, self.anchor_, near_deg, self._kernel_up())
 
     def arrays(self) -> dict[str, np.ndarray]:
         self._check_fitted("anchor_")

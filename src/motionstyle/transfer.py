@@ -37,7 +37,6 @@ import numpy as np
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
 from .fk import up_axis
 from .groups import BodyGroups
-from .kernels import order_axes, slerp_euler
 from .maps import MAPS, FrameAffine, apply_affine
 from .model import StyleModel
 from .motion import ClipSource, Motion
@@ -106,6 +105,8 @@ class FittedMap:
         """Decode mapped samples to Euler angles near the input's and blend by strength."""
         styled = self.reference_space.decode(mapped, near)
         if self.partial.size:
+            from .kernels import order_axes, slerp_euler  # compiled on first use
+
             partial = self.partial
             axes = order_axes(tuple(layout.orders[k] for k in partial))
             styled = styled.copy()
