@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -296,3 +297,32 @@ def test_root_tilt_from_a_style_model_equals_from_the_clip(tmp_path, neutral_wal
     assert no_tilt.pelvis is None
     with pytest.raises(ms.SkeletonError, match="root chain has no rotation channels"):
         ms.StyleTransfer(root="tilt").fit(still_root, no_tilt)
+
+
+def test_jitter_bound_keeps_a_noisy_still_joint_no_jerkier_than_its_sources():
+    """A joint that barely moves in the input (capture noise) while the reference moves it slowly:
+    the plain map scales the noise up; jitter='bound' keeps its acceleration within the sources'."""
+    from motionstyle.spaces import JointLayout
+
+    skel = chain_skeleton(3, "ZXY")
+    rng = np.random.default_rng(12)
+    n = 600
+    t = np.arange(n) / 30.0
+    still = np.array(random_motion(skel, n_frames=n, seed=12).channels)
+    moving = np.array(still)
+    cols = skel.rotation_index[2]
+    still[:, cols] = rng.normal(scale=0.05, size=(n, 3))  # noise only
+    moving[:, cols] = 25.0 * np.stack([np.sin(0.7 * t), np.cos(0.5 * t), np.sin(0.3 * t)], 1)  # slow, large
+    source, reference = ms.Motion(skel, still, 1 / 30), ms.Motion(skel, moving, 1 / 30)
+
+    def acceleration(motion: ms.Motion) -> float:
+        x = JointLayout.of(skel, ["J2"]).angles(motion.channels)[:, 0]
+        return float(np.abs(np.diff(x, 2, axis=0)).mean())
+
+    sources = max(acceleration(source), acceleration(reference))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        plain = ms.StyleTransfer(joints="J2", space="euler").fit(source, reference).transform(source)
+        bounded = ms.StyleTransfer(joints="J2", space="euler", jitter="bound").fit(source, reference).transform(source)
+    assert acceleration(plain) > 5 * sources
+    assert acceleration(bounded) <= 1.05 * sources

@@ -19,7 +19,17 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from .errors import MotionStyleError, SettingsError
-from .options import AXES, DEFAULT_METHOD, DEFAULT_SPACE, GROUP_NAMES, METHODS, ROOT_MODES, SPACES, __version__
+from .options import (
+    AXES,
+    DEFAULT_METHOD,
+    DEFAULT_SPACE,
+    GROUP_NAMES,
+    JITTER_MODES,
+    METHODS,
+    ROOT_MODES,
+    SPACES,
+    __version__,
+)
 
 if TYPE_CHECKING:  # the commands import what they use when they run: `--help` loads no NumPy
     from .transfer import Reference, StyleTransfer
@@ -199,6 +209,9 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    f"vectors about each joint's mean rotation (rotvec; order- and gimbal-lock-free) "
                    f"(default: {DEFAULT_SPACE})")
     p.add_argument("--up", choices=list(AXES), help="world up axis for --root tilt (default: from the data)")
+    p.add_argument("--jitter", default="off", choices=list(JITTER_MODES),
+                   help="bound: shrink the map where it would make a joint jerkier than both the input and the "
+                   "reference (costs some style); off: the plain map (default: off)")
     p.add_argument("--strength", default="1", metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
     p.add_argument("--root", default="keep", choices=list(ROOT_MODES),
@@ -387,7 +400,8 @@ def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: st
     from .transfer import StyleTransfer
 
     return StyleTransfer(joints=joints or args.joints, method=args.method, space=args.space,
-                         strength=args.strength, root=root or args.root, up=list(AXES[args.up]) if args.up else None)
+                         strength=args.strength, root=root or args.root, up=list(AXES[args.up]) if args.up else None,
+                         jitter=args.jitter)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:

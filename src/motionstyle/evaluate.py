@@ -12,6 +12,9 @@ move in at least one of them):
     Mean geodesic angle between output and input rotations, frame by frame.
 ``jitter_ratio``
     Mean angular acceleration of the output over the input's (1 = as smooth as the input).
+``jitter_vs_sources``
+    The output's mean angular acceleration over the larger of the input's and the reference's:
+    above 1, the joint is jerkier than both clips it comes from (the summary names the worst).
 
 And overall, from forward kinematics: ``foot_sliding`` (mean horizontal speed, file units per
 second, of each foot's lowest point while it is in ground contact, i.e. within 3% of the body
@@ -21,6 +24,7 @@ height of that foot's lowest height), for the output and the input.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -44,17 +48,25 @@ class Evaluation:
     jitter_ratio: np.ndarray
     foot_sliding: float
     foot_sliding_before: float
+    jitter_vs_sources: np.ndarray | None = None
 
-    def summary(self) -> dict[str, float]:
+    def summary(self) -> dict[str, Any]:
         """Overall figures: means over joints, foot sliding of output and input."""
+        sources = self._vs_sources()
+        worst = int(np.argmax(sources))
         return {
             "style_distance": float(self.style_distance.mean()),
             "style_distance_before": float(self.style_distance_before.mean()),
             "content_change": float(self.content_change.mean()),
             "jitter_ratio": float(np.exp(np.log(np.maximum(self.jitter_ratio, 1e-12)).mean())),
+            "worst_jitter_vs_sources": float(sources[worst]),
+            "worst_jitter_joint": self.joints[worst],
             "foot_sliding": self.foot_sliding,
             "foot_sliding_before": self.foot_sliding_before,
         }
+
+    def _vs_sources(self) -> np.ndarray:
+        return self.jitter_ratio if self.jitter_vs_sources is None else self.jitter_vs_sources
 
     def to_dict(self) -> dict:
         """JSON-ready dict: ``summary`` and ``joints`` (one dict per joint)."""
@@ -62,9 +74,9 @@ class Evaluation:
             "summary": self.summary(),
             "joints": [
                 {"joint": n, "style_distance": float(a), "style_distance_before": float(b),
-                 "content_change": float(c), "jitter_ratio": float(d)}
-                for n, a, b, c, d in zip(self.joints, self.style_distance, self.style_distance_before,
-                                         self.content_change, self.jitter_ratio)
+                 "content_change": float(c), "jitter_ratio": float(d), "jitter_vs_sources": float(e)}
+                for n, a, b, c, d, e in zip(self.joints, self.style_distance, self.style_distance_before,
+                                            self.content_change, self.jitter_ratio, self._vs_sources())
             ],
         }
 
@@ -109,10 +121,13 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     style = gaussian_w2(out_stats.mean, out_stats.cov, ref_stats.mean, ref_stats.cov)
     before = gaussian_w2(in_stats.mean, in_stats.cov, ref_stats.mean, ref_stats.cov)
     change = _angle_between(q_in, q_out).mean(axis=0)
-    jitter = _angular_acceleration(q_out) / np.maximum(_angular_acceleration(q_in), 1e-12)
+    acceleration_in = _angular_acceleration(q_in)
+    acceleration_out = _angular_acceleration(q_out)
+    jitter = acceleration_out / np.maximum(acceleration_in, 1e-12)
+    sources = acceleration_out / np.maximum(np.maximum(acceleration_in, _angular_acceleration(q_ref)), 1e-12)
     up = up_axis(input_motion)
     return Evaluation(tuple(names), style, before, change, jitter,
-                      foot_sliding(output, up), foot_sliding(input_motion, up))
+                      foot_sliding(output, up), foot_sliding(input_motion, up), sources)
 
 
 def _quats(motion: Motion, names: list[str]) -> np.ndarray:

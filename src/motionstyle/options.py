@@ -20,6 +20,8 @@ SPACES = ("euler", "rotvec")
 """Sample spaces (``space=``); the pelvis tilt space is chosen by ``root="tilt"``."""
 ROOT_MODES = ("keep", "tilt", "full")
 """What happens to the root chain's rotation (``root=``)."""
+JITTER_MODES = ("off", "bound")
+"""Whether a map may make a joint jerkier than both its sources (``jitter=``)."""
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
 GROUP_NAMES = (
     "all", "root", "upper-body", "lower-body", "spine", "head",

@@ -151,9 +151,25 @@ class SampleSpace:
 
     def gaussians(self, clips: Sequence[AngleBlocks], names: tuple[str, ...]) -> Gaussians:
         """The Gaussians of all the clips' samples, pooled (one pass over each clip)."""
-        per_clip = [pooled([Gaussians.from_samples(self.encode(block), names) for block in clip()])
-                    for clip in clips]
-        return self._pool(per_clip)
+        return self.statistics(clips, names)[0]
+
+    def statistics(self, clips: Sequence[AngleBlocks], names: tuple[str, ...]) -> tuple[Gaussians, Gaussians | None]:
+        """In one pass over each clip: the Gaussians of the samples, and those of their second
+        differences along time (the samples' acceleration: how jerky each joint is), or None
+        for clips of fewer than three frames."""
+        per_clip, accelerations = [], []
+        for clip in clips:
+            parts, previous = [], None
+            for block in clip():
+                samples = self.encode(block)
+                parts.append(Gaussians.from_samples(samples, names))
+                joined = samples if previous is None else np.concatenate([previous, samples])
+                if joined.shape[0] >= 3:
+                    second = joined[2:] - 2.0 * joined[1:-1] + joined[:-2]
+                    accelerations.append(Gaussians.from_samples(second, names))
+                previous = joined[-2:]
+            per_clip.append(pooled(parts))
+        return self._pool(per_clip), pooled(accelerations) if accelerations else None
 
     def _pool(self, per_clip: list[Gaussians]) -> Gaussians:
         return pooled(per_clip)

@@ -37,10 +37,10 @@ import numpy as np
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
 from .fk import up_axis
 from .groups import BodyGroups
-from .maps import MAPS, FrameAffine, apply_affine
+from .maps import MAPS, FrameAffine, apply_affine, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
-from .options import DEFAULT_METHOD, DEFAULT_SPACE, ROOT_MODES
+from .options import DEFAULT_METHOD, DEFAULT_SPACE, JITTER_MODES, ROOT_MODES
 from .rotations import Unwrapper
 from .skeleton import Skeleton
 from .spaces import JointLayout, SampleSpace, TiltSpace, check_space, make_space, quote
@@ -75,6 +75,8 @@ class FittedMap:
     matrix: np.ndarray
     offset: np.ndarray
     strength: np.ndarray
+    source_acceleration: Gaussians | None = None
+    reference_acceleration: Gaussians | None = None
     partial: np.ndarray = field(init=False, repr=False)
     """Joints (rows) with strength below 1, blended towards the input."""
 
@@ -276,6 +278,11 @@ class StyleTransfer(_Estimator):
         World up axis for ``root="tilt"``; found from each clip's first chunk when omitted.
     min_variance : float, default 1e-6
         Floor (deg²) for the input's variances before dividing by their square root.
+    jitter : {"off", "bound"}, default "off"
+        ``bound``: no joint gets jerkier than the jerkier of its two sources — the map is
+        shrunk along the directions where it would scale capture noise up (see
+        :func:`motionstyle.maps.bound_jitter`), at a cost in style (measured in the README);
+        ``off``: the plain map.
 
     Attributes
     ----------
@@ -308,7 +315,7 @@ class StyleTransfer(_Estimator):
     True
     """
 
-    _params = ("joints", "method", "space", "strength", "root", "up", "min_variance")
+    _params = ("joints", "method", "space", "strength", "root", "up", "min_variance", "jitter")
 
     def __init__(
         self,
@@ -320,6 +327,7 @@ class StyleTransfer(_Estimator):
         root: str = "keep",
         up: np.ndarray | list[float] | None = None,
         min_variance: float = 1e-6,
+        jitter: str = "off",
     ) -> None:
         self.joints = joints
         self.method = method
@@ -328,6 +336,7 @@ class StyleTransfer(_Estimator):
         self.root = root
         self.up = up
         self.min_variance = min_variance
+        self.jitter = jitter
 
     def check_params(self) -> None:
         """Check every setting that can be checked without data.
@@ -341,6 +350,8 @@ class StyleTransfer(_Estimator):
         if self.method not in MAPS:
             raise SettingsError(f"unknown method {self.method!r}; choose from {', '.join(MAPS)}")
         check_space(self.space)
+        if self.jitter not in JITTER_MODES:
+            raise SettingsError(f"unknown jitter mode {self.jitter!r}; choose from {', '.join(JITTER_MODES)}")
         if self.root not in ROOT_MODES:
             raise SettingsError(f"unknown root mode {self.root!r}; choose from {', '.join(ROOT_MODES)}")
         if not (isinstance(self.min_variance, (int, float)) and np.isfinite(self.min_variance)
@@ -407,7 +418,8 @@ class StyleTransfer(_Estimator):
         names, orders = layout.names, layout.orders
         clip = layout.angle_blocks(source)
         source_space = make_space(space, orders, up).fit([clip])
-        source_stats = source_space.gaussians([clip], names)
+        source_stats, source_acceleration = source_space.statistics([clip], names)
+        reference_acceleration = None
         if isinstance(reference, StyleModel):
             reference_space, reference_stats = reference.fitted(space, names, orders, up)
         else:
@@ -418,12 +430,25 @@ class StyleTransfer(_Estimator):
                                     f"{ref_up.tolist()}; set up= (--up) to the axis both use")
             ref_clip = ref_layout.angle_blocks(reference, orders)
             reference_space = make_space(space, orders, ref_up).fit([ref_clip])
-            reference_stats = reference_space.gaussians([ref_clip], names)
+            reference_stats, reference_acceleration = reference_space.statistics([ref_clip], names)
         notes += source_space.warnings(names, "input") + reference_space.warnings(names, "reference")
         notes += _degenerate(source_stats, reference_stats, self.min_variance, source_space.dimensions)
-        matrix, offset = MAPS[self.method](source_stats, reference_stats, self.min_variance)
+        matrix, offset = self.fit_affine(source_stats, reference_stats, source_acceleration, reference_acceleration)
         return FittedMap(layout, source_space, reference_space, source_stats, reference_stats, matrix, offset,
-                         strength)
+                         strength, source_acceleration, reference_acceleration)
+
+    def fit_affine(self, source: Gaussians, reference: Gaussians, source_acceleration: Gaussians | None = None,
+                   reference_acceleration: Gaussians | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The affine map (matrix (J, 3, 3), offset (J, 3)) of this transfer's ``method`` between
+        two Gaussians, with ``jitter="bound"`` shrunk where the mapped input would be jerkier than
+        both sources (:func:`motionstyle.maps.bound_jitter`; needs the input's acceleration)."""
+        matrix, offset = MAPS[self.method](source, reference, self.min_variance)
+        if self.jitter == "bound" and source_acceleration is not None:
+            matrix = bound_jitter(matrix, source_acceleration.cov,
+                                  None if reference_acceleration is None else reference_acceleration.cov,
+                                  self.min_variance)
+            offset = reference.mean - np.einsum("jab,jb->ja", matrix, source.mean)
+        return matrix, offset
 
     def _fit_tilt(self, skeleton: Skeleton, source: ClipSource, reference: Reference, notes: list[str]) -> FittedMap:
         pelvis = pelvis_joint(skeleton)
