@@ -29,13 +29,16 @@ DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "band
 
 def run(settings: dict, source: ms.Motion, references: dict) -> dict:
     rows = []
-    for reference in references.values():
+    for style, reference in references.items():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ms.MotionStyleWarning)
             styled = ms.StyleTransfer(**settings).fit(source, reference).transform(source)
-        rows.append(evaluate(source, reference, styled).summary())
-    return {key: float(np.mean([r[key] for r in rows])) for key in rows[0]} | {
-        "worst_style_distance": float(max(r["style_distance"] for r in rows))}
+        rows.append(evaluate(source, reference, styled).summary() | {"style": style})
+    worst = max(rows, key=lambda r: r["worst_jitter_vs_sources"])
+    numbers = [key for key, value in rows[0].items() if isinstance(value, float)]
+    return {key: float(np.mean([r[key] for r in rows])) for key in numbers} | {
+        "worst_style_distance": float(max(r["style_distance"] for r in rows)),
+        "worst_jitter": f"{worst['worst_jitter_vs_sources']:.2f} ({worst['worst_jitter_joint']}, {worst['style']})"}
 
 
 def main() -> None:
@@ -46,15 +49,17 @@ def main() -> None:
     references = {s: ms.read_bvh(args.data / f"dataset-1_walk_{s}_001.bvh") for s in STYLES}
     start = time.perf_counter()
     print(f"input walk_normal_001, {len(STYLES)} reference styles, means over styles")
-    print("| method | space | style dist (deg) | worst style | content change (deg) | foot sliding (cm/s) | jitter |")
-    print("|---|---|---:|---:|---:|---:|---:|")
+    print("| method | space | style dist (deg) | worst style | content change (deg) | foot sliding (cm/s) | jitter "
+          "| worst joint jitter / sources |")
+    print("|---|---|---:|---:|---:|---:|---:|---|")
     results = {}
     for method in ("paper", "mk", "diagonal"):
         for space in ("euler", "rotvec"):
             r = run({"method": method, "space": space}, source, references)
             results[method, space] = r
             print(f"| {method} | {space} | {r['style_distance']:.2f} | {r['worst_style_distance']:.2f} | "
-                  f"{r['content_change']:.2f} | {r['foot_sliding']:.1f} | {r['jitter_ratio']:.2f} |", flush=True)
+                  f"{r['content_change']:.2f} | {r['foot_sliding']:.1f} | {r['jitter_ratio']:.2f} | "
+                  f"{r['worst_jitter']} |", flush=True)
     print(f"input: style distance {r['style_distance_before']:.2f}, foot sliding {r['foot_sliding_before']:.1f}")
     print()
     print("root modes (mk, rotvec); style distance includes the root joints")
@@ -64,6 +69,14 @@ def main() -> None:
         r = run({"method": "mk", "space": "rotvec", "root": root}, source, references)
         print(f"| {root} | {r['style_distance']:.2f} | {r['content_change']:.2f} | {r['foot_sliding']:.1f} | "
               f"{r['jitter_ratio']:.2f} |", flush=True)
+    print()
+    print("jitter (mk, rotvec): worst joint's mean angular acceleration over the jerkier of input and reference")
+    print("| jitter | style dist (deg) | worst style | content change (deg) | worst joint jitter / sources |")
+    print("|---|---:|---:|---:|---|")
+    for jitter in ("off", "bound"):
+        r = run({"jitter": jitter}, source, references)
+        print(f"| {jitter} | {r['style_distance']:.2f} | {r['worst_style_distance']:.2f} | {r['content_change']:.2f} | "
+              f"{r['worst_jitter']} |", flush=True)
     print(f"\n({time.perf_counter() - start:.0f} s)")
 
 
