@@ -228,3 +228,37 @@ def test_bounded_memory_file_source_equals_memory_with_tilt(tmp_path, neutral_wa
     np.testing.assert_allclose(from_file.tilt_.source.cov, in_memory.tilt_.source.cov, rtol=1e-9, atol=1e-12)
     chunks = list(from_file.transform_chunks(source.chunks()))
     np.testing.assert_allclose(np.concatenate(chunks), in_memory.transform(neutral_walk).channels, atol=1e-9)
+
+
+def test_no_clip_of_the_shared_data_is_taken_for_the_other_content():
+    """Content-mismatch thresholds against every real clip: every walk travels faster than a
+    standing clip may, every bye stands slower than a locomotion must (no false alarm on any
+    walk -> walk or bye -> bye pair)."""
+    from conftest import all_bandai_files
+
+    from motionstyle.fk import root_speed, up_axis
+    from motionstyle.transfer import LOCOMOTION, STANDING
+
+    files = all_bandai_files()
+    if not files:
+        pytest.skip("real test data not found (the shared test data: ../shared/data, see its README)")
+    speeds = {}
+    for path in files:
+        clip = ms.read_bvh(path)
+        speeds[path.name] = root_speed(clip.skeleton, clip.chunks(), clip.frame_time, up_axis(clip))
+    walks = [v for k, v in speeds.items() if "_walk" in k]
+    byes = [v for k, v in speeds.items() if "_bye_" in k]
+    assert len(walks) == 60 and len(byes) == 15
+    assert min(walks) > STANDING and max(byes) < LOCOMOTION
+    assert sum(v <= STANDING for v in byes) >= 10 and sum(v >= LOCOMOTION for v in walks) >= 55
+
+
+def test_a_gesture_style_on_a_walk_is_warned_with_the_measured_reason(neutral_walk, tmp_path, capsys):
+    bye = ms.read_bvh(bandai("bye_proud_001"))
+    messages = warning_texts(lambda: ms.StyleTransfer(joints="upper-body").fit(neutral_walk, bye))
+    assert any("different content" in m and "body heights/s" in m for m in messages)
+    assert not any("different content" in m for m in warning_texts(
+        lambda: ms.StyleTransfer().fit(neutral_walk, ms.read_bvh(bandai("walk_proud_001")))))
+    assert main(["transfer", str(bandai("walk_normal_001")), "--style", str(bandai("bye_proud_001")),
+                 "--joints", "upper-body", "-o", str(tmp_path / "out.bvh")]) == 0
+    assert "different content" in capsys.readouterr().err

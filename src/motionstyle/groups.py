@@ -81,7 +81,7 @@ class BodyGroups:
     @classmethod
     def _find(cls, skeleton: Skeleton) -> BodyGroups:
         kids = skeleton.children
-        rest = _rest_positions(skeleton)
+        rest = rest_positions(skeleton)
         root = int(np.flatnonzero(skeleton.parents < 0)[0])
         chain = _single_child_chain(skeleton, root)
         if not kids[chain[-1]]:  # a plain chain has no pelvis: only the ROOT is the root
@@ -152,7 +152,8 @@ def _single_child_chain(skeleton: Skeleton, start: int) -> list[int]:
     return chain
 
 
-def _rest_positions(skeleton: Skeleton) -> np.ndarray:
+def rest_positions(skeleton: Skeleton) -> np.ndarray:
+    """Each joint's position in the rest pose (all rotations zero), shape (n_joints, 3)."""
     pos = np.zeros((skeleton.n_joints, 3))
     for j, p in enumerate(skeleton.parents):
         pos[j] = skeleton.offsets[j] + (pos[p] if p >= 0 else 0.0)

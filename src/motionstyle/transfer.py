@@ -35,7 +35,7 @@ from typing import Any, TypeVar
 import numpy as np
 
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
-from .fk import up_axis
+from .fk import root_speed, up_axis
 from .groups import BodyGroups
 from .maps import MAPS, FrameAffine, apply_affine, bound_jitter
 from .model import StyleModel
@@ -392,7 +392,7 @@ class StyleTransfer(_Estimator):
         available = _reference_joints(reference)
         missing = [n for n in names if n not in available]
         if missing:
-            notes.append(f"left unchanged, not in the reference {quote(missing)}")
+            notes.append(f"joints left unchanged, not in the reference {quote(missing)}")
         names = [n for n in names if n in available]
         if not names:
             raise SkeletonError("the input and the reference have no selected joint in common")
@@ -408,8 +408,10 @@ class StyleTransfer(_Estimator):
         self.source_space_, self.reference_space_ = body.source_space, body.reference_space
         self.source_stats_, self.reference_stats_ = body.source, body.reference
         self.matrix_, self.offset_, self.strength_ = body.matrix, body.offset, body.strength
+        if not isinstance(reference, StyleModel):
+            notes += _content_mismatch(source, reference, self.up)
         for note in notes:
-            warnings.warn(f"joints {note}", MotionStyleWarning, stacklevel=2)
+            warnings.warn(note, MotionStyleWarning, stacklevel=2)
         return self
 
     def _fit_map(self, layout: JointLayout, source: ClipSource, reference: Reference, space: str,
@@ -431,7 +433,8 @@ class StyleTransfer(_Estimator):
             ref_clip = ref_layout.angle_blocks(reference, orders)
             reference_space = make_space(space, orders, ref_up).fit([ref_clip])
             reference_stats, reference_acceleration = reference_space.statistics([ref_clip], names)
-        notes += source_space.warnings(names, "input") + reference_space.warnings(names, "reference")
+        found = source_space.warnings(names, "input") + reference_space.warnings(names, "reference")
+        notes += [f"joints {w}" for w in found]
         notes += _degenerate(source_stats, reference_stats, self.min_variance, source_space.dimensions)
         matrix, offset = self.fit_affine(source_stats, reference_stats, source_acceleration, reference_acceleration)
         return FittedMap(layout, source_space, reference_space, source_stats, reference_stats, matrix, offset,
@@ -478,7 +481,7 @@ class StyleTransfer(_Estimator):
             items = self.joints.split(",") if isinstance(self.joints, str) else self.joints
             explicit = [n.strip() for n in items if n.strip() in skeleton and skeleton.index(n.strip()) in root]
             if explicit:
-                notes.append(f"left unchanged, root joints need root='full' {quote(explicit)}")
+                notes.append(f"joints left unchanged, root joints need root='full' {quote(explicit)}")
             chosen = [j for j in chosen if j not in root]
         names = [skeleton.names[j] for j in chosen if skeleton.has_rotation(j)]
         strength = resolve_strength(self.strength, tuple(names), skeleton)
@@ -676,6 +679,28 @@ def _layout_for(fitted: FittedMap, skeleton: Skeleton) -> JointLayout:
     return layout
 
 
+LOCOMOTION, STANDING = 0.3, 0.05  # root speed, body heights per second (walks: 0.2–1.9; gestures: 0.01–0.19)
+
+
+def _content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> list[str]:
+    """A note when one clip travels (root speed ≥ LOCOMOTION) and the other stands (≤ STANDING):
+    a walking style on a standing gesture, or the reverse, makes no sense joint by joint."""
+    speeds = []
+    for clip in (source, reference):
+        frame_time = getattr(clip, "frame_time", None) or float(clip.header.frame_time_text)
+        speeds.append(root_speed(clip.skeleton, clip.chunks(), frame_time, _clip_up(clip, up)))
+    if None in speeds:
+        return []
+    a, b = speeds
+    assert a is not None and b is not None
+    if max(a, b) >= LOCOMOTION and min(a, b) <= STANDING:
+        moving, still = ("input", "reference") if a > b else ("reference", "input")
+        return [f"the input and the reference show different content: the {moving}'s root travels at "
+                f"{max(a, b):.2f} body heights/s, the {still}'s at {min(a, b):.2f} (a locomotion against a "
+                f"standing clip); its style will not fit, joint by joint"]
+    return []
+
+
 def _degenerate(source: Gaussians, reference: Gaussians, min_variance: float, dimensions: int) -> list[str]:
     """Notes on joints that barely move along one of the ``dimensions`` axes they can move along."""
     lam_in, _ = source.eigen()
@@ -685,9 +710,9 @@ def _degenerate(source: Gaussians, reference: Gaussians, min_variance: float, di
     still_ref = names[lam_ref[:, dimensions - 1] < min_variance]
     notes = []
     if still_in.size:
-        notes.append(f"barely move along some axis in the input (variance < {min_variance:g} deg²);"
+        notes.append(f"joints barely move along some axis in the input (variance < {min_variance:g} deg²);"
                      f" along it they take the reference's mean {quote(still_in)}")
     if still_ref.size:
-        notes.append(f"barely move along some axis in the reference; the output holds the"
+        notes.append(f"joints barely move along some axis in the reference; the output holds the"
                      f" reference's mean there {quote(still_ref)}")
     return notes
