@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import math
+import operator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, replace
 from typing import Protocol
 
 import numpy as np
 
-from .errors import MotionError
+from .errors import MotionError, SkeletonError
+from .rotations import euler_to_quat, quat_to_euler_near, slerp_quat
 from .skeleton import Skeleton
+
+Joint = str | int | np.integer
+"""A joint named as in the file (``"Hips"``) or by its index in file order."""
+Joints = Joint | Sequence[Joint] | np.ndarray | None
+"""One joint, several, or ``None`` for every joint with rotation channels."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -25,10 +33,12 @@ class Motion:
         for positions. Stored read-only as float64 in column-major order, so that each
         channel's frames are contiguous (what the transfer kernel and the writer stream over).
     frame_time : float
-        Seconds per frame.
+        Seconds per frame: the rate, whatever the number of frames.
     frame_time_text : str or None
         The ``Frame Time:`` value exactly as written in the source file, so that writing
-        keeps it literally; ``None`` formats ``frame_time``.
+        keeps it literally; ``None`` formats ``frame_time``. It is kept only while it reads
+        back as ``frame_time``: a Motion made with another frame time (``dataclasses.replace``,
+        a stepped slice, :meth:`resample`) drops it, so the file written plays at the new rate.
     newline : str
         Line ending used when writing (``"\\n"`` or ``"\\r\\n"``, as in the source file).
 
@@ -36,6 +46,8 @@ class Motion:
     --------
     >>> import motionstyle as ms
     >>> walk = ms.demo_walk(seconds=2.0, fps=30)
+    >>> walk
+    Motion(60 frames at 30 fps, 21 joints, 66 channels)
     >>> walk.n_frames, round(walk.fps)
     (60, 30)
     >>> walk.rotations_deg().shape  # frames, joints with rotations, angles in channel order
@@ -44,6 +56,17 @@ class Motion:
     [25, 25, 10]
     >>> walk.channels.flags.writeable
     False
+
+    A Motion is a sequence of frames: slices, resampling and joining give new Motions.
+
+    >>> len(walk), walk[10:20], walk[-1]
+    (60, Motion(10 frames at 30 fps, 21 joints, 66 channels), Motion(1 frame at 30 fps, 21 joints, 66 channels))
+    >>> walk[::2], walk.resample(60)
+    (Motion(30 frames at 15 fps, 21 joints, 66 channels), Motion(119 frames at 60 fps, 21 joints, 66 channels))
+    >>> Motion.concat([walk, walk[:30]])
+    Motion(90 frames at 30 fps, 21 joints, 66 channels)
+    >>> walk.rotations("LeftArm").shape, walk.quaternions(["Hips", "LeftArm"]).shape
+    ((60, 3), (60, 2, 4))
     """
 
     skeleton: Skeleton
@@ -58,8 +81,15 @@ class Motion:
             raise MotionError(
                 f"channels must have shape (n_frames, {self.skeleton.n_channels}), got {arr.shape}"
             )
-        if not (np.isfinite(self.frame_time) and self.frame_time > 0):
+        try:
+            frame_time = float(self.frame_time)
+        except (TypeError, ValueError):
+            raise MotionError(f"frame time must be a number of seconds, got {self.frame_time!r}") from None
+        if not (math.isfinite(frame_time) and frame_time > 0):
             raise MotionError(f"frame time must be positive, got {self.frame_time}")
+        object.__setattr__(self, "frame_time", frame_time)
+        if self.frame_time_text is not None and _literal_value(self.frame_time_text) != frame_time:
+            object.__setattr__(self, "frame_time_text", None)  # the literal would lie about the rate
         if arr.flags.writeable or not arr.flags.f_contiguous:
             arr = np.array(arr, order="F")
             arr.flags.writeable = False
@@ -75,23 +105,194 @@ class Motion:
         """Frames per second."""
         return 1.0 / self.frame_time
 
-    def rotations_deg(self, joints: np.ndarray | list[int] | None = None) -> np.ndarray:
-        """Euler angles of the given joints (default: all with rotations) in their channel order.
+    def __len__(self) -> int:
+        return self.n_frames
+
+    def __repr__(self) -> str:
+        frames = f"{self.n_frames} frame{'' if self.n_frames == 1 else 's'}"
+        return (f"Motion({frames} at {self.fps:.4g} fps, {self.skeleton.n_joints} joints, "
+                f"{self.skeleton.n_channels} channels)")
+
+    def __getitem__(self, key: int | slice) -> Motion:
+        """Frames as a new Motion: ``motion[10:20]``, ``motion[-30:]``, ``motion[::2]``, ``motion[5]``.
+
+        A slice keeps the frame time, times the absolute step (``motion[::2]`` plays at half
+        the rate; a negative step plays the frames backwards); an integer gives a one-frame
+        Motion. Out of range integers raise :class:`IndexError`; slices clip, as for lists.
+        """
+        if isinstance(key, slice):
+            step = 1 if key.step is None else operator.index(key.step)
+            if step == 0:
+                raise ValueError("slice step cannot be zero")
+            return replace(self, channels=self.channels[key], frame_time=self.frame_time * abs(step))
+        try:
+            index = operator.index(key)
+        except TypeError:
+            raise TypeError(f"Motion frames are indexed by integers or slices, not {type(key).__name__} "
+                            "(joints: motion.rotations(name))") from None
+        if not -self.n_frames <= index < self.n_frames:
+            raise IndexError(f"frame {index} out of range for a motion of {self.n_frames} frames")
+        index %= self.n_frames
+        return replace(self, channels=self.channels[index : index + 1])
+
+    @classmethod
+    def concat(cls, motions: Iterable[Motion]) -> Motion:
+        """The frames of ``motions`` one after another, as one Motion.
+
+        Parameters
+        ----------
+        motions : iterable of Motion
+            At least one; all with equal skeletons (see :class:`~motionstyle.skeleton.Skeleton`)
+            and the same frame time. The first one's skeleton, frame time and line ending are kept.
+
+        Raises
+        ------
+        MotionError
+            If there is no motion, or the skeletons or frame times differ.
+        """
+        clips = list(motions)
+        if not clips:
+            raise MotionError("concat needs at least one motion")
+        first = clips[0]
+        for k, clip in enumerate(clips[1:], start=1):
+            if clip.skeleton != first.skeleton:
+                raise MotionError(f"concat: motion {k} has another skeleton than motion 0 "
+                                  "(names, parents, offsets, channels or End Sites differ)")
+            if clip.frame_time != first.frame_time:
+                raise MotionError(f"concat: motion {k} has frame time {clip.frame_time!r} s, motion 0 "
+                                  f"{first.frame_time!r} s (resample one of them first)")
+        return replace(first, channels=np.concatenate([clip.channels for clip in clips]))
+
+    # ------------------------------------------------------------------ joints
+    def _joint_indices(self, joints: Joints) -> tuple[list[int], bool]:
+        """Joint indices for ``joints`` (names and/or indices) and whether one joint was named."""
+        skel = self.skeleton
+        if joints is None:
+            return [j for j in range(skel.n_joints) if skel.has_rotation(j)], False
+        single = isinstance(joints, (str, int, np.integer))
+        items = [joints] if single else list(joints)  # type: ignore[arg-type]
+        out = []
+        for item in items:
+            if isinstance(item, str):
+                out.append(skel.index(item))
+            elif isinstance(item, (int, np.integer)) and not isinstance(item, bool):
+                if not -skel.n_joints <= item < skel.n_joints:
+                    raise SkeletonError(f"no joint {item}: the skeleton has {skel.n_joints} joints")
+                out.append(int(item) % skel.n_joints)
+            else:
+                raise TypeError(f"a joint is a name or an index, not {type(item).__name__}")
+        return out, single
+
+    def _rotation_columns(self, joints: list[int]) -> np.ndarray:
+        index = self.skeleton.rotation_index[np.asarray(joints, dtype=np.intp)].reshape(-1, 3)
+        missing = [self.skeleton.names[j] for j, cols in zip(joints, index) if cols[0] < 0]
+        if missing:
+            raise MotionError(f"joint {missing[0]!r} has no rotation channels")
+        return index
+
+    def rotations_deg(self, joints: Joints = None) -> np.ndarray:
+        """Euler angles of the given joints (names or indices; default: all with rotations) in
+        their channel order.
 
         Returns
         -------
         ndarray of shape (n_frames, n_joints, 3)
-            Degrees, as stored (not unwrapped), a new array.
+            Degrees, as stored (not unwrapped), a new array; one joint also gives a joint axis.
         """
-        if joints is None:
-            joints = [j for j in range(self.skeleton.n_joints) if self.skeleton.has_rotation(j)]
-        index = self.skeleton.rotation_index[np.asarray(joints, dtype=np.intp)]
-        if np.any(index < 0):
-            raise MotionError("a requested joint has no rotation channels")
-        return self.channels[:, index]
+        indices, _ = self._joint_indices(joints)
+        return self.channels[:, self._rotation_columns(indices)]
+
+    def rotations(self, joints: Joints = None) -> np.ndarray:
+        """Euler angles in degrees as stored, in each joint's channel order.
+
+        Parameters
+        ----------
+        joints : str, int, or sequence of them, optional
+            Joint names (``"Hips"``) and/or indices in file order; default: every joint with
+            rotation channels.
+
+        Returns
+        -------
+        ndarray of shape (n_frames, n_joints, 3), or (n_frames, 3) for one joint named alone
+            A new array. The angles are in the joint's channel order: ``"ZXY"`` gives [z, x, y].
+
+        Raises
+        ------
+        SkeletonError
+            For an unknown name or an index out of range.
+        MotionError
+            For a joint without rotation channels.
+        """
+        indices, single = self._joint_indices(joints)
+        angles = self.channels[:, self._rotation_columns(indices)]
+        return angles[:, 0] if single else angles
+
+    def quaternions(self, joints: Joints = None) -> np.ndarray:
+        """Local rotations as unit quaternions, scalar last (x, y, z, w), as SciPy's ``from_quat``.
+
+        Each joint's Euler channels are read as the intrinsic sequence of its channel order
+        (see :mod:`motionstyle.skeleton`). ``joints`` as for :meth:`rotations`.
+
+        Returns
+        -------
+        ndarray of shape (n_frames, n_joints, 4), or (n_frames, 4) for one joint named alone
+        """
+        indices, single = self._joint_indices(joints)
+        angles = self.channels[:, self._rotation_columns(indices)]
+        quats = euler_to_quat(angles, tuple(self.skeleton.rotation_order(j) for j in indices))
+        return quats[:, 0] if single else quats
+
+    # ------------------------------------------------------------------ timing
+    def resample(self, fps: float) -> Motion:
+        """The clip at another frame rate: frame time exactly ``1 / fps``, same duration at most.
+
+        New frame ``i`` lies at ``i / fps`` seconds: the first frame is kept, and frames stop at
+        the last original frame (no extrapolation). Rotations are interpolated by slerp (the
+        shorter arc between the neighbouring frames' quaternions) and written as the Euler
+        triple nearest the original angles (no 360° jumps, no 180° flips); position channels
+        linearly. New frames that fall on an original frame copy it bit for bit, so
+        ``motion.resample(motion.fps)`` is ``motion``'s channels again.
+
+        Raises
+        ------
+        MotionError
+            If ``fps`` is not a positive finite number.
+        """
+        try:
+            rate = float(fps)
+        except (TypeError, ValueError):
+            raise MotionError(f"fps must be a number, got {fps!r}") from None
+        if not (math.isfinite(rate) and rate > 0):
+            raise MotionError(f"fps must be positive, got {fps!r}")
+        frame_time, n = 1.0 / rate, self.n_frames
+        if n == 0:
+            return replace(self, frame_time=frame_time)
+        last = (n - 1) * self.frame_time * rate  # the last original frame, in new frames
+        n_new = int(math.floor(last + 1e-9 * max(1.0, last))) + 1
+        pos = np.arange(n_new) / (self.frame_time * rate)  # in original frames
+        nearest = np.rint(pos)
+        on_frame = np.abs(pos - nearest) <= 1e-9 * np.maximum(1.0, pos)
+        pos = np.minimum(np.where(on_frame, nearest, pos), n - 1)
+        i0 = np.minimum(np.floor(pos).astype(np.intp), max(n - 2, 0))
+        i1 = np.minimum(i0 + 1, n - 1)
+        frac = (pos - i0)[:, None]
+        c0, c1 = self.channels[i0], self.channels[i1]
+        out = c0 + frac * (c1 - c0)
+        rotating = [j for j in range(self.skeleton.n_joints) if self.skeleton.has_rotation(j)]
+        if rotating:
+            cols = self._rotation_columns(rotating)
+            orders = tuple(self.skeleton.rotation_order(j) for j in rotating)
+            out[:, cols] = _slerp_euler(c0[:, cols], c1[:, cols], frac, orders)
+        out[on_frame] = self.channels[nearest[on_frame].astype(np.intp)]
+        return replace(self, channels=out, frame_time=frame_time)
 
     def with_channels(self, channels: np.ndarray) -> Motion:
-        """A new Motion with the same skeleton and timing and new channel values."""
+        """A new Motion with the same skeleton, timing and line ending and new channel values.
+
+        ``channels`` may have any number of frames: the frame time is the rate, not the
+        duration, so it stays right for a clip of another length (the BVH writer takes
+        ``Frames:`` from the rows). For another rate use :meth:`resample`.
+        """
         return replace(self, channels=channels)
 
     def chunks(self, n_frames: int = 4096) -> Iterator[np.ndarray]:
@@ -116,3 +317,23 @@ class ClipSource(Protocol):
     def chunks(self) -> Iterator[np.ndarray]:
         """Blocks of shape (n_frames, n_channels), in order, from the first frame."""
         ...
+
+
+def _literal_value(text: object) -> float:
+    """The number a ``Frame Time:`` literal reads as (NaN if it reads as none)."""
+    if not isinstance(text, str):
+        return math.nan
+    try:
+        return float(text)
+    except ValueError:
+        return math.nan
+
+
+def _slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, fraction: np.ndarray,
+                 orders: tuple[str, ...]) -> np.ndarray:
+    """Slerp from ``start_deg`` to ``end_deg`` (both (n_frames, n_joints, 3) Euler degrees) by
+    ``fraction`` (n_frames, 1), as the equivalent Euler triple nearest the linear path."""
+    step = np.remainder(end_deg - start_deg + 180.0, 360.0) - 180.0
+    near = start_deg + fraction[:, :, None] * step
+    blend = slerp_quat(euler_to_quat(start_deg, orders), euler_to_quat(end_deg, orders), fraction)
+    return quat_to_euler_near(blend, orders, near)

@@ -58,6 +58,15 @@ class Skeleton:
     Traceback (most recent call last):
         ...
     motionstyle.errors.SkeletonError: no joint named 'Tail'
+
+    Skeletons compare by value (names, parents, offsets, channels, End Sites; not the
+    hierarchy text), so a clip read from a file matches the skeleton it was written from:
+
+    >>> import dataclasses
+    >>> dataclasses.replace(skeleton, hierarchy_text="HIERARCHY ...") == skeleton
+    True
+    >>> skeleton
+    Skeleton(21 joints, 66 channels, root 'Hips')
     """
 
     names: tuple[str, ...]
@@ -88,6 +97,41 @@ class Skeleton:
             arr.flags.writeable = False
         object.__setattr__(self, "parents", parents)
         object.__setattr__(self, "offsets", offsets)
+
+    # ------------------------------------------------------------------ value semantics
+    def __eq__(self, other: object) -> bool:
+        """Equal if names, parents, offsets, channels (names and spelling) and End Sites are.
+
+        The hierarchy text is not compared: it is only how the same hierarchy was written.
+        """
+        if not isinstance(other, Skeleton):
+            return NotImplemented
+        if self is other:
+            return True
+        return (
+            self.names == other.names
+            and self.channels == other.channels
+            and np.array_equal(self.parents, other.parents)
+            and np.array_equal(self.offsets, other.offsets)
+            and all(
+                (a is None and b is None) or (a is not None and b is not None and np.array_equal(a, b))
+                for a, b in zip(self.end_sites, other.end_sites)
+            )
+        )
+
+    def __hash__(self) -> int:
+        # from the names only: equal skeletons have equal names (caches keyed by skeleton,
+        # such as the body groups', then share one entry, which depends only on compared fields)
+        return self._hash
+
+    @cached_property
+    def _hash(self) -> int:
+        return hash(self.names)
+
+    def __repr__(self) -> str:
+        roots = [repr(self.names[j]) for j in np.flatnonzero(self.parents < 0)]
+        return (f"Skeleton({self.n_joints} joints, {self.n_channels} channels, "
+                f"root{'s' if len(roots) > 1 else ''} {', '.join(roots)})")
 
     # ------------------------------------------------------------------ sizes and lookups
     @property

@@ -687,7 +687,9 @@ def _content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> lis
     a walking style on a standing gesture, or the reverse, makes no sense joint by joint."""
     speeds = []
     for clip in (source, reference):
-        frame_time = getattr(clip, "frame_time", None) or float(clip.header.frame_time_text)
+        frame_time = _frame_time(clip)
+        if frame_time is None:
+            return []
         speeds.append(root_speed(clip.skeleton, clip.chunks(), frame_time, _clip_up(clip, up)))
     if None in speeds:
         return []
@@ -699,6 +701,15 @@ def _content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> lis
                 f"{max(a, b):.2f} body heights/s, the {still}'s at {min(a, b):.2f} (a locomotion against a "
                 f"standing clip); its style will not fit, joint by joint"]
     return []
+
+
+def _frame_time(clip: ClipSource) -> float | None:
+    """Seconds per frame of a Motion or a BVH file source (None for other sources)."""
+    if isinstance(clip, Motion):
+        return clip.frame_time
+    header = getattr(clip, "header", None)
+    text = getattr(header, "frame_time_text", None)
+    return None if text is None else float(text)
 
 
 def _degenerate(source: Gaussians, reference: Gaussians, min_variance: float, dimensions: int) -> list[str]:
