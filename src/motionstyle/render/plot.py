@@ -64,7 +64,7 @@ def plot_joint_stats(
                 ax.plot(ex, ey, style, color=colour, lw=1.6)
         ax.set_xlabel(axes_names[a])
         ax.set_ylabel(axes_names[b])
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.margins(0.08)  # axes follow the data: a joint that moves little along one axis is not squashed
         ax.grid(alpha=0.3)
         if k == 0:
             ax.legend(loc="best", fontsize=9)
@@ -84,6 +84,12 @@ def plot_joint_stats(
     bars.bar(index + 0.2, scores.style_distance, 0.4, color=CLIPS[2][1], label="output (after)")
     bars.set_xticks(index, scores.joints, rotation=60, ha="right", fontsize=8)
     bars.set_ylabel("distance to reference (W2, deg)")
+    for k in np.argsort(scores.style_distance)[::-1][:3]:  # the worst joints after the transfer, labelled
+        value = scores.style_distance[k]
+        if value < 0.05:
+            break
+        bars.annotate(f"{scores.joints[k]}\n{value:.1f}°", (index[k] + 0.2, value), xytext=(0, 4),
+                      textcoords="offset points", ha="center", va="bottom", fontsize=8, color=CLIPS[2][1])
     bars.legend()
     bars.grid(axis="y", alpha=0.3)
     fig.suptitle(f"{joint}: {title} of input, reference and output, 1σ (solid) and 2σ (dashed)")
