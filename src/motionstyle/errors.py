@@ -20,6 +20,25 @@ from __future__ import annotations
 from os import PathLike
 
 
+def printable(text: str, limit: int | None = None) -> str:
+    """``text`` safe to print on one line: cut to ``limit`` characters (``...`` marks the cut),
+    then every non-printable character (control characters such as ESC or BEL, line breaks,
+    tabs) written as its escape.
+
+    Examples
+    --------
+    >>> print(printable("Hips\x1b[31m\a"))
+    Hips\\x1b[31m\\x07
+    >>> printable("x" * 100, 10)
+    'xxxxxxxxxx...'
+    """
+    if limit is not None and len(text) > limit:
+        text = text[:limit] + "..."
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+
+
 class MotionStyleError(Exception):
     """A problem the user can fix (bad file, unknown joint, ...); the CLI exits 2."""
 
@@ -27,7 +46,8 @@ class MotionStyleError(Exception):
 class BvhError(MotionStyleError, ValueError):
     """A BVH file that cannot be read or written.
 
-    The message reads like a compiler's: ``walk.bvh:57:12: CHANNELS needs 3 or 6 names, got 4``.
+    The message reads like a compiler's: ``walk.bvh:57:12: CHANNELS needs 3 or 6 names, got 4``;
+    control characters in it (from the file or its name) are escaped (:func:`printable`).
 
     Attributes
     ----------
@@ -47,6 +67,8 @@ class BvhError(MotionStyleError, ValueError):
     'walk.bvh:57:12: CHANNELS needs 3 or 6 names, got 4'
     >>> str(ms.BvhError("unexpected end of file"))
     '<bvh>: unexpected end of file'
+    >>> print(ms.BvhError("unexpected 'a\x1bb'", "walk.bvh", 3))
+    walk.bvh:3: unexpected 'a\\x1bb'
     """
 
     def __init__(
@@ -68,7 +90,7 @@ class BvhError(MotionStyleError, ValueError):
             where.append(str(self.line))
             if self.column is not None:
                 where.append(str(self.column))
-        return f"{':'.join(where)}: {self.reason}"
+        return printable(f"{':'.join(where)}: {self.reason}")
 
 
 class SettingsError(MotionStyleError, ValueError):

@@ -21,25 +21,37 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
 Each space's arrays are what its :meth:`~motionstyle.spaces.SampleSpace.arrays` gives, prefixed
 with the space's name, beside its Gaussians' ``mean`` and ``cov``.
 
-Loading checks the format name and version, every array's presence, shape and finiteness,
-that covariances are symmetric positive semi-definite and anchors unit quaternions, and that
-joint names are unique; anything else is a :class:`ModelError`.
+Loading checks the archive's directory before reading any member (only these member names,
+each no larger than its shape for the metadata's joint count, 16× the file at most in all),
+each array's ``.npy`` header before its data (float64, the expected shape), the format name
+and version, every array's presence and finiteness, magnitudes no fit can give, that
+covariances are symmetric positive semi-definite and anchors unit quaternions, and that
+joint names are unique; anything else is a :class:`ModelError`. Fitting and saving apply
+the same checks, so a model that is written can be read.
 """
 
 from __future__ import annotations
 
+import io
 import json
+import math
 import os
+import re
+import stat
+import struct
 import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import BinaryIO
 
 import numpy as np
 
-from .errors import InputError, ModelError, SettingsError, SkeletonError
+from .errors import InputError, ModelError, SettingsError, SkeletonError, printable
 from .fk import up_axis
 from .groups import BodyGroups
 from .io import atomic_write
+from .io.bvh import MAX_ROTATION, read_bvh_from
 from .motion import Motion
 from .spaces import SPACES, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space
 from .stats import Gaussians
@@ -137,7 +149,10 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     Raises
     ------
     ModelError
-        Without clips, or if the clips have no joint with rotations in common.
+        Without clips, if the clips have no joint with rotations in common, if a rotation is
+        not finite or beyond ±:data:`~motionstyle.io.bvh.MAX_ROTATION` degrees (the joint,
+        clip and frames are named), or if the statistics are not what :func:`load_style_model`
+        accepts: a model is never fitted that could not be used.
 
     Examples
     --------
@@ -165,6 +180,8 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
                   and all(n in c.skeleton and c.skeleton.has_rotation(c.skeleton.index(n)) for c in clips))
     if not names:
         raise ModelError("the clips have no joint with rotations in common")
+    for k, clip in enumerate(clips):
+        _check_rotations(clip, names, str(sources[k]) if k < len(sources) else f"clip {k + 1}")
     orders = JointLayout.of(first, names).orders
     spaces = {name: _fit_pooled(make_space(name, orders), clips, names) for name in SPACES}
     pelvis = {BodyGroups.from_skeleton(c.skeleton).pelvis for c in clips}
@@ -174,7 +191,22 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         joint = (found,)
         tilt_order = JointLayout.of(first, joint).orders
         spaces[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, np.array(ups.pop())), clips, joint)
-    return StyleModel(names, orders, spaces, tuple(str(s) for s in sources))
+    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources))
+    _check_arrays(_arrays(model), _meta(model), "the fitted style model")
+    return model
+
+
+def _check_rotations(clip: Motion, names: tuple[str, ...], source: str) -> None:
+    """Refuse rotations no statistics can be made of: NaN, infinite, beyond ±MAX_ROTATION."""
+    skeleton = clip.skeleton
+    for name in names:
+        values = clip.channels[:, skeleton.rotation_index[skeleton.index(name)]]
+        bad = ~(np.abs(values) <= MAX_ROTATION).all(axis=1)
+        if bad.any():
+            frames = np.flatnonzero(bad) + 1
+            raise ModelError(f"{printable(source, 200)}: joint '{printable(name, 60)}' has rotations that are not "
+                             f"finite or beyond ±{MAX_ROTATION:,.0f} degrees in frames {frames[0]}-{frames[-1]} "
+                             f"({frames.size} frames); no style model can be fitted on them")
 
 
 def _fit_pooled(space: SampleSpace, clips: list[Motion], names: tuple[str, ...]) -> tuple[SampleSpace, Gaussians]:
@@ -183,23 +215,60 @@ def _fit_pooled(space: SampleSpace, clips: list[Motion], names: tuple[str, ...])
     return space, space.gaussians(blocks, names)
 
 
-def save_style_model(model: StyleModel, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
-    """Write ``model`` as a versioned ``.npz`` (atomic; no pickle)."""
+def _meta(model: StyleModel) -> dict:
     tilt = model.spaces.get(TiltSpace.name)
-    meta = {"format": FORMAT, "version": VERSION, "joints": list(model.joints), "orders": list(model.orders),
+    return {"format": FORMAT, "version": VERSION, "joints": list(model.joints), "orders": list(model.orders),
             "n_frames": model.n_frames, "sources": list(model.sources),
             "tilt_joint": None if tilt is None else tilt[1].names[0],
             "tilt_order": None if tilt is None else tilt[0].orders[0]}
-    arrays = {"metadata": np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)}
+
+
+def _arrays(model: StyleModel) -> dict[str, np.ndarray]:
+    arrays: dict[str, np.ndarray] = {}
     for name, (space, gaussians) in model.spaces.items():
         arrays |= {f"{name}_mean": gaussians.mean, f"{name}_cov": gaussians.cov}
-        arrays |= {f"{name}_{key}": value for key, value in space.arrays().items()}
+        arrays |= {f"{name}_{key}": np.asarray(value) for key, value in space.arrays().items()}
+    return arrays
+
+
+def save_style_model(model: StyleModel, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+    """Write ``model`` as a versioned ``.npz`` (atomic; no pickle).
+
+    Raises
+    ------
+    ModelError
+        If the model holds what :func:`load_style_model` would refuse (nothing is written).
+    OutputError
+        If ``path`` exists and ``overwrite`` is false, or cannot be written.
+    """
+    meta, arrays = _meta(model), _arrays(model)
+    _check_arrays(arrays, meta, "the style model")
+    arrays["metadata"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
     with atomic_write(path, overwrite=overwrite) as handle:
         np.savez(handle, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
 
 
+# ---------------------------------------------------------------------------- loading
+MAX_MODEL_BYTES = 256 << 20
+"""Largest style model read from a pipe (a regular file is bounded by its archive checks)."""
+_MAX_METADATA = 16 << 20
+_NPY_HEADER = 4096  # an .npy member's header, at most (np.savez writes 128 bytes)
+_MAX_N_FRAMES = 1 << 53
+_ARRAYS = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "euler_flips", "rotvec_mean", "rotvec_cov",
+           "rotvec_anchor", "tilt_mean", "tilt_cov", "tilt_anchor", "tilt_up"}
+_MEMBERS = {f"{key}.npy" for key in _ARRAYS | {"metadata"}}
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+# what any fit gives, with a wide margin (the Euler statistics of unwrapped angles can exceed a turn)
+_MAX_MEAN, _MAX_COV = 1e9, 1e18
+
+
 def load_style_model(path: str | os.PathLike[str]) -> StyleModel:
     """Read and validate a style model written by :func:`save_style_model`.
+
+    The archive's directory is checked before any member is read (member names and count,
+    and each member's declared size against the metadata's joint count), each array's header
+    (dtype float64, shape) before its data: a forged or compressed-bomb archive costs no
+    more memory than the model it claims to be.
 
     Raises
     ------
@@ -207,44 +276,46 @@ def load_style_model(path: str | os.PathLike[str]) -> StyleModel:
         For anything but a complete, consistent model of a known version.
     """
     try:
-        with open(path, "rb") as handle:
-            if not zipfile.is_zipfile(handle):
-                raise ModelError(f"{path}: not a motionstyle style model (not an .npz archive)")
+        handle = open(path, "rb")
+    except OSError as exc:
+        raise ModelError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    with handle:
+        return _load_model(handle, path, b"")
+
+
+def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> StyleModel:
+    """The model in ``handle`` (``head``: bytes already read from its start)."""
+    try:
+        regular = stat.S_ISREG(os.fstat(handle.fileno()).st_mode)
+        if regular:
             handle.seek(0)
-            with np.load(handle, allow_pickle=False) as archive:
-                arrays = {key: archive[key] for key in archive.files}
+            archive: BinaryIO = handle
+        else:  # a pipe: read it once, bounded
+            parts, total = [head], len(head)
+            while more := handle.read(1 << 20):
+                parts.append(more)
+                total += len(more)
+                if total > MAX_MODEL_BYTES:
+                    raise ModelError(f"{path}: more than {MAX_MODEL_BYTES >> 20} MiB, not a style model")
+            archive = io.BytesIO(b"".join(parts))
+        size = archive.seek(0, io.SEEK_END)
+        archive.seek(0)
+        if not zipfile.is_zipfile(archive):
+            raise ModelError(f"{path}: not a motionstyle style model (not an .npz archive)")
+        _check_zip_end(archive, size, path)
+        archive.seek(0)
+        with zipfile.ZipFile(archive) as zf:
+            arrays, meta = _read_members(zf, size, path)
     except ModelError:
         raise
     except OSError as exc:
         raise ModelError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    except (ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise ModelError(f"{path}: damaged style model ({exc.__class__.__name__}: {exc})") from None
-    meta = _metadata(arrays, path)
-    names, orders, n_frames = meta["joints"], meta["orders"], meta["n_frames"]
-    n = len(names)
-    shapes = {"euler_mean": (n, 3), "euler_cov": (n, 3, 3), "euler_first": (n, 3), "euler_gimbal": (n,),
-              "rotvec_mean": (n, 3), "rotvec_cov": (n, 3, 3), "rotvec_anchor": (n, 4)}
-    optional = {"euler_flips": (n,), "tilt_up": (1, 3)}
-    if meta.get("tilt_joint") is not None:
-        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4)}
-    for key, shape in shapes.items() | {k: v for k, v in optional.items() if k in arrays}.items():
-        value = arrays.get(key)
-        if value is None:
-            raise ModelError(f"{path}: missing array {key!r}")
-        kinds = "fi" if key == "euler_flips" else "f"
-        if value.shape != shape or value.dtype.kind not in kinds:
-            raise ModelError(f"{path}: array {key!r} has shape {value.shape} {value.dtype}, expected {shape} float")
-        if not np.isfinite(value).all():
-            raise ModelError(f"{path}: array {key!r} has NaN or infinite values")
-    for key in [k for k in ("euler_cov", "rotvec_cov", "tilt_cov") if k in shapes]:
-        cov = arrays[key]
-        scale = max(1.0, float(np.abs(cov).max()))
-        if np.abs(cov - cov.transpose(0, 2, 1)).max() > 1e-9 * scale or np.linalg.eigvalsh(cov).min() < -1e-9 * scale:
-            raise ModelError(f"{path}: {key!r} is not a covariance (symmetric, positive semi-definite)")
-    for key in [k for k in ("rotvec_anchor", "tilt_anchor") if k in shapes]:
-        if np.abs(np.linalg.norm(arrays[key], axis=1) - 1).max() > 1e-6:
-            raise ModelError(f"{path}: {key!r} holds non-unit quaternions")
-    names, orders = tuple(names), tuple(orders)
+    except (ValueError, TypeError, zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, zlib.error,
+            NotImplementedError, RuntimeError, struct.error, KeyError) as exc:
+        reason = printable(str(exc), 200)
+        raise ModelError(f"{path}: damaged style model ({exc.__class__.__name__}: {reason})") from None
+    _check_arrays(arrays, meta, str(path))
+    names, orders, n_frames = tuple(meta["joints"]), tuple(meta["orders"]), meta["n_frames"]
 
     def entry(name: str, cls: type[SampleSpace], joints: tuple[str, ...], joint_orders: tuple[str, ...]):
         own = {k[len(name) + 1:]: v for k, v in arrays.items() if k.startswith(f"{name}_")}
@@ -257,42 +328,179 @@ def load_style_model(path: str | os.PathLike[str]) -> StyleModel:
     return StyleModel(names, orders, spaces, tuple(meta["sources"]))
 
 
-def _metadata(arrays: dict, path) -> dict:
-    raw = arrays.get("metadata")
-    if raw is None or raw.dtype != np.uint8 or raw.ndim != 1:
+def _check_zip_end(archive: BinaryIO, size: int, path) -> None:
+    """Refuse a central directory with more entries or bytes than a style model has, before
+    :mod:`zipfile` reads it (a zip64 directory, for more than 65,535 entries or 4 GiB, too)."""
+    tail = min(size, 22 + 0xFFFF)
+    archive.seek(size - tail)
+    data = archive.read(tail)
+    end = data.rfind(b"PK\x05\x06")
+    if end < 0 or len(data) - end < 22:
+        raise ModelError(f"{path}: damaged style model (no zip directory)")
+    entries, directory = struct.unpack("<HI", data[end + 10 : end + 16])
+    if entries > 64 or directory > 64 << 10:  # a model has 13 members at most, of short names
+        raise ModelError(f"{path}: not a motionstyle style model (an archive of {entries} entries, "
+                         f"{directory} bytes of directory)")
+
+
+def _read_members(zf: zipfile.ZipFile, size: int, path) -> tuple[dict[str, np.ndarray], dict]:
+    infos = zf.infolist()
+    names = [info.filename for info in infos]
+    unknown = sorted(set(names) - _MEMBERS)
+    if unknown:
+        raise ModelError(f"{path}: not a motionstyle style model (unknown member '{printable(unknown[0], 60)}')")
+    if len(set(names)) != len(names):
+        raise ModelError(f"{path}: damaged style model (a member appears twice)")
+    by_key = {info.filename[:-4]: info for info in infos}
+    if "metadata" not in by_key:
         raise ModelError(f"{path}: missing metadata")
+    if by_key["metadata"].file_size > _MAX_METADATA + _NPY_HEADER:
+        raise ModelError(f"{path}: metadata of {by_key['metadata'].file_size} bytes, more than a style model has")
+    raw = _read_npy(zf, by_key["metadata"], "metadata", None, "u", 1, path)
+    meta = _metadata(raw, path)
+    shapes = _shapes(len(meta["joints"]), meta)
+    declared = 0
+    for key, info in by_key.items():
+        if key == "metadata":
+            continue
+        if key not in shapes:
+            raise ModelError(f"{path}: unexpected array {key!r}")
+        most = _NPY_HEADER + 8 * math.prod(shapes[key][0])
+        if info.file_size > most:
+            raise ModelError(f"{path}: array {key!r} declares {info.file_size} bytes, more than its shape "
+                             f"{shapes[key][0]} needs ({most})")
+        declared += info.file_size
+    if declared > max(64 << 20, 16 * size):
+        raise ModelError(f"{path}: damaged style model ({declared} bytes when unpacked from {size})")
+    arrays = {key: _read_npy(zf, info, key, shapes[key][0], shapes[key][1], 8, path)
+              for key, info in by_key.items() if key != "metadata"}
+    return arrays, meta
+
+
+def _shapes(n: int, meta: dict) -> dict[str, tuple[tuple[int, ...], str]]:
+    """Shape and dtype kinds of every array a model of ``n`` joints may hold."""
+    shapes = {"euler_mean": (n, 3), "euler_cov": (n, 3, 3), "euler_first": (n, 3), "euler_gimbal": (n,),
+              "rotvec_mean": (n, 3), "rotvec_cov": (n, 3, 3), "rotvec_anchor": (n, 4), "euler_flips": (n,),
+              "tilt_up": (1, 3)}
+    if meta.get("tilt_joint") is not None:
+        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4)}
+    return {key: (shape, "fi" if key == "euler_flips" else "f") for key, shape in shapes.items()}
+
+
+def _read_npy(zf: zipfile.ZipFile, info: zipfile.ZipInfo, key: str, shape: tuple[int, ...] | None, kinds: str,
+              itemsize: int, path) -> np.ndarray:
+    """One ``.npy`` member: its header checked (dtype kind and size, ``shape``; None: one
+    dimension) before its data is read."""
+    with zf.open(info) as member:
+        version = np.lib.format.read_magic(member)
+        if version == (1, 0):
+            found, fortran, dtype = np.lib.format.read_array_header_1_0(member, max_header_size=_NPY_HEADER)
+        elif version == (2, 0):
+            found, fortran, dtype = np.lib.format.read_array_header_2_0(member, max_header_size=_NPY_HEADER)
+        else:
+            raise ModelError(f"{path}: array {key!r} has an unknown .npy version {version}")
+        if (dtype.kind not in kinds or dtype.itemsize != itemsize or dtype.fields is not None
+                or dtype.subdtype is not None or (shape is not None and found != shape)
+                or (shape is None and (len(found) != 1 or found[0] > _MAX_METADATA))):
+            expected = "float64" if "f" in kinds else "bytes"
+            raise ModelError(f"{path}: array {key!r} has shape {found} {dtype}, expected {shape or '(n,)'} {expected}")
+        count = math.prod(found)
+        data = member.read(count * itemsize)
+        if len(data) != count * itemsize or member.read(1):
+            raise ModelError(f"{path}: array {key!r} is truncated or has trailing data")
+    array = np.frombuffer(data, dtype=dtype).reshape(found, order="F" if fortran else "C")
+    return array.astype(array.dtype.newbyteorder("="))
+
+
+def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None:
+    """What loading requires of a model's arrays, naming the first joint that fails."""
+    names = list(meta["joints"])
+    shapes = _shapes(len(names), meta)
+    required = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "rotvec_mean", "rotvec_cov", "rotvec_anchor"}
+    if meta.get("tilt_joint") is not None:
+        required |= {"tilt_mean", "tilt_cov", "tilt_anchor"}
+    for key in sorted(required - set(arrays)):
+        raise ModelError(f"{where}: missing array {key!r}")
+    for key, value in arrays.items():
+        shape, kinds = shapes.get(key, (None, "f"))
+        if value.shape != shape or value.dtype.kind not in kinds:
+            raise ModelError(f"{where}: array {key!r} has shape {value.shape} {value.dtype}, expected {shape} float")
+    joint_of = {key: (names if not key.startswith("tilt_") else [meta.get("tilt_joint")]) for key in arrays}
+
+    def refuse(key: str, bad: np.ndarray, problem: str) -> None:
+        rows = np.flatnonzero(bad.reshape(bad.shape[0], -1).any(axis=1))
+        if rows.size:
+            joint = joint_of[key][rows[0]] if key != "tilt_up" else "the up axis"
+            raise ModelError(f"{where}: array {key!r} {problem} (joint '{printable(str(joint), 60)}')")
+
+    for key, value in arrays.items():
+        refuse(key, ~np.isfinite(value), "has NaN or infinite values")
+    for key, value in arrays.items():
+        if key.endswith(("_mean", "_first")):
+            refuse(key, np.abs(value) > _MAX_MEAN, f"has values beyond ±{_MAX_MEAN:g}")
+        elif key.endswith("_cov"):
+            refuse(key, np.abs(value) > _MAX_COV, f"has values beyond ±{_MAX_COV:g}")
+            scale = np.maximum(1.0, np.abs(value).max(axis=(1, 2)))[:, None, None]
+            asymmetric = np.abs(value - value.transpose(0, 2, 1)) > 1e-9 * scale
+            negative = np.linalg.eigvalsh(value).min(axis=1) < -1e-9 * scale[:, 0, 0]
+            refuse(key, asymmetric.any(axis=(1, 2)) | negative,
+                   "is not a covariance (symmetric, positive semi-definite)")
+        elif key.endswith("_anchor"):
+            refuse(key, np.abs(np.linalg.norm(value, axis=1) - 1) > 1e-6, "holds non-unit quaternions")
+        elif key == "tilt_up":
+            refuse(key, np.abs(np.linalg.norm(value, axis=1) - 1) > 1e-6, "is not a unit vector")
+        elif key == "euler_gimbal":
+            refuse(key, (value < 0) | (value > 1), "holds fractions outside 0..1")
+        elif key == "euler_flips":
+            refuse(key, (value < 0) | (value > meta["n_frames"]), "holds flip counts outside 0..n_frames")
+
+
+def _metadata(raw: np.ndarray, path) -> dict:
     try:
         meta = json.loads(raw.tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ModelError(f"{path}: corrupt metadata ({exc})") from None
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:  # JSON errors, 5,000-digit numbers, nesting
+        raise ModelError(f"{path}: corrupt metadata ({exc.__class__.__name__}: {printable(str(exc), 120)})") from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise ModelError(f"{path}: not a motionstyle style model")
     if meta.get("version") != VERSION:
-        raise ModelError(f"{path}: style model version {meta.get('version')!r}, this motionstyle reads {VERSION}")
+        raise ModelError(f"{path}: style model version {printable(repr(meta.get('version')), 40)}, "
+                         f"this motionstyle reads {VERSION}")
     names, orders, n_frames = meta.get("joints"), meta.get("orders"), meta.get("n_frames")
-    if (not isinstance(names, list) or not all(isinstance(x, str) and x for x in names)
-            or len(set(names)) != len(names) or not names):
+    if (not isinstance(names, list) or not names or not all(isinstance(x, str) and x for x in names)
+            or len(set(names)) != len(names)):
         raise ModelError(f"{path}: joint names must be a non-empty list of unique strings")
-    if not isinstance(orders, list) or len(orders) != len(names) or not all(o in _ORDERS for o in orders):
+    if any(_CONTROL.search(name) for name in names):
+        raise ModelError(f"{path}: a joint name contains a control character")
+    if (not isinstance(orders, list) or len(orders) != len(names)
+            or not all(isinstance(o, str) and o in _ORDERS for o in orders)):
         raise ModelError(f"{path}: one rotation order (like 'ZXY') per joint is required")
-    if not isinstance(n_frames, int) or isinstance(n_frames, bool) or n_frames < 1:
-        raise ModelError(f"{path}: n_frames must be a positive integer")
-    if not isinstance(meta.get("sources", []), list):
-        raise ModelError(f"{path}: sources must be a list")
-    tilt_joint = meta.get("tilt_joint")
-    if tilt_joint is not None and (not isinstance(tilt_joint, str) or meta.get("tilt_order") not in _ORDERS):
+    if not isinstance(n_frames, int) or isinstance(n_frames, bool) or not 1 <= n_frames <= _MAX_N_FRAMES:
+        raise ModelError(f"{path}: n_frames must be a positive integer (at most 2**53)")
+    sources = meta.get("sources", [])
+    if not isinstance(sources, list) or not all(isinstance(s, str) for s in sources):
+        raise ModelError(f"{path}: sources must be a list of strings")
+    meta["sources"] = sources
+    tilt_joint, tilt_order = meta.get("tilt_joint"), meta.get("tilt_order")
+    if tilt_joint is not None and (not isinstance(tilt_joint, str) or not tilt_joint or _CONTROL.search(tilt_joint)
+                                   or not isinstance(tilt_order, str) or tilt_order not in _ORDERS):
         raise ModelError(f"{path}: tilt_joint must be a joint name with a tilt_order")
     return meta
 
 
 def load_reference(path: str | os.PathLike[str]) -> Motion | StyleModel:
-    """A ``--style`` argument: a BVH clip, or a saved style model (told apart by content)."""
-    from .io import read_bvh
+    """A ``--style`` argument: a BVH clip, or a saved style model (told apart by content).
 
+    The file is opened once, so ``--style <(cat proud.bvh)`` works too.
+    """
     try:
-        with open(path, "rb") as handle:
-            magic = handle.read(4)
+        handle = open(path, "rb")
     except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
-    is_model = magic == b"PK\x03\x04" or Path(path).suffix.lower() in (".style", ".npz")
-    return load_style_model(path) if is_model else read_bvh(path)
+        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    with handle:
+        try:
+            magic = handle.read(4)
+        except OSError as exc:
+            raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from None
+        if magic == b"PK\x03\x04" or Path(path).suffix.lower() in (".style", ".npz"):
+            return _load_model(handle, path, magic)
+        return read_bvh_from(handle, path, magic)

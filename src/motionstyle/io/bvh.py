@@ -1,38 +1,75 @@
 """BVH reader and writer that keep a file as it was.
 
-Reading keeps the hierarchy text verbatim, every channel in file order and spelling, the
-literal ``Frame Time`` and the line ending; the motion section goes through polars' CSV
-parser (C speed, correctly rounded) in one call. Writing reproduces the hierarchy text and
-prints each value as the shortest decimal that reads back to the same float64, so
-read → write → read is exact. Malformed input raises :class:`BvhError` naming file, line
-and (where it applies) column.
+Reading keeps the hierarchy text verbatim (its bytes, whatever the encoding), every channel
+in file order and spelling, the literal ``Frame Time`` and the line ending; the motion
+section goes through polars' CSV parser (C speed, correctly rounded) a block of up to
+16 MiB at a time. Every input is read once, front to back, so pipes work, and memory is
+bounded whatever the file holds (:data:`MAX_HEADER_BYTES`, :func:`max_line_bytes`,
+:data:`MAX_DEPTH`). Writing reproduces the hierarchy bytes and prints each value as the
+shortest decimal that reads back to the same float64, so read → write → read is exact.
+Malformed input raises :class:`BvhError` naming file, line and (where it applies) column.
 """
 
 from __future__ import annotations
 
+import array
+import functools
+import io
 import math
 import os
 import re
+import stat
+import tempfile
+import weakref
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
-from pathlib import Path
+from typing import Any, BinaryIO
 
 import numpy as np
 import polars as pl
 
-from ..errors import BvhError, MotionError, OutputError
+from ..errors import BvhError, MotionError, OutputError, printable
 from ..motion import Motion
-from ..skeleton import VALID_CHANNELS, Skeleton
+from ..skeleton import ROTATION_CHANNELS, VALID_CHANNELS, Skeleton
 from .files import atomic_write
 
 _BOM = b"\xef\xbb\xbf"
-_MOTION_LINE = re.compile(rb"^[ \t]*MOTION[ \t]*\r?$", re.MULTILINE)
-_TOKEN = re.compile(r"[{}]|[^\s{}]+")
+
+
+# ---------------------------------------------------------------------------- limits
+MAX_DEPTH = 256
+"""Deepest joint nesting read (a real skeleton has 10 to 30 levels)."""
+MAX_HEADER_BYTES = 64 << 20
+"""Longest header (hierarchy, ``MOTION``, ``Frames:``, ``Frame Time:``) read, in bytes."""
+MAX_ROTATION = 1e6
+"""Largest rotation value read, in degrees (either sign)."""
+MAX_POSITION = 1e9
+"""Largest position or offset value read, in file units (either sign)."""
+_BLOCK_MIN, _BLOCK_MAX = 1 << 20, 16 << 20  # bytes of motion lines parsed at a time
+_HEADER_BLOCK = 1 << 20
+
+
+def max_line_bytes(n_channels: int) -> int:
+    """Longest motion line read for ``n_channels`` values: 64 bytes a value, plus 4 KiB.
+
+    A longer line is refused before it is parsed, so memory stays bounded whatever a line holds.
+
+    >>> max_line_bytes(96)
+    10240
+    """
+    return 64 * n_channels + 4096
+
+
+def _block_bytes(chunk_frames: int, n_channels: int) -> int:
+    return min(_BLOCK_MAX, max(_BLOCK_MIN, chunk_frames * n_channels * 10))
 
 
 # ---------------------------------------------------------------------------- reading
 def read_bvh(path: str | os.PathLike[str]) -> Motion:
     """Read a BVH file.
+
+    The file is read once, front to back, so pipes and process substitutions work too; memory
+    is the motion plus one block of text, whatever the file holds (see ``docs/robustness.md``).
 
     Parameters
     ----------
@@ -50,21 +87,18 @@ def read_bvh(path: str | os.PathLike[str]) -> Motion:
     BvhError
         If the file cannot be read or is not valid BVH; the message names file, line, column.
     """
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise BvhError(f"cannot read: {exc.strerror}", path) from None
-    return parse_bvh(data, path=path)
+    with _open(path) as handle:
+        return _read_all(handle, path)[1]
+
+
+def read_bvh_from(handle: BinaryIO, path: str | os.PathLike[str], head: bytes = b"") -> Motion:
+    """Read a BVH file from an open binary ``handle`` (``head``: bytes already read from it)."""
+    return _read_all(_Prefixed(head, handle) if head else handle, path)[1]
 
 
 def parse_bvh(data: bytes, path: str | os.PathLike[str] | None = None) -> Motion:
     """Parse BVH content already in memory (``path`` only names it in errors)."""
-    header = _parse_header(data, path)
-    rows = parse_motion_lines(data[header.data_start:], header.skeleton.n_channels, header.data_line,
-                       path, header.frames)
-    _check_frame_count(rows.shape[0], header, data.count(b"\n") + 1, path)
-    rows.flags.writeable = False
-    return header.empty_motion().with_channels(rows)
+    return _read_all(io.BytesIO(data), path)[1]
 
 
 @dataclass(frozen=True)
@@ -75,7 +109,7 @@ class BvhHeader:
     frames: int
     frame_time_text: str
     newline: str
-    data_start: int  # byte offset of the first motion line (after any BOM)
+    data_start: int  # byte offset of the first motion line (from the start of the file, BOM included)
     data_line: int  # its line number
 
     def empty_motion(self) -> Motion:
@@ -84,71 +118,31 @@ class BvhHeader:
         return Motion(self.skeleton, rows, float(self.frame_time_text), self.frame_time_text, self.newline)
 
 
-def _parse_header(data: bytes, path: str | os.PathLike[str] | None) -> BvhHeader:
-    bom = len(_BOM) if data.startswith(_BOM) else 0
-    match = _MOTION_LINE.search(data, bom)
-    if match is None:
-        if not data[bom:].strip():
-            raise BvhError("empty file", path)
-        _parse_hierarchy(_decode(data[bom:]), path)  # reports hierarchy errors first
-        raise BvhError("no MOTION section after the hierarchy", path, data.count(b"\n") + 1)
-    head = data[bom : match.start()]
-    skeleton = _parse_hierarchy(_decode(head), path)
-    motion_line = head.count(b"\n") + 1
-    frames, frame_time_text, data_start, data_line = _parse_motion_header(data, match.end(), motion_line, path)
-    newline = "\r\n" if head.endswith(b"\r\n") else "\n"
-    return BvhHeader(skeleton, frames, frame_time_text, newline, data_start, data_line)
-
-
-def _check_frame_count(count: int, header: BvhHeader, last_line: int, path) -> None:
-    if count != header.frames:
-        raise BvhError(f"'Frames: {header.frames}' declared but the file has {count} frames", path, last_line)
-
-
-def read_bvh_header(path: str | os.PathLike[str], block: int = 1 << 20) -> BvhHeader:
+def read_bvh_header(path: str | os.PathLike[str], block: int = _HEADER_BLOCK) -> BvhHeader:
     """Read and check only the header of a BVH file (hierarchy, ``Frames:``, ``Frame Time:``)."""
-    try:
-        with open(path, "rb") as handle:
-            data = b""
-            while more := handle.read(block):
-                data += more
-                motion = _MOTION_LINE.search(data)
-                if motion is not None and data.count(b"\n", motion.end()) >= 3:
-                    break
-    except OSError as exc:
-        raise BvhError(f"cannot read: {exc.strerror}", path) from None
-    return _parse_header(data, path)
+    with _open(path) as handle:
+        return _read_header_from(handle, path, block)[0]
 
 
 def iter_bvh_frames(path: str | os.PathLike[str], chunk_frames: int = 65536,
                     header: BvhHeader | None = None) -> Iterator[np.ndarray]:
-    """The motion rows of a BVH file in chunks of about ``chunk_frames`` frames.
+    """The motion rows of a BVH file in chunks of about ``chunk_frames`` frames' worth of text
+    (10 bytes a value), 1 to 16 MiB of it.
 
-    Memory stays proportional to the chunk, whatever the file size; every chunk is checked
-    as :func:`read_bvh` checks the whole file, and the total against ``Frames:``.
+    Memory stays proportional to the chunk, whatever the file size or its lines hold; every
+    chunk is checked as :func:`read_bvh` checks the whole file, and the
+    total against ``Frames:``. Without ``header``, the file is read once (a pipe works); with
+    a ``header`` from :func:`read_bvh_header`, it must be a regular file (read again).
     """
-    header = header or read_bvh_header(path)
-    n_channels = header.skeleton.n_channels
-    block = max(1 << 16, chunk_frames * n_channels * 10)
-    line, done, carry = header.data_line, 0, b""
-    try:
-        with open(path, "rb") as handle:
+    with _open(path) as handle:
+        if header is None:
+            header, head = _read_header_from(handle, path)
+        else:
+            if not stat.S_ISREG(_fstat(handle, path).st_mode):
+                raise BvhError("not a regular file, so it cannot be read a second time", path)
             handle.seek(header.data_start)
-            while True:
-                more = handle.read(block)
-                data = carry + more
-                cut = data.rfind(b"\n") + 1 if more else len(data)
-                chunk, carry = data[:cut], data[cut:]
-                if chunk.strip():
-                    rows = parse_motion_lines(chunk, n_channels, line, path, header.frames - done, done)
-                    done += rows.shape[0]
-                    yield rows
-                line += chunk.count(b"\n")
-                if not more:
-                    break
-    except OSError as exc:
-        raise BvhError(f"cannot read: {exc.strerror}", path) from None
-    _check_frame_count(done, header, line, path)
+            head = b""
+        yield from _iter_rows(handle, header, head, path, _block_bytes(chunk_frames, header.skeleton.n_channels))
 
 
 class BvhSource:
@@ -157,13 +151,17 @@ class BvhSource:
 
     A file of at most ``cache_bytes`` is read once and kept in memory; a larger one is read
     again for each pass, chunk by chunk, so memory stays proportional to ``chunk_frames``.
-    Nothing is read before the first use.
+    A file that changes between passes (replaced, or modified in place: its device, inode,
+    size, modification or change time differ) is a :class:`BvhError`, never a mix of two
+    files. A pipe, FIFO or device is read once: kept in memory, or spooled to an anonymous
+    temporary file if larger than ``cache_bytes``. Nothing is read before the first use.
 
     Parameters
     ----------
     path : str or PathLike
     chunk_frames : int, default 16384
-        Frames per chunk.
+        Frames per chunk: exactly, for a file kept in memory; else about that many frames'
+        worth of text (10 bytes a value), 1 to 16 MiB of it.
     cache_bytes : int, default 256 MiB
         Largest file kept in memory after its first read.
     progress : callable, optional
@@ -189,6 +187,8 @@ class BvhSource:
         self.passes = 1
         self._header: BvhHeader | None = None
         self._motion: Motion | None = None
+        self._identity: tuple[int, ...] | None = None
+        self._spool: BinaryIO | None = None
         self._passes_begun = 0
         self._done = 0
 
@@ -196,7 +196,8 @@ class BvhSource:
     def header(self) -> BvhHeader:
         """The file's header (read and checked on first use)."""
         if self._header is None:
-            self._header = read_bvh_header(self.path)
+            self._load()
+        assert self._header is not None
         return self._header
 
     @property
@@ -219,102 +220,393 @@ class BvhSource:
                 self.progress(self._done, total)
             yield rows
 
+    def _load(self) -> None:
+        with _open(self.path) as handle:
+            status = _fstat(handle, self.path)
+            if not stat.S_ISREG(status.st_mode):
+                self._read_once(handle)
+                return
+            self._identity = _identity(status)
+            if status.st_size <= self.cache_bytes:
+                self._header, self._motion = _read_all(handle, self.path)
+            else:
+                self._header = _read_header_from(handle, self.path)[0]
+            self._check_unchanged(handle)
+
+    def _read_once(self, handle: BinaryIO) -> None:
+        """A pipe or device: parse it while copying it to an anonymous temporary file; keep
+        the rows instead if they are small."""
+        spool = tempfile.TemporaryFile()
+        weakref.finalize(self, spool.close)
+        tee = _Tee(handle, spool, self.path)
+        header, head = _read_header_from(tee, self.path)
+        kept: list[np.ndarray] | None = []
+        block = _block_bytes(self.chunk_frames, header.skeleton.n_channels)
+        for rows in _iter_rows(tee, header, head, self.path, block):
+            if kept is not None:
+                kept.append(rows)
+                if tee.written > self.cache_bytes:
+                    kept = None
+        self._header = header
+        if kept is not None:
+            self._motion = _motion(header, kept)
+            spool.close()
+        else:
+            self._spool = spool
+
     def _rows(self) -> Iterator[np.ndarray]:
+        header = self.header
         if self._motion is not None:
             return self._motion.chunks(self.chunk_frames)
-        try:
-            small = os.stat(self.path).st_size <= self.cache_bytes
-        except OSError as exc:
-            raise BvhError(f"cannot read: {exc.strerror}", self.path) from None
-        if small:
-            self._motion = read_bvh(self.path)
-            return self._motion.chunks(self.chunk_frames)
-        return iter_bvh_frames(self.path, self.chunk_frames, self.header)
+        block = _block_bytes(self.chunk_frames, header.skeleton.n_channels)
+        if self._spool is not None:
+            return _iter_rows(_PRead(self._spool.fileno(), header.data_start), header, b"", self.path, block)
+        return self._read_pass(block)
+
+    def _read_pass(self, block: int) -> Iterator[np.ndarray]:
+        with _open(self.path) as handle:
+            self._check_unchanged(handle)
+            handle.seek(self.header.data_start)
+            yield from _iter_rows(handle, self.header, b"", self.path, block)
+            self._check_unchanged(handle)
+
+    def _check_unchanged(self, handle: BinaryIO) -> None:
+        if _identity(_fstat(handle, self.path)) != self._identity:
+            raise BvhError("the file changed while it was being read (replaced or modified between passes); "
+                           "run again once it is complete", self.path)
 
 
-def _decode(raw: bytes) -> str:
+def _identity(status: os.stat_result) -> tuple[int, ...]:
+    return status.st_dev, status.st_ino, status.st_size, status.st_mtime_ns, status.st_ctime_ns
+
+
+def _reason(exc: OSError) -> str:
+    return exc.strerror or str(exc) or type(exc).__name__
+
+
+def _open(path: str | os.PathLike[str]) -> BinaryIO:
     try:
-        return raw.decode("utf-8")
+        return open(path, "rb")
+    except OSError as exc:
+        raise BvhError(f"cannot read: {_reason(exc)}", path) from None
+
+
+def _fstat(handle: BinaryIO, path: str | os.PathLike[str] | None) -> os.stat_result:
+    try:
+        return os.fstat(handle.fileno())
+    except OSError as exc:
+        raise BvhError(f"cannot read: {_reason(exc)}", path) from None
+
+
+def _read(handle: BinaryIO, size: int, path: str | os.PathLike[str] | None) -> bytes:
+    try:
+        return handle.read(size)
+    except OSError as exc:
+        raise BvhError(f"cannot read: {_reason(exc)}", path) from None
+
+
+class _Prefixed:
+    """A stream that returns ``head`` before the rest of ``handle``."""
+
+    def __init__(self, head: bytes, handle: BinaryIO) -> None:
+        self.head, self.handle = head, handle
+
+    def read(self, size: int) -> bytes:
+        if self.head:
+            out, self.head = self.head[:size], self.head[size:]
+            return out
+        return self.handle.read(size)
+
+
+class _Tee:
+    """A stream that copies what is read from ``handle`` to ``spool``."""
+
+    def __init__(self, handle: BinaryIO, spool: BinaryIO, path: str | os.PathLike[str]) -> None:
+        self.handle, self.spool, self.path, self.written = handle, spool, path, 0
+
+    def read(self, size: int) -> bytes:
+        data = _read(self.handle, size, self.path)
+        try:
+            self.spool.write(data)
+            self.spool.flush()
+        except OSError as exc:
+            raise BvhError(f"not a regular file, and it cannot be copied to a temporary file ({_reason(exc)})",
+                           self.path) from None
+        self.written += len(data)
+        return data
+
+
+class _PRead:
+    """Reads from a file descriptor at an offset of its own (passes do not share a position)."""
+
+    def __init__(self, fd: int, offset: int) -> None:
+        self.fd, self.offset = fd, offset
+
+    def read(self, size: int) -> bytes:
+        data = os.pread(self.fd, size, self.offset)
+        self.offset += len(data)
+        return data
+
+
+def _read_all(handle: Any, path: str | os.PathLike[str] | None) -> tuple[BvhHeader, Motion]:
+    header, head = _read_header_from(handle, path)
+    return header, _motion(header, list(_iter_rows(handle, header, head, path, _BLOCK_MAX)))
+
+
+def _motion(header: BvhHeader, blocks: list[np.ndarray]) -> Motion:
+    if len(blocks) == 1:
+        rows = blocks[0]
+    else:
+        rows = np.empty((sum(b.shape[0] for b in blocks), header.skeleton.n_channels), order="F")
+        start = 0
+        for block in blocks:
+            rows[start : start + block.shape[0]] = block
+            start += block.shape[0]
+    rows.flags.writeable = False
+    return header.empty_motion().with_channels(rows)
+
+
+def _read_header_from(handle: Any, path: str | os.PathLike[str] | None,
+                      block: int = _HEADER_BLOCK) -> tuple[BvhHeader, bytes]:
+    """Read ``handle`` up to the end of the ``Frame Time:`` line; the header and the bytes read
+    beyond it. Refuses a stream that does not start like a BVH file as soon as it has 9 bytes
+    of text, and a header longer than :data:`MAX_HEADER_BYTES`."""
+    buf = bytearray()
+    start = 0
+    started = found = False
+    motion: tuple[int, int] | None = None
+    search = 0
+    while True:
+        more = _read(handle, block, path)
+        final = not more
+        buf += more
+        if not started:
+            start = _BLANKS.match(buf, start or (len(_BOM) if buf.startswith(_BOM) else 0)).end()  # type: ignore[union-attr]
+            if len(buf) - start >= 9 or final:
+                if bytes(buf[start : start + 9]).upper() != b"HIERARCHY":
+                    _parse_header(bytes(buf), path, final)  # raises: not a BVH file
+                started = True
+        if started and not found:
+            motion, search = _find_motion(buf, search, final)
+            found = motion is not None
+        if found and (final or _header_complete(buf, motion[1])):  # type: ignore[index]
+            data = bytes(buf)
+            header = _parse_header(data, path, final, motion)
+            return header, data[header.data_start :]
+        if len(buf) > MAX_HEADER_BYTES:
+            data = bytes(buf)
+            try:
+                _parse_header(data, path, True, motion)
+            except BvhError as exc:
+                if not exc.reason.startswith(("unexpected end of hierarchy", "no MOTION section")):
+                    raise
+            raise BvhError(f"the header is longer than {MAX_HEADER_BYTES >> 20} MiB without a complete "
+                           "'MOTION', 'Frames:', 'Frame Time:' section", path)
+        if final:
+            _parse_header(bytes(buf), path, final)  # raises: no MOTION (or a hierarchy error)
+            raise BvhError("no MOTION section after the hierarchy", path)  # pragma: no cover
+
+
+_BLANKS = re.compile(rb"[ \t\v\f\r\n]*")
+_EOL = re.compile(rb"\r\n?|\n")
+
+
+def _find_motion(data: bytes | bytearray, start: int, final: bool) -> tuple[tuple[int, int] | None, int]:
+    """The first line holding only ``MOTION`` at or after ``start``: (its start, the end of the
+    word and blanks after it), and where to search next if there is none yet."""
+    pos = start
+    while (i := data.find(b"MOTION", pos)) >= 0:
+        pos = i + 1
+        a = i
+        while a > 0 and data[a - 1] in b" \t":
+            a -= 1
+        if a > 0 and data[a - 1] not in b"\r\n":
+            continue
+        b = i + 6
+        while b < len(data) and data[b] in b" \t":
+            b += 1
+        if b == len(data) and not final:
+            return None, a  # the line may go on in the next block
+        if b == len(data) or data[b] in b"\r\n":
+            return (a, b), a
+    return None, max(start, len(data) - 64)
+
+
+def _header_complete(data: bytes | bytearray, pos: int) -> bool:
+    """Whether the MOTION, Frames and Frame Time lines after ``pos`` are complete (and a
+    CR that ends them cannot be half of a CRLF still to come)."""
+    for _ in range(3):
+        match = _EOL.search(data, pos)
+        if match is None:
+            return False
+        pos = match.end()
+    return pos < len(data)
+
+
+def _parse_header(data: bytes, path: str | os.PathLike[str] | None, final: bool = True,
+                  motion: tuple[int, int] | None = None) -> BvhHeader:
+    bom = len(_BOM) if data.startswith(_BOM) else 0
+    if motion is None:
+        motion = _find_motion(data, bom, final)[0]
+    if motion is None:
+        if not data[bom:].strip():
+            raise BvhError("empty file", path)
+        hierarchy = _decode(data[bom:])
+        _parse_hierarchy(*hierarchy, path)  # reports hierarchy errors first
+        raise BvhError("no MOTION section after the hierarchy", path, _count_line_ends(data) + 1)
+    head = data[bom : motion[0]]
+    skeleton = _parse_hierarchy(*_decode(head), path)
+    motion_line = _count_line_ends(head) + 1
+    frames, frame_time_text, data_start, data_line = _parse_motion_header(data, motion[1], motion_line, path)
+    newline = "\r\n" if head.endswith(b"\r\n") else "\r" if head.endswith(b"\r") else "\n"
+    return BvhHeader(skeleton, frames, frame_time_text, newline, data_start, data_line)
+
+
+def _check_frame_count(count: int, header: BvhHeader, last_line: int, path) -> None:
+    if count != header.frames:
+        raise BvhError(f"'Frames: {header.frames}' declared but the file has {count} frames", path, last_line)
+
+
+def _count_line_ends(data: bytes | bytearray, start: int = 0, end: int | None = None) -> int:
+    """Line ends in ``data[start:end]``: LF, CRLF and a lone CR each count once (nothing else)."""
+    end = len(data) if end is None else end
+    count = data.count(b"\n", start, end)
+    if data.find(b"\r", start, end) >= 0:
+        count += data.count(b"\r", start, end) - data.count(b"\r\n", start, end)
+    return count
+
+
+def _last_line_end(data: bytes) -> int:
+    """Offset just after the last complete line (0 if none); a CR at the very end is not a line
+    end yet, since an LF may follow in the next block."""
+    lf = data.rfind(b"\n")
+    cr = data.rfind(b"\r", lf + 1, len(data) - 1)
+    return max(lf, cr) + 1
+
+
+def _decode(raw: bytes) -> tuple[str, str]:
+    """The hierarchy as text to parse (UTF-8, else Latin-1) and as text to write back (the
+    same, with bytes that are not UTF-8 kept as surrogates, so they are written as read)."""
+    try:
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
-        return raw.decode("latin-1")
+        return raw.decode("latin-1"), raw.decode("utf-8", "surrogateescape")
+    return text, text
+
+
+def _shown(token: str, limit: int = 40) -> str:
+    """A token as it appears in a message: cut to ``limit`` characters."""
+    return token if len(token) <= limit else f"{token[:limit]}... ({len(token)} characters)"
+
+
+def _shown_bytes(token: bytes, limit: int = 40) -> str:
+    text = token[: limit + 1].decode("utf-8", "backslashreplace")
+    return text if len(token) <= limit else f"{text[:limit]}... ({len(token)} bytes)"
+
+
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_NUMBER_BYTES = re.compile(_NUMBER.pattern.encode())
+_NON_FINITE = re.compile(rb"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
+_TOKEN = re.compile(r"\r\n?|\n|[{}]|[^ \t\v\f\r\n{}]+")
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 
 
 class _Tokens:
-    """Hierarchy tokens with their line and column, consumed front to back."""
+    """Hierarchy tokens with their line and column, produced lazily and consumed front to back.
+
+    Whitespace is ASCII (space, tab, VT, FF); lines end at LF, CRLF or CR only.
+    """
 
     def __init__(self, text: str, path: str | os.PathLike[str] | None) -> None:
         self.path = path
-        self.items: list[tuple[str, int, int]] = [
-            (m.group(), lineno, m.start() + 1)
-            for lineno, line in enumerate(text.splitlines(), start=1)
-            for m in _TOKEN.finditer(line)
-        ]
-        self.pos = 0
-        self.last_line = max(1, text.count("\n") + 1)
+        self._matches = _TOKEN.finditer(text)
+        self.line, self._line_start = 1, 0
+        self._next = self._scan()
+
+    def _scan(self) -> tuple[str, int, int] | None:
+        for match in self._matches:
+            word = match.group()
+            if word[0] in "\r\n":
+                self.line += 1
+                self._line_start = match.end()
+                continue
+            return word, self.line, match.start() - self._line_start + 1
+        return None
 
     def error(self, reason: str, token: tuple[str, int, int] | None = None) -> BvhError:
         if token is None:
-            return BvhError(reason, self.path, self.last_line)
+            return BvhError(reason, self.path, self.line)
         return BvhError(reason, self.path, token[1], token[2])
 
     def peek(self) -> tuple[str, int, int] | None:
-        return self.items[self.pos] if self.pos < len(self.items) else None
+        return self._next
+
+    def advance(self) -> None:
+        self._next = self._scan()
 
     def next(self, what: str) -> tuple[str, int, int]:
-        token = self.peek()
+        token = self._next
         if token is None:
             raise self.error(f"unexpected end of hierarchy, expected {what}")
-        self.pos += 1
+        self.advance()
         return token
 
     def expect(self, word: str) -> tuple[str, int, int]:
         token = self.next(f"'{word}'")
         if token[0].upper() != word.upper():
-            raise self.error(f"expected '{word}', got '{token[0]}'", token)
+            raise self.error(f"expected '{word}', got '{_shown(token[0])}'", token)
         return token
 
     def rest_of_line(self, line: int) -> list[tuple[str, int, int]]:
         out = []
-        while (token := self.peek()) is not None and token[1] == line and token[0] not in "{}":
+        while (token := self._next) is not None and token[1] == line and token[0] not in "{}":
             out.append(token)
-            self.pos += 1
+            self.advance()
         return out
 
     def number(self) -> float:
         token = self.next("a number")
-        try:
-            value = float(token[0])
-        except ValueError:
-            raise self.error(f"expected a number, got '{token[0]}'", token) from None
+        if not _NUMBER.fullmatch(token[0]):
+            raise self.error(f"expected a number, got '{_shown(token[0])}'", token)
+        value = float(token[0])
         if not math.isfinite(value):
-            raise self.error(f"non-finite number '{token[0]}'", token)
+            raise self.error(f"non-finite number '{_shown(token[0])}'", token)
+        if abs(value) > MAX_POSITION:
+            raise self.error(f"offset '{_shown(token[0])}' is out of range (beyond ±{MAX_POSITION:,.0f})", token)
         return value
 
 
-def _parse_hierarchy(text: str, path: str | os.PathLike[str] | None) -> Skeleton:
+def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | None) -> Skeleton:
+    """The skeleton of ``text`` (iteratively: nesting is limited by :data:`MAX_DEPTH`, not by
+    Python's stack); ``written`` is kept as its hierarchy text."""
     tokens = _Tokens(text, path)
     first = tokens.peek()
     if first is None or first[0].upper() != "HIERARCHY":
         raise tokens.error("not a BVH file: expected 'HIERARCHY' at the start", first)
-    tokens.pos += 1
+    tokens.advance()
     names: list[str] = []
     parents: list[int] = []
     offsets: list[tuple[float, float, float]] = []
     channels: list[tuple[str, ...]] = []
     end_sites: list[np.ndarray | None] = []
     seen: dict[str, int] = {}
+    open_joints: list[tuple[int, str, int]] = []  # (index, name, line) from the root down
 
     def offset3() -> tuple[float, float, float]:
         tokens.expect("OFFSET")
         return (tokens.number(), tokens.number(), tokens.number())
 
-    def joint(keyword: tuple[str, int, int], parent: int) -> None:
+    def begin(keyword: tuple[str, int, int], parent: int) -> None:
+        if len(open_joints) >= MAX_DEPTH:
+            raise tokens.error(f"joints nested more than {MAX_DEPTH} levels deep", keyword)
         name_tokens = tokens.rest_of_line(keyword[1])
         if not name_tokens:
-            raise tokens.error(f"{keyword[0]} needs a joint name", keyword)
+            raise tokens.error(f"{_shown(keyword[0])} needs a joint name", keyword)
         name = " ".join(t[0] for t in name_tokens)
+        if _CONTROL.search(name):
+            raise tokens.error(f"joint name '{_shown(name)}' contains a control character", name_tokens[0])
         if name in seen:
-            raise tokens.error(f"duplicate joint name '{name}' (first at line {seen[name]})", name_tokens[0])
+            raise tokens.error(f"duplicate joint name '{_shown(name)}' (first at line {seen[name]})", name_tokens[0])
         seen[name] = keyword[1]
         index = len(names)
         names.append(name)
@@ -324,35 +616,41 @@ def _parse_hierarchy(text: str, path: str | os.PathLike[str] | None) -> Skeleton
         offsets.append(offset3())
         chan_token = tokens.peek()
         if chan_token is None or chan_token[0].upper() != "CHANNELS":
-            raise tokens.error(f"joint '{name}': expected CHANNELS after OFFSET", chan_token)
-        tokens.pos += 1
+            raise tokens.error(f"joint '{_shown(name)}': expected CHANNELS after OFFSET", chan_token)
+        tokens.advance()
         channels.append(_channel_list(tokens, chan_token, name))
-        while True:
-            token = tokens.next(f"'}}' closing joint '{name}' (opened at line {keyword[1]})")
-            word = token[0].upper()
-            if word == "}":
-                return
-            if word == "JOINT":
-                joint(token, index)
-            elif word == "END":
-                tokens.expect("Site")
-                if end_sites[index] is not None:
-                    raise tokens.error(f"joint '{name}' has a second End Site", token)
-                tokens.expect("{")
-                end_sites[index] = np.array(offset3())
-                tokens.expect("}")
-            else:
-                raise tokens.error(f"unexpected '{token[0]}' in joint '{name}'", token)
+        open_joints.append((index, name, keyword[1]))
 
-    while (token := tokens.peek()) is not None:
-        tokens.pos += 1
-        if token[0].upper() != "ROOT":
-            raise tokens.error(f"expected 'ROOT' or 'MOTION', got '{token[0]}'", token)
-        joint(token, -1)
+    while True:
+        if not open_joints:
+            token = tokens.peek()
+            if token is None:
+                break
+            tokens.advance()
+            if token[0].upper() != "ROOT":
+                raise tokens.error(f"expected 'ROOT' or 'MOTION', got '{_shown(token[0])}'", token)
+            begin(token, -1)
+            continue
+        index, name, opened = open_joints[-1]
+        token = tokens.next(f"'}}' closing joint '{_shown(name)}' (opened at line {opened})")
+        word = token[0].upper()
+        if word == "}":
+            open_joints.pop()
+        elif word == "JOINT":
+            begin(token, index)
+        elif word == "END":
+            tokens.expect("Site")
+            if end_sites[index] is not None:
+                raise tokens.error(f"joint '{_shown(name)}' has a second End Site", token)
+            tokens.expect("{")
+            end_sites[index] = np.array(offset3())
+            tokens.expect("}")
+        else:
+            raise tokens.error(f"unexpected '{_shown(token[0])}' in joint '{_shown(name)}'", token)
     if not names:
         raise tokens.error("the hierarchy has no ROOT joint")
     return Skeleton(tuple(names), np.array(parents), np.array(offsets), tuple(channels),
-                    tuple(end_sites), hierarchy_text=text)
+                    tuple(end_sites), hierarchy_text=written)
 
 
 def _channel_list(tokens: _Tokens, keyword: tuple[str, int, int], joint: str) -> tuple[str, ...]:
@@ -361,7 +659,7 @@ def _channel_list(tokens: _Tokens, keyword: tuple[str, int, int], joint: str) ->
         raise tokens.error("CHANNELS needs a count", keyword)
     count_token, names = items[0], items[1:]
     if not re.fullmatch(r"[0-9]{1,9}", count_token[0]):
-        raise tokens.error(f"CHANNELS count must be a whole number, got '{count_token[0]}'", count_token)
+        raise tokens.error(f"CHANNELS count must be a whole number, got '{_shown(count_token[0])}'", count_token)
     count = int(count_token[0])
     if count not in (0, 3, 6):
         raise tokens.error(f"CHANNELS needs 0, 3 or 6 names, got {count}", count_token)
@@ -370,33 +668,36 @@ def _channel_list(tokens: _Tokens, keyword: tuple[str, int, int], joint: str) ->
     kinds = []
     for name in names:
         kind = name[0].lower()
-        if name[0].lower() not in VALID_CHANNELS:
-            raise tokens.error(f"unknown channel '{name[0]}' in joint '{joint}'", name)
+        if kind not in VALID_CHANNELS:
+            raise tokens.error(f"unknown channel '{_shown(name[0])}' in joint '{_shown(joint)}'", name)
         if kind in kinds:
-            raise tokens.error(f"channel '{name[0]}' listed twice in joint '{joint}'", name)
+            raise tokens.error(f"channel '{name[0]}' listed twice in joint '{_shown(joint)}'", name)
         kinds.append(kind)
     n_rot = sum(k.endswith("rotation") for k in kinds)
     if n_rot not in (0, 3):
-        raise tokens.error(f"joint '{joint}' needs 0 or 3 rotation channels, got {n_rot}", keyword)
+        raise tokens.error(f"joint '{_shown(joint)}' needs 0 or 3 rotation channels, got {n_rot}", keyword)
     return tuple(name[0] for name in names)
 
 
-_FRAMES = re.compile(rb"[ \t]*Frames:[ \t]*(\S*)[ \t]*\r?(?:\n|$)")
-_FRAME_TIME = re.compile(rb"[ \t]*Frame[ \t]+Time:[ \t]*(\S*)[ \t]*\r?(?:\n|$)")
+_LINE_END = rb"(?:\r\n|\r|\n|\Z)"
+_FRAMES = re.compile(rb"[ \t]*Frames:[ \t]*(\S*)[ \t]*" + _LINE_END)
+_FRAME_TIME = re.compile(rb"[ \t]*Frame[ \t]+Time:[ \t]*(\S*)[ \t]*" + _LINE_END)
 
 
 def _parse_motion_header(
     data: bytes, pos: int, motion_line: int, path: str | os.PathLike[str] | None
 ) -> tuple[int, str, int, int]:
-    """Parse ``Frames:`` and ``Frame Time:``; return frames, literal frame time, data offset and line."""
-    pos = data.find(b"\n", pos) + 1 if data.find(b"\n", pos) >= 0 else len(data)
+    """Parse ``Frames:`` and ``Frame Time:`` after the MOTION line (``pos``: its end); return
+    frames, literal frame time, data offset and line."""
+    match = _EOL.match(data, pos)
+    pos = match.end() if match else len(data)
     line = motion_line + 1
     match = _FRAMES.match(data, pos)
     if match is None:
         raise BvhError("expected 'Frames: <count>' after MOTION", path, line)
-    text = match.group(1).decode("latin-1")
+    text = match.group(1).decode("utf-8", "backslashreplace")
     if not re.fullmatch(r"[0-9]{1,15}", text):
-        raise BvhError(f"Frames: needs a whole number, got '{text[:40]}'", path, line)
+        raise BvhError(f"Frames: needs a whole number, got '{_shown(text)}'", path, line)
     frames = int(text)
     if frames == 0:
         raise BvhError("Frames: 0: the file has no motion", path, line)
@@ -404,52 +705,155 @@ def _parse_motion_header(
     match = _FRAME_TIME.match(data, pos)
     if match is None:
         raise BvhError("expected 'Frame Time: <seconds>' after Frames:", path, line)
-    frame_time_text = match.group(1).decode("latin-1")
-    try:
-        frame_time = float(frame_time_text)
-    except ValueError:
-        raise BvhError(f"Frame Time: needs a number, got '{frame_time_text}'", path, line) from None
+    frame_time_text = match.group(1).decode("utf-8", "backslashreplace")
+    if not _NUMBER.fullmatch(frame_time_text):
+        raise BvhError(f"Frame Time: needs a number, got '{_shown(frame_time_text)}'", path, line)
+    frame_time = float(frame_time_text)
     if not (math.isfinite(frame_time) and frame_time > 0):
-        raise BvhError(f"Frame Time: must be positive, got '{frame_time_text}'", path, line)
+        raise BvhError(f"Frame Time: must be positive, got '{_shown(frame_time_text)}'", path, line)
     return frames, frame_time_text, match.end(), line + 1
+
+
+def _iter_rows(handle: Any, header: BvhHeader, head: bytes, path: str | os.PathLike[str] | None,
+               block: int) -> Iterator[np.ndarray]:
+    """The motion rows of ``head`` and the rest of ``handle``, a block of text at a time; a line
+    longer than :func:`max_line_bytes` is refused as soon as that many bytes of it are read."""
+    n_channels = header.skeleton.n_channels
+    limit = max_line_bytes(n_channels)
+    line, done = header.data_line, 0
+    parts: list[bytes] = []  # the unfinished line: no line end in it, but perhaps a last CR
+    pending = 0
+
+    def pieces() -> Iterator[bytes]:
+        if head:
+            yield head
+        while more := _read(handle, block, path):
+            yield more
+
+    def parse(chunk: bytes) -> np.ndarray | None:
+        nonlocal line, done
+        rows = None
+        if chunk and not chunk.isspace():
+            rows = parse_motion_lines(chunk, n_channels, line, path, header.frames - done, done,
+                                      skeleton=header.skeleton)
+            done += rows.shape[0]
+        line += _count_line_ends(chunk)
+        return rows
+
+    for more in pieces():
+        if parts and parts[-1].endswith(b"\r") and not more.startswith(b"\n"):
+            if (rows := parse(b"".join(parts))) is not None:  # that CR ended a line
+                yield rows
+            parts, pending = [], 0
+        cut = _last_line_end(more)
+        if cut:
+            chunk = b"".join((*parts, memoryview(more)[:cut])) if parts or cut < len(more) else more
+            parts, pending = ([more[cut:]] if cut < len(more) else []), len(more) - cut
+            if (rows := parse(chunk)) is not None:
+                yield rows
+        else:
+            parts.append(more)
+            pending += len(more)
+        if pending > limit + 1:
+            raise _long_line(line, n_channels, limit, path)
+    if parts and (rows := parse(b"".join(parts))) is not None:
+        yield rows
+    _check_frame_count(done, header, line, path)
+
+
+@functools.lru_cache(maxsize=4)
+def channel_bounds(skeleton: Skeleton) -> np.ndarray:
+    """Largest magnitude read for each channel: :data:`MAX_ROTATION` degrees for rotations,
+    :data:`MAX_POSITION` file units for positions (read-only)."""
+    bounds = np.full(skeleton.n_channels, MAX_POSITION)
+    rotations = skeleton.rotation_index
+    bounds[rotations[rotations >= 0]] = MAX_ROTATION
+    bounds.flags.writeable = False
+    return bounds
+
+
+def _channel_name(skeleton: Skeleton | None, column: int) -> str:
+    """``" (Xrotation of joint 'Hips', beyond ±1,000,000 degrees)"``, for a message."""
+    if skeleton is None:
+        return f" (beyond ±{MAX_POSITION:,.0f})"
+    joint = int(np.searchsorted(skeleton.channel_starts, column, side="right")) - 1
+    channel = skeleton.channels[joint][column - skeleton.channel_starts[joint]]
+    rotation = channel.lower() in ROTATION_CHANNELS
+    bound = f"±{MAX_ROTATION:,.0f} degrees" if rotation else f"±{MAX_POSITION:,.0f} units"
+    return f" ({channel} of joint '{_shown(skeleton.names[joint])}', beyond {bound})"
+
+
+def _long_line(line: int, n_channels: int, limit: int, path) -> BvhError:
+    return BvhError(f"line longer than {limit} bytes, more than {n_channels} values can need", path, line)
 
 
 def parse_motion_lines(
     data: bytes, n_channels: int, first_line: int = 1, path: str | os.PathLike[str] | None = None,
-    limit: int | None = None, first_frame: int = 0,
+    limit: int | None = None, first_frame: int = 0, *, skeleton: Skeleton | None = None,
 ) -> np.ndarray:
     """Motion lines (complete lines of ``n_channels`` numbers) as a float64 array.
 
     The fast path is one polars CSV call; anything irregular is normalised or diagnosed.
-    ``first_line`` and ``first_frame`` number the lines and frames in error messages.
+    ``first_line`` and ``first_frame`` number the lines and frames in error messages. Numbers
+    are plain decimals (``-1.5``, ``2e-3``; not ``1_0``, ``0x1`` or ``nan``), each within
+    its channel's bound (:func:`channel_bounds` of ``skeleton``; without one, :data:`MAX_POSITION`).
 
     Raises
     ------
     BvhError
-        For a line with the wrong count, a non-numeric or non-finite value, or more than
-        ``limit`` rows.
+        For a line with the wrong count, a non-numeric, non-finite or out-of-range value, a
+        line longer than :func:`max_line_bytes`, or more than ``limit`` rows.
     """
     most = math.inf if limit is None else limit
-    values = _read_table(data, n_channels)
+    _check_line_lengths(data, n_channels, first_line, path)
+    bounds = np.full(n_channels, MAX_POSITION) if skeleton is None else channel_bounds(skeleton)
+    values = _read_table(data, n_channels) if n_channels <= _WIDE else _read_wide(data, n_channels)
     if values is None and (normalised := _normalise_whitespace(data)) is not data:
         values = _read_table(normalised, n_channels)
-    if values is None or values.shape[0] > most or not np.isfinite(values).all():
-        values = _diagnose_rows(data, n_channels, first_line, path, most, first_frame)
+    if values is None or values.shape[0] > most or not _within(values, bounds):
+        values = _diagnose_rows(data, n_channels, first_line, path, most, first_frame, bounds, skeleton)
     return values
+
+
+def _check_line_lengths(data: bytes, n_channels: int, first_line: int, path) -> None:
+    """Refuse a line longer than :func:`max_line_bytes` (jumping a window at a time)."""
+    limit = max_line_bytes(n_channels)
+    pos, end = 0, len(data)
+    while end - pos > limit:
+        stop = pos + limit + 1
+        found = data.rfind(b"\n", pos, stop)
+        if found < 0:
+            found = data.rfind(b"\r", pos, stop)
+            if found < 0:
+                raise _long_line(first_line + _count_line_ends(data, 0, pos), n_channels, limit, path)
+        pos = found + 1
+
+
+def _within(values: np.ndarray, bounds: np.ndarray) -> bool:
+    """Whether every value is finite and within its channel's bound (NaN fails both tests)."""
+    if values.shape[0] == 0:
+        return True
+    return bool((values.max(axis=0) <= bounds).all() and (values.min(axis=0) >= -bounds).all())
+
+
+@functools.lru_cache(maxsize=8)
+def _schema(n_channels: int, trailing: bool) -> dict[str, type[pl.DataType]]:
+    schema: dict[str, type[pl.DataType]] = {f"c{i}": pl.Float64 for i in range(n_channels)}
+    if trailing:  # "1 2 3 \n": polars sees one more, empty, field
+        schema["trailing"] = pl.String
+    return schema
 
 
 def _read_table(data: bytes, n_channels: int) -> np.ndarray | None:
     """Rows of exactly ``n_channels`` single-space separated numbers (a trailing space on the
     lines is allowed), or None if the data does not have that shape."""
-    if n_channels == 0 or not data.strip():
+    if n_channels == 0 or not data or data.isspace():
         return None
-    schema: dict[str, type[pl.DataType]] = {f"c{i}": pl.Float64 for i in range(n_channels)}
-    first_line = data[: data.find(b"\n")].rstrip(b"\r")
-    trailing = first_line.endswith(b" ")
-    if trailing:  # "1 2 3 \n": polars sees one more, empty, field
-        schema["trailing"] = pl.String
+    end = data.find(b"\n")
+    trailing = data[: end if end >= 0 else len(data)].rstrip(b"\r").endswith(b" ")
     try:
-        table = pl.read_csv(data, separator=" ", has_header=False, schema=schema, quote_char=None)
+        table = pl.read_csv(data, separator=" ", has_header=False, schema=_schema(n_channels, trailing),
+                            quote_char=None)
     except (pl.exceptions.PolarsError, ValueError):
         return None
     if trailing:
@@ -461,6 +865,24 @@ def _read_table(data: bytes, n_channels: int) -> np.ndarray | None:
     return table.to_numpy()
 
 
+_WIDE = 16384  # more channels than this: polars' cost per column outweighs NumPy's per value
+_PLAIN = b"0123456789.eE+- \t\r\n"
+
+
+def _read_wide(data: bytes, n_channels: int) -> np.ndarray | None:
+    """Very wide rows (tens of thousands of joints): split and converted by NumPy, or None.
+    With only digits, ``.eE+-`` and blanks, what ``float`` accepts is a plain decimal."""
+    if data.translate(None, _PLAIN):
+        return None
+    rows = [tokens for line in data.splitlines() if (tokens := line.split())]
+    if not rows or any(len(tokens) != n_channels for tokens in rows):
+        return None
+    try:
+        return np.array(rows, dtype=np.float64)
+    except ValueError:
+        return None
+
+
 def _normalise_whitespace(data: bytes) -> bytes:
     """Tabs, runs of blanks, CR line ends and blank lines reduced to single spaces and LF."""
     if not re.search(rb"[\t\r]|  |^ |\n\n", data, re.MULTILINE):
@@ -469,38 +891,51 @@ def _normalise_whitespace(data: bytes) -> bytes:
     return re.sub(rb"\n[ \n]*", b"\n", data).lstrip(b" \n")
 
 
+_DATA_LINE = re.compile(rb"\r\n?|\n|[^\r\n]+")
+
+
 def _diagnose_rows(
     data: bytes, n_channels: int, first_line: int, path: str | os.PathLike[str] | None, limit: float,
-    first_frame: int,
+    first_frame: int, bounds: np.ndarray, skeleton: Skeleton | None = None,
 ) -> np.ndarray:
-    """Slow line-by-line parse: return the rows, or raise naming the first bad line."""
-    rows: list[list[float]] = []
-    for lineno, line in enumerate(data.splitlines(), start=first_line):
+    """Slow line-by-line parse: return the rows, or raise naming the first bad line (lines are
+    scanned lazily and values kept as float64, so memory stays a small multiple of ``data``)."""
+    values = array.array("d")
+    most = bounds.tolist()
+    count = 0
+    lineno = first_line
+    for match in _DATA_LINE.finditer(data):
+        line = match.group()
+        if line[0] in b"\r\n":
+            lineno += 1
+            continue
         tokens = line.split()
         if not tokens:
             continue
-        frame = first_frame + len(rows) + 1
-        if len(rows) == limit:
-            raise BvhError(f"more data than 'Frames: {first_frame + limit}' declares", path, lineno)
+        frame = first_frame + count + 1
+        if count == limit:
+            raise BvhError(f"more data than 'Frames: {first_frame + int(limit)}' declares", path, lineno)
         if len(tokens) != n_channels:
             raise BvhError(f"frame {frame} has {len(tokens)} values, expected {n_channels}", path, lineno)
-        row = []
         column = 0
-        for token in tokens:
+        for index, token in enumerate(tokens):
             column = line.index(token, column) + 1
-            try:
-                value = float(token)
-            except ValueError:
-                value = math.nan
-                bad = f"'{token.decode('latin-1')}' is not a number"
-            else:
-                bad = f"non-finite value '{token.decode('latin-1')}'"
+            if _NON_FINITE.fullmatch(token):
+                raise BvhError(f"frame {frame}: non-finite value '{_shown_bytes(token)}'", path, lineno, column)
+            if not _NUMBER_BYTES.fullmatch(token):
+                raise BvhError(f"frame {frame}: '{_shown_bytes(token)}' is not a number", path, lineno, column)
+            value = float(token)
             if not math.isfinite(value):
-                raise BvhError(f"frame {frame}: {bad}", path, lineno, column)
-            row.append(value)
+                raise BvhError(f"frame {frame}: non-finite value '{_shown_bytes(token)}'", path, lineno, column)
+            if abs(value) > most[index]:
+                raise BvhError(f"frame {frame}: value '{_shown_bytes(token)}' is out of range"
+                               f"{_channel_name(skeleton, index)}", path, lineno, column)
+            values.append(value)
             column += len(token) - 1
-        rows.append(row)
-    return np.array(rows, dtype=np.float64).reshape(len(rows), n_channels)
+        count += 1
+    if count == 0:
+        return np.zeros((0, n_channels))
+    return np.frombuffer(values, dtype=np.float64).reshape(count, n_channels).copy()
 
 
 # ---------------------------------------------------------------------------- writing
@@ -515,7 +950,8 @@ def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool =
     OutputError
         If ``path`` exists and ``overwrite`` is false, or cannot be written.
     MotionError
-        If a value is NaN or infinite (it would make an unreadable file).
+        If a value is NaN, infinite or beyond what :func:`read_bvh` reads (it would make an
+        unreadable file).
     """
     write_bvh_chunks(motion, motion.n_frames, [motion.channels], path, overwrite=overwrite)
 
@@ -527,22 +963,52 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
     Like :func:`write_bvh`, atomic: if the chunks stop early, raise, or do not add up to
     ``n_frames``, nothing is left at ``path``.
     """
+    if template.skeleton.hierarchy_text is None:
+        _check_writable(template.skeleton, path)
     nl = template.newline
-    frame_time = template.frame_time_text or repr(template.frame_time)
+    frame_time = template.frame_time_text
+    if frame_time is None or not _NUMBER.fullmatch(frame_time):  # only what read_bvh reads back
+        frame_time = repr(template.frame_time)
     header = template.skeleton.to_hierarchy_text(nl)
     if not header.endswith(("\n", "\r")):
         header += nl
     header += f"MOTION{nl}Frames: {n_frames}{nl}Frame Time: {frame_time}{nl}"
+    bounds = channel_bounds(template.skeleton)
     with atomic_write(path, overwrite=overwrite) as handle:
-        handle.write(header.encode("utf-8"))
+        handle.write(header.encode("utf-8", "surrogateescape"))  # bytes not UTF-8 as they were read
         written = 0
         for rows in chunks:
             if not np.isfinite(rows).all():
                 raise MotionError(f"{path}: refusing to write NaN or infinite values")
+            if not _within(rows, bounds):
+                raise MotionError(f"{path}: refusing to write values beyond ±{MAX_ROTATION:g} degrees or "
+                                  f"±{MAX_POSITION:g} units (they could not be read back)")
             write_frames(rows, handle, nl)
             written += rows.shape[0]
         if written != n_frames:
             raise OutputError(f"{path}: {written} frames written, {n_frames} announced")
+
+
+_WRITABLE_NAME = re.compile(r"[^ \t\v\f\r\n{}\x00-\x1f\x7f-\x9f]+(?: [^ \t\v\f\r\n{}\x00-\x1f\x7f-\x9f]+)*")
+
+
+def _check_writable(skeleton: Skeleton, path) -> None:
+    """A skeleton built in code, checked to read back as it is: names (single spaces, no braces
+    or control characters), finite offsets within :data:`MAX_POSITION`, nesting within
+    :data:`MAX_DEPTH`."""
+    for name in skeleton.names:
+        if not _WRITABLE_NAME.fullmatch(name):
+            raise MotionError(f"{path}: joint name {printable(repr(name), 60)} cannot be written to BVH "
+                              "(it would not read back the same)")
+    ends = [e for e in skeleton.end_sites if e is not None]
+    offsets = np.concatenate([skeleton.offsets.ravel(), *[np.asarray(e, float).ravel() for e in ends]])
+    if not (np.abs(offsets) <= MAX_POSITION).all():
+        raise MotionError(f"{path}: offsets must be finite and within ±{MAX_POSITION:,.0f} to be written")
+    depth = np.zeros(skeleton.n_joints, dtype=np.intp)
+    for j, parent in enumerate(skeleton.parents):
+        depth[j] = 1 if parent < 0 else depth[parent] + 1
+    if skeleton.n_joints and depth.max() > MAX_DEPTH:
+        raise MotionError(f"{path}: joints nested {depth.max()} levels deep; BVH files are read to {MAX_DEPTH}")
 
 
 def write_frames(values: np.ndarray, handle, newline: str = "\n") -> None:
