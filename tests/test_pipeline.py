@@ -24,7 +24,7 @@ def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutra
     memory = ms.StyleTransfer(joints="upper-body").fit(neutral_walk, reference).transform(neutral_walk)
     ms.write_bvh(memory, tmp_path / "memory.bvh")
     assert (tmp_path / "file.bvh").read_bytes() == (tmp_path / "memory.bvh").read_bytes()
-    assert calls[-1] == (585, 585)  # three passes: anchors, statistics, mapping
+    assert calls[-1] == (780, 780)  # four passes: anchors, statistics, content check, mapping
 
 
 @pytest.mark.parametrize("space, tolerance", [("euler", 1e-6), ("rotvec", 1e-6)])

@@ -113,12 +113,13 @@ def up_axis(motion: Motion) -> np.ndarray:
     return up
 
 
-def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: float, up: np.ndarray) -> float | None:
+def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: float,
+               up: np.ndarray | None = None) -> float | None:
     """The root's mean horizontal speed in body heights per second (a walk: about 0.2–0.8; a
     standing gesture: below 0.05), from the position channels of the root chain's last joint
     that has them (``Hips`` under a static ``joint_Root``), chunk by chunk; None if the root
     chain has no position channels or the clip has fewer than two frames. The body height is
-    the rest pose's extent along ``up``."""
+    the rest pose's extent along ``up`` (found from the first chunk when omitted: one pass)."""
     placed = [j for j in BodyGroups.from_skeleton(skeleton).groups["root"] if len(skeleton.position_axes(j)) == 3]
     if not placed:
         return None
@@ -126,17 +127,18 @@ def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: flo
     columns = skeleton.channel_starts[root] + np.array(
         [i for i, c in enumerate(skeleton.channels[root]) if c.lower().endswith("position")])
     columns = columns[np.argsort([ord(a) for a in skeleton.position_axes(root)])]
-    axis = int(np.argmax(np.abs(up)))
     points = rest_positions(skeleton)
     ends = [points[j] + e for j, e in enumerate(skeleton.end_sites) if e is not None]
-    extent = np.ptp(np.vstack([points, *ends])[:, axis]) if ends else np.ptp(points[:, axis])
-    path, frames, last = 0.0, 0, None
+    path, frames, last, axis = 0.0, 0, None, 0
     for rows in chunks:
+        if last is None:
+            axis = int(np.argmax(np.abs(up if up is not None else up_axis(Motion(skeleton, rows, frame_time)))))
         horizontal = np.delete(rows[:, columns], axis, axis=1)
         joined = horizontal if last is None else np.vstack([last, horizontal])
         path += float(np.linalg.norm(np.diff(joined, axis=0), axis=1).sum())
         frames += rows.shape[0]
         last = horizontal[-1:]
+    extent = np.ptp(np.vstack([points, *ends])[:, axis]) if ends else np.ptp(points[:, axis])
     if frames < 2 or not extent > 0:
         return None
     return path / ((frames - 1) * frame_time) / float(extent)

@@ -13,6 +13,7 @@ import os
 from collections.abc import Callable, Sequence
 
 from .io import BvhSource, write_bvh_chunks
+from .model import StyleModel
 from .transfer import PartsTransfer, Reference, StyleTransfer
 
 Progress = Callable[[int, int], None]
@@ -70,7 +71,10 @@ def transfer_file(
     transfer = PartsTransfer([settings for settings, _ in parts])
     transfer.check_params()
     source = BvhSource(input_path, chunk_frames=chunk_frames, progress=progress)
-    source.passes = 1 + sum(5 if settings.root == "tilt" else 2 for settings, _ in parts)
+    # per part: anchors and statistics (and the tilt's up axis, anchors, statistics), the
+    # content check against a reference clip; then one pass to write
+    source.passes = 1 + sum((5 if settings.root == "tilt" else 2) + (not isinstance(reference, StyleModel))
+                            for settings, reference in parts)
     transfer.fit(source, [reference for _, reference in parts])
     rows = transfer.transform_chunks(source.chunks(), source.skeleton)
     write_bvh_chunks(source.header.empty_motion(), source.n_frames, rows, output_path, overwrite=overwrite)

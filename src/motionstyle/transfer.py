@@ -690,7 +690,7 @@ def _content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> lis
         frame_time = _frame_time(clip)
         if frame_time is None:
             return []
-        speeds.append(root_speed(clip.skeleton, clip.chunks(), frame_time, _clip_up(clip, up)))
+        speeds.append(root_speed(clip.skeleton, clip.chunks(), frame_time, None if up is None else np.asarray(up)))
     if None in speeds:
         return []
     a, b = speeds
