@@ -71,3 +71,11 @@ def test_w2_is_zero_for_equal_and_matches_closed_form_for_1d_like():
     d = gaussian_w2(np.zeros((1, 3)), 4 * eye, np.array([[3.0, 0, 0]]), 9 * eye)
     np.testing.assert_allclose(d, np.sqrt(9 + 3 * 1.0))
     np.testing.assert_allclose(sqrtm_psd(cov) @ sqrtm_psd(cov), cov, atol=1e-10)
+
+
+def test_overflowing_statistics_are_a_statistics_error_naming_the_joint():
+    x = np.zeros((10, 2, 3))
+    x[3, 1, 0] = 1e308
+    x[4, 1, 0] = -1e308
+    with pytest.raises(ms.StatisticsError, match="overflow.*B"):
+        ms.Gaussians.from_samples(x, ("A", "B"))

@@ -62,9 +62,14 @@ class Gaussians:
             raise StatisticsError("no frames to compute statistics from")
         if not np.isfinite(x).all():
             raise StatisticsError("samples contain NaN or infinite values")
-        mean = x.mean(axis=0)
-        centred = x - mean
-        cov = np.einsum("fja,fjb->jab", centred, centred) / x.shape[0]
+        with np.errstate(over="ignore", invalid="ignore"):
+            mean = x.mean(axis=0)
+            centred = x - mean
+            cov = np.einsum("fja,fjb->jab", centred, centred) / x.shape[0]
+        bad = ~(np.isfinite(mean).all(axis=1) & np.isfinite(cov).all(axis=(1, 2)))
+        if bad.any():
+            joints = ", ".join(n for n, b in zip(names, bad) if b)
+            raise StatisticsError(f"values too large for statistics (they overflow) in joints {joints}")
         return cls(tuple(names), mean, 0.5 * (cov + cov.transpose(0, 2, 1)), x.shape[0])
 
     def combine(self, later: Gaussians) -> Gaussians:
