@@ -9,7 +9,7 @@ from importlib.resources import files
 
 import numpy as np
 
-from ..errors import SettingsError
+from ..errors import MotionError, SettingsError
 from ..io import atomic_write
 from ..motion import Motion
 from .scene import prepare_scenes
@@ -36,7 +36,13 @@ def write_viewer(motions: list[Motion], path: str | os.PathLike[str], *, labels:
     labels = list(labels) if labels else [f"clip {k + 1}" for k in range(len(motions))]
     if len(labels) != len(motions):
         raise SettingsError(f"{len(labels)} labels for {len(motions)} clips")
-    scenes = prepare_scenes(motions, up)
+    with np.errstate(over="ignore", invalid="ignore"):  # checked just below
+        scenes = prepare_scenes(motions, up)
+    for scene, label in zip(scenes, labels):  # JSON has no Infinity: the page would not load
+        if not np.isfinite(scene.positions).all():
+            raise MotionError(f"{label}: joint positions overflow (offsets or positions too large to draw)")
+        if not (np.isfinite(scene.fps) and 1e-3 <= scene.fps <= 1e6):
+            raise MotionError(f"{label}: a frame rate of {scene.fps:g} fps cannot be played")
     height = max(float(np.percentile(np.ptp(s.positions[..., 1], axis=1), 95)) for s in scenes) or 1.0
     clips = []
     for scene, label in zip(scenes, labels):
@@ -51,7 +57,7 @@ def write_viewer(motions: list[Motion], path: str | os.PathLike[str], *, labels:
             "ground": float(np.percentile(scene.positions[..., 1].min(axis=1), 5)),
         })
     data = {"clips": clips, "fps": scenes[0].fps, "height": height, "distance": 1.9 * height}
-    payload = json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+    payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
     template = files("motionstyle.render").joinpath("viewer.html").read_text(encoding="utf-8")
     with atomic_write(path, overwrite=overwrite) as handle:
         handle.write(template.replace("__MOTIONSTYLE_DATA__", payload).encode("utf-8"))
