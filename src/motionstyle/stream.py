@@ -6,23 +6,29 @@
 works on files works live, and a clip streamed frame by frame gives identical bits.
 :class:`OnlineStyleStream` needs no input clip in advance (a live performer): it fits on its
 first frames and then follows the input's statistics as frames arrive.
-:func:`run_line_stream` connects either to BVH motion lines on a binary pipe or socket.
+:func:`run_line_stream` connects either to BVH motion lines on a binary pipe, and
+:class:`LineServer` to many TCP clients at once, each with its own stream.
 """
 
 from __future__ import annotations
 
-import io
+import os
+import select
+import selectors
 import socket
+import threading
+import time
+import traceback
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import replace
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 
-from .errors import MotionStyleWarning, NotFittedError, StreamError
-from .io.bvh import parse_motion_lines, write_frames
-from .maps import MAPS
+from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, StreamError
+from .io.bvh import max_line_bytes, parse_motion_lines
+from .io.lines import format_line, format_lines, parse_line
 from .motion import Motion
 from .skeleton import Skeleton
 from .stats import Gaussians
@@ -69,6 +75,29 @@ class StyleStream:
         """
         frame = _check_frame(frame, self.skeleton.n_channels)
         return self._restyle.frame(frame, np.empty_like(frame) if out is None else out)
+
+    def process_block(self, rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Styled copy of consecutive frames of shape (n_frames, n_channels) (written into
+        ``out`` if given): the same bits as :meth:`process` frame by frame, in one pass.
+
+        Raises
+        ------
+        StreamError
+            For rows of the wrong shape.
+
+        Examples
+        --------
+        >>> import numpy as np, motionstyle as ms
+        >>> neutral, proud = ms.demo_clips()
+        >>> stream = ms.StyleStream(ms.StyleTransfer().fit(neutral, proud))
+        >>> block = stream.process_block(neutral.channels[:10])
+        >>> stream.reset()
+        >>> np.array_equal(block, [stream.process(frame) for frame in neutral.channels[:10]])
+        True
+        """
+        rows = _check_rows(rows, self.skeleton.n_channels)
+        out = np.empty_like(rows) if out is None else out
+        return self._restyle(rows, out) if rows.shape[0] else out
 
 
 class OnlineStyleStream:
@@ -155,6 +184,14 @@ class OnlineStyleStream:
             self._refit()
         return self._restyle.frame(frame, out)
 
+    def process_block(self, rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """:meth:`process` for each of consecutive frames of shape (n_frames, n_channels)."""
+        rows = _check_rows(rows, self.skeleton.n_channels)
+        out = np.empty_like(rows) if out is None else out
+        for frame, styled in zip(rows, out):
+            self.process(frame, styled)
+        return out
+
     def _start(self) -> None:
         warm = Motion(self.skeleton, self._buffer, frame_time=1.0)  # timing plays no part in fitting
         self.transfer_ = self.transfer.clone().fit(warm, self.reference)
@@ -169,7 +206,8 @@ class OnlineStyleStream:
             warnings.simplefilter("ignore", MotionStyleWarning)  # warned once, at the first fit
             for running in self._running:
                 fitted = running.fitted
-                matrix, offset = MAPS[settings.method](running.gaussians(), fitted.reference, settings.min_variance)
+                matrix, offset = settings.fit_affine(running.gaussians(), fitted.reference,
+                                                     fitted.source_acceleration, fitted.reference_acceleration)
                 maps.append(replace(fitted, matrix=matrix, offset=offset))
         self._restyle.replace_maps(maps)  # type: ignore[union-attr]
 
@@ -209,62 +247,521 @@ def _check_frame(frame: np.ndarray, n_channels: int) -> np.ndarray:
     return frame
 
 
+def _check_rows(rows: np.ndarray, n_channels: int) -> np.ndarray:
+    rows = np.asarray(rows, dtype=np.float64)
+    if rows.ndim != 2 or rows.shape[1] != n_channels:
+        raise StreamError(f"a block of frames needs shape (n_frames, {n_channels}), got {rows.shape}")
+    return rows
+
+
 AnyStream = StyleStream | OnlineStyleStream
 
 
 # ---------------------------------------------------------------------------- line protocol
-def run_line_stream(stream: AnyStream, source: BinaryIO, sink: BinaryIO,
-                    name: str = "<stdin>") -> int:
-    """Read BVH motion lines from ``source``, write styled lines to ``sink``, flushed per frame.
+READ_BYTES = 1 << 16  # one read from a pipe or socket
+BLOCK_BYTES = 1 << 20  # most input gathered into one block while more is already waiting
+BULK_WAIT_MS = 2  # how long a read that filled its buffer waits for more
+BLOCK_LINES = 32  # from this many complete lines on, they are parsed, styled and formatted as one block
+ON_ERROR = ("stop", "skip")
 
-    Whatever input is already waiting is parsed and formatted in one block (polars), but
-    every frame still goes through ``stream.process`` in order and is flushed on its own, so
-    a live sender sees each styled frame as soon as its line is complete. Blank lines are
-    skipped. Returns the number of frames written.
+
+class _Reader:
+    """One read, then more while more is waiting (up to ``BLOCK_BYTES``): a sender that
+    writes in bulk is read in large blocks, a live one line by line. After a read that
+    filled the whole buffer (the sender is ahead), more is awaited for up to
+    ``BULK_WAIT_MS``, time enough for a bulk writer on a busy machine to refill the pipe."""
+
+    def __init__(self, read: Callable[[int], bytes], fileno: int | None) -> None:
+        self._read = read
+        self._poll: select.poll | None = None
+        self._eof = False
+        if fileno is not None and hasattr(select, "poll"):
+            try:
+                poll = select.poll()
+                poll.register(fileno, select.POLLIN)
+            except (OSError, ValueError):
+                pass
+            else:
+                self._poll = poll
+
+    def read(self) -> bytes:
+        if self._eof:
+            return b""
+        data = self._read(READ_BYTES)
+        if not data or self._poll is None:
+            return data
+        parts, size, last = [data], len(data), len(data)
+        while size < BLOCK_BYTES and self._poll.poll(BULK_WAIT_MS if last == READ_BYTES else 0):
+            more = self._read(READ_BYTES)
+            if not more:
+                self._eof = True
+                break
+            parts.append(more)
+            size += (last := len(more))
+        return data if len(parts) == 1 else b"".join(parts)
+
+
+def _fileno(handle: object) -> int | None:
+    try:
+        return handle.fileno()  # type: ignore[attr-defined]
+    except (AttributeError, OSError, ValueError):  # io.UnsupportedOperation is both
+        return None
+
+
+class _LineSession:
+    """One connection's side of the line protocol: bytes in, styled lines out, in order.
+
+    Lines end in LF, CRLF or CR, and are read as in a file (same checks, same messages,
+    same line numbers). Complete lines are styled as they arrive; many at once go through
+    the block path (one polars parse, ``process_block``, one polars format), fewer through
+    the single-line path (:mod:`motionstyle.io.lines`); both give the same bytes. A bad line
+    raises, or with ``skip`` is passed to ``report`` and dropped; the good lines around it
+    are styled either way. Memory is bounded: a line longer than the file reader's limit
+    (:func:`~motionstyle.io.bvh.max_line_bytes`) is refused as soon as that many bytes of
+    it have arrived, and with ``skip`` the rest of it is dropped as it arrives.
+    """
+
+    def __init__(self, stream: AnyStream, name: str, on_error: str,
+                 report: Callable[[MotionStyleError], None] | None) -> None:
+        if on_error not in ON_ERROR:
+            raise StreamError(f"on_error must be one of {', '.join(ON_ERROR)}, got {on_error!r}")
+        self.stream = stream
+        self.n_channels = stream.skeleton.n_channels
+        self.skeleton = stream.skeleton
+        self.name = name
+        self.limit = max_line_bytes(self.n_channels)
+        self.skip = on_error == "skip"
+        self.report = report
+        self.frames = 0  # styled frames written
+        self.skipped = 0  # bad lines dropped (skip)
+        self.line = 1  # number of the next line
+        self._pending = b""  # the incomplete last line
+        self._discarding = False  # inside an overlong line that is being skipped
+        self._after_cr = False  # the last line seen ended in CR: an LF first in the next read is its CRLF
+        self._out = np.empty(self.n_channels)
+
+    def feed(self, data: bytes) -> Iterator[bytes]:
+        """The styled lines for the lines completed by ``data``; ``b""`` ends the input (an
+        unterminated last line counts)."""
+        final = not data
+        if self._after_cr and data[:1] == b"\n":
+            data = data[1:]  # the LF of a CRLF split between two reads
+        self._after_cr = False
+        if self._discarding:
+            end = _first_line_end(data)
+            if end < 0:
+                return
+            self._after_cr = end + 1 == len(data) and data[end] == _CR
+            data = data[end + 1 + (data[end : end + 2] == b"\r\n"):]
+            self._discarding = False
+            self.line += 1
+        if self._pending:
+            data, self._pending = self._pending + data, b""
+        cut = len(data) if final else max(data.rfind(b"\n"), data.rfind(b"\r")) + 1
+        if cut:
+            self._after_cr = not final and data[cut - 1] == _CR
+            yield from self._lines(data if cut == len(data) else data[:cut])
+        rest = data[cut:]
+        if len(rest) > self.limit:
+            self._bad(self._overlong(self.line))
+            self._discarding = True
+        else:
+            self._pending = rest
+
+    def _overlong(self, line: int) -> BvhError:
+        return BvhError(f"line longer than {self.limit} bytes, more than {self.n_channels} values can need",
+                        self.name, line)
+
+    def _bad(self, exc: MotionStyleError) -> None:
+        if not self.skip:
+            raise exc
+        self.skipped += 1
+        if self.report is not None:
+            self.report(exc)
+
+    def _lines(self, block: bytes) -> Iterator[bytes]:
+        n_lines = block.count(b"\n")
+        if n_lines >= BLOCK_LINES and self._regular(block):
+            try:
+                rows = parse_motion_lines(block, self.n_channels, self.line, self.name, first_frame=self.frames,
+                                          skeleton=self.skeleton)
+            except BvhError:  # found and reported line by line below, after the good lines before it
+                pass
+            else:
+                styled = self.stream.process_block(rows)
+                self.frames += rows.shape[0]
+                self.line += n_lines
+                yield from format_lines(styled)
+                return
+        if (n_lines == 0 or n_lines == 1 and block.endswith(b"\n")) and b"\r" not in block:  # live: one line
+            yield from self._line(block[:-1] if n_lines else block)
+            return
+        lines = block.split(b"\n")
+        if block.endswith(b"\n"):
+            lines.pop()
+        for raw in lines:
+            if b"\r" in raw:  # CR ends a line too, as in files; CRLF is one line end
+                yield from self._split_at_cr(raw)
+            else:
+                yield from self._line(raw)
+
+    def _split_at_cr(self, raw: bytes) -> Iterator[bytes]:
+        parts = raw.split(b"\r")
+        if len(parts) > 1 and not parts[-1]:
+            parts.pop()
+        for part in parts:
+            yield from self._line(part)
+
+    def _line(self, raw: bytes) -> Iterator[bytes]:
+        lineno = self.line
+        self.line += 1
+        if len(raw) > self.limit:
+            self._bad(self._overlong(lineno))
+            return
+        try:
+            frame = parse_line(raw, self.n_channels, lineno, self.name, self.frames + 1, skeleton=self.skeleton)
+        except BvhError as exc:
+            self._bad(exc)
+            return
+        if frame is None:
+            return
+        self.stream.process(frame, self._out)
+        self.frames += 1
+        yield format_line(self._out)
+
+    @staticmethod
+    def _regular(block: bytes) -> bool:
+        """Whether the lines end in LF or CRLF only (the block parser counts lines as ``self.line`` does)."""
+        return b"\r" not in block or block.count(b"\r") == block.count(b"\r\n")
+
+
+_CR = ord("\r")
+
+
+def _first_line_end(data: bytes) -> int:
+    """Index of the first LF or CR in ``data``, -1 if none."""
+    ends = [i for i in (data.find(b"\n"), data.find(b"\r")) if i >= 0]
+    return min(ends) if ends else -1
+
+
+def run_line_stream(stream: AnyStream, source: BinaryIO, sink: BinaryIO, name: str = "<stdin>", *,
+                    on_error: str = "stop", report: Callable[[MotionStyleError], None] | None = None) -> int:
+    """Read BVH motion lines from ``source``, write the styled lines to ``sink``, each
+    written and flushed as soon as it is styled.
+
+    A line waiting alone goes through the single-line path (:mod:`motionstyle.io.lines`,
+    tens of microseconds); many waiting at once (``cat take.bvh | ...``) are parsed, styled
+    (:meth:`StyleStream.process_block`) and formatted as one block. The bytes written are
+    the same either way, and equal what :func:`~motionstyle.io.bvh.write_bvh` writes for
+    the styled frames. Lines are read as a file's motion lines are (same checks and
+    messages); blank lines are skipped. Memory stays bounded whatever ``source`` sends: a
+    line longer than :func:`~motionstyle.io.bvh.max_line_bytes` is refused as soon as that
+    much of it has arrived.
+
+    Parameters
+    ----------
+    stream : StyleStream or OnlineStyleStream
+    source, sink : binary file objects
+        E.g. ``sys.stdin.buffer`` and ``sys.stdout.buffer``.
+    name : str
+        Names the input in error messages (``<stdin>:12: ...``).
+    on_error : {"stop", "skip"}
+        ``stop``: raise at the first bad line (after writing the good lines before it).
+        ``skip``: pass each bad line's error to ``report`` and go on.
+    report : callable, optional
+        ``report(error)`` for each line skipped.
+
+    Returns
+    -------
+    int
+        The number of frames written.
 
     Raises
     ------
     BvhError
-        For a line with the wrong number of values or a non-numeric or non-finite value.
+        With ``on_error="stop"``, for a line with the wrong number of values, a value that is
+        not a number, not finite or out of range, or a line too long.
+
+    Examples
+    --------
+    >>> import io
+    >>> import motionstyle as ms
+    >>> neutral, proud = ms.demo_clips()
+    >>> stream = ms.StyleStream(ms.StyleTransfer().fit(neutral, proud))
+    >>> lines = io.BytesIO(b"".join(format_lines(neutral.channels[:3])) + b"1 2 3\\n")
+    >>> errors = []
+    >>> run_line_stream(stream, lines, io.BytesIO(), on_error="skip", report=errors.append)
+    3
+    >>> print(errors[0])  # doctest: +ELLIPSIS
+    <stdin>:4: frame 4 has 3 values, expected ...
     """
-    n_channels = stream.skeleton.n_channels
-    read = source.read1 if hasattr(source, "read1") else source.readline
-    pending, line, count = b"", 1, 0
+    session = _LineSession(stream, name, on_error, report)
+    reader = _Reader(getattr(source, "read1", source.read), _fileno(source))
+    write, flush = sink.write, sink.flush
     while True:
-        data = read(1 << 16)
-        pending += data
-        cut = pending.rfind(b"\n") + 1 if data else len(pending)
-        block, pending = pending[:cut], pending[cut:]
-        if block.strip():
-            frames = parse_motion_lines(block, n_channels, line, name, first_frame=count)
-            styled = np.empty_like(frames)
-            for i in range(frames.shape[0]):
-                stream.process(frames[i], styled[i])
-            text = io.BytesIO()
-            write_frames(styled, text)
-            for out_line in text.getvalue().splitlines(keepends=True):
-                sink.write(out_line)
-                sink.flush()
-            count += frames.shape[0]
-        line += block.count(b"\n")
+        data = reader.read()
+        for line in session.feed(data):
+            write(line)
+            flush()
         if not data:
-            return count
+            return session.frames
+
+
+# ---------------------------------------------------------------------------- TCP
+def _listen(host: str, port: int) -> socket.socket:
+    """A listening TCP socket on ``host:port`` (IPv4 or IPv6 as the host resolves)."""
+    where = f"{host}:{port}"
+    try:
+        infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
+    except socket.gaierror as exc:
+        raise StreamError(f"cannot listen on {where}: unknown host {host!r} ({exc.strerror})") from None
+    except (OverflowError, UnicodeError) as exc:
+        raise StreamError(f"cannot listen on {where}: {exc}") from None
+    family, address = infos[0][0], infos[0][4]
+    try:
+        return socket.create_server(address, family=family, backlog=128)
+    except OSError as exc:
+        raise StreamError(f"cannot listen on {where}: {os.strerror(exc.errno) if exc.errno else exc}") from None
+
+
+class LineServer:
+    """The line protocol on TCP for many clients at once: a thread and a fresh stream per client.
+
+    The socket is bound when the server is made (a busy port fails before any fitting) and
+    served by :meth:`serve`. Each client sends motion lines and gets its styled lines back,
+    flushed per frame, from its own stream (``make_stream()``). Clients are isolated: a bad
+    line (one the file reader would refuse, or too long) gets that client one ``error: ...`` line and
+    its connection closed (with ``on_error="skip"`` the error line is sent and the client
+    goes on); a client that sends nothing for ``idle_timeout`` seconds, or reads nothing of
+    what it is sent for as long, is closed; one that hangs up is logged. None of it reaches
+    the other clients or stops the server. Memory per client is bounded whatever it sends
+    (the line limit plus a block of at most 1 MiB of input and its styled lines).
+
+    Parameters
+    ----------
+    host : str
+        Name or address to listen on.
+    port : int
+        0 picks a free port (see :attr:`address`).
+    max_clients : int or None, default 64
+        Clients served at once; one more is sent an error line and closed.
+    idle_timeout : float, default 300
+        Seconds a client may send nothing (or read nothing) before it is closed.
+    on_error : {"stop", "skip"}
+        What a bad line does to its client's connection: close it, or only report it.
+    log : callable, optional
+        ``log(message)`` for each client's arrival and departure (done, hung up, idle,
+        error) and errors of the server itself; messages start with the client's address.
+
+    Raises
+    ------
+    StreamError
+        If the address cannot be listened on (unknown host, port in use, no permission).
+
+    Examples
+    --------
+    >>> import socket, threading
+    >>> import motionstyle as ms
+    >>> neutral, proud = ms.demo_clips()
+    >>> transfer = ms.StyleTransfer().fit(neutral, proud)
+    >>> server = LineServer("127.0.0.1", 0)
+    >>> thread = threading.Thread(target=server.serve, args=(lambda: StyleStream(transfer),),
+    ...                           kwargs={"max_connections": 1})
+    >>> thread.start()
+    >>> with socket.create_connection(server.address) as conn, conn.makefile("rb") as replies:
+    ...     conn.sendall(b"".join(format_lines(neutral.channels[:2])))
+    ...     first = replies.readline()
+    >>> thread.join()
+    >>> first == format_line(transfer.transform(neutral).channels[0])
+    True
+    """
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 0, *, max_clients: int | None = 64,
+                 idle_timeout: float = 300.0, on_error: str = "stop",
+                 log: Callable[[str], None] | None = None) -> None:
+        if on_error not in ON_ERROR:
+            raise StreamError(f"on_error must be one of {', '.join(ON_ERROR)}, got {on_error!r}")
+        if max_clients is not None and max_clients < 1:
+            raise StreamError(f"max_clients must be at least 1, got {max_clients!r}")
+        if not idle_timeout > 0:
+            raise StreamError(f"idle_timeout must be positive, got {idle_timeout!r}")
+        self.max_clients, self.idle_timeout = max_clients, idle_timeout
+        self.on_error = on_error
+        self._log = log if log is not None else (lambda message: None)
+        self._sock = _listen(host, port)
+        self._sock.setblocking(False)
+        self.address: tuple[str, int] = self._sock.getsockname()[:2]
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._closed = threading.Event()
+        self._serving = False
+        self._lock = threading.Lock()
+        self._clients: dict[socket.socket, threading.Thread] = {}
+
+    def __enter__(self) -> LineServer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def serve(self, make_stream: Callable[[], AnyStream], max_connections: int | None = None) -> None:
+        """Accept clients until :meth:`close` (from another thread), an exception in this
+        thread (Ctrl-C, SIGTERM) or, with ``max_connections``, that many clients have come and
+        gone. Every client's connection is closed on the way out."""
+        with self._lock:
+            if self._closed.is_set():
+                raise StreamError("the server is closed")
+            self._serving = True
+        accepted = 0
+        try:
+            with selectors.DefaultSelector() as selector:
+                selector.register(self._sock, selectors.EVENT_READ)
+                selector.register(self._wake_r, selectors.EVENT_READ)
+                while not self._closed.is_set() and (max_connections is None or accepted < max_connections):
+                    if selector.select(timeout=0.5) and not self._closed.is_set():
+                        accepted += self._accept(make_stream)
+            while not self._closed.is_set() and self._threads():
+                self._threads()[0].join(0.5)  # max_connections: let the last clients finish
+        finally:
+            self._shutdown()
+
+    def close(self) -> None:
+        """Stop serving: accept no more clients and close every client's connection."""
+        with self._lock:
+            self._closed.set()
+            serving = self._serving
+        try:
+            self._wake_w.send(b"x")
+        except OSError:
+            pass
+        if not serving:
+            self._shutdown()
+
+    def _threads(self) -> list[threading.Thread]:
+        with self._lock:
+            return list(self._clients.values())
+
+    def _accept(self, make_stream: Callable[[], AnyStream]) -> int:
+        try:
+            conn, peer = self._sock.accept()
+        except (BlockingIOError, InterruptedError):
+            return 0
+        except OSError as exc:  # e.g. out of file descriptors: the server goes on
+            self._log(f"cannot accept a client: {exc.strerror or exc}")
+            return 0
+        name = _peer_name(peer)
+        conn.setblocking(True)
+        with self._lock:
+            busy = self.max_clients is not None and len(self._clients) >= self.max_clients
+            if not busy:
+                thread = threading.Thread(target=self._client, args=(conn, name, make_stream), daemon=True,
+                                          name=f"motionstyle client {name}")
+                self._clients[conn] = thread
+        if busy:
+            self._log(f"{name}: refused, {self.max_clients} clients already")
+            _goodbye(conn, f"server busy: {self.max_clients} clients already")
+            conn.close()
+            return 1
+        self._log(f"{name}: connected")
+        thread.start()
+        return 1
+
+    def _client(self, conn: socket.socket, name: str, make_stream: Callable[[], AnyStream]) -> None:
+        session: _LineSession | None = None
+
+        def report(exc: MotionStyleError) -> None:  # on_error="skip": the client hears of it and goes on
+            self._log(f"{name}: skipped: {exc}")
+            conn.sendall(_error_line(str(exc)))
+
+        def frames() -> str:
+            return f"after {session.frames if session is not None else 0} frames"
+
+        sending = False
+        farewell = ""  # logged once the client's place is free
+        try:
+            conn.settimeout(self.idle_timeout)
+            conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            session = _LineSession(make_stream(), name, self.on_error, report)
+            reader = _Reader(conn.recv, conn.fileno())
+            while True:
+                sending = False
+                data = reader.read()
+                if self._closed.is_set():
+                    return
+                sending = True
+                for line in session.feed(data):
+                    conn.sendall(line)
+                if not data:
+                    farewell = f"{name}: done, {session.frames} frames"
+                    return
+        except TimeoutError:
+            what = "not reading" if sending else "idle"
+            farewell = f"{name}: closed, {what} for {self.idle_timeout:g} s {frames()}"
+            _goodbye(conn, f"{what} for {self.idle_timeout:g} s")
+        except MotionStyleError as exc:
+            farewell = f"{name}: closed: {exc}"
+            _goodbye(conn, str(exc))
+        except OSError as exc:
+            if not self._closed.is_set():
+                farewell = f"{name}: hung up {frames()} ({exc.strerror or exc})"
+        except Exception:  # a bug, but only this client's: log it, keep serving the others
+            farewell = f"{name}: crashed {frames()}:\n{traceback.format_exc().rstrip()}"
+        finally:
+            conn.close()
+            with self._lock:
+                self._clients.pop(conn, None)
+            if farewell:
+                self._log(farewell)
+
+    def _shutdown(self) -> None:
+        """Close the listening socket and every client connection (waits at most 0.5 s for
+        the client threads, which are daemons)."""
+        self._closed.set()
+        with self._lock:
+            clients = list(self._clients.items())
+        for conn, _ in clients:
+            try:
+                conn.shutdown(socket.SHUT_RDWR)  # wakes a thread blocked on it
+            except OSError:
+                pass
+        deadline = time.monotonic() + 0.5
+        for _, thread in clients:
+            thread.join(max(0.0, deadline - time.monotonic()))
+        for sock in (self._sock, self._wake_r, self._wake_w):
+            sock.close()
+
+
+def _peer_name(peer: tuple) -> str:
+    host, port = peer[0], peer[1]
+    return f"[{host}]:{port}" if ":" in host else f"{host}:{port}"
+
+
+def _error_line(message: str) -> bytes:
+    return b"error: " + " ".join(message.split()).encode("utf-8", "replace") + b"\n"
+
+
+def _goodbye(conn: socket.socket, message: str) -> None:
+    """Send one error line, best effort and without blocking, and end the connection so the
+    client reads it: no more sending, then what the client still sends is read and dropped
+    (for at most a second) so that closing does not reset the connection under the line."""
+    try:
+        conn.setblocking(False)
+        conn.send(_error_line(message))
+        conn.shutdown(socket.SHUT_WR)
+        conn.settimeout(0.2)
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline and conn.recv(READ_BYTES):
+            pass
+    except OSError:
+        pass
 
 
 def serve_tcp(make_stream: Callable[[], AnyStream], host: str, port: int,
               on_ready: Callable[[tuple[str, int]], None] | None = None,
-              max_connections: int | None = None) -> None:
-    """Serve the line protocol on TCP: each connection sends motion lines and receives the
-    styled lines back; connections are served one after another, each with a fresh stream."""
-    with socket.create_server((host, port)) as server:
+              max_connections: int | None = None, **limits: Any) -> None:
+    """Serve the line protocol on TCP until interrupted: :class:`LineServer` ``(host, port,
+    **limits)`` then ``serve(make_stream, max_connections)``, calling ``on_ready(address)``
+    once the socket listens."""
+    with LineServer(host, port, **limits) as server:
         if on_ready is not None:
-            on_ready(server.getsockname()[:2])
-        served = 0
-        while max_connections is None or served < max_connections:
-            conn, peer = server.accept()
-            with conn, conn.makefile("rb") as reader, conn.makefile("wb") as writer:
-                try:
-                    run_line_stream(make_stream(), reader, writer, name=f"{peer[0]}:{peer[1]}")
-                except (BrokenPipeError, ConnectionResetError):
-                    pass
-            served += 1
+            on_ready(server.address)
+        server.serve(make_stream, max_connections)

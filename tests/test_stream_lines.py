@@ -1,0 +1,298 @@
+"""The live line protocol on a pipe: single-line and block paths give the same bytes as the
+file writer, bad lines are reported by number without losing good frames, memory is bounded."""
+
+from __future__ import annotations
+
+import io
+import os
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from make_fixtures import chain_skeleton, random_motion
+
+import motionstyle as ms
+from motionstyle.io.bvh import parse_motion_lines, write_frames
+from motionstyle.io.lines import format_line, format_lines, parse_line
+from motionstyle.stream import BLOCK_LINES, OnlineStyleStream, StyleStream, run_line_stream
+
+SKEL = chain_skeleton(4)  # 15 channels
+N = SKEL.n_channels
+LIMIT = 64 * N + 4096  # the file reader's longest line (io.bvh.max_line_bytes)
+CLIP = random_motion(SKEL, n_frames=300, seed=1)
+REFERENCE = random_motion(SKEL, n_frames=300, seed=2, scale=30)
+
+
+def quiet(fn):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)  # degenerate joints of generated data
+        return fn()
+
+
+TRANSFERS = {space: quiet(lambda space=space: ms.StyleTransfer(space=space, root="tilt", strength=0.7)
+                          .fit(CLIP, REFERENCE)) for space in ("euler", "rotvec")}
+
+
+def file_lines(values: np.ndarray) -> list[bytes]:
+    """What the BVH writer writes for these rows."""
+    out = io.BytesIO()
+    write_frames(values, out)
+    return out.getvalue().splitlines(keepends=True)
+
+
+class Chunks(io.RawIOBase):
+    """A source that hands out the given pieces, one per read (as a pipe or socket would)."""
+
+    def __init__(self, pieces):
+        self.pieces = iter(pieces)
+        self.reads = 0
+
+    def readable(self):
+        return True
+
+    def read1(self, size=-1):
+        self.reads += 1
+        return next(self.pieces, b"")
+
+
+def stream_bytes(pieces, space="euler", **kw) -> bytes:
+    sink = io.BytesIO()
+    run_line_stream(StyleStream(TRANSFERS[space]), Chunks(pieces), sink, **kw)
+    return sink.getvalue()
+
+
+# ---------------------------------------------------------------------------- lines module
+def test_formatting_equals_the_file_writer_for_any_float():
+    rng = np.random.default_rng(0)
+    bits = rng.integers(0, 2**64, size=96 * 400, dtype=np.uint64).view(np.float64)
+    scaled = rng.normal(size=96 * 400) * 10.0 ** rng.integers(-12, 22, 96 * 400)
+    special = [0.0, -0.0, 5e-324, -2.2250738585072014e-308, 1.7976931348623157e308, 1e-5, 1.5e-5, 1e-7,
+               1e-9, 1e-10, 1e15, 1e16, 123456.789, 0.1, 1 / 3, 100.0]
+    values = np.concatenate([bits[np.isfinite(bits)][: 96 * 300], scaled, np.round(scaled, 4),
+                             np.resize(special, 96 * 2)])
+    rows = values[: values.size // 96 * 96].reshape(-1, 96)
+    expected = file_lines(rows)
+    assert format_lines(rows) == expected
+    assert [format_line(row) for row in rows[::7]] == expected[::7]
+    readable = np.where(np.abs(rows) <= ms.io.bvh.MAX_POSITION, rows, 1.0)  # what a file may hold
+    back = np.array([parse_line(line, 96) for line in format_lines(readable)])
+    assert np.array_equal(back.view(np.uint64), readable.view(np.uint64))  # read back bit for bit, -0.0 included
+
+
+ODD_LINES = [b"1 2 3", b"+1 .5 5.", b"1e5 1E-5 -0", b"1 2 3\r\n", b"\t1  2\t 3  ", b"1_0 2 3", b"nan 2 3",
+             b"1 inf 3", b"1 2 -Infinity", b"1e999 2 3", b"0x10 2 3", b"1,5 2 3", b"1 2", b"1 2 3 4", b"1 2 3e",
+             b"2e6 2 3", b"1 2 2e6", b"1 2 3\r4 5 6", b"   ", b"", b"1 2 \xff", b"1\x0b2\x0c3"]
+
+
+@pytest.mark.parametrize("line", ODD_LINES, ids=range(len(ODD_LINES)))
+def test_a_line_is_read_as_the_file_reader_reads_it(line):
+    skel = chain_skeleton(1)  # 6 channels: positions (1e9) and rotations (1e6)
+    line6 = line + b" 0 0 0" if line.strip() else line
+
+    def file_reader():
+        rows = parse_motion_lines(line6, 6, 7, "<x>", first_frame=4, skeleton=skel)
+        return rows[0] if rows.shape[0] == 1 else (None if rows.shape[0] == 0 else "several")
+
+    try:
+        expected = file_reader()
+    except ms.BvhError as exc:
+        with pytest.raises(ms.BvhError) as caught:
+            parse_line(line6, 6, 7, "<x>", frame=5, skeleton=skel)
+        assert str(caught.value) == str(exc)
+        return
+    if isinstance(expected, str):  # two lines in one: the stream splits at CR before it gets here
+        with pytest.raises(ms.BvhError, match="line break inside"):
+            parse_line(line6, 6, 7, "<x>", frame=5, skeleton=skel)
+        return
+    got = parse_line(line6, 6, 7, "<x>", frame=5, skeleton=skel)
+    assert (got is None) == (expected is None)
+    if got is not None:
+        assert np.array_equal(got, expected)
+
+
+# ---------------------------------------------------------------------------- process_block
+@pytest.mark.parametrize("space", ["euler", "rotvec"])
+def test_process_block_equals_frame_by_frame_bit_for_bit(space):
+    transfer = TRANSFERS[space]
+    stream = StyleStream(transfer)
+    frames = np.array([stream.process(f) for f in CLIP.channels])
+    stream.reset()
+    blocks = [stream.process_block(CLIP.channels[a:b]) for a, b in ((0, 1), (1, 40), (40, 41), (41, 300))]
+    assert np.array_equal(np.concatenate(blocks), frames)
+    assert np.array_equal(frames, transfer.transform(CLIP).channels)
+    with pytest.raises(ms.StreamError, match="shape"):
+        stream.process_block(CLIP.channels[:, :5])
+
+
+@pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
+def test_online_process_block_equals_frame_by_frame():
+    settings = ms.StyleTransfer(space="euler")
+    one = OnlineStyleStream(REFERENCE, SKEL, settings, warmup=30, refit_every=7)
+    other = OnlineStyleStream(REFERENCE, SKEL, settings, warmup=30, refit_every=7)
+    frames = np.array([one.process(f) for f in CLIP.channels])
+    blocks = np.concatenate([other.process_block(CLIP.channels[:50]), other.process_block(CLIP.channels[50:])])
+    assert np.array_equal(blocks, frames)
+
+
+# ---------------------------------------------------------------------------- run_line_stream
+@pytest.mark.parametrize("space", ["euler", "rotvec"])
+def test_single_line_and_block_paths_write_the_file_writers_bytes(space):
+    lines = file_lines(CLIP.channels)
+    expected = b"".join(file_lines(TRANSFERS[space].transform(CLIP).channels))
+    assert stream_bytes([b"".join(lines)], space) == expected  # one read: the block path
+    assert stream_bytes(lines, space) == expected  # a line per read: the single-line path
+    small = [b"".join(lines[i:i + BLOCK_LINES - 1]) for i in range(0, len(lines), BLOCK_LINES - 1)]
+    assert stream_bytes(small, space) == expected
+
+
+@settings(max_examples=25, deadline=None)
+@given(cuts=st.lists(st.integers(0, 300 * 120), max_size=12), crlf=st.booleans())
+def test_any_split_of_the_input_gives_the_same_output(cuts, crlf):
+    data = b"".join(file_lines(CLIP.channels))
+    if crlf:
+        data = data.replace(b"\n", b"\r\n")
+    points = sorted({min(c, len(data)) for c in cuts} | {0, len(data)})
+    pieces = [data[a:b] for a, b in zip(points, points[1:]) if b > a]
+    assert stream_bytes(pieces) == b"".join(file_lines(TRANSFERS["euler"].transform(CLIP).channels))
+
+
+def test_cr_only_line_ends_and_blank_lines_are_read_as_in_a_file():
+    lines = file_lines(CLIP.channels[:50])
+    expected = stream_bytes([b"".join(lines)])
+    data = b"\r".join(line.rstrip(b"\n") for line in lines) + b"\r"
+    assert stream_bytes([data]) == expected
+    assert stream_bytes([data[i:i + 333] for i in range(0, len(data), 333)]) == expected
+    assert stream_bytes([b"\n\n".join(lines) + b"\n   \n"]) == expected
+    assert stream_bytes([b"\n" * 40 + b" \r\n" * 40], "rotvec") == b""  # a block of blank lines
+    assert stream_bytes([lines[0] + lines[1].rstrip(b"\n")]) == b"".join(expected.splitlines(keepends=True)[:2])
+
+
+@pytest.mark.parametrize("block", [True, False], ids=["one-read", "a-line-per-read"])
+def test_skip_reports_each_bad_line_by_number_and_keeps_every_good_frame(block):
+    lines = file_lines(CLIP.channels[:80])
+    bad = {20: b"1 2 3\n", 41: lines[41].replace(b" ", b" x", 1), 60: b"0 " * 5000 + b"\n"}
+    sent = [bad.get(i, line) for i, line in enumerate(lines)]
+    errors: list[ms.MotionStyleError] = []
+    out = stream_bytes([b"".join(sent)] if block else sent, on_error="skip", report=errors.append)
+    good = [i for i in range(80) if i not in bad]
+    stream = StyleStream(TRANSFERS["euler"])
+    assert out == b"".join(format_line(stream.process(CLIP.channels[i])) for i in good)
+    assert [e.line for e in errors] == [21, 42, 61]  # 1-based line numbers
+    assert f"frame 21 has 3 values, expected {N}" in str(errors[0])
+    assert "'x" in str(errors[1]) and "is not a number" in str(errors[1])
+    assert "line longer than" in str(errors[2])
+
+
+@pytest.mark.parametrize("block", [True, False], ids=["one-read", "a-line-per-read"])
+def test_stop_writes_the_good_frames_before_the_bad_line_then_raises(block):
+    lines = file_lines(CLIP.channels[:60])
+    sent = lines[:45] + [b"1 2\n"] + lines[45:]
+    sink = io.BytesIO()
+    source = Chunks([b"".join(sent)] if block else sent)
+    with pytest.raises(ms.BvhError, match=rf"^<stdin>:46: frame 46 has 2 values, expected {N}$"):
+        run_line_stream(StyleStream(TRANSFERS["euler"]), source, sink)
+    assert sink.getvalue() == b"".join(file_lines(TRANSFERS["euler"].transform(CLIP).channels[:45]))
+
+
+def test_an_endless_line_is_refused_after_the_limit_not_read_to_its_end():
+    def endless():
+        while True:
+            yield b"1" * 4096
+
+    source = Chunks(endless())
+    with pytest.raises(ms.BvhError, match=rf"<stdin>:1: line longer than {LIMIT} bytes"):
+        run_line_stream(StyleStream(TRANSFERS["euler"]), source, io.BytesIO())
+    assert source.reads <= LIMIT // 4096 + 2
+    # skipped: the rest of it is dropped as it arrives, the lines after it are styled
+    lines = file_lines(CLIP.channels[:3])
+    pieces = [lines[0]] + [b"7" * 4096] * 50 + [b"7\n" + lines[1], lines[2]]
+    errors: list[ms.MotionStyleError] = []
+    out = stream_bytes(pieces, on_error="skip", report=errors.append)
+    assert out == b"".join(file_lines(TRANSFERS["euler"].transform(CLIP).channels[:3])[i] for i in (0, 1, 2))
+    assert [e.line for e in errors] == [2]
+
+
+def test_bad_on_error_value_is_a_stream_error():
+    with pytest.raises(ms.StreamError, match="on_error"):
+        run_line_stream(StyleStream(TRANSFERS["euler"]), io.BytesIO(b""), io.BytesIO(), on_error="ignore")
+
+
+# ---------------------------------------------------------------------------- the CLI on a pipe
+@pytest.fixture(scope="module")
+def clip_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("stream")
+    ms.write_bvh(CLIP, folder / "skel.bvh")
+    ms.write_bvh(REFERENCE, folder / "ref.bvh")
+    return folder
+
+
+def stream_command(folder, *extra):
+    return [sys.executable, "-m", "motionstyle", "stream", "--style", str(folder / "ref.bvh"),
+            "--skeleton", str(folder / "skel.bvh"), "--space", "euler", *extra]
+
+
+def test_cli_answers_each_line_before_the_next_arrives(clip_files):
+    expected = file_lines(quiet(lambda: ms.StyleTransfer(space="euler").fit(CLIP, REFERENCE)).transform(CLIP).channels)
+    with subprocess.Popen(stream_command(clip_files), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                          stderr=subprocess.DEVNULL) as proc:
+        for i, line in enumerate(file_lines(CLIP.channels[:20])):
+            proc.stdin.write(line)
+            proc.stdin.flush()
+            assert proc.stdout.readline() == expected[i]  # flushed per frame: no deadlock, the right line
+        proc.stdin.close()
+        assert proc.wait(timeout=60) == 0
+
+
+def test_cli_on_error_skip_reports_line_numbers_and_goes_on(clip_files):
+    lines = file_lines(CLIP.channels[:100])
+    sent = lines[:10] + [b"1 2 3\n"] + lines[10:70] + [b"oops\n"] + lines[70:]
+    proc = subprocess.run(stream_command(clip_files, "--on-error", "skip"), input=b"".join(sent),
+                          capture_output=True, timeout=60)
+    expected = file_lines(quiet(lambda: ms.StyleTransfer(space="euler").fit(CLIP, REFERENCE)).transform(CLIP).channels)
+    assert proc.stdout.splitlines(keepends=True) == expected[:100]
+    err = proc.stderr.decode().splitlines()
+    assert [line for line in err if "skipped" in line and "<stdin>" in line] == [
+        f"motionstyle: skipped: <stdin>:11: frame 11 has 3 values, expected {N}",
+        f"motionstyle: skipped: <stdin>:72: frame 71 has 1 values, expected {N}"]
+    assert err[-1] == "motionstyle: error: 2 bad lines skipped, 100 frames written"
+    assert proc.returncode == 2
+    stop = subprocess.run(stream_command(clip_files), input=b"".join(sent), capture_output=True, timeout=60)
+    assert stop.returncode == 2 and stop.stdout.splitlines(keepends=True) == expected[:10]
+    assert stop.stderr.decode().splitlines()[-1] == (
+        f"motionstyle: error: <stdin>:11: frame 11 has 3 values, expected {N}")
+
+
+def vm_hwm_kb(pid: int) -> int:
+    """Peak resident memory of a running process (kB)."""
+    with open(f"/proc/{pid}/status") as status:
+        return next(int(line.split()[1]) for line in status if line.startswith("VmHWM:"))
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs /proc")
+def test_cli_skips_a_50_mb_line_in_bounded_memory(clip_files):
+    """The process's peak memory grows by less than a few MB while a 50 MB line goes through
+    (the old reader kept the line whole, and polars took 11 GB for it); the frames after it
+    are styled."""
+    expected = file_lines(quiet(lambda: ms.StyleTransfer(space="euler").fit(CLIP, REFERENCE)).transform(CLIP).channels)
+    lines = file_lines(CLIP.channels[:51])
+    with subprocess.Popen(stream_command(clip_files, "--on-error", "skip"), stdin=subprocess.PIPE,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE) as proc:
+        proc.stdin.write(b"".join(lines[:50]))
+        proc.stdin.flush()
+        assert [proc.stdout.readline() for _ in range(50)] == expected[:50]
+        before = vm_hwm_kb(proc.pid)
+        for _ in range(50):
+            proc.stdin.write(b"1234567890" * 100_000)  # 50 MB, then its line end and one more frame
+        proc.stdin.write(b"\n" + lines[50])
+        proc.stdin.flush()
+        assert proc.stdout.readline() == expected[50]
+        peak = vm_hwm_kb(proc.pid)
+        proc.stdin.close()
+        assert proc.wait(timeout=60) == 2
+        err = proc.stderr.read().decode()
+    assert f"motionstyle: skipped: <stdin>:51: line longer than {LIMIT} bytes" in err
+    assert peak - before < 20_000, (before, peak)
