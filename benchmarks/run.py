@@ -227,7 +227,12 @@ def bench_render(tmp: Path) -> None:
         start = time.perf_counter()
         render_preview(clips, tmp / f"preview.{suffix}", labels=["a", "b", "c"], overwrite=True)
         row(f"render {suffix}", f"{time.perf_counter() - start:.1f} s", "matplotlib 3-D: ~10 s / 120 frames",
-            "", "<= 10 s")
+            "", "<= 3 s")
+    long = cmu_motion(20_000, seed=45, scale=15)
+    start = time.perf_counter()
+    render_preview([long], tmp / "long.mp4", overwrite=True)
+    row("render a 20,000-frame clip (mp4)", f"{long.n_frames / (time.perf_counter() - start):.0f} frames/s", "", "",
+        ">= 300 frames/s")
 
 
 NUMPY_SCRIPT = r"""

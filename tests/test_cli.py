@@ -123,3 +123,13 @@ def test_sigterm_stops_a_transfer_with_143_and_no_temporary(tmp_path):
     assert proc.returncode == 143, err
     assert time.monotonic() - started < 5 and "Traceback" not in err and "terminated" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.bvh", "ref.bvh"]
+
+
+def test_info_into_a_closed_pipe_exits_quietly(tmp_path):
+    from make_fixtures import chain_skeleton
+
+    ms.write_bvh(ms.Motion(chain_skeleton(200), np.zeros((2, chain_skeleton(200).n_channels)), 1 / 30),
+                 tmp_path / "wide.bvh")
+    proc = subprocess.run(f"{sys.executable} -m motionstyle info {tmp_path / 'wide.bvh'} | head -1",
+                          shell=True, capture_output=True, text=True)
+    assert proc.stdout.count("\n") == 1 and "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr

@@ -13,7 +13,8 @@ from PIL import Image
 import motionstyle as ms
 from motionstyle.cli import main
 from motionstyle.fk import forward_kinematics
-from motionstyle.render.preview import render_preview
+from motionstyle.render.preview import render_frames, render_preview
+from motionstyle.render.scene import prepare_scenes
 
 pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -110,3 +111,48 @@ def test_html_viewer_loads_and_draws_in_headless_chromium(tmp_path):
               | np.all(np.abs(pixels[60:] - [52, 120, 246]) < 40, axis=-1))
     assert figure.sum() > 200  # the stick figures (red and blue bones) were drawn
     assert (np.abs(pixels - background).sum(axis=-1) > 30).mean() > 0.01
+
+
+def test_frames_drawn_in_any_order_are_the_same_pictures():
+    """The geometry is computed in blocks of frames: jumping about (and looping a shorter clip
+    past a block's end) draws exactly what drawing frame after frame does."""
+    long, short = ms.demo_walk("neutral", 10.0), ms.demo_walk("proud", 4.0, seed=1)  # 300 and 120 frames
+    scenes = prepare_scenes([long, short])
+    in_order = render_frames(scenes, ["a", "b"], size=96)
+    pictures = [in_order(i).tobytes() for i in range(300)]
+    jumping = render_frames(scenes, ["a", "b"], size=96)
+    for i in np.random.default_rng(0).permutation(300)[:60].tolist() + [255, 256, 0, 299]:
+        assert jumping(i).tobytes() == pictures[i], i
+
+
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")  # imageio-ffmpeg's reader
+def test_three_clips_of_300_frames_render_with_progress_to_every_frame(tmp_path):
+    """(Speed is measured in benchmarks/run.py, not asserted here.)"""
+    import imageio_ffmpeg
+
+    neutral, proud = ms.demo_walk("neutral", 10.0), ms.demo_walk("proud", 10.0, seed=1)
+    clips = [neutral, proud, ms.StyleTransfer().fit(neutral, proud).transform(neutral)]
+    calls: list[tuple[int, int]] = []
+    render_preview(clips, tmp_path / "p.mp4", size=480, progress=lambda done, total: calls.append((done, total)))
+    assert calls[0] == (1, 300) and calls[-1] == (300, 300) and len(calls) == 300
+    reader = imageio_ffmpeg.read_frames(str(tmp_path / "p.mp4"))
+    assert tuple(next(reader)["size"]) == (1440, 480) and sum(1 for _ in reader) == 300
+
+
+def test_viewer_refuses_positions_that_overflow():
+    from make_fixtures import chain_skeleton
+
+    from motionstyle.render.viewer import write_viewer
+
+    skel = chain_skeleton(3)
+    offsets = np.zeros_like(skel.offsets)
+    offsets[1:, 1] = 1e308  # each finite; their sum along the chain is not
+    huge = ms.Skeleton(skel.names, skel.parents, offsets, skel.channels, skel.end_sites)
+    clip = ms.Motion(huge, np.zeros((3, huge.n_channels)), 1 / 30)
+    import tempfile
+    from pathlib import Path
+
+    path = Path(tempfile.mkdtemp()) / "v.html"
+    with pytest.raises(ms.MotionError, match="overflow"):
+        write_viewer([clip], path)
+    assert not path.exists()

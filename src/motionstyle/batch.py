@@ -2,7 +2,9 @@
 
 Outputs mirror the input folder layout; an output that already exists is skipped, so an
 interrupted batch is finished by running it again (outputs are written atomically, so an
-existing one is always complete). A file that fails is recorded and the batch goes on.
+existing one is always complete). Ctrl-C or SIGTERM, to the batch or to its whole process
+group, cancels the files not begun and stops the running ones, removing their temporary
+files. A file that fails is recorded and the batch goes on.
 
 Examples
 --------
@@ -24,17 +26,22 @@ Examples
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import traceback
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import InputError, MotionStyleError, OutputError
+from .io import files as _files
 from .pipeline import transfer_file
 from .transfer import Reference, StyleTransfer
 
@@ -67,17 +74,47 @@ class BatchReport:
 
 
 def plan_batch(input_dir: str | os.PathLike[str], output_dir: str | os.PathLike[str]) -> list[tuple[Path, Path]]:
-    """(input, output) pairs for every ``*.bvh`` under ``input_dir``, outputs mirrored under ``output_dir``."""
+    """(input, output) pairs for every ``*.bvh`` under ``input_dir``, outputs mirrored under ``output_dir``.
+
+    Raises
+    ------
+    InputError
+        If ``input_dir`` is not a folder.
+    OutputError
+        If ``output_dir`` is ``input_dir`` (also through a symlink), or a folder the outputs
+        need is an existing file.
+    """
     root, out = Path(input_dir), Path(output_dir)
     if not root.is_dir():
         raise InputError(f"{root}: not a folder")
+    if out.resolve() == root.resolve():
+        raise OutputError(f"{out}: the output folder is the input folder {root}; choose another one "
+                          "(the inputs are never overwritten)")
     sources = sorted(p for p in root.rglob("*") if p.suffix.lower() == ".bvh" and p.is_file())
     # an output folder inside the input folder: its files are outputs, never inputs
     pairs = [(src, out / src.relative_to(root)) for src in sources if out.resolve() not in src.resolve().parents]
     for src, dst in pairs:
         if dst.resolve() == src.resolve():
             raise OutputError(f"{dst}: the output folder would overwrite the inputs")
+    _check_folders({out} | {dst.parent for _, dst in pairs})
     return pairs
+
+
+def _check_folders(folders: set[Path]) -> None:
+    """Each folder exists as a folder or can be created: no file sits where one must be."""
+    checked: set[Path] = set()
+    for folder in sorted(folders):
+        for path in (folder, *folder.parents):
+            if path in checked:
+                break
+            checked.add(path)
+            if path.is_dir():
+                break
+            if path.exists() or path.is_symlink():
+                what = "is a file" if path.is_file() else "is not a folder (a broken link?)"
+                why = f", so the output folder {folder} cannot be created" if path != folder else (
+                    ", not a folder" if path.is_file() else "")
+                raise OutputError(f"{path}: {what}{why}")
 
 
 def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]]) -> FileResult:
@@ -87,7 +124,10 @@ def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]])
     try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
-            output.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                output.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise OutputError(f"{output.parent}: cannot create the folder: {exc.strerror or exc}") from None
             transfer_file(source, [(StyleTransfer(**params), ref) for params, ref in parts], output)
         result.warnings = [str(w.message) for w in caught]
     except MotionStyleError as exc:
@@ -120,7 +160,21 @@ def run_batch(
         workers must see the same file system. Results are byte-identical to a local run.
     progress : callable, optional
         ``progress(files_finished, files_to_do)``.
+
+    Raises
+    ------
+    OutputError
+        If the output folder is the input folder, or a folder to create is an existing file.
+    InputError
+        If the Dask scheduler cannot be reached (within a few seconds) or Dask is not installed.
+    KeyboardInterrupt
+        On Ctrl-C (SIGINT), or whatever the SIGTERM handler raises: the files not begun are
+        cancelled at once, the running ones stopped (their temporary files removed), and the
+        exception is raised once every worker has stopped. Outputs written before are complete,
+        so running the batch again finishes it.
     """
+    if dask_address is not None:
+        _import_distributed()
     settings = [(transfer.get_params(), reference) for transfer, reference in parts]
     report = BatchReport()
     todo = []
@@ -129,36 +183,253 @@ def run_batch(
             report.skipped.append(src)
         else:
             todo.append((src, dst))
-    for finished, result in enumerate(_execute(todo, settings, workers, dask_address), start=1):
-        (report.failed if result.error else report.done).append(result)
-        if progress is not None:
-            progress(finished, len(todo))
+    with _results(todo, settings, workers, dask_address) as results:
+        for finished, result in enumerate(results, start=1):
+            (report.failed if result.error else report.done).append(result)
+            if progress is not None:
+                progress(finished, len(todo))
     report.done.sort(key=lambda r: r.source)
     report.failed.sort(key=lambda r: r.source)
     return report
 
 
-def _execute(todo, parts, workers, dask_address):
-    if dask_address is not None:
-        from distributed import Client
-        from distributed import as_completed as dask_completed
+DASK_CONNECT_TIMEOUT = 5.0
+"""Seconds to wait for the Dask scheduler before giving up."""
 
-        with Client(dask_address) as client:
-            futures = [client.submit(restyle_one, src, dst, parts, pure=False) for src, dst in todo]
-            for future in dask_completed(futures):
-                yield future.result()
-    elif workers <= 1 or len(todo) <= 1:
-        for src, dst in todo:
-            yield restyle_one(src, dst, parts)
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise InputError("running on a Dask cluster needs Dask distributed, which is not installed: "
+                         "pip install 'motionstyle[dask]'") from None
+    return distributed
+
+
+@contextlib.contextmanager
+def _results(todo, parts, workers: int, dask_address: str | None) -> Iterator[Iterator[FileResult]]:
+    """The files' results as they finish; leaving the block early (an exception, Ctrl-C,
+    SIGTERM) cancels the files not begun and stops the running ones before it returns."""
+    if dask_address is not None:
+        with _dask_results(todo, parts, dask_address) as results:
+            yield results
+    elif workers <= 1 or len(todo) <= 1:  # here: Ctrl-C and SIGTERM interrupt the file being written
+        with _signals_never_lost():
+            yield (restyle_one(src, dst, parts) for src, dst in todo)
     else:
-        # spawn, not fork: polars' thread pool does not survive a fork; one polars thread per
-        # worker process, since the processes already use every core
-        with _environment(POLARS_MAX_THREADS="1"), ProcessPoolExecutor(
-            max_workers=workers, mp_context=multiprocessing.get_context("spawn")
-        ) as pool:
-            futures = [pool.submit(restyle_one, src, dst, parts) for src, dst in todo]
-            for future in as_completed(futures):
-                yield future.result()
+        with _pool_results(todo, parts, workers) as results:
+            yield results
+
+
+@contextlib.contextmanager
+def _dask_results(todo, parts, address: str) -> Iterator[Iterator[FileResult]]:
+    distributed = _import_distributed()
+    try:
+        client = distributed.Client(address, timeout=DASK_CONNECT_TIMEOUT)
+    except Exception as exc:  # OSError (timeout, refused), ValueError (bad address), or a server that is not Dask's
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(f"cannot reach the Dask scheduler at {address}: {reason}") from None
+    with client:
+        futures = [client.submit(restyle_one, src, dst, parts, pure=False) for src, dst in todo]
+        try:
+            yield (future.result() for future in distributed.as_completed(futures))
+        except BaseException:
+            with contextlib.suppress(Exception):  # files not begun are dropped; running ones finish (atomically)
+                client.cancel(futures)
+            raise
+
+
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+@contextlib.contextmanager
+def _pool_results(todo, parts, workers: int) -> Iterator[Iterator[FileResult]]:
+    """Results from a pool of spawned processes that stop cleanly on Ctrl-C and SIGTERM, sent
+    to this process only (the workers are told through ``stop``) or to the whole process
+    group (each worker stops its file itself)."""
+    # spawn, not fork: polars' thread pool does not survive a fork
+    context = multiprocessing.get_context("spawn")
+    stop = context.Event()  # before the workers: it starts multiprocessing's resource tracker
+    handled = [signal.getsignal(s) is not signal.SIG_IGN for s in _STOP_SIGNALS]
+    # one polars thread per worker process, since the processes already use every core
+    with _environment(POLARS_MAX_THREADS="1"):
+        pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context,
+                                   initializer=_start_worker, initargs=(stop, os.getpid(), handled))
+        try:
+            with _signals_held():  # the workers start with these signals ignored, until their handlers are in place
+                futures = [pool.submit(_pool_task, src, dst, parts) for src, dst in todo[:workers]]
+            futures += [pool.submit(_pool_task, src, dst, parts) for src, dst in todo[workers:]]
+            yield _pool_outcomes(futures)
+        except BaseException:
+            stop.set()
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        finally:
+            pool.shutdown(wait=True)
+
+
+def _pool_outcomes(futures) -> Iterator[FileResult]:
+    for future in as_completed(futures):
+        try:
+            yield future.result()
+        except _Stopped as exc:  # a worker was sent the signal on its own: stop the batch as if we were
+            if callable(signal.getsignal(exc.signum)) and threading.current_thread() is threading.main_thread():
+                signal.raise_signal(exc.signum)  # this process's handler: KeyboardInterrupt, the CLI's SIGTERM
+            raise KeyboardInterrupt from None
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Ignore SIGINT and SIGTERM in processes started inside the block, which inherit the
+    disposition; in this process they are held (blocked) meanwhile and delivered on leaving."""
+    handlers = [signal.getsignal(s) for s in _STOP_SIGNALS]
+    if (threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask")
+            or None in handlers):  # (None: a handler set outside Python, which could not be put back)
+        yield
+        return
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
+    for sig in _STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        for sig, handler in zip(_STOP_SIGNALS, handlers):
+            signal.signal(sig, handler)
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+
+
+_REDELIVERY = 0.02  # seconds before a signal not acted on (see below) is delivered again
+
+
+def _redeliver(signum: int) -> None:
+    threading.Timer(_REDELIVERY, _thread.interrupt_main, (signum,)).start()
+
+
+def _in_safe_output_code(frame) -> bool:
+    """Whether the code a signal interrupted is io.files' own (creating, committing or removing
+    a temporary file), where an exception could strand the temporary: the signal waits."""
+    while frame is not None:
+        if frame.f_code.co_filename == _files.__file__:
+            return True
+        frame = frame.f_back
+    return False
+
+
+@contextlib.contextmanager
+def _signals_never_lost() -> Iterator[None]:
+    """In this process's main thread: the exception a SIGINT or SIGTERM handler raises can land
+    where it cannot propagate (a C callback such as Numba's cache loader, a ``__del__``), which
+    only prints "Exception ignored" and carries on; such a signal is delivered again instead."""
+    handlers: dict[signal.Signals, Callable] = {}
+    for number in _STOP_SIGNALS:
+        handler = signal.getsignal(number)
+        if callable(handler):
+            handlers[number] = handler
+    if threading.current_thread() is not threading.main_thread() or not handlers:
+        yield
+        return
+    raised: dict[type, int] = {}  # exception type -> the signal whose handler raised it
+
+    def deliver(signum: int, frame) -> None:
+        if _in_safe_output_code(frame):
+            _redeliver(signum)
+            return
+        try:
+            handlers[signal.Signals(signum)](signum, frame)
+        except BaseException as exc:
+            raised[type(exc)] = signum
+            raise
+
+    def unraisable(report) -> None:
+        signum = raised.get(type(report.exc_value))
+        if signum is None:
+            previous_hook(report)
+        else:
+            _redeliver(signum)
+
+    previous_hook = sys.unraisablehook
+    for number in handlers:
+        signal.signal(number, deliver)
+    sys.unraisablehook = unraisable
+    try:
+        yield
+    finally:
+        sys.unraisablehook = previous_hook
+        for number, handler in handlers.items():
+            signal.signal(number, handler)
+
+
+class _Stopped(BaseException):
+    """A worker's file was stopped by a signal (its temporary file removed)."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+class _Worker:
+    """A worker process's state: stopping once a signal came (0: none); busy while restyling."""
+
+    stopping = 0
+    busy = False
+    orphaned = False
+
+
+def _start_worker(stop, parent: int, handled: list[bool]) -> None:
+    """Pool initializer: SIGINT and SIGTERM (unless the batch ignores them) stop the file
+    being restyled and every later one; so does ``stop`` being set, or the batch process dying."""
+    signals = [s for s, on in zip(_STOP_SIGNALS, handled) if on]
+    for sig in signals:
+        signal.signal(sig, _on_signal)
+    sys.unraisablehook = _unraisable_in_worker(sys.unraisablehook)
+    threading.Thread(target=_watch, args=(stop, parent, signals), daemon=True).start()
+    if hasattr(signal, "pthread_sigmask"):  # started while the batch held them (see _signals_held)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
+
+
+def _on_signal(signum: int, frame: object) -> None:
+    _Worker.stopping = _Worker.stopping or signum
+    if _Worker.busy:  # raised once: the file unwinds (atomic_write removes its temporary file)
+        if _in_safe_output_code(frame):
+            _redeliver(signum)
+            return
+        _Worker.busy = False
+        raise _Stopped(signum)
+
+
+def _unraisable_in_worker(previous: Callable) -> Callable:
+    def hook(report) -> None:
+        if isinstance(report.exc_value, _Stopped):  # raised where it could not propagate: raise it again soon
+            _Worker.busy = True
+            _redeliver(report.exc_value.signum)
+        else:
+            previous(report)
+
+    return hook
+
+
+def _watch(stop, parent: int, signals: list[signal.Signals]) -> None:
+    while not stop.wait(0.5):
+        if os.getppid() != parent:  # the batch was killed (SIGKILL): do not outlive it
+            _Worker.orphaned = True
+            break
+    _Worker.stopping = _Worker.stopping or signal.SIGTERM
+    if _Worker.busy and signals:
+        _thread.interrupt_main(signals[-1])  # runs _on_signal in the main thread
+    elif _Worker.orphaned and not _Worker.busy:
+        os._exit(1)
+
+
+def _pool_task(source: Path, output: Path, parts: list[tuple[dict, Reference]]) -> FileResult:
+    try:
+        _Worker.busy = True
+        if _Worker.stopping:
+            raise _Stopped(_Worker.stopping)
+        return restyle_one(source, output, parts)
+    finally:
+        _Worker.busy = False
+        if _Worker.orphaned:
+            os._exit(1)
 
 
 @contextlib.contextmanager

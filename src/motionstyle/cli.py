@@ -71,6 +71,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("input", type=Path, help="BVH file")
     p.set_defaults(func=_cmd_info)
 
+    p = sub.add_parser("export", help="write a BVH clip as NumPy arrays (.npz) for learning pipelines",
+                       description="Write the clip's channels, joint names, parents, offsets, End Sites, "
+                       "frame time, local quaternions (x, y, z, w) and world positions of every joint as "
+                       "one .npz file (np.load(path) reads it; the layout is in motionstyle.io.npz).",
+                       epilog="example: motionstyle export walk.bvh -o walk.npz")
+    p.add_argument("input", type=Path, help="BVH file")
+    p.add_argument("-o", "--output", required=True, type=Path, help=".npz file to write")
+    p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
+    p.set_defaults(func=_cmd_export)
+
     p = sub.add_parser("transfer", help="restyle a clip with the style of a reference clip",
                        description="Map each selected joint's distribution of rotations in INPUT onto "
                        "the reference's (Kilias & Mousas 2017; by default with the minimum-displacement "
@@ -107,14 +117,27 @@ def build_parser() -> argparse.ArgumentParser:
                        "flushed per frame. The map is fitted offline on SKEL.bvh's motion (the performer's "
                        "own neutral clip) with the same options as `transfer`, so the styled lines equal "
                        "what `transfer` writes for the same frames; with --online the input's statistics "
-                       "are learned as frames arrive instead (one --style).",
+                       "are learned as frames arrive instead (one --style). Lines are checked as a file's "
+                       "motion lines are; a line longer than the file reader allows is refused as soon as "
+                       "that much of it has arrived, so memory stays bounded. With --listen, many clients "
+                       "are served at once, each with its own stream; a client's bad line, silence or "
+                       "hang-up never affects the others.",
                        epilog="example: tail -n +200 walk.bvh | motionstyle stream --style proud.bvh "
                        "--skeleton walk.bvh")
     _add_style_option(p)
     p.add_argument("--skeleton", required=True, type=Path, metavar="SKEL",
                    help="BVH file giving the incoming channel layout (and, unless --online, the input statistics)")
     _add_transfer_options(p)
-    p.add_argument("--listen", metavar="HOST:PORT", help="serve TCP clients instead of stdin/stdout")
+    p.add_argument("--listen", metavar="HOST:PORT", help="serve TCP clients instead of stdin/stdout "
+                   "(port 0: any free port; the address is printed on stderr)")
+    p.add_argument("--on-error", choices=["stop", "skip"], default="stop",
+                   help="a bad line: stop (stdin: exit 2; --listen: send the client an error line and close "
+                   "its connection), or skip it (report it with its line number on stderr, or to the client, "
+                   "and go on; stdin then exits 2 at the end) (default: stop)")
+    p.add_argument("--max-clients", type=int, default=64, metavar="N",
+                   help="--listen: clients served at once; one more gets an error line (default 64)")
+    p.add_argument("--idle-timeout", type=float, default=300.0, metavar="SECONDS",
+                   help="--listen: close a client that sends nothing, or reads nothing, for this long (default 300)")
     p.add_argument("--online", action="store_true", help="estimate the input statistics on the fly")
     p.add_argument("--warmup", type=int, default=60, metavar="N",
                    help="--online: frames passed through unchanged while statistics gather (default 60)")
@@ -260,6 +283,10 @@ def main(argv: list[str] | None = None) -> int:
         except Terminated:
             print("motionstyle: terminated", file=sys.stderr)
             return EXIT_TERMINATED
+        except BrokenPipeError:  # `motionstyle info clip.bvh | head`: the reader left; quietly done
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            return EXIT_OK
 
 
 class Terminated(BaseException):
@@ -324,6 +351,18 @@ def _cmd_info(args: argparse.Namespace) -> int:
     for group, joints in BodyGroups.from_skeleton(skel).groups.items():
         if group != "all":
             print(f"  {group:<11} " + (", ".join(skel.names[j] for j in joints) or "-"))
+    return EXIT_OK
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    from .io import check_output_path, read_bvh
+    from .io.npz import write_npz
+
+    check_output_path(args.output, [args.input], overwrite=args.force)
+    motion = read_bvh(args.input)
+    write_npz(motion, args.output, overwrite=args.force)
+    print(f"wrote {args.output}: {motion.n_frames} frames, {motion.skeleton.n_joints} joints, "
+          f"{motion.skeleton.n_channels} channels", file=sys.stderr)
     return EXIT_OK
 
 
@@ -409,9 +448,20 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from .progress import progress_bar
 
     parts = _transfer_parts(args)
-    with progress_bar(f"restyling {args.input_dir}") as progress:
-        report = run_batch(args.input_dir, parts, args.output, workers=args.workers,
-                           dask_address=args.dask, progress=progress)
+    finished = [0]
+
+    def count(done: int, total: int) -> None:
+        finished[0] = done
+        progress(done, total)
+
+    try:
+        with progress_bar(f"restyling {args.input_dir}") as progress:
+            report = run_batch(args.input_dir, parts, args.output, workers=args.workers,
+                               dask_address=args.dask, progress=count)
+    except (KeyboardInterrupt, Terminated):  # the files not begun were cancelled, the running ones stopped
+        print(f"motionstyle: stopped after {finished[0]} file(s); run the same command again to finish the batch "
+              "(finished outputs are skipped)", file=sys.stderr)
+        raise
     for result in report.done:
         for message in result.warnings:
             print(f"motionstyle: warning: {result.source}: {message}", file=sys.stderr)
@@ -425,41 +475,69 @@ def _cmd_batch(args: argparse.Namespace) -> int:
 
 def _cmd_stream(args: argparse.Namespace) -> int:
     from .io import read_bvh
-    from .stream import OnlineStyleStream, StyleStream, run_line_stream, serve_tcp
+    from .stream import LineServer, OnlineStyleStream, StyleStream, run_line_stream
     from .transfer import PartsTransfer
 
-    address = _listen_address(args.listen) if args.listen else None
-    parts = _transfer_parts(args)
-    skeleton_clip = read_bvh(args.skeleton)
-    skeleton = skeleton_clip.skeleton
-    if args.online:
-        if len(parts) != 1:
-            raise SettingsError("--online takes one --style")
-        settings, reference = parts[0]
+    lock = threading.Lock()
 
-        def make_stream():
-            return OnlineStyleStream(reference, skeleton, settings, warmup=args.warmup,
-                                     forgetting=args.forgetting, refit_every=args.refit_every)
-    else:
-        fitted = PartsTransfer([t for t, _ in parts]).fit(skeleton_clip, [r for _, r in parts])
+    def log(message: str) -> None:  # from the client threads too: one whole line at a time
+        with lock:
+            sys.stderr.write(f"motionstyle: {message}\n")
+            sys.stderr.flush()
 
-        def make_stream():
-            return StyleStream(fitted, skeleton)
+    server = None
+    if args.listen:  # bound first: a busy port or unknown host fails before any fitting
+        server = LineServer(*_listen_address(args.listen), max_clients=args.max_clients,
+                            idle_timeout=args.idle_timeout, on_error=args.on_error, log=log)
+    with server or contextlib.nullcontext():
+        parts = _transfer_parts(args)
+        skeleton_clip = read_bvh(args.skeleton)
+        skeleton = skeleton_clip.skeleton
+        if args.online:
+            if len(parts) != 1:
+                raise SettingsError("--online takes one --style")
+            settings, reference = parts[0]
 
-    if address is not None:
-        serve_tcp(make_stream, *address,
-                  on_ready=lambda addr: print(f"listening on {addr[0]}:{addr[1]}", file=sys.stderr, flush=True))
-        return EXIT_OK
+            def make_stream():
+                return OnlineStyleStream(reference, skeleton, settings, warmup=args.warmup,
+                                         forgetting=args.forgetting, refit_every=args.refit_every)
+        else:
+            fitted = PartsTransfer([t for t, _ in parts]).fit(skeleton_clip, [r for _, r in parts])
+
+            def make_stream():
+                return StyleStream(fitted, skeleton)
+
+        if server is not None:
+            host, port = server.address
+            with lock:
+                print(f"listening on {f'[{host}]' if ':' in host else host}:{port}", file=sys.stderr, flush=True)
+            server.serve(make_stream)  # until Ctrl-C or SIGTERM
+            return EXIT_OK
+    skipped = 0
+
+    def report(exc: MotionStyleError) -> None:
+        nonlocal skipped
+        skipped += 1
+        log(f"skipped: {exc}")
+
     try:
-        run_line_stream(make_stream(), sys.stdin.buffer, sys.stdout.buffer)
-    except BrokenPipeError:
-        sys.stderr.close()  # the reader went away: not an error
+        frames = run_line_stream(make_stream(), sys.stdin.buffer, sys.stdout.buffer, on_error=args.on_error,
+                                 report=report)
+    except BrokenPipeError:  # the reader went away: not an error; nothing more can reach it
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
+    if skipped:
+        log(f"error: {skipped} bad line{'s' if skipped > 1 else ''} skipped, {frames} frames written")
+        return EXIT_USER
     return EXIT_OK
 
 
 def _listen_address(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` (``[::1]:PORT`` for an IPv6 address) as (host, port)."""
     host, _, port = text.rpartition(":")
-    if not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+    if host.startswith("[") and host.endswith("]"):
+        host = host[1:-1]
+    if not host or not (port.isascii() and port.isdigit()) or not 0 <= int(port) <= 65535:
         raise SettingsError(f"--listen needs HOST:PORT, got {text!r}")
     return host, int(port)
 

@@ -446,9 +446,9 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
             refuse(key, asymmetric.any(axis=(1, 2)) | negative,
                    "is not a covariance (symmetric, positive semi-definite)")
         elif key.endswith("_anchor"):
-            refuse(key, np.abs(np.linalg.norm(value, axis=1) - 1) > 1e-6, "holds non-unit quaternions")
+            refuse(key, ~(np.abs(_norms(value) - 1) <= 1e-6), "holds non-unit quaternions")
         elif key == "tilt_up":
-            refuse(key, np.abs(np.linalg.norm(value, axis=1) - 1) > 1e-6, "is not a unit vector")
+            refuse(key, ~(np.abs(_norms(value) - 1) <= 1e-6), "is not a unit vector")
         elif key == "euler_gimbal":
             refuse(key, (value < 0) | (value > 1), "holds fractions outside 0..1")
         elif key == "euler_flips":
@@ -504,3 +504,9 @@ def load_reference(path: str | os.PathLike[str]) -> Motion | StyleModel:
         if magic == b"PK\x03\x04" or Path(path).suffix.lower() in (".style", ".npz"):
             return _load_model(handle, path, magic)
         return read_bvh_from(handle, path, magic)
+
+
+def _norms(rows: np.ndarray) -> np.ndarray:
+    """Euclidean norm of each row; a forged huge value gives inf, not an overflow warning."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return np.linalg.norm(rows, axis=1)

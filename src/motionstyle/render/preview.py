@@ -50,71 +50,139 @@ class Camera:
         self.distance, self.focal = distance, focal
 
     def project(self, points: np.ndarray, target: np.ndarray, size: int) -> tuple[np.ndarray, np.ndarray]:
-        """Pixel coordinates (n, 2) and depth (n,) of world points for a square image."""
+        """Pixel coordinates (..., 2) and depth (...) of world points (..., 3) for a square image;
+        ``target`` (3,) or broadcastable against ``points`` (one per frame, say)."""
         cam = (points - target) @ self.axes.T
-        depth = cam[:, 2] + self.distance
+        depth = cam[..., 2] + self.distance
         safe = np.maximum(depth, 1e-6 * self.distance)
         scale = self.focal * size / 2 / safe
-        return np.stack([size / 2 + cam[:, 0] * scale, size / 2 - cam[:, 1] * scale], axis=1), depth
+        return np.stack([size / 2 + cam[..., 0] * scale, size / 2 - cam[..., 1] * scale], axis=-1), depth
 
 
 def render_frames(scenes: list[ClipScene], labels: list[str], size: int = 480) -> Callable[[int], Image.Image]:
-    """A function drawing frame ``i`` of the side-by-side preview as a Pillow image."""
-    height = max(float(np.percentile(np.ptp(s.positions[..., 1], axis=1), 95)) for s in scenes)
-    height = height if height > 0 else 1.0
-    camera = Camera(distance=1.9 * height, focal=2.0)
-    ground = [float(np.percentile(s.positions[..., 1].min(axis=1), 5)) for s in scenes]
-    font = _font(max(12, size // 28))
-    width = max(2, size // 80)
-    spacing = height / 2
+    """A function drawing frame ``i`` of the side-by-side preview as a Pillow image.
 
-    def draw(i: int) -> Image.Image:
-        image = Image.new("RGB", (size * len(scenes), size), BACKGROUND)
+    The geometry (projections, drawing order by depth, grid lines) is computed with NumPy for
+    blocks of frames at once, so drawing a frame is only a few dozen Pillow calls.
+    """
+    return _Painter(scenes, labels, size).draw
+
+
+_BLOCK = 256  # frames whose geometry is computed at once
+
+
+class _Painter:
+    """Draws frames of the preview; keeps one block of precomputed geometry per clip."""
+
+    def __init__(self, scenes: list[ClipScene], labels: list[str], size: int) -> None:
+        height = max(float(np.percentile(np.ptp(s.positions[..., 1], axis=1), 95)) for s in scenes)
+        self.height = height if height > 0 else 1.0
+        self.camera = Camera(distance=1.9 * self.height, focal=2.0)
+        self.ground = [float(np.percentile(s.positions[..., 1].min(axis=1), 5)) for s in scenes]
+        self.scenes, self.size = scenes, size
+        self.font, self.small_font = _font(max(12, size // 28)), _font(max(10, size // 40))
+        self.width = max(2, size // 80)
+        self.label_stamps = [_stamp(label, self.font, "mt", (size / 2, size * 0.03), size) for label in labels]
+        self.blocks: dict[int, tuple[int, list]] = {}  # clip -> (first frame, per-frame geometry)
+
+    def draw(self, i: int) -> Image.Image:
+        size = self.size
+        image = Image.new("RGB", (size * len(self.scenes), size), BACKGROUND)
         pen = ImageDraw.Draw(image)
-        for k, scene in enumerate(scenes):
+        for k, scene in enumerate(self.scenes):
             f = i % scene.n_frames
-            root = scene.root[f]
-            target = np.array([root[0], ground[k] + 0.5 * height, root[2]])
-            offset = np.array([k * size, 0.0])
-            _grid(pen, camera, target, ground[k], spacing, size, offset)
-            xy, depth = camera.project(scene.positions[f], target, size)
-            xy = xy + offset
-            order = np.argsort(-depth[scene.bones].mean(axis=1))  # far bones first
-            for a, b in scene.bones[order]:
-                pen.line([tuple(xy[a]), tuple(xy[b])], fill=COLOURS[int(scene.sides[b])], width=width)
-            radius = width * 0.9
-            drawn = np.zeros(len(depth), bool)
-            drawn[scene.bones.ravel()] = True
-            for p in np.argsort(-depth):
-                if not drawn[p]:
-                    continue
-                x, y = xy[p]
-                pen.ellipse([x - radius, y - radius, x + radius, y + radius], fill=COLOURS[int(scene.sides[p])])
-            pen.text((k * size + size / 2, size * 0.03), labels[k], fill=TEXT, font=font, anchor="mt")
+            grid, bones, joints = self._geometry(k, f)
+            for line in grid:
+                pen.line(line, fill=GRID, width=1)
+            for segment, side in bones:
+                pen.line(segment, fill=COLOURS[side], width=self.width)
+            for box, side in joints:
+                pen.ellipse(box, fill=COLOURS[side])
+            box, mask = self.label_stamps[k]
+            if mask is not None:
+                image.paste(TEXT, (k * size + box[0], box[1], k * size + box[2], box[3]), mask)
             pen.text((k * size + size * 0.03, size * 0.97), f"frame {f + 1}/{scene.n_frames}", fill=TEXT,
-                     font=_font(max(10, size // 40)), anchor="ld")
+                     font=self.small_font, anchor="ld")
             if k:
                 pen.line([(k * size, 0), (k * size, size)], fill=GRID, width=1)
         return image
 
-    return draw
+    def _geometry(self, k: int, f: int) -> tuple:
+        start, frames = self.blocks.get(k, (-1, []))
+        if not start <= f < start + len(frames):
+            start = f - f % _BLOCK
+            frames = self._block(k, start, min(start + _BLOCK, self.scenes[k].n_frames))
+            self.blocks[k] = (start, frames)
+        return frames[f - start]
+
+    def _block(self, k: int, start: int, stop: int) -> list:
+        """(grid polylines, bones far to near, joints far to near) for frames ``start:stop`` of clip ``k``."""
+        scene, size, camera = self.scenes[k], self.size, self.camera
+        n = stop - start
+        root = scene.root[start:stop]
+        target = np.stack([root[:, 0], np.full(n, self.ground[k] + 0.5 * self.height), root[:, 2]], axis=1)
+        offset = np.array([k * size, 0.0])
+        xy, depth = camera.project(scene.positions[start:stop], target[:, None], size)
+        xy += offset
+        rows = np.arange(n)[:, None]
+
+        bones = scene.bones
+        order = np.argsort(-depth[:, bones].mean(axis=2), axis=1)  # far bones first
+        segments = xy[:, bones].reshape(n, len(bones), 4)[rows, order]
+        bone_sides = scene.sides[bones[:, 1]][order]
+
+        drawn = np.zeros(depth.shape[1], bool)
+        drawn[bones.ravel()] = True
+        order = np.argsort(-depth, axis=1)
+        order = order[drawn[order]].reshape(n, -1)  # far joints first, those on a bone only
+        centres = xy[rows, order]
+        radius = self.width * 0.9
+        boxes = np.concatenate([centres - radius, centres + radius], axis=2)
+        joint_sides = scene.sides[order]
+
+        grid = _grid_lines(camera, target, self.ground[k], self.height / 2, size, offset)
+        return list(zip(grid, [list(zip(*pair)) for pair in zip(segments.tolist(), bone_sides.tolist())],
+                        [list(zip(*pair)) for pair in zip(boxes.tolist(), joint_sides.tolist())]))
 
 
-def _grid(pen, camera, target, ground, spacing, size, offset) -> None:
-    """Ground lines around the target, cell by cell (so perspective stays right near the camera)."""
+def _stamp(text: str, font, anchor: str, xy: tuple[float, float], size: int) -> tuple[tuple, Image.Image | None]:
+    """Text drawn once into a panel-sized mask: (bounding box, cropped mask), to paste in the
+    text colour (the same pixels as drawing the text there)."""
+    mask = Image.new("L", (size, size), 0)
+    ImageDraw.Draw(mask).text(xy, text, fill=255, font=font, anchor=anchor)
+    box = mask.getbbox()
+    return (box, mask.crop(box)) if box else ((0, 0, 0, 0), None)
+
+
+def _grid_lines(camera: Camera, target: np.ndarray, ground: float, spacing: float, size: int,
+                offset: np.ndarray) -> list[list[list[float]]]:
+    """Per frame, the ground lines around the target as flat polylines; a cell side is drawn
+    only if both its ends are far enough in front of the camera (so perspective stays right)."""
     n = 4
-    cx, cz = np.round(target[0] / spacing) * spacing, np.round(target[2] / spacing) * spacing
     ticks = np.arange(-n, n + 1) * spacing
+    cx, cz = np.round(target[:, 0] / spacing) * spacing, np.round(target[:, 2] / spacing) * spacing
     a, b = np.meshgrid(ticks, ticks, indexing="ij")
-    nodes = np.stack([cx + a, np.full_like(a, ground), cz + b], axis=-1)
-    xy, depth = camera.project(nodes.reshape(-1, 3), target, size)
-    xy, depth = xy.reshape(a.shape + (2,)) + offset, depth.reshape(a.shape)
-    near = 0.45 * camera.distance
-    for i in range(2 * n + 1):
-        for j in range(2 * n):
-            for p, q in (((i, j), (i, j + 1)), ((j, i), (j + 1, i))):
-                if depth[p] > near and depth[q] > near:
-                    pen.line([tuple(xy[p]), tuple(xy[q])], fill=GRID, width=1)
+    nodes = np.stack(np.broadcast_arrays(cx[:, None, None] + a, ground, cz[:, None, None] + b), axis=-1)
+    xy, depth = camera.project(nodes, target[:, None, None], size)
+    xy += offset
+    # lines of constant first index, then of constant second index: (frames, lines, nodes)
+    xy = np.concatenate([xy, xy.transpose(0, 2, 1, 3)], axis=1)
+    ahead = np.concatenate([depth, depth.transpose(0, 2, 1)], axis=1) > 0.45 * camera.distance
+    count = ahead.sum(axis=2)
+    first = np.argmax(ahead, axis=2)
+    # depth is linear along a line, so the nodes ahead of the camera are consecutive
+    whole = (count >= 2) & (count == 2 * n + 1 - np.argmax(ahead[..., ::-1], axis=2) - first)
+    lines = []
+    for points, oks, counts, starts, wholes in zip(xy.reshape(*xy.shape[:2], -1).tolist(), ahead.tolist(),
+                                                   count.tolist(), first.tolist(), whole.tolist()):
+        frame = []
+        for line, ok, c, s, w in zip(points, oks, counts, starts, wholes):
+            if w:
+                frame.append(line[2 * s:2 * (s + c)])
+            elif c >= 2:  # not consecutive (rounding at the near limit): side by side
+                frame += [line[2 * j:2 * j + 4] for j in range(2 * n) if ok[j] and ok[j + 1]]
+        lines.append(frame)
+    return lines
 
 
 def _font(pixels: int):
@@ -201,8 +269,11 @@ def _palette() -> Image.Image:
 def _write_mp4(filename: str, images, frame_size: tuple[int, int], fps: float) -> None:
     import imageio_ffmpeg
 
+    # raw RGB frames down a pipe; x264's fastest preset (the default one was the slowest part of
+    # rendering): at the same quality (CRF 15) the file is about 2.5 times larger
     writer = imageio_ffmpeg.write_frames(filename, frame_size, fps=fps, codec="libx264", pix_fmt_out="yuv420p",
-                                         output_params=["-f", "mp4"], macro_block_size=1, quality=7)
+                                         output_params=["-preset", "ultrafast", "-f", "mp4"], macro_block_size=1,
+                                         quality=7)
     writer.send(None)
     try:
         for image in images:

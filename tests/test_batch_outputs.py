@@ -1,0 +1,92 @@
+"""`motionstyle batch` refuses outputs it cannot write, and a Dask cluster it cannot use, with
+one line and exit status 2, before any file is restyled."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+
+import pytest
+from make_fixtures import chain_skeleton, random_motion
+
+import motionstyle as ms
+from motionstyle.batch import run_batch
+from motionstyle.cli import main
+
+
+@pytest.fixture
+def takes(tmp_path):
+    skel = chain_skeleton(5)
+    (tmp_path / "in" / "day1").mkdir(parents=True)
+    ms.write_bvh(random_motion(skel, 60, seed=1), tmp_path / "in" / "walk.bvh")
+    ms.write_bvh(random_motion(skel, 60, seed=2), tmp_path / "in" / "day1" / "run.bvh")
+    ms.write_bvh(random_motion(skel, 60, seed=3), tmp_path / "ref.bvh")
+    return tmp_path
+
+
+def _batch(takes, output, *extra):
+    return main(["batch", str(takes / "in"), "--style", str(takes / "ref.bvh"), "-o", str(output),
+                 "--workers", "1", *extra])
+
+
+def _one_error_line(capsys) -> str:
+    err = capsys.readouterr().err
+    assert err.startswith("motionstyle: error: ") and err.count("\n") == 1, err
+    return err
+
+
+def _tree(folder):
+    return sorted(p.relative_to(folder).as_posix() for p in folder.rglob("*"))
+
+
+@pytest.mark.parametrize("spelling", ["in", "in/", "in/day1/..", "link"])
+def test_output_folder_equal_to_the_input_folder_is_refused(takes, capsys, spelling):
+    os.symlink(takes / "in", takes / "link")
+    before = _tree(takes / "in")
+    assert _batch(takes, str(takes) + "/" + spelling) == 2
+    assert "is the input folder" in _one_error_line(capsys)
+    assert _tree(takes / "in") == before
+
+
+def test_output_folder_that_is_a_file_is_refused(takes, capsys):
+    (takes / "styled").write_text("not a folder")
+    assert _batch(takes, takes / "styled") == 2
+    assert "styled: is a file, not a folder" in _one_error_line(capsys)
+    assert _batch(takes, takes / "styled" / "deeper") == 2
+    assert "styled: is a file, so the output folder" in _one_error_line(capsys)
+
+
+def test_a_file_where_a_mirrored_folder_must_be_created_is_refused_before_any_file(takes, capsys):
+    (takes / "out").mkdir()
+    (takes / "out" / "day1").write_text("in the way")
+    assert _batch(takes, takes / "out") == 2
+    assert "day1: is a file" in _one_error_line(capsys)
+    assert _tree(takes / "out") == ["day1"]  # walk.bvh was not written either: nothing was started
+    with pytest.raises(ms.OutputError, match="day1: is a file"):
+        run_batch(takes / "in", [(ms.StyleTransfer(), ms.read_bvh(takes / "ref.bvh"))], takes / "out")
+
+
+def test_dask_not_installed_says_how_to_install_it(takes, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # `import distributed` raises ImportError
+    assert _batch(takes, takes / "out", "--dask", "tcp://127.0.0.1:8786") == 2
+    assert "pip install 'motionstyle[dask]'" in _one_error_line(capsys)
+    assert not (takes / "out").exists()
+
+
+def test_no_dask_scheduler_at_the_address_fails_within_seconds(takes):
+    pytest.importorskip("distributed", reason="Dask distributed is not installed")
+    with socket.socket() as probe:  # a port nothing listens on
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+    started = time.monotonic()
+    proc = subprocess.run([sys.executable, "-m", "motionstyle", "batch", str(takes / "in"), "--style",
+                           str(takes / "ref.bvh"), "-o", str(takes / "out"), "--dask", f"tcp://127.0.0.1:{port}"],
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert time.monotonic() - started < 15
+    assert proc.stderr.startswith("motionstyle: error: cannot reach the Dask scheduler at tcp://127.0.0.1:")
+    assert proc.stderr.count("\n") == 1, proc.stderr
+    assert not (takes / "out").exists()
