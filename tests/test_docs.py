@@ -24,11 +24,13 @@ def test_the_module_list_covers_the_package():
 
 
 @pytest.mark.parametrize("name", MODULES)
-def test_every_module_has_a_docstring_example(name):
-    # the examples themselves run under pytest --doctest-modules
+def test_every_module_has_docstring_examples_and_they_run(name):
+    """Run on the installed package (not the source tree), with warnings as errors."""
     module = importlib.import_module(name)
     examples = sum(len(test.examples) for test in doctest.DocTestFinder().find(module))
     assert examples > 0, f"{name} has no doctest example"
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False)
+    assert result.failed == 0, f"{result.failed} of {result.attempted} examples in {name} failed"
 
 
 def test_every_command_has_a_description_and_every_option_help():
