@@ -105,7 +105,8 @@ def up_axis(motion: Motion) -> np.ndarray:
     head, legs = list(groups["head"]), list(groups["lower-body"])
     if not head or not legs:
         return np.array([0.0, 1.0, 0.0])
-    pose = forward_kinematics(motion)
+    step = max(1, motion.n_frames // 256)  # an average direction: 256 frames across the clip suffice
+    pose = forward_kinematics(motion if step == 1 else motion.with_channels(motion.channels[::step]))
     direction = (pose.positions[:, head].mean(axis=1) - pose.positions[:, legs].mean(axis=1)).mean(axis=0)
     axis = int(np.argmax(np.abs(direction)))
     up = np.zeros(3)
