@@ -156,3 +156,12 @@ def test_viewer_refuses_positions_that_overflow():
     with pytest.raises(ms.MotionError, match="overflow"):
         write_viewer([clip], path)
     assert not path.exists()
+
+
+def test_render_refuses_a_frame_rate_no_video_can_play(tmp_path):
+    import dataclasses
+
+    slow = dataclasses.replace(ms.demo_walk(), frame_time=1e308, frame_time_text=None)
+    with pytest.raises(ms.MotionError, match="cannot be encoded"):
+        render_preview([slow], tmp_path / "slow.mp4")
+    assert list(tmp_path.iterdir()) == []

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from ..errors import SettingsError
+from ..errors import MotionError, SettingsError
 from ..io import atomic_write
 from ..motion import Motion
 from .scene import CENTRE, LEFT, RIGHT, ClipScene, prepare_scenes
@@ -231,6 +231,9 @@ def render_preview(
     draw = render_frames(scenes, labels, size)
     n_frames = max(s.n_frames for s in scenes)
     fps = fps or scenes[0].fps
+    if not (np.isfinite(fps) and 1.0 <= fps <= 1000.0):  # what a video player can show
+        raise MotionError(f"a preview at {fps:g} frames/s cannot be encoded; pass a rate between 1 and 1000 "
+                          f"(--fps)")
     frames = (draw(i) for i in range(n_frames))
 
     def counted():
