@@ -46,27 +46,23 @@ class Evaluation:
     style_distance_before: np.ndarray
     content_change: np.ndarray
     jitter_ratio: np.ndarray
+    jitter_vs_sources: np.ndarray
     foot_sliding: float
     foot_sliding_before: float
-    jitter_vs_sources: np.ndarray | None = None
 
     def summary(self) -> dict[str, Any]:
         """Overall figures: means over joints, foot sliding of output and input."""
-        sources = self._vs_sources()
-        worst = int(np.argmax(sources))
+        worst = int(np.argmax(self.jitter_vs_sources))
         return {
             "style_distance": float(self.style_distance.mean()),
             "style_distance_before": float(self.style_distance_before.mean()),
             "content_change": float(self.content_change.mean()),
             "jitter_ratio": float(np.exp(np.log(np.maximum(self.jitter_ratio, 1e-12)).mean())),
-            "worst_jitter_vs_sources": float(sources[worst]),
+            "worst_jitter_vs_sources": float(self.jitter_vs_sources[worst]),
             "worst_jitter_joint": self.joints[worst],
             "foot_sliding": self.foot_sliding,
             "foot_sliding_before": self.foot_sliding_before,
         }
-
-    def _vs_sources(self) -> np.ndarray:
-        return self.jitter_ratio if self.jitter_vs_sources is None else self.jitter_vs_sources
 
     def to_dict(self) -> dict:
         """JSON-ready dict: ``summary`` and ``joints`` (one dict per joint)."""
@@ -76,7 +72,7 @@ class Evaluation:
                 {"joint": n, "style_distance": float(a), "style_distance_before": float(b),
                  "content_change": float(c), "jitter_ratio": float(d), "jitter_vs_sources": float(e)}
                 for n, a, b, c, d, e in zip(self.joints, self.style_distance, self.style_distance_before,
-                                            self.content_change, self.jitter_ratio, self._vs_sources())
+                                            self.content_change, self.jitter_ratio, self.jitter_vs_sources)
             ],
         }
 
@@ -126,8 +122,8 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     jitter = acceleration_out / np.maximum(acceleration_in, 1e-12)
     sources = acceleration_out / np.maximum(np.maximum(acceleration_in, _angular_acceleration(q_ref)), 1e-12)
     up = up_axis(input_motion)
-    return Evaluation(tuple(names), style, before, change, jitter,
-                      foot_sliding(output, up), foot_sliding(input_motion, up), sources)
+    return Evaluation(tuple(names), style, before, change, jitter, sources,
+                      foot_sliding(output, up), foot_sliding(input_motion, up))
 
 
 def _quats(motion: Motion, names: list[str]) -> np.ndarray:

@@ -314,6 +314,11 @@ class ClipSource(Protocol):
         """The hierarchy (channel layout) of every row."""
         ...
 
+    @property
+    def frame_time(self) -> float:
+        """Seconds per frame."""
+        ...
+
     def chunks(self) -> Iterator[np.ndarray]:
         """Blocks of shape (n_frames, n_channels), in order, from the first frame."""
         ...

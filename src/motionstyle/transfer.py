@@ -661,7 +661,7 @@ def _clip_up(clip: ClipSource, up: Any) -> np.ndarray:
     first = next(iter(clip.chunks()), None)
     if first is None or first.shape[0] == 0:
         return np.array([0.0, 1.0, 0.0])
-    return up_axis(Motion(clip.skeleton, first, frame_time=1.0))  # timing plays no part in the up axis
+    return up_axis(Motion(clip.skeleton, first, clip.frame_time))
 
 
 def _reference_joints(reference: Reference) -> set[str]:
@@ -685,31 +685,16 @@ LOCOMOTION, STANDING = 0.3, 0.05  # root speed, body heights per second (walks: 
 def _content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> list[str]:
     """A note when one clip travels (root speed ≥ LOCOMOTION) and the other stands (≤ STANDING):
     a walking style on a standing gesture, or the reverse, makes no sense joint by joint."""
-    speeds = []
-    for clip in (source, reference):
-        frame_time = _frame_time(clip)
-        if frame_time is None:
-            return []
-        speeds.append(root_speed(clip.skeleton, clip.chunks(), frame_time, None if up is None else np.asarray(up)))
-    if None in speeds:
+    axis = None if up is None else np.asarray(up, dtype=np.float64)
+    a, b = (root_speed(clip.skeleton, clip.chunks(), clip.frame_time, axis) for clip in (source, reference))
+    if a is None or b is None:
         return []
-    a, b = speeds
-    assert a is not None and b is not None
     if max(a, b) >= LOCOMOTION and min(a, b) <= STANDING:
         moving, still = ("input", "reference") if a > b else ("reference", "input")
         return [f"the input and the reference show different content: the {moving}'s root travels at "
                 f"{max(a, b):.2f} body heights/s, the {still}'s at {min(a, b):.2f} (a locomotion against a "
                 f"standing clip); its style will not fit, joint by joint"]
     return []
-
-
-def _frame_time(clip: ClipSource) -> float | None:
-    """Seconds per frame of a Motion or a BVH file source (None for other sources)."""
-    if isinstance(clip, Motion):
-        return clip.frame_time
-    header = getattr(clip, "header", None)
-    text = getattr(header, "frame_time_text", None)
-    return None if text is None else float(text)
 
 
 def _degenerate(source: Gaussians, reference: Gaussians, min_variance: float, dimensions: int) -> list[str]:

@@ -210,6 +210,11 @@ class BvhSource:
         """Frames declared by the header (checked against the data on every pass)."""
         return self.header.frames
 
+    @property
+    def frame_time(self) -> float:
+        """Seconds per frame, from the header."""
+        return float(self.header.frame_time_text)
+
     def chunks(self) -> Iterator[np.ndarray]:
         """The motion rows, chunk by chunk, from the first frame."""
         self._passes_begun += 1
