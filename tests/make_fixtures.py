@@ -85,3 +85,17 @@ def mixamo_skeleton() -> ms.Skeleton:
         spec += [(f"{p}{side}UpLeg", f"{p}Hips", (x * 9, -6, 0)), (f"{p}{side}Leg", f"{p}{side}UpLeg", (0, -42, 0)),
                  (f"{p}{side}Foot", f"{p}{side}Leg", (0, -41, 0)), (f"{p}{side}ToeBase", f"{p}{side}Foot", (0, -6, 13))]
     return tree_skeleton(spec)
+
+
+def batch_command(folder, n_takes: int, n_frames: int) -> list[str]:
+    """Write ``n_takes`` generated takes into ``folder/in`` and a reference, and return the
+    ``motionstyle batch`` command (one worker) that restyles them into ``folder/out``."""
+    import sys
+
+    skel = chain_skeleton(12)
+    (folder / "in").mkdir()
+    for k in range(n_takes):
+        ms.write_bvh(random_motion(skel, n_frames, seed=k), folder / "in" / f"take{k}.bvh")
+    ms.write_bvh(random_motion(skel, 500, seed=99), folder / "ref.bvh")
+    return [sys.executable, "-m", "motionstyle", "batch", str(folder / "in"), "--style", str(folder / "ref.bvh"),
+            "-o", str(folder / "out"), "--workers", "1"]

@@ -16,7 +16,7 @@ from conftest import all_bandai_files
 from fuzzing import mutate
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from make_fixtures import ORDERS, chain_skeleton, random_motion
+from make_fixtures import ORDERS, batch_command, chain_skeleton, random_motion
 from test_bvh import MINIMAL
 
 import motionstyle as ms
@@ -202,14 +202,7 @@ def test_sigkill_during_a_large_transfer_leaves_no_output(tmp_path):
 
 
 def test_sigkill_during_a_batch_then_rerun_completes(tmp_path):
-    skel = chain_skeleton(12)
-    (tmp_path / "in").mkdir()
-    for k in range(8):
-        ms.write_bvh(random_motion(skel, 20_000, seed=k), tmp_path / "in" / f"take{k}.bvh")
-    ref = tmp_path / "ref.bvh"
-    ms.write_bvh(random_motion(skel, 500, seed=99), ref)
-    cmd = [sys.executable, "-m", "motionstyle", "batch", str(tmp_path / "in"), "--style", str(ref),
-           "-o", str(tmp_path / "out"), "--workers", "1"]
+    cmd = batch_command(tmp_path, n_takes=8, n_frames=20_000)
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     def done():
         return (tmp_path / "out").exists() and len(list((tmp_path / "out").glob("*.bvh"))) >= 2

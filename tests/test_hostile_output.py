@@ -14,7 +14,7 @@ import time
 
 import pytest
 from conftest import bandai
-from make_fixtures import chain_skeleton, random_motion
+from make_fixtures import batch_command, chain_skeleton, random_motion
 from test_hostile_input import run_cli, user_error
 
 import motionstyle as ms
@@ -154,15 +154,8 @@ def test_12_temporaries_of_dead_writers_are_removed_by_the_next_write(tmp_path):
 
 
 def test_12_a_batch_killed_mid_write_leaves_no_temporaries_after_a_rerun(tmp_path):
-    skel = chain_skeleton(12)
-    (tmp_path / "in").mkdir()
-    for k in range(3):
-        ms.write_bvh(random_motion(skel, 10_000, seed=k), tmp_path / "in" / f"take{k}.bvh")
-    ref = tmp_path / "ref.bvh"
-    ms.write_bvh(random_motion(skel, 500, seed=99), ref)
+    cmd = batch_command(tmp_path, n_takes=3, n_frames=10_000)
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "motionstyle", "batch", str(tmp_path / "in"), "--style", str(ref), "-o", str(out),
-           "--workers", "1"]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.monotonic() + 60
     while proc.poll() is None and time.monotonic() < deadline and not (out.exists() and _temporaries(out)):
