@@ -128,8 +128,6 @@ def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: flo
     columns = skeleton.channel_starts[root] + np.array(
         [i for i, c in enumerate(skeleton.channels[root]) if c.lower().endswith("position")])
     columns = columns[np.argsort([ord(a) for a in skeleton.position_axes(root)])]
-    points = rest_positions(skeleton)
-    ends = [points[j] + e for j, e in enumerate(skeleton.end_sites) if e is not None]
     path, frames, last, axis = 0.0, 0, None, 0
     for rows in chunks:
         if last is None:
@@ -139,7 +137,15 @@ def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: flo
         path += float(np.linalg.norm(np.diff(joined, axis=0), axis=1).sum())
         frames += rows.shape[0]
         last = horizontal[-1:]
-    extent = np.ptp(np.vstack([points, *ends])[:, axis]) if ends else np.ptp(points[:, axis])
+    extent = body_height(skeleton, np.eye(3)[axis])
     if frames < 2 or not extent > 0:
         return None
     return path / ((frames - 1) * frame_time) / float(extent)
+
+
+def body_height(skeleton: Skeleton, up: np.ndarray) -> float:
+    """The rest pose's extent along ``up`` (joints and End Sites), in file units: the length
+    that thresholds on heights and speeds are expressed in."""
+    points = rest_positions(skeleton)
+    ends = [points[j] + e for j, e in enumerate(skeleton.end_sites) if e is not None]
+    return float(np.ptp(np.vstack([points, *ends]) @ (np.asarray(up, float) / np.linalg.norm(up))))

@@ -235,3 +235,57 @@ def rotvec_decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, nea
 def _unit(up: np.ndarray) -> np.ndarray:
     axis = np.asarray(up, dtype=np.float64)
     return axis / np.linalg.norm(axis)
+
+
+@njit(cache=True)
+def _track_contacts(enter: np.ndarray, stay: np.ndarray, confirm: int, rise: float, fall: float, state: np.ndarray,
+                    active: np.ndarray, weight: np.ndarray, onset: np.ndarray) -> None:
+    for leg in range(enter.shape[1]):
+        on, count, level, start, fresh = state[leg, 0] > 0.5, int(state[leg, 1]), state[leg, 2], -1, state[leg, 3] > 0.5
+        for f in range(enter.shape[0]):
+            if on:
+                if not stay[f, leg]:
+                    on, count = False, 0
+            else:
+                count = count + 1 if enter[f, leg] else 0
+                if count >= confirm or (fresh and enter[f, leg]):
+                    on, start = True, f
+                    if fresh:
+                        level = 1.0
+            fresh = False
+            level = min(1.0, level + rise) if on else max(0.0, level - fall)
+            active[f, leg], weight[f, leg], onset[f, leg] = on, level, start
+        state[leg, 0], state[leg, 1], state[leg, 2], state[leg, 3] = 1.0 if on else 0.0, count, level, 0.0
+
+
+def track_contacts(enter: np.ndarray, stay: np.ndarray, confirm: int, rise: float, fall: float,
+                   state: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Ground contacts with hysteresis, frame after frame (causal), per leg.
+
+    A contact starts after ``confirm`` consecutive frames that ``enter`` allows (at once on a
+    clip's first frame, with full weight) and lasts while ``stay`` allows; its weight rises by
+    ``rise`` per frame during a contact and falls by ``fall`` after it. ``enter``/``stay`` are boolean
+    (n_frames, n_legs); ``state`` (n_legs, 4: on, count, weight, fresh) carries from block to
+    block and is updated in place. Returns (in contact, weight, the frame in this block where the
+    latest contact began or -1 if before it), each (n_frames, n_legs)."""
+    shape = enter.shape
+    active, weight, onset = np.empty(shape, np.bool_), np.empty(shape), np.empty(shape, np.int64)
+    _track_contacts(np.ascontiguousarray(enter), np.ascontiguousarray(stay), confirm, rise, fall, state,
+                    active, weight, onset)
+    return active, weight, onset
+
+
+@njit(cache=True)
+def _euler_near_all(quats: np.ndarray, axes: np.ndarray, near: np.ndarray, out: np.ndarray) -> None:
+    for f in range(quats.shape[0]):
+        for j in range(quats.shape[1]):
+            _quat_euler_near(quats[f, j], axes[j, 0], axes[j, 1], axes[j, 2], near[f, j], out[f, j])
+
+
+def euler_near(quats: np.ndarray, axes: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
+    """Euler angles (degrees) of quaternions (n_frames, n_joints, 4), each the equivalent triple
+    nearest ``near_deg`` (compiled :func:`motionstyle.rotations.quat_to_euler_near`)."""
+    near = np.ascontiguousarray(near_deg, dtype=np.float64)
+    out = np.empty_like(near)
+    _euler_near_all(np.ascontiguousarray(quats, dtype=np.float64), axes, near, out)
+    return out

@@ -22,6 +22,8 @@ ROOT_MODES = ("keep", "tilt", "full")
 """What happens to the root chain's rotation (``root=``)."""
 JITTER_MODES = ("off", "bound")
 """Whether a map may make a joint jerkier than both its sources (``jitter=``)."""
+FEET_MODES = ("keep", "off")
+"""Whether feet the input plants stay planted (``feet=``, see :mod:`motionstyle.feet`)."""
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
 GROUP_NAMES = (
     "all", "root", "upper-body", "lower-body", "spine", "head",

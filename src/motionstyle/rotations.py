@@ -200,6 +200,27 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
     return q * np.array([-1.0, -1.0, -1.0, 1.0])
 
 
+def quat_apply(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Vectors ``v`` (..., 3) rotated by unit quaternions ``q`` (..., 4), broadcasting."""
+    u, w = q[..., :3], q[..., 3:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def quat_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The shortest-arc rotations turning directions ``a`` onto ``b`` (..., 3), as unit
+    quaternions; for opposite directions, a half turn about an axis perpendicular to ``a``."""
+    a = a / np.linalg.norm(a, axis=-1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=-1, keepdims=True)
+    q = np.concatenate([np.cross(a, b), 1.0 + np.sum(a * b, axis=-1, keepdims=True)], axis=-1)
+    opposite = q[..., 3] < 1e-9
+    if np.any(opposite):
+        helper = np.where(np.abs(a[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+        axis = np.cross(a, helper)
+        q = np.where(opposite[..., None], np.concatenate([axis, np.zeros_like(axis[..., :1])], axis=-1), q)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
 def quat_to_rotvec_deg(q: np.ndarray) -> np.ndarray:
     """Rotation vectors (degrees, angle ≤ 180°) of unit quaternions."""
     q = np.where(q[..., 3:] < 0, -q, q)

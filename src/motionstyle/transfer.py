@@ -35,12 +35,13 @@ from typing import Any, TypeVar
 import numpy as np
 
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
+from .feet import FootCleaner, FootCleanup
 from .fk import root_speed, up_axis
 from .groups import BodyGroups
 from .maps import MAPS, FrameAffine, apply_affine, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
-from .options import DEFAULT_METHOD, DEFAULT_SPACE, JITTER_MODES, ROOT_MODES
+from .options import DEFAULT_METHOD, DEFAULT_SPACE, FEET_MODES, JITTER_MODES, ROOT_MODES
 from .rotations import Unwrapper
 from .skeleton import Skeleton
 from .spaces import JointLayout, SampleSpace, TiltSpace, check_space, make_space, quote
@@ -133,15 +134,18 @@ class Restyler:
     and :class:`~motionstyle.stream.StyleStream` all apply a transfer through one.
     """
 
-    def __init__(self, steps: list[tuple[FittedMap, JointLayout]], skeleton: Skeleton) -> None:
+    def __init__(self, steps: list[tuple[FittedMap, JointLayout]], skeleton: Skeleton,
+                 feet: FootCleanup | None = None) -> None:
         self.skeleton = skeleton
         self._steps = steps
+        self._feet = feet
         self.reset()
 
     def reset(self) -> None:
         """Start a new clip (forget the previous frames)."""
         self._unwrappers = [fitted.unwrapper() for fitted, _ in self._steps]
         self._work = [FrameWork(fitted) for fitted, _ in self._steps]
+        self._cleaner: FootCleaner | None = None if self._feet is None else self._feet.cleaner()
 
     @property
     def maps(self) -> list[FittedMap]:
@@ -155,6 +159,8 @@ class Restyler:
             out[...] = frame
         for (fitted, layout), unwrap, work in zip(self._steps, self._unwrappers, self._work):
             fitted.apply_frame(frame, layout, unwrap, out, work)
+        if self._cleaner is not None:
+            self._cleaner(frame[None], out[None])
         return out
 
     def replace_maps(self, maps: list[FittedMap]) -> None:
@@ -174,6 +180,8 @@ class Restyler:
             return out
         for (fitted, layout), unwrap in zip(self._steps, self._unwrappers):
             fitted.apply(rows, layout, unwrap, out)
+        if self._cleaner is not None:
+            self._cleaner(rows, out)
         return out
 
 
@@ -283,6 +291,10 @@ class StyleTransfer(_Estimator):
         shrunk along the directions where it would scale capture noise up (see
         :func:`motionstyle.maps.bound_jitter`), at a cost in style (measured in the README);
         ``off``: the plain map.
+    feet : {"keep", "off"}, default "keep"
+        ``keep``: where the input plants a foot, the styled foot stays planted (two-bone IK on
+        the legs during the input's ground contacts, see :mod:`motionstyle.feet`; only when the
+        transfer changes the legs or the root); ``off``: the mapped rotations as they are.
 
     Attributes
     ----------
@@ -303,6 +315,9 @@ class StyleTransfer(_Estimator):
         The pelvis map in the tilt space when ``root="tilt"``.
     maps_ : list of FittedMap
         Every fitted map, applied in order (body, then pelvis tilt).
+    feet_ : FootCleanup or None
+        The foot clean-up fitted on the input, applied after the maps; None with ``feet="off"``
+        or when the transfer changes neither the legs nor the root.
     skeleton_ : Skeleton
         The fitted input's skeleton.
 
@@ -315,7 +330,7 @@ class StyleTransfer(_Estimator):
     True
     """
 
-    _params = ("joints", "method", "space", "strength", "root", "up", "min_variance", "jitter")
+    _params = ("joints", "method", "space", "strength", "root", "up", "min_variance", "jitter", "feet")
 
     def __init__(
         self,
@@ -328,6 +343,7 @@ class StyleTransfer(_Estimator):
         up: np.ndarray | list[float] | None = None,
         min_variance: float = 1e-6,
         jitter: str = "off",
+        feet: str = "keep",
     ) -> None:
         self.joints = joints
         self.method = method
@@ -337,6 +353,7 @@ class StyleTransfer(_Estimator):
         self.up = up
         self.min_variance = min_variance
         self.jitter = jitter
+        self.feet = feet
 
     def check_params(self) -> None:
         """Check every setting that can be checked without data.
@@ -352,6 +369,8 @@ class StyleTransfer(_Estimator):
         check_space(self.space)
         if self.jitter not in JITTER_MODES:
             raise SettingsError(f"unknown jitter mode {self.jitter!r}; choose from {', '.join(JITTER_MODES)}")
+        if self.feet not in FEET_MODES:
+            raise SettingsError(f"unknown feet mode {self.feet!r}; choose from {', '.join(FEET_MODES)}")
         if self.root not in ROOT_MODES:
             raise SettingsError(f"unknown root mode {self.root!r}; choose from {', '.join(ROOT_MODES)}")
         if not (isinstance(self.min_variance, (int, float)) and np.isfinite(self.min_variance)
@@ -404,6 +423,7 @@ class StyleTransfer(_Estimator):
             self.tilt_ = self._fit_tilt(skeleton, source, reference, notes)
             maps.append(self.tilt_)
         self.maps_, self.skeleton_ = maps, skeleton
+        self.feet_ = self._fit_feet(source, maps)
         self.joints_, self.rotation_orders_ = body.layout.names, body.layout.orders
         self.source_space_, self.reference_space_ = body.source_space, body.reference_space
         self.source_stats_, self.reference_stats_ = body.source, body.reference
@@ -452,6 +472,17 @@ class StyleTransfer(_Estimator):
                                   self.min_variance)
             offset = reference.mean - np.einsum("jab,jb->ja", matrix, source.mean)
         return matrix, offset
+
+    def _fit_feet(self, source: ClipSource, maps: list[FittedMap]) -> FootCleanup | None:
+        """The foot clean-up, fitted on the input, if feet are kept and a map moves the legs."""
+        if self.feet == "off":
+            return None
+        groups = BodyGroups.from_skeleton(source.skeleton).groups
+        moving = {source.skeleton.names[j] for j in (*groups["lower-body"], *groups["root"])}
+        if not any(moving.intersection(m.layout.names) for m in maps):
+            return None
+        cleanup = FootCleanup(up=self.up).fit(source)
+        return cleanup if cleanup.legs_ else None
 
     def _fit_tilt(self, skeleton: Skeleton, source: ClipSource, reference: Reference, notes: list[str]) -> FittedMap:
         pelvis = pelvis_joint(skeleton)
@@ -512,7 +543,7 @@ class StyleTransfer(_Estimator):
         if not hasattr(self, "maps_"):
             raise NotFittedError(f"call fit(source, reference) before using this {type(self).__name__}")
         skeleton = skeleton or self.skeleton_
-        return Restyler([(m, _layout_for(m, skeleton)) for m in self.maps_], skeleton)
+        return Restyler([(m, _layout_for(m, skeleton)) for m in self.maps_], skeleton, self.feet_)
 
 
 class PartsTransfer(_Estimator):
@@ -586,7 +617,8 @@ class PartsTransfer(_Estimator):
             raise NotFittedError("call fit(source, references) before using this PartsTransfer")
         skeleton = skeleton or self.parts_[0].skeleton_
         steps = [(m, _layout_for(m, skeleton)) for part in self.parts_ for m in part.maps_]
-        return Restyler(steps, skeleton)
+        feet = next((part.feet_ for part in self.parts_ if part.feet_ is not None), None)
+        return Restyler(steps, skeleton, feet)
 
 
 def pelvis_joint(skeleton: Skeleton) -> str:

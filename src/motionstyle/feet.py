@@ -1,0 +1,451 @@
+"""Foot contact clean-up: where the input plants a foot, the styled clip keeps it planted.
+
+A style map changes every leg joint's rotation a little, and those changes add up at the
+foot: a walk that does not slide starts sliding. :class:`FootCleanup` finds the input's
+ground contacts and, during each, pins the styled foot with two-bone IK on thigh–shin–foot:
+
+* **Legs** are found from the hierarchy (:mod:`motionstyle.groups`): in each leg chain the
+  thigh and shin are the two consecutive bones with the largest total length, the foot the
+  joint below them, toes the joints further down. No names are used.
+* **Contacts** are detected on the *input*, frame after frame (causally, no lookahead): a foot
+  point (the foot joint, the toes, the toe's End Site) touches when it is within ``height`` body
+  heights of its ground level (its 5th-percentile height over the clip along the up axis) and
+  its horizontal speed is below ``speed`` body heights per second; a contact starts after
+  ``min_contact`` seconds of touching and ends when no point stays within twice those limits
+  (hysteresis).
+* **Pinning**: the foot joint is moved onto a target with analytic two-bone IK that keeps the
+  styled knee's bending plane; the foot's world rotation is the input's (flat on the ground,
+  turned by the styled heading with ``target="styled"``), the toes bend as the input's.
+  The target follows the input's foot over the contact, shifted sideways to where the styled
+  foot touched down (``target="styled"``, the default: the style's stance is kept) or not
+  shifted (``target="input"``: the input's footprints). The pin blends in and out over
+  ``blend`` seconds so nothing pops; the pelvis is lowered only when a leg cannot reach.
+* The output keeps its channels: only the legs' rotations and the pelvis position change.
+
+Everything is causal, so files (block by block), clips in memory and the live stream (one
+frame at a time, no added latency) give the same clean-up.
+
+Examples
+--------
+>>> import motionstyle as ms
+>>> walk = ms.demo_walk()
+>>> cleanup = FootCleanup().fit(walk)
+>>> [walk.skeleton.names[leg.foot] for leg in cleanup.legs_]
+['LeftFoot', 'RightFoot']
+>>> contacts = cleanup.contacts(walk)
+>>> contacts.shape, bool(contacts.any())
+((120, 2), True)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import SettingsError
+from .fk import body_height, up_axis
+from .groups import BodyGroups
+from .motion import ClipSource, Motion
+from .rotations import (
+    euler_to_quat,
+    quat_apply,
+    quat_between,
+    quat_conjugate,
+    quat_multiply,
+    quat_to_rotvec_deg,
+    rotvec_deg_to_quat,
+    swing_twist,
+)
+from .skeleton import Skeleton
+
+FEET_TARGETS = ("styled", "input")
+"""Where a pinned foot stays: where the styled foot touched down, or the input's footprint."""
+
+
+@dataclass(frozen=True)
+class Leg:
+    """One leg's joints (indices in the skeleton)."""
+
+    thigh: int
+    shin: int
+    foot: int
+    toes: tuple[int, ...]
+
+
+def find_legs(skeleton: Skeleton) -> list[Leg]:
+    """The legs of ``skeleton`` (left first), each a chain whose thigh and shin bones are the two
+    consecutive bones of largest total length; legs without rotation channels are skipped."""
+    groups = BodyGroups.from_skeleton(skeleton).groups
+    legs = []
+    for side in ("left-leg", "right-leg"):
+        chain = _chain(skeleton, groups[side])
+        if len(chain) < 3:
+            continue
+        lengths = np.linalg.norm(skeleton.offsets[chain[1:]], axis=1)
+        k = int(np.argmax(lengths[:-1] + lengths[1:]))
+        leg = Leg(chain[k], chain[k + 1], chain[k + 2], tuple(chain[k + 3:]))
+        if all(skeleton.has_rotation(j) for j in (leg.thigh, leg.shin, leg.foot)):
+            legs.append(leg)
+    return legs
+
+
+def _chain(skeleton: Skeleton, joints: tuple[int, ...]) -> list[int]:
+    """The longest parent-to-child path through ``joints`` (a leg's subtree)."""
+    if not joints:
+        return []
+    inside = set(joints)
+    top = next(j for j in joints if skeleton.parents[j] not in inside)
+    path = [top]
+    while True:
+        kids = [c for c in skeleton.children[path[-1]] if c in inside]
+        if not kids:
+            return path
+        path.append(max(kids, key=lambda c: len(skeleton.subtree(c))))
+
+
+class _Kinematics:
+    """World rotations and positions of the joints on the paths from the root to some joints,
+    for a block of channel rows (vectorised over frames)."""
+
+    def __init__(self, skeleton: Skeleton, joints: Iterable[int]) -> None:
+        needed: set[int] = set()
+        for j in joints:
+            while j >= 0 and j not in needed:
+                needed.add(j)
+                j = int(skeleton.parents[j])
+        self.skeleton = skeleton
+        self.path = sorted(needed)  # BVH file order lists parents first
+        self.slot = {j: k for k, j in enumerate(self.path)}
+        rotating = [j for j in self.path if skeleton.has_rotation(j)]
+        self.rotating = np.array([self.slot[j] for j in rotating], dtype=np.intp)
+        self.rotation_columns = np.array([skeleton.rotation_index[j] for j in rotating]).reshape(-1, 3)
+        self.orders = tuple(skeleton.rotation_order(j) for j in rotating)
+        self.translations = [_translation_columns(skeleton, j) for j in self.path]
+
+    def world(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(local, world) quaternions (n, P, 4) and world positions (n, P, 3) of ``self.path``."""
+        n = rows.shape[0]
+        local = np.zeros((n, len(self.path), 4))
+        local[..., 3] = 1.0
+        if self.rotating.size:
+            local[:, self.rotating] = euler_to_quat(rows[:, self.rotation_columns], self.orders)
+        world, position = np.empty_like(local), np.empty((n, len(self.path), 3))
+        for k, j in enumerate(self.path):
+            columns = self.translations[k]
+            offset = rows[:, columns] if columns is not None else self.skeleton.offsets[j]
+            parent = int(self.skeleton.parents[j])
+            if parent < 0:
+                world[:, k], position[:, k] = local[:, k], offset
+            else:
+                p = self.slot[parent]
+                world[:, k] = quat_multiply(world[:, p], local[:, k])
+                position[:, k] = position[:, p] + quat_apply(world[:, p], offset)
+        return local, world, position
+
+
+def _translation_columns(skeleton: Skeleton, j: int) -> np.ndarray | None:
+    """Columns of joint ``j``'s X, Y, Z position channels, or None if it has not all three."""
+    axes = skeleton.position_axes(j)
+    if len(axes) != 3:
+        return None
+    columns = skeleton.channel_starts[j] + np.array(
+        [i for i, c in enumerate(skeleton.channels[j]) if c.lower().endswith("position")])
+    return columns[np.argsort([ord(a) for a in axes])]
+
+
+class FootCleanup:
+    """Keep the input's planted feet planted in a styled clip (see the module docstring).
+
+    Parameters
+    ----------
+    target : {"styled", "input"}, default "styled"
+        Where a pinned foot stays: where the styled foot touched down (the style's stance,
+        chosen by ``benchmarks/quality.py``), or the input's own footprint.
+    up : array-like of shape (3,), optional
+        World up axis; found from the input when omitted.
+    height : float, default 0.02
+        Contact height above a foot point's ground level, in body heights.
+    speed : float, default 0.15
+        Contact horizontal speed, in body heights per second.
+    blend_in, blend : float, default 0.03 and 0.1
+        Seconds over which a pin blends in and out. The styled foot touches down near its
+        target, so blending in fast keeps it from sliding; lifting off blends slower.
+    min_contact : float, default 0.05
+        Seconds a foot must touch before a contact starts.
+    max_drop : float, default 0.01
+        How far the pelvis may be lowered for a leg that cannot reach its target, in body
+        heights; beyond it the leg stretches straight towards the target.
+
+    Attributes
+    ----------
+    legs_ : list of Leg
+    up_ : ndarray of shape (3,)
+    body_height_ : float
+        The rest pose's extent along ``up_``, file units.
+    ground_ : ndarray of shape (n_legs, n_points)
+        Each foot point's ground level (height along ``up_``).
+    frame_time_ : float
+    """
+
+    def __init__(self, *, target: str = "styled", up: np.ndarray | list[float] | None = None,
+                 height: float = 0.02, speed: float = 0.15, blend_in: float = 0.03, blend: float = 0.1,
+                 min_contact: float = 0.05, max_drop: float = 0.01) -> None:
+        self.target = target
+        self.up = up
+        self.height = height
+        self.speed = speed
+        self.blend_in = blend_in
+        self.blend = blend
+        self.max_drop = max_drop
+        self.min_contact = min_contact
+
+    def check_params(self) -> None:
+        """Raise :class:`SettingsError` for a bad setting."""
+        if self.target not in FEET_TARGETS:
+            raise SettingsError(f"unknown foot target {self.target!r}; choose from {', '.join(FEET_TARGETS)}")
+        for name in ("height", "speed", "blend_in", "blend", "min_contact", "max_drop"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
+                raise SettingsError(f"{name} must be a non-negative number, got {value!r}")
+
+    def fit(self, source: Motion | ClipSource) -> FootCleanup:
+        """Find the legs, the up axis, the body height and each foot point's ground level."""
+        self.check_params()
+        skeleton = source.skeleton
+        self.skeleton_, self.frame_time_ = skeleton, float(source.frame_time)
+        self.legs_ = find_legs(skeleton)
+        heights: list[np.ndarray] = []
+        up = None if self.up is None else np.asarray(self.up, dtype=np.float64)
+        kinematics = self._kinematics()
+        for rows in source.chunks():
+            if up is None:
+                up = up_axis(Motion(skeleton, rows, source.frame_time))
+            if self.legs_:
+                heights.append(self._points(kinematics, rows)[1] @ (up / np.linalg.norm(up)))
+        self.up_ = (up if up is not None else np.array([0.0, 1.0, 0.0])) / np.linalg.norm(up if up is not None else 1.0)
+        self.body_height_ = body_height(skeleton, self.up_)
+        self.ground_ = (np.percentile(np.concatenate(heights), 5.0, axis=0) if heights
+                        else np.zeros((len(self.legs_), 0)))
+        return self
+
+    def _kinematics(self) -> _Kinematics:
+        joints = [j for leg in self.legs_ for j in (leg.thigh, leg.shin, leg.foot, *leg.toes)]
+        return _Kinematics(self.skeleton_, joints)
+
+    def _points(self, kinematics: _Kinematics, rows: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+        """The kinematics of ``rows`` and each leg's foot points' world positions (n, legs, points, 3)."""
+        local, world, position = kinematics.world(rows)
+        points = []
+        for leg in self.legs_:
+            last = slot = kinematics.slot[(leg.toes or (leg.foot,))[-1]]
+            end = self.skeleton_.end_sites[kinematics.path[last]]
+            found = [position[:, kinematics.slot[j]] for j in (leg.foot, *leg.toes)]
+            if end is not None:
+                found.append(position[:, slot] + quat_apply(world[:, slot], end))
+            points.append(found)
+        most = max(len(found) for found in points)  # legs padded to the same count with their last point
+        points = [np.stack(found + found[-1:] * (most - len(found)), axis=1) for found in points]
+        return (local, world, position), np.stack(points, axis=1)
+
+    def contacts(self, source: Motion | ClipSource) -> np.ndarray:
+        """The input's ground contacts, (n_frames, n_legs) booleans, as the clean-up detects them."""
+        tracker = FootCleaner(self)
+        return np.concatenate([tracker.detect(rows)[0] for rows in source.chunks()])
+
+    def cleaner(self) -> FootCleaner:
+        """A fresh :class:`FootCleaner` for one clip."""
+        return FootCleaner(self)
+
+
+def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World rotations (Δhip, Δknee) that bring the ankle onto ``target``: Δhip turns the thigh
+    about the hip, then Δknee the shin about the moved knee, keeping the plane through hip, knee
+    and target (the knee points where it pointed). An unreachable target gets a straight leg
+    pointing at it. Positions (..., 3); returns two (..., 4) quaternions."""
+    thigh, shin = np.linalg.norm(knee - hip, axis=-1), np.linalg.norm(ankle - knee, axis=-1)
+    reach = target - hip
+    distance = np.linalg.norm(reach, axis=-1)
+    d = np.clip(distance, np.abs(thigh - shin) + 1e-9 * (thigh + shin), (thigh + shin) * (1.0 - 1e-12))
+    u = reach / np.maximum(distance, 1e-12)[..., None]
+    normal = np.cross(knee - hip, reach)
+    fallback = np.cross(knee - hip, ankle - hip)
+    normal = np.where((np.linalg.norm(normal, axis=-1) > 1e-9 * thigh * distance)[..., None], normal, fallback)
+    normal /= np.maximum(np.linalg.norm(normal, axis=-1), 1e-300)[..., None]
+    cos_a = np.clip((thigh**2 + d**2 - shin**2) / (2.0 * thigh * d), -1.0, 1.0)
+    new_knee = hip + thigh[..., None] * (cos_a[..., None] * u + np.sqrt(1.0 - cos_a**2)[..., None] * np.cross(u, normal))
+    turn_hip = quat_between(knee - hip, new_knee - hip)
+    moved_ankle = new_knee + quat_apply(turn_hip, ankle - knee)
+    turn_knee = quat_between(moved_ankle - new_knee, target - new_knee)
+    return turn_hip, turn_knee
+
+
+def _slerp_frames(start: np.ndarray, end: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """``start · exp(t · log(start⁻¹ · end))`` with a fraction per frame: (n, ..., 4), t (n,)."""
+    delta = quat_to_rotvec_deg(quat_multiply(quat_conjugate(start), end))
+    shape = (-1,) + (1,) * (delta.ndim - 1)
+    return quat_multiply(start, rotvec_deg_to_quat(delta * fraction.reshape(shape)))
+
+
+class FootCleaner:
+    """A fitted :class:`FootCleanup` applied to one clip's consecutive blocks (a single frame
+    included), carrying the contact state from block to block."""
+
+    def __init__(self, cleanup: FootCleanup) -> None:
+        self.cleanup = cleanup
+        self.kinematics = cleanup._kinematics()
+        n_legs = len(cleanup.legs_)
+        self._state = np.zeros((n_legs, 4))
+        self._state[:, 3] = 1.0  # fresh: a foot on the ground at the first frame is pinned at once
+        self._last: np.ndarray | None = None  # the previous frame's foot points
+        self._shift = np.zeros((n_legs, 3))  # the latest contact's horizontal target shift
+        self._heading = np.tile([0.0, 0.0, 0.0, 1.0], (n_legs, 1))  # and the foot's heading change
+        self._previous: list[tuple[np.ndarray, np.ndarray]] | None = None  # the last frame's offsets
+        self._drop = 0.0
+        skeleton = cleanup.skeleton_
+        placed = [j for j in BodyGroups.from_skeleton(skeleton).groups["root"]
+                  if _translation_columns(skeleton, j) is not None]
+        self._pelvis = placed[-1] if placed else None
+        self._confirm = max(1, int(round(cleanup.min_contact / cleanup.frame_time_)))
+        self._rise, self._fall = (1.0 if seconds <= 0 else min(1.0, cleanup.frame_time_ / seconds)
+                                  for seconds in (cleanup.blend_in, cleanup.blend))
+
+    def detect(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
+        """Contacts of the input block ``rows``: (in contact, weight, onset) as
+        :func:`motionstyle.kernels.track_contacts` gives them, and the block's kinematics."""
+        from .kernels import track_contacts  # compiled on first use
+
+        c = self.cleanup
+        kin, points = c._points(self.kinematics, rows)
+        heights = points @ c.up_ - c.ground_
+        previous = np.concatenate([points[:1] if self._last is None else self._last, points[:-1]])
+        moved = points - previous
+        moved -= (moved @ c.up_)[..., None] * c.up_
+        speed = np.linalg.norm(moved, axis=-1) / c.frame_time_
+        self._last = points[-1:]
+        h, v = c.height * c.body_height_, c.speed * c.body_height_
+        enter = np.any((heights < h) & (speed < v), axis=-1)
+        stay = np.any((heights < 2.0 * h) & (speed < 2.0 * v), axis=-1)
+        active, weight, onset = track_contacts(enter, stay, self._confirm, self._rise, self._fall, self._state)
+        return active, weight, onset, kin
+
+    def __call__(self, rows: np.ndarray, out: np.ndarray) -> None:
+        """Pin the feet of the styled block ``out`` during the input block ``rows``' contacts (in place)."""
+        c = self.cleanup
+        if not c.legs_:
+            return
+        _, weight, onset, (in_local, in_world, in_pos) = self.detect(rows)
+        kin = self.kinematics
+        if not weight.any() and self._drop == 0.0:  # nothing to pin: remember the last frame's offsets
+            _, out_world, out_pos = kin.world(out[-1:])
+            self._offsets(out_pos, out_world, in_pos[-1:], in_world[-1:])
+            return
+        weight = weight * weight * (3.0 - 2.0 * weight)  # smoothstep: no kink where a blend starts
+        out_local, out_world, out_pos = kin.world(out)
+        shifts, turns = self._offsets(out_pos, out_world, in_pos, in_world)
+        targets, headings = [], []
+        for k, leg in enumerate(c.legs_):
+            started = onset[:, k] >= 0
+            at = np.maximum(onset[:, k], 0)
+            shift = np.where(started[:, None], shifts[k][at], self._shift[k])
+            heading = np.where(started[:, None], turns[k][at], self._heading[k])
+            self._shift[k], self._heading[k] = shift[-1], heading[-1]
+            targets.append(in_pos[:, kin.slot[leg.foot]] + shift)
+            headings.append(quat_multiply(heading, in_world[:, kin.slot[leg.foot]]))
+        drop = self._lower_pelvis(out_pos, targets, weight)
+        for k, leg in enumerate(c.legs_):
+            frames = np.flatnonzero(weight[:, k] > 0)
+            if frames.size:
+                self._pin(leg, frames, weight[frames, k], drop[frames], targets[k][frames], headings[k][frames],
+                          (out_local[frames], out_world[frames], out_pos[frames]), in_local[frames], out)
+        if self._pelvis is not None and np.any(drop > 0):
+            self._write_drop(drop, out_world, out)
+
+    def _offsets(self, out_pos: np.ndarray, out_world: np.ndarray, in_pos: np.ndarray,
+                 in_world: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Per leg and frame, the horizontal shift and heading turn from the input's foot to the
+        styled foot *one frame earlier*: a contact starting at frame t pins the foot where the
+        styled foot was at t - 1, moved as the input's moved, so touching down adds no slide.
+        With ``target="input"`` both are zero: the foot goes onto the input's footprint."""
+        c, n = self.cleanup, out_pos.shape[0]
+        shifts, turns = [], []
+        for k, leg in enumerate(c.legs_):
+            if c.target == "input":
+                shifts.append(np.zeros((n, 3)))
+                turns.append(np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)))
+                continue
+            foot = self.kinematics.slot[leg.foot]
+            shift = out_pos[:, foot] - in_pos[:, foot]
+            shift -= (shift @ c.up_)[:, None] * c.up_
+            turn = swing_twist(quat_multiply(out_world[:, foot], quat_conjugate(in_world[:, foot])), c.up_)[0]
+            if self._previous is None:  # a clip's first frame has no earlier frame: its own
+                self._previous = [(shift[0], turn[0]) for _ in c.legs_]
+            earlier_shift, earlier_turn = self._previous[k]
+            shifts.append(np.concatenate([earlier_shift[None], shift[:-1]]))
+            turns.append(np.concatenate([earlier_turn[None], turn[:-1]]))
+            self._previous[k] = (shift[-1], turn[-1])
+        return shifts, turns
+
+    def _lower_pelvis(self, out_pos: np.ndarray, targets: list[np.ndarray], weight: np.ndarray) -> np.ndarray:
+        """How far to lower the pelvis each frame so that every pinned leg reaches its target:
+        at once when needed, released gradually (causal)."""
+        c, kin = self.cleanup, self.kinematics
+        need = np.zeros(out_pos.shape[0])
+        if self._pelvis is None:
+            return need
+        for k, leg in enumerate(c.legs_):
+            hip, knee, ankle = (out_pos[:, kin.slot[j]] for j in (leg.thigh, leg.shin, leg.foot))
+            reach = 0.999 * (np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1))
+            gap = targets[k] - hip
+            along = gap @ c.up_
+            across = np.linalg.norm(gap - along[:, None] * c.up_, axis=-1)
+            lower = -np.sqrt(np.maximum(reach**2 - across**2, 0.0)) - along
+            need = np.maximum(need, weight[:, k] * np.clip(lower, 0.0, c.max_drop * c.body_height_))
+        release = 0.05 * c.body_height_ * c.frame_time_  # 5% of the body height per second
+        # drop[t] = max(need[t], drop[t - 1] - release), starting from the previous block's
+        steps = np.arange(need.size) * release
+        drop = np.maximum(np.maximum.accumulate(need + steps) - steps, self._drop - steps - release)
+        self._drop = float(max(drop[-1], 0.0))
+        return np.maximum(drop, 0.0)
+
+    def _pin(self, leg: Leg, frames: np.ndarray, weight: np.ndarray, drop: np.ndarray, target: np.ndarray,
+             heading: np.ndarray, styled: tuple[np.ndarray, np.ndarray, np.ndarray], in_local: np.ndarray,
+             out: np.ndarray) -> None:
+        """Two-bone IK of one leg on the given frames, blended by ``weight``, into ``out``."""
+        from .kernels import euler_near, order_axes  # compiled on first use
+
+        kin, skeleton = self.kinematics, self.cleanup.skeleton_
+        local, world, position = styled
+        slot = kin.slot
+        lowered = position - drop[:, None, None] * self.cleanup.up_
+        hip, knee, ankle = (lowered[:, slot[j]] for j in (leg.thigh, leg.shin, leg.foot))
+        turn_hip, turn_knee = two_bone_ik(hip, knee, ankle, target)
+        parent = {j: slot[int(skeleton.parents[j])] for j in (leg.thigh, leg.shin, leg.foot)}
+        both = quat_multiply(turn_knee, turn_hip)
+        new_local = {
+            leg.thigh: quat_multiply(quat_conjugate(world[:, parent[leg.thigh]]),
+                                     quat_multiply(turn_hip, world[:, slot[leg.thigh]])),
+            leg.shin: quat_multiply(quat_conjugate(quat_multiply(turn_hip, world[:, parent[leg.shin]])),
+                                    quat_multiply(both, world[:, slot[leg.shin]])),
+            leg.foot: quat_multiply(quat_conjugate(quat_multiply(both, world[:, parent[leg.foot]])), heading),
+        }
+        new_local.update({toe: in_local[:, slot[toe]] for toe in leg.toes if skeleton.has_rotation(toe)})
+        joints = list(new_local)
+        pinned = np.stack([new_local[j] for j in joints], axis=1)
+        blended = _slerp_frames(local[:, [slot[j] for j in joints]], pinned, weight)
+        columns = np.array([skeleton.rotation_index[j] for j in joints]).reshape(-1, 3)
+        near = out[frames[:, None, None], columns[None]]
+        axes = order_axes(tuple(skeleton.rotation_order(j) for j in joints))
+        out[frames[:, None, None], columns[None]] = euler_near(blended, axes, near)
+
+    def _write_drop(self, drop: np.ndarray, world: np.ndarray, out: np.ndarray) -> None:
+        """Lower the pelvis' position channels by ``drop`` along the up axis."""
+        skeleton, pelvis = self.cleanup.skeleton_, self._pelvis
+        assert pelvis is not None
+        columns = _translation_columns(skeleton, pelvis)
+        parent = int(skeleton.parents[pelvis])
+        up = self.cleanup.up_
+        local_up = np.tile(up, (out.shape[0], 1)) if parent < 0 else quat_apply(
+            quat_conjugate(world[:, self.kinematics.slot[parent]]), up)
+        out[:, columns] -= drop[:, None] * local_up
