@@ -237,16 +237,16 @@ class FootCleanup:
     def _points(self, kinematics: _Kinematics, rows: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
         """The kinematics of ``rows`` and each leg's foot points' world positions (n, legs, points, 3)."""
         local, world, position = kinematics.world(rows)
-        points = []
+        per_leg = []
         for leg in self.legs_:
-            last = slot = kinematics.slot[(leg.toes or (leg.foot,))[-1]]
-            end = self.skeleton_.end_sites[kinematics.path[last]]
+            slot = kinematics.slot[(leg.toes or (leg.foot,))[-1]]
+            end = self.skeleton_.end_sites[kinematics.path[slot]]
             found = [position[:, kinematics.slot[j]] for j in (leg.foot, *leg.toes)]
             if end is not None:
                 found.append(position[:, slot] + quat_apply(world[:, slot], end))
-            points.append(found)
-        most = max(len(found) for found in points)  # legs padded to the same count with their last point
-        points = [np.stack(found + found[-1:] * (most - len(found)), axis=1) for found in points]
+            per_leg.append(found)
+        most = max(len(found) for found in per_leg)  # legs padded to the same count with their last point
+        points = [np.stack(found + found[-1:] * (most - len(found)), axis=1) for found in per_leg]
         return (local, world, position), np.stack(points, axis=1)
 
     def contacts(self, source: Motion | ClipSource) -> np.ndarray:
@@ -259,7 +259,8 @@ class FootCleanup:
         return FootCleaner(self)
 
 
-def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray,
+                target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """World rotations (Δhip, Δknee) that bring the ankle onto ``target``: Δhip turns the thigh
     about the hip, then Δknee the shin about the moved knee, keeping the plane through hip, knee
     and target (the knee points where it pointed). An unreachable target gets a straight leg
@@ -274,7 +275,8 @@ def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np
     normal = np.where((np.linalg.norm(normal, axis=-1) > 1e-9 * thigh * distance)[..., None], normal, fallback)
     normal /= np.maximum(np.linalg.norm(normal, axis=-1), 1e-300)[..., None]
     cos_a = np.clip((thigh**2 + d**2 - shin**2) / (2.0 * thigh * d), -1.0, 1.0)
-    new_knee = hip + thigh[..., None] * (cos_a[..., None] * u + np.sqrt(1.0 - cos_a**2)[..., None] * np.cross(u, normal))
+    sin_a = np.sqrt(1.0 - cos_a**2)
+    new_knee = hip + thigh[..., None] * (cos_a[..., None] * u + sin_a[..., None] * np.cross(u, normal))
     turn_hip = quat_between(knee - hip, new_knee - hip)
     moved_ankle = new_knee + quat_apply(turn_hip, ankle - knee)
     turn_knee = quat_between(moved_ankle - new_knee, target - new_knee)
