@@ -97,10 +97,12 @@ def test_overlapping_parts_are_refused_by_the_library(neutral_walk):
 
 def test_parts_transfer_equals_parts_applied_one_after_another(neutral_walk):
     proud, tired = ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_tired_001"))
-    parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt"), ms.StyleTransfer("lower-body")])
+    # the maps alone: the foot clean-up looks at the original input (tests/test_feet.py)
+    parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", feet="off"),
+                              ms.StyleTransfer("lower-body", feet="off")])
     both = parts.fit(neutral_walk, [proud, tired]).transform(neutral_walk)
-    upper = ms.StyleTransfer("upper-body", root="tilt").fit(neutral_walk, proud).transform(neutral_walk)
-    lower = ms.StyleTransfer("lower-body").fit(neutral_walk, tired).transform(upper)
+    upper = ms.StyleTransfer("upper-body", root="tilt", feet="off").fit(neutral_walk, proud).transform(neutral_walk)
+    lower = ms.StyleTransfer("lower-body", feet="off").fit(neutral_walk, tired).transform(upper)
     assert np.array_equal(both.channels, lower.channels)
 
 

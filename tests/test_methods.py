@@ -88,7 +88,7 @@ def test_mk_has_the_least_displacement_of_all_maps_to_the_reference_gaussian():
 @pytest.mark.parametrize("space", ["euler", "rotvec"])
 def test_real_walk_output_matches_reference_in_each_space(method, space, neutral_walk):
     reference = ms.read_bvh(bandai("walk_happy_001"))
-    transfer = ms.StyleTransfer(method=method, space=space, joints="Chest,Neck,Head,UpperArm_L,UpperLeg_R")
+    transfer = ms.StyleTransfer(method=method, space=space, joints="Chest,Neck,Head,UpperArm_L,UpperLeg_R", feet="off")
     styled = transfer.fit(neutral_walk, reference).transform(neutral_walk)
     out, ref = output_stats(transfer, styled), transfer.reference_stats_
     np.testing.assert_allclose(out.mean, ref.mean, atol=1e-6)
@@ -117,14 +117,14 @@ def test_rotvec_gives_the_same_style_whatever_the_rotation_order():
 
 def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_walk):
     reference = ms.read_bvh(bandai("walk_giant_001"))
-    full = ms.StyleTransfer().fit(neutral_walk, reference).transform(neutral_walk)
-    one = ms.StyleTransfer(strength=1.0).fit(neutral_walk, reference).transform(neutral_walk)
+    full = ms.StyleTransfer(feet="off").fit(neutral_walk, reference).transform(neutral_walk)
+    one = ms.StyleTransfer(strength=1.0, feet="off").fit(neutral_walk, reference).transform(neutral_walk)
     assert np.array_equal(one.channels, full.channels)
     for nothing in (0, "upper-body=0,lower-body=0"):
         with pytest.raises(ms.SkeletonError):  # strength 0 everywhere: nothing left to transfer
             ms.StyleTransfer(strength=nothing).fit(neutral_walk, reference)
     names = ["Chest", "UpperLeg_L", "LowerArm_R"]
-    half = ms.StyleTransfer(strength=0.5, joints=",".join(names)).fit(neutral_walk, reference).transform(neutral_walk)
+    half = ms.StyleTransfer(strength=0.5, joints=",".join(names), feet="off").fit(neutral_walk, reference).transform(neutral_walk)
     q_in, q_full, q_half = (joint_quats(m, names) for m in (neutral_walk, full, half))
     def angle(a, b):
         return 2 * np.degrees(np.arccos(np.clip(np.abs(np.sum(a * b, -1)), 0, 1)))
@@ -142,7 +142,7 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
 
 def test_root_tilt_keeps_the_heading_and_moves_the_tilt(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    transfer = ms.StyleTransfer(root="tilt").fit(neutral_walk, reference)
+    transfer = ms.StyleTransfer(root="tilt", feet="off").fit(neutral_walk, reference)
     styled = transfer.transform(neutral_walk)
     up = transfer.up_
     np.testing.assert_array_equal(up, [0, 1, 0])
@@ -271,7 +271,7 @@ def test_evaluate_scores_a_perfect_transfer_at_zero(neutral_walk):
     from motionstyle.evaluate import evaluate
 
     reference = ms.read_bvh(bandai("walk_sad_001"))
-    styled = ms.StyleTransfer(root="full").fit(neutral_walk, reference).transform(neutral_walk)
+    styled = ms.StyleTransfer(root="full", feet="off").fit(neutral_walk, reference).transform(neutral_walk)
     result = evaluate(neutral_walk, reference, styled)
     assert result.style_distance.max() < 1e-4
     assert result.style_distance_before.mean() > 1

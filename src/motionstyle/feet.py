@@ -145,6 +145,12 @@ class _Kinematics:
         return local, world, position
 
 
+def _along(vectors: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Components of ``vectors`` (..., 3) along ``axis``, element by element (``@`` goes through
+    BLAS, whose rounding depends on the block size: a live frame must give a whole clip's bits)."""
+    return vectors[..., 0] * axis[0] + vectors[..., 1] * axis[1] + vectors[..., 2] * axis[2]
+
+
 def _translation_columns(skeleton: Skeleton, j: int) -> np.ndarray | None:
     """Columns of joint ``j``'s X, Y, Z position channels, or None if it has not all three."""
     axes = skeleton.position_axes(j)
@@ -223,7 +229,7 @@ class FootCleanup:
             if up is None:
                 up = up_axis(Motion(skeleton, rows, source.frame_time))
             if self.legs_:
-                heights.append(self._points(kinematics, rows)[1] @ (up / np.linalg.norm(up)))
+                heights.append(_along(self._points(kinematics, rows)[1], up / np.linalg.norm(up)))
         self.up_ = (up if up is not None else np.array([0.0, 1.0, 0.0])) / np.linalg.norm(up if up is not None else 1.0)
         self.body_height_ = body_height(skeleton, self.up_)
         self.ground_ = (np.percentile(np.concatenate(heights), 5.0, axis=0) if heights
@@ -320,10 +326,10 @@ class FootCleaner:
 
         c = self.cleanup
         kin, points = c._points(self.kinematics, rows)
-        heights = points @ c.up_ - c.ground_
+        heights = _along(points, c.up_) - c.ground_
         previous = np.concatenate([points[:1] if self._last is None else self._last, points[:-1]])
         moved = points - previous
-        moved -= (moved @ c.up_)[..., None] * c.up_
+        moved -= _along(moved, c.up_)[..., None] * c.up_
         speed = np.linalg.norm(moved, axis=-1) / c.frame_time_
         self._last = points[-1:]
         h, v = c.height * c.body_height_, c.speed * c.body_height_
@@ -379,7 +385,7 @@ class FootCleaner:
                 continue
             foot = self.kinematics.slot[leg.foot]
             shift = out_pos[:, foot] - in_pos[:, foot]
-            shift -= (shift @ c.up_)[:, None] * c.up_
+            shift -= _along(shift, c.up_)[:, None] * c.up_
             turn = swing_twist(quat_multiply(out_world[:, foot], quat_conjugate(in_world[:, foot])), c.up_)[0]
             if self._previous is None:  # a clip's first frame has no earlier frame: its own
                 self._previous = [(shift[0], turn[0]) for _ in c.legs_]
@@ -392,6 +398,8 @@ class FootCleaner:
     def _lower_pelvis(self, out_pos: np.ndarray, targets: list[np.ndarray], weight: np.ndarray) -> np.ndarray:
         """How far to lower the pelvis each frame so that every pinned leg reaches its target:
         at once when needed, released gradually (causal)."""
+        from .kernels import hold_down  # compiled on first use
+
         c, kin = self.cleanup, self.kinematics
         need = np.zeros(out_pos.shape[0])
         if self._pelvis is None:
@@ -400,16 +408,14 @@ class FootCleaner:
             hip, knee, ankle = (out_pos[:, kin.slot[j]] for j in (leg.thigh, leg.shin, leg.foot))
             reach = 0.999 * (np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1))
             gap = targets[k] - hip
-            along = gap @ c.up_
+            along = _along(gap, c.up_)
             across = np.linalg.norm(gap - along[:, None] * c.up_, axis=-1)
             lower = -np.sqrt(np.maximum(reach**2 - across**2, 0.0)) - along
             need = np.maximum(need, weight[:, k] * np.clip(lower, 0.0, c.max_drop * c.body_height_))
         release = 0.05 * c.body_height_ * c.frame_time_  # 5% of the body height per second
-        # drop[t] = max(need[t], drop[t - 1] - release), starting from the previous block's
-        steps = np.arange(need.size) * release
-        drop = np.maximum(np.maximum.accumulate(need + steps) - steps, self._drop - steps - release)
-        self._drop = float(max(drop[-1], 0.0))
-        return np.maximum(drop, 0.0)
+        drop = hold_down(need, self._drop, release)
+        self._drop = float(drop[-1])
+        return drop
 
     def _pin(self, leg: Leg, frames: np.ndarray, weight: np.ndarray, drop: np.ndarray, target: np.ndarray,
              heading: np.ndarray, styled: tuple[np.ndarray, np.ndarray, np.ndarray], in_local: np.ndarray,

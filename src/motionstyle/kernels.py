@@ -289,3 +289,19 @@ def euler_near(quats: np.ndarray, axes: np.ndarray, near_deg: np.ndarray) -> np.
     out = np.empty_like(near)
     _euler_near_all(np.ascontiguousarray(quats, dtype=np.float64), axes, near, out)
     return out
+
+
+@njit(cache=True)
+def _hold_down(need: np.ndarray, previous: float, release: float, out: np.ndarray) -> None:
+    level = previous
+    for f in range(need.shape[0]):
+        level = max(need[f], level - release, 0.0)
+        out[f] = level
+
+
+def hold_down(need: np.ndarray, previous: float, release: float) -> np.ndarray:
+    """``out[t] = max(need[t], out[t - 1] - release, 0)`` from ``out[-1] = previous``: follows
+    a need at once and lets go gradually, frame after frame (the same bits in any block size)."""
+    out = np.empty(need.shape[0])
+    _hold_down(np.ascontiguousarray(need, dtype=np.float64), float(previous), float(release), out)
+    return out
