@@ -23,6 +23,7 @@ from .options import (
     AXES,
     DEFAULT_METHOD,
     DEFAULT_SPACE,
+    FEET_MODES,
     GROUP_NAMES,
     JITTER_MODES,
     METHODS,
@@ -160,12 +161,17 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Per joint and overall: distance of OUTPUT's distribution to REFERENCE's "
                        "(2-Wasserstein between Gaussians of rotation vectors, degrees), content change "
                        "(mean angle between OUTPUT and INPUT rotations, degrees), jitter (angular "
-                       "acceleration of OUTPUT over INPUT) and foot sliding (horizontal foot speed in "
-                       "ground contact, file units/s). Arguments: " + _ORDER_HELP + ".",
-                       epilog="example: motionstyle evaluate walk.bvh proud.bvh walk_proud.bvh")
+                       "acceleration of OUTPUT over INPUT, and over the jerkier of INPUT and REFERENCE: above 1, "
+                       "the joint shakes more than both), foot sliding (horizontal foot speed during INPUT's "
+                       "ground contacts, file units/s) and floor penetration (deepest a foot goes below "
+                       "INPUT's ground, file units). Arguments: " + _ORDER_HELP + ".",
+                       epilog="examples:\n  motionstyle evaluate walk.bvh proud.bvh walk_proud.bvh\n"
+                       "  motionstyle evaluate walk.bvh proud.bvh clean.bvh raw.bvh   # --feet keep vs off",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("input", type=Path, help="the clip before the transfer")
     p.add_argument("reference", type=Path, help="the style clip")
-    p.add_argument("output", type=Path, help="the restyled clip")
+    p.add_argument("output", type=Path, nargs="+",
+                   help="the restyled clip; several are compared side by side (e.g. made with --feet keep and off)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_evaluate)
 
@@ -235,6 +241,10 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jitter", default="off", choices=list(JITTER_MODES),
                    help="bound: shrink the map where it would make a joint jerkier than both the input and the "
                    "reference (costs some style); off: the plain map (default: off)")
+    p.add_argument("--feet", default="keep", choices=list(FEET_MODES),
+                   help="keep: where the input plants a foot, the styled foot stays planted (leg IK during the "
+                   "input's ground contacts; the pelvis is lowered a little where a leg cannot reach); "
+                   "off: the mapped rotations as they are (default: keep)")
     p.add_argument("--strength", default="1", metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
     p.add_argument("--root", default="keep", choices=list(ROOT_MODES),
@@ -418,20 +428,30 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .evaluate import evaluate
     from .io import read_bvh
 
-    result = evaluate(read_bvh(args.input), read_bvh(args.reference), read_bvh(args.output))
+    source, reference = read_bvh(args.input), read_bvh(args.reference)
+    results = [evaluate(source, reference, read_bvh(path)) for path in args.output]
     if args.json:
-        print(json.dumps(result.to_dict(), indent=2))
+        dicts = [r.to_dict() | {"output": str(path)} for r, path in zip(results, args.output)]
+        print(json.dumps(dicts[0] if len(dicts) == 1 else dicts, indent=2))
         return EXIT_OK
-    print(f"  {'joint':<16} {'style dist':>10} {'before':>8} {'content':>8} {'jitter':>7}")
-    for row in result.to_dict()["joints"]:
+    print(f"{args.output[0]}:")
+    print(f"  {'joint':<16} {'style dist':>10} {'before':>8} {'content':>8} {'jitter':>7} {'vs sources':>10}")
+    for row in results[0].to_dict()["joints"]:
         print(f"  {row['joint']:<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
-              f"{row['content_change']:8.2f} {row['jitter_ratio']:7.2f}")
-    summary = result.summary()
-    print(f"  {'overall':<16} {summary['style_distance']:10.2f} {summary['style_distance_before']:8.2f} "
-          f"{summary['content_change']:8.2f} {summary['jitter_ratio']:7.2f}")
-    print(f"foot sliding: {summary['foot_sliding']:.2f} units/s (input {summary['foot_sliding_before']:.2f})")
-    print("style dist: 2-Wasserstein to the reference (deg); content: mean angle to the input (deg); "
-          "jitter: angular acceleration / input's")
+              f"{row['content_change']:8.2f} {row['jitter_ratio']:7.2f} {row['jitter_vs_sources']:10.2f}")
+    print(f"\n  {'output':<24} {'style dist':>10} {'content':>8} {'jitter':>7} {'worst joint jitter':>26} "
+          f"{'sliding':>8} {'floor':>6}")
+    first = results[0].summary()
+    print(f"  {'(input)':<24} {first['style_distance_before']:10.2f} {0:8.2f} {1:7.2f} {'':>26} "
+          f"{first['foot_sliding_before']:8.2f} {first['floor_penetration_before']:6.2f}")
+    for result, path in zip(results, args.output):
+        s = result.summary()
+        worst = f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})"
+        print(f"  {path.name[:24]:<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
+              f"{s['jitter_ratio']:7.2f} {worst:>26} {s['foot_sliding']:8.2f} {s['floor_penetration']:6.2f}")
+    print("style dist: 2-Wasserstein to the reference (deg); content: mean angle to the input (deg); jitter: "
+          "angular acceleration / input's (vs sources: / the jerkier of input and reference); sliding: foot "
+          "speed in the input's contacts (units/s); floor: deepest foot point below the ground (units)")
     return EXIT_OK
 
 
@@ -440,7 +460,7 @@ def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: st
 
     return StyleTransfer(joints=joints or args.joints, method=args.method, space=args.space,
                          strength=args.strength, root=root or args.root, up=list(AXES[args.up]) if args.up else None,
-                         jitter=args.jitter)
+                         jitter=args.jitter, feet=args.feet)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:

@@ -16,9 +16,11 @@ move in at least one of them):
     The output's mean angular acceleration over the larger of the input's and the reference's:
     above 1, the joint is jerkier than both clips it comes from (the summary names the worst).
 
-And overall, from forward kinematics: ``foot_sliding`` (mean horizontal speed, file units per
-second, of each foot's lowest point while it is in ground contact, i.e. within 3% of the body
-height of that foot's lowest height), for the output and the input.
+And overall, from forward kinematics, with the ground contacts the foot clean-up detects on the
+input (:class:`motionstyle.feet.FootCleanup`; where the feet should be planted):
+``foot_sliding`` (mean horizontal speed, file units per second, of each foot's lowest point
+during the input's contacts) and ``floor_penetration`` (deepest a foot point goes below the
+input's ground level, file units), for the output and the input (``*_before``).
 """
 
 from __future__ import annotations
@@ -30,8 +32,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from .errors import SkeletonError
-from .fk import forward_kinematics, up_axis
-from .groups import BodyGroups
+from .feet import FootCleanup
+from .fk import up_axis
 from .motion import Motion
 from .rotations import euler_to_quat, log_map_deg, mean_rotation
 from .stats import Gaussians, gaussian_w2
@@ -49,6 +51,8 @@ class Evaluation:
     jitter_vs_sources: np.ndarray
     foot_sliding: float
     foot_sliding_before: float
+    floor_penetration: float
+    floor_penetration_before: float
 
     def summary(self) -> dict[str, Any]:
         """Overall figures: means over joints, foot sliding of output and input."""
@@ -62,6 +66,8 @@ class Evaluation:
             "worst_jitter_joint": self.joints[worst],
             "foot_sliding": self.foot_sliding,
             "foot_sliding_before": self.foot_sliding_before,
+            "floor_penetration": self.floor_penetration,
+            "floor_penetration_before": self.floor_penetration_before,
         }
 
     def to_dict(self) -> dict:
@@ -121,9 +127,12 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     acceleration_out = _angular_acceleration(q_out)
     jitter = acceleration_out / np.maximum(acceleration_in, 1e-12)
     sources = acceleration_out / np.maximum(np.maximum(acceleration_in, _angular_acceleration(q_ref)), 1e-12)
-    up = up_axis(input_motion)
+    feet = FootCleanup(up=up_axis(input_motion)).fit(input_motion)
+    contacts = feet.contacts(input_motion)
+    (sliding, penetration), (sliding_before, penetration_before) = (
+        feet.measure(clip, contacts) for clip in (output, input_motion))
     return Evaluation(tuple(names), style, before, change, jitter, sources,
-                      foot_sliding(output, up), foot_sliding(input_motion, up))
+                      sliding, sliding_before, penetration, penetration_before)
 
 
 def _quats(motion: Motion, names: list[str]) -> np.ndarray:
@@ -151,31 +160,3 @@ def _angular_acceleration(quats: np.ndarray) -> np.ndarray:
     b = Rotation.from_quat(quats[1:].reshape(-1, 4))
     omega = (a.inv() * b).as_rotvec(degrees=True).reshape(quats.shape[0] - 1, quats.shape[1], 3)
     return np.linalg.norm(np.diff(omega, axis=0), axis=-1).mean(axis=0)
-
-
-def foot_sliding(motion: Motion, up: np.ndarray | None = None) -> float:
-    """Mean horizontal speed (file units/s) of each foot's lowest point while in ground contact."""
-    skel = motion.skeleton
-    groups = BodyGroups.from_skeleton(skel).groups
-    pose = forward_kinematics(motion)
-    up = up_axis(motion) if up is None else np.asarray(up, float)
-    axis = int(np.argmax(np.abs(up)))
-    height = pose.positions[..., axis] * np.sign(up[axis])
-    body = float(np.percentile(height.max(axis=1) - height.min(axis=1), 90))
-    speeds = []
-    for leg in ("left-leg", "right-leg"):
-        joints = set(groups[leg])
-        points = [p for p in range(len(pose.names))
-                  if (p < skel.n_joints and p in joints) or (p >= skel.n_joints and pose.parents[p] in joints)]
-        if not points or motion.n_frames < 2:
-            continue
-        lowest = np.argmin(height[:, points], axis=1)
-        foot = pose.positions[np.arange(motion.n_frames), np.array(points)[lowest]]
-        foot_height = height[np.arange(motion.n_frames), np.array(points)[lowest]]
-        contact = foot_height <= foot_height.min() + 0.03 * body
-        horizontal = np.delete(np.diff(foot, axis=0), axis, axis=1)
-        speed = np.linalg.norm(horizontal, axis=1) / motion.frame_time
-        both = contact[1:] & contact[:-1]
-        if both.any():
-            speeds.append(float(speed[both].mean()))
-    return float(np.mean(speeds)) if speeds else 0.0

@@ -260,6 +260,24 @@ class FootCleanup:
         tracker = FootCleaner(self)
         return np.concatenate([tracker.detect(rows)[0] for rows in source.chunks()])
 
+    def measure(self, motion: Motion, contacts: np.ndarray) -> tuple[float, float]:
+        """Foot sliding and floor penetration of ``motion`` (this clean-up's skeleton), in file
+        units: the mean horizontal speed (per second) of each foot's lowest point over the
+        frames where ``contacts`` (n_frames, n_legs) holds, and the deepest any foot point goes
+        below its ground level. Contacts are the input's: where the feet should be planted."""
+        if not self.legs_ or motion.n_frames < 2:
+            return 0.0, 0.0
+        points = self._points(self._kinematics(), np.asarray(motion.channels))[1]
+        heights = _along(points, self.up_) - self.ground_
+        moved = np.diff(points, axis=0)
+        moved -= _along(moved, self.up_)[..., None] * self.up_
+        speed = np.linalg.norm(moved, axis=-1) / motion.frame_time  # (n - 1, legs, points)
+        lowest = np.argmin(heights[1:], axis=-1)
+        speed = np.take_along_axis(speed, lowest[..., None], axis=-1)[..., 0]
+        held = contacts[1:]
+        sliding = float(speed[held].mean()) if held.any() else 0.0
+        return sliding, float(max(0.0, -heights.min()))
+
     def cleaner(self) -> FootCleaner:
         """A fresh :class:`FootCleaner` for one clip."""
         return FootCleaner(self)
