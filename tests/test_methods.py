@@ -124,7 +124,8 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
         with pytest.raises(ms.SkeletonError):  # strength 0 everywhere: nothing left to transfer
             ms.StyleTransfer(strength=nothing).fit(neutral_walk, reference)
     names = ["Chest", "UpperLeg_L", "LowerArm_R"]
-    half = ms.StyleTransfer(strength=0.5, joints=",".join(names), feet="off").fit(neutral_walk, reference).transform(neutral_walk)
+    half = ms.StyleTransfer(strength=0.5, joints=",".join(names), feet="off").fit(neutral_walk, reference)
+    half = half.transform(neutral_walk)
     q_in, q_full, q_half = (joint_quats(m, names) for m in (neutral_walk, full, half))
     def angle(a, b):
         return 2 * np.degrees(np.arccos(np.clip(np.abs(np.sum(a * b, -1)), 0, 1)))
@@ -264,7 +265,7 @@ def test_cli_fit_parts_and_evaluate(tmp_path):
     assert report["summary"]["style_distance_before"] > 0 and len(report["joints"]) >= 20
     table = subprocess.run([sys.executable, "-m", "motionstyle", "evaluate", str(walk), str(proud), str(out)],
                            capture_output=True, text=True).stdout
-    assert "overall" in table and "foot sliding" in table
+    assert out.name in table and "sliding" in table and "floor" in table and "vs sources" in table
 
 
 def test_evaluate_scores_a_perfect_transfer_at_zero(neutral_walk):
