@@ -180,7 +180,7 @@ class FootCleanup:
         target, so blending in fast keeps it from sliding; lifting off blends slower.
     min_contact : float, default 0.05
         Seconds a foot must touch before a contact starts.
-    max_drop : float, default 0.01
+    max_drop : float, default 0.05
         How far the pelvis may be lowered for a leg that cannot reach its target, in body
         heights; beyond it the leg stretches straight towards the target.
 
@@ -197,7 +197,7 @@ class FootCleanup:
 
     def __init__(self, *, target: str = "styled", up: np.ndarray | list[float] | None = None,
                  height: float = 0.02, speed: float = 0.15, blend_in: float = 0.03, blend: float = 0.1,
-                 min_contact: float = 0.05, max_drop: float = 0.01) -> None:
+                 min_contact: float = 0.05, max_drop: float = 0.05) -> None:
         self.target = target
         self.up = up
         self.height = height
@@ -243,6 +243,10 @@ class FootCleanup:
     def _points(self, kinematics: _Kinematics, rows: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
         """The kinematics of ``rows`` and each leg's foot points' world positions (n, legs, points, 3)."""
         local, world, position = kinematics.world(rows)
+        return (local, world, position), self._foot_points(kinematics, world, position)
+
+    def _foot_points(self, kinematics: _Kinematics, world: np.ndarray, position: np.ndarray) -> np.ndarray:
+        """Each leg's foot, toes and toe End Site, (n, legs, points, 3), from world kinematics."""
         per_leg = []
         for leg in self.legs_:
             slot = kinematics.slot[(leg.toes or (leg.foot,))[-1]]
@@ -252,8 +256,7 @@ class FootCleanup:
                 found.append(position[:, slot] + quat_apply(world[:, slot], end))
             per_leg.append(found)
         most = max(len(found) for found in per_leg)  # legs padded to the same count with their last point
-        points = [np.stack(found + found[-1:] * (most - len(found)), axis=1) for found in per_leg]
-        return (local, world, position), np.stack(points, axis=1)
+        return np.stack([np.stack(found + found[-1:] * (most - len(found)), axis=1) for found in per_leg], axis=1)
 
     def contacts(self, source: Motion | ClipSource) -> np.ndarray:
         """The input's ground contacts, (n_frames, n_legs) booleans, as the clean-up detects them."""
@@ -363,13 +366,9 @@ class FootCleaner:
             return
         _, weight, onset, (in_local, in_world, in_pos) = self.detect(rows)
         kin = self.kinematics
-        if not weight.any() and self._drop == 0.0:  # nothing to pin: remember the last frame's offsets
-            _, out_world, out_pos = kin.world(out[-1:])
-            self._offsets(out_pos, out_world, in_pos[-1:], in_world[-1:])
-            return
-        weight = weight * weight * (3.0 - 2.0 * weight)  # smoothstep: no kink where a blend starts
         out_local, out_world, out_pos = kin.world(out)
         shifts, turns = self._offsets(out_pos, out_world, in_pos, in_world)
+        weight = weight * weight * (3.0 - 2.0 * weight)  # smoothstep: no kink where a blend starts
         targets, headings = [], []
         for k, leg in enumerate(c.legs_):
             started = onset[:, k] >= 0
@@ -380,11 +379,14 @@ class FootCleaner:
             targets.append(in_pos[:, kin.slot[leg.foot]] + shift)
             headings.append(quat_multiply(heading, in_world[:, kin.slot[leg.foot]]))
         drop = self._lower_pelvis(out_pos, targets, weight)
+        lowered = out_pos - drop[:, None, None] * c.up_
+        heights = _along(c._foot_points(kin, out_world, lowered), c.up_) - c.ground_
+        depth = np.maximum(-heights.min(axis=-1), 0.0)  # (n, legs): how far a free foot went under the floor
         for k, leg in enumerate(c.legs_):
-            frames = np.flatnonzero(weight[:, k] > 0)
+            frames = np.flatnonzero((weight[:, k] > 0) | (depth[:, k] > 0))
             if frames.size:
-                self._pin(leg, frames, weight[frames, k], drop[frames], targets[k][frames], headings[k][frames],
-                          (out_local[frames], out_world[frames], out_pos[frames]), in_local[frames], out)
+                self._pin(leg, frames, weight[frames, k], depth[frames, k], targets[k][frames], headings[k][frames],
+                          (out_local[frames], out_world[frames], lowered[frames]), in_local[frames], out)
         if self._pelvis is not None and np.any(drop > 0):
             self._write_drop(drop, out_world, out)
 
@@ -435,35 +437,41 @@ class FootCleaner:
         self._drop = float(drop[-1])
         return drop
 
-    def _pin(self, leg: Leg, frames: np.ndarray, weight: np.ndarray, drop: np.ndarray, target: np.ndarray,
+    def _pin(self, leg: Leg, frames: np.ndarray, weight: np.ndarray, depth: np.ndarray, target: np.ndarray,
              heading: np.ndarray, styled: tuple[np.ndarray, np.ndarray, np.ndarray], in_local: np.ndarray,
              out: np.ndarray) -> None:
-        """Two-bone IK of one leg on the given frames, blended by ``weight``, into ``out``."""
+        """Two-bone IK of one leg on the given frames into ``out``: the foot goes from where the
+        styled foot is (lifted by ``depth`` out of the floor) to its pinned ``target`` and
+        ``heading`` as ``weight`` goes from 0 to 1; the toes bend from the styled to the input's."""
         from .kernels import euler_near, order_axes  # compiled on first use
 
-        kin, skeleton = self.kinematics, self.cleanup.skeleton_
-        local, world, position = styled
+        kin, skeleton, up = self.kinematics, self.cleanup.skeleton_, self.cleanup.up_
+        local, world, position = styled  # positions with the pelvis already lowered
         slot = kin.slot
-        lowered = position - drop[:, None, None] * self.cleanup.up_
-        hip, knee, ankle = (lowered[:, slot[j]] for j in (leg.thigh, leg.shin, leg.foot))
-        turn_hip, turn_knee = two_bone_ik(hip, knee, ankle, target)
+        hip, knee, ankle = (position[:, slot[j]] for j in (leg.thigh, leg.shin, leg.foot))
+        free = ankle + depth[:, None] * up
+        goal = free + weight[:, None] * (target - free)
+        turn_hip, turn_knee = two_bone_ik(hip, knee, ankle, goal)
         parent = {j: slot[int(skeleton.parents[j])] for j in (leg.thigh, leg.shin, leg.foot)}
         both = quat_multiply(turn_knee, turn_hip)
+        facing = _slerp_frames(world[:, slot[leg.foot]], heading, weight)
         new_local = {
             leg.thigh: quat_multiply(quat_conjugate(world[:, parent[leg.thigh]]),
                                      quat_multiply(turn_hip, world[:, slot[leg.thigh]])),
             leg.shin: quat_multiply(quat_conjugate(quat_multiply(turn_hip, world[:, parent[leg.shin]])),
                                     quat_multiply(both, world[:, slot[leg.shin]])),
-            leg.foot: quat_multiply(quat_conjugate(quat_multiply(both, world[:, parent[leg.foot]])), heading),
+            leg.foot: quat_multiply(quat_conjugate(quat_multiply(both, world[:, parent[leg.foot]])), facing),
         }
-        new_local.update({toe: in_local[:, slot[toe]] for toe in leg.toes if skeleton.has_rotation(toe)})
+        toes = [toe for toe in leg.toes if skeleton.has_rotation(toe)]
+        if toes:
+            bent = _slerp_frames(local[:, [slot[t] for t in toes]], in_local[:, [slot[t] for t in toes]], weight)
+            new_local.update({toe: bent[:, k] for k, toe in enumerate(toes)})
         joints = list(new_local)
-        pinned = np.stack([new_local[j] for j in joints], axis=1)
-        blended = _slerp_frames(local[:, [slot[j] for j in joints]], pinned, weight)
         columns = np.array([skeleton.rotation_index[j] for j in joints]).reshape(-1, 3)
         near = out[frames[:, None, None], columns[None]]
         axes = order_axes(tuple(skeleton.rotation_order(j) for j in joints))
-        out[frames[:, None, None], columns[None]] = euler_near(blended, axes, near)
+        out[frames[:, None, None], columns[None]] = euler_near(np.stack([new_local[j] for j in joints], axis=1),
+                                                                axes, near)
 
     def _write_drop(self, drop: np.ndarray, world: np.ndarray, out: np.ndarray) -> None:
         """Lower the pelvis' position channels by ``drop`` along the up axis."""
