@@ -151,6 +151,13 @@ def _along(vectors: np.ndarray, axis: np.ndarray) -> np.ndarray:
     return vectors[..., 0] * axis[0] + vectors[..., 1] * axis[1] + vectors[..., 2] * axis[2]
 
 
+def _horizontal_speed(points: np.ndarray, before: np.ndarray, up: np.ndarray, frame_time: float) -> np.ndarray:
+    """Horizontal speed of points (n, ...) frame to frame, ``before`` the frame preceding the block."""
+    moved = points - np.concatenate([before, points[:-1]])
+    moved -= _along(moved, up)[..., None] * up
+    return np.linalg.norm(moved, axis=-1) / frame_time
+
+
 def _translation_columns(skeleton: Skeleton, j: int) -> np.ndarray | None:
     """Columns of joint ``j``'s X, Y, Z position channels, or None if it has not all three."""
     axes = skeleton.position_axes(j)
@@ -192,6 +199,9 @@ class FootCleanup:
         The rest pose's extent along ``up_``, file units.
     ground_ : ndarray of shape (n_legs, n_points)
         Each foot point's ground level (height along ``up_``).
+    floor_ : bool
+        Whether the input stands on a floor (its feet touch in at least 10% of the frames);
+        only then are free feet lifted out of it.
     frame_time_ : float
     """
 
@@ -217,23 +227,33 @@ class FootCleanup:
                 raise SettingsError(f"{name} must be a non-negative number, got {value!r}")
 
     def fit(self, source: Motion | ClipSource) -> FootCleanup:
-        """Find the legs, the up axis, the body height and each foot point's ground level."""
+        """Find the legs, the up axis, the body height, each foot point's ground level and
+        whether the clip stands on a floor (one pass over ``source``)."""
         self.check_params()
         skeleton = source.skeleton
         self.skeleton_, self.frame_time_ = skeleton, float(source.frame_time)
         self.legs_ = find_legs(skeleton)
-        heights: list[np.ndarray] = []
-        up = None if self.up is None else np.asarray(self.up, dtype=np.float64)
-        kinematics = self._kinematics()
+        heights, speeds = [], []
+        up = None if self.up is None else np.asarray(self.up, dtype=np.float64) / np.linalg.norm(self.up)
+        kinematics, last = self._kinematics(), None
         for rows in source.chunks():
             if up is None:
                 up = up_axis(Motion(skeleton, rows, source.frame_time))
             if self.legs_:
-                heights.append(_along(self._points(kinematics, rows)[1], up / np.linalg.norm(up)))
-        self.up_ = (up if up is not None else np.array([0.0, 1.0, 0.0])) / np.linalg.norm(up if up is not None else 1.0)
+                points = self._points(kinematics, rows)[1]
+                heights.append(_along(points, up))
+                speeds.append(_horizontal_speed(points, points[:1] if last is None else last, up, self.frame_time_))
+                last = points[-1:]
+        self.up_ = np.array([0.0, 1.0, 0.0]) if up is None else up
         self.body_height_ = body_height(skeleton, self.up_)
-        self.ground_ = (np.percentile(np.concatenate(heights), 5.0, axis=0) if heights
-                        else np.zeros((len(self.legs_), 0)))
+        if heights:
+            height, speed = np.concatenate(heights), np.concatenate(speeds)
+            self.ground_ = np.percentile(height, 5.0, axis=0)
+            touching = ((height - self.ground_ < self.height * self.body_height_)
+                        & (speed < self.speed * self.body_height_)).any(axis=-1)
+            self.floor_ = bool(touching.any(axis=-1).mean() >= 0.1)
+        else:
+            self.ground_, self.floor_ = np.zeros((len(self.legs_), 0)), False
         return self
 
     def _kinematics(self) -> _Kinematics:
@@ -272,9 +292,7 @@ class FootCleanup:
             return 0.0, 0.0
         points = self._points(self._kinematics(), np.asarray(motion.channels))[1]
         heights = _along(points, self.up_) - self.ground_
-        moved = np.diff(points, axis=0)
-        moved -= _along(moved, self.up_)[..., None] * self.up_
-        speed = np.linalg.norm(moved, axis=-1) / motion.frame_time  # (n - 1, legs, points)
+        speed = _horizontal_speed(points, points[:1], self.up_, motion.frame_time)[1:]  # (n - 1, legs, points)
         lowest = np.argmin(heights[1:], axis=-1)
         speed = np.take_along_axis(speed, lowest[..., None], axis=-1)[..., 0]
         held = contacts[1:]
@@ -348,10 +366,7 @@ class FootCleaner:
         c = self.cleanup
         kin, points = c._points(self.kinematics, rows)
         heights = _along(points, c.up_) - c.ground_
-        previous = np.concatenate([points[:1] if self._last is None else self._last, points[:-1]])
-        moved = points - previous
-        moved -= _along(moved, c.up_)[..., None] * c.up_
-        speed = np.linalg.norm(moved, axis=-1) / c.frame_time_
+        speed = _horizontal_speed(points, points[:1] if self._last is None else self._last, c.up_, c.frame_time_)
         self._last = points[-1:]
         h, v = c.height * c.body_height_, c.speed * c.body_height_
         enter = np.any((heights < h) & (speed < v), axis=-1)
@@ -381,7 +396,8 @@ class FootCleaner:
         drop = self._lower_pelvis(out_pos, targets, weight)
         lowered = out_pos - drop[:, None, None] * c.up_
         heights = _along(c._foot_points(kin, out_world, lowered), c.up_) - c.ground_
-        depth = np.maximum(-heights.min(axis=-1), 0.0)  # (n, legs): how far a free foot went under the floor
+        # (n, legs): how far a free foot went under the floor, if the input stands on one
+        depth = np.maximum(-heights.min(axis=-1), 0.0) if c.floor_ else np.zeros_like(weight)
         for k, leg in enumerate(c.legs_):
             frames = np.flatnonzero((weight[:, k] > 0) | (depth[:, k] > 0))
             if frames.size:

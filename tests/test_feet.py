@@ -1,0 +1,187 @@
+"""Foot contact clean-up: IK, contacts, pinning on real walks, every entry point the same."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from conftest import bandai
+from make_fixtures import cmu_skeleton, random_motion
+
+import motionstyle as ms
+from motionstyle.feet import FootCleanup, find_legs, two_bone_ik
+from motionstyle.rotations import quat_apply, quat_multiply
+
+
+def styled(source, reference, **settings):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        return ms.StyleTransfer(**settings).fit(source, reference).transform(source)
+
+
+def legs_after_ik(hip, knee, ankle, target):
+    turn_hip, turn_knee = two_bone_ik(hip, knee, ankle, target)
+    new_knee = hip + quat_apply(turn_hip, knee - hip)
+    new_ankle = new_knee + quat_apply(quat_multiply(turn_knee, turn_hip), ankle - knee)
+    return new_knee, new_ankle
+
+
+def random_legs(n, seed):
+    rng = np.random.default_rng(seed)
+    hip = rng.normal(size=(n, 3))
+    knee = hip + rng.normal(size=(n, 3))
+    ankle = knee + rng.normal(size=(n, 3))
+    return hip, knee, ankle
+
+
+def test_ik_reaches_a_reachable_target_and_keeps_the_knee_on_its_side():
+    hip, knee, ankle = random_legs(500, seed=1)
+    thigh, shin = np.linalg.norm(knee - hip, axis=1), np.linalg.norm(ankle - knee, axis=1)
+    rng = np.random.default_rng(2)
+    direction = rng.normal(size=(500, 3))
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    reach = np.abs(thigh - shin) + rng.uniform(0.05, 0.95, 500) * (thigh + shin - np.abs(thigh - shin))
+    target = hip + reach[:, None] * direction
+    new_knee, new_ankle = legs_after_ik(hip, knee, ankle, target)
+    assert np.abs(new_ankle - target).max() < 1e-6
+    assert np.allclose(np.linalg.norm(new_knee - hip, axis=1), thigh)  # bones keep their lengths
+    # the knee stays on the side of the hip-target line it was on (the same bending plane)
+    before = np.cross(knee - hip, target - hip)
+    after = np.cross(new_knee - hip, target - hip)
+    assert np.all(np.sum(before * after, axis=1) > 0)
+
+
+def test_ik_stretches_straight_towards_an_unreachable_target():
+    hip, knee, ankle = random_legs(200, seed=3)
+    length = np.linalg.norm(knee - hip, axis=1) + np.linalg.norm(ankle - knee, axis=1)
+    target = hip + 3.0 * length[:, None] * np.array([0.0, -1.0, 0.0])
+    _, new_ankle = legs_after_ik(hip, knee, ankle, target)
+    assert np.allclose(np.linalg.norm(new_ankle - hip, axis=1), length, rtol=1e-6)
+    pointing = (new_ankle - hip) / np.linalg.norm(new_ankle - hip, axis=1, keepdims=True)
+    assert np.allclose(pointing, [0.0, -1.0, 0.0], atol=1e-5)
+
+
+def test_legs_are_found_from_the_hierarchy_on_several_rigs(neutral_walk):
+    bandai_legs = find_legs(neutral_walk.skeleton)
+    names = neutral_walk.skeleton.names
+    assert [(names[leg.thigh], names[leg.shin], names[leg.foot]) for leg in bandai_legs] == [
+        ("UpperLeg_L", "LowerLeg_L", "Foot_L"), ("UpperLeg_R", "LowerLeg_R", "Foot_R")]
+    cmu = cmu_skeleton()  # LHipJoint above the thigh: the two long bones are thigh and shin
+    assert [cmu.names[leg.thigh] for leg in find_legs(cmu)] == ["LeftUpLeg", "RightUpLeg"]
+    demo = ms.demo_walk().skeleton
+    assert [demo.names[leg.foot] for leg in find_legs(demo)] == ["LeftFoot", "RightFoot"]
+
+
+def test_a_clip_without_contacts_is_unchanged():
+    skeleton = cmu_skeleton()
+    clip = random_motion(skeleton, n_frames=150, seed=4, scale=25)
+    rows = np.array(clip.channels)
+    rows[:, 0] = np.arange(150) * 400.0 * clip.frame_time  # the whole body flies: no foot is ever still
+    clip = clip.with_channels(rows)
+    reference = random_motion(skeleton, n_frames=150, seed=5, scale=35)
+    assert not FootCleanup().fit(clip).contacts(clip).any()
+    kept, off = styled(clip, reference), styled(clip, reference, feet="off")
+    assert np.array_equal(kept.channels, off.channels)
+
+
+def test_planted_feet_stay_planted_after_a_transfer(neutral_walk):
+    """During every input contact the styled foot moves exactly as the input's (1e-3 units)."""
+    cleanup = FootCleanup().fit(neutral_walk)
+    contacts = cleanup.contacts(neutral_walk)
+    out = styled(neutral_walk, ms.read_bvh(bandai("walk_sad_001")))  # (legs that reach: see the pelvis test)
+    kinematics = cleanup._kinematics()
+    (_, _, before), _ = cleanup._points(kinematics, np.asarray(neutral_walk.channels))
+    (_, _, after), _ = cleanup._points(kinematics, np.asarray(out.channels))
+    checked = 0
+    for k, leg in enumerate(cleanup.legs_):
+        foot = kinematics.slot[leg.foot]
+        held = np.flatnonzero(contacts[:, k])
+        runs = np.split(held, np.flatnonzero(np.diff(held) > 1) + 1)
+        for run in runs:
+            if run.size < 4:
+                continue
+            run = run[1:]  # the pin is full from the frame after touch-down
+            moved_in = before[run, foot] - before[run[0], foot]
+            moved_out = after[run, foot] - after[run[0], foot]
+            assert np.abs(moved_out - moved_in).max() < 1e-3
+            checked += run.size
+    assert checked > 100
+
+
+def test_a_standing_clip_keeps_its_feet_within_1e_3(neutral_walk):
+    rows = np.repeat(np.asarray(neutral_walk.channels)[15:16], 120, axis=0)
+    skeleton = neutral_walk.skeleton
+    for name in ("Spine", "Chest", "UpperArm_L", "UpperArm_R", "Head"):  # the upper body sways
+        rows[:, skeleton.rotation_index[skeleton.index(name)]] += 8.0 * np.sin(np.arange(120) / 9.0)[:, None]
+    standing = neutral_walk.with_channels(rows)
+    out = styled(standing, ms.read_bvh(bandai("walk_proud_001")), root="tilt")
+    cleanup = FootCleanup().fit(standing)
+    assert cleanup.contacts(standing)[:, 0].all()
+    _, points = cleanup._points(cleanup._kinematics(), np.asarray(out.channels))
+    planted = points[:, 0]  # the left foot stands on the ground in frame 15
+    assert np.abs(planted - planted[0]).max() < 1e-3
+
+
+@pytest.mark.parametrize("style", ["proud", "tired", "old", "sad"])
+def test_sliding_comes_back_to_the_inputs_and_nothing_goes_under_the_floor(style, neutral_walk):
+    reference = ms.read_bvh(bandai(f"walk_{style}_001"))
+    cleanup = FootCleanup().fit(neutral_walk)
+    contacts = cleanup.contacts(neutral_walk)
+    sliding_in, floor_in = cleanup.measure(neutral_walk, contacts)
+    sliding_raw, _ = cleanup.measure(styled(neutral_walk, reference, feet="off"), contacts)
+    sliding, floor = cleanup.measure(styled(neutral_walk, reference), contacts)
+    assert sliding_raw > 4 * sliding_in  # the map alone slides
+    assert sliding <= 1.2 * sliding_in
+    assert floor <= floor_in + 1e-6
+
+
+def test_the_pelvis_is_lowered_only_when_a_leg_cannot_reach(neutral_walk):
+    skeleton = neutral_walk.skeleton
+    pelvis = skeleton.position_index[skeleton.index("Hips")]
+    reachable = styled(neutral_walk, ms.read_bvh(bandai("walk_old_001")))  # legs that reach every footprint
+    assert np.array_equal(reachable.channels[:, pelvis], neutral_walk.channels[:, pelvis])
+    out = styled(neutral_walk, ms.read_bvh(bandai("walk_tired_001")))  # a longer stride: late stance is short
+    drop = neutral_walk.channels[:, pelvis[1]] - out.channels[:, pelvis[1]]
+    assert drop.max() > 1.0
+    assert drop.max() <= 0.05 * FootCleanup().fit(neutral_walk).body_height_ + 1e-9
+    assert np.array_equal(out.channels[:, pelvis[[0, 2]]], neutral_walk.channels[:, pelvis[[0, 2]]])
+
+
+def test_parts_apply_one_clean_up_that_looks_at_the_input(neutral_walk):
+    proud, tired = ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_tired_001"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt"), ms.StyleTransfer("lower-body")])
+        both = parts.fit(neutral_walk, [proud, tired]).transform(neutral_walk)
+        raw = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", feet="off"),
+                                ms.StyleTransfer("lower-body", feet="off")]).fit(neutral_walk, [proud, tired])
+    mapped = np.array(raw.transform(neutral_walk).channels)
+    parts.parts_[1].feet_.cleaner()(np.asarray(neutral_walk.channels), mapped)
+    assert np.array_equal(both.channels, mapped)
+
+
+def test_stream_file_and_memory_give_the_same_clean_up_with_no_latency(neutral_walk, tmp_path):
+    from motionstyle.pipeline import transfer_file
+    from motionstyle.stream import StyleStream
+
+    reference = ms.read_bvh(bandai("walk_sad_001"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        transfer = ms.StyleTransfer(space="euler").fit(neutral_walk, reference)
+        whole = transfer.transform(neutral_walk)
+        raw = ms.StyleTransfer(space="euler", feet="off").fit(neutral_walk, reference).transform(neutral_walk)
+        parts = [(ms.StyleTransfer(space="euler"), ms.BvhSource(bandai("walk_sad_001")))]
+        transfer_file(bandai("walk_normal_001"), parts, tmp_path / "out.bvh")
+    assert not np.array_equal(whole.channels, raw.channels)  # the clean-up did something
+    stream = StyleStream(transfer, neutral_walk.skeleton)
+    live = np.array([stream.process(frame) for frame in neutral_walk.channels])  # frame in, frame out
+    assert np.array_equal(live, whole.channels)
+    assert np.allclose(ms.read_bvh(tmp_path / "out.bvh").channels, whole.channels, atol=1e-4)
+
+
+def test_bad_clean_up_settings_are_refused_before_reading():
+    with pytest.raises(ms.SettingsError, match="feet mode"):
+        ms.StyleTransfer(feet="pin").check_params()
+    with pytest.raises(ms.SettingsError, match="foot target"):
+        FootCleanup(target="mean").check_params()
