@@ -23,7 +23,7 @@ import motionstyle
 ROOT = Path(__file__).resolve().parents[1]
 # what a fresh clone has not: caches, virtual environments, build output (see .gitignore)
 _LEFT_OUT = {".git", ".mypy_cache", ".ruff_cache", ".pytest_cache", ".hypothesis", "__pycache__", ".venv",
-             ".ci-venv", "build", "dist"}
+             ".ci-venv", "build", "dist", "node_modules"}
 _BUILD = "import sys, setuptools.build_meta as backend\nprint(getattr(backend, sys.argv[1])(sys.argv[2]))\n"
 
 

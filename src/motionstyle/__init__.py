@@ -25,8 +25,11 @@ _EXPORTS = {
     "demo": ["demo_clips", "demo_walk"],
     "errors": ["BvhError", "InputError", "ModelError", "MotionError", "MotionStyleError", "MotionStyleWarning",
                "NotFittedError", "OutputError", "SettingsError", "SkeletonError", "StatisticsError", "StreamError"],
+    "feet": ["FootCleanup"],
     "groups": ["BodyGroups"],
     "io": ["BvhSource", "read_bvh", "write_bvh"],
+    "io.asf": ["read_asf_amc"],
+    "io.gltf": ["write_gltf"],
     "model": ["StyleModel", "fit_style_model", "load_style_model", "save_style_model"],
     "motion": ["ClipSource", "Motion"],
     "skeleton": ["Skeleton"],
@@ -42,6 +45,7 @@ __all__ = [
     "BvhSource",
     "ClipSource",
     "EulerSpace",
+    "FootCleanup",
     "Gaussians",
     "InputError",
     "ModelError",
@@ -68,9 +72,11 @@ __all__ = [
     "fit_style_model",
     "gaussian_w2",
     "load_style_model",
+    "read_asf_amc",
     "read_bvh",
     "save_style_model",
     "write_bvh",
+    "write_gltf",
     "__version__",
 ]
 
@@ -104,8 +110,11 @@ if TYPE_CHECKING:
         StatisticsError,
         StreamError,
     )
+    from .feet import FootCleanup
     from .groups import BodyGroups
     from .io import BvhSource, read_bvh, write_bvh
+    from .io.asf import read_asf_amc
+    from .io.gltf import write_gltf
     from .model import StyleModel, fit_style_model, load_style_model, save_style_model
     from .motion import ClipSource, Motion
     from .skeleton import Skeleton

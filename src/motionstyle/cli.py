@@ -14,7 +14,7 @@ import signal
 import sys
 import threading
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -26,6 +26,7 @@ from .options import (
     FEET_MODES,
     GROUP_NAMES,
     JITTER_MODES,
+    LENGTH_UNITS,
     METHODS,
     ROOT_MODES,
     SPACES,
@@ -33,6 +34,7 @@ from .options import (
 )
 
 if TYPE_CHECKING:  # the commands import what they use when they run: `--help` loads no NumPy
+    from .motion import Motion
     from .transfer import Reference, StyleTransfer
 
 EXIT_OK, EXIT_BUG, EXIT_USER, EXIT_INTERRUPT, EXIT_TERMINATED = 0, 1, 2, 130, 143
@@ -72,13 +74,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("input", type=Path, help="BVH file")
     p.set_defaults(func=_cmd_info)
 
-    p = sub.add_parser("export", help="write a BVH clip as NumPy arrays (.npz) for learning pipelines",
-                       description="Write the clip's channels, joint names, parents, offsets, End Sites, "
-                       "frame time, local quaternions (x, y, z, w) and world positions of every joint as "
-                       "one .npz file (np.load(path) reads it; the layout is in motionstyle.io.npz).",
-                       epilog="example: motionstyle export walk.bvh -o walk.npz")
+    p = sub.add_parser("export", help="write a BVH clip as glTF/GLB (game engines, the web) or NumPy arrays (.npz)",
+                       description="By the output's suffix. .glb/.gltf: a skinless skeleton (one node per joint, "
+                       "names kept) with one animation, in metres and Y-up, for game engines, three.js and "
+                       "Blender. .npz: the clip's channels, joint names, parents, offsets, End Sites, frame time, "
+                       "local quaternions (x, y, z, w) and world positions of every joint (np.load(path) reads "
+                       "it; the layout is in motionstyle.io.npz), for learning pipelines.",
+                       epilog="examples:\n  motionstyle export walk.bvh -o walk.glb\n"
+                       "  motionstyle export walk.bvh -o walk.glb --unit cm --up z\n"
+                       "  motionstyle export walk.bvh -o walk.npz",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("input", type=Path, help="BVH file")
-    p.add_argument("-o", "--output", required=True, type=Path, help=".npz file to write")
+    p.add_argument("-o", "--output", required=True, type=Path, help=".glb, .gltf or .npz file to write")
+    _add_gltf_options(p)
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_export)
 
@@ -228,6 +236,12 @@ def _add_style_option(p: argparse.ArgumentParser) -> None:
                    "--style lower-body=tired.bvh")
 
 
+def _add_gltf_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--unit", choices=list(LENGTH_UNITS),
+                   help="the BVH's length unit, for glTF output in metres (default: guessed from the body height)")
+    p.add_argument("--up", choices=list(AXES), help="the BVH's up axis, for glTF output Y-up (default: from the data)")
+
+
 def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
     p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS),
@@ -366,28 +380,56 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 def _cmd_export(args: argparse.Namespace) -> int:
     from .io import check_output_path, read_bvh
-    from .io.npz import write_npz
 
+    writer = _export_writer(args.output)
     check_output_path(args.output, [args.input], overwrite=args.force)
     motion = read_bvh(args.input)
-    write_npz(motion, args.output, overwrite=args.force)
+    note = writer(motion, args)
     print(f"wrote {args.output}: {motion.n_frames} frames, {motion.skeleton.n_joints} joints, "
-          f"{motion.skeleton.n_channels} channels", file=sys.stderr)
+          f"{motion.skeleton.n_channels} channels{note}", file=sys.stderr)
     return EXIT_OK
+
+
+def _export_writer(path: Path) -> Callable[[Motion, argparse.Namespace], str]:
+    """The writer for ``path``'s suffix (checked before any file is read); it returns a note."""
+    suffix = path.suffix.lower()
+    if suffix == ".npz":
+        def npz(motion: Motion, args: argparse.Namespace) -> str:
+            from .io.npz import write_npz
+
+            write_npz(motion, args.output, overwrite=args.force)
+            return ""
+        return npz
+    if suffix in (".glb", ".gltf"):
+        def gltf(motion: Motion, args: argparse.Namespace) -> str:
+            from .io.gltf import write_gltf
+
+            written = write_gltf(motion, args.output, unit=getattr(args, "unit", None), up=args.up,
+                                 overwrite=args.force)
+            return f"; {written.note}"
+        return gltf
+    raise SettingsError(f"{path}: cannot export to {suffix or 'a name without a suffix'!r}; use .glb, .gltf or .npz")
 
 
 def _cmd_transfer(args: argparse.Namespace) -> int:
     from .io import check_output_path
-    from .pipeline import transfer_file
+    from .pipeline import transfer_file, transfer_to_motion
     from .progress import progress_bar
 
     styles = [Path(spec.partition("=")[2] if _is_part(spec) else spec) for spec in args.style]
+    gltf = args.output.suffix.lower() in (".glb", ".gltf")
+    writer = _export_writer(args.output) if gltf else None
     check_output_path(args.output, [args.input, *styles], overwrite=args.force)
     parts = _transfer_parts(args)
+    note = ""
     with progress_bar(f"restyling {args.input.name}") as progress:
-        fitted = transfer_file(args.input, parts, args.output, overwrite=args.force, progress=progress)
+        if writer is None:
+            fitted = transfer_file(args.input, parts, args.output, overwrite=args.force, progress=progress)
+        else:
+            fitted, motion = transfer_to_motion(args.input, parts, progress=progress)
+            note = writer(motion, args)
     print(f"wrote {args.output}: {sum(len(t.joints_) for t in fitted.parts_)} joints restyled, "
-          f"{fitted.parts_[0].source_stats_.n_frames} frames", file=sys.stderr)
+          f"{fitted.parts_[0].source_stats_.n_frames} frames{note}", file=sys.stderr)
     return EXIT_OK
 
 

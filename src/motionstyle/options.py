@@ -30,6 +30,8 @@ GROUP_NAMES = (
     "left-arm", "right-arm", "left-leg", "right-leg",
 )
 """Body groups found from any hierarchy (see :mod:`motionstyle.groups`)."""
+LENGTH_UNITS = ("m", "cm", "mm", "inch", "in", "ft")
+"""Length units a clip's file units can be declared in (``--unit``, see :mod:`motionstyle.io.gltf`)."""
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
         "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
 """Up axes by name (``--up``)."""

@@ -12,8 +12,11 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 
+import numpy as np
+
 from .io import BvhSource, write_bvh_chunks
 from .model import StyleModel
+from .motion import Motion
 from .transfer import PartsTransfer, Reference, StyleTransfer
 
 Progress = Callable[[int, int], None]
@@ -68,14 +71,36 @@ def transfer_file(
     >>> (folder / "walk_proud.bvh").read_bytes() == (folder / "in_memory.bvh").read_bytes()
     True
     """
-    transfer = PartsTransfer([settings for settings, _ in parts])
-    transfer.check_params()
-    source = BvhSource(input_path, chunk_frames=chunk_frames, progress=progress)
-    # per part: anchors and statistics (and the tilt's up axis, anchors, statistics), the
-    # content check against a reference clip; then one pass to write
-    source.passes = 1 + sum((5 if settings.root == "tilt" else 2) + (not isinstance(reference, StyleModel))
-                            for settings, reference in parts)
-    transfer.fit(source, [reference for _, reference in parts])
+    transfer, source = _fit(input_path, parts, chunk_frames, progress, extra_passes=1)
     rows = transfer.transform_chunks(source.chunks(), source.skeleton)
     write_bvh_chunks(source.header.empty_motion(), source.n_frames, rows, output_path, overwrite=overwrite)
     return transfer
+
+
+def transfer_to_motion(
+    input_path: str | os.PathLike[str],
+    parts: Sequence[tuple[StyleTransfer, Reference]],
+    *,
+    chunk_frames: int = 16384,
+    progress: Progress | None = None,
+) -> tuple[PartsTransfer, Motion]:
+    """:func:`transfer_file` into memory: the fitted transfer and the restyled clip (for
+    writers that need the whole clip, such as glTF)."""
+    transfer, source = _fit(input_path, parts, chunk_frames, progress, extra_passes=1)
+    rows = np.vstack(list(transfer.transform_chunks(source.chunks(), source.skeleton)))
+    return transfer, source.header.empty_motion().with_channels(rows)
+
+
+def _fit(input_path: str | os.PathLike[str], parts: Sequence[tuple[StyleTransfer, Reference]], chunk_frames: int,
+         progress: Progress | None, extra_passes: int) -> tuple[PartsTransfer, BvhSource]:
+    """The parts fitted on the file (settings checked before it is read), and its source."""
+    transfer = PartsTransfer([settings for settings, _ in parts])
+    transfer.check_params()
+    source = BvhSource(input_path, chunk_frames=chunk_frames, progress=progress)
+    # per part: anchors and statistics (and the tilt's up axis, anchors, statistics), the foot
+    # clean-up's ground, the content check against a reference clip; then the passes that write
+    source.passes = extra_passes + sum(
+        (5 if settings.root == "tilt" else 2) + (settings.feet == "keep") + (not isinstance(reference, StyleModel))
+        for settings, reference in parts)
+    transfer.fit(source, [reference for _, reference in parts])
+    return transfer, source
