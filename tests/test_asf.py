@@ -372,3 +372,24 @@ def test_missing_files(tmp_path):
         read_asf_amc(amc_path, tmp_path / "none.asf")
     with pytest.raises(ms.BvhError, match="none.amc: cannot read"):
         read_asf_amc(tmp_path / "none.amc", asf_path)
+
+
+def test_cli_converts_an_amc_clip_to_the_equivalent_bvh(tmp_path):
+    import subprocess
+    import sys
+
+    amc_path, asf_path = write(tmp_path)
+    out = tmp_path / "clip.bvh"
+    command = [sys.executable, "-m", "motionstyle", "convert", str(amc_path), "--asf", str(asf_path), "-o", str(out),
+               "--fps", "60"]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    converted, direct = ms.read_bvh(out), read_asf_amc(amc_path, asf_path)
+    assert converted.frame_time == pytest.approx(1 / 60)
+    assert np.allclose(positions(converted), positions(direct), atol=1e-5)
+    broken = tmp_path / "broken.amc"
+    broken.write_text(amc_path.read_text().replace("lower 90", "elbow 90"))
+    done = subprocess.run([*command[:4], str(broken), "--asf", str(asf_path), "-o", str(tmp_path / "other.bvh")],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and "broken.amc" in done.stderr and "Traceback" not in done.stderr
+    assert not (tmp_path / "other.bvh").exists()

@@ -74,6 +74,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("input", type=Path, help="BVH file")
     p.set_defaults(func=_cmd_info)
 
+    p = sub.add_parser("convert", help="convert a CMU-style ASF/AMC clip to BVH",
+                       description="Read an Acclaim AMC motion on its ASF skeleton (the CMU database's own "
+                       "format) and write the equivalent BVH: one joint per bone at the bone's start, rotations "
+                       "in degrees, positions in the ASF's length unit. AMC files store no frame rate: give it "
+                       "with --fps (CMU captured at 120).",
+                       epilog="example: motionstyle convert 02_01.amc --asf 02.asf -o 02_01.bvh")
+    p.add_argument("input", type=Path, help="AMC motion file")
+    p.add_argument("--asf", required=True, type=Path, help="the subject's ASF skeleton file")
+    p.add_argument("-o", "--output", required=True, type=Path, help="BVH file to write")
+    p.add_argument("--fps", type=float, default=120.0, help="frames per second of the AMC (default: 120)")
+    p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
+    p.set_defaults(func=_cmd_convert)
+
     p = sub.add_parser("export", help="write a BVH clip as glTF/GLB (game engines, the web) or NumPy arrays (.npz)",
                        description="By the output's suffix. .glb/.gltf: a skinless skeleton (one node per joint, "
                        "names kept) with one animation, in metres and Y-up, for game engines, three.js and "
@@ -375,6 +388,19 @@ def _cmd_info(args: argparse.Namespace) -> int:
     for group, joints in BodyGroups.from_skeleton(skel).groups.items():
         if group != "all":
             print(f"  {group:<11} " + (", ".join(skel.names[j] for j in joints) or "-"))
+    return EXIT_OK
+
+
+def _cmd_convert(args: argparse.Namespace) -> int:
+    from .io import check_output_path, write_bvh
+    from .io.asf import read_asf_amc
+
+    if not (args.fps > 0 and args.fps < float("inf")):
+        raise SettingsError(f"--fps must be a positive number, got {args.fps}")
+    check_output_path(args.output, [args.input, args.asf], overwrite=args.force)
+    motion = read_asf_amc(args.input, args.asf, frame_time=1.0 / args.fps)
+    write_bvh(motion, args.output, overwrite=args.force)
+    print(f"wrote {args.output}: {motion.n_frames} frames, {motion.skeleton.n_joints} joints", file=sys.stderr)
     return EXIT_OK
 
 
