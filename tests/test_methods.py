@@ -327,3 +327,21 @@ def test_jitter_bound_keeps_a_noisy_still_joint_no_jerkier_than_its_sources():
         bounded = ms.StyleTransfer(joints="J2", space="euler", jitter="bound").fit(source, reference).transform(source)
     assert acceleration(plain) > 5 * sources
     assert acceleration(bounded) <= 1.05 * sources
+
+
+def test_fit_refuses_takes_that_disagree_and_names_the_joints(tmp_path):
+    """proud_002 holds its elbows out: pooled with proud_001 the arms land between both poses."""
+    first, second = ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_proud_002"))
+    with pytest.raises(ms.ModelError, match=r"disagree on 5 joint\(s\) \(LowerArm_L 143°") as refused:
+        fit_style_model([first, second], ["proud_001", "proud_002"])
+    assert "between proud_001 and proud_002" in str(refused.value)
+    with pytest.warns(ms.MotionStyleWarning, match="disagree"):
+        fit_style_model([first, second], disagreeing="warn")
+    agreeing = [ms.read_bvh(bandai(f"walk_tired_00{k}")) for k in (1, 2)]
+    assert fit_style_model(agreeing).n_frames == sum(c.n_frames for c in agreeing)
+    command = [sys.executable, "-m", "motionstyle", "fit", str(bandai("walk_proud_001")), str(bandai("walk_proud_002")),
+               "-o", str(tmp_path / "proud.style")]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 2 and "LowerArm_L" in done.stderr and not (tmp_path / "proud.style").exists()
+    done = subprocess.run([*command, "--pool-anyway"], capture_output=True, text=True)
+    assert done.returncode == 0 and "disagree" in done.stderr

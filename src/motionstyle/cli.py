@@ -171,10 +171,14 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("fit", help="pool one or more style clips into a saved style model",
                        description="Pool the clips' per-joint distributions (Euler and rotation-vector "
-                       "statistics) into one style model file, usable wherever --style takes a BVH file.",
+                       "statistics) into one style model file, usable wherever --style takes a BVH file. Clips "
+                       "that disagree (a joint held more than 30 degrees apart and 4 times its spread, e.g. elbows "
+                       "out in one take and in in the other) are refused, naming the joints: pooled, they make a "
+                       "pose neither clip takes.",
                        epilog="example: motionstyle fit proud_1.bvh proud_2.bvh -o proud.style")
     p.add_argument("clips", nargs="+", type=Path, metavar="CLIP", help="BVH clips of one style")
     p.add_argument("-o", "--output", required=True, type=Path, help="model file to write (.style)")
+    p.add_argument("--pool-anyway", action="store_true", help="pool clips that disagree (with a warning)")
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_fit)
 
@@ -485,7 +489,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     from .model import fit_style_model, save_style_model
 
     check_output_path(args.output, args.clips, overwrite=args.force)
-    model = fit_style_model([read_bvh(p) for p in args.clips], [str(p) for p in args.clips])
+    model = fit_style_model([read_bvh(p) for p in args.clips], [str(p) for p in args.clips],
+                            disagreeing="warn" if args.pool_anyway else "refuse")
     save_style_model(model, args.output, overwrite=args.force)
     print(f"wrote {args.output}: {len(model.joints)} joints, {model.n_frames} frames from "
           f"{len(args.clips)} clip(s)", file=sys.stderr)

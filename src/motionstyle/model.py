@@ -39,6 +39,7 @@ import os
 import re
 import stat
 import struct
+import warnings
 import zipfile
 import zlib
 from dataclasses import dataclass
@@ -47,7 +48,7 @@ from typing import BinaryIO
 
 import numpy as np
 
-from .errors import InputError, ModelError, SettingsError, SkeletonError, printable
+from .errors import InputError, ModelError, MotionStyleWarning, SettingsError, SkeletonError, printable
 from .fk import up_axis
 from .groups import BodyGroups
 from .io import atomic_write
@@ -139,20 +140,33 @@ class StyleModel:
         return chosen, gaussians.subset(names)
 
 
-def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = ()) -> StyleModel:
+DISAGREEMENT = (30.0, 4.0)
+"""Clips disagree on a joint when their mean rotations lie more than 30° apart *and* more than
+4 times the joints' spread (RMS over the clips' rotation vectors): pooled, such clips make one
+wide Gaussian between two poses that neither clip takes (measured in the README)."""
+
+
+def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = (), *,
+                    disagreeing: str = "refuse") -> StyleModel:
     """Pool one or more clips of a style into a :class:`StyleModel`.
 
     The joints are those with rotation channels in every clip; angles are expressed in the
     first clip's rotation orders. Each space is fitted on all the clips together, as a
     transfer fits it on one (:meth:`~motionstyle.spaces.SampleSpace.fit`).
 
+    Parameters
+    ----------
+    disagreeing : {"refuse", "warn"}, default "refuse"
+        What to do when the clips disagree on some joints (see :data:`DISAGREEMENT`): a
+        :class:`ModelError` naming them, or a :class:`MotionStyleWarning` and the pooled model.
+
     Raises
     ------
     ModelError
         Without clips, if the clips have no joint with rotations in common, if a rotation is
         not finite or beyond ±:data:`~motionstyle.io.bvh.MAX_ROTATION` degrees (the joint,
-        clip and frames are named), or if the statistics are not what :func:`load_style_model`
-        accepts: a model is never fitted that could not be used.
+        clip and frames are named), if the clips disagree (above), or if the statistics are
+        not what :func:`load_style_model` accepts: a model is never fitted that could not be used.
 
     Examples
     --------
@@ -173,6 +187,8 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     >>> bool((from_model.channels == from_clip.channels).all())
     True
     """
+    if disagreeing not in ("refuse", "warn"):
+        raise SettingsError(f"disagreeing must be 'refuse' or 'warn', got {disagreeing!r}")
     if not clips:
         raise ModelError("fitting a style model needs at least one clip")
     first = clips[0].skeleton
@@ -184,16 +200,46 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         _check_rotations(clip, names, str(sources[k]) if k < len(sources) else f"clip {k + 1}")
     orders = JointLayout.of(first, names).orders
     spaces = {name: _fit_pooled(make_space(name, orders), clips, names) for name in SPACES}
+    labels = [str(sources[k]) if k < len(sources) else f"clip {k + 1}" for k in range(len(clips))]
+    found = _disagreement(spaces[RotvecSpace.name][0], clips, names, labels)
+    if found and disagreeing == "refuse":
+        raise ModelError(f"{found}; pooled, they make a pose neither clip takes. Fit a model per clip "
+                         "(or pass disagreeing='warn', --pool-anyway, to pool them all the same)")
+    if found:
+        warnings.warn(found, MotionStyleWarning, stacklevel=2)
     pelvis = {BodyGroups.from_skeleton(c.skeleton).pelvis for c in clips}
     ups = {tuple(up_axis(c)) for c in clips}
-    found = pelvis.pop() if len(pelvis) == 1 else None
-    if found is not None and len(ups) == 1:
-        joint = (found,)
+    pelvis_name = pelvis.pop() if len(pelvis) == 1 else None
+    if pelvis_name is not None and len(ups) == 1:
+        joint = (pelvis_name,)
         tilt_order = JointLayout.of(first, joint).orders
         spaces[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, np.array(ups.pop())), clips, joint)
     model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources))
     _check_arrays(_arrays(model), _meta(model), "the fitted style model")
     return model
+
+
+def _disagreement(space: SampleSpace, clips: list[Motion], names: tuple[str, ...], labels: list[str]) -> str:
+    """What the clips disagree on (see :data:`DISAGREEMENT`), or "" if nothing: per joint, the
+    largest distance between two clips' mean rotation vectors about the pooled mean rotation."""
+    if len(clips) < 2:
+        return ""
+    per_clip = [space.gaussians([JointLayout.of(c.skeleton, names).angle_blocks(c, space.orders)], names)
+                for c in clips]
+    means = np.stack([g.mean for g in per_clip])  # (clips, joints, 3)
+    spread = np.sqrt(np.mean([np.trace(g.cov, axis1=1, axis2=2) for g in per_clip], axis=0))
+    gaps = np.linalg.norm(means[:, None] - means[None], axis=-1)  # (clips, clips, joints)
+    widest = gaps.reshape(-1, len(names)).max(axis=0)
+    degrees, ratio = DISAGREEMENT
+    bad = np.flatnonzero((widest > degrees) & (widest > ratio * np.maximum(spread, 1e-9)))
+    if not bad.size:
+        return ""
+    worst = bad[np.argsort(widest[bad])[::-1]]
+    pairs = [np.unravel_index(int(np.argmax(gaps[..., j])), gaps.shape[:2]) for j in worst[:1]]
+    a, b = pairs[0]
+    listed = ", ".join(f"{names[j]} {widest[j]:.0f}°" for j in worst[:6]) + (", ..." if bad.size > 6 else "")
+    return (f"the clips disagree on {bad.size} joint(s) ({listed} apart, against a spread of "
+            f"{spread[worst[0]]:.0f}°; most between {labels[a]} and {labels[b]})")
 
 
 def _check_rotations(clip: Motion, names: tuple[str, ...], source: str) -> None:
