@@ -2,12 +2,15 @@
 
     python benchmarks/quality.py [--data ../shared/data/bandai-namco-1]
 
-Input: walk normal_001. For each of the 14 styles (take 001 as reference) and each method x
-space, measures (``motionstyle evaluate``): style distance (2-Wasserstein to the reference,
-degrees; lower is better), content change (mean angle to the input, degrees; lower keeps more
-of the content), foot sliding (horizontal foot speed in contact, cm/s; input: see last line)
-and jitter (angular acceleration over the input's; 1 = as smooth). Prints means over styles,
-then the root-mode comparison for the default method.
+First the defaults, before and after the foot clean-up (``--feet``), on walk normal_001 →
+every walk style and bye normal_001 → every bye style (take 001 as reference). Then, on the
+walks, each method x space, the root modes and the jitter modes. Measures (``motionstyle
+evaluate``): style distance (2-Wasserstein to the reference, degrees; lower is better), content
+change (mean angle to the input, degrees; lower keeps more of the content), foot sliding
+(horizontal foot speed during the input's contacts, cm/s), floor penetration (deepest foot
+point under the input's ground, cm), jitter (angular acceleration over the input's; 1 = as
+smooth) and the worst joint's jitter over the jerkier of input and reference, with its style.
+Means over styles, worst style distance and worst penetration over styles.
 """
 
 from __future__ import annotations
@@ -27,6 +30,26 @@ STYLES = ("active", "angry", "childish", "chimpira", "feminine", "giant", "happy
 DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bandai-namco-1"
 
 
+def defaults_table(data: Path) -> None:
+    """Input vs the defaults before the foot clean-up (``feet="off"``) and after it."""
+    print("| clips | output | style dist (deg) | content change (deg) | foot sliding (cm/s) | floor (cm) "
+          "| jitter | worst joint jitter / sources |")
+    print("|---|---|---:|---:|---:|---:|---:|---|")
+    for content in ("walk", "bye"):
+        source = ms.read_bvh(data / f"dataset-1_{content}_normal_001.bvh")
+        references = {s: ms.read_bvh(path) for s in STYLES
+                      if (path := data / f"dataset-1_{content}_{s}_001.bvh").exists()}
+        label = f"{content} normal_001 → {len(references)} {content} styles"
+        for name, settings in (("--feet off (default before)", {"feet": "off"}), ("default (--feet keep)", {})):
+            r = run(settings, source, references)
+            if settings:  # the first row: the input itself
+                print(f"| {label} | input | {r['style_distance_before']:.2f} | 0 | {r['foot_sliding_before']:.1f} | "
+                      f"{r['floor_penetration_before']:.2f} | 1 | 1 |")
+            print(f"| {label} | {name} | {r['style_distance']:.2f} | {r['content_change']:.2f} | "
+                  f"{r['foot_sliding']:.1f} | {r['worst_floor_penetration']:.2f} | {r['jitter_ratio']:.2f} | "
+                  f"{r['worst_jitter']} |", flush=True)
+
+
 def run(settings: dict, source: ms.Motion, references: dict) -> dict:
     rows = []
     for style, reference in references.items():
@@ -38,6 +61,7 @@ def run(settings: dict, source: ms.Motion, references: dict) -> dict:
     numbers = [key for key, value in rows[0].items() if isinstance(value, float)]
     return {key: float(np.mean([r[key] for r in rows])) for key in numbers} | {
         "worst_style_distance": float(max(r["style_distance"] for r in rows)),
+        "worst_floor_penetration": float(max(r["floor_penetration"] for r in rows)),
         "worst_jitter": f"{worst['worst_jitter_vs_sources']:.2f} ({worst['worst_jitter_joint']}, {worst['style']})"}
 
 
@@ -48,6 +72,9 @@ def main() -> None:
     source = ms.read_bvh(args.data / "dataset-1_walk_normal_001.bvh")
     references = {s: ms.read_bvh(args.data / f"dataset-1_walk_{s}_001.bvh") for s in STYLES}
     start = time.perf_counter()
+    print("defaults before and after the foot clean-up")
+    defaults_table(args.data)
+    print()
     print(f"input walk_normal_001, {len(STYLES)} reference styles, means over styles")
     print("| method | space | style dist (deg) | worst style | content change (deg) | foot sliding (cm/s) | jitter "
           "| worst joint jitter / sources |")
