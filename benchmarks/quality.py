@@ -24,6 +24,7 @@ import numpy as np
 
 import motionstyle as ms
 from motionstyle.evaluate import evaluate
+from motionstyle.feet import FootCleanup
 
 STYLES = ("active", "angry", "childish", "chimpira", "feminine", "giant", "happy", "masculinity",
           "musical", "not-confident", "old", "proud", "sad", "tired")
@@ -50,6 +51,28 @@ def defaults_table(data: Path) -> None:
                   f"{r['worst_jitter']} |", flush=True)
 
 
+def foot_targets_table(source: ms.Motion, references: dict) -> None:
+    """Pinning feet where the styled foot touched down vs on the input's footprints."""
+    print("| foot target | style dist (deg) | lower-body style dist (deg) | foot sliding (cm/s) | floor (cm) |")
+    print("|---|---:|---:|---:|---:|")
+    legs = {source.skeleton.names[j] for j in ms.BodyGroups.from_skeleton(source.skeleton).groups["lower-body"]}
+    for target, blend_in in (("styled", 0.03), ("input", 0.1)):  # the input's footprints need a slower blend
+        cleanup = FootCleanup(target=target, blend_in=blend_in).fit(source)
+        rows = []
+        for reference in references.values():
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ms.MotionStyleWarning)
+                mapped = np.array(ms.StyleTransfer(feet="off").fit(source, reference).transform(source).channels)
+            cleanup.cleaner()(np.asarray(source.channels), mapped)
+            result = evaluate(source, reference, source.with_channels(mapped))
+            lower = [k for k, name in enumerate(result.joints) if name in legs]
+            rows.append((result.style_distance.mean(), result.style_distance[lower].mean(), result.foot_sliding,
+                         result.floor_penetration))
+        mean = np.mean(rows, axis=0)
+        floor = max(r[3] for r in rows)
+        print(f"| {target} | {mean[0]:.2f} | {mean[1]:.2f} | {mean[2]:.1f} | {floor:.2f} |", flush=True)
+
+
 def run(settings: dict, source: ms.Motion, references: dict) -> dict:
     rows = []
     for style, reference in references.items():
@@ -69,11 +92,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--data", type=Path, default=DEFAULT)
     args = parser.parse_args()
-    source = ms.read_bvh(args.data / "dataset-1_walk_normal_001.bvh")
-    references = {s: ms.read_bvh(args.data / f"dataset-1_walk_{s}_001.bvh") for s in STYLES}
     start = time.perf_counter()
     print("defaults before and after the foot clean-up")
     defaults_table(args.data)
+    print()
+    source = ms.read_bvh(args.data / "dataset-1_walk_normal_001.bvh")
+    references = {s: ms.read_bvh(args.data / f"dataset-1_walk_{s}_001.bvh") for s in STYLES}
+    print("foot clean-up target, walks")
+    foot_targets_table(source, references)
     print()
     print(f"input walk_normal_001, {len(STYLES)} reference styles, means over styles")
     print("| method | space | style dist (deg) | worst style | content change (deg) | foot sliding (cm/s) | jitter "
