@@ -209,8 +209,8 @@ def test_export_command(tmp_path, capsys):
 def test_export_command_user_errors_are_one_line(tmp_path, capsys):
     bvh = tmp_path / "walk.bvh"
     ms.write_bvh(ms.demo_walk(seconds=0.5), bvh)
-    assert main(["export", str(bvh), "-o", str(bvh), "--force"]) == 2  # the input itself
-    assert "refusing to write over the input file" in capsys.readouterr().err
+    assert main(["export", str(bvh), "-o", str(bvh), "--force"]) == 2  # the input itself, and no export format
+    assert "cannot export to '.bvh'; use .glb, .gltf or .npz" in capsys.readouterr().err
     assert main(["export", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "x.npz")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("motionstyle: error:") and err.count("\n") == 1 and "Traceback" not in err

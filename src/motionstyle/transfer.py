@@ -475,14 +475,20 @@ class StyleTransfer(_Estimator):
 
     def _fit_feet(self, source: ClipSource, maps: list[FittedMap]) -> FootCleanup | None:
         """The foot clean-up, fitted on the input, if feet are kept and a map moves the legs."""
-        if self.feet == "off":
-            return None
-        groups = BodyGroups.from_skeleton(source.skeleton).groups
-        moving = {source.skeleton.names[j] for j in (*groups["lower-body"], *groups["root"])}
-        if not any(moving.intersection(m.layout.names) for m in maps):
+        if not self.cleans_feet(source.skeleton, [n for m in maps for n in m.layout.names]):
             return None
         cleanup = FootCleanup(up=self.up).fit(source)
         return cleanup if cleanup.legs_ else None
+
+    def cleans_feet(self, skeleton: Skeleton, joints: Sequence[str] | None = None) -> bool:
+        """Whether this transfer fits a foot clean-up on clips of ``skeleton``: with
+        ``feet="keep"``, if it changes a leg or root joint (of ``joints``, default: those the
+        settings select)."""
+        if self.feet == "off":
+            return False
+        groups = BodyGroups.from_skeleton(skeleton).groups
+        moving = {skeleton.names[j] for j in (*groups["lower-body"], *groups["root"])}
+        return bool(moving.intersection(self.select_joints(skeleton) if joints is None else joints))
 
     def _fit_tilt(self, skeleton: Skeleton, source: ClipSource, reference: Reference, notes: list[str]) -> FittedMap:
         pelvis = pelvis_joint(skeleton)
