@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import warnings
 
 import numpy as np
@@ -124,22 +125,29 @@ def test_root_full_transfers_hips_rotation_but_never_position(neutral_walk):
 
 
 def test_missing_joints_warn_and_stay_unchanged():
-    source = random_motion(chain_skeleton(5), seed=1)
-    ref_skel = chain_skeleton(4)
-    reference = random_motion(ref_skel, seed=2)
-    with pytest.warns(ms.MotionStyleWarning, match=r"not in the reference \(1\): J4"):
+    source = random_motion(chain_skeleton(6), seed=1)  # five joints below the root, the reference four
+    reference = random_motion(chain_skeleton(5), seed=2)
+    with pytest.warns(ms.MotionStyleWarning) as record:
         transfer = ms.StyleTransfer(**PAPER).fit(source, reference)
+    assert any(re.search(r"not in the reference \(1\): J", str(w.message)) for w in record)
+    assert any("another rig: 4 of 5 selected joints matched" in str(w.message) for w in record)
     styled = transfer.transform(source)
-    j4 = source.skeleton.rotation_index[4]
-    assert np.array_equal(styled.channels[:, j4], source.channels[:, j4])
+    (missing,) = [n for n in source.skeleton.names[1:] if n not in transfer.joints_]
+    columns = source.skeleton.rotation_index[source.skeleton.index(missing)]
+    assert np.array_equal(styled.channels[:, columns], source.channels[:, columns])
 
 
-def test_no_common_joint_is_an_error():
-    source = random_motion(chain_skeleton(3, names=["A", "B", "C"]))
-    reference = random_motion(chain_skeleton(3, names=["A", "X", "Y"]))
-    with pytest.raises(ms.SkeletonError, match="no selected joint in common"), warnings.catch_warnings():
-        warnings.simplefilter("ignore")
+def test_too_few_joints_in_common_is_an_error_naming_them():
+    source = random_motion(chain_skeleton(5), seed=1)  # four joints below the root, the reference three
+    reference = random_motion(chain_skeleton(4), seed=2)
+    with pytest.raises(ms.SkeletonError, match=r"only 75% of the selected joints .* unmatched: J\d \(spine\d\).*--map"):
         ms.StyleTransfer(**PAPER).fit(source, reference)
+    with pytest.warns(ms.MotionStyleWarning) as record:
+        ms.StyleTransfer(**PAPER, min_coverage=0.7).fit(source, reference)
+    assert any("not in the reference (1)" in str(w.message) for w in record)
+    lone = random_motion(chain_skeleton(1), seed=3)
+    with pytest.raises(ms.SkeletonError, match="only 0% of the selected joints"):
+        ms.StyleTransfer(**PAPER).fit(source, lone)
 
 
 def test_unknown_joint_is_an_error():

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import MotionError, NotFittedError, SkeletonError, printable
-from .groups import rest_positions
+from .groups import BodyGroups, rest_positions
 from .motion import Motion
 from .rotations import euler_to_quat, quat_conjugate, quat_multiply, quat_to_euler_near
 from .skeleton import Skeleton
@@ -115,10 +115,14 @@ class RigAlignment:
         for j, p in enumerate(ours.parents):
             above[j] = -1 if p < 0 else p if partner[p] >= 0 else above[p]
         rest_in, rest_ref = rest_positions(ours), rest_positions(theirs)
+        # a root chain joint placed by position channels (Hips under joint_Root) is where the take
+        # starts, not a bone: its offset says nothing about the rest pose
+        placed = {j for j in BodyGroups.from_skeleton(ours).groups["root"] if len(ours.position_axes(j)) == 3}
         g = np.tile(_IDENTITY, (ours.n_joints, 1))
         for j in range(ours.n_joints):
             inherited = g[above[j]] if above[j] >= 0 else _IDENTITY
-            directions = _directions(ours, theirs, partner, rest_in, rest_ref, j) if partner[j] >= 0 else []
+            directions = (_directions(ours, theirs, partner, rest_in, rest_ref, j, placed)
+                          if partner[j] >= 0 else [])
             g[j] = _snap(_best_rotation(directions), self.tolerance_deg) if directions else inherited
         self.G_ = g
         self.pairs_ = dict(pairs)
@@ -132,6 +136,12 @@ class RigAlignment:
                           and all(p.copy for p in self._paths))
         self._rest_rows = _rest_rows(ours)
         return self
+
+    @property
+    def aligns_nothing(self) -> bool:
+        """Whether every G is the identity: the rigs' rest poses agree, and each paired joint's
+        rotation means the same on both (only names and rotation orders may differ)."""
+        return bool(np.all(self.G_ == _IDENTITY))
 
     def transform(self, reference_rows: np.ndarray, near: np.ndarray | None = None) -> np.ndarray:
         """The input skeleton's channel rows for a block of the reference's rows.
@@ -264,14 +274,17 @@ def _rotate(q: np.ndarray | None, v: np.ndarray) -> np.ndarray:
 
 
 def _directions(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, rest_in: np.ndarray,
-                rest_ref: np.ndarray, j: int) -> list[tuple[np.ndarray, np.ndarray, int]]:
+                rest_ref: np.ndarray, j: int, placed: set[int]) -> list[tuple[np.ndarray, np.ndarray, int]]:
     """(input direction, reference direction, branch size) from joint ``j`` to each nearest
-    paired joint below it, on both rigs; joints at the same place as ``j`` are looked past."""
+    paired joint below it, on both rigs; joints at the same place as ``j`` are looked past, and
+    ``placed`` joints are no bone ends."""
     k = partner[j]
     size_in = max(float(np.ptp(rest_in, axis=0).max()), 1e-300)
     size_ref = max(float(np.ptp(rest_ref, axis=0).max()), 1e-300)
     found = []
     for child in ours.children[j]:
+        if child in placed:
+            continue
         branch, stack = len(ours.subtree(child)), [child]
         while stack:
             d = stack.pop()

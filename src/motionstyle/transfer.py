@@ -28,7 +28,7 @@ Conventions where the paper is silent
 from __future__ import annotations
 
 import warnings
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -42,6 +42,8 @@ from .maps import MAPS, FrameAffine, apply_affine, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, FEET_MODES, JITTER_MODES, ROOT_MODES
+from .rig import RigAlignment
+from .roles import match_joints
 from .rotations import Unwrapper
 from .skeleton import Skeleton
 from .spaces import JointLayout, SampleSpace, TiltSpace, check_space, make_space, quote
@@ -188,6 +190,26 @@ class Restyler:
 _E = TypeVar("_E", bound="_Estimator")
 
 
+class AlignedClip:
+    """A reference clip of another rig, read as rows of the input's skeleton (a :class:`ClipSource`):
+    each block of the reference converted by a fitted :class:`~motionstyle.rig.RigAlignment`."""
+
+    def __init__(self, reference: ClipSource, alignment: RigAlignment) -> None:
+        self.reference, self.alignment = reference, alignment
+
+    @property
+    def skeleton(self) -> Skeleton:
+        return self.alignment.input_skeleton_
+
+    @property
+    def frame_time(self) -> float:
+        return self.reference.frame_time
+
+    def chunks(self) -> Iterator[np.ndarray]:
+        for rows in self.reference.chunks():
+            yield self.alignment.transform(rows)
+
+
 class _Estimator:
     """Settings as keyword arguments (scikit-learn's ``get_params``/``set_params`` contract)."""
 
@@ -291,6 +313,15 @@ class StyleTransfer(_Estimator):
         shrunk along the directions where it would scale capture noise up (see
         :func:`motionstyle.maps.bound_jitter`), at a cost in style (measured in the README);
         ``off``: the plain map.
+    joint_map : dict of str to str, optional
+        Input joint name to reference joint name, overriding the matching (an empty name leaves
+        the input joint unmatched). Without it, joints are matched by name, then by name with
+        prefixes, separators and case ignored, then by role (:mod:`motionstyle.roles`), never
+        across roles; a reference of another rig is expressed in the input rig's rest frames
+        (:mod:`motionstyle.rig`) before its statistics.
+    min_coverage : float, default 0.8
+        The share of the selected input joints that must find a counterpart in a reference
+        clip; below it ``fit`` refuses, listing the unmatched roles.
     feet : {"keep", "off"}, default "keep"
         ``keep``: where the input plants a foot, the styled foot stays planted (two-bone IK on
         the legs during the input's ground contacts, see :mod:`motionstyle.feet`; only when the
@@ -330,7 +361,8 @@ class StyleTransfer(_Estimator):
     True
     """
 
-    _params = ("joints", "method", "space", "strength", "root", "up", "min_variance", "jitter", "feet")
+    _params = ("joints", "method", "space", "strength", "root", "up", "min_variance", "jitter", "feet", "joint_map",
+               "min_coverage")
 
     def __init__(
         self,
@@ -344,6 +376,8 @@ class StyleTransfer(_Estimator):
         min_variance: float = 1e-6,
         jitter: str = "off",
         feet: str = "keep",
+        joint_map: Mapping[str, str] | None = None,
+        min_coverage: float = 0.8,
     ) -> None:
         self.joints = joints
         self.method = method
@@ -354,6 +388,8 @@ class StyleTransfer(_Estimator):
         self.min_variance = min_variance
         self.jitter = jitter
         self.feet = feet
+        self.joint_map = joint_map
+        self.min_coverage = min_coverage
 
     def check_params(self) -> None:
         """Check every setting that can be checked without data.
@@ -380,6 +416,11 @@ class StyleTransfer(_Estimator):
             up = np.asarray(self.up, dtype=np.float64)
             if up.shape != (3,) or not np.isfinite(up).all() or not np.any(up):
                 raise SettingsError(f"up must be a non-zero 3-vector, got {self.up!r}")
+        if not (isinstance(self.min_coverage, (int, float)) and 0.0 <= self.min_coverage <= 1.0):
+            raise SettingsError(f"min_coverage must be a number from 0 to 1, got {self.min_coverage!r}")
+        if self.joint_map is not None and not (isinstance(self.joint_map, Mapping) and all(
+                isinstance(k, str) and isinstance(v, str) for k, v in self.joint_map.items())):
+            raise SettingsError("joint_map must map input joint names to reference joint names (strings)")
         if not isinstance(self.joints, (str, list, tuple)) or not self.joints:
             raise SettingsError(f"joints must be a name, group or list of them, got {self.joints!r}")
         parse_strength(self.strength)
@@ -408,7 +449,9 @@ class StyleTransfer(_Estimator):
         self.check_params()
         skeleton = source.skeleton
         names, notes = self._selection(skeleton)
-        available = _reference_joints(reference)
+        original, available = reference, _reference_joints(reference)
+        if not isinstance(reference, StyleModel):
+            reference, available = self._aligned(skeleton, names, reference, notes)
         missing = [n for n in names if n not in available]
         if missing:
             notes.append(f"joints left unchanged, not in the reference {quote(missing)}")
@@ -428,11 +471,45 @@ class StyleTransfer(_Estimator):
         self.source_space_, self.reference_space_ = body.source_space, body.reference_space
         self.source_stats_, self.reference_stats_ = body.source, body.reference
         self.matrix_, self.offset_, self.strength_ = body.matrix, body.offset, body.strength
-        if not isinstance(reference, StyleModel):
-            notes += _content_mismatch(source, reference, self.up)
+        if not isinstance(original, StyleModel):
+            notes += _content_mismatch(source, original, self.up)
         for note in notes:
             warnings.warn(note, MotionStyleWarning, stacklevel=2)
         return self
+
+    def _aligned(self, skeleton: Skeleton, names: list[str], reference: ClipSource,
+                 notes: list[str]) -> tuple[ClipSource, set[str]]:
+        """``reference`` on the input's rig: its joints matched to the input's (by name, then
+        role, or ``joint_map``) and its rotations expressed in the input's rest frames (the
+        reference itself when it is the same rig with the same names), and the input joints it
+        has rotations for.
+
+        Raises
+        ------
+        SkeletonError
+            If fewer than ``min_coverage`` of the selected joints find a counterpart.
+        """
+        match = match_joints(skeleton, reference.skeleton, self.joint_map)
+        self.joint_match_ = match
+        covered = match.coverage(names)
+        if covered < self.min_coverage:
+            lost = {n: match.unmatched.get(n) for n in names if n not in match}
+            listed = ", ".join(f"{n} ({role or 'no role'})" for n, role in lost.items())
+            raise SkeletonError(
+                f"only {covered:.0%} of the selected joints have a counterpart in the reference "
+                f"(min_coverage {self.min_coverage:.0%}); unmatched: {listed}. Name the pairs with "
+                "joint_map (--map FILE: input name = reference name)")
+        alignment = RigAlignment().fit(skeleton, reference.skeleton, match)
+        renamed = [n for n in names if n in match and match[n] != n]
+        ref = reference.skeleton
+        available = {n for n in match if ref.has_rotation(ref.index(match[n]))}
+        if not renamed and alignment.aligns_nothing:
+            return reference, available  # the same joints in the same rest pose: nothing to re-express
+        by_role = sum(match.how.get(n) == "role" for n in names)
+        notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected joints "
+                     f"matched ({len(renamed)} of other names, {by_role} by role), rotations expressed in the "
+                     "input's rest pose")
+        return AlignedClip(reference, alignment), available
 
     def _fit_map(self, layout: JointLayout, source: ClipSource, reference: Reference, space: str,
                  strength: np.ndarray, notes: list[str], up: np.ndarray | None = None) -> FittedMap:
