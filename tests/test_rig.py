@@ -3,6 +3,8 @@ extra joints) aligned back onto the original skeleton moves exactly like the ori
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from conftest import bandai
@@ -184,3 +186,39 @@ def test_the_real_walk_matches_by_role_and_aligns_back(real_walk, rerigged_walk)
     assert angles[real_walk.skeleton.index("Hips")] == 0.0
     np.testing.assert_allclose(angles[real_walk.skeleton.index("UpperArm_L")], 35.0, atol=1e-9)  # arm -45°, lean +10°
     assert_same_world_motion(real_walk, align_reference(rerigged_walk, real_walk.skeleton, match), 1e-9)
+
+
+# ---------------------------------------------------------------------------- transfers across rigs
+@pytest.mark.parametrize("space", ["rotvec"])  # Euler numbers depend on the frames: see the README's limits
+def test_a_reference_on_another_rig_gives_the_same_styled_pose(space, real_walk):
+    """proud on Bandai, and the same proud re-rigged (A-pose, lean, CMU names, XYZ): same output."""
+    proud = ms.read_bvh(bandai("walk_proud_001"))
+    other_rig = rerig(proud, bend=BANDAI_BENDS, rename=CMU_NAMES, orders=ORDERS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        same = ms.StyleTransfer(space=space).fit(real_walk, proud).transform(real_walk)
+        with pytest.warns(ms.MotionStyleWarning, match=r"another rig: 20 of 20 selected joints matched"):
+            across = ms.StyleTransfer(space=space).fit(real_walk, other_rig).transform(real_walk)
+    height = np.ptp(forward_kinematics(real_walk).positions[0, :, 1])
+    gap = np.abs(forward_kinematics(across).positions - forward_kinematics(same).positions).max()
+    assert gap < 0.01 * height
+
+
+def test_a_joint_map_file_pairs_what_names_and_roles_cannot(tmp_path, real_walk):
+    from motionstyle.cli import main
+
+    proud = ms.read_bvh(bandai("walk_proud_001"))
+    scrambled = rerig(proud, rename=lambda n: f"bone{proud.skeleton.index(n)}")  # names that say nothing
+    ms.write_bvh(scrambled, tmp_path / "proud.bvh")
+    ms.write_bvh(real_walk, tmp_path / "walk.bvh")
+    joint_map = tmp_path / "map.toml"
+    joint_map.write_text("".join(f'"{n}" = "bone{k}"\n' for k, n in enumerate(real_walk.skeleton.names)))
+    out = tmp_path / "out.bvh"
+    args = ["transfer", str(tmp_path / "walk.bvh"), "--style", str(tmp_path / "proud.bvh"), "-o", str(out)]
+    assert main([*args, "--map", str(joint_map)]) == 0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        direct = ms.StyleTransfer().fit(real_walk, proud).transform(real_walk)
+    assert np.allclose(ms.read_bvh(out).channels, direct.channels, atol=1e-4)
+    joint_map.write_text('"Hips" = "Pelvis"\n')
+    assert main([*args, "--map", str(joint_map), "--force"]) == 2  # a joint the reference lacks

@@ -272,6 +272,11 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--jitter", default="off", choices=list(JITTER_MODES),
                    help="bound: shrink the map where it would make a joint jerkier than both the input and the "
                    "reference (costs some style); off: the plain map (default: off)")
+    p.add_argument("--map", type=Path, metavar="FILE",
+                   help="joint map for a reference of another rig: a .toml ('InputJoint = \"RefJoint\"' lines) or "
+                   ".json object; without it joints are matched by name, then spelling, then role (see info)")
+    p.add_argument("--min-coverage", type=float, default=0.8, metavar="F",
+                   help="share of the selected joints that must find a counterpart in the reference (default: 0.8)")
     p.add_argument("--feet", default="keep", choices=list(FEET_MODES),
                    help="keep: where the input plants a foot, the styled foot stays planted (leg IK during the "
                    "input's ground contacts; the pelvis is lowered a little where a leg cannot reach); "
@@ -531,9 +536,14 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
 def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: str | None = None) -> StyleTransfer:
     from .transfer import StyleTransfer
 
+    if args.map is not None and not hasattr(args, "joint_map"):
+        from .roles import read_joint_map
+
+        args.joint_map = read_joint_map(args.map)  # read once, before any clip; names checked in fit
     return StyleTransfer(joints=joints or args.joints, method=args.method, space=args.space,
                          strength=args.strength, root=root or args.root, up=list(AXES[args.up]) if args.up else None,
-                         jitter=args.jitter, feet=args.feet)
+                         jitter=args.jitter, feet=args.feet, joint_map=getattr(args, "joint_map", None),
+                         min_coverage=args.min_coverage)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
