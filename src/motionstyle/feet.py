@@ -49,7 +49,7 @@ from .fk import body_height, up_axis
 from .groups import BodyGroups
 from .motion import ClipSource, Motion
 from .rotations import (
-    euler_to_quat,
+    cross,
     quat_apply,
     quat_between,
     quat_conjugate,
@@ -118,31 +118,22 @@ class _Kinematics:
         self.skeleton = skeleton
         self.path = sorted(needed)  # BVH file order lists parents first
         self.slot = {j: k for k, j in enumerate(self.path)}
-        rotating = [j for j in self.path if skeleton.has_rotation(j)]
-        self.rotating = np.array([self.slot[j] for j in rotating], dtype=np.intp)
-        self.rotation_columns = np.array([skeleton.rotation_index[j] for j in rotating]).reshape(-1, 3)
-        self.orders = tuple(skeleton.rotation_order(j) for j in rotating)
-        self.translations = [_translation_columns(skeleton, j) for j in self.path]
+        none = np.full(3, -1, dtype=np.int64)
+        self._rotation_columns = np.array([skeleton.rotation_index[j] if skeleton.has_rotation(j) else none
+                                           for j in self.path], dtype=np.int64).reshape(-1, 3)
+        self._axes = np.array([["XYZ".index(a) for a in (skeleton.rotation_order(j) or "XYZ")] for j in self.path],
+                              dtype=np.int64).reshape(-1, 3)
+        columns = [_translation_columns(skeleton, j) for j in self.path]
+        self._translation_columns = np.array([none if c is None else c for c in columns], dtype=np.int64).reshape(-1, 3)
+        self._offsets = np.ascontiguousarray(skeleton.offsets[self.path], dtype=np.float64).reshape(-1, 3)
+        self._parents = np.array([self.slot.get(int(skeleton.parents[j]), -1) for j in self.path], dtype=np.int64)
 
     def world(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(local, world) quaternions (n, P, 4) and world positions (n, P, 3) of ``self.path``."""
-        n = rows.shape[0]
-        local = np.zeros((n, len(self.path), 4))
-        local[..., 3] = 1.0
-        if self.rotating.size:
-            local[:, self.rotating] = euler_to_quat(rows[:, self.rotation_columns], self.orders)
-        world, position = np.empty_like(local), np.empty((n, len(self.path), 3))
-        for k, j in enumerate(self.path):
-            columns = self.translations[k]
-            offset = rows[:, columns] if columns is not None else self.skeleton.offsets[j]
-            parent = int(self.skeleton.parents[j])
-            if parent < 0:
-                world[:, k], position[:, k] = local[:, k], offset
-            else:
-                p = self.slot[parent]
-                world[:, k] = quat_multiply(world[:, p], local[:, k])
-                position[:, k] = position[:, p] + quat_apply(world[:, p], offset)
-        return local, world, position
+        from .kernels import chain_world  # compiled on first use
+
+        return chain_world(rows, self._rotation_columns, self._axes, self._translation_columns, self._offsets,
+                           self._parents)
 
 
 def _along(vectors: np.ndarray, axis: np.ndarray) -> np.ndarray:
@@ -315,13 +306,13 @@ def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray,
     distance = np.linalg.norm(reach, axis=-1)
     d = np.clip(distance, np.abs(thigh - shin) + 1e-9 * (thigh + shin), (thigh + shin) * (1.0 - 1e-12))
     u = reach / np.maximum(distance, 1e-12)[..., None]
-    normal = np.cross(knee - hip, reach)
-    fallback = np.cross(knee - hip, ankle - hip)
+    normal = cross(knee - hip, reach)
+    fallback = cross(knee - hip, ankle - hip)
     normal = np.where((np.linalg.norm(normal, axis=-1) > 1e-9 * thigh * distance)[..., None], normal, fallback)
     normal /= np.maximum(np.linalg.norm(normal, axis=-1), 1e-300)[..., None]
     cos_a = np.clip((thigh**2 + d**2 - shin**2) / (2.0 * thigh * d), -1.0, 1.0)
     sin_a = np.sqrt(1.0 - cos_a**2)
-    new_knee = hip + thigh[..., None] * (cos_a[..., None] * u + sin_a[..., None] * np.cross(u, normal))
+    new_knee = hip + thigh[..., None] * (cos_a[..., None] * u + sin_a[..., None] * cross(u, normal))
     turn_hip = quat_between(knee - hip, new_knee - hip)
     moved_ankle = new_knee + quat_apply(turn_hip, ankle - knee)
     turn_knee = quat_between(moved_ankle - new_knee, target - new_knee)

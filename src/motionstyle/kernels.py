@@ -305,3 +305,55 @@ def hold_down(need: np.ndarray, previous: float, release: float) -> np.ndarray:
     out = np.empty(need.shape[0])
     _hold_down(np.ascontiguousarray(need, dtype=np.float64), float(previous), float(release), out)
     return out
+
+
+@njit(cache=True, inline="always")
+def _turn(q: np.ndarray, v0: float, v1: float, v2: float, out: np.ndarray) -> None:
+    """out += q · v (the vector (v0, v1, v2) turned by unit quaternion q)."""
+    t0 = 2.0 * (q[1] * v2 - q[2] * v1)
+    t1 = 2.0 * (q[2] * v0 - q[0] * v2)
+    t2 = 2.0 * (q[0] * v1 - q[1] * v0)
+    out[0] += v0 + q[3] * t0 + (q[1] * t2 - q[2] * t1)
+    out[1] += v1 + q[3] * t1 + (q[2] * t0 - q[0] * t2)
+    out[2] += v2 + q[3] * t2 + (q[0] * t1 - q[1] * t0)
+
+
+@njit(cache=True)
+def _chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
+                 offsets: np.ndarray, parents: np.ndarray, local: np.ndarray, world: np.ndarray,
+                 position: np.ndarray) -> None:
+    for f in range(rows.shape[0]):
+        for k in range(parents.shape[0]):
+            if rotation_columns[k, 0] >= 0:
+                c = rotation_columns[k]
+                _euler_quat(rows[f, c[0]], rows[f, c[1]], rows[f, c[2]], axes[k, 0], axes[k, 1], axes[k, 2],
+                            local[f, k])
+            else:
+                local[f, k, 0], local[f, k, 1], local[f, k, 2], local[f, k, 3] = 0.0, 0.0, 0.0, 1.0
+            if translation_columns[k, 0] >= 0:
+                c = translation_columns[k]
+                v0, v1, v2 = rows[f, c[0]], rows[f, c[1]], rows[f, c[2]]
+            else:
+                v0, v1, v2 = offsets[k, 0], offsets[k, 1], offsets[k, 2]
+            p = parents[k]
+            if p < 0:
+                world[f, k] = local[f, k]
+                position[f, k, 0], position[f, k, 1], position[f, k, 2] = v0, v1, v2
+            else:
+                _multiply(world[f, p], local[f, k], world[f, k])
+                position[f, k] = position[f, p]
+                _turn(world[f, p], v0, v1, v2, position[f, k])
+
+
+def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
+                offsets: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forward kinematics of a path of joints (each joint's parent earlier in the path) for a
+    block of channel rows: local and world quaternions (n, P, 4) and world positions (n, P, 3).
+    Per joint: ``rotation_columns`` (P, 3) of its Euler channels (-1: none) in order ``axes``;
+    ``translation_columns`` (P, 3) of its X, Y, Z position channels (-1: its ``offsets`` row);
+    ``parents`` (P,) its parent's place in the path (-1: a root)."""
+    n, size = rows.shape[0], parents.shape[0]
+    local, world, position = np.empty((n, size, 4)), np.empty((n, size, 4)), np.empty((n, size, 3))
+    _chain_world(np.ascontiguousarray(rows, dtype=np.float64), rotation_columns, axes, translation_columns,
+                 offsets, parents, local, world, position)
+    return local, world, position

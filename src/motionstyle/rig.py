@@ -49,7 +49,7 @@ import numpy as np
 from .errors import MotionError, NotFittedError, SkeletonError, printable
 from .groups import BodyGroups, rest_positions
 from .motion import Motion
-from .rotations import euler_to_quat, quat_conjugate, quat_multiply, quat_to_euler_near
+from .rotations import euler_to_quat, quat_apply, quat_between, quat_conjugate, quat_multiply, quat_to_euler_near
 from .skeleton import Skeleton
 
 _IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
@@ -266,11 +266,7 @@ def _mul(a: np.ndarray | None, b: np.ndarray | None) -> np.ndarray | None:
 
 def _rotate(q: np.ndarray | None, v: np.ndarray) -> np.ndarray:
     """Vectors ``v`` (..., 3) turned by unit quaternions ``q`` (..., 4); None is the identity."""
-    if q is None:
-        return v
-    u, w = q[..., :3], q[..., 3:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    return v if q is None else quat_apply(q, v)
 
 
 def _directions(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, rest_in: np.ndarray,
@@ -308,21 +304,11 @@ def _best_rotation(directions: list[tuple[np.ndarray, np.ndarray, int]]) -> np.n
     u, s, vt = np.linalg.svd((weights[:, None] * b).T @ a)
     if s[1] <= 1e-6 * s[0]:
         main = max(range(len(directions)), key=lambda i: directions[i][2])
-        return _shortest_arc(a[main], b[main])
+        return quat_between(a[main], b[main])
     fix = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))])
     from scipy.spatial.transform import Rotation  # loaded when first needed (~0.2 s)
 
     return Rotation.from_matrix(u @ fix @ vt).as_quat()
-
-
-def _shortest_arc(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """The smallest rotation taking unit vector ``a`` onto unit vector ``b``."""
-    cos = float(a @ b)
-    if cos < -1.0 + 1e-12:  # opposite: a half turn about any axis across ``a``
-        axis = np.cross(a, np.eye(3)[int(np.argmin(np.abs(a)))])
-        return np.append(axis / np.linalg.norm(axis), 0.0)
-    q = np.append(np.cross(a, b), 1.0 + cos)
-    return q / np.linalg.norm(q)
 
 
 def _snap(q: np.ndarray, tolerance_deg: float) -> np.ndarray:

@@ -200,11 +200,21 @@ def quat_conjugate(q: np.ndarray) -> np.ndarray:
     return q * np.array([-1.0, -1.0, -1.0, 1.0])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``a × b`` over the last axis (length 3), broadcasting: ``np.cross`` without its axis
+    handling, which costs more than the product on a frame or two."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1]
+    out[..., 1] = a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2]
+    out[..., 2] = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+    return out
+
+
 def quat_apply(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Vectors ``v`` (..., 3) rotated by unit quaternions ``q`` (..., 4), broadcasting."""
     u, w = q[..., :3], q[..., 3:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
+    t = 2.0 * cross(u, v)
+    return v + w * t + cross(u, t)
 
 
 def quat_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -212,11 +222,11 @@ def quat_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     quaternions; for opposite directions, a half turn about an axis perpendicular to ``a``."""
     a = a / np.linalg.norm(a, axis=-1, keepdims=True)
     b = b / np.linalg.norm(b, axis=-1, keepdims=True)
-    q = np.concatenate([np.cross(a, b), 1.0 + np.sum(a * b, axis=-1, keepdims=True)], axis=-1)
+    q = np.concatenate([cross(a, b), 1.0 + np.sum(a * b, axis=-1, keepdims=True)], axis=-1)
     opposite = q[..., 3] < 1e-9
     if np.any(opposite):
         helper = np.where(np.abs(a[..., :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
-        axis = np.cross(a, helper)
+        axis = cross(a, helper)
         q = np.where(opposite[..., None], np.concatenate([axis, np.zeros_like(axis[..., :1])], axis=-1), q)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
