@@ -49,14 +49,7 @@ from .fk import body_height, up_axis
 from .groups import BodyGroups
 from .motion import ClipSource, Motion
 from .rotations import (
-    cross,
     quat_apply,
-    quat_between,
-    quat_conjugate,
-    quat_multiply,
-    quat_to_rotvec_deg,
-    rotvec_deg_to_quat,
-    swing_twist,
 )
 from .skeleton import Skeleton
 
@@ -130,7 +123,7 @@ class _Kinematics:
 
     def world(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(local, world) quaternions (n, P, 4) and world positions (n, P, 3) of ``self.path``."""
-        from .kernels import chain_world  # compiled on first use
+        from .feet_kernels import chain_world  # compiled on first use
 
         return chain_world(rows, self._rotation_columns, self._axes, self._translation_columns, self._offsets,
                            self._parents)
@@ -271,8 +264,26 @@ class FootCleanup:
 
     def contacts(self, source: Motion | ClipSource) -> np.ndarray:
         """The input's ground contacts, (n_frames, n_legs) booleans, as the clean-up detects them."""
-        tracker = FootCleaner(self)
-        return np.concatenate([tracker.detect(rows)[0] for rows in source.chunks()])
+        tracker = FootCleaner(self, detect_only=True)
+        return np.concatenate([tracker(rows, np.array(rows)) for rows in source.chunks()])
+
+    def _point_plan(self, kinematics: _Kinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Each leg's foot points as kinematics slots, End Site offsets and End Site flags,
+        padded to one count with the last point (as :meth:`_foot_points` orders them)."""
+        per_leg = []
+        for leg in self.legs_:
+            found: list[tuple[int, np.ndarray | None]] = [(kinematics.slot[j], None) for j in (leg.foot, *leg.toes)]
+            last = (leg.toes or (leg.foot,))[-1]
+            if self.skeleton_.end_sites[last] is not None:
+                found.append((kinematics.slot[last], self.skeleton_.end_sites[last]))
+            per_leg.append(found)
+        most = max([len(found) for found in per_leg] + [1])
+        per_leg = [found + found[-1:] * (most - len(found)) for found in per_leg]
+        points = np.array([[s for s, _ in found] for found in per_leg], dtype=np.int64).reshape(-1, most)
+        tips = np.array([[np.zeros(3) if e is None else e for _, e in found] for found in per_leg],
+                        dtype=np.float64).reshape(-1, most, 3)
+        is_tip = np.array([[e is not None for _, e in found] for found in per_leg], dtype=np.bool_).reshape(-1, most)
+        return points, tips, is_tip
 
     def measure(self, motion: Motion, contacts: np.ndarray) -> tuple[float, float]:
         """Foot sliding and floor penetration of ``motion`` (this clean-up's skeleton), in file
@@ -300,193 +311,79 @@ def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray,
     """World rotations (Δhip, Δknee) that bring the ankle onto ``target``: Δhip turns the thigh
     about the hip, then Δknee the shin about the moved knee, keeping the plane through hip, knee
     and target (the knee points where it pointed). An unreachable target gets a straight leg
-    pointing at it. Positions (..., 3); returns two (..., 4) quaternions."""
-    thigh, shin = np.linalg.norm(knee - hip, axis=-1), np.linalg.norm(ankle - knee, axis=-1)
-    reach = target - hip
-    distance = np.linalg.norm(reach, axis=-1)
-    d = np.clip(distance, np.abs(thigh - shin) + 1e-9 * (thigh + shin), (thigh + shin) * (1.0 - 1e-12))
-    u = reach / np.maximum(distance, 1e-12)[..., None]
-    normal = cross(knee - hip, reach)
-    fallback = cross(knee - hip, ankle - hip)
-    normal = np.where((np.linalg.norm(normal, axis=-1) > 1e-9 * thigh * distance)[..., None], normal, fallback)
-    normal /= np.maximum(np.linalg.norm(normal, axis=-1), 1e-300)[..., None]
-    cos_a = np.clip((thigh**2 + d**2 - shin**2) / (2.0 * thigh * d), -1.0, 1.0)
-    sin_a = np.sqrt(1.0 - cos_a**2)
-    new_knee = hip + thigh[..., None] * (cos_a[..., None] * u + sin_a[..., None] * cross(u, normal))
-    turn_hip = quat_between(knee - hip, new_knee - hip)
-    moved_ankle = new_knee + quat_apply(turn_hip, ankle - knee)
-    turn_knee = quat_between(moved_ankle - new_knee, target - new_knee)
-    return turn_hip, turn_knee
+    pointing at it. Positions (n, 3); returns two (n, 4) quaternions (the clean-up's own solver,
+    compiled)."""
+    from .feet_kernels import two_bone  # compiled on first use
 
-
-def _slerp_frames(start: np.ndarray, end: np.ndarray, fraction: np.ndarray) -> np.ndarray:
-    """``start · exp(t · log(start⁻¹ · end))`` with a fraction per frame: (n, ..., 4), t (n,)."""
-    delta = quat_to_rotvec_deg(quat_multiply(quat_conjugate(start), end))
-    shape = (-1,) + (1,) * (delta.ndim - 1)
-    return quat_multiply(start, rotvec_deg_to_quat(delta * fraction.reshape(shape)))
+    return two_bone(hip, knee, ankle, target)
 
 
 class FootCleaner:
     """A fitted :class:`FootCleanup` applied to one clip's consecutive blocks (a single frame
-    included), carrying the contact state from block to block."""
+    included), carrying the contact state from block to block; the work is compiled
+    (:mod:`motionstyle.feet_kernels`), so every block size gives the same bits."""
 
-    def __init__(self, cleanup: FootCleanup) -> None:
+    def __init__(self, cleanup: FootCleanup, *, detect_only: bool = False) -> None:
         self.cleanup = cleanup
-        self.kinematics = cleanup._kinematics()
-        n_legs = len(cleanup.legs_)
-        self._state = np.zeros((n_legs, 4))
-        self._state[:, 3] = 1.0  # fresh: a foot on the ground at the first frame is pinned at once
-        self._last: np.ndarray | None = None  # the previous frame's foot points
-        self._shift = np.zeros((n_legs, 3))  # the latest contact's horizontal target shift
-        self._heading = np.tile([0.0, 0.0, 0.0, 1.0], (n_legs, 1))  # and the foot's heading change
-        self._previous: list[tuple[np.ndarray, np.ndarray]] | None = None  # the last frame's offsets
-        self._drop = 0.0
-        skeleton = cleanup.skeleton_
+        kin, skeleton, n_legs = cleanup._kinematics(), cleanup.skeleton_, len(cleanup.legs_)
+        slot = kin.slot
         placed = [j for j in BodyGroups.from_skeleton(skeleton).groups["root"]
                   if _translation_columns(skeleton, j) is not None]
-        self._pelvis = placed[-1] if placed else None
-        self._confirm = max(1, int(round(cleanup.min_contact / cleanup.frame_time_)))
-        self._rise, self._fall = (1.0 if seconds <= 0 else min(1.0, cleanup.frame_time_ / seconds)
-                                  for seconds in (cleanup.blend_in, cleanup.blend))
+        pelvis = placed[-1] if placed else None
+        pelvis_columns = np.full(3, -1, dtype=np.int64)
+        pelvis_parent = -1
+        if pelvis is not None:
+            pelvis_columns = np.asarray(_translation_columns(skeleton, pelvis), dtype=np.int64)
+            pelvis_parent = slot.get(int(skeleton.parents[pelvis]), -1)
+        legs = np.array([[slot[leg.thigh], slot[leg.shin], slot[leg.foot], slot[int(skeleton.parents[leg.thigh])],
+                          slot[int(skeleton.parents[leg.shin])], slot[int(skeleton.parents[leg.foot])]]
+                         for leg in cleanup.legs_], dtype=np.int64).reshape(-1, 6)
+        joints = [(leg.thigh, leg.shin, leg.foot) for leg in cleanup.legs_]
+        leg_columns = np.array([[skeleton.rotation_index[j] for j in three] for three in joints],
+                               dtype=np.int64).reshape(-1, 3, 3)
+        leg_axes = np.array([[_order_axes(skeleton, j) for j in three] for three in joints],
+                            dtype=np.int64).reshape(-1, 3, 3)
+        bending = [[t for t in leg.toes if skeleton.has_rotation(t)] for leg in cleanup.legs_]
+        width = max([len(b) for b in bending] + [1])
+        toes = np.full((n_legs, width), -1, dtype=np.int64)
+        toe_columns = np.zeros((n_legs, width, 3), dtype=np.int64)
+        toe_axes = np.zeros((n_legs, width, 3), dtype=np.int64)
+        for k, bent in enumerate(bending):
+            for t, toe in enumerate(bent):
+                toes[k, t], toe_columns[k, t], toe_axes[k, t] = slot[toe], skeleton.rotation_index[toe], \
+                    _order_axes(skeleton, toe)
+        points, tips, is_tip = cleanup._point_plan(kin)
+        h = cleanup.body_height_
+        settings = np.array([cleanup.height * h, cleanup.speed * h, cleanup.frame_time_,
+                             *(1.0 if seconds <= 0 else min(1.0, cleanup.frame_time_ / seconds)
+                               for seconds in (cleanup.blend_in, cleanup.blend)),
+                             cleanup.max_drop * h, 0.05 * h * cleanup.frame_time_,  # released at 5% of h per second
+                             float(cleanup.target == "styled"), float(cleanup.floor_), float(detect_only)])
+        confirm = max(1, int(round(cleanup.min_contact / cleanup.frame_time_)))
+        self._plan = (kin._rotation_columns, kin._axes, kin._translation_columns, kin._offsets, kin._parents,
+                      legs, leg_columns, leg_axes, toes, toe_columns, toe_axes, points, tips, is_tip,
+                      np.ascontiguousarray(cleanup.ground_, dtype=np.float64).reshape(n_legs, -1),
+                      np.ascontiguousarray(cleanup.up_, dtype=np.float64), settings, confirm, pelvis_columns,
+                      pelvis_parent)
+        track = np.zeros((n_legs, 4))
+        track[:, 3] = 1.0  # fresh: a foot on the ground at the first frame is pinned at once
+        identity = np.tile([0.0, 0.0, 0.0, 1.0], (n_legs, 1))
+        self._state = (track, np.zeros((n_legs, points.shape[1], 3)), np.zeros((n_legs, 3)), identity.copy(),
+                       np.zeros((n_legs, 3)), identity.copy(), np.zeros(3))
 
-    def detect(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[np.ndarray, ...]]:
-        """Contacts of the input block ``rows``: (in contact, weight, onset) as
-        :func:`motionstyle.kernels.track_contacts` gives them, and the block's kinematics."""
-        from .kernels import track_contacts  # compiled on first use
+    def __call__(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """Pin the feet of the styled block ``out`` during the input block ``rows``' contacts (in
+        place); returns the input's contacts, (n_frames, n_legs) booleans."""
+        from .feet_kernels import clean  # compiled on first use
 
-        c = self.cleanup
-        kin, points = c._points(self.kinematics, rows)
-        heights = _along(points, c.up_) - c.ground_
-        speed = _horizontal_speed(points, points[:1] if self._last is None else self._last, c.up_, c.frame_time_)
-        self._last = points[-1:]
-        h, v = c.height * c.body_height_, c.speed * c.body_height_
-        enter = np.any((heights < h) & (speed < v), axis=-1)
-        stay = np.any((heights < 2.0 * h) & (speed < 2.0 * v), axis=-1)
-        active, weight, onset = track_contacts(enter, stay, self._confirm, self._rise, self._fall, self._state)
-        return active, weight, onset, kin
+        if not self.cleanup.legs_:
+            return np.zeros((rows.shape[0], 0), dtype=bool)
+        work = out if out.flags.c_contiguous and out.dtype == np.float64 else np.ascontiguousarray(out)
+        contacts = clean(rows, work, self._plan, self._state)
+        if work is not out:
+            out[...] = work
+        return contacts
 
-    def __call__(self, rows: np.ndarray, out: np.ndarray) -> None:
-        """Pin the feet of the styled block ``out`` during the input block ``rows``' contacts (in place)."""
-        c = self.cleanup
-        if not c.legs_:
-            return
-        _, weight, onset, (in_local, in_world, in_pos) = self.detect(rows)
-        kin = self.kinematics
-        out_local, out_world, out_pos = kin.world(out)
-        shifts, turns = self._offsets(out_pos, out_world, in_pos, in_world)
-        weight = weight * weight * (3.0 - 2.0 * weight)  # smoothstep: no kink where a blend starts
-        targets, headings = [], []
-        for k, leg in enumerate(c.legs_):
-            started = onset[:, k] >= 0
-            at = np.maximum(onset[:, k], 0)
-            shift = np.where(started[:, None], shifts[k][at], self._shift[k])
-            heading = np.where(started[:, None], turns[k][at], self._heading[k])
-            self._shift[k], self._heading[k] = shift[-1], heading[-1]
-            targets.append(in_pos[:, kin.slot[leg.foot]] + shift)
-            headings.append(quat_multiply(heading, in_world[:, kin.slot[leg.foot]]))
-        drop = self._lower_pelvis(out_pos, targets, weight)
-        lowered = out_pos - drop[:, None, None] * c.up_
-        heights = _along(c._foot_points(kin, out_world, lowered), c.up_) - c.ground_
-        # (n, legs): how far a free foot went under the floor, if the input stands on one
-        depth = np.maximum(-heights.min(axis=-1), 0.0) if c.floor_ else np.zeros_like(weight)
-        for k, leg in enumerate(c.legs_):
-            frames = np.flatnonzero((weight[:, k] > 0) | (depth[:, k] > 0))
-            if frames.size:
-                self._pin(leg, frames, weight[frames, k], depth[frames, k], targets[k][frames], headings[k][frames],
-                          (out_local[frames], out_world[frames], lowered[frames]), in_local[frames], out)
-        if self._pelvis is not None and np.any(drop > 0):
-            self._write_drop(drop, out_world, out)
 
-    def _offsets(self, out_pos: np.ndarray, out_world: np.ndarray, in_pos: np.ndarray,
-                 in_world: np.ndarray) -> tuple[list[np.ndarray], list[np.ndarray]]:
-        """Per leg and frame, the horizontal shift and heading turn from the input's foot to the
-        styled foot *one frame earlier*: a contact starting at frame t pins the foot where the
-        styled foot was at t - 1, moved as the input's moved, so touching down adds no slide.
-        With ``target="input"`` both are zero: the foot goes onto the input's footprint."""
-        c, n = self.cleanup, out_pos.shape[0]
-        shifts, turns = [], []
-        for k, leg in enumerate(c.legs_):
-            if c.target == "input":
-                shifts.append(np.zeros((n, 3)))
-                turns.append(np.tile([0.0, 0.0, 0.0, 1.0], (n, 1)))
-                continue
-            foot = self.kinematics.slot[leg.foot]
-            shift = out_pos[:, foot] - in_pos[:, foot]
-            shift -= _along(shift, c.up_)[:, None] * c.up_
-            turn = swing_twist(quat_multiply(out_world[:, foot], quat_conjugate(in_world[:, foot])), c.up_)[0]
-            if self._previous is None:  # a clip's first frame has no earlier frame: its own
-                self._previous = [(shift[0], turn[0]) for _ in c.legs_]
-            earlier_shift, earlier_turn = self._previous[k]
-            shifts.append(np.concatenate([earlier_shift[None], shift[:-1]]))
-            turns.append(np.concatenate([earlier_turn[None], turn[:-1]]))
-            self._previous[k] = (shift[-1], turn[-1])
-        return shifts, turns
-
-    def _lower_pelvis(self, out_pos: np.ndarray, targets: list[np.ndarray], weight: np.ndarray) -> np.ndarray:
-        """How far to lower the pelvis each frame so that every pinned leg reaches its target:
-        at once when needed, released gradually (causal)."""
-        from .kernels import hold_down  # compiled on first use
-
-        c, kin = self.cleanup, self.kinematics
-        need = np.zeros(out_pos.shape[0])
-        if self._pelvis is None:
-            return need
-        for k, leg in enumerate(c.legs_):
-            hip, knee, ankle = (out_pos[:, kin.slot[j]] for j in (leg.thigh, leg.shin, leg.foot))
-            reach = 0.999 * (np.linalg.norm(knee - hip, axis=-1) + np.linalg.norm(ankle - knee, axis=-1))
-            gap = targets[k] - hip
-            along = _along(gap, c.up_)
-            across = np.linalg.norm(gap - along[:, None] * c.up_, axis=-1)
-            lower = -np.sqrt(np.maximum(reach**2 - across**2, 0.0)) - along
-            need = np.maximum(need, weight[:, k] * np.clip(lower, 0.0, c.max_drop * c.body_height_))
-        release = 0.05 * c.body_height_ * c.frame_time_  # 5% of the body height per second
-        drop = hold_down(need, self._drop, release)
-        self._drop = float(drop[-1])
-        return drop
-
-    def _pin(self, leg: Leg, frames: np.ndarray, weight: np.ndarray, depth: np.ndarray, target: np.ndarray,
-             heading: np.ndarray, styled: tuple[np.ndarray, np.ndarray, np.ndarray], in_local: np.ndarray,
-             out: np.ndarray) -> None:
-        """Two-bone IK of one leg on the given frames into ``out``: the foot goes from where the
-        styled foot is (lifted by ``depth`` out of the floor) to its pinned ``target`` and
-        ``heading`` as ``weight`` goes from 0 to 1; the toes bend from the styled to the input's."""
-        from .kernels import euler_near, order_axes  # compiled on first use
-
-        kin, skeleton, up = self.kinematics, self.cleanup.skeleton_, self.cleanup.up_
-        local, world, position = styled  # positions with the pelvis already lowered
-        slot = kin.slot
-        hip, knee, ankle = (position[:, slot[j]] for j in (leg.thigh, leg.shin, leg.foot))
-        free = ankle + depth[:, None] * up
-        goal = free + weight[:, None] * (target - free)
-        turn_hip, turn_knee = two_bone_ik(hip, knee, ankle, goal)
-        parent = {j: slot[int(skeleton.parents[j])] for j in (leg.thigh, leg.shin, leg.foot)}
-        both = quat_multiply(turn_knee, turn_hip)
-        facing = _slerp_frames(world[:, slot[leg.foot]], heading, weight)
-        new_local = {
-            leg.thigh: quat_multiply(quat_conjugate(world[:, parent[leg.thigh]]),
-                                     quat_multiply(turn_hip, world[:, slot[leg.thigh]])),
-            leg.shin: quat_multiply(quat_conjugate(quat_multiply(turn_hip, world[:, parent[leg.shin]])),
-                                    quat_multiply(both, world[:, slot[leg.shin]])),
-            leg.foot: quat_multiply(quat_conjugate(quat_multiply(both, world[:, parent[leg.foot]])), facing),
-        }
-        toes = [toe for toe in leg.toes if skeleton.has_rotation(toe)]
-        if toes:
-            bent = _slerp_frames(local[:, [slot[t] for t in toes]], in_local[:, [slot[t] for t in toes]], weight)
-            new_local.update({toe: bent[:, k] for k, toe in enumerate(toes)})
-        joints = list(new_local)
-        columns = np.array([skeleton.rotation_index[j] for j in joints]).reshape(-1, 3)
-        near = out[frames[:, None, None], columns[None]]
-        axes = order_axes(tuple(skeleton.rotation_order(j) for j in joints))
-        out[frames[:, None, None], columns[None]] = euler_near(np.stack([new_local[j] for j in joints], axis=1),
-                                                                axes, near)
-
-    def _write_drop(self, drop: np.ndarray, world: np.ndarray, out: np.ndarray) -> None:
-        """Lower the pelvis' position channels by ``drop`` along the up axis."""
-        skeleton, pelvis = self.cleanup.skeleton_, self._pelvis
-        assert pelvis is not None
-        columns = _translation_columns(skeleton, pelvis)
-        parent = int(skeleton.parents[pelvis])
-        up = self.cleanup.up_
-        local_up = np.tile(up, (out.shape[0], 1)) if parent < 0 else quat_apply(
-            quat_conjugate(world[:, self.kinematics.slot[parent]]), up)
-        out[:, columns] -= drop[:, None] * local_up
+def _order_axes(skeleton: Skeleton, j: int) -> list[int]:
+    return ["XYZ".index(a) for a in skeleton.rotation_order(j)]

@@ -1,0 +1,343 @@
+"""The foot clean-up's per-frame work, compiled (Numba): kinematics, contacts, two-bone IK.
+
+:mod:`motionstyle.feet` describes the method; this module runs it frame after frame on a
+block of rows (one frame included) with the state carried in arrays, so a live frame costs
+microseconds and gives the same bits as a whole clip. Quaternions are (x, y, z, w), angles in
+degrees, conventions as in :mod:`motionstyle.kernels`, whose inline helpers it reuses.
+
+Examples
+--------
+A bent leg reaches a target below the hip, its bones keeping their lengths:
+
+>>> import numpy as np
+>>> from motionstyle.rotations import quat_apply, quat_multiply
+>>> hip, knee, ankle = np.array([[0.0, 1.0, 0.0]]), np.array([[0.0, 0.5, 0.1]]), np.array([[0.0, 0.0, 0.0]])
+>>> target = np.array([[0.0, 0.2, 0.3]])
+>>> turn_hip, turn_knee = two_bone(hip, knee, ankle, target)
+>>> new_knee = hip + quat_apply(turn_hip, knee - hip)
+>>> reached = new_knee + quat_apply(quat_multiply(turn_knee, turn_hip), ankle - knee)
+>>> bool(np.allclose(reached, target)), bool(np.isclose(np.linalg.norm(new_knee - hip), np.linalg.norm(knee - hip)))
+(True, True)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from numba import njit
+
+from .kernels import _euler_quat, _exp, _log, _multiply, _quat_euler_near, _turn, _twist
+
+
+@njit(cache=True)
+def _kinematics(row: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
+                offsets: np.ndarray, parents: np.ndarray, local: np.ndarray, world: np.ndarray,
+                position: np.ndarray) -> None:
+    """Local and world rotations and world positions of a path of joints for one row."""
+    for k in range(parents.shape[0]):
+        if rotation_columns[k, 0] >= 0:
+            c = rotation_columns[k]
+            _euler_quat(row[c[0]], row[c[1]], row[c[2]], axes[k, 0], axes[k, 1], axes[k, 2], local[k])
+        else:
+            local[k, 0], local[k, 1], local[k, 2], local[k, 3] = 0.0, 0.0, 0.0, 1.0
+        if translation_columns[k, 0] >= 0:
+            c = translation_columns[k]
+            v0, v1, v2 = row[c[0]], row[c[1]], row[c[2]]
+        else:
+            v0, v1, v2 = offsets[k, 0], offsets[k, 1], offsets[k, 2]
+        p = parents[k]
+        if p < 0:
+            world[k] = local[k]
+            position[k, 0], position[k, 1], position[k, 2] = v0, v1, v2
+        else:
+            _multiply(world[p], local[k], world[k])
+            position[k] = position[p]
+            _turn(world[p], v0, v1, v2, position[k])
+
+
+@njit(cache=True)
+def _chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
+                 offsets: np.ndarray, parents: np.ndarray, local: np.ndarray, world: np.ndarray,
+                 position: np.ndarray) -> None:
+    for f in range(rows.shape[0]):
+        _kinematics(rows[f], rotation_columns, axes, translation_columns, offsets, parents, local[f], world[f],
+                    position[f])
+
+
+def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
+                offsets: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forward kinematics of a path of joints (each joint's parent earlier in the path) for a
+    block of channel rows: local and world quaternions (n, P, 4) and world positions (n, P, 3).
+    Per joint: ``rotation_columns`` (P, 3) of its Euler channels (-1: none) in order ``axes``;
+    ``translation_columns`` (P, 3) of its X, Y, Z position channels (-1: its ``offsets`` row);
+    ``parents`` (P,) its parent's place in the path (-1: a root)."""
+    n, size = rows.shape[0], parents.shape[0]
+    local, world, position = np.empty((n, size, 4)), np.empty((n, size, 4)), np.empty((n, size, 3))
+    _chain_world(np.ascontiguousarray(rows, dtype=np.float64), rotation_columns, axes, translation_columns,
+                 offsets, parents, local, world, position)
+    return local, world, position
+
+
+@njit(cache=True, inline="always")
+def _dot(a: np.ndarray, b: np.ndarray) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True, inline="always")
+def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True, inline="always")
+def _norm(a: np.ndarray) -> float:
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+@njit(cache=True, inline="always")
+def _conjugate(q: np.ndarray, out: np.ndarray) -> None:
+    out[0], out[1], out[2], out[3] = -q[0], -q[1], -q[2], q[3]
+
+
+@njit(cache=True)
+def _between(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """The shortest-arc rotation turning direction ``a`` onto ``b`` (a half turn if opposite)."""
+    na, nb = _norm(a), _norm(b)
+    if na < 1e-300 or nb < 1e-300:
+        out[0], out[1], out[2], out[3] = 0.0, 0.0, 0.0, 1.0
+        return
+    axis = np.empty(3)
+    _cross(a, b, axis)
+    w = na * nb + _dot(a, b)
+    if w < 1e-9 * na * nb:  # opposite: about any axis across a
+        helper = np.zeros(3)
+        helper[0 if abs(a[0]) < 0.9 * na else 1] = 1.0
+        _cross(a, helper, axis)
+        w = 0.0
+    norm = math.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2 + w * w)
+    out[0], out[1], out[2], out[3] = axis[0] / norm, axis[1] / norm, axis[2] / norm, w / norm
+
+
+@njit(cache=True)
+def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, turn_hip: np.ndarray,
+              turn_knee: np.ndarray) -> None:
+    """World rotations bringing the ankle onto ``target``: ``turn_hip`` about the hip, then
+    ``turn_knee`` about the moved knee, in the plane through hip, knee and target."""
+    thigh_v, shin_v, reach = knee - hip, ankle - knee, target - hip
+    thigh, shin, distance = _norm(thigh_v), _norm(shin_v), _norm(reach)
+    d = min(max(distance, abs(thigh - shin) + 1e-9 * (thigh + shin)), (thigh + shin) * (1.0 - 1e-12))
+    u = reach / max(distance, 1e-12)
+    normal = np.empty(3)
+    _cross(thigh_v, reach, normal)
+    if _norm(normal) <= 1e-9 * thigh * distance:
+        _cross(thigh_v, ankle - hip, normal)
+    normal /= max(_norm(normal), 1e-300)
+    cos_a = min(max((thigh * thigh + d * d - shin * shin) / (2.0 * thigh * d), -1.0), 1.0)
+    side = np.empty(3)
+    _cross(u, normal, side)
+    new_knee = hip + thigh * (cos_a * u + math.sqrt(1.0 - cos_a * cos_a) * side)
+    _between(thigh_v, new_knee - hip, turn_hip)
+    moved_ankle = new_knee.copy()
+    _turn(turn_hip, shin_v[0], shin_v[1], shin_v[2], moved_ankle)
+    _between(moved_ankle - new_knee, target - new_knee, turn_knee)
+
+
+@njit(cache=True)
+def _two_bone_all(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, turn_hip: np.ndarray,
+                  turn_knee: np.ndarray) -> None:
+    for f in range(hip.shape[0]):
+        _two_bone(hip[f], knee[f], ankle[f], target[f], turn_hip[f], turn_knee[f])
+
+
+def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_two_bone` over rows of positions (n, 3): (turn_hip, turn_knee), each (n, 4)."""
+    arrays = [np.ascontiguousarray(np.atleast_2d(a), dtype=np.float64) for a in (hip, knee, ankle, target)]
+    n = max(a.shape[0] for a in arrays)
+    hip, knee, ankle, target = (np.ascontiguousarray(np.broadcast_to(a, (n, 3))) for a in arrays)
+    turn_hip, turn_knee = np.empty((n, 4)), np.empty((n, 4))
+    _two_bone_all(hip, knee, ankle, target, turn_hip, turn_knee)
+    return turn_hip, turn_knee
+
+
+@njit(cache=True, inline="always")
+def _slerp(a: np.ndarray, b: np.ndarray, t: float, out: np.ndarray) -> None:
+    """out = a · exp(t · log(a⁻¹ · b))."""
+    inverse, rel, v, e = np.empty(4), np.empty(4), np.empty(3), np.empty(4)
+    _conjugate(a, inverse)
+    _multiply(inverse, b, rel)
+    _log(rel, v)
+    v *= t
+    _exp(v, e)
+    _multiply(a, e, out)
+
+
+@njit(cache=True)
+def _write_joint(q: np.ndarray, columns: np.ndarray, axes: np.ndarray, row: np.ndarray) -> None:
+    """Write rotation ``q`` into ``row``'s Euler channels, the triple nearest the ones there."""
+    near, out = np.empty(3), np.empty(3)
+    for a in range(3):
+        near[a] = row[columns[a]]
+    _quat_euler_near(q, axes[0], axes[1], axes[2], near, out)
+    for a in range(3):
+        row[columns[a]] = out[a]
+
+
+@njit(cache=True)
+def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
+           rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray, offsets: np.ndarray,
+           parents: np.ndarray, legs: np.ndarray, leg_columns: np.ndarray, leg_axes: np.ndarray,
+           toes: np.ndarray, toe_columns: np.ndarray, toe_axes: np.ndarray,
+           points: np.ndarray, tips: np.ndarray, is_tip: np.ndarray, ground: np.ndarray, up: np.ndarray,
+           settings: np.ndarray, confirm: int, pelvis_columns: np.ndarray, pelvis_parent: int,
+           track: np.ndarray, last_points: np.ndarray, shift: np.ndarray, heading: np.ndarray,
+           previous_shift: np.ndarray, previous_turn: np.ndarray, flags: np.ndarray, contacts: np.ndarray) -> None:
+    height, speed, frame_time, rise, fall, max_drop, release, styled, floor, detect_only = (
+        settings[0], settings[1], settings[2], settings[3], settings[4], settings[5], settings[6],
+        settings[7] > 0.5, settings[8] > 0.5, settings[9] > 0.5)
+    size, n_legs, n_points = parents.shape[0], legs.shape[0], points.shape[1]
+    in_local, in_world, in_pos = np.empty((size, 4)), np.empty((size, 4)), np.empty((size, 3))
+    out_local, out_world, out_pos = np.empty((size, 4)), np.empty((size, 4)), np.empty((size, 3))
+    weight, depth, onset = np.empty(n_legs), np.empty(n_legs), np.empty(n_legs, np.bool_)
+    targets, facings = np.empty((n_legs, 3)), np.empty((n_legs, 4))
+    point, delta, q, r, inverse = np.empty(3), np.empty(3), np.empty(4), np.empty(4), np.empty(4)
+    turn_hip, turn_knee, both, facing, lifted = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+    new_world, parent_world, hip, knee, ankle, goal = (np.empty(4), np.empty(4), np.empty(3), np.empty(3),
+                                                       np.empty(3), np.empty(3))
+    for f in range(rows_in.shape[0]):
+        row_out = rows_out[f]
+        _kinematics(rows_in[f], rotation_columns, axes, translation_columns, offsets, parents, in_local, in_world,
+                    in_pos)
+        _kinematics(row_out, rotation_columns, axes, translation_columns, offsets, parents, out_local, out_world,
+                    out_pos)
+        for leg in range(n_legs):
+            # contacts of the input: a foot point near its ground level and slow (twice both to stay)
+            enter, stay = False, False
+            for k in range(n_points):
+                s = points[leg, k]
+                point[:] = in_pos[s]
+                if is_tip[leg, k]:
+                    _turn(in_world[s], tips[leg, k, 0], tips[leg, k, 1], tips[leg, k, 2], point)
+                above = _dot(point, up) - ground[leg, k]
+                moved = 0.0
+                if flags[0] > 0.5:
+                    delta[:] = point - last_points[leg, k]
+                    delta -= _dot(delta, up) * up
+                    moved = _norm(delta) / frame_time
+                last_points[leg, k] = point
+                enter = enter or (above < height and moved < speed)
+                stay = stay or (above < 2.0 * height and moved < 2.0 * speed)
+            on, count, level, fresh = track[leg, 0] > 0.5, int(track[leg, 1]), track[leg, 2], track[leg, 3] > 0.5
+            started = False
+            if on:
+                if not stay:
+                    on, count = False, 0
+            else:
+                count = count + 1 if enter else 0
+                if count >= confirm or (fresh and enter):
+                    on, started = True, True
+                    if fresh:
+                        level = 1.0
+            level = min(1.0, level + rise) if on else max(0.0, level - fall)
+            track[leg, 0], track[leg, 1], track[leg, 2], track[leg, 3] = 1.0 if on else 0.0, count, level, 0.0
+            contacts[f, leg] = on
+            weight[leg] = level * level * (3.0 - 2.0 * level)  # smoothstep: no kink where a blend starts
+            onset[leg] = started
+            # where the pin goes: the styled foot's offset from the input's one frame before touch-down
+            foot = legs[leg, 2]
+            if styled:
+                delta[:] = out_pos[foot] - in_pos[foot]
+                delta -= _dot(delta, up) * up
+                _conjugate(in_world[foot], inverse)
+                _multiply(out_world[foot], inverse, r)
+                _twist(r, up, q)
+            else:
+                delta[:] = 0.0
+                q[0], q[1], q[2], q[3] = 0.0, 0.0, 0.0, 1.0
+            if flags[1] < 0.5:  # a clip's first frame has no earlier frame: its own
+                previous_shift[leg], previous_turn[leg] = delta, q
+            if onset[leg]:
+                shift[leg], heading[leg] = previous_shift[leg], previous_turn[leg]
+            previous_shift[leg], previous_turn[leg] = delta, q
+            targets[leg] = in_pos[foot] + shift[leg]
+            _multiply(heading[leg], in_world[foot], facings[leg])
+        flags[0], flags[1] = 1.0, 1.0
+        if detect_only:
+            continue
+        # the pelvis goes down at once where a pinned leg cannot reach, and comes back slowly
+        need = 0.0
+        for leg in range(n_legs):
+            thigh_s, shin_s, foot = legs[leg, 0], legs[leg, 1], legs[leg, 2]
+            reach = 0.999 * (_norm(out_pos[shin_s] - out_pos[thigh_s]) + _norm(out_pos[foot] - out_pos[shin_s]))
+            delta[:] = targets[leg] - out_pos[thigh_s]
+            along = _dot(delta, up)
+            delta -= along * up
+            lower = -math.sqrt(max(reach * reach - _dot(delta, delta), 0.0)) - along
+            need = max(need, weight[leg] * min(max(lower, 0.0), max_drop))
+        drop = max(need, flags[2] - release, 0.0)
+        flags[2] = drop
+        for leg in range(n_legs):  # a free foot the map pushed under the floor comes out of it
+            lowest = 1e300
+            for k in range(n_points):
+                s = points[leg, k]
+                point[:] = out_pos[s]
+                if is_tip[leg, k]:
+                    _turn(out_world[s], tips[leg, k, 0], tips[leg, k, 1], tips[leg, k, 2], point)
+                lowest = min(lowest, _dot(point, up) - drop - ground[leg, k])
+            depth[leg] = max(-lowest, 0.0) if floor else 0.0
+        for leg in range(n_legs):
+            w = weight[leg]
+            if w <= 0.0 and depth[leg] <= 0.0:
+                continue
+            thigh_s, shin_s, foot = legs[leg, 0], legs[leg, 1], legs[leg, 2]
+            hip[:] = out_pos[thigh_s] - drop * up
+            knee[:] = out_pos[shin_s] - drop * up
+            ankle[:] = out_pos[foot] - drop * up
+            goal[:] = ankle + depth[leg] * up
+            goal += w * (targets[leg] - goal)
+            _two_bone(hip, knee, ankle, goal, turn_hip, turn_knee)
+            _multiply(turn_knee, turn_hip, both)
+            _slerp(out_world[foot], facings[leg], w, facing)
+            # thigh: parent ⁻¹ · turn_hip · world
+            _conjugate(out_world[legs[leg, 3]], inverse)
+            _multiply(turn_hip, out_world[thigh_s], new_world)
+            _multiply(inverse, new_world, q)
+            _write_joint(q, leg_columns[leg, 0], leg_axes[leg, 0], row_out)
+            # shin: (turn_hip · parent)⁻¹ · both · world
+            _multiply(turn_hip, out_world[legs[leg, 4]], parent_world)
+            _conjugate(parent_world, inverse)
+            _multiply(both, out_world[shin_s], new_world)
+            _multiply(inverse, new_world, q)
+            _write_joint(q, leg_columns[leg, 1], leg_axes[leg, 1], row_out)
+            # foot: (both · parent)⁻¹ · facing
+            _multiply(both, out_world[legs[leg, 5]], parent_world)
+            _conjugate(parent_world, inverse)
+            _multiply(inverse, facing, q)
+            _write_joint(q, leg_columns[leg, 2], leg_axes[leg, 2], row_out)
+            for t in range(toes.shape[1]):  # the toes bend as the input's
+                s = toes[leg, t]
+                if s >= 0:
+                    _slerp(out_local[s], in_local[s], w, lifted)
+                    _write_joint(lifted, toe_columns[leg, t], toe_axes[leg, t], row_out)
+        if pelvis_columns[0] >= 0 and drop > 0.0:
+            point[:] = 0.0
+            if pelvis_parent >= 0:
+                _conjugate(out_world[pelvis_parent], inverse)
+                _turn(inverse, up[0], up[1], up[2], point)
+            else:
+                point[:] = up
+            for a in range(3):
+                row_out[pelvis_columns[a]] -= drop * point[a]
+
+
+def clean(rows_in: np.ndarray, rows_out: np.ndarray, plan: tuple, state: tuple) -> np.ndarray:
+    """Run the clean-up over a block: ``rows_out`` (C-contiguous float64) is changed in place
+    (with ``plan``'s detect-only setting, only the contacts are found). ``plan`` holds the
+    skeleton's arrays and settings, ``state`` the arrays carried from block to block (see
+    :class:`motionstyle.feet.FootCleaner`). Returns the input's contacts (n_frames, n_legs)."""
+    contacts = np.empty((rows_in.shape[0], plan[6].shape[0]), dtype=np.bool_)
+    run: Any = _clean  # a compiled function: its arguments are checked when it is compiled, not by mypy
+    run(np.ascontiguousarray(rows_in, dtype=np.float64), rows_out, *plan, *state, contacts)
+    return contacts
