@@ -689,3 +689,17 @@ def test_euler_flip_frames_ignores_fast_real_rotation_and_respects_threshold():
     assert euler_flip_frames(flipped, ("ZXY",))[:, 0].tolist() == [False, True, True]
     assert not euler_flip_frames(flipped, ("ZXY",), threshold_deg=400.0).any()
     assert not euler_flip_frames(np.zeros((1, 2, 3)), ("ZXY", "XYZ")).any()
+
+
+def test_quat_from_matrix_matches_scipy_including_half_turns():
+    from scipy.spatial.transform import Rotation
+
+    from motionstyle.rotations import quat_from_matrix
+
+    rotations = list(Rotation.random(500, random_state=7)) + [
+        Rotation.from_rotvec(np.pi * np.array(axis, float) / np.linalg.norm(axis))
+        for axis in ([1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [1, -1, 1])] + [Rotation.identity()]
+    for rotation in rotations:
+        q = quat_from_matrix(rotation.as_matrix())
+        assert q[3] >= 0 and np.isclose(np.linalg.norm(q), 1.0)
+        assert np.allclose(Rotation.from_quat(q).as_matrix(), rotation.as_matrix(), atol=1e-12)

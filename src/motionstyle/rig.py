@@ -49,7 +49,15 @@ import numpy as np
 from .errors import MotionError, NotFittedError, SkeletonError, printable
 from .groups import BodyGroups, rest_positions
 from .motion import Motion
-from .rotations import euler_to_quat, quat_apply, quat_between, quat_conjugate, quat_multiply, quat_to_euler_near
+from .rotations import (
+    euler_to_quat,
+    quat_apply,
+    quat_between,
+    quat_conjugate,
+    quat_from_matrix,
+    quat_multiply,
+    quat_to_euler_near,
+)
 from .skeleton import Skeleton
 
 _IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
@@ -306,9 +314,7 @@ def _best_rotation(directions: list[tuple[np.ndarray, np.ndarray, int]]) -> np.n
         main = max(range(len(directions)), key=lambda i: directions[i][2])
         return quat_between(a[main], b[main])
     fix = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))])
-    from scipy.spatial.transform import Rotation  # loaded when first needed (~0.2 s)
-
-    return Rotation.from_matrix(u @ fix @ vt).as_quat()
+    return quat_from_matrix(u @ fix @ vt)
 
 
 def _snap(q: np.ndarray, tolerance_deg: float) -> np.ndarray:

@@ -231,6 +231,25 @@ def quat_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
+def quat_from_matrix(matrix: np.ndarray) -> np.ndarray:
+    """The unit quaternion (x, y, z, w), w ≥ 0, of a 3 × 3 rotation matrix (Shepperd's method:
+    from the largest of the four squared components, so no division by a small number)."""
+    m = np.asarray(matrix, dtype=np.float64)
+    trace = m[0, 0] + m[1, 1] + m[2, 2]
+    squares = np.array([1 + 2 * m[0, 0] - trace, 1 + 2 * m[1, 1] - trace, 1 + 2 * m[2, 2] - trace, 1 + trace])
+    k = int(np.argmax(squares))
+    q = np.empty(4)
+    q[k] = np.sqrt(squares[k]) / 2
+    s = 4 * q[k]
+    if k == 3:
+        q[0], q[1], q[2] = (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s
+    else:
+        i, j = (k + 1) % 3, (k + 2) % 3
+        q[3] = (m[j, i] - m[i, j]) / s
+        q[i], q[j] = (m[i, k] + m[k, i]) / s, (m[j, k] + m[k, j]) / s
+    return q if q[3] >= 0 else -q
+
+
 def quat_to_rotvec_deg(q: np.ndarray) -> np.ndarray:
     """Rotation vectors (degrees, angle ≤ 180°) of unit quaternions."""
     q = np.where(q[..., 3:] < 0, -q, q)
