@@ -185,3 +185,32 @@ def test_bad_clean_up_settings_are_refused_before_reading():
         ms.StyleTransfer(feet="pin").check_params()
     with pytest.raises(ms.SettingsError, match="foot target"):
         FootCleanup(target="mean").check_params()
+
+
+def test_a_skeleton_without_legs_has_no_contacts_and_is_left_alone():
+    from make_fixtures import chain_skeleton
+
+    clip, reference = random_motion(chain_skeleton(4), seed=1), random_motion(chain_skeleton(4), seed=2)
+    cleanup = FootCleanup().fit(clip)
+    assert cleanup.legs_ == [] and cleanup.contacts(clip).shape == (clip.n_frames, 0)
+    assert cleanup.measure(clip, cleanup.contacts(clip)) == (0.0, 0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        from motionstyle.evaluate import evaluate
+
+        assert evaluate(clip, reference, styled(clip, reference)).foot_sliding == 0.0
+
+
+def test_a_clip_turned_z_up_over_a_y_up_rest_pose_gets_its_real_height(neutral_walk):
+    """The root rotated 90° about X: the rest pose is Y-up, the motion Z-up."""
+    rows = np.array(neutral_walk.channels)
+    skeleton = neutral_walk.skeleton
+    root = skeleton.index("joint_Root")
+    rows[:, skeleton.rotation_index[root]] = 0.0
+    order = skeleton.rotation_order(root)
+    rows[:, skeleton.rotation_index[root][order.index("X")]] = 90.0
+    turned = neutral_walk.with_channels(rows)
+    upright, lying = FootCleanup().fit(neutral_walk), FootCleanup().fit(turned)
+    assert lying.up_.tolist() in ([0.0, 0.0, 1.0], [0.0, 0.0, -1.0])
+    assert lying.body_height_ > 0.7 * upright.body_height_
+    assert np.array_equal(lying.contacts(turned), upright.contacts(neutral_walk))

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SettingsError
-from .fk import body_height, up_axis
+from .fk import body_height, forward_kinematics, up_axis
 from .groups import BodyGroups
 from .motion import ClipSource, Motion
 from .rotations import (
@@ -180,7 +180,8 @@ class FootCleanup:
     legs_ : list of Leg
     up_ : ndarray of shape (3,)
     body_height_ : float
-        The rest pose's extent along ``up_``, file units.
+        The body's extent along ``up_``, file units: the rest pose's, or the clip's own (median
+        over frames) where that is larger (a clip turned Z-up over a Y-up rest pose).
     ground_ : ndarray of shape (n_legs, n_points)
         Each foot point's ground level (height along ``up_``).
     floor_ : bool
@@ -219,17 +220,20 @@ class FootCleanup:
         self.legs_ = find_legs(skeleton)
         heights, speeds = [], []
         up = None if self.up is None else np.asarray(self.up, dtype=np.float64) / np.linalg.norm(self.up)
-        kinematics, last = self._kinematics(), None
+        kinematics, last, extent = self._kinematics(), None, None
         for rows in source.chunks():
-            if up is None:
-                up = up_axis(Motion(skeleton, rows, source.frame_time))
+            if extent is None:  # the body's height as it moves, from up to 256 frames of the first block
+                sample = Motion(skeleton, rows[:: max(1, rows.shape[0] // 256)], source.frame_time)
+                up = up_axis(sample) if up is None else up
+                extent = float(np.median(np.ptp(forward_kinematics(sample).positions @ up, axis=1)))
             if self.legs_:
                 points = self._points(kinematics, rows)[1]
                 heights.append(_along(points, up))
                 speeds.append(_horizontal_speed(points, points[:1] if last is None else last, up, self.frame_time_))
                 last = points[-1:]
         self.up_ = np.array([0.0, 1.0, 0.0]) if up is None else up
-        self.body_height_ = body_height(skeleton, self.up_)
+        # the rest pose's extent, unless the clip stands another way up than its rest pose
+        self.body_height_ = max(body_height(skeleton, self.up_), extent or 0.0)
         if heights:
             height, speed = np.concatenate(heights), np.concatenate(speeds)
             self.ground_ = np.percentile(height, 5.0, axis=0)
@@ -325,6 +329,8 @@ class FootCleaner:
 
     def __init__(self, cleanup: FootCleanup, *, detect_only: bool = False) -> None:
         self.cleanup = cleanup
+        if not cleanup.legs_:
+            return
         kin, skeleton, n_legs = cleanup._kinematics(), cleanup.skeleton_, len(cleanup.legs_)
         slot = kin.slot
         placed = [j for j in BodyGroups.from_skeleton(skeleton).groups["root"]
