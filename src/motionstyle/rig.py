@@ -82,8 +82,8 @@ class RigAlignment:
 
     Parameters
     ----------
-    tolerance_deg : float
-        A G_j turning by less than this is taken as the identity (same-rig joints are then
+    tolerance_deg : float, default 1e-4
+        A G_j turning by less than this (round-off of the fit) is taken as the identity (same-rig joints are then
         copied exactly).
 
     Attributes
@@ -99,7 +99,7 @@ class RigAlignment:
     input_skeleton_, reference_skeleton_ : Skeleton
     """
 
-    def __init__(self, tolerance_deg: float = 1e-6) -> None:
+    def __init__(self, tolerance_deg: float = 1e-4) -> None:
         self.tolerance_deg = tolerance_deg
 
     def fit(self, input_skeleton: Skeleton, reference_skeleton: Skeleton, pairs: Mapping[str, str]) -> RigAlignment:
