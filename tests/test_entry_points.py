@@ -16,6 +16,7 @@ from make_fixtures import chain_skeleton, random_motion
 import motionstyle as ms
 from motionstyle.cli import build_parser, main
 from motionstyle.evaluate import evaluate
+from motionstyle.io.bvh import parse_motion_lines
 from motionstyle.model import fit_style_model
 from motionstyle.pipeline import transfer_file
 from motionstyle.render.plot import joint_samples
@@ -206,7 +207,10 @@ def test_cli_stream_lines_equal_cli_transfer(tmp_path, settings):
                            *options], input=lines, capture_output=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     written = (tmp_path / "out.bvh").read_bytes().split(b"Frame Time:")[1].split(b"\n", 1)[1]
-    assert proc.stdout.splitlines() == written.splitlines()
+    # the same values, bit for bit (the file spells the values left alone as the input does)
+    n = ms.read_bvh(src).skeleton.n_channels
+    streamed, styled = parse_motion_lines(proc.stdout, n), parse_motion_lines(written, n)
+    assert np.array_equal(streamed.view(np.int64), styled.view(np.int64))
 
 
 def test_stream_of_parts_equals_transfer_of_parts(neutral_walk):

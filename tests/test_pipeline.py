@@ -23,7 +23,8 @@ def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutra
                   tmp_path / "file.bvh", progress=lambda d, t: calls.append((d, t)))
     memory = ms.StyleTransfer(joints="upper-body").fit(neutral_walk, reference).transform(neutral_walk)
     ms.write_bvh(memory, tmp_path / "memory.bvh")
-    assert (tmp_path / "file.bvh").read_bytes() == (tmp_path / "memory.bvh").read_bytes()
+    # the same values, bit for bit (the file spells the values left alone as the input does)
+    assert np.array_equal(ms.read_bvh(tmp_path / "file.bvh").channels.view(np.int64), memory.channels.view(np.int64))
     assert calls[-1] == (780, 780)  # four passes: anchors, statistics, content check, mapping
 
 

@@ -1,23 +1,25 @@
-"""Previews, plots and the browser viewer: files that open, with the right frames and size."""
+"""Previews and plots: files that open, with the right frames and size; frames people can read
+(the figure's size whatever the units and up axis, the floor below the horizon, the highlight's
+colours); the plot's ellipses where the transfer put them."""
 
 from __future__ import annotations
 
-import shutil
-import subprocess
+import warnings
 
 import numpy as np
 import pytest
 from conftest import bandai
 from PIL import Image
+from scipy.spatial.transform import Rotation
 
 import motionstyle as ms
-from motionstyle.cli import main
+from motionstyle.cli import build_parser, main
 from motionstyle.fk import forward_kinematics
-from motionstyle.render.preview import render_frames, render_preview
-from motionstyle.render.scene import prepare_scenes
+from motionstyle.render.highlight import HEAT, HIGHLIGHTS, compute_highlight
+from motionstyle.render.preview import Camera, render_frames, render_preview
+from motionstyle.render.scene import COLOURS, FILL, FOCAL, GRID_SHADES, figure_height, prepare_scenes
 
 pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 @pytest.fixture(scope="module")
@@ -90,29 +92,6 @@ def test_demo_writes_preview_and_stats(tmp_path):
     assert (tmp_path / "stats.png").stat().st_size > 10_000
 
 
-@pytest.mark.skipif(CHROMIUM is None, reason="Chromium not installed (apt-get install chromium); .ci/run installs it")
-def test_html_viewer_loads_and_draws_in_headless_chromium(tmp_path):
-    walk, proud = bandai("walk_normal_001"), bandai("bye_proud_001")
-    html = tmp_path / "view.html"
-    assert main(["view", str(walk), str(proud), "-o", str(html), "--labels", "walk,bye"]) == 0
-    text = html.read_text()
-    assert "http://" not in text.replace("http://www.w3.org", "") and "https://" not in text
-    flags = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-             "--disable-background-networking", "--disable-component-update", "--disable-sync",
-             f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=3000"]
-    dom = subprocess.run(flags + ["--dump-dom", html.as_uri()], capture_output=True, text=True, timeout=120).stdout
-    assert "<title>motionstyle viewer: ready 2 clips; frames 195,173; drawn</title>" in dom
-    shot = tmp_path / "shot.png"
-    subprocess.run(flags + ["--window-size=900,500", f"--screenshot={shot}", html.as_uri()],
-                   capture_output=True, timeout=120)
-    pixels = np.asarray(Image.open(shot).convert("RGB"))
-    background = np.array([247, 247, 244])
-    figure = (np.all(np.abs(pixels[60:] - [232, 65, 60]) < 40, axis=-1)
-              | np.all(np.abs(pixels[60:] - [52, 120, 246]) < 40, axis=-1))
-    assert figure.sum() > 200  # the stick figures (red and blue bones) were drawn
-    assert (np.abs(pixels - background).sum(axis=-1) > 30).mean() > 0.01
-
-
 def test_frames_drawn_in_any_order_are_the_same_pictures():
     """The geometry is computed in blocks of frames: jumping about (and looping a shorter clip
     past a block's end) draws exactly what drawing frame after frame does."""
@@ -139,25 +118,6 @@ def test_three_clips_of_300_frames_render_with_progress_to_every_frame(tmp_path)
     assert tuple(next(reader)["size"]) == (1440, 480) and sum(1 for _ in reader) == 300
 
 
-def test_viewer_refuses_positions_that_overflow():
-    from make_fixtures import chain_skeleton
-
-    from motionstyle.render.viewer import write_viewer
-
-    skel = chain_skeleton(3)
-    offsets = np.zeros_like(skel.offsets)
-    offsets[1:, 1] = 1e308  # each finite; their sum along the chain is not
-    huge = ms.Skeleton(skel.names, skel.parents, offsets, skel.channels, skel.end_sites)
-    clip = ms.Motion(huge, np.zeros((3, huge.n_channels)), 1 / 30)
-    import tempfile
-    from pathlib import Path
-
-    path = Path(tempfile.mkdtemp()) / "v.html"
-    with pytest.raises(ms.MotionError, match="overflow"):
-        write_viewer([clip], path)
-    assert not path.exists()
-
-
 def test_render_refuses_a_frame_rate_no_video_can_play(tmp_path):
     import dataclasses
 
@@ -165,3 +125,161 @@ def test_render_refuses_a_frame_rate_no_video_can_play(tmp_path):
     with pytest.raises(ms.MotionError, match="cannot be encoded"):
         render_preview([slow], tmp_path / "slow.mp4")
     assert list(tmp_path.iterdir()) == []
+
+
+def z_up(motion: ms.Motion, scale: float) -> ms.Motion:
+    """The same clip in a Z-up world (the root turned +90° about X) and in other units."""
+    skel = motion.skeleton
+    turn = Rotation.from_euler("x", 90, degrees=True)
+    channels = motion.channels.copy()
+    columns, order = skel.rotation_index[0], skel.rotation_order(0)
+    with warnings.catch_warnings():  # a still root is exactly in gimbal lock (X = 90°): the triple is right
+        warnings.filterwarnings("ignore", "Gimbal lock detected", UserWarning)
+        channels[:, columns] = (turn * Rotation.from_euler(order, channels[:, columns], degrees=True)).as_euler(
+            order, degrees=True)
+    for j in range(skel.n_joints):
+        if len(skel.position_axes(j)) == 3:
+            xyz = skel.position_index[j][np.argsort(list(skel.position_axes(j)))]
+            channels[:, xyz] = (turn.apply(channels[:, xyz]) if j == 0 else channels[:, xyz]) * scale
+    ends = tuple(None if e is None else e * scale for e in skel.end_sites)
+    return ms.Motion(ms.Skeleton(skel.names, skel.parents, skel.offsets * scale, skel.channels, ends),
+                     channels, motion.frame_time)
+
+
+def test_z_up_turns_the_clip():
+    walk = ms.demo_walk()
+    assert ms.fk.up_axis(z_up(walk, 0.01)).tolist() == [0.0, 0.0, 1.0]
+    height = np.ptp(forward_kinematics(z_up(walk, 0.01)).positions[0, :, 2])
+    assert height == pytest.approx(np.ptp(forward_kinematics(walk).positions[0, :, 1]) * 0.01)
+
+
+UNITS = {"cm Y-up": lambda m: m, "m Z-up": lambda m: z_up(m, 0.01), "inch Z-up": lambda m: z_up(m, 1 / 2.54)}
+
+
+def figure_rows(image: Image.Image) -> np.ndarray:
+    """Rows with bone pixels (exactly the side colours: Pillow's lines are not anti-aliased)."""
+    pixels = np.asarray(image).astype(int)
+    bones = (np.abs(pixels[:, :, None] - np.array(list(COLOURS.values()))).sum(axis=-1) == 0).any(axis=-1)
+    return np.flatnonzero(bones.any(axis=1))
+
+
+@pytest.mark.parametrize("source", ["demo", "bandai"])
+@pytest.mark.parametrize("units", list(UNITS))
+def test_the_figure_fills_two_thirds_of_the_panel_and_the_floor_stays_below_the_horizon(source, units):
+    clip = UNITS[units](ms.demo_walk() if source == "demo" else ms.read_bvh(bandai("walk_normal_001")))
+    size = 480
+    draw = render_frames(prepare_scenes([clip]), [units], size=size)
+    horizon = Camera(1.0).horizon(size)
+    fractions = []
+    for f in range(0, clip.n_frames, 12):
+        image = draw(f)
+        rows = figure_rows(image)
+        fractions.append((rows[-1] - rows[0] + 1) / size)
+        pixels = np.asarray(image).astype(int)
+        grid = (np.abs(pixels[:, :, None] - np.array(GRID_SHADES)).sum(axis=-1) == 0).any(axis=-1)
+        assert not grid[:int(np.floor(horizon))].any(), f  # nothing of the floor behind the camera, flipped up
+        assert grid[int(0.9 * size):].any(), f  # the floor runs to the bottom edge (clipped, not dropped)
+    assert 0.60 <= np.median(fractions) <= 0.75
+    assert 0.55 <= min(fractions) and max(fractions) <= 0.8
+
+
+def test_the_bone_that_changed_most_wears_the_top_of_the_scale(tmp_path):
+    neutral, proud = ms.demo_clips()
+    skel = neutral.skeleton
+    channels = neutral.channels.copy()
+    channels[:, skel.rotation_index[skel.index("LeftForeArm")][0]] += 70.0  # the forearm, turned far away
+    styled = neutral.with_channels(channels)
+    clips = [neutral, proud, styled]
+    scenes = prepare_scenes(clips)
+    changed = compute_highlight("change", clips, scenes[-1])
+    assert int(np.nanargmax(changed.values[0])) == skel.index("LeftForeArm")
+    assert changed.high == pytest.approx(70.0, abs=1.0)
+    size, frame = 480, 40
+    path = tmp_path / "changed.png"
+    render_preview(clips, path, size=size, highlight="change", start=frame / neutral.fps)
+    with Image.open(path) as image:
+        panel = np.asarray(image.convert("RGB")).astype(int)[:, 2 * size:]
+    top = np.all(panel == HEAT[-1][1], axis=-1)
+    rows, columns = np.nonzero(top[:int(0.85 * size)])  # above the legend
+    assert rows.size > 40
+    # where the forearm is, in the painter's camera: following the pelvis, aimed at mid-height
+    scene = scenes[-1]
+    height = figure_height(scenes)
+    target = np.array([scene.root[frame, 0], scene.ground + height / 2, scene.root[frame, 2]])
+    xy, _ = Camera(FOCAL * height / (2 * FILL)).project(
+        scene.positions[frame, [skel.index("LeftForeArm"), skel.index("LeftHand")]], target, size)
+    middle = xy.mean(axis=0)
+    assert np.hypot(columns.mean() - middle[0], rows.mean() - middle[1]) < 0.02 * size
+    # the legend's scale ends in the same colour
+    legend = top[int(0.85 * size):]
+    assert legend.any() and np.flatnonzero(legend.any(axis=0)).max() > 0.9 * size
+
+
+def test_contacts_colour_the_feet_the_input_plants():
+    walk = ms.read_bvh(bandai("walk_normal_001"))
+    proud = ms.read_bvh(bandai("walk_proud_001"))
+    styled = ms.StyleTransfer(feet="off").fit(walk, proud).transform(walk)
+    clips = [walk, proud, styled]
+    scene = prepare_scenes(clips)[-1]
+    contacts = compute_highlight("contacts", clips, scene)
+    feet = {p for points in scene.feet for p in points}
+    measured = np.isfinite(contacts.values)
+    assert set(np.flatnonzero(measured.any(axis=0))) == feet  # only the feet have values
+    assert 0.2 < measured[:, scene.feet[0][0]].mean() < 0.8  # planted in part of the walk
+    assert np.nanmax(contacts.values) > contacts.ticks[1][0]  # with the feet off, some planted foot slides
+
+
+def test_render_a_part_and_a_still(tmp_path, clips):
+    assert render_preview(list(clips), tmp_path / "part.gif", size=96, start=1.0, end=2.0) == 30
+    render_preview(list(clips), tmp_path / "still.png", size=96, start=1.0, trail=1.0)
+    with Image.open(tmp_path / "still.png") as image:
+        still = np.asarray(image.convert("RGB"))
+    draw = render_frames(prepare_scenes(list(clips)), ["clip 1", "clip 2", "clip 3"], size=96, trail=1.0,
+                         frames=[range(30, 120), range(30, 150), range(30, 120)])
+    assert np.array_equal(still, np.asarray(draw(0)))
+    for bad in ({"start": -1.0}, {"start": 2.0, "end": 1.0}, {"start": 4.5}, {"trail": -1.0}):
+        with pytest.raises(ms.SettingsError):
+            render_preview(list(clips), tmp_path / "bad.mp4", **bad)
+    assert not (tmp_path / "bad.mp4").exists()
+
+
+def test_render_checks_its_settings_before_reading_a_clip(tmp_path, capsys):
+    out = str(tmp_path / "p.mp4")
+    assert main(["render", "missing.bvh", "gone.bvh", "-o", out, "--highlight", "change"]) == 2
+    assert "INPUT REFERENCE OUTPUT" in capsys.readouterr().err
+    assert main(["render", "missing.bvh", "-o", out, "--end", "-1"]) == 2
+    assert "part to render" in capsys.readouterr().err
+
+
+def test_the_command_line_offers_the_library_highlights():
+    commands = build_parser()._subparsers._group_actions[0].choices
+    for name in ("render", "view"):
+        option = next(a for a in commands[name]._actions if a.dest == "highlight")
+        assert tuple(option.choices) == HIGHLIGHTS
+
+
+def test_plot_rotvec_puts_the_output_on_the_reference_near_gimbal_lock(tmp_path):
+    """LeftArm's middle Euler angle (ZXY) within 3° of 90°: the rotation-vector transfer matches the
+    reference's Gaussian, and the rotvec plot draws the output's ellipses on the reference's."""
+    def near_lock(style: str, seed: int) -> ms.Motion:
+        clip = ms.demo_walk(style, 6.0, seed=seed)
+        channels = clip.channels.copy()
+        x = clip.skeleton.rotation_index[clip.skeleton.index("LeftArm")][1]
+        channels[:, x] = 87.0 + 0.05 * (channels[:, x] - channels[:, x].mean())
+        return clip.with_channels(channels)
+
+    walk, proud = near_lock("neutral", 0), near_lock("proud", 1)
+    paths = [tmp_path / f"{name}.bvh" for name in ("walk", "proud", "styled")]
+    for path, clip in zip(paths, (walk, proud, ms.StyleTransfer().fit(walk, proud).transform(walk))):
+        ms.write_bvh(clip, path)
+    png = tmp_path / "p.png"
+    assert main(["plot", *map(str, paths), "--joint", "LeftArm", "--space", "rotvec", "-o", str(png)]) == 0
+    from motionstyle.render.plot import plot_joint_stats
+
+    drawn = plot_joint_stats(*(ms.read_bvh(p) for p in paths), "LeftArm", tmp_path / "q.png", space="rotvec")
+    (ref_mean, ref_cov), (out_mean, out_cov), (_, in_cov) = (drawn[k] for k in ("reference", "output", "input"))
+    assert np.linalg.norm(out_mean - ref_mean) < 0.02 * np.sqrt(np.trace(ref_cov))
+    assert np.linalg.norm(out_cov - ref_cov) < 0.05 * np.linalg.norm(ref_cov)
+    assert np.linalg.norm(in_cov - ref_cov) > 0.3 * np.linalg.norm(ref_cov)  # the input's were elsewhere
+    with Image.open(png) as image:
+        assert image.size == (1500, 950)

@@ -1,8 +1,8 @@
 """Restyle every BVH file under a folder: a process pool or a Dask cluster, resumable.
 
-Outputs mirror the input folder layout; an output that already exists is skipped, so an
-interrupted batch is finished by running it again (outputs are written atomically, so an
-existing one is always complete). Ctrl-C or SIGTERM, to the batch or to its whole process
+Outputs mirror the input folder layout; an output that already exists is skipped (replaced
+with ``overwrite=True``), so an interrupted batch is finished by running it again (outputs are
+written atomically, so an existing one is always complete). Ctrl-C or SIGTERM, to the batch or to its whole process
 group, cancels the files not begun and stops the running ones, removing their temporary
 files. A file that fails is recorded and the batch goes on.
 
@@ -22,12 +22,15 @@ Examples
 (1, 0, 0)
 >>> len(run_batch(root / "takes", [(ms.StyleTransfer(), proud)], root / "styled").skipped)  # run again: done
 1
+>>> len(run_batch(root / "takes", [(ms.StyleTransfer(), proud)], root / "styled", overwrite=True).replaced)
+1
 """
 
 from __future__ import annotations
 
 import _thread
 import contextlib
+import functools
 import multiprocessing
 import os
 import signal
@@ -40,8 +43,9 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import InputError, MotionStyleError, OutputError
+from .errors import InputError, MotionStyleError, OutputError, SettingsError
 from .io import files as _files
+from .options import POSITION_MODES
 from .pipeline import transfer_file
 from .transfer import Reference, StyleTransfer
 
@@ -64,6 +68,7 @@ class BatchReport:
     done: list[FileResult] = field(default_factory=list)
     skipped: list[Path] = field(default_factory=list)
     failed: list[FileResult] = field(default_factory=list)
+    replaced: list[Path] = field(default_factory=list)  # inputs whose existing output was restyled again
 
     @property
     def return_code(self) -> int:
@@ -117,9 +122,11 @@ def _check_folders(folders: set[Path]) -> None:
                 raise OutputError(f"{path}: {what}{why}")
 
 
-def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]]) -> FileResult:
-    """Restyle one file (runs in a worker process) with ``(settings, reference)`` parts;
-    never raises for a bad input."""
+def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]], *, overwrite: bool = False,
+                positions: str = "all") -> FileResult:
+    """Restyle one file (runs in a worker process) with ``(settings, reference)`` parts, as
+    :func:`~motionstyle.pipeline.transfer_file` with ``overwrite`` and ``positions``; never
+    raises for a bad input."""
     result = FileResult(source, output)
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -128,7 +135,8 @@ def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]])
                 output.parent.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise OutputError(f"{output.parent}: cannot create the folder: {exc.strerror or exc}") from None
-            transfer_file(source, [(StyleTransfer(**params), ref) for params, ref in parts], output)
+            transfer_file(source, [(StyleTransfer(**params), ref) for params, ref in parts], output,
+                          overwrite=overwrite, positions=positions)
         result.warnings = [str(w.message) for w in caught]
     except MotionStyleError as exc:
         result.error = str(exc)
@@ -146,6 +154,8 @@ def run_batch(
     workers: int = 1,
     dask_address: str | None = None,
     progress: Callable[[int, int], None] | None = None,
+    overwrite: bool = False,
+    positions: str = "all",
 ) -> BatchReport:
     """Restyle every BVH file under ``input_dir`` into ``output_dir``.
 
@@ -160,6 +170,10 @@ def run_batch(
         workers must see the same file system. Results are byte-identical to a local run.
     progress : callable, optional
         ``progress(files_finished, files_to_do)``.
+    overwrite : bool
+        Restyle the files whose output exists too, replacing it (else they are skipped).
+    positions : {"all", "root"}
+        As in :func:`~motionstyle.pipeline.transfer_file`.
 
     Raises
     ------
@@ -173,17 +187,22 @@ def run_batch(
         exception is raised once every worker has stopped. Outputs written before are complete,
         so running the batch again finishes it.
     """
+    if positions not in POSITION_MODES:  # before any file is read
+        raise SettingsError(f"positions must be one of {', '.join(POSITION_MODES)}, got {positions!r}")
     if dask_address is not None:
         _import_distributed()
-    settings = [(transfer.get_params(), reference) for transfer, reference in parts]
+    task = functools.partial(restyle_one, parts=[(transfer.get_params(), reference) for transfer, reference in parts],
+                             overwrite=overwrite, positions=positions)
     report = BatchReport()
     todo = []
     for src, dst in plan_batch(input_dir, output_dir):
-        if dst.exists():
+        if dst.exists() and not overwrite:
             report.skipped.append(src)
-        else:
-            todo.append((src, dst))
-    with _results(todo, settings, workers, dask_address) as results:
+            continue
+        if dst.exists():
+            report.replaced.append(src)
+        todo.append((src, dst))
+    with _results(todo, task, workers, dask_address) as results:
         for finished, result in enumerate(results, start=1):
             (report.failed if result.error else report.done).append(result)
             if progress is not None:
@@ -206,23 +225,27 @@ def _import_distributed():
     return distributed
 
 
+Task = Callable[[Path, Path], FileResult]
+"""One file's restyling: :func:`restyle_one` with the batch's parts and options (picklable)."""
+
+
 @contextlib.contextmanager
-def _results(todo, parts, workers: int, dask_address: str | None) -> Iterator[Iterator[FileResult]]:
+def _results(todo, task: Task, workers: int, dask_address: str | None) -> Iterator[Iterator[FileResult]]:
     """The files' results as they finish; leaving the block early (an exception, Ctrl-C,
     SIGTERM) cancels the files not begun and stops the running ones before it returns."""
     if dask_address is not None:
-        with _dask_results(todo, parts, dask_address) as results:
+        with _dask_results(todo, task, dask_address) as results:
             yield results
     elif workers <= 1 or len(todo) <= 1:  # here: Ctrl-C and SIGTERM interrupt the file being written
         with _signals_never_lost():
-            yield (restyle_one(src, dst, parts) for src, dst in todo)
+            yield (task(src, dst) for src, dst in todo)
     else:
-        with _pool_results(todo, parts, workers) as results:
+        with _pool_results(todo, task, workers) as results:
             yield results
 
 
 @contextlib.contextmanager
-def _dask_results(todo, parts, address: str) -> Iterator[Iterator[FileResult]]:
+def _dask_results(todo, task: Task, address: str) -> Iterator[Iterator[FileResult]]:
     distributed = _import_distributed()
     try:
         client = distributed.Client(address, timeout=DASK_CONNECT_TIMEOUT)
@@ -230,7 +253,7 @@ def _dask_results(todo, parts, address: str) -> Iterator[Iterator[FileResult]]:
         reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise InputError(f"cannot reach the Dask scheduler at {address}: {reason}") from None
     with client:
-        futures = [client.submit(restyle_one, src, dst, parts, pure=False) for src, dst in todo]
+        futures = [client.submit(task, src, dst, pure=False) for src, dst in todo]
         try:
             yield (future.result() for future in distributed.as_completed(futures))
         except BaseException:
@@ -243,7 +266,7 @@ _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 @contextlib.contextmanager
-def _pool_results(todo, parts, workers: int) -> Iterator[Iterator[FileResult]]:
+def _pool_results(todo, task: Task, workers: int) -> Iterator[Iterator[FileResult]]:
     """Results from a pool of spawned processes that stop cleanly on Ctrl-C and SIGTERM, sent
     to this process only (the workers are told through ``stop``) or to the whole process
     group (each worker stops its file itself)."""
@@ -257,8 +280,8 @@ def _pool_results(todo, parts, workers: int) -> Iterator[Iterator[FileResult]]:
                                    initializer=_start_worker, initargs=(stop, os.getpid(), handled))
         try:
             with _signals_held():  # the workers start with these signals ignored, until their handlers are in place
-                futures = [pool.submit(_pool_task, src, dst, parts) for src, dst in todo[:workers]]
-            futures += [pool.submit(_pool_task, src, dst, parts) for src, dst in todo[workers:]]
+                futures = [pool.submit(_pool_task, task, src, dst) for src, dst in todo[:workers]]
+            futures += [pool.submit(_pool_task, task, src, dst) for src, dst in todo[workers:]]
             yield _pool_outcomes(futures)
         except BaseException:
             stop.set()
@@ -420,12 +443,12 @@ def _watch(stop, parent: int, signals: list[signal.Signals]) -> None:
         os._exit(1)
 
 
-def _pool_task(source: Path, output: Path, parts: list[tuple[dict, Reference]]) -> FileResult:
+def _pool_task(task: Task, source: Path, output: Path) -> FileResult:
     try:
         _Worker.busy = True
         if _Worker.stopping:
             raise _Stopped(_Worker.stopping)
-        return restyle_one(source, output, parts)
+        return task(source, output)
     finally:
         _Worker.busy = False
         if _Worker.orphaned:

@@ -18,7 +18,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .errors import MotionStyleError, SettingsError
+from .errors import InputError, MotionStyleError, SettingsError
 from .options import (
     AXES,
     DEFAULT_METHOD,
@@ -28,12 +28,14 @@ from .options import (
     JITTER_MODES,
     LENGTH_UNITS,
     METHODS,
+    POSITION_MODES,
     ROOT_MODES,
     SPACES,
     __version__,
 )
 
 if TYPE_CHECKING:  # the commands import what they use when they run: `--help` loads no NumPy
+    from .model import StyleModel
     from .motion import Motion
     from .transfer import Reference, StyleTransfer
 
@@ -56,6 +58,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"motionstyle {__version__}")
     parser.add_argument("--traceback", action="store_true", help="show the full traceback on errors")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    inputs = _Inputs()  # the type of every file read: `-` is standard input
 
     p = sub.add_parser("demo", help="run the whole pipeline on generated walks (no files needed)",
                        description="Generate a neutral and a proud walk, transfer the proud style onto "
@@ -70,8 +73,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("info", help="print a BVH file's skeleton, channels, timing and joint groups",
                        description="Print the skeleton tree with each joint's channels and rotation "
-                       "order, the frame count and rate, and the body-part groups found.")
-    p.add_argument("input", type=Path, help="BVH file")
+                       "order, the frame count and rate, and the body-part groups found; for a style "
+                       "model (from `motionstyle fit`), its clips, frames, joints and sample spaces.",
+                       epilog="examples: motionstyle info walk.bvh; motionstyle info walk.bvh --json; "
+                       "motionstyle info proud.style; cat walk.bvh | motionstyle info -")
+    p.add_argument("input", type=inputs, help="BVH file or style model; - reads standard input")
+    p.add_argument("--json", action="store_true", help="print JSON (machine-readable) instead of text")
     p.set_defaults(func=_cmd_info)
 
     p = sub.add_parser("convert", help="convert a CMU-style ASF/AMC clip to BVH",
@@ -80,10 +87,12 @@ def build_parser() -> argparse.ArgumentParser:
                        "in degrees, positions in the ASF's length unit. AMC files store no frame rate: give it "
                        "with --fps (CMU captured at 120).",
                        epilog="example: motionstyle convert 02_01.amc --asf 02.asf -o 02_01.bvh")
-    p.add_argument("input", type=Path, help="AMC motion file")
-    p.add_argument("--asf", required=True, type=Path, help="the subject's ASF skeleton file")
-    p.add_argument("-o", "--output", required=True, type=Path, help="BVH file to write")
+    p.add_argument("input", type=inputs, help="AMC motion file (- reads standard input)")
+    p.add_argument("--asf", required=True, type=inputs, help="the subject's ASF skeleton file")
+    p.add_argument("-o", "--output", required=True, type=_bvh_output,
+                   help="BVH file to write (- writes standard output)")
     p.add_argument("--fps", type=float, default=120.0, help="frames per second of the AMC (default: 120)")
+    _add_positions_option(p)
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_convert)
 
@@ -97,8 +106,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "  motionstyle export walk.bvh -o walk.glb --unit cm --up z\n"
                        "  motionstyle export walk.bvh -o walk.npz",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("input", type=Path, help="BVH file")
-    p.add_argument("-o", "--output", required=True, type=Path, help=".glb, .gltf or .npz file to write")
+    p.add_argument("input", type=inputs, help="BVH file (- reads standard input)")
+    p.add_argument("-o", "--output", required=True, type=_file_output, help=".glb, .gltf or .npz file to write")
     _add_gltf_options(p)
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_export)
@@ -110,18 +119,20 @@ def build_parser() -> argparse.ArgumentParser:
                        "changed; joints not selected are written exactly as read.",
                        epilog="example: motionstyle transfer walk.bvh --style proud_walk.bvh "
                        "--joints upper-body -o walk_proud.bvh")
-    p.add_argument("input", type=Path, help="BVH clip to restyle (the content)")
+    p.add_argument("input", type=inputs, help="BVH clip to restyle (the content; - reads standard input)")
     _add_style_option(p)
-    p.add_argument("-o", "--output", required=True, type=Path, help="BVH file to write")
+    p.add_argument("-o", "--output", required=True, type=_bvh_output,
+                   help="BVH file to write (- writes standard output), or .glb/.gltf")
     _add_transfer_options(p)
+    _add_positions_option(p)
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_transfer)
 
     p = sub.add_parser("batch", help="restyle every BVH file under a folder (resumable, parallel)",
                        description="Restyle every *.bvh under IN_DIR into OUT_DIR, mirroring the folder "
-                       "layout. Outputs that already exist are skipped, so an interrupted batch is "
-                       "finished by running it again. A failing file is reported and the batch goes on; "
-                       "the exit status is non-zero if any file failed.",
+                       "layout. Outputs that already exist are skipped (replaced with --force), so an "
+                       "interrupted batch is finished by running it again. A failing file is reported and the "
+                       "batch goes on; the exit status is non-zero if any file failed.",
                        epilog="example: motionstyle batch takes/ --style proud.bvh -o styled/ --workers 2")
     p.add_argument("input_dir", type=Path, metavar="IN_DIR", help="folder with BVH files (searched recursively)")
     _add_style_option(p)
@@ -131,6 +142,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes (default: one per core)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
                    "(e.g. tcp://10.0.0.5:8786); workers must share the file system")
+    _add_positions_option(p)
+    p.add_argument("--force", action="store_true", help="restyle every file again, replacing existing outputs")
     p.set_defaults(func=_cmd_batch)
 
     p = sub.add_parser("stream", help="restyle motion lines live, from stdin or a TCP socket",
@@ -176,8 +189,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "out in one take and in in the other) are refused, naming the joints: pooled, they make a "
                        "pose neither clip takes.",
                        epilog="example: motionstyle fit proud_1.bvh proud_2.bvh -o proud.style")
-    p.add_argument("clips", nargs="+", type=Path, metavar="CLIP", help="BVH clips of one style")
-    p.add_argument("-o", "--output", required=True, type=Path, help="model file to write (.style)")
+    p.add_argument("clips", nargs="+", type=inputs, metavar="CLIP", help="BVH clips of one style")
+    p.add_argument("-o", "--output", required=True, type=_file_output, help="model file to write (.style)")
     p.add_argument("--pool-anyway", action="store_true", help="pool clips that disagree (with a warning)")
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_fit)
@@ -193,26 +206,38 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="examples:\n  motionstyle evaluate walk.bvh proud.bvh walk_proud.bvh\n"
                        "  motionstyle evaluate walk.bvh proud.bvh clean.bvh raw.bvh   # --feet keep vs off",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("input", type=Path, help="the clip before the transfer")
-    p.add_argument("reference", type=Path, help="the style clip")
-    p.add_argument("output", type=Path, nargs="+",
+    p.add_argument("input", type=inputs, help="the clip before the transfer")
+    p.add_argument("reference", type=inputs, help="the style clip")
+    p.add_argument("output", type=inputs, nargs="+",
                    help="the restyled clip; several are compared side by side (e.g. made with --feet keep and off)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_evaluate)
 
+    highlights = ("change", "jitter", "contacts")  # motionstyle.render.highlight.HIGHLIGHTS (checked by the tests)
+    highlight_help = ("colour the last clip (the OUTPUT of INPUT REFERENCE OUTPUT), with a legend, by: change = each "
+                      "joint's rotation change from the input (degrees), jitter = its jitter over the jerkier of "
+                      "input and reference, contacts = the feet's sliding where the input plants them")
     p = sub.add_parser("render", help="render clips side by side as an MP4 or GIF preview",
                        description="Draw the clips side by side as stick figures (left side blue, right "
-                       "red) on a ground grid, one panel each, the same camera following each clip's "
-                       "pelvis, with labels and a frame counter. Shorter clips loop.",
-                       epilog="example: motionstyle render walk.bvh proud.bvh out.bvh -o preview.mp4 "
-                       "--labels input,reference,styled")
-    p.add_argument("clips", nargs="+", type=Path, metavar="CLIP",
+                       "red) on a ground grid with their shadows, one panel each, the same camera following "
+                       "each clip's pelvis, with labels and a frame counter. Shorter clips loop.",
+                       epilog="examples: motionstyle render walk.bvh proud.bvh out.bvh -o preview.mp4 "
+                       "--labels input,reference,styled; motionstyle render walk.bvh proud.bvh out.bvh "
+                       "-o still.png --start 1.5 --highlight change")
+    p.add_argument("clips", nargs="+", type=inputs, metavar="CLIP",
                    help="BVH files, drawn left to right; for a transfer: " + _ORDER_HELP)
-    p.add_argument("-o", "--output", required=True, type=Path, help="preview file (.mp4 or .gif)")
+    p.add_argument("-o", "--output", required=True, type=_file_output,
+                   help="preview file: .mp4, .gif, or .png for one still (the frame at --start)")
     p.add_argument("--labels", help="comma-separated panel titles (default: file names)")
     p.add_argument("--fps", type=float, help="frame rate of the preview (default: the first clip's)")
     p.add_argument("--size", type=int, default=480, help="panel size in pixels (default: 480)")
     p.add_argument("--up", choices=["x", "y", "z", "-x", "-y", "-z"], help="up axis (default: from the data)")
+    p.add_argument("--start", type=float, default=0.0, metavar="SECONDS",
+                   help="render from this time, in seconds from each clip's start (default: 0)")
+    p.add_argument("--end", type=float, metavar="SECONDS", help="render up to this time, in seconds (default: the end)")
+    p.add_argument("--highlight", choices=highlights, help=highlight_help)
+    p.add_argument("--trail", type=float, default=0.0, metavar="SECONDS",
+                   help="draw the pelvis' path over the last SECONDS on the floor (default: 0, none)")
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_render)
 
@@ -222,25 +247,28 @@ def build_parser() -> argparse.ArgumentParser:
                        "to the reference before and after. Arguments: " + _ORDER_HELP + ".",
                        epilog="example: motionstyle plot walk.bvh proud.bvh walk_proud.bvh --joint UpperArm_L "
                        "-o arm.png")
-    p.add_argument("input", type=Path, help="the clip before the transfer")
-    p.add_argument("reference", type=Path, help="the style clip")
-    p.add_argument("output", type=Path, help="the restyled clip")
+    p.add_argument("input", type=inputs, help="the clip before the transfer")
+    p.add_argument("reference", type=inputs, help="the style clip")
+    p.add_argument("output", type=inputs, help="the restyled clip")
     p.add_argument("--joint", required=True, help="joint to plot, e.g. UpperArm_L")
     p.add_argument("--space", default=DEFAULT_SPACE, choices=list(SPACES),
                    help=f"samples to plot: Euler angles in the input's order, or rotation vectors about the "
                    f"reference's mean rotation (what the default transfer matches) (default: {DEFAULT_SPACE})")
-    p.add_argument("-o", "--png", required=True, type=Path, dest="png_path", help="PNG file to write")
+    p.add_argument("-o", "--png", required=True, type=_file_output, dest="png_path", help="PNG file to write")
     p.add_argument("--force", action="store_true", help="overwrite the PNG if it exists")
     p.set_defaults(func=_cmd_plot)
 
     p = sub.add_parser("view", help="write a self-contained HTML player of clips side by side",
-                       description="One HTML file that plays the clips in any browser with no network: "
-                       "play/pause, timeline, speed, drag to orbit, wheel to zoom.")
-    p.add_argument("clips", nargs="+", type=Path, metavar="CLIP",
+                       description="One HTML file that plays the clips in any browser with no network, filling "
+                       "the window: play/pause, timeline, speed, drag to orbit, wheel to zoom, space to play or "
+                       "pause, arrow keys to step a frame.",
+                       epilog="example: motionstyle view walk.bvh proud.bvh out.bvh -o view.html --highlight change")
+    p.add_argument("clips", nargs="+", type=inputs, metavar="CLIP",
                    help="BVH files; for a transfer: " + _ORDER_HELP)
-    p.add_argument("-o", "--output", required=True, type=Path, help="HTML file to write")
+    p.add_argument("-o", "--output", required=True, type=_file_output, help="HTML file to write")
     p.add_argument("--labels", help="comma-separated clip titles (default: file names)")
     p.add_argument("--up", choices=["x", "y", "z", "-x", "-y", "-z"], help="up axis (default: from the data)")
+    p.add_argument("--highlight", choices=highlights, help=highlight_help)
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_view)
     return parser
@@ -288,6 +316,61 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    "trajectory), or transfer it in full (default: keep)")
     p.add_argument("--include-root", dest="root", action="store_const", const="full",
                    help="same as --root full: also restyle the root's rotation (this moves the heading too)")
+
+
+def _add_positions_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--positions", default="all", choices=list(POSITION_MODES),
+                   help="all: every joint's position channels as read; root: the root's only, for three.js, "
+                   "fairmotion, PyMO and pybvh, which misread or refuse them on other joints (a root's only child, "
+                   "such as Bandai-Namco's Hips, passes its movement to the root; other joints' positions must be "
+                   "constant and become their OFFSETs) (default: all)")
+
+
+class _Inputs:
+    """argparse type of the files a command reads: ``-`` is standard input, once per command line."""
+
+    def __init__(self) -> None:
+        self.stdin = False
+
+    def __call__(self, text: str) -> Path | os.PathLike[str]:
+        if text != "-":
+            return Path(text)
+        if self.stdin:
+            raise argparse.ArgumentTypeError("only one input can be '-' (standard input)")
+        self.stdin = True
+        from .io.files import STDIN
+
+        return STDIN
+
+
+def _bvh_output(text: str) -> Path | os.PathLike[str]:
+    """argparse type of a BVH output: ``-`` is standard output."""
+    if text != "-":
+        return Path(text)
+    from .io.files import STDOUT
+
+    return STDOUT
+
+
+def _file_output(text: str) -> Path:
+    """argparse type of an output that is not BVH text: a file (``-`` is refused)."""
+    if text == "-":
+        raise argparse.ArgumentTypeError("only BVH output (transfer, convert) can go to standard output ('-'); "
+                                         "give a file name")
+    return Path(text)
+
+
+_PREVIEW_PACKAGES = {"PIL": "Pillow", "imageio_ffmpeg": "imageio-ffmpeg", "matplotlib": "matplotlib"}
+
+
+def _need_previews(what: str, modules: tuple[str, ...], hint: str = "") -> None:
+    """Refuse, before any work, pictures whose ``modules`` (of the ``preview`` extra) are not installed."""
+    from importlib.util import find_spec
+
+    missing = [_PREVIEW_PACKAGES[m] for m in modules if find_spec(m) is None]
+    if missing:
+        names = " and ".join([", ".join(missing[:-1]), missing[-1]] if len(missing) > 1 else missing)
+        raise InputError(f"cannot {what} without {names} (not installed): pip install 'motionstyle[preview]'{hint}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -361,6 +444,10 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
+    if args.preview != "none":
+        _need_previews(f"write the demo's preview.{args.preview} and stats.png",
+                       ("PIL", "matplotlib") + (("imageio_ffmpeg",) if args.preview == "mp4" else ()),
+                       " (or run the demo with --preview none)")
     from .demo import run_demo
     from .progress import progress_bar
 
@@ -378,26 +465,59 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
-    from .groups import BodyGroups
-    from .io import read_bvh
+    from .model import StyleModel, load_reference
 
-    motion = read_bvh(args.input)
-    skel = motion.skeleton
-    print(f"{args.input}")
-    print(f"  {motion.n_frames} frames, frame time {motion.frame_time_text} s ({motion.fps:.2f} fps), "
-          f"{motion.n_frames * motion.frame_time:.2f} s, {skel.n_joints} joints, {skel.n_channels} channels")
-    print("hierarchy:")
-    depth = [0] * skel.n_joints
-    for j, name in enumerate(skel.names):
-        parent = skel.parents[j]
-        depth[j] = depth[parent] + 1 if parent >= 0 else 0
-        order = skel.rotation_order(j)
-        print(f"  {'  ' * depth[j]}{name}  [{' '.join(skel.channels[j])}]" + (f"  order {order}" if order else ""))
-    print("groups:")
-    for group, joints in BodyGroups.from_skeleton(skel).groups.items():
-        if group != "all":
-            print(f"  {group:<11} " + (", ".join(skel.names[j] for j in joints) or "-"))
+    clip = load_reference(args.input)  # a BVH clip or a style model, told apart by content
+    info = _model_info(clip) if isinstance(clip, StyleModel) else _clip_info(clip)
+    if args.json:
+        print(json.dumps({"file": str(args.input), **info}, indent=2))
+    elif isinstance(clip, StyleModel):
+        print(f"{args.input}: style model, {len(info['clips'])} clip(s), {info['frames']} frames")
+        print("  clips: " + (", ".join(info["clips"]) or "-"))
+        pelvis = f" (pelvis tilt: {info['pelvis']})" if info["pelvis"] else ""
+        print(f"  spaces: {', '.join(info['spaces'])}{pelvis}")
+        print(f"{len(info['joints'])} joints:")
+        for joint in info["joints"]:
+            print(f"  {joint['name']}  order {joint['rotation_order']}")
+    else:
+        print(f"{args.input}")
+        print(f"  {info['frames']} frames, frame time {info['frame_time_text']} s ({info['fps']:.2f} fps), "
+              f"{info['duration']:.2f} s, {len(info['joints'])} joints, {info['channels']} channels")
+        print("hierarchy:")
+        depth: dict[str | None, int] = {None: -1}
+        for joint in info["joints"]:
+            depth[joint["name"]] = depth[joint["parent"]] + 1
+            order = f"  order {joint['rotation_order']}" if joint["rotation_order"] else ""
+            print(f"  {'  ' * depth[joint['name']]}{joint['name']}  [{' '.join(joint['channels'])}]{order}")
+        print("groups:")
+        for group, names in info["groups"].items():
+            print(f"  {group:<11} " + (", ".join(names) or "-"))
     return EXIT_OK
+
+
+def _clip_info(motion: Motion) -> dict:
+    """What `info` tells about a clip: timing, every joint (parent, channels, rotation order,
+    offset, End Site) and the body groups found."""
+    from .groups import BodyGroups
+
+    skel = motion.skeleton
+    joints = [{"name": name, "parent": skel.names[skel.parents[j]] if skel.parents[j] >= 0 else None,
+               "channels": list(skel.channels[j]), "rotation_order": skel.rotation_order(j) or None,
+               "offset": skel.offsets[j].tolist(), "end_site": None if end is None else [float(v) for v in end]}
+              for j, (name, end) in enumerate(zip(skel.names, skel.end_sites))]
+    groups = {group: [skel.names[j] for j in members]
+              for group, members in BodyGroups.from_skeleton(skel).groups.items() if group != "all"}
+    return {"format": "bvh", "frames": motion.n_frames, "frame_time": motion.frame_time,
+            "frame_time_text": motion.frame_time_text, "fps": motion.fps,
+            "duration": motion.n_frames * motion.frame_time, "channels": skel.n_channels, "joints": joints,
+            "groups": groups}
+
+
+def _model_info(model: StyleModel) -> dict:
+    """What `info` tells about a style model: its clips, frames, sample spaces and joints."""
+    return {"format": "style model", "clips": list(model.sources), "frames": model.n_frames,
+            "spaces": list(model.spaces), "pelvis": model.pelvis,
+            "joints": [{"name": name, "rotation_order": order} for name, order in zip(model.joints, model.orders)]}
 
 
 def _cmd_convert(args: argparse.Namespace) -> int:
@@ -408,7 +528,7 @@ def _cmd_convert(args: argparse.Namespace) -> int:
         raise SettingsError(f"--fps must be a positive number, got {args.fps}")
     check_output_path(args.output, [args.input, args.asf], overwrite=args.force)
     motion = read_asf_amc(args.input, args.asf, frame_time=1.0 / args.fps)
-    write_bvh(motion, args.output, overwrite=args.force)
+    write_bvh(motion, args.output, overwrite=args.force, positions=args.positions)
     print(f"wrote {args.output}: {motion.n_frames} frames, {motion.skeleton.n_joints} joints", file=sys.stderr)
     return EXIT_OK
 
@@ -453,13 +573,16 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
 
     styles = [Path(spec.partition("=")[2] if _is_part(spec) else spec) for spec in args.style]
     gltf = args.output.suffix.lower() in (".glb", ".gltf")
+    if gltf and args.positions != "all":
+        raise SettingsError(f"--positions {args.positions} is for BVH output; glTF places every joint as BVH does")
     writer = _export_writer(args.output) if gltf else None
     check_output_path(args.output, [args.input, *styles], overwrite=args.force)
     parts = _transfer_parts(args)
     note = ""
     with progress_bar(f"restyling {args.input.name}") as progress:
         if writer is None:
-            fitted = transfer_file(args.input, parts, args.output, overwrite=args.force, progress=progress)
+            fitted = transfer_file(args.input, parts, args.output, overwrite=args.force, positions=args.positions,
+                                   progress=progress)
         else:
             fitted, motion = transfer_to_motion(args.input, parts, progress=progress)
             note = writer(motion, args)
@@ -560,9 +683,11 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     try:
         with progress_bar(f"restyling {args.input_dir}") as progress:
             report = run_batch(args.input_dir, parts, args.output, workers=args.workers,
-                               dask_address=args.dask, progress=count)
+                               dask_address=args.dask, progress=count, overwrite=args.force,
+                               positions=args.positions)
     except (KeyboardInterrupt, Terminated):  # the files not begun were cancelled, the running ones stopped
-        print(f"motionstyle: stopped after {finished[0]} file(s); run the same command again to finish the batch "
+        rerun = "run the same command without --force" if args.force else "run the same command again"
+        print(f"motionstyle: stopped after {finished[0]} file(s); {rerun} to finish the batch "
               "(finished outputs are skipped)", file=sys.stderr)
         raise
     for result in report.done:
@@ -571,7 +696,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     for result in report.failed:
         print(f"motionstyle: failed: {(result.error or '').rstrip()}" if result.user_error
               else f"motionstyle: crashed on {result.source}:\n{result.error}", file=sys.stderr)
-    print(f"{len(report.done)} restyled, {len(report.skipped)} skipped (output exists), "
+    replaced = f" ({len(report.replaced)} replaced)" if report.replaced else ""
+    print(f"{len(report.done)} restyled{replaced}, {len(report.skipped)} skipped (output exists), "
           f"{len(report.failed)} failed", file=sys.stderr)
     return report.return_code
 
@@ -653,20 +779,27 @@ def _labels(args: argparse.Namespace) -> list[str]:
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
+    _need_previews(f"write {args.output.name}",
+                   ("PIL", "imageio_ffmpeg") if args.output.suffix.lower() == ".mp4" else ("PIL",))
     from .io import check_output_path, read_bvh
     from .progress import progress_bar
-    from .render.preview import render_preview
+    from .render.preview import check_preview, render_preview
 
+    settings = dict(size=args.size, highlight=args.highlight, start=args.start, end=args.end, trail=args.trail)
+    check_preview(args.output, len(args.clips), **settings)
+    labels = _labels(args)
     check_output_path(args.output, args.clips, overwrite=args.force)
     motions = [read_bvh(p) for p in args.clips]
     with progress_bar(f"rendering {args.output.name}") as progress:
-        frames = render_preview(motions, args.output, labels=_labels(args), fps=args.fps, size=args.size,
-                                up=args.up, overwrite=args.force, progress=progress)
-    print(f"wrote {args.output}: {frames} frames, {args.size * len(motions)}x{args.size}", file=sys.stderr)
+        frames = render_preview(motions, args.output, labels=labels, fps=args.fps, up=args.up, overwrite=args.force,
+                                progress=progress, **settings)
+    print(f"wrote {args.output}: {frames} frame{'s' if frames != 1 else ''}, {args.size * len(motions)}x{args.size}",
+          file=sys.stderr)
     return EXIT_OK
 
 
 def _cmd_plot(args: argparse.Namespace) -> int:
+    _need_previews(f"write {args.png_path.name}", ("matplotlib",))
     from .io import check_output_path, read_bvh
     from .render.plot import plot_joint_stats
 
@@ -679,10 +812,14 @@ def _cmd_plot(args: argparse.Namespace) -> int:
 
 def _cmd_view(args: argparse.Namespace) -> int:
     from .io import check_output_path, read_bvh
+    from .render.highlight import check_highlight
     from .render.viewer import write_viewer
 
+    if args.highlight is not None:
+        check_highlight(args.highlight, len(args.clips))
+    labels = _labels(args)
     check_output_path(args.output, args.clips, overwrite=args.force)
-    write_viewer([read_bvh(p) for p in args.clips], args.output, labels=_labels(args), up=args.up,
-                 overwrite=args.force)
+    write_viewer([read_bvh(p) for p in args.clips], args.output, labels=labels, up=args.up,
+                 overwrite=args.force, highlight=args.highlight)
     print(f"wrote {args.output}", file=sys.stderr)
     return EXIT_OK

@@ -45,7 +45,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import SettingsError
-from .fk import body_height, forward_kinematics, up_axis
+from .fk import body_height, up_axis
 from .groups import BodyGroups
 from .motion import ClipSource, Motion
 from .rotations import (
@@ -220,12 +220,11 @@ class FootCleanup:
         self.legs_ = find_legs(skeleton)
         heights, speeds = [], []
         up = None if self.up is None else np.asarray(self.up, dtype=np.float64) / np.linalg.norm(self.up)
-        kinematics, last, extent = self._kinematics(), None, None
+        kinematics, whole, last, extents = self._kinematics(), _Kinematics(skeleton, range(skeleton.n_joints)), None, []
         for rows in source.chunks():
-            if extent is None:  # the body's height as it moves, from up to 256 frames of the first block
-                sample = Motion(skeleton, rows[:: max(1, rows.shape[0] // 256)], source.frame_time)
-                up = up_axis(sample) if up is None else up
-                extent = float(np.median(np.ptp(forward_kinematics(sample).positions @ up, axis=1)))
+            if up is None:
+                up = up_axis(Motion(skeleton, rows, source.frame_time))
+            extents.append(np.ptp(_along(whole.world(rows)[2], up), axis=1))  # the body's height, frame by frame
             if self.legs_:
                 points = self._points(kinematics, rows)[1]
                 heights.append(_along(points, up))
@@ -233,7 +232,8 @@ class FootCleanup:
                 last = points[-1:]
         self.up_ = np.array([0.0, 1.0, 0.0]) if up is None else up
         # the rest pose's extent, unless the clip stands another way up than its rest pose
-        self.body_height_ = max(body_height(skeleton, self.up_), extent or 0.0)
+        extent = float(np.median(np.concatenate(extents))) if extents else 0.0
+        self.body_height_ = max(body_height(skeleton, self.up_), extent)
         if heights:
             height, speed = np.concatenate(heights), np.concatenate(speeds)
             self.ground_ = np.percentile(height, 5.0, axis=0)

@@ -24,6 +24,9 @@ JITTER_MODES = ("off", "bound")
 """Whether a map may make a joint jerkier than both its sources (``jitter=``)."""
 FEET_MODES = ("keep", "off")
 """Whether feet the input plants stay planted (``feet=``, see :mod:`motionstyle.feet`)."""
+POSITION_MODES = ("all", "root")
+"""Which joints' position channels a BVH file is written with (``positions=``, see
+:func:`motionstyle.io.bvh.write_bvh_chunks`)."""
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
 GROUP_NAMES = (
     "all", "root", "upper-body", "lower-body", "spine", "head",

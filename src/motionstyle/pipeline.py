@@ -29,16 +29,23 @@ def transfer_file(
     output_path: str | os.PathLike[str],
     *,
     overwrite: bool = False,
+    positions: str = "all",
     chunk_frames: int = 16384,
     progress: Progress | None = None,
 ) -> PartsTransfer:
     """Restyle the BVH file ``input_path`` and write ``output_path`` (atomically).
+
+    Values not changed keep the input's text, so a diff of the two files shows only what the
+    transfer changed (see :func:`~motionstyle.io.bvh.write_bvh_chunks`'s ``source``).
 
     Parameters
     ----------
     parts : sequence of (StyleTransfer, reference)
         Each transfer's settings select its joints (disjoint between parts, at most one
         owning the root); its reference is a clip or a style model.
+    positions : {"all", "root"}
+        Position channels on every joint that has them, or on the roots only (see
+        :func:`~motionstyle.io.bvh.write_bvh_chunks`).
     chunk_frames : int
         Frames per chunk: memory is proportional to it for files too large to keep.
     progress : callable, optional
@@ -73,7 +80,8 @@ def transfer_file(
     """
     transfer, source = _fit(input_path, parts, chunk_frames, progress, extra_passes=1)
     rows = transfer.transform_chunks(source.chunks(), source.skeleton)
-    write_bvh_chunks(source.header.empty_motion(), source.n_frames, rows, output_path, overwrite=overwrite)
+    write_bvh_chunks(source.header.empty_motion(), source.n_frames, rows, output_path, overwrite=overwrite,
+                     positions=positions, source=source)
     return transfer
 
 

@@ -23,11 +23,14 @@ from .bvh import (
     write_bvh,
     write_bvh_chunks,
 )
-from .files import atomic_write, check_output_path
+from .files import STDIN, STDOUT, Stdio, atomic_write, check_output_path
 
 __all__ = [
+    "STDIN",
+    "STDOUT",
     "BvhHeader",
     "BvhSource",
+    "Stdio",
     "atomic_write",
     "check_output_path",
     "iter_bvh_frames",

@@ -6,7 +6,10 @@ section goes through polars' CSV parser (C speed, correctly rounded) a block of 
 16 MiB at a time. Every input is read once, front to back, so pipes work, and memory is
 bounded whatever the file holds (:data:`MAX_HEADER_BYTES`, :func:`max_line_bytes`,
 :data:`MAX_DEPTH`). Writing reproduces the hierarchy bytes and prints each value as the
-shortest decimal that reads back to the same float64, so read → write → read is exact.
+shortest decimal that reads back to the same float64, so read → write → read is exact; given
+the file the rows came from, every value left unchanged keeps that file's text, spacing and
+line ends (:func:`write_bvh_chunks`' ``source``), and ``positions="root"`` writes files that
+readers adding position channels to the OFFSET, or refusing them, read right.
 Malformed input raises :class:`BvhError` naming file, line and (where it applies) column.
 """
 
@@ -15,6 +18,7 @@ from __future__ import annotations
 import array
 import functools
 import io
+import itertools
 import math
 import os
 import re
@@ -28,9 +32,12 @@ from typing import Any, BinaryIO
 import numpy as np
 import polars as pl
 
-from ..errors import BvhError, MotionError, OutputError, printable
+from ..errors import BvhError, MotionError, OutputError, SettingsError, printable
+from ..fk import forward_kinematics
 from ..motion import Motion
-from ..skeleton import ROTATION_CHANNELS, VALID_CHANNELS, Skeleton
+from ..options import POSITION_MODES
+from ..rotations import euler_to_quat, quat_apply
+from ..skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, VALID_CHANNELS, Skeleton, _fmt3
 from .files import atomic_write
 
 _BOM = b"\xef\xbb\xbf"
@@ -111,6 +118,7 @@ class BvhHeader:
     newline: str
     data_start: int  # byte offset of the first motion line (from the start of the file, BOM included)
     data_line: int  # its line number
+    motion_text: bytes = b""  # the MOTION, Frames: and Frame Time: lines as they are in the file
 
     def empty_motion(self) -> Motion:
         """A zero-frame Motion with this header's skeleton and timing."""
@@ -238,9 +246,24 @@ class BvhSource:
                 self._header = _read_header_from(handle, self.path)[0]
             self._check_unchanged(handle)
 
+    def motion_text(self) -> Iterator[tuple[bytes, int]]:
+        """The motion lines as the file has them, in blocks of complete lines (about 1 MiB),
+        each with the number of its first line (a pipe's text comes from its temporary copy)."""
+        header = self.header
+        n_channels = header.skeleton.n_channels
+        if self._spool is not None:
+            reader = _PRead(self._spool.fileno(), header.data_start)
+            yield from _line_blocks(reader, b"", self.path, _BLOCK_MIN, n_channels, header.data_line)
+            return
+        with _open(self.path) as handle:
+            self._check_unchanged(handle)
+            handle.seek(header.data_start)
+            yield from _line_blocks(handle, b"", self.path, _BLOCK_MIN, n_channels, header.data_line)
+            self._check_unchanged(handle)
+
     def _read_once(self, handle: BinaryIO) -> None:
-        """A pipe or device: parse it while copying it to an anonymous temporary file; keep
-        the rows instead if they are small."""
+        """A pipe or device: parse it while copying it to an anonymous temporary file (kept for
+        :meth:`motion_text`, and for the rows unless they are small enough to keep)."""
         spool = tempfile.TemporaryFile()
         weakref.finalize(self, spool.close)
         tee = _Tee(handle, spool, self.path)
@@ -252,12 +275,9 @@ class BvhSource:
                 kept.append(rows)
                 if tee.written > self.cache_bytes:
                     kept = None
-        self._header = header
+        self._header, self._spool = header, spool
         if kept is not None:
             self._motion = _motion(header, kept)
-            spool.close()
-        else:
-            self._spool = spool
 
     def _rows(self) -> Iterator[np.ndarray]:
         header = self.header
@@ -464,7 +484,7 @@ def _parse_header(data: bytes, path: str | os.PathLike[str] | None, final: bool 
     motion_line = _count_line_ends(head) + 1
     frames, frame_time_text, data_start, data_line = _parse_motion_header(data, motion[1], motion_line, path)
     newline = "\r\n" if head.endswith(b"\r\n") else "\r" if head.endswith(b"\r") else "\n"
-    return BvhHeader(skeleton, frames, frame_time_text, newline, data_start, data_line)
+    return BvhHeader(skeleton, frames, frame_time_text, newline, data_start, data_line, data[motion[0] : data_start])
 
 
 def _check_frame_count(count: int, header: BvhHeader, last_line: int, path) -> None:
@@ -516,8 +536,13 @@ _TOKEN = re.compile(r"\r\n?|\n|[{}]|[^ \t\v\f\r\n{}]+")
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 
 
+_Token = tuple[str, int, int, int]
+_Span = tuple[int, int]  # start and end offsets in a text
+
+
 class _Tokens:
-    """Hierarchy tokens with their line and column, produced lazily and consumed front to back.
+    """Hierarchy tokens (word, line, column, offset in the text), produced lazily and consumed
+    front to back.
 
     Whitespace is ASCII (space, tab, VT, FF); lines end at LF, CRLF or CR only.
     """
@@ -528,48 +553,49 @@ class _Tokens:
         self.line, self._line_start = 1, 0
         self._next = self._scan()
 
-    def _scan(self) -> tuple[str, int, int] | None:
+    def _scan(self) -> _Token | None:
         for match in self._matches:
             word = match.group()
             if word[0] in "\r\n":
                 self.line += 1
                 self._line_start = match.end()
                 continue
-            return word, self.line, match.start() - self._line_start + 1
+            return word, self.line, match.start() - self._line_start + 1, match.start()
         return None
 
-    def error(self, reason: str, token: tuple[str, int, int] | None = None) -> BvhError:
+    def error(self, reason: str, token: _Token | None = None) -> BvhError:
         if token is None:
             return BvhError(reason, self.path, self.line)
         return BvhError(reason, self.path, token[1], token[2])
 
-    def peek(self) -> tuple[str, int, int] | None:
+    def peek(self) -> _Token | None:
         return self._next
 
     def advance(self) -> None:
         self._next = self._scan()
 
-    def next(self, what: str) -> tuple[str, int, int]:
+    def next(self, what: str) -> _Token:
         token = self._next
         if token is None:
             raise self.error(f"unexpected end of hierarchy, expected {what}")
         self.advance()
         return token
 
-    def expect(self, word: str) -> tuple[str, int, int]:
+    def expect(self, word: str) -> _Token:
         token = self.next(f"'{word}'")
         if token[0].upper() != word.upper():
             raise self.error(f"expected '{word}', got '{_shown(token[0])}'", token)
         return token
 
-    def rest_of_line(self, line: int) -> list[tuple[str, int, int]]:
+    def rest_of_line(self, line: int) -> list[_Token]:
         out = []
         while (token := self._next) is not None and token[1] == line and token[0] not in "{}":
             out.append(token)
             self.advance()
         return out
 
-    def number(self) -> float:
+    def number(self) -> tuple[float, _Token]:
+        """The next token's value as a number (an offset), and the token."""
         token = self.next("a number")
         if not _NUMBER.fullmatch(token[0]):
             raise self.error(f"expected a number, got '{_shown(token[0])}'", token)
@@ -578,12 +604,14 @@ class _Tokens:
             raise self.error(f"non-finite number '{_shown(token[0])}'", token)
         if abs(value) > MAX_POSITION:
             raise self.error(f"offset '{_shown(token[0])}' is out of range (beyond ±{MAX_POSITION:,.0f})", token)
-        return value
+        return value, token
 
 
-def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | None) -> Skeleton:
+def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | None,
+                     spans: list[tuple[_Span, _Span]] | None = None) -> Skeleton:
     """The skeleton of ``text`` (iteratively: nesting is limited by :data:`MAX_DEPTH`, not by
-    Python's stack); ``written`` is kept as its hierarchy text."""
+    Python's stack); ``written`` is kept as its hierarchy text. ``spans`` receives, joint by
+    joint, where its three OFFSET numbers and its CHANNELS count and names lie in ``text``."""
     tokens = _Tokens(text, path)
     first = tokens.peek()
     if first is None or first[0].upper() != "HIERARCHY":
@@ -597,11 +625,15 @@ def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | Non
     seen: dict[str, int] = {}
     open_joints: list[tuple[int, str, int]] = []  # (index, name, line) from the root down
 
-    def offset3() -> tuple[float, float, float]:
-        tokens.expect("OFFSET")
-        return (tokens.number(), tokens.number(), tokens.number())
+    def span(first: _Token, last: _Token) -> _Span:
+        return first[3], last[3] + len(last[0])
 
-    def begin(keyword: tuple[str, int, int], parent: int) -> None:
+    def offset3() -> tuple[tuple[float, float, float], _Span]:
+        tokens.expect("OFFSET")
+        (x, first), (y, _), (z, last) = tokens.number(), tokens.number(), tokens.number()
+        return (x, y, z), span(first, last)
+
+    def begin(keyword: _Token, parent: int) -> None:
         if len(open_joints) >= MAX_DEPTH:
             raise tokens.error(f"joints nested more than {MAX_DEPTH} levels deep", keyword)
         name_tokens = tokens.rest_of_line(keyword[1])
@@ -618,12 +650,16 @@ def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | Non
         parents.append(parent)
         end_sites.append(None)
         tokens.expect("{")
-        offsets.append(offset3())
+        offset, numbers = offset3()
+        offsets.append(offset)
         chan_token = tokens.peek()
         if chan_token is None or chan_token[0].upper() != "CHANNELS":
             raise tokens.error(f"joint '{_shown(name)}': expected CHANNELS after OFFSET", chan_token)
         tokens.advance()
-        channels.append(_channel_list(tokens, chan_token, name))
+        listed, items = _channel_list(tokens, chan_token, name)
+        channels.append(listed)
+        if spans is not None:
+            spans.append((numbers, span(items[0], items[-1])))
         open_joints.append((index, name, keyword[1]))
 
     while True:
@@ -648,7 +684,7 @@ def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | Non
             if end_sites[index] is not None:
                 raise tokens.error(f"joint '{_shown(name)}' has a second End Site", token)
             tokens.expect("{")
-            end_sites[index] = np.array(offset3())
+            end_sites[index] = np.array(offset3()[0])
             tokens.expect("}")
         else:
             raise tokens.error(f"unexpected '{_shown(token[0])}' in joint '{_shown(name)}'", token)
@@ -658,7 +694,8 @@ def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | Non
                     tuple(end_sites), hierarchy_text=written)
 
 
-def _channel_list(tokens: _Tokens, keyword: tuple[str, int, int], joint: str) -> tuple[str, ...]:
+def _channel_list(tokens: _Tokens, keyword: _Token, joint: str) -> tuple[tuple[str, ...], list[_Token]]:
+    """A joint's channel names, and the tokens of its CHANNELS line after the keyword."""
     items = tokens.rest_of_line(keyword[1])
     if not items:
         raise tokens.error("CHANNELS needs a count", keyword)
@@ -681,7 +718,7 @@ def _channel_list(tokens: _Tokens, keyword: tuple[str, int, int], joint: str) ->
     n_rot = sum(k.endswith("rotation") for k in kinds)
     if n_rot not in (0, 3):
         raise tokens.error(f"joint '{_shown(joint)}' needs 0 or 3 rotation channels, got {n_rot}", keyword)
-    return tuple(name[0] for name in names)
+    return tuple(name[0] for name in names), items
 
 
 _LINE_END = rb"(?:\r\n|\r|\n|\Z)"
@@ -721,11 +758,27 @@ def _parse_motion_header(
 
 def _iter_rows(handle: Any, header: BvhHeader, head: bytes, path: str | os.PathLike[str] | None,
                block: int) -> Iterator[np.ndarray]:
-    """The motion rows of ``head`` and the rest of ``handle``, a block of text at a time; a line
-    longer than :func:`max_line_bytes` is refused as soon as that many bytes of it are read."""
+    """The motion rows of ``head`` and the rest of ``handle``, a block of text at a time, checked
+    against ``Frames:``."""
     n_channels = header.skeleton.n_channels
-    limit = max_line_bytes(n_channels)
     line, done = header.data_line, 0
+    for chunk, line in _line_blocks(handle, head, path, block, n_channels, header.data_line):
+        if not chunk.isspace():
+            rows = parse_motion_lines(chunk, n_channels, line, path, header.frames - done, done,
+                                      skeleton=header.skeleton)
+            done += rows.shape[0]
+            yield rows
+        line += _count_line_ends(chunk)
+    _check_frame_count(done, header, line, path)
+
+
+def _line_blocks(handle: Any, head: bytes, path: str | os.PathLike[str] | None, block: int, n_channels: int,
+                 first_line: int) -> Iterator[tuple[bytes, int]]:
+    """Complete motion lines of ``head`` and the rest of ``handle`` (about ``block`` bytes at a
+    time), each block with the number of its first line; a line longer than
+    :func:`max_line_bytes` is refused as soon as that many bytes of it are read."""
+    limit = max_line_bytes(n_channels)
+    line = first_line
     parts: list[bytes] = []  # the unfinished line: no line end in it, but perhaps a last CR
     pending = 0
 
@@ -735,35 +788,27 @@ def _iter_rows(handle: Any, header: BvhHeader, head: bytes, path: str | os.PathL
         while more := _read(handle, block, path):
             yield more
 
-    def parse(chunk: bytes) -> np.ndarray | None:
-        nonlocal line, done
-        rows = None
-        if chunk and not chunk.isspace():
-            rows = parse_motion_lines(chunk, n_channels, line, path, header.frames - done, done,
-                                      skeleton=header.skeleton)
-            done += rows.shape[0]
-        line += _count_line_ends(chunk)
-        return rows
+    def complete(chunk: bytes) -> tuple[bytes, int]:
+        nonlocal line
+        first, line = line, line + _count_line_ends(chunk)
+        return chunk, first
 
     for more in pieces():
         if parts and parts[-1].endswith(b"\r") and not more.startswith(b"\n"):
-            if (rows := parse(b"".join(parts))) is not None:  # that CR ended a line
-                yield rows
+            yield complete(b"".join(parts))  # that CR ended a line
             parts, pending = [], 0
         cut = _last_line_end(more)
         if cut:
             chunk = b"".join((*parts, memoryview(more)[:cut])) if parts or cut < len(more) else more
             parts, pending = ([more[cut:]] if cut < len(more) else []), len(more) - cut
-            if (rows := parse(chunk)) is not None:
-                yield rows
+            yield complete(chunk)
         else:
             parts.append(more)
             pending += len(more)
         if pending > limit + 1:
             raise _long_line(line, n_channels, limit, path)
-    if parts and (rows := parse(b"".join(parts))) is not None:
-        yield rows
-    _check_frame_count(done, header, line, path)
+    if parts:
+        yield complete(b"".join(parts))
 
 
 @functools.lru_cache(maxsize=4)
@@ -944,11 +989,14 @@ def _diagnose_rows(
 
 
 # ---------------------------------------------------------------------------- writing
-def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool = False,
+              positions: str = "all") -> None:
     """Write ``motion`` to ``path`` atomically (temporary file in the same folder, then rename).
 
     The hierarchy is written verbatim if it was read from a file, the ``Frame Time`` literally,
     and each value as the shortest decimal that reads back to the same float64.
+    ``positions="root"`` writes position channels on the roots only, for readers that misread
+    them on other joints (see :func:`write_bvh_chunks`).
 
     Raises
     ------
@@ -956,42 +1004,322 @@ def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool =
         If ``path`` exists and ``overwrite`` is false, or cannot be written.
     MotionError
         If a value is NaN, infinite or beyond what :func:`read_bvh` reads (it would make an
-        unreadable file).
+        unreadable file), or, with ``positions="root"``, a joint's position channels move.
     """
-    write_bvh_chunks(motion, motion.n_frames, [motion.channels], path, overwrite=overwrite)
+    write_bvh_chunks(motion, motion.n_frames, [motion.channels], path, overwrite=overwrite, positions=positions)
 
 
 def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarray],
-                     path: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+                     path: str | os.PathLike[str], *, overwrite: bool = False, positions: str = "all",
+                     source: BvhSource | None = None) -> None:
     """Write a BVH file whose motion rows arrive in chunks (skeleton and timing of ``template``).
 
     Like :func:`write_bvh`, atomic: if the chunks stop early, raise, or do not add up to
-    ``n_frames``, nothing is left at ``path``.
+    ``n_frames``, nothing is left at ``path``. Memory is one chunk, whatever the options.
+
+    Parameters
+    ----------
+    positions : {"all", "root"}, default "all"
+        ``"all"`` writes every channel. ``"root"`` writes position channels on the roots only:
+        in BVH a joint's position channels replace its OFFSET (see :mod:`motionstyle.fk`), but
+        three.js, fairmotion and PyMO add them to it, and pybvh refuses them. Another joint's
+        positions in the first frame become its OFFSET; in every frame they must lie within
+        1e-6 of the body's size of them, else a :class:`MotionError` names the joint and how
+        far it moves. A root's OFFSET becomes 0 0 0 (its positions place it in either reading).
+        The only child of a root, if it has positions (the pelvis under Bandai-Namco's
+        ``joint_Root``), keeps its OFFSET and its movement goes to the root's positions, turned
+        by the root's rotation: every joint from it down keeps its world position, and the
+        root follows it.
+    source : BvhSource, optional
+        The file the rows were made from (its channels, ``n_frames`` frames): a value equal to
+        the source's (the same float64) is written as the source spells it, with the source's
+        spacing and line ends and its ``MOTION`` lines, so a diff of the two files shows only
+        what changed.
+
+    Examples
+    --------
+    Position channels on every joint (Bandai-Namco style): the root's only child (``Leg``)
+    moves the root, the constant ones (``Foot``'s) become the OFFSET:
+
+    >>> import tempfile, pathlib
+    >>> six = "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+    >>> clip = parse_bvh(f"HIERARCHY\\nROOT Hips\\n{{ OFFSET 5 5 5 {six}\\nJOINT Leg\\n{{ OFFSET 0 -9 0 {six}\\n"
+    ...                  f"JOINT Foot\\n{{ OFFSET 0 -9 0 {six}\\nEnd Site {{ OFFSET 0 -5 0 }} }} }} }}\\nMOTION\\n"
+    ...                  "Frames: 2\\nFrame Time: 0.04\\n1 90 2 0 0 0 0 -10 0 10 0 0 0 -9.5 0 0 0 0\\n"
+    ...                  "2 91 2 0 0 0 0 -10 0 20 0 0 0 -9.5 0 0 0 0\\n".encode())
+    >>> path = pathlib.Path(tempfile.mkdtemp()) / "portable.bvh"
+    >>> write_bvh_chunks(clip, clip.n_frames, clip.chunks(1), path, positions="root")
+    >>> print(path.read_text(), end="")
+    HIERARCHY
+    ROOT Hips
+    { OFFSET 0 0 0 CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+    JOINT Leg
+    { OFFSET 0 -9 0 CHANNELS 3 Zrotation Xrotation Yrotation
+    JOINT Foot
+    { OFFSET 0 -9.5 0 CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site { OFFSET 0 -5 0 } } } }
+    MOTION
+    Frames: 2
+    Frame Time: 0.04
+    1.0 89.0 2.0 0.0 0.0 0.0 10.0 0.0 0.0 0.0 0.0 0.0
+    2.0 90.0 2.0 0.0 0.0 0.0 20.0 0.0 0.0 0.0 0.0 0.0
     """
-    if template.skeleton.hierarchy_text is None:
-        _check_writable(template.skeleton, path)
+    if positions not in POSITION_MODES:
+        raise SettingsError(f"positions must be one of {', '.join(POSITION_MODES)}, got {positions!r}")
+    if source is not None and (source.n_frames, source.skeleton.n_channels) != (n_frames, template.skeleton.n_channels):
+        raise MotionError(f"{path}: the source {source.path} has {source.n_frames} frames of "
+                          f"{source.skeleton.n_channels} channels, the rows {n_frames} of "
+                          f"{template.skeleton.n_channels}")
+    chunks = iter(chunks)
+    first = next(chunks, None)  # the portable layout's OFFSETs come from the first frame
+    portable = _Portable(template.skeleton, first, path) if positions == "root" else None
+    skeleton = template.skeleton if portable is None else portable.skeleton
+    if skeleton.hierarchy_text is None:
+        _check_writable(skeleton, path)
     nl = template.newline
     frame_time = template.frame_time_text
     if frame_time is None or not _NUMBER.fullmatch(frame_time):  # only what read_bvh reads back
         frame_time = repr(template.frame_time)
-    header = template.skeleton.to_hierarchy_text(nl)
-    if not header.endswith(("\n", "\r")):
-        header += nl
-    header += f"MOTION{nl}Frames: {n_frames}{nl}Frame Time: {frame_time}{nl}"
-    bounds = channel_bounds(template.skeleton)
+    hierarchy = skeleton.to_hierarchy_text(nl)
+    if not hierarchy.endswith(("\n", "\r")):
+        hierarchy += nl
+    motion_lines = f"MOTION{nl}Frames: {n_frames}{nl}Frame Time: {frame_time}{nl}".encode()
+    spelling = None
+    if source is not None and skeleton.n_channels:
+        spelling = _Spelling(source, np.arange(skeleton.n_channels) if portable is None else portable.columns)
+        own = source.header
+        if (own.frame_time_text, own.newline) == (frame_time, nl) and own.motion_text.endswith((b"\n", b"\r")):
+            motion_lines = own.motion_text
+    bounds = channel_bounds(skeleton)
     with atomic_write(path, overwrite=overwrite) as handle:
-        handle.write(header.encode("utf-8", "surrogateescape"))  # bytes not UTF-8 as they were read
+        handle.write(hierarchy.encode("utf-8", "surrogateescape"))  # bytes not UTF-8 as they were read
+        handle.write(motion_lines)
         written = 0
-        for rows in chunks:
+        for rows in () if first is None else itertools.chain([first], chunks):
             if not np.isfinite(rows).all():
                 raise MotionError(f"{path}: refusing to write NaN or infinite values")
-            if not _within(rows, bounds):
+            out = rows if portable is None else portable.rows(rows)
+            if not _within(out, bounds):
                 raise MotionError(f"{path}: refusing to write values beyond ±{MAX_ROTATION:g} degrees or "
                                   f"±{MAX_POSITION:g} units (they could not be read back)")
-            write_frames(rows, handle, nl)
+            if spelling is None:
+                write_frames(out, handle, nl)
+            else:
+                spelling.write(out, handle)
             written += rows.shape[0]
         if written != n_frames:
             raise OutputError(f"{path}: {written} frames written, {n_frames} announced")
+        if spelling is not None:
+            spelling.finish(handle)
+
+
+def _xyz(skeleton: Skeleton, j: int) -> np.ndarray:
+    """Columns of joint ``j``'s X, Y and Z position channels (none if it has none)."""
+    columns = skeleton.position_index[j]
+    if columns[0] < 0:
+        return columns[:0]
+    return columns[np.argsort([ord(axis) for axis in skeleton.position_axes(j)])]
+
+
+class _Portable:
+    """``positions="root"``: the skeleton written, its columns, and how each chunk of rows
+    becomes them (see :func:`write_bvh_chunks`)."""
+
+    def __init__(self, skeleton: Skeleton, first: np.ndarray | None, path: str | os.PathLike[str]) -> None:
+        self.source, self.path, self.done = skeleton, path, 0
+        roots = set(np.flatnonzero(skeleton.parents < 0).tolist())
+        self.hoists = [(r, skeleton.children[r][0]) for r in sorted(roots) if len(skeleton.children[r]) == 1
+                       and _xyz(skeleton, r).size and _xyz(skeleton, skeleton.children[r][0]).size]
+        hoisted = {child for _, child in self.hoists}
+        frame = None if first is None or not first.shape[0] else first[0]
+        offsets = skeleton.offsets.copy()
+        folds: list[tuple[int, np.ndarray]] = []  # (joint, its X Y Z columns): positions that become the OFFSET
+        for j in range(skeleton.n_joints):
+            columns = _xyz(skeleton, j)
+            if j in roots and columns.size:
+                offsets[j] = 0.0
+            elif columns.size and j not in hoisted:
+                folds.append((j, columns))
+                if frame is not None:
+                    offsets[j] = frame[columns]
+        self.folds = [j for j, _ in folds]
+        self.fold_columns = np.concatenate([c for _, c in folds]) if folds else np.zeros(0, np.intp)
+        self.fold_values = offsets[self.folds].ravel()
+        self.tolerance = 0.0 if frame is None else 1e-6 * _body_size(skeleton, frame)
+        channels = tuple(chans if j in roots else tuple(c for c in chans if c.lower() not in POSITION_CHANNELS)
+                         for j, chans in enumerate(skeleton.channels))
+        self.columns = np.array([skeleton.channel_starts[j] + i for j, chans in enumerate(skeleton.channels)
+                                 for i, c in enumerate(chans) if j in roots or c.lower() not in POSITION_CHANNELS],
+                                dtype=np.intp)
+        where = np.full(skeleton.n_channels, -1, dtype=np.intp)
+        where[self.columns] = np.arange(self.columns.size)
+        self.targets = [where[_xyz(skeleton, root)] for root, _ in self.hoists]
+        text = None if skeleton.hierarchy_text is None else _edited_hierarchy(skeleton, offsets, channels)
+        self.skeleton = Skeleton(skeleton.names, skeleton.parents, offsets, channels, skeleton.end_sites, text)
+
+    def rows(self, rows: np.ndarray) -> np.ndarray:
+        """``rows`` as written: the folded positions checked, the hoisted ones moved to the root."""
+        self._check_folds(rows)
+        out = rows[:, self.columns]
+        skel = self.source
+        for (root, child), target in zip(self.hoists, self.targets):
+            step = rows[:, _xyz(skel, child)] - skel.offsets[child]
+            if skel.has_rotation(root):
+                turn = euler_to_quat(rows[:, skel.rotation_index[root]][:, None], (skel.rotation_order(root),))
+                step = quat_apply(turn[:, 0], step)
+            out[:, target] = rows[:, _xyz(skel, root)] + step
+        self.done += rows.shape[0]
+        return out
+
+    def _check_folds(self, rows: np.ndarray) -> None:
+        moved = np.abs(rows[:, self.fold_columns] - self.fold_values)
+        if (moved <= self.tolerance).all():
+            return
+        far = moved.reshape(rows.shape[0], len(self.folds), 3).max(axis=2)
+        frame, k = np.unravel_index(int(np.argmax(far)), far.shape)
+        name = printable(repr(self.source.names[self.folds[k]]), 60)
+        raise MotionError(f"{self.path}: --positions root cannot fold the position channels of joint {name} into "
+                          f"its OFFSET: they move {far[frame, k]:.6g} units away from frame 1's (at frame "
+                          f"{self.done + frame + 1}), more than {self.tolerance:.3g} (1e-6 of the body's size); "
+                          "keep them with --positions all")
+
+
+def _body_size(skeleton: Skeleton, frame: np.ndarray) -> float:
+    """The largest extent of the pose of one frame (joints and End Sites), in file units."""
+    points = forward_kinematics(Motion(skeleton, frame[None], 1.0)).positions[0]
+    return float(np.ptp(points, axis=0).max())
+
+
+def _edited_hierarchy(skeleton: Skeleton, offsets: np.ndarray, channels: tuple[tuple[str, ...], ...]) -> str:
+    """The skeleton's hierarchy text with the OFFSET numbers and CHANNELS lists that change
+    rewritten, and every other character as it was."""
+    text = skeleton.hierarchy_text
+    assert text is not None
+    spans: list[tuple[_Span, _Span]] = []
+    _parse_hierarchy(text, text, None, spans)
+    edits = []
+    for j, (numbers, listed) in enumerate(spans):
+        if not np.array_equal(offsets[j], skeleton.offsets[j]):
+            edits.append((numbers, _fmt3(offsets[j])))
+        if channels[j] != skeleton.channels[j]:
+            edits.append((listed, " ".join((str(len(channels[j])), *channels[j]))))
+    pieces, done = [], 0
+    for (start, end), new in sorted(edits):
+        pieces += [text[done:start], new]
+        done = end
+    return "".join([*pieces, text[done:]])
+
+
+_SPLICE_BYTES = 1 << 20  # about this much source text is rewritten at a time
+
+
+class _Spelling:
+    """The source's motion lines, taken in step with the rows written: each line as it was,
+    with the values that differ (and the columns not written) replaced (see ``source=``)."""
+
+    def __init__(self, source: BvhSource, columns: np.ndarray) -> None:
+        self.source = source
+        self.n_channels = n = source.skeleton.n_channels
+        self.blocks = source.motion_text()
+        self.old = _Rows(source._rows())  # the source's values, to tell which ones changed
+        self.text = b""  # source text not written yet, and where its values start and end
+        self.starts = self.ends = np.zeros(0, dtype=np.intp)
+        self.columns = columns
+        # a column not written goes with the space before it; those that begin a line, with the space after them
+        self.cut_before = np.ones(n, dtype=bool)
+        self.cut_before[columns] = False
+        dropped = np.flatnonzero(self.cut_before)
+        self.lead = int(np.searchsorted(dropped - np.arange(dropped.size), 0, side="right"))
+        self.cut_before[: self.lead] = False
+        self.rows_at_once = max(1, _SPLICE_BYTES // (8 * n))
+
+    def write(self, rows: np.ndarray, handle: BinaryIO) -> None:
+        for start in range(0, rows.shape[0], self.rows_at_once):
+            handle.write(self._splice(rows[start : start + self.rows_at_once]))
+
+    def finish(self, handle: BinaryIO) -> None:
+        """What follows the last frame (blank lines at most), to the end of the source."""
+        handle.write(self.text)
+        for block, _ in self.blocks:
+            handle.write(block)
+
+    def _splice(self, rows: np.ndarray) -> bytes:
+        k, n = rows.shape[0], self.n_channels
+        text, starts, ends = self._take(k)
+        edited = np.zeros((k, n), dtype=bool)  # the kept values that changed (the sign of zero too)
+        edited[:, self.columns] = rows.view(np.int64) != self.old.take(k)[:, self.columns].view(np.int64)
+        cut = edited | self.cut_before
+        cut_from, cut_to = starts.copy(), ends.copy()
+        cut_from[:, self.cut_before] = ends[:, np.flatnonzero(self.cut_before) - 1]
+        if self.lead:
+            cut[:, 0] = True
+            cut_to[:, 0] = starts[:, self.lead]
+        # the edits in the order of the text: row by row, column by column
+        start, end, inserted = cut_from[cut], cut_to[cut], edited[cut]
+        values = pl.Series(rows[edited[:, self.columns]], dtype=pl.Float64).cast(pl.String)
+        spelled = values.str.join("").item().encode()
+        lengths = np.zeros(start.size, dtype=np.intp)
+        lengths[inserted] = values.str.len_bytes().to_numpy()
+        # the output: text before the first edit, its new text, text up to the next edit, ...
+        kept_from = np.concatenate(([0], end))
+        kept_len = np.concatenate((start, [len(text)])) - kept_from
+        new_from = len(text) + np.cumsum(lengths) - lengths
+        piece_from = np.column_stack((kept_from[:-1], new_from)).ravel()
+        piece_len = np.column_stack((kept_len[:-1], lengths)).ravel()
+        piece_from, piece_len = np.append(piece_from, kept_from[-1]), np.append(piece_len, kept_len[-1])
+        shift = (piece_from - (np.cumsum(piece_len) - piece_len)).astype(np.int32)  # a few MiB: int32 is enough
+        index = np.repeat(shift, piece_len)
+        index += np.arange(index.size, dtype=np.int32)
+        return np.frombuffer(text + spelled, dtype=np.uint8)[index].tobytes()
+
+    def _take(self, n_frames: int) -> tuple[bytes, np.ndarray, np.ndarray]:
+        """The source text of the next ``n_frames`` frames, and where their values start and end in it."""
+        need = n_frames * self.n_channels
+        while self.starts.size < need:
+            block = next(self.blocks, None)
+            if block is None:
+                raise BvhError("the file changed while it was being read; run again once it is complete",
+                               self.source.path)
+            starts, ends = _value_spans(block[0])
+            self.starts = np.concatenate((self.starts, starts + len(self.text)))
+            self.ends = np.concatenate((self.ends, ends + len(self.text)))
+            self.text += block[0]
+        line_end = _EOL.search(self.text, int(self.ends[need - 1]))
+        cut = line_end.end() if line_end else len(self.text)
+        text, self.text = self.text[:cut], self.text[cut:]
+        shape = (n_frames, self.n_channels)
+        starts, ends = self.starts[:need].reshape(shape), self.ends[:need].reshape(shape)
+        self.starts, self.ends = self.starts[need:] - cut, self.ends[need:] - cut
+        return text, starts, ends
+
+
+def _value_spans(lines: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """Where each value of complete motion lines starts and ends: values are separated by
+    spaces, tabs and line ends (no other byte up to 32 is in a line that reads)."""
+    blank = np.frombuffer(lines, dtype=np.uint8) <= 32
+    edges = np.flatnonzero(blank[1:] != blank[:-1]) + 1
+    if blank.size and not blank[0]:
+        edges = np.concatenate(([0], edges))
+    if blank.size and not blank[-1]:
+        edges = np.append(edges, blank.size)
+    return edges[0::2], edges[1::2]
+
+
+class _Rows:
+    """Rows of blocks, taken a given number at a time."""
+
+    def __init__(self, blocks: Iterator[np.ndarray]) -> None:
+        self.blocks, self.pending = blocks, np.zeros((0, 0))
+
+    def take(self, n: int) -> np.ndarray:
+        parts, have = [], 0
+        while have < n:
+            if not self.pending.shape[0]:
+                self.pending = next(self.blocks)
+            part, self.pending = self.pending[: n - have], self.pending[n - have :]
+            parts.append(part)
+            have += part.shape[0]
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 _WRITABLE_NAME = re.compile(r"[^ \t\v\f\r\n{}\x00-\x1f\x7f-\x9f]+(?: [^ \t\v\f\r\n{}\x00-\x1f\x7f-\x9f]+)*")

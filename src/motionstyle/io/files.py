@@ -12,6 +12,8 @@
   replaced, even with ``overwrite``.
 * A full disk, a file-size limit, a read-only file system, a name too long, a symlink loop:
   an :class:`~motionstyle.errors.OutputError` naming the output and the reason.
+* :data:`STDOUT` (``-o -`` on the command line) is written to a temporary file first too, and
+  copied to standard output once complete: a failure sends nothing down the pipe.
 """
 
 from __future__ import annotations
@@ -22,9 +24,12 @@ import hashlib
 import os
 import re
 import secrets
+import shutil
 import signal
 import socket
 import stat
+import sys
+import tempfile
 import threading
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -37,6 +42,34 @@ _FULL = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS}
 _TEMPORARY = re.compile(r"\..*\.(?P<pid>[0-9]+)-(?P<host>[0-9a-f]{6})-[0-9a-z]{8}\.tmp")
 _OS_ERROR = re.compile(r"\(os error ([0-9]+)\)$")
 _HOST = hashlib.sha1(socket.gethostname().encode("utf-8", "replace")).hexdigest()[:6]
+
+
+class Stdio(os.PathLike):
+    """Standard input or output where a path is expected (``-`` on the command line).
+
+    Readers open it as ``/dev/stdin`` (POSIX systems), :func:`atomic_write` writes it to
+    standard output, and messages name it ``<stdin>`` or ``<stdout>``.
+
+    >>> print(STDIN, STDOUT.name, repr(STDOUT.suffix))
+    <stdin> stdout ''
+    """
+
+    suffix = ""
+
+    def __init__(self, name: str) -> None:
+        self.name = self.stem = name
+
+    def __fspath__(self) -> str:
+        return f"/dev/{self.name}"
+
+    def __str__(self) -> str:
+        return f"<{self.name}>"
+
+    def __repr__(self) -> str:
+        return f"Stdio({self.name!r})"
+
+
+STDIN, STDOUT = Stdio("stdin"), Stdio("stdout")
 
 
 def check_output_path(
@@ -75,7 +108,11 @@ def check_output_path(
     Traceback (most recent call last):
         ...
     motionstyle.errors.OutputError: /dev/null: exists and is not a regular file (a character device); ...
+    >>> check_output_path(STDOUT, [folder / "walk.bvh"])  # standard output: nothing to check
+    Stdio('stdout')
     """
+    if isinstance(output, Stdio):
+        return output  # type: ignore[return-value]
     out = Path(output)
     resolved = _resolve(out)
     for source in inputs:
@@ -128,6 +165,10 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
         ...
     motionstyle.errors.OutputError: ...notes.txt: already exists (use --force to overwrite)
     """
+    if isinstance(path, Stdio):
+        with _to_stdout() as handle:
+            yield handle
+        return
     target = Path(path)
     existing = _existing(target)
     if existing is not None and not overwrite:
@@ -159,6 +200,18 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
         raise
     finally:
         _release(tmp)
+
+
+@contextlib.contextmanager
+def _to_stdout() -> Iterator[BinaryIO]:
+    """A temporary file copied to standard output once the block completes without an exception."""
+    with tempfile.NamedTemporaryFile(prefix=".motionstyle-stdout-") as spool:
+        yield spool  # type: ignore[misc]
+        spool.flush()
+        spool.seek(0)
+        sys.stdout.flush()
+        shutil.copyfileobj(spool, sys.stdout.buffer, 1 << 20)
+        sys.stdout.buffer.flush()
 
 
 def _errno(exc: OSError) -> int | None:

@@ -1,4 +1,5 @@
-"""Pictures of motion: side-by-side previews (MP4/GIF), statistics plots, a browser viewer.
+"""Pictures of motion: side-by-side previews (MP4/GIF, or a PNG still), statistics plots, a
+browser viewer; previews and viewer can colour the styled clip by what changed (``highlight``).
 
 Examples
 --------
