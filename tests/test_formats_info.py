@@ -66,3 +66,15 @@ def test_a_damaged_model_is_one_error_line(tmp_path, capsys):
     assert main(["info", str(tmp_path / "bad.style"), "--json"]) == 2
     err = capsys.readouterr()
     assert err.out == "" and err.err.startswith(f"motionstyle: error: {tmp_path / 'bad.style'}: ")
+
+
+def test_info_names_each_joints_role_on_two_rigs(tmp_path, capsys):
+    assert main(["info", str(bandai("walk_normal_001"))]) == 0
+    text = capsys.readouterr().out
+    assert "Shoulder_L  (left_clavicle)" in text and "UpperLeg_R  (right_thigh)" in text
+    cmu = tmp_path / "cmu.bvh"
+    ms.write_bvh(random_motion(cmu_skeleton(), n_frames=5), cmu)
+    assert main(["info", str(cmu), "--json"]) == 0
+    roles = {j["name"]: j["role"] for j in json.loads(capsys.readouterr().out)["joints"]}
+    assert roles["LeftShoulder"] == "left_clavicle" and roles["LeftArm"] == "left_upper_arm"
+    assert roles["LHipJoint"] == "left_hip" and roles["LeftUpLeg"] == "left_thigh"

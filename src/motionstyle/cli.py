@@ -73,7 +73,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("info", help="print a BVH file's skeleton, channels, timing and joint groups",
                        description="Print the skeleton tree with each joint's channels and rotation "
-                       "order, the frame count and rate, and the body-part groups found; for a style "
+                       "order and role (what a joint is: pelvis, left_thigh..., used to match joints across "
+                       "rigs), the frame count and rate, and the body-part groups found; for a style "
                        "model (from `motionstyle fit`), its clips, frames, joints and sample spaces.",
                        epilog="examples: motionstyle info walk.bvh; motionstyle info walk.bvh --json; "
                        "motionstyle info proud.style; cat walk.bvh | motionstyle info -")
@@ -488,7 +489,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
         for joint in info["joints"]:
             depth[joint["name"]] = depth[joint["parent"]] + 1
             order = f"  order {joint['rotation_order']}" if joint["rotation_order"] else ""
-            print(f"  {'  ' * depth[joint['name']]}{joint['name']}  [{' '.join(joint['channels'])}]{order}")
+            role = f"  ({joint['role']})" if joint["role"] else ""
+            print(f"  {'  ' * depth[joint['name']]}{joint['name']}{role}  [{' '.join(joint['channels'])}]{order}")
         print("groups:")
         for group, names in info["groups"].items():
             print(f"  {group:<11} " + (", ".join(names) or "-"))
@@ -496,12 +498,15 @@ def _cmd_info(args: argparse.Namespace) -> int:
 
 
 def _clip_info(motion: Motion) -> dict:
-    """What `info` tells about a clip: timing, every joint (parent, channels, rotation order,
-    offset, End Site) and the body groups found."""
+    """What `info` tells about a clip: timing, every joint (role, parent, channels, rotation
+    order, offset, End Site) and the body groups found."""
     from .groups import BodyGroups
+    from .roles import JointRoles
 
     skel = motion.skeleton
-    joints = [{"name": name, "parent": skel.names[skel.parents[j]] if skel.parents[j] >= 0 else None,
+    roles = JointRoles.from_skeleton(skel).role_of
+    joints = [{"name": name, "role": roles.get(name),
+               "parent": skel.names[skel.parents[j]] if skel.parents[j] >= 0 else None,
                "channels": list(skel.channels[j]), "rotation_order": skel.rotation_order(j) or None,
                "offset": skel.offsets[j].tolist(), "end_site": None if end is None else [float(v) for v in end]}
               for j, (name, end) in enumerate(zip(skel.names, skel.end_sites))]
