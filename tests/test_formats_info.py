@@ -40,7 +40,8 @@ def test_json_of_a_clip_without_rotations_or_groups(tmp_path, capsys):
     skel = ms.Skeleton(("Marker",), [-1], [[0, 0, 0]], (("Xposition", "Yposition", "Zposition"),), (None,))
     ms.write_bvh(ms.Motion(skel, [[1.0, 2.0, 3.0]], 0.5), tmp_path / "marker.bvh")
     info = info_json(capsys, tmp_path / "marker.bvh")
-    assert info["joints"] == [{"name": "Marker", "parent": None, "channels": ["Xposition", "Yposition", "Zposition"],
+    assert info["joints"] == [{"name": "Marker", "role": None, "parent": None,
+                               "channels": ["Xposition", "Yposition", "Zposition"],
                                "rotation_order": None, "offset": [0.0, 0.0, 0.0], "end_site": None}]
     assert (info["frames"], info["fps"], info["duration"]) == (1, 2.0, 0.5)
 

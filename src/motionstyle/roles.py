@@ -190,6 +190,8 @@ def _find_roles(skeleton: Skeleton) -> dict[str, str]:
     named = [k for k, j in enumerate(root) if cores[j] in _PELVIS_NAMES]
     rotating = [k for k, j in enumerate(root) if skeleton.has_rotation(j)]
     at = named[0] if named else rotating[-1] if rotating else len(root) - 1
+    if not named and not skeleton.children[root[at]]:
+        return {}  # a lone joint (a marker, a prop) is no body
     roles[root[at]] = "pelvis"
     if at > 0:
         roles[root[0]] = "root"
