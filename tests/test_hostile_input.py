@@ -449,3 +449,18 @@ def test_chunks_of_a_large_file_match_the_whole(tmp_path):
     assert np.array_equal(whole.channels, motion.channels)
     for chunk_frames in (1, 999, 65536):
         assert np.array_equal(np.concatenate(list(iter_bvh_frames(path, chunk_frames))), motion.channels)
+
+
+def test_file_names_with_control_characters_are_escaped_in_every_message(tmp_path):
+    folder = tmp_path / "a\x1b[31mred"
+    folder.mkdir()
+    neutral, proud = ms.demo_clips()
+    walk, style = folder / "walk\x07.bvh", folder / "proud.bvh"
+    ms.write_bvh(neutral, walk)
+    ms.write_bvh(proud, style)
+    done = run_cli("transfer", walk, "--style", style, "-o", folder / "out\x1b.bvh")
+    assert done.returncode == 0, done.stderr
+    assert "wrote " in done.stderr and "\\x1b" in done.stderr
+    assert "\x1b" not in done.stderr and "\x07" not in done.stderr
+    done = run_cli("info", walk)
+    assert done.returncode == 0 and "\x1b" not in done.stdout and "\x07" not in done.stdout

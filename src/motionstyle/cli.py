@@ -441,7 +441,7 @@ def _terminate_on_sigterm() -> Iterator[None]:
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
-    print(f"motionstyle: warning: {message}", file=sys.stderr)
+    print(f"motionstyle: warning: {_shown(message)}", file=sys.stderr)
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -461,7 +461,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
         print(f"  {name:<14} {before:8.2f} {after:8.2f}")
     print(f"  {'mean':<14} {report.before.mean():8.2f} {report.after.mean():8.2f}")
     for path in report.files:
-        print(f"wrote {path}")
+        print(f"wrote {_shown(path)}")
     return EXIT_OK
 
 
@@ -473,7 +473,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"file": str(args.input), **info}, indent=2))
     elif isinstance(clip, StyleModel):
-        print(f"{args.input}: style model, {len(info['clips'])} clip(s), {info['frames']} frames")
+        print(f"{_shown(args.input)}: style model, {len(info['clips'])} clip(s), {info['frames']} frames")
         print("  clips: " + (", ".join(info["clips"]) or "-"))
         pelvis = f" (pelvis tilt: {info['pelvis']})" if info["pelvis"] else ""
         print(f"  spaces: {', '.join(info['spaces'])}{pelvis}")
@@ -481,7 +481,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
         for joint in info["joints"]:
             print(f"  {joint['name']}  order {joint['rotation_order']}")
     else:
-        print(f"{args.input}")
+        print(f"{_shown(args.input)}")
         print(f"  {info['frames']} frames, frame time {info['frame_time_text']} s ({info['fps']:.2f} fps), "
               f"{info['duration']:.2f} s, {len(info['joints'])} joints, {info['channels']} channels")
         print("hierarchy:")
@@ -534,7 +534,7 @@ def _cmd_convert(args: argparse.Namespace) -> int:
     check_output_path(args.output, [args.input, args.asf], overwrite=args.force)
     motion = read_asf_amc(args.input, args.asf, frame_time=1.0 / args.fps)
     write_bvh(motion, args.output, overwrite=args.force, positions=args.positions)
-    print(f"wrote {args.output}: {motion.n_frames} frames, {motion.skeleton.n_joints} joints", file=sys.stderr)
+    print(f"wrote {_shown(args.output)}: {motion.n_frames} frames, {motion.skeleton.n_joints} joints", file=sys.stderr)
     return EXIT_OK
 
 
@@ -545,7 +545,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     check_output_path(args.output, [args.input], overwrite=args.force)
     motion = read_bvh(args.input)
     note = writer(motion, args)
-    print(f"wrote {args.output}: {motion.n_frames} frames, {motion.skeleton.n_joints} joints, "
+    print(f"wrote {_shown(args.output)}: {motion.n_frames} frames, {motion.skeleton.n_joints} joints, "
           f"{motion.skeleton.n_channels} channels{note}", file=sys.stderr)
     return EXIT_OK
 
@@ -591,9 +591,16 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
         else:
             fitted, motion = transfer_to_motion(args.input, parts, progress=progress)
             note = writer(motion, args)
-    print(f"wrote {args.output}: {sum(len(t.joints_) for t in fitted.parts_)} joints restyled, "
+    print(f"wrote {_shown(args.output)}: {sum(len(t.joints_) for t in fitted.parts_)} joints restyled, "
           f"{fitted.parts_[0].source_stats_.n_frames} frames{note}", file=sys.stderr)
     return EXIT_OK
+
+
+def _shown(path: object, limit: int | None = None) -> str:
+    """A path as it is safe to print: control characters in a file name written as escapes."""
+    from .errors import printable
+
+    return printable(str(path), limit)
 
 
 def _is_part(spec: str) -> bool:
@@ -625,7 +632,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     model = fit_style_model([read_bvh(p) for p in args.clips], [str(p) for p in args.clips],
                             disagreeing="warn" if args.pool_anyway else "refuse")
     save_style_model(model, args.output, overwrite=args.force)
-    print(f"wrote {args.output}: {len(model.joints)} joints, {model.n_frames} frames from "
+    print(f"wrote {_shown(args.output)}: {len(model.joints)} joints, {model.n_frames} frames from "
           f"{len(args.clips)} clip(s)", file=sys.stderr)
     return EXIT_OK
 
@@ -640,7 +647,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         dicts = [r.to_dict() | {"output": str(path)} for r, path in zip(results, args.output)]
         print(json.dumps(dicts[0] if len(dicts) == 1 else dicts, indent=2))
         return EXIT_OK
-    print(f"{args.output[0]}:")
+    print(f"{_shown(args.output[0])}:")
     print(f"  {'joint':<16} {'style dist':>10} {'before':>8} {'content':>8} {'jitter':>7} {'vs sources':>10}")
     for row in results[0].to_dict()["joints"]:
         print(f"  {row['joint']:<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
@@ -653,7 +660,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     for result, path in zip(results, args.output):
         s = result.summary()
         worst = f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})"
-        print(f"  {path.name[:24]:<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
+        print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
               f"{s['jitter_ratio']:7.2f} {worst:>26} {s['foot_sliding']:8.2f} {s['floor_penetration']:6.2f}")
     print("style dist: 2-Wasserstein to the reference (deg); content: mean angle to the input (deg); jitter: "
           "angular acceleration / input's (vs sources: / the jerkier of input and reference); sliding: foot "
@@ -697,7 +704,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         raise
     for result in report.done:
         for message in result.warnings:
-            print(f"motionstyle: warning: {result.source}: {message}", file=sys.stderr)
+            print(f"motionstyle: warning: {_shown(result.source)}: {_shown(message)}", file=sys.stderr)
     for result in report.failed:
         print(f"motionstyle: failed: {(result.error or '').rstrip()}" if result.user_error
               else f"motionstyle: crashed on {result.source}:\n{result.error}", file=sys.stderr)
@@ -798,8 +805,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     with progress_bar(f"rendering {args.output.name}") as progress:
         frames = render_preview(motions, args.output, labels=labels, fps=args.fps, up=args.up, overwrite=args.force,
                                 progress=progress, **settings)
-    print(f"wrote {args.output}: {frames} frame{'s' if frames != 1 else ''}, {args.size * len(motions)}x{args.size}",
-          file=sys.stderr)
+    print(f"wrote {_shown(args.output)}: {frames} frame{'s' if frames != 1 else ''}, "
+          f"{args.size * len(motions)}x{args.size}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -811,7 +818,7 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     check_output_path(args.png_path, [args.input, args.reference, args.output], overwrite=args.force)
     plot_joint_stats(read_bvh(args.input), read_bvh(args.reference), read_bvh(args.output), args.joint,
                      args.png_path, space=args.space, overwrite=args.force)
-    print(f"wrote {args.png_path}", file=sys.stderr)
+    print(f"wrote {_shown(args.png_path)}", file=sys.stderr)
     return EXIT_OK
 
 
@@ -826,5 +833,5 @@ def _cmd_view(args: argparse.Namespace) -> int:
     check_output_path(args.output, args.clips, overwrite=args.force)
     write_viewer([read_bvh(p) for p in args.clips], args.output, labels=labels, up=args.up,
                  overwrite=args.force, highlight=args.highlight)
-    print(f"wrote {args.output}", file=sys.stderr)
+    print(f"wrote {_shown(args.output)}", file=sys.stderr)
     return EXIT_OK
