@@ -464,3 +464,23 @@ def test_file_names_with_control_characters_are_escaped_in_every_message(tmp_pat
     assert "\x1b" not in done.stderr and "\x07" not in done.stderr
     done = run_cli("info", walk)
     assert done.returncode == 0 and "\x1b" not in done.stdout and "\x07" not in done.stdout
+
+
+def test_an_interrupt_right_after_the_temporary_is_made_leaves_nothing(tmp_path, monkeypatch):
+    """KeyboardInterrupt while the temporary's handle is being opened: no file stays behind."""
+    import builtins
+
+    from motionstyle.io import files
+
+    real_open = builtins.open
+
+    def interrupted(path, *args, **kwargs):
+        if str(path).endswith(".tmp"):
+            raise KeyboardInterrupt
+        return real_open(path, *args, **kwargs)
+
+    monkeypatch.setattr(files, "open", interrupted, raising=False)
+    with pytest.raises(KeyboardInterrupt):
+        with files.atomic_write(tmp_path / "out.bvh") as handle:
+            handle.write(b"never")
+    assert list(tmp_path.iterdir()) == []

@@ -176,9 +176,11 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
     folder = target.parent if str(target.parent) else Path(".")
     _check_name(target)
     _remove_stale(folder)
-    tmp, handle = _create_temporary(folder, target)
+    tmp: str | None = None
     done = False
     try:
+        # created inside the try: an interrupt right after creation still removes it
+        tmp, handle = _create_temporary(folder, target)
         try:
             yield handle
             done = True
@@ -193,13 +195,15 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
         _adopt_mode(tmp, existing)
         _commit(tmp, target, overwrite)
     except BaseException as exc:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
         if isinstance(exc, OSError) and (done or _errno(exc) in _FULL):
             raise OutputError(f"{target}: cannot write: {_reason(exc)}") from None
         raise
     finally:
-        _release(tmp)
+        if tmp is not None:
+            _release(tmp)
 
 
 @contextlib.contextmanager
@@ -310,14 +314,16 @@ def _create_temporary(folder: Path, target: Path) -> tuple[str, BinaryIO]:
             if exc.errno == errno.ENOTDIR:
                 raise OutputError(f"{target}: cannot write: {folder} is not a folder") from None
             raise OutputError(f"{target}: cannot write: {_reason(exc)}") from None
-        os.close(fd)
         try:
+            os.close(fd)
             return tmp, open(tmp, "wb")  # handle.name is the temporary path (for external writers)
-        except OSError as exc:
+        except BaseException as exc:  # an interrupt too: the file just made must not stay behind
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
             _release(tmp)
-            raise OutputError(f"{target}: cannot write: {_reason(exc)}") from None
+            if isinstance(exc, OSError):
+                raise OutputError(f"{target}: cannot write: {_reason(exc)}") from None
+            raise
     raise OutputError(f"{target}: cannot write: no free temporary name")  # pragma: no cover
 
 
