@@ -102,47 +102,54 @@ def _conjugate(q: np.ndarray, out: np.ndarray) -> None:
     out[0], out[1], out[2], out[3] = -q[0], -q[1], -q[2], q[3]
 
 
-@njit(cache=True)
-def _between(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    """The shortest-arc rotation turning direction ``a`` onto ``b`` (a half turn if opposite)."""
-    na, nb = _norm(a), _norm(b)
+@njit(cache=True, inline="always")
+def _between(ax: float, ay: float, az: float, bx: float, by: float, bz: float, out: np.ndarray) -> None:
+    """The shortest-arc rotation turning direction a onto b (a half turn if opposite)."""
+    na, nb = math.sqrt(ax * ax + ay * ay + az * az), math.sqrt(bx * bx + by * by + bz * bz)
     if na < 1e-300 or nb < 1e-300:
         out[0], out[1], out[2], out[3] = 0.0, 0.0, 0.0, 1.0
         return
-    axis = np.empty(3)
-    _cross(a, b, axis)
-    w = na * nb + _dot(a, b)
+    x, y, z = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    w = na * nb + (ax * bx + ay * by + az * bz)
     if w < 1e-9 * na * nb:  # opposite: about any axis across a
-        helper = np.zeros(3)
-        helper[0 if abs(a[0]) < 0.9 * na else 1] = 1.0
-        _cross(a, helper, axis)
+        if abs(ax) < 0.9 * na:  # a × (1, 0, 0)
+            x, y, z = 0.0, az, -ay
+        else:  # a × (0, 1, 0)
+            x, y, z = -az, 0.0, ax
         w = 0.0
-    norm = math.sqrt(axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2 + w * w)
-    out[0], out[1], out[2], out[3] = axis[0] / norm, axis[1] / norm, axis[2] / norm, w / norm
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    out[0], out[1], out[2], out[3] = x / norm, y / norm, z / norm, w / norm
 
 
 @njit(cache=True)
 def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, turn_hip: np.ndarray,
               turn_knee: np.ndarray) -> None:
     """World rotations bringing the ankle onto ``target``: ``turn_hip`` about the hip, then
-    ``turn_knee`` about the moved knee, in the plane through hip, knee and target."""
-    thigh_v, shin_v, reach = knee - hip, ankle - knee, target - hip
-    thigh, shin, distance = _norm(thigh_v), _norm(shin_v), _norm(reach)
+    ``turn_knee`` about the moved knee, in the plane through hip, knee and target (scalar
+    arithmetic: no arrays are made, a live frame stays in microseconds)."""
+    tx, ty, tz = knee[0] - hip[0], knee[1] - hip[1], knee[2] - hip[2]  # thigh
+    sx, sy, sz = ankle[0] - knee[0], ankle[1] - knee[1], ankle[2] - knee[2]  # shin
+    rx, ry, rz = target[0] - hip[0], target[1] - hip[1], target[2] - hip[2]  # reach
+    thigh, shin = math.sqrt(tx * tx + ty * ty + tz * tz), math.sqrt(sx * sx + sy * sy + sz * sz)
+    distance = math.sqrt(rx * rx + ry * ry + rz * rz)
     d = min(max(distance, abs(thigh - shin) + 1e-9 * (thigh + shin)), (thigh + shin) * (1.0 - 1e-12))
-    u = reach / max(distance, 1e-12)
-    normal = np.empty(3)
-    _cross(thigh_v, reach, normal)
-    if _norm(normal) <= 1e-9 * thigh * distance:
-        _cross(thigh_v, ankle - hip, normal)
-    normal /= max(_norm(normal), 1e-300)
+    ux, uy, uz = rx / max(distance, 1e-12), ry / max(distance, 1e-12), rz / max(distance, 1e-12)
+    nx, ny, nz = ty * rz - tz * ry, tz * rx - tx * rz, tx * ry - ty * rx  # thigh × reach
+    if math.sqrt(nx * nx + ny * ny + nz * nz) <= 1e-9 * thigh * distance:  # straight: the thigh-ankle plane
+        ax, ay, az = ankle[0] - hip[0], ankle[1] - hip[1], ankle[2] - hip[2]
+        nx, ny, nz = ty * az - tz * ay, tz * ax - tx * az, tx * ay - ty * ax
+    norm = max(math.sqrt(nx * nx + ny * ny + nz * nz), 1e-300)
+    nx, ny, nz = nx / norm, ny / norm, nz / norm
     cos_a = min(max((thigh * thigh + d * d - shin * shin) / (2.0 * thigh * d), -1.0), 1.0)
-    side = np.empty(3)
-    _cross(u, normal, side)
-    new_knee = hip + thigh * (cos_a * u + math.sqrt(1.0 - cos_a * cos_a) * side)
-    _between(thigh_v, new_knee - hip, turn_hip)
-    moved_ankle = new_knee.copy()
-    _turn(turn_hip, shin_v[0], shin_v[1], shin_v[2], moved_ankle)
-    _between(moved_ankle - new_knee, target - new_knee, turn_knee)
+    sin_a = math.sqrt(1.0 - cos_a * cos_a)
+    # the new knee: along the reach by cos, across it (u × n, the knee's side) by sin
+    kx = hip[0] + thigh * (cos_a * ux + sin_a * (uy * nz - uz * ny))
+    ky = hip[1] + thigh * (cos_a * uy + sin_a * (uz * nx - ux * nz))
+    kz = hip[2] + thigh * (cos_a * uz + sin_a * (ux * ny - uy * nx))
+    _between(tx, ty, tz, kx - hip[0], ky - hip[1], kz - hip[2], turn_hip)
+    moved = np.zeros(3)  # the shin after the hip turned
+    _turn(turn_hip, sx, sy, sz, moved)
+    _between(moved[0], moved[1], moved[2], target[0] - kx, target[1] - ky, target[2] - kz, turn_knee)
 
 
 @njit(cache=True)
@@ -163,26 +170,25 @@ def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.nd
 
 
 @njit(cache=True, inline="always")
-def _slerp(a: np.ndarray, b: np.ndarray, t: float, out: np.ndarray) -> None:
-    """out = a · exp(t · log(a⁻¹ · b))."""
-    inverse, rel, v, e = np.empty(4), np.empty(4), np.empty(3), np.empty(4)
-    _conjugate(a, inverse)
-    _multiply(inverse, b, rel)
-    _log(rel, v)
-    v *= t
-    _exp(v, e)
-    _multiply(a, e, out)
+def _slerp(a: np.ndarray, b: np.ndarray, t: float, out: np.ndarray, work: np.ndarray) -> None:
+    """out = a · exp(t · log(a⁻¹ · b)); ``work`` (3, 4) is scratch."""
+    _conjugate(a, work[0])
+    _multiply(work[0], b, work[1])
+    _log(work[1], work[2])
+    work[2, :3] *= t
+    _exp(work[2], work[0])
+    _multiply(a, work[0], out)
 
 
-@njit(cache=True)
-def _write_joint(q: np.ndarray, columns: np.ndarray, axes: np.ndarray, row: np.ndarray) -> None:
-    """Write rotation ``q`` into ``row``'s Euler channels, the triple nearest the ones there."""
-    near, out = np.empty(3), np.empty(3)
+@njit(cache=True, inline="always")
+def _write_joint(q: np.ndarray, columns: np.ndarray, axes: np.ndarray, row: np.ndarray, work: np.ndarray) -> None:
+    """Write rotation ``q`` into ``row``'s Euler channels, the triple nearest the ones there;
+    ``work`` (2, 3) is scratch."""
     for a in range(3):
-        near[a] = row[columns[a]]
-    _quat_euler_near(q, axes[0], axes[1], axes[2], near, out)
+        work[0, a] = row[columns[a]]
+    _quat_euler_near(q, axes[0], axes[1], axes[2], work[0], work[1])
     for a in range(3):
-        row[columns[a]] = out[a]
+        row[columns[a]] = work[1, a]
 
 
 @njit(cache=True)
@@ -206,6 +212,7 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
     turn_hip, turn_knee, both, facing, lifted = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
     new_world, parent_world, hip, knee, ankle, goal = (np.empty(4), np.empty(4), np.empty(3), np.empty(3),
                                                        np.empty(3), np.empty(3))
+    spin, digits = np.empty((3, 4)), np.empty((2, 3))  # scratch of _slerp and _write_joint
     for f in range(rows_in.shape[0]):
         row_out = rows_out[f]
         _kinematics(rows_in[f], rotation_columns, axes, translation_columns, offsets, parents, in_local, in_world,
@@ -299,28 +306,28 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             goal += w * (targets[leg] - goal)
             _two_bone(hip, knee, ankle, goal, turn_hip, turn_knee)
             _multiply(turn_knee, turn_hip, both)
-            _slerp(out_world[foot], facings[leg], w, facing)
+            _slerp(out_world[foot], facings[leg], w, facing, spin)
             # thigh: parent ⁻¹ · turn_hip · world
             _conjugate(out_world[legs[leg, 3]], inverse)
             _multiply(turn_hip, out_world[thigh_s], new_world)
             _multiply(inverse, new_world, q)
-            _write_joint(q, leg_columns[leg, 0], leg_axes[leg, 0], row_out)
+            _write_joint(q, leg_columns[leg, 0], leg_axes[leg, 0], row_out, digits)
             # shin: (turn_hip · parent)⁻¹ · both · world
             _multiply(turn_hip, out_world[legs[leg, 4]], parent_world)
             _conjugate(parent_world, inverse)
             _multiply(both, out_world[shin_s], new_world)
             _multiply(inverse, new_world, q)
-            _write_joint(q, leg_columns[leg, 1], leg_axes[leg, 1], row_out)
+            _write_joint(q, leg_columns[leg, 1], leg_axes[leg, 1], row_out, digits)
             # foot: (both · parent)⁻¹ · facing
             _multiply(both, out_world[legs[leg, 5]], parent_world)
             _conjugate(parent_world, inverse)
             _multiply(inverse, facing, q)
-            _write_joint(q, leg_columns[leg, 2], leg_axes[leg, 2], row_out)
+            _write_joint(q, leg_columns[leg, 2], leg_axes[leg, 2], row_out, digits)
             for t in range(toes.shape[1]):  # the toes bend as the input's
                 s = toes[leg, t]
                 if s >= 0:
-                    _slerp(out_local[s], in_local[s], w, lifted)
-                    _write_joint(lifted, toe_columns[leg, t], toe_axes[leg, t], row_out)
+                    _slerp(out_local[s], in_local[s], w, lifted, spin)
+                    _write_joint(lifted, toe_columns[leg, t], toe_axes[leg, t], row_out, digits)
         if pelvis_columns[0] >= 0 and drop > 0.0:
             point[:] = 0.0
             if pelvis_parent >= 0:
