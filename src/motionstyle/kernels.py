@@ -246,3 +246,19 @@ def _turn(q: np.ndarray, v0: float, v1: float, v2: float, out: np.ndarray) -> No
     out[0] += v0 + q[3] * t0 + (q[1] * t2 - q[2] * t1)
     out[1] += v1 + q[3] * t1 + (q[2] * t0 - q[0] * t2)
     out[2] += v2 + q[3] * t2 + (q[0] * t1 - q[1] * t0)
+
+
+@njit(cache=True)
+def _euler_near_all(quats: np.ndarray, axes: np.ndarray, near: np.ndarray, out: np.ndarray) -> None:
+    for f in range(quats.shape[0]):
+        for j in range(quats.shape[1]):
+            _quat_euler_near(quats[f, j], axes[j, 0], axes[j, 1], axes[j, 2], near[f, j], out[f, j])
+
+
+def euler_near(quats: np.ndarray, axes: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
+    """Euler angles (degrees) of quaternions (n_frames, n_joints, 4), each the equivalent triple
+    nearest ``near_deg`` (the compiled :func:`motionstyle.rotations.quat_to_euler_near`)."""
+    near = np.ascontiguousarray(near_deg, dtype=np.float64)
+    out = np.empty_like(near)
+    _euler_near_all(np.ascontiguousarray(quats, dtype=np.float64), axes, near, out)
+    return out

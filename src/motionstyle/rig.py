@@ -56,7 +56,6 @@ from .rotations import (
     quat_conjugate,
     quat_from_matrix,
     quat_multiply,
-    quat_to_euler_near,
 )
 from .skeleton import Skeleton
 
@@ -204,7 +203,9 @@ class RigAlignment:
             columns = ours.rotation_index[joints]
             start = np.zeros((n, len(joints), 3)) if near is None else \
                 np.broadcast_to(np.asarray(near, dtype=np.float64), (n, ours.n_channels))[:, columns]
-            out[:, columns] = quat_to_euler_near(quats, tuple(ours.rotation_order(j) for j in joints), start)
+            from .kernels import euler_near, order_axes  # compiled on first use
+
+            out[:, columns] = euler_near(quats, order_axes(tuple(ours.rotation_order(j) for j in joints)), start)
         return out
 
 
