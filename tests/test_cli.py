@@ -133,3 +133,17 @@ def test_info_into_a_closed_pipe_exits_quietly(tmp_path):
     proc = subprocess.run(f"{sys.executable} -m motionstyle info {tmp_path / 'wide.bvh'} | head -1",
                           shell=True, capture_output=True, text=True)
     assert proc.stdout.count("\n") == 1 and "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr
+
+
+def test_outputs_of_a_format_the_command_does_not_write_are_refused_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    for args in (["transfer", "walk.bvh", "--style", "proud.bvh", "-o", str(tmp_path / "t.npz")],
+                 ["transfer", "walk.bvh", "--style", "proud.bvh", "-o", str(tmp_path / "t.fbx")],
+                 ["convert", "a.amc", "--asf", "a.asf", "-o", str(tmp_path / "x.glb")],
+                 ["convert", "a.amc", "-o", str(tmp_path / "x.bvh")]):
+        done = subprocess.run([sys.executable, "-m", "motionstyle", *args], capture_output=True, text=True)
+        assert done.returncode == 2, args
+        assert done.stderr.count("\n") == 1 and done.stderr.startswith("motionstyle: error: "), done.stderr
+        assert list(tmp_path.iterdir()) == []

@@ -214,3 +214,28 @@ def test_a_clip_turned_z_up_over_a_y_up_rest_pose_gets_its_real_height(neutral_w
     assert lying.up_.tolist() in ([0.0, 0.0, 1.0], [0.0, 0.0, -1.0])
     assert lying.body_height_ > 0.7 * upright.body_height_
     assert np.array_equal(lying.contacts(turned), upright.contacts(neutral_walk))
+
+
+def test_an_output_written_with_root_positions_only_is_measured_with_its_own_channels(tmp_path, neutral_walk):
+    from motionstyle.evaluate import evaluate
+
+    proud = ms.read_bvh(bandai("walk_proud_001"))
+    out = styled(neutral_walk, proud)
+    ms.write_bvh(out, tmp_path / "portable.bvh", positions="root")
+    portable = ms.read_bvh(tmp_path / "portable.bvh")
+    assert portable.skeleton.channels != out.skeleton.channels
+    faithful, folded = evaluate(neutral_walk, proud, out), evaluate(neutral_walk, proud, portable)
+    assert folded.foot_sliding == pytest.approx(faithful.foot_sliding, rel=1e-6)
+    assert folded.floor_penetration == pytest.approx(faithful.floor_penetration, abs=1e-6)
+
+
+def test_jitter_is_compared_per_second_whatever_the_frame_rates(neutral_walk):
+    """Slerp upsampling keeps the mean acceleration per second²: input and output at 120 fps
+    against a 30 fps reference must score as at 30 fps (per frame they scored up to 16x apart)."""
+    from motionstyle.evaluate import evaluate
+
+    proud = ms.read_bvh(bandai("walk_proud_001"))
+    out = styled(neutral_walk, proud, feet="off")
+    same = evaluate(neutral_walk, proud, out).jitter_vs_sources
+    faster = evaluate(neutral_walk.resample(120), proud, out.resample(120)).jitter_vs_sources
+    assert np.abs(np.log(faster / same)).max() < np.log(1.5)

@@ -16,7 +16,7 @@ import threading
 import warnings
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NoReturn
 
 from .errors import InputError, MotionStyleError, SettingsError
 from .options import (
@@ -48,9 +48,16 @@ _JOINTS_HELP = (
 )
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with the one-line error every user mistake gets, pointing at ``--help``."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USER, f"motionstyle: error: {self.prog}: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every subcommand."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="motionstyle",
         description="Transfer the style of one motion-capture clip onto another "
         "(Kilias & Mousas 2017). Start with `motionstyle demo`.",
@@ -345,8 +352,12 @@ class _Inputs:
 
 
 def _bvh_output(text: str) -> Path | os.PathLike[str]:
-    """argparse type of a BVH output: ``-`` is standard output."""
+    """argparse type of a BVH output (``transfer`` also writes glTF): ``-`` is standard output."""
     if text != "-":
+        suffix = Path(text).suffix.lower()
+        if suffix not in (".bvh", ".glb", ".gltf"):
+            raise argparse.ArgumentTypeError(f"{text}: writes .bvh (or .glb/.gltf for transfer), not "
+                                             f"{suffix or 'a name without a suffix'!r}; export writes .npz")
         return Path(text)
     from .io.files import STDOUT
 
@@ -529,8 +540,10 @@ def _cmd_convert(args: argparse.Namespace) -> int:
     from .io import check_output_path, write_bvh
     from .io.asf import read_asf_amc
 
-    if not (args.fps > 0 and args.fps < float("inf")):
-        raise SettingsError(f"--fps must be a positive number, got {args.fps}")
+    if not (0.01 <= args.fps <= 1e6):
+        raise SettingsError(f"--fps must be a frame rate from 0.01 to 1e6 frames per second, got {args.fps}")
+    if args.output is not None and Path(str(args.output)).suffix.lower() in (".glb", ".gltf"):
+        raise SettingsError(f"{_shown(args.output)}: convert writes BVH; export it to glTF afterwards")
     check_output_path(args.output, [args.input, args.asf], overwrite=args.force)
     motion = read_asf_amc(args.input, args.asf, frame_time=1.0 / args.fps)
     write_bvh(motion, args.output, overwrite=args.force, positions=args.positions)

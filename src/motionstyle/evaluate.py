@@ -123,10 +123,12 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     style = gaussian_w2(out_stats.mean, out_stats.cov, ref_stats.mean, ref_stats.cov)
     before = gaussian_w2(in_stats.mean, in_stats.cov, ref_stats.mean, ref_stats.cov)
     change = _angle_between(q_in, q_out).mean(axis=0)
-    acceleration_in = _angular_acceleration(q_in)
-    acceleration_out = _angular_acceleration(q_out)
+    # per second², so that clips at other frame rates compare
+    acceleration_in = _angular_acceleration(q_in) / input_motion.frame_time**2
+    acceleration_out = _angular_acceleration(q_out) / output.frame_time**2
+    acceleration_ref = _angular_acceleration(q_ref) / reference.frame_time**2
     jitter = acceleration_out / np.maximum(acceleration_in, 1e-12)
-    sources = acceleration_out / np.maximum(np.maximum(acceleration_in, _angular_acceleration(q_ref)), 1e-12)
+    sources = acceleration_out / np.maximum(np.maximum(acceleration_in, acceleration_ref), 1e-12)
     feet = FootCleanup(up=up_axis(input_motion)).fit(input_motion)
     contacts = feet.contacts(input_motion)
     (sliding, penetration), (sliding_before, penetration_before) = (

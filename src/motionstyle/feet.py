@@ -44,7 +44,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SettingsError
+from .errors import SettingsError, SkeletonError
 from .fk import body_height, up_axis
 from .groups import BodyGroups
 from .motion import ClipSource, Motion
@@ -296,7 +296,12 @@ class FootCleanup:
         below its ground level. Contacts are the input's: where the feet should be planted."""
         if not self.legs_ or motion.n_frames < 2:
             return 0.0, 0.0
-        points = self._points(self._kinematics(), np.asarray(motion.channels))[1]
+        kinematics = self._kinematics()
+        if motion.skeleton.channels != self.skeleton_.channels:  # the same joints, other channels (--positions root)
+            if motion.skeleton.names != self.skeleton_.names:
+                raise SkeletonError("the clip to measure must have the clean-up's joints")
+            kinematics = _Kinematics(motion.skeleton, kinematics.path)
+        points = self._points(kinematics, np.asarray(motion.channels))[1]
         heights = _along(points, self.up_) - self.ground_
         speed = _horizontal_speed(points, points[:1], self.up_, motion.frame_time)[1:]  # (n - 1, legs, points)
         lowest = np.argmin(heights[1:], axis=-1)
