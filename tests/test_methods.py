@@ -121,7 +121,7 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
     one = ms.StyleTransfer(strength=1.0, feet="off").fit(neutral_walk, reference).transform(neutral_walk)
     assert np.array_equal(one.channels, full.channels)
     for nothing in (0, "upper-body=0,lower-body=0"):
-        with pytest.raises(ms.SkeletonError):  # strength 0 everywhere: nothing left to transfer
+        with pytest.raises(ms.SettingsError, match="strength 0 on every selected joint changes nothing"):
             ms.StyleTransfer(strength=nothing).fit(neutral_walk, reference)
     names = ["Chest", "UpperLeg_L", "LowerArm_R"]
     half = ms.StyleTransfer(strength=0.5, joints=",".join(names), feet="off").fit(neutral_walk, reference)

@@ -357,3 +357,18 @@ def test_joint_map_errors_name_the_file(tmp_path, neutral_walk, name, text, erro
 def test_a_missing_joint_map_file(tmp_path):
     with pytest.raises(ms.InputError, match=r"missing\.json: cannot read the joint map"):
         read_joint_map(tmp_path / "missing.json")
+
+
+def test_a_json_map_naming_a_joint_twice_is_refused_and_map_errors_name_the_file(tmp_path, neutral_walk):
+    twice = tmp_path / "twice.json"
+    twice.write_text('{"UpperArm_L": "LeftArm", "UpperArm_L": "RightArm"}')
+    with pytest.raises(ms.InputError, match=r"twice\.json: not valid JSON: joint 'UpperArm_L' is mapped twice"):
+        read_joint_map(twice)
+    unknown = tmp_path / "unknown.toml"
+    unknown.write_text('"NoSuch" = "Hips"\n')
+    joint_map = read_joint_map(unknown)
+    with pytest.raises(ms.SkeletonError, match=r"joint map .*unknown\.toml: no joint 'NoSuch' in the input skeleton"):
+        match_joints(neutral_walk.skeleton, neutral_walk.skeleton, joint_map)
+    with pytest.raises(ms.InputError, match=r"folder\.json: cannot read the joint map: Is a directory"):
+        (tmp_path / "folder.json").mkdir()
+        read_joint_map(tmp_path / "folder.json")

@@ -203,8 +203,8 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     labels = [str(sources[k]) if k < len(sources) else f"clip {k + 1}" for k in range(len(clips))]
     found = _disagreement(spaces[RotvecSpace.name][0], clips, names, labels)
     if found and disagreeing == "refuse":
-        raise ModelError(f"{found}; pooled, they make a pose neither clip takes. Fit a model per clip "
-                         "(or pass disagreeing='warn', --pool-anyway, to pool them all the same)")
+        raise ModelError(f"{found}; pooled, they make a pose neither clip takes. Fit a model per clip, "
+                         "or pool them all the same (--pool-anyway; disagreeing='warn')")
     if found:
         warnings.warn(found, MotionStyleWarning, stacklevel=2)
     pelvis = {BodyGroups.from_skeleton(c.skeleton).pelvis for c in clips}

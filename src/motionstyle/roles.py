@@ -308,7 +308,8 @@ def match_joints(input_skeleton: Skeleton, reference_skeleton: Skeleton,
     """
     ours, theirs = JointRoles.from_skeleton(input_skeleton), JointRoles.from_skeleton(reference_skeleton)
     pairs, how = {}, {}
-    user = _checked_map(joint_map or {}, input_skeleton, reference_skeleton, "joint map")
+    user = _checked_map(joint_map or {}, input_skeleton, reference_skeleton,
+                        f"joint map {getattr(joint_map, 'source', '')}".strip())
     for name, partner in user.items():
         if partner:
             pairs[name], how[name] = partner, "map"
@@ -390,13 +391,15 @@ def read_joint_map(path: str | PathLike[str], input_skeleton: Skeleton | None = 
         raise InputError(f"{where}: a joint map is a .toml or .json file")
     try:
         text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{where}: cannot read the joint map ({exc.__class__.__name__}: {exc})") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{where}: cannot read the joint map: not UTF-8 text") from None
+    except OSError as exc:
+        raise InputError(f"{where}: cannot read the joint map: {exc.strerror or exc}") from None
     if suffix == ".toml" and sys.version_info < (3, 11):
         raise InputError(f"{where}: TOML joint maps need Python 3.11 or later; write it as .json")
     try:
         if suffix == ".json":
-            data = json.loads(text)
+            data = json.loads(text, object_pairs_hook=_unique_keys)
         else:
             import tomllib
 
@@ -409,4 +412,22 @@ def read_joint_map(path: str | PathLike[str], input_skeleton: Skeleton | None = 
     if bad is not None:
         raise InputError(printable(f"{where}: joint {bad!r} must map to a joint name (a string), "
                                    f"not {type(data[bad]).__name__}"))
-    return _checked_map(data, input_skeleton, reference_skeleton, where)
+    return JointMap(_checked_map(data, input_skeleton, reference_skeleton, where), where)
+
+
+class JointMap(dict):
+    """A joint map read from a file: the dict, and the file it came from (for messages)."""
+
+    def __init__(self, pairs: Mapping[str, str], source: str) -> None:
+        super().__init__(pairs)
+        self.source = source
+
+
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict[str, object]:
+    """A JSON object that names a joint twice is refused (json keeps the last silently)."""
+    seen: dict[str, object] = {}
+    for key, value in pairs:
+        if key in seen:
+            raise ValueError(f"joint {key!r} is mapped twice")
+        seen[key] = value
+    return seen

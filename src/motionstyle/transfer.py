@@ -417,7 +417,8 @@ class StyleTransfer(_Estimator):
             if up.shape != (3,) or not np.isfinite(up).all() or not np.any(up):
                 raise SettingsError(f"up must be a non-zero 3-vector, got {self.up!r}")
         if not (isinstance(self.min_coverage, (int, float)) and 0.0 <= self.min_coverage <= 1.0):
-            raise SettingsError(f"min_coverage must be a number from 0 to 1, got {self.min_coverage!r}")
+            raise SettingsError(f"the minimum coverage (--min-coverage) must be a number from 0 to 1, "
+                                f"got {self.min_coverage!r}")
         if self.joint_map is not None and not (isinstance(self.joint_map, Mapping) and all(
                 isinstance(k, str) and isinstance(v, str) for k, v in self.joint_map.items())):
             raise SettingsError("joint_map must map input joint names to reference joint names (strings)")
@@ -497,8 +498,8 @@ class StyleTransfer(_Estimator):
             listed = ", ".join(f"{n} ({role or 'no role'})" for n, role in lost.items())
             raise SkeletonError(
                 f"only {covered:.0%} of the selected joints have a counterpart in the reference "
-                f"(min_coverage {self.min_coverage:.0%}); unmatched: {listed}. Name the pairs with "
-                "joint_map (--map FILE: input name = reference name)")
+                f"(at least {self.min_coverage:.0%} needed, --min-coverage); unmatched: {listed}. Name the "
+                "pairs in a joint map (--map FILE, lines \"InputJoint\" = \"ReferenceJoint\")")
         alignment = RigAlignment().fit(skeleton, reference.skeleton, match)
         renamed = [n for n in names if n in match and match[n] != n]
         ref = reference.skeleton
@@ -598,10 +599,12 @@ class StyleTransfer(_Estimator):
                 notes.append(f"joints left unchanged, root joints need root='full' {quote(explicit)}")
             chosen = [j for j in chosen if j not in root]
         names = [skeleton.names[j] for j in chosen if skeleton.has_rotation(j)]
+        if not names:
+            raise SkeletonError("no selected joint has rotation channels")
         strength = resolve_strength(self.strength, tuple(names), skeleton)
         names = [n for n, value in zip(names, strength) if value > 0]
         if not names:
-            raise SkeletonError("no selected joint has rotation channels")
+            raise SettingsError("strength 0 on every selected joint changes nothing; give a strength above 0")
         return names, notes
 
     def select_joints(self, skeleton: Skeleton) -> list[str]:

@@ -388,14 +388,14 @@ def clip_frames(scenes: list[ClipScene], labels: list[str], start: float = 0.0,
     >>> clip_frames(scenes, ["a", "b"], 4.2)
     Traceback (most recent call last):
         ...
-    motionstyle.errors.SettingsError: a: the start, 4.2 s, is past the clip's end (4 s)
+    motionstyle.errors.SettingsError: a: the start, 4.2 s, is past the clip's last frame (3.96667 s)
     """
     ranges = []
     for scene, label in zip(scenes, labels):
+        if start * scene.fps >= scene.n_frames - 0.5:  # (before int(): a huge start is past the end too)
+            raise SettingsError(f"{label}: the start, {start:g} s, is past the clip's last frame "
+                                f"({(scene.n_frames - 1) / scene.fps:g} s)")
         first = int(round(start * scene.fps))
-        if first >= scene.n_frames:
-            raise SettingsError(f"{label}: the start, {start:g} s, is past the clip's end "
-                                f"({scene.n_frames / scene.fps:g} s)")
         stop = scene.n_frames if end is None else min(scene.n_frames, int(round(min(end, 1e12) * scene.fps)))
         ranges.append(range(first, max(stop, first + 1)))
     return ranges
@@ -416,8 +416,8 @@ def check_preview(path: str | os.PathLike[str], n_clips: int, *, size: int = 480
     """
     if Path(path).suffix.lower() not in (".mp4", ".gif", ".png"):
         raise SettingsError(f"{path}: the preview must be .mp4, .gif or .png (one frame)")
-    if size < 64 or size % 2:
-        raise SettingsError("size must be an even number of pixels, at least 64")
+    if size < 64 or size > 4096 or size % 2:
+        raise SettingsError(f"size must be an even number of pixels from 64 to 4096, got {size}")
     if not (np.isfinite(trail) and trail >= 0):
         raise SettingsError(f"the trail must be a number of seconds, 0 or more, got {trail:g}")
     if not (np.isfinite(start) and start >= 0) or (end is not None and not end > start):
