@@ -90,3 +90,20 @@ def test_no_dask_scheduler_at_the_address_fails_within_seconds(takes):
     assert proc.stderr.startswith("motionstyle: error: cannot reach the Dask scheduler at tcp://127.0.0.1:")
     assert proc.stderr.count("\n") == 1, proc.stderr
     assert not (takes / "out").exists()
+
+
+def test_every_failure_line_names_its_file(tmp_path):
+    import subprocess
+    import sys
+
+    from make_fixtures import chain_skeleton, random_motion
+
+    (tmp_path / "in").mkdir()
+    for k in range(2):
+        ms.write_bvh(random_motion(chain_skeleton(4), seed=k), tmp_path / "in" / f"take{k}.bvh")
+    ms.write_bvh(random_motion(chain_skeleton(1), seed=9), tmp_path / "lone.bvh")  # nothing to match
+    done = subprocess.run([sys.executable, "-m", "motionstyle", "batch", str(tmp_path / "in"), "--style",
+                           str(tmp_path / "lone.bvh"), "-o", str(tmp_path / "out")], capture_output=True, text=True)
+    failed = [line for line in done.stderr.splitlines() if line.startswith("motionstyle: failed:")]
+    assert done.returncode == 2 and len(failed) == 2
+    assert all(("take0.bvh" in line) != ("take1.bvh" in line) for line in failed)

@@ -719,8 +719,10 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         for message in result.warnings:
             print(f"motionstyle: warning: {_shown(result.source)}: {_shown(message)}", file=sys.stderr)
     for result in report.failed:
-        print(f"motionstyle: failed: {(result.error or '').rstrip()}" if result.user_error
-              else f"motionstyle: crashed on {result.source}:\n{result.error}", file=sys.stderr)
+        error = _shown((result.error or "").rstrip())
+        named = error if str(result.source) in error else f"{_shown(result.source)}: {error}"
+        print(f"motionstyle: failed: {named}" if result.user_error
+              else f"motionstyle: crashed on {_shown(result.source)}:\n{result.error}", file=sys.stderr)
     replaced = f" ({len(report.replaced)} replaced)" if report.replaced else ""
     print(f"{len(report.done)} restyled{replaced}, {len(report.skipped)} skipped (output exists), "
           f"{len(report.failed)} failed", file=sys.stderr)
