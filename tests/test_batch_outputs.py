@@ -93,11 +93,6 @@ def test_no_dask_scheduler_at_the_address_fails_within_seconds(takes):
 
 
 def test_every_failure_line_names_its_file(tmp_path):
-    import subprocess
-    import sys
-
-    from make_fixtures import chain_skeleton, random_motion
-
     (tmp_path / "in").mkdir()
     for k in range(2):
         ms.write_bvh(random_motion(chain_skeleton(4), seed=k), tmp_path / "in" / f"take{k}.bvh")
