@@ -118,3 +118,11 @@ def test_a_bad_clip_on_standard_input_is_named_stdin(clips):
     assert err.startswith("motionstyle: error: <stdin>:9:") and "CHANNELS says 3 but lists 1 names" in err
     proc = run("transfer", "-", "--style", clips / "proud.bvh", "-o", "-", stdin=b"not a clip")
     assert "<stdin>:1:1: not a BVH file" in one_error_line(proc) and proc.stdout == b""
+
+
+def test_a_style_from_standard_input_is_refused_in_one_line(tmp_path):
+    ms.write_bvh(ms.demo_walk(seconds=0.5), tmp_path / "walk.bvh")
+    done = subprocess.run([sys.executable, "-m", "motionstyle", "transfer", str(tmp_path / "walk.bvh"), "--style", "-",
+                           "-o", str(tmp_path / "out.bvh")], input="", capture_output=True, text=True)
+    assert done.returncode == 2 and "--style cannot read standard input" in done.stderr
+    assert done.stderr.count("\n") == 1 and not (tmp_path / "out.bvh").exists()

@@ -628,6 +628,8 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
     from .transfer import PartsTransfer
 
     specs = [spec.partition("=")[::2] if _is_part(spec) else (args.joints, spec) for spec in args.style]
+    if any(path == "-" for _, path in specs):
+        raise SettingsError("--style cannot read standard input ('-'): a style is read more than once; give a file")
     if len(specs) > 1 and args.joints != "all":
         raise SettingsError("with several --style PART=REF, the parts select the joints, not --joints")
     # the root mode belongs to the first style; later parts never touch the root
