@@ -222,3 +222,12 @@ def test_a_joint_map_file_pairs_what_names_and_roles_cannot(tmp_path, real_walk)
     assert np.allclose(ms.read_bvh(out).channels, direct.channels, atol=1e-4)
     joint_map.write_text('"Hips" = "Pelvis"\n')
     assert main([*args, "--map", str(joint_map), "--force"]) == 2  # a joint the reference lacks
+
+
+def test_takes_of_one_rig_by_other_actors_raise_no_rig_warning():
+    """walk_normal_002's right shin is 0.04 cm off proud_001's: aligned, but not worth a warning."""
+    source, reference = ms.read_bvh(bandai("walk_normal_002")), ms.read_bvh(bandai("walk_proud_001"))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ms.StyleTransfer().fit(source, reference)
+    assert not [w for w in caught if "another rig" in str(w.message)]

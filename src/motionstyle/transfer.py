@@ -507,9 +507,11 @@ class StyleTransfer(_Estimator):
         if not renamed and alignment.aligns_nothing:
             return reference, available  # the same joints in the same rest pose: nothing to re-express
         by_role = sum(match.how.get(n) == "role" for n in names)
-        notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected joints "
-                     f"matched ({len(renamed)} of other names, {by_role} by role), rotations expressed in the "
-                     "input's rest pose")
+        turned = 2.0 * np.degrees(np.arccos(np.clip(np.abs(alignment.G_[:, 3]), 0.0, 1.0))).max()
+        if renamed or turned >= 1.0:  # (takes of one rig by other actors differ by hundredths of a degree)
+            notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected "
+                         f"joints matched ({len(renamed)} of other names, {by_role} by role), rotations expressed in "
+                         f"the input's rest pose (rest poses up to {turned:.0f}° apart)")
         return AlignedClip(reference, alignment), available
 
     def _fit_map(self, layout: JointLayout, source: ClipSource, reference: Reference, space: str,
