@@ -31,17 +31,17 @@ def _transfer(*extra):
 
 # ----------------------------------------------------------------------------- 10. special files
 def test_10_a_fifo_or_socket_output_is_never_replaced(tmp_path):
-    fifo = tmp_path / "out.fifo"
+    fifo = tmp_path / "fifo.bvh"  # named as outputs are: the suffix is not what refuses them
     os.mkfifo(fifo)
     server = socket.socket(socket.AF_UNIX)
-    server.bind(str(tmp_path / "out.sock"))
+    server.bind(str(tmp_path / "sock.bvh"))
     try:
-        for target, kind in ((fifo, "a FIFO"), (tmp_path / "out.sock", "a socket")):
+        for target, kind in ((fifo, "a FIFO"), (tmp_path / "sock.bvh", "a socket")):
             user_error(run_cli(*_transfer("-o", target, "--force")), "exists and is not a regular file", kind)
             with pytest.raises(ms.OutputError, match="not a regular file"):
                 with atomic_write(target, overwrite=True) as handle:
                     handle.write(b"x")
-        assert stat.S_ISFIFO(fifo.lstat().st_mode) and stat.S_ISSOCK((tmp_path / "out.sock").lstat().st_mode)
+        assert stat.S_ISFIFO(fifo.lstat().st_mode) and stat.S_ISSOCK((tmp_path / "sock.bvh").lstat().st_mode)
     finally:
         server.close()
     assert _temporaries(tmp_path) == []
