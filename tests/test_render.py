@@ -283,3 +283,19 @@ def test_plot_rotvec_puts_the_output_on_the_reference_near_gimbal_lock(tmp_path)
     assert np.linalg.norm(in_cov - ref_cov) > 0.3 * np.linalg.norm(ref_cov)  # the input's were elsewhere
     with Image.open(png) as image:
         assert image.size == (1500, 950)
+
+
+@pytest.mark.parametrize("args", [["--fps", "0"], ["--fps", "nan"], ["--start", "1e308"], ["--size", "100000"]])
+def test_render_settings_out_of_range_are_one_line_errors(args, tmp_path):
+    import subprocess
+    import sys
+
+    neutral, proud = ms.demo_clips()
+    for name, clip in (("a.bvh", neutral), ("b.bvh", proud)):
+        ms.write_bvh(clip, tmp_path / name)
+    command = [sys.executable, "-m", "motionstyle", "render", str(tmp_path / "a.bvh"), str(tmp_path / "b.bvh"),
+               "-o", str(tmp_path / "p.png"), *args]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / "p.png").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.bvh", "b.bvh"]  # no temporary left behind

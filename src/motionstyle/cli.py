@@ -816,6 +816,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
     settings = dict(size=args.size, highlight=args.highlight, start=args.start, end=args.end, trail=args.trail)
     check_preview(args.output, len(args.clips), **settings)
+    if args.fps is not None and not 1.0 <= args.fps <= 1000.0:  # (NaN too) before any clip is read
+        raise SettingsError(f"--fps {args.fps:g}: a preview plays at 1 to 1000 frames/s")
     labels = _labels(args)
     check_output_path(args.output, args.clips, overwrite=args.force)
     motions = [read_bvh(p) for p in args.clips]

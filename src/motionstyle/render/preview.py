@@ -477,7 +477,7 @@ def render_preview(
     colours = None if highlight is None else compute_highlight(highlight, motions, scenes[-1])
     draw = render_frames(scenes, labels, size, highlight=colours, frames=ranges, trail=trail)
     n_frames = 1 if suffix == ".png" else max(len(r) for r in ranges)
-    fps = fps or scenes[0].fps
+    fps = scenes[0].fps if fps is None else fps  # (0 is a rate asked for, and refused below)
     if not (np.isfinite(fps) and 1.0 <= fps <= 1000.0):  # what a video player can show
         raise MotionError(f"a preview at {fps:g} frames/s cannot be encoded; pass a rate between 1 and 1000 "
                           f"(--fps)")
