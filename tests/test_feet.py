@@ -239,3 +239,13 @@ def test_jitter_is_compared_per_second_whatever_the_frame_rates(neutral_walk):
     same = evaluate(neutral_walk, proud, out).jitter_vs_sources
     faster = evaluate(neutral_walk.resample(120), proud, out.resample(120)).jitter_vs_sources
     assert np.abs(np.log(faster / same)).max() < np.log(1.5)
+
+
+def test_feet_stay_planted_at_120_frames_per_second(neutral_walk):
+    fast = neutral_walk.resample(120)
+    cleanup = FootCleanup().fit(fast)
+    contacts = cleanup.contacts(fast)
+    sliding_in = cleanup.measure(fast, contacts)[0]
+    for style in ("proud", "old"):
+        sliding = cleanup.measure(styled(fast, ms.read_bvh(bandai(f"walk_{style}_001"))), contacts)[0]
+        assert sliding <= 1.2 * sliding_in, style
