@@ -25,11 +25,6 @@ def _euler(rotations: Rotation, order: str) -> np.ndarray:
         return rotations.as_euler(order, degrees=True)
 
 
-def _positions_xyz(skeleton: ms.Skeleton, j: int) -> np.ndarray:
-    """Columns of joint ``j``'s position channels as X, Y, Z."""
-    return skeleton.position_index[j][np.argsort(list(skeleton.position_axes(j)))]
-
-
 def rerig(motion: ms.Motion, bend: Mapping[str, Sequence[float]] | None = None,
           rename: Mapping[str, str] | Callable[[str], str] | None = None,
           orders: str | Mapping[str, str] | None = None) -> ms.Motion:
@@ -77,7 +72,7 @@ def rerig(motion: ms.Motion, bend: Mapping[str, Sequence[float]] | None = None,
         elif not np.allclose((parent_g(j) * g[j].inv()).magnitude(), 0.0):
             raise ValueError(f"{skel.names[j]} has no rotation channels to hold its bend")
         if len(skel.position_axes(j)) == 3:
-            rows[:, _positions_xyz(new, j)] = parent_g(j).apply(np.array(motion.channels[:, _positions_xyz(skel, j)]))
+            rows[:, new.position_xyz(j)] = parent_g(j).apply(np.array(motion.channels[:, skel.position_xyz(j)]))
     return ms.Motion(new, rows, motion.frame_time)
 
 

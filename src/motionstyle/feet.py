@@ -47,7 +47,7 @@ import numpy as np
 
 from .errors import SettingsError, SkeletonError
 from .fk import body_height, up_axis
-from .groups import BodyGroups
+from .groups import BodyGroups, main_chain
 from .motion import ClipSource, Motion
 from .rotations import (
     quat_apply,
@@ -74,7 +74,8 @@ def find_legs(skeleton: Skeleton) -> list[Leg]:
     groups = BodyGroups.from_skeleton(skeleton).groups
     legs = []
     for side in ("left-leg", "right-leg"):
-        chain = _chain(skeleton, groups[side])
+        # the leg's first joint in file order is its top (BVH lists parents first)
+        chain = main_chain(skeleton, groups[side][0]) if groups[side] else []
         if len(chain) < 3:
             continue
         lengths = np.linalg.norm(skeleton.offsets[chain[1:]], axis=1)
@@ -83,20 +84,6 @@ def find_legs(skeleton: Skeleton) -> list[Leg]:
         if all(skeleton.has_rotation(j) for j in (leg.thigh, leg.shin, leg.foot)):
             legs.append(leg)
     return legs
-
-
-def _chain(skeleton: Skeleton, joints: tuple[int, ...]) -> list[int]:
-    """The longest parent-to-child path through ``joints`` (a leg's subtree)."""
-    if not joints:
-        return []
-    inside = set(joints)
-    top = next(j for j in joints if skeleton.parents[j] not in inside)
-    path = [top]
-    while True:
-        kids = [c for c in skeleton.children[path[-1]] if c in inside]
-        if not kids:
-            return path
-        path.append(max(kids, key=lambda c: len(skeleton.subtree(c))))
 
 
 class _Kinematics:
@@ -117,8 +104,8 @@ class _Kinematics:
                                            for j in self.path], dtype=np.int64).reshape(-1, 3)
         self._axes = np.array([["XYZ".index(a) for a in (skeleton.rotation_order(j) or "XYZ")] for j in self.path],
                               dtype=np.int64).reshape(-1, 3)
-        columns = [_translation_columns(skeleton, j) for j in self.path]
-        self._translation_columns = np.array([none if c is None else c for c in columns], dtype=np.int64).reshape(-1, 3)
+        self._translation_columns = np.array([skeleton.position_xyz(j) if skeleton.position_xyz(j).size else none
+                                              for j in self.path], dtype=np.int64).reshape(-1, 3)
         self._offsets = np.ascontiguousarray(skeleton.offsets[self.path], dtype=np.float64).reshape(-1, 3)
         self._parents = np.array([self.slot.get(int(skeleton.parents[j]), -1) for j in self.path], dtype=np.int64)
 
@@ -141,16 +128,6 @@ def _horizontal_speed(points: np.ndarray, before: np.ndarray, up: np.ndarray, fr
     moved = points - np.concatenate([before, points[:-1]])
     moved -= _along(moved, up)[..., None] * up
     return np.linalg.norm(moved, axis=-1) / frame_time
-
-
-def _translation_columns(skeleton: Skeleton, j: int) -> np.ndarray | None:
-    """Columns of joint ``j``'s X, Y, Z position channels, or None if it has not all three."""
-    axes = skeleton.position_axes(j)
-    if len(axes) != 3:
-        return None
-    columns = skeleton.channel_starts[j] + np.array(
-        [i for i, c in enumerate(skeleton.channels[j]) if c.lower().endswith("position")])
-    return columns[np.argsort([ord(a) for a in axes])]
 
 
 class FootCleanup:
@@ -257,17 +234,10 @@ class FootCleanup:
         return (local, world, position), self._foot_points(kinematics, world, position)
 
     def _foot_points(self, kinematics: _Kinematics, world: np.ndarray, position: np.ndarray) -> np.ndarray:
-        """Each leg's foot, toes and toe End Site, (n, legs, points, 3), from world kinematics."""
-        per_leg = []
-        for leg in self.legs_:
-            slot = kinematics.slot[(leg.toes or (leg.foot,))[-1]]
-            end = self.skeleton_.end_sites[kinematics.path[slot]]
-            found = [position[:, kinematics.slot[j]] for j in (leg.foot, *leg.toes)]
-            if end is not None:
-                found.append(position[:, slot] + quat_apply(world[:, slot], end))
-            per_leg.append(found)
-        most = max(len(found) for found in per_leg)  # legs padded to the same count with their last point
-        return np.stack([np.stack(found + found[-1:] * (most - len(found)), axis=1) for found in per_leg], axis=1)
+        """Each leg's foot, toes and toe End Site, (n, legs, points, 3), from world kinematics
+        (the points of :meth:`_point_plan`, which the compiled clean-up reads)."""
+        points, tips, is_tip = self._point_plan(kinematics)
+        return position[:, points] + np.where(is_tip[..., None], quat_apply(world[:, points], tips), 0.0)
 
     def contacts(self, source: Motion | ClipSource) -> np.ndarray:
         """The input's ground contacts, (n_frames, n_legs) booleans, as the clean-up detects them."""
@@ -276,7 +246,7 @@ class FootCleanup:
 
     def _point_plan(self, kinematics: _Kinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each leg's foot points as kinematics slots, End Site offsets and End Site flags,
-        padded to one count with the last point (as :meth:`_foot_points` orders them)."""
+        padded to one count with the last point."""
         per_leg = []
         for leg in self.legs_:
             found: list[tuple[int, np.ndarray | None]] = [(kinematics.slot[j], None) for j in (leg.foot, *leg.toes)]
@@ -342,12 +312,12 @@ class FootCleaner:
         kin, skeleton, n_legs = cleanup._kinematics(), cleanup.skeleton_, len(cleanup.legs_)
         slot = kin.slot
         placed = [j for j in BodyGroups.from_skeleton(skeleton).groups["root"]
-                  if _translation_columns(skeleton, j) is not None]
+                  if skeleton.position_xyz(j).size]
         pelvis = placed[-1] if placed else None
         pelvis_columns = np.full(3, -1, dtype=np.int64)
         pelvis_parent = -1
         if pelvis is not None:
-            pelvis_columns = np.asarray(_translation_columns(skeleton, pelvis), dtype=np.int64)
+            pelvis_columns = np.asarray(skeleton.position_xyz(pelvis), dtype=np.int64)
             pelvis_parent = slot.get(int(skeleton.parents[pelvis]), -1)
         legs = np.array([[slot[leg.thigh], slot[leg.shin], slot[leg.foot], slot[int(skeleton.parents[leg.thigh])],
                           slot[int(skeleton.parents[leg.shin])], slot[int(skeleton.parents[leg.foot])]]

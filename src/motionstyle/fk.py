@@ -79,15 +79,8 @@ def forward_kinematics(motion: Motion) -> Pose:
 
 
 def _translation(motion: Motion, j: int) -> np.ndarray:
-    skel = motion.skeleton
-    axes = skel.position_axes(j)
-    if len(axes) != 3:
-        return np.tile(skel.offsets[j], (motion.n_frames, 1))
-    columns = skel.channel_starts[j] + np.array(
-        [i for i, c in enumerate(skel.channels[j]) if c.lower().endswith("position")]
-    )
-    order = np.argsort([ord(a) for a in axes])  # columns as X, Y, Z
-    return motion.channels[:, columns[order]]
+    columns = motion.skeleton.position_xyz(j)
+    return motion.channels[:, columns] if columns.size else np.tile(motion.skeleton.offsets[j], (motion.n_frames, 1))
 
 
 def up_axis(motion: Motion) -> np.ndarray:
@@ -121,13 +114,10 @@ def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: flo
     that has them (``Hips`` under a static ``joint_Root``), chunk by chunk; None if the root
     chain has no position channels or the clip has fewer than two frames. The body height is
     the rest pose's extent along ``up`` (found from the first chunk when omitted: one pass)."""
-    placed = [j for j in BodyGroups.from_skeleton(skeleton).groups["root"] if len(skeleton.position_axes(j)) == 3]
+    placed = [j for j in BodyGroups.from_skeleton(skeleton).groups["root"] if skeleton.position_xyz(j).size]
     if not placed:
         return None
-    root = placed[-1]
-    columns = skeleton.channel_starts[root] + np.array(
-        [i for i, c in enumerate(skeleton.channels[root]) if c.lower().endswith("position")])
-    columns = columns[np.argsort([ord(a) for a in skeleton.position_axes(root)])]
+    columns = skeleton.position_xyz(placed[-1])
     path, frames, last, axis = 0.0, 0, None, 0
     for rows in chunks:
         if last is None:

@@ -197,7 +197,7 @@ class RigAlignment:
                 turned.append(_or_identity(_mul(_mul(path.left, q), path.right)))
                 joints.append(j)
             if placed:
-                out[:, _xyz(ours, j)] = _rotate(path.left, d) - path.between
+                out[:, ours.position_xyz(j)] = _rotate(path.left, d) - path.between
         if joints:
             quats = np.stack([np.broadcast_to(q, (n, 4)) for q in turned], axis=1)
             columns = ours.rotation_index[joints]
@@ -243,7 +243,7 @@ class _Locals:
     def translation(self, k: int) -> np.ndarray:
         """Position channels as X, Y, Z, else the OFFSET."""
         if len(self.skeleton.position_axes(k)) == 3:
-            return self.rows[:, _xyz(self.skeleton, k)]
+            return self.rows[:, self.skeleton.position_xyz(k)]
         return self.skeleton.offsets[k]
 
     def along(self, path: tuple[int, ...], rotation: bool, position: bool) -> tuple[np.ndarray | None, np.ndarray]:
@@ -257,11 +257,6 @@ class _Locals:
             if rotation or step < len(path) - 1:
                 q = _mul(q, self.rotation(k))
         return q, d
-
-
-def _xyz(skeleton: Skeleton, j: int) -> np.ndarray:
-    """Columns of joint ``j``'s position channels in X, Y, Z order."""
-    return skeleton.position_index[j][np.argsort(list(skeleton.position_axes(j)))]
 
 
 def _or_identity(q: np.ndarray | None) -> np.ndarray:
@@ -359,5 +354,5 @@ def _rest_rows(skeleton: Skeleton) -> np.ndarray:
     row = np.zeros(skeleton.n_channels)
     for j in range(skeleton.n_joints):
         if len(skeleton.position_axes(j)) == 3:
-            row[_xyz(skeleton, j)] = skeleton.offsets[j]
+            row[skeleton.position_xyz(j)] = skeleton.offsets[j]
     return row

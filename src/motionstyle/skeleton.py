@@ -202,6 +202,14 @@ class Skeleton:
         """Column of each joint's X, Y, Z position channels in channel order, shape (n_joints, 3); -1 if none."""
         return self._channel_index(POSITION_CHANNELS)
 
+    def position_xyz(self, j: int) -> np.ndarray:
+        """Columns of joint ``j``'s position channels in X, Y, Z order (whatever their order in
+        the file), empty if it has not all three: what its translation is read from."""
+        columns = self.position_index[j]
+        if columns[0] < 0:
+            return columns[:0]
+        return columns[np.argsort([ord(axis) for axis in self.position_axes(j)])]
+
     def has_rotation(self, j: int) -> bool:
         """Whether joint ``j`` has rotation channels."""
         return bool(self.rotation_index[j, 0] >= 0)

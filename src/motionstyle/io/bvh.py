@@ -1113,14 +1113,6 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
             spelling.finish(handle)
 
 
-def _xyz(skeleton: Skeleton, j: int) -> np.ndarray:
-    """Columns of joint ``j``'s X, Y and Z position channels (none if it has none)."""
-    columns = skeleton.position_index[j]
-    if columns[0] < 0:
-        return columns[:0]
-    return columns[np.argsort([ord(axis) for axis in skeleton.position_axes(j)])]
-
-
 class _Portable:
     """``positions="root"``: the skeleton written, its columns, and how each chunk of rows
     becomes them (see :func:`write_bvh_chunks`)."""
@@ -1129,13 +1121,13 @@ class _Portable:
         self.source, self.path, self.done = skeleton, path, 0
         roots = set(np.flatnonzero(skeleton.parents < 0).tolist())
         self.hoists = [(r, skeleton.children[r][0]) for r in sorted(roots) if len(skeleton.children[r]) == 1
-                       and _xyz(skeleton, r).size and _xyz(skeleton, skeleton.children[r][0]).size]
+                       and skeleton.position_xyz(r).size and skeleton.position_xyz(skeleton.children[r][0]).size]
         hoisted = {child for _, child in self.hoists}
         frame = None if first is None or not first.shape[0] else first[0]
         offsets = skeleton.offsets.copy()
         folds: list[tuple[int, np.ndarray]] = []  # (joint, its X Y Z columns): positions that become the OFFSET
         for j in range(skeleton.n_joints):
-            columns = _xyz(skeleton, j)
+            columns = skeleton.position_xyz(j)
             if j in roots and columns.size:
                 offsets[j] = 0.0
             elif columns.size and j not in hoisted:
@@ -1153,7 +1145,7 @@ class _Portable:
                                 dtype=np.intp)
         where = np.full(skeleton.n_channels, -1, dtype=np.intp)
         where[self.columns] = np.arange(self.columns.size)
-        self.targets = [where[_xyz(skeleton, root)] for root, _ in self.hoists]
+        self.targets = [where[skeleton.position_xyz(root)] for root, _ in self.hoists]
         text = None if skeleton.hierarchy_text is None else _edited_hierarchy(skeleton, offsets, channels)
         self.skeleton = Skeleton(skeleton.names, skeleton.parents, offsets, channels, skeleton.end_sites, text)
 
@@ -1163,11 +1155,11 @@ class _Portable:
         out = rows[:, self.columns]
         skel = self.source
         for (root, child), target in zip(self.hoists, self.targets):
-            step = rows[:, _xyz(skel, child)] - skel.offsets[child]
+            step = rows[:, skel.position_xyz(child)] - skel.offsets[child]
             if skel.has_rotation(root):
                 turn = euler_to_quat(rows[:, skel.rotation_index[root]][:, None], (skel.rotation_order(root),))
                 step = quat_apply(turn[:, 0], step)
-            out[:, target] = rows[:, _xyz(skel, root)] + step
+            out[:, target] = rows[:, skel.position_xyz(root)] + step
         self.done += rows.shape[0]
         return out
 
