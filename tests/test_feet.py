@@ -157,7 +157,8 @@ def test_parts_apply_one_clean_up_that_looks_at_the_input(neutral_walk):
         raw = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", feet="off"),
                                 ms.StyleTransfer("lower-body", feet="off")]).fit(neutral_walk, [proud, tired])
     mapped = np.array(raw.transform(neutral_walk).channels)
-    parts.parts_[1].feet_.cleaner()(np.asarray(neutral_walk.channels), mapped)
+    (cleanup,) = [part.feet_ for part in parts.parts_ if part.feet_ is not None]  # fitted once, for all parts
+    cleanup.cleaner()(np.asarray(neutral_walk.channels), mapped)
     assert np.array_equal(both.channels, mapped)
 
 

@@ -123,8 +123,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("transfer", help="restyle a clip with the style of a reference clip",
                        description="Map each selected joint's distribution of rotations in INPUT onto "
                        "the reference's (Kilias & Mousas 2017; by default with the minimum-displacement "
-                       "map on rotation vectors, see --method and --space). Root positions are never "
-                       "changed; joints not selected are written exactly as read.",
+                       "map on rotation vectors, see --method and --space), then keep the feet the input "
+                       "plants planted (--feet). Root positions are kept (the foot clean-up may lower the pelvis "
+                       "a little); joints not selected and not in the legs are written exactly as read.",
                        epilog="example: motionstyle transfer walk.bvh --style proud_walk.bvh "
                        "--joints upper-body -o walk_proud.bvh")
     p.add_argument("input", type=inputs, help="BVH clip to restyle (the content; - reads standard input)")

@@ -107,9 +107,8 @@ def _fit(input_path: str | os.PathLike[str], parts: Sequence[tuple[StyleTransfer
     source = BvhSource(input_path, chunk_frames=chunk_frames, progress=progress)
     # per part: anchors and statistics (and the tilt's up axis, anchors, statistics), the foot
     # clean-up's ground, the content check against a reference clip; then the passes that write
-    source.passes = extra_passes + sum(
-        (5 if settings.root == "tilt" else 2) + settings.cleans_feet(source.skeleton)
-        + (not isinstance(reference, StyleModel))
+    source.passes = extra_passes + any(settings.cleans_feet(source.skeleton) for settings, _ in parts) + sum(
+        (5 if settings.root == "tilt" else 2) + (not isinstance(reference, StyleModel))
         for settings, reference in parts)
     transfer.fit(source, [reference for _, reference in parts])
     return transfer, source

@@ -145,10 +145,10 @@ class RigAlignment:
         return self
 
     @property
-    def aligns_nothing(self) -> bool:
-        """Whether every G is the identity: the rigs' rest poses agree, and each paired joint's
-        rotation means the same on both (only names and rotation orders may differ)."""
-        return bool(np.all(self.G_ == _IDENTITY))
+    def largest_turn_deg(self) -> float:
+        """The largest angle of any G, degrees: 0 when the rigs' rest poses agree and each paired
+        joint's rotation means the same on both (only names and rotation orders may differ)."""
+        return float(2.0 * np.degrees(np.arccos(np.clip(np.abs(self.G_[:, 3]), 0.0, 1.0))).max())
 
     def transform(self, reference_rows: np.ndarray, near: np.ndarray | None = None) -> np.ndarray:
         """The input skeleton's channel rows for a block of the reference's rows.

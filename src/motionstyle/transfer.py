@@ -303,7 +303,8 @@ class StyleTransfer(_Estimator):
         The root chain's rotation (``joint_Root``/``Hips``...): ``keep`` it; ``tilt``
         transfers only the pelvis tilt (the swing away from the up axis), keeping the heading
         and so the trajectory; ``full`` transfers the whole rotation, heading included.
-        Root positions are never changed.
+        Root positions are kept, but for the foot clean-up lowering the pelvis where a leg
+        cannot reach (``feet``).
     up : array-like of shape (3,), optional
         World up axis for ``root="tilt"``; found from each clip's first chunk when omitted.
     min_variance : float, default 1e-6
@@ -346,6 +347,9 @@ class StyleTransfer(_Estimator):
         The pelvis map in the tilt space when ``root="tilt"``.
     maps_ : list of FittedMap
         Every fitted map, applied in order (body, then pelvis tilt).
+    joint_match_ : JointMatch
+        How the input's joints were paired with a reference clip's (absent for a style model,
+        whose joints are matched by name).
     feet_ : FootCleanup or None
         The foot clean-up fitted on the input, applied after the maps; None with ``feet="off"``
         or when the transfer changes neither the legs nor the root.
@@ -450,8 +454,10 @@ class StyleTransfer(_Estimator):
         self.check_params()
         skeleton = source.skeleton
         names, notes = self._selection(skeleton)
-        original, available = reference, _reference_joints(reference)
-        if not isinstance(reference, StyleModel):
+        original = reference
+        if isinstance(reference, StyleModel):
+            available = set(reference.joints)
+        else:
             reference, available = self._aligned(skeleton, names, reference, notes)
         missing = [n for n in names if n not in available]
         if missing:
@@ -504,10 +510,10 @@ class StyleTransfer(_Estimator):
         renamed = [n for n in names if n in match and match[n] != n]
         ref = reference.skeleton
         available = {n for n in match if ref.has_rotation(ref.index(match[n]))}
-        if not renamed and alignment.aligns_nothing:
+        turned = alignment.largest_turn_deg
+        if not renamed and turned == 0.0:
             return reference, available  # the same joints in the same rest pose: nothing to re-express
         by_role = sum(match.how.get(n) == "role" for n in names)
-        turned = 2.0 * np.degrees(np.arccos(np.clip(np.abs(alignment.G_[:, 3]), 0.0, 1.0))).max()
         if renamed or turned >= 1.0:  # (takes of one rig by other actors differ by hundredths of a degree)
             notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected "
                          f"joints matched ({len(renamed)} of other names, {by_role} by role), rotations expressed in "
@@ -696,7 +702,12 @@ class PartsTransfer(_Estimator):
         if len(references) != len(self.parts):
             raise SettingsError(f"{len(self.parts)} parts need {len(self.parts)} references, got {len(references)}")
         self.check_overlap(source.skeleton)
-        self.parts_ = [part.clone().fit(source, ref) for part, ref in zip(self.parts, references)]
+        self.parts_: list[StyleTransfer] = []
+        for part, ref in zip(self.parts, references):
+            fitted = part.clone()
+            if any(done.feet_ is not None for done in self.parts_):
+                fitted.set_params(feet="off")  # one clean-up runs after all parts: fitted once
+            self.parts_.append(fitted.fit(source, ref))
         return self
 
     def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
@@ -782,13 +793,6 @@ def _clip_up(clip: ClipSource, up: Any) -> np.ndarray:
     if first is None or first.shape[0] == 0:
         return np.array([0.0, 1.0, 0.0])
     return up_axis(Motion(clip.skeleton, first, clip.frame_time))
-
-
-def _reference_joints(reference: Reference) -> set[str]:
-    if isinstance(reference, StyleModel):
-        return set(reference.joints)
-    skel = reference.skeleton
-    return {n for j, n in enumerate(skel.names) if skel.has_rotation(j)}
 
 
 def _layout_for(fitted: FittedMap, skeleton: Skeleton) -> JointLayout:
