@@ -362,11 +362,7 @@ class FootCleaner:
 
         if not self.cleanup.legs_:
             return np.zeros((rows.shape[0], 0), dtype=bool)
-        work = out if out.flags.c_contiguous and out.dtype == np.float64 else np.ascontiguousarray(out)
-        contacts = clean(rows, work, self._plan, self._state)
-        if work is not out:
-            out[...] = work
-        return contacts
+        return clean(rows, out, self._plan, self._state)
 
 
 def _order_axes(skeleton: Skeleton, j: int) -> list[int]:

@@ -340,11 +340,11 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
 
 
 def clean(rows_in: np.ndarray, rows_out: np.ndarray, plan: tuple, state: tuple) -> np.ndarray:
-    """Run the clean-up over a block: ``rows_out`` (C-contiguous float64) is changed in place
+    """Run the clean-up over a block: ``rows_out`` (float64, any memory order) is changed in place
     (with ``plan``'s detect-only setting, only the contacts are found). ``plan`` holds the
     skeleton's arrays and settings, ``state`` the arrays carried from block to block (see
     :class:`motionstyle.feet.FootCleaner`). Returns the input's contacts (n_frames, n_legs)."""
     contacts = np.empty((rows_in.shape[0], plan[6].shape[0]), dtype=np.bool_)
     run: Any = _clean  # a compiled function: its arguments are checked when it is compiled, not by mypy
-    run(np.ascontiguousarray(rows_in, dtype=np.float64), rows_out, *plan, *state, contacts)
+    run(np.asarray(rows_in, dtype=np.float64), rows_out, *plan, *state, contacts)  # any memory order
     return contacts
