@@ -11,7 +11,7 @@ from make_fixtures import cmu_skeleton, random_motion
 
 import motionstyle as ms
 from motionstyle.feet import FootCleanup, find_legs, two_bone_ik
-from motionstyle.rotations import quat_apply, quat_multiply
+from motionstyle.rotations import quat_apply, quat_between, quat_multiply
 
 
 def styled(source, reference, **settings):
@@ -20,8 +20,8 @@ def styled(source, reference, **settings):
         return ms.StyleTransfer(**settings).fit(source, reference).transform(source)
 
 
-def legs_after_ik(hip, knee, ankle, target):
-    turn_hip, turn_knee = two_bone_ik(hip, knee, ankle, target)
+def legs_after_ik(hip, knee, ankle, target, pole=None):
+    turn_hip, turn_knee = two_bone_ik(hip, knee, ankle, target, pole)
     new_knee = hip + quat_apply(turn_hip, knee - hip)
     new_ankle = new_knee + quat_apply(quat_multiply(turn_knee, turn_hip), ankle - knee)
     return new_knee, new_ankle
@@ -35,7 +35,11 @@ def random_legs(n, seed):
     return hip, knee, ankle
 
 
-def test_ik_reaches_a_reachable_target_and_keeps_the_knee_on_its_side():
+def unit(v):
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def test_ik_reaches_a_reachable_target_and_keeps_the_knee_a_hinge():
     hip, knee, ankle = random_legs(500, seed=1)
     thigh, shin = np.linalg.norm(knee - hip, axis=1), np.linalg.norm(ankle - knee, axis=1)
     rng = np.random.default_rng(2)
@@ -46,10 +50,31 @@ def test_ik_reaches_a_reachable_target_and_keeps_the_knee_on_its_side():
     new_knee, new_ankle = legs_after_ik(hip, knee, ankle, target)
     assert np.abs(new_ankle - target).max() < 1e-6
     assert np.allclose(np.linalg.norm(new_knee - hip, axis=1), thigh)  # bones keep their lengths
-    # the knee stays on the side of the hip-target line it was on (the same bending plane)
-    before = np.cross(knee - hip, target - hip)
-    after = np.cross(new_knee - hip, target - hip)
-    assert np.all(np.sum(before * after, axis=1) > 0)
+    # the leg bends in its own plane, which turns only with the leg's swing onto the target
+    swing = quat_between(ankle - hip, target - hip)
+    before = quat_apply(swing, unit(np.cross(knee - hip, ankle - knee)))
+    after = unit(np.cross(new_knee - hip, new_ankle - new_knee))
+    assert np.abs(after - before).max() < 1e-6
+
+
+def knee_front(hip, knee, ankle, forward):
+    """How far the knee lies in front of the hip-ankle line."""
+    line = unit(ankle - hip)
+    across = knee - hip - np.sum((knee - hip) * line, axis=-1, keepdims=True) * line
+    return float(np.sum(across * forward))
+
+
+def test_ik_bends_a_straight_or_overstretched_knee_towards_its_pole():
+    hip, ankle, forward = np.array([[0.0, 1.0, 0.0]]), np.array([[0.0, 0.0, 0.0]]), np.array([0.0, 0.0, 1.0])
+    for behind in (0.0, 0.01, 0.1):  # the styled knee on the line or behind it
+        knee = np.array([[0.0, 0.5, -behind]])
+        for target in ([0.0, 0.3, 0.1], [0.0, 0.1, -0.05]):
+            new_knee, new_ankle = legs_after_ik(hip, knee, ankle, np.array([target]), forward)
+            assert np.abs(new_ankle - target).max() < 1e-9
+            assert knee_front(hip, new_knee, new_ankle, forward) > 0.1
+    # without a pole, a knee behind the line stays behind (its own plane)
+    new_knee, new_ankle = legs_after_ik(hip, np.array([[0.0, 0.5, -0.05]]), ankle, np.array([[0.0, 0.3, 0.1]]))
+    assert knee_front(hip, new_knee, new_ankle, forward) < 0
 
 
 def test_ik_stretches_straight_towards_an_unreachable_target():

@@ -14,8 +14,10 @@ ground contacts and, during each, pins the styled foot with two-bone IK on thigh
   ``min_contact`` seconds of touching and ends when no point stays within twice those limits
   (hysteresis).
 * **Pinning**: the foot joint is moved onto a target with analytic two-bone IK that keeps the
-  styled knee's bending plane; the foot's world rotation is the input's (flat on the ground,
-  turned by the styled heading with ``target="styled"``), the toes bend as the input's.
+  styled knee's bending plane (a knee near straight bends the way the input's knees bend,
+  never backwards) and approaches full stretch smoothly (soft IK); the foot's world rotation
+  is the input's (flat on the ground, turned by the styled heading with ``target="styled"``),
+  the toes bend as the input's.
   The target follows the input's foot over the contact, shifted sideways to where the styled
   foot touched down (``target="styled"``, the default: the style's stance is kept) or not
   shifted (``target="input"``: the input's footprints). The pin starts where the styled foot
@@ -153,7 +155,11 @@ class FootCleanup:
         Seconds a foot must touch before a contact starts.
     max_drop : float, default 0.05
         How far the pelvis may be lowered for a leg that cannot reach its target, in body
-        heights; beyond it the leg stretches straight towards the target.
+        heights; beyond it the leg stretches towards the target.
+    soft_reach : float, default 0.02
+        The last share of a leg's length that the IK approaches smoothly (soft IK): a leg
+        stretched towards a far target straightens gradually instead of snapping straight,
+        its ankle short of the target by at most 0.37 of this share.
 
     Attributes
     ----------
@@ -162,6 +168,9 @@ class FootCleanup:
     body_height_ : float
         The body's extent along ``up_``, file units: the rest pose's, or the clip's own (median
         over frames) where that is larger (a clip turned Z-up over a Y-up rest pose).
+    knee_poles_ : ndarray of shape (n_legs, 3)
+        The way each knee bends, a unit direction in its thigh's frame (found from the input's
+        bent knees): the IK never bends a knee the other way.
     ground_ : ndarray of shape (n_legs, n_points)
         Each foot point's ground level (height along ``up_``).
     floor_ : bool
@@ -172,7 +181,7 @@ class FootCleanup:
 
     def __init__(self, *, target: str = "styled", up: np.ndarray | list[float] | None = None,
                  height: float = 0.02, speed: float = 0.15, blend_in: float = 0.0, blend: float = 0.1,
-                 min_contact: float = 0.05, max_drop: float = 0.05) -> None:
+                 min_contact: float = 0.05, max_drop: float = 0.05, soft_reach: float = 0.02) -> None:
         self.target = target
         self.up = up
         self.height = height
@@ -181,12 +190,13 @@ class FootCleanup:
         self.blend = blend
         self.max_drop = max_drop
         self.min_contact = min_contact
+        self.soft_reach = soft_reach
 
     def check_params(self) -> None:
         """Raise :class:`SettingsError` for a bad setting."""
         if self.target not in FEET_TARGETS:
             raise SettingsError(f"unknown foot target {self.target!r}; choose from {', '.join(FEET_TARGETS)}")
-        for name in ("height", "speed", "blend_in", "blend", "min_contact", "max_drop"):
+        for name in ("height", "speed", "blend_in", "blend", "min_contact", "max_drop", "soft_reach"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
                 raise SettingsError(f"{name} must be a non-negative number, got {value!r}")
@@ -198,7 +208,7 @@ class FootCleanup:
         skeleton = source.skeleton
         self.skeleton_, self.frame_time_ = skeleton, float(source.frame_time)
         self.legs_ = find_legs(skeleton)
-        heights, speeds = [], []
+        heights, speeds, poles = [], [], np.zeros((len(self.legs_), 3))
         up = None if self.up is None else np.asarray(self.up, dtype=np.float64) / np.linalg.norm(self.up)
         kinematics, whole, last, extents = self._kinematics(), _Kinematics(skeleton, range(skeleton.n_joints)), None, []
         for rows in source.chunks():
@@ -206,11 +216,14 @@ class FootCleanup:
                 up = up_axis(Motion(skeleton, rows, source.frame_time))
             extents.append(np.ptp(_along(whole.world(rows)[2], up), axis=1))  # the body's height, frame by frame
             if self.legs_:
-                points = self._points(kinematics, rows)[1]
+                (_, world, position), points = self._points(kinematics, rows)
+                poles += self._knee_sides(kinematics, world, position)
                 heights.append(_along(points, up))
                 speeds.append(_horizontal_speed(points, points[:1] if last is None else last, up, self.frame_time_))
                 last = points[-1:]
         self.up_ = np.array([0.0, 1.0, 0.0]) if up is None else up
+        size = np.linalg.norm(poles, axis=1, keepdims=True)
+        self.knee_poles_ = np.where(size > 0, poles / np.where(size > 0, size, 1.0), 0.0)
         # the rest pose's extent, unless the clip stands another way up than its rest pose
         extent = float(np.median(np.concatenate(extents))) if extents else 0.0
         self.body_height_ = max(body_height(skeleton, self.up_), extent)
@@ -232,6 +245,19 @@ class FootCleanup:
         """The kinematics of ``rows`` and each leg's foot points' world positions (n, legs, points, 3)."""
         local, world, position = kinematics.world(rows)
         return (local, world, position), self._foot_points(kinematics, world, position)
+
+    def _knee_sides(self, kinematics: _Kinematics, world: np.ndarray, position: np.ndarray) -> np.ndarray:
+        """Each leg's knee offset across the hip–ankle line, in the thigh's frame, summed over
+        the frames (n_legs, 3): the way the knees bend, weighted by how much they bend."""
+        sides = []
+        for leg in self.legs_:
+            hip, knee, ankle = (position[:, kinematics.slot[j]] for j in (leg.thigh, leg.shin, leg.foot))
+            line = ankle - hip
+            line /= np.maximum(np.linalg.norm(line, axis=1, keepdims=True), 1e-300)
+            across = (knee - hip) - np.sum((knee - hip) * line, axis=1, keepdims=True) * line
+            inverse = world[:, kinematics.slot[leg.thigh]] * np.array([-1.0, -1.0, -1.0, 1.0])
+            sides.append(quat_apply(inverse, across).sum(axis=0))
+        return np.array(sides).reshape(-1, 3)
 
     def _foot_points(self, kinematics: _Kinematics, world: np.ndarray, position: np.ndarray) -> np.ndarray:
         """Each leg's foot, toes and toe End Site, (n, legs, points, 3), from world kinematics
@@ -288,16 +314,17 @@ class FootCleanup:
         return FootCleaner(self)
 
 
-def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray,
-                target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray,
+                pole: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """World rotations (Δhip, Δknee) that bring the ankle onto ``target``: Δhip turns the thigh
-    about the hip, then Δknee the shin about the moved knee, keeping the plane through hip, knee
-    and target (the knee points where it pointed). An unreachable target gets a straight leg
-    pointing at it. Positions (n, 3); returns two (n, 4) quaternions (the clean-up's own solver,
-    compiled)."""
+    about the hip, then Δknee the shin about the moved knee. The knee bends in its own plane
+    (a hinge), which then swings with the leg onto the target by the shortest arc; a knee
+    within about 30° of straight bends towards ``pole`` (the way it bends, a world direction),
+    so it never folds backwards. An unreachable target gets a straight leg pointing at it.
+    Positions (n, 3); returns two (n, 4) quaternions (the clean-up's own solver, compiled)."""
     from .feet_kernels import two_bone  # compiled on first use
 
-    return two_bone(hip, knee, ankle, target)
+    return two_bone(hip, knee, ankle, target, pole)
 
 
 class FootCleaner:
@@ -342,10 +369,11 @@ class FootCleaner:
                              *(1.0 if seconds <= 0 else min(1.0, cleanup.frame_time_ / seconds)
                                for seconds in (cleanup.blend_in, cleanup.blend)),
                              cleanup.max_drop * h, 0.05 * h * cleanup.frame_time_,  # released at 5% of h per second
-                             float(cleanup.target == "styled"), float(cleanup.floor_), float(detect_only)])
+                             float(cleanup.target == "styled"), float(cleanup.floor_), float(detect_only),
+                             min(cleanup.soft_reach, 0.5)])
         confirm = max(1, int(round(cleanup.min_contact / cleanup.frame_time_)))
         self._plan = (kin._rotation_columns, kin._axes, kin._translation_columns, kin._offsets, kin._parents,
-                      legs, leg_columns, leg_axes, toes, toe_columns, toe_axes, points, tips, is_tip,
+                      legs, cleanup.knee_poles_, leg_columns, leg_axes, toes, toe_columns, toe_axes, points, tips, is_tip,
                       np.ascontiguousarray(cleanup.ground_, dtype=np.float64).reshape(n_legs, -1),
                       np.ascontiguousarray(cleanup.up_, dtype=np.float64), settings, confirm, pelvis_columns,
                       pelvis_parent)

@@ -122,50 +122,84 @@ def _between(ax: float, ay: float, az: float, bx: float, by: float, bz: float, o
 
 
 @njit(cache=True)
-def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, turn_hip: np.ndarray,
-              turn_knee: np.ndarray) -> None:
+def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, pole: np.ndarray,
+              turn_hip: np.ndarray, turn_knee: np.ndarray) -> None:
     """World rotations bringing the ankle onto ``target``: ``turn_hip`` about the hip, then
-    ``turn_knee`` about the moved knee, in the plane through hip, knee and target (scalar
-    arithmetic: no arrays are made, a live frame stays in microseconds)."""
+    ``turn_knee`` about the moved knee (scalar arithmetic: no arrays are made, a live frame
+    stays in microseconds).
+
+    The leg bends in the knee's own plane (thigh × shin), tilted towards ``pole`` (the way the
+    knee bends, a world direction; zero: none) as the knee straightens: a straight or
+    overstretched knee bends forwards, never backwards (a knee bent backwards is mirrored to the
+    front), and the knee stays a hinge. The new
+    bend is set in that plane, then the leg swings onto the target by the shortest arc."""
     tx, ty, tz = knee[0] - hip[0], knee[1] - hip[1], knee[2] - hip[2]  # thigh
     sx, sy, sz = ankle[0] - knee[0], ankle[1] - knee[1], ankle[2] - knee[2]  # shin
+    ax, ay, az = ankle[0] - hip[0], ankle[1] - hip[1], ankle[2] - hip[2]  # hip to ankle
     rx, ry, rz = target[0] - hip[0], target[1] - hip[1], target[2] - hip[2]  # reach
     thigh, shin = math.sqrt(tx * tx + ty * ty + tz * tz), math.sqrt(sx * sx + sy * sy + sz * sz)
+    span = max(math.sqrt(ax * ax + ay * ay + az * az), 1e-300)
+    ux, uy, uz = ax / span, ay / span, az / span
     distance = math.sqrt(rx * rx + ry * ry + rz * rz)
     d = min(max(distance, abs(thigh - shin) + 1e-9 * (thigh + shin)), (thigh + shin) * (1.0 - 1e-12))
-    ux, uy, uz = rx / max(distance, 1e-12), ry / max(distance, 1e-12), rz / max(distance, 1e-12)
-    nx, ny, nz = ty * rz - tz * ry, tz * rx - tx * rz, tx * ry - ty * rx  # thigh × reach
-    if math.sqrt(nx * nx + ny * ny + nz * nz) <= 1e-9 * thigh * distance:  # straight: the thigh-ankle plane
-        ax, ay, az = ankle[0] - hip[0], ankle[1] - hip[1], ankle[2] - hip[2]
-        nx, ny, nz = ty * az - tz * ay, tz * ax - tx * az, tx * ay - ty * ax
-    norm = max(math.sqrt(nx * nx + ny * ny + nz * nz), 1e-300)
-    nx, ny, nz = nx / norm, ny / norm, nz / norm
+    # the bending plane's normal: thigh × shin (unit bones), plus pole × hip-ankle line
+    scale = 1.0 / max(thigh * shin, 1e-300)
+    nx, ny, nz = (ty * sz - tz * sy) * scale, (tz * sx - tx * sz) * scale, (tx * sy - ty * sx) * scale
+    mx, my, mz = pole[1] * uz - pole[2] * uy, pole[2] * ux - pole[0] * uz, pole[0] * uy - pole[1] * ux
+    size = math.sqrt(mx * mx + my * my + mz * mz)
+    if size > 1e-12:  # a knee bent backwards is mirrored to the front, then tilted towards the pole
+        mx, my, mz = mx / size, my / size, mz / size
+        behind = min(nx * mx + ny * my + nz * mz, 0.0)
+        nx += (_POLE_WEIGHT - 2.0 * behind) * mx
+        ny += (_POLE_WEIGHT - 2.0 * behind) * my
+        nz += (_POLE_WEIGHT - 2.0 * behind) * mz
+    size = math.sqrt(nx * nx + ny * ny + nz * nz)
+    if size <= 1e-9:  # straight, no pole: any plane through the leg
+        nx, ny, nz = (0.0, uz, -uy) if abs(ux) < 0.9 else (-uz, 0.0, ux)
+        size = math.sqrt(nx * nx + ny * ny + nz * nz)
+    nx, ny, nz = nx / size, ny / size, nz / size
+    fx, fy, fz = uy * nz - uz * ny, uz * nx - ux * nz, ux * ny - uy * nx  # the knee's front, in the plane
     cos_a = min(max((thigh * thigh + d * d - shin * shin) / (2.0 * thigh * d), -1.0), 1.0)
     sin_a = math.sqrt(1.0 - cos_a * cos_a)
-    # the new knee: along the reach by cos, across it (u × n, the knee's side) by sin
-    kx = hip[0] + thigh * (cos_a * ux + sin_a * (uy * nz - uz * ny))
-    ky = hip[1] + thigh * (cos_a * uy + sin_a * (uz * nx - ux * nz))
-    kz = hip[2] + thigh * (cos_a * uz + sin_a * (ux * ny - uy * nx))
-    _between(tx, ty, tz, kx - hip[0], ky - hip[1], kz - hip[2], turn_hip)
-    moved = np.zeros(3)  # the shin after the hip turned
-    _turn(turn_hip, sx, sy, sz, moved)
-    _between(moved[0], moved[1], moved[2], target[0] - kx, target[1] - ky, target[2] - kz, turn_knee)
+    # the new knee and ankle before the swing: ankle on the hip-ankle line at the reach's distance
+    kx = hip[0] + thigh * (cos_a * ux + sin_a * fx)
+    ky = hip[1] + thigh * (cos_a * uy + sin_a * fy)
+    kz = hip[2] + thigh * (cos_a * uz + sin_a * fz)
+    bent = np.empty(4)
+    _between(tx, ty, tz, kx - hip[0], ky - hip[1], kz - hip[2], bent)
+    moved = np.zeros(3)  # the shin after the thigh bent
+    _turn(bent, sx, sy, sz, moved)
+    fold = np.empty(4)
+    _between(moved[0], moved[1], moved[2], hip[0] + d * ux - kx, hip[1] + d * uy - ky, hip[2] + d * uz - kz, fold)
+    swing, inverse = np.empty(4), np.empty(4)
+    _between(ux, uy, uz, rx, ry, rz, swing)
+    _multiply(swing, bent, turn_hip)
+    _conjugate(swing, inverse)  # the fold seen after the swing: swing · fold · swing⁻¹
+    _multiply(swing, fold, bent)
+    _multiply(bent, inverse, turn_knee)
+
+
+_POLE_WEIGHT = 0.5
+"""How much the pole tilts the bending plane, against sin(knee bend): it decides the plane of a
+knee within about 30° of straight."""
 
 
 @njit(cache=True)
-def _two_bone_all(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, turn_hip: np.ndarray,
-                  turn_knee: np.ndarray) -> None:
+def _two_bone_all(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, pole: np.ndarray,
+                  turn_hip: np.ndarray, turn_knee: np.ndarray) -> None:
     for f in range(hip.shape[0]):
-        _two_bone(hip[f], knee[f], ankle[f], target[f], turn_hip[f], turn_knee[f])
+        _two_bone(hip[f], knee[f], ankle[f], target[f], pole[f], turn_hip[f], turn_knee[f])
 
 
-def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray,
+             pole: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """:func:`_two_bone` over rows of positions (n, 3): (turn_hip, turn_knee), each (n, 4)."""
-    arrays = [np.ascontiguousarray(np.atleast_2d(a), dtype=np.float64) for a in (hip, knee, ankle, target)]
+    pole = np.zeros(3) if pole is None else pole
+    arrays = [np.ascontiguousarray(np.atleast_2d(a), dtype=np.float64) for a in (hip, knee, ankle, target, pole)]
     n = max(a.shape[0] for a in arrays)
-    hip, knee, ankle, target = (np.ascontiguousarray(np.broadcast_to(a, (n, 3))) for a in arrays)
+    hip, knee, ankle, target, pole = (np.ascontiguousarray(np.broadcast_to(a, (n, 3))) for a in arrays)
     turn_hip, turn_knee = np.empty((n, 4)), np.empty((n, 4))
-    _two_bone_all(hip, knee, ankle, target, turn_hip, turn_knee)
+    _two_bone_all(hip, knee, ankle, target, pole, turn_hip, turn_knee)
     return turn_hip, turn_knee
 
 
@@ -194,15 +228,15 @@ def _write_joint(q: np.ndarray, columns: np.ndarray, axes: np.ndarray, row: np.n
 @njit(cache=True)
 def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
            rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray, offsets: np.ndarray,
-           parents: np.ndarray, legs: np.ndarray, leg_columns: np.ndarray, leg_axes: np.ndarray,
+           parents: np.ndarray, legs: np.ndarray, poles: np.ndarray, leg_columns: np.ndarray, leg_axes: np.ndarray,
            toes: np.ndarray, toe_columns: np.ndarray, toe_axes: np.ndarray,
            points: np.ndarray, tips: np.ndarray, is_tip: np.ndarray, ground: np.ndarray, up: np.ndarray,
            settings: np.ndarray, confirm: int, pelvis_columns: np.ndarray, pelvis_parent: int,
            track: np.ndarray, last_points: np.ndarray, shift: np.ndarray, heading: np.ndarray,
            previous_shift: np.ndarray, previous_turn: np.ndarray, flags: np.ndarray, contacts: np.ndarray) -> None:
-    height, speed, frame_time, rise, fall, max_drop, release, styled, floor, detect_only = (
+    height, speed, frame_time, rise, fall, max_drop, release, styled, floor, detect_only, soft = (
         settings[0], settings[1], settings[2], settings[3], settings[4], settings[5], settings[6],
-        settings[7] > 0.5, settings[8] > 0.5, settings[9] > 0.5)
+        settings[7] > 0.5, settings[8] > 0.5, settings[9] > 0.5, settings[10])
     size, n_legs, n_points = parents.shape[0], legs.shape[0], points.shape[1]
     in_local, in_world, in_pos = np.empty((size, 4)), np.empty((size, 4)), np.empty((size, 3))
     out_local, out_world, out_pos = np.empty((size, 4)), np.empty((size, 4)), np.empty((size, 3))
@@ -210,6 +244,7 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
     targets, facings = np.empty((n_legs, 3)), np.empty((n_legs, 4))
     point, delta, q, r, inverse = np.empty(3), np.empty(3), np.empty(4), np.empty(4), np.empty(4)
     turn_hip, turn_knee, both, facing, lifted = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
+    pole = np.empty(3)
     new_world, parent_world, hip, knee, ankle, goal = (np.empty(4), np.empty(4), np.empty(3), np.empty(3),
                                                        np.empty(3), np.empty(3))
     spin, digits = np.empty((3, 4)), np.empty((2, 3))  # scratch of _slerp and _write_joint
@@ -304,7 +339,17 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             ankle[:] = out_pos[foot] - drop * up
             goal[:] = ankle + depth[leg] * up
             goal += w * (targets[leg] - goal)
-            _two_bone(hip, knee, ankle, goal, turn_hip, turn_knee)
+            # soft reach: the last ``soft`` of the leg's length is approached exponentially, so a
+            # knee never snaps straight (the ankle falls short of the goal by at most 0.37 of it)
+            length = _norm(knee - hip) + _norm(ankle - knee)
+            delta[:] = goal - hip
+            distance, start = _norm(delta), (1.0 - soft) * length
+            if soft > 0.0 and distance > start:
+                goal[:] = hip + delta * ((start + soft * length * (1.0 - math.exp((start - distance) / (soft * length))))
+                                         / distance)
+            pole[:] = 0.0
+            _turn(out_world[thigh_s], poles[leg, 0], poles[leg, 1], poles[leg, 2], pole)
+            _two_bone(hip, knee, ankle, goal, pole, turn_hip, turn_knee)
             _multiply(turn_knee, turn_hip, both)
             _slerp(out_world[foot], facings[leg], w, facing, spin)
             # thigh: parent ⁻¹ · turn_hip · world
