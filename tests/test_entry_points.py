@@ -146,7 +146,7 @@ def test_plot_puts_the_reference_in_the_inputs_rotation_order():
 
 def test_rotvec_plot_of_a_near_gimbal_lock_joint_shows_the_output_on_the_reference(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    styled = ms.StyleTransfer().fit(neutral_walk, reference).transform(neutral_walk)
+    styled = ms.StyleTransfer(jitter="off").fit(neutral_walk, reference).transform(neutral_walk)
     samples = joint_samples((neutral_walk, reference, styled), "Spine", "rotvec")
     out, ref = ms.Gaussians.from_samples(samples["output"][:, None], ("Spine",)), \
         ms.Gaussians.from_samples(samples["reference"][:, None], ("Spine",))

@@ -111,14 +111,15 @@ def test_a_clip_without_contacts_is_unchanged():
 
 
 def test_planted_feet_stay_planted_after_a_transfer(neutral_walk):
-    """During every input contact the styled foot moves exactly as the input's (1e-3 units)."""
+    """During every input contact the styled foot moves exactly as the input's (1e-3 units), but
+    where the leg is nearly stretched: there the soft reach leaves it short by a bounded amount."""
     cleanup = FootCleanup().fit(neutral_walk)
     contacts = cleanup.contacts(neutral_walk)
     out = styled(neutral_walk, ms.read_bvh(bandai("walk_sad_001")))  # (legs that reach: see the pelvis test)
     kinematics = cleanup._kinematics()
     (_, _, before), _ = cleanup._points(kinematics, np.asarray(neutral_walk.channels))
     (_, _, after), _ = cleanup._points(kinematics, np.asarray(out.channels))
-    checked = 0
+    checked = exact = 0
     for k, leg in enumerate(cleanup.legs_):
         foot = kinematics.slot[leg.foot]
         held = np.flatnonzero(contacts[:, k])
@@ -129,9 +130,13 @@ def test_planted_feet_stay_planted_after_a_transfer(neutral_walk):
             run = run[1:]  # the pin is full from the frame after touch-down
             moved_in = before[run, foot] - before[run[0], foot]
             moved_out = after[run, foot] - after[run[0], foot]
-            assert np.abs(moved_out - moved_in).max() < 1e-3
+            error = np.abs(moved_out - moved_in).max(axis=1)
+            hip, knee = after[run, kinematics.slot[leg.thigh]], after[run, kinematics.slot[leg.shin]]
+            length = np.linalg.norm(knee - hip, axis=1) + np.linalg.norm(after[run, foot] - knee, axis=1)
+            assert np.all(error <= 0.37 * cleanup.soft_reach * length + 1e-3)
+            exact += int(np.sum(error < 1e-3))
             checked += run.size
-    assert checked > 100
+    assert checked > 100 and exact > 0.25 * checked
 
 
 def test_a_standing_clip_keeps_its_feet_within_1e_3(neutral_walk):

@@ -88,7 +88,8 @@ def test_mk_has_the_least_displacement_of_all_maps_to_the_reference_gaussian():
 @pytest.mark.parametrize("space", ["euler", "rotvec"])
 def test_real_walk_output_matches_reference_in_each_space(method, space, neutral_walk):
     reference = ms.read_bvh(bandai("walk_happy_001"))
-    transfer = ms.StyleTransfer(method=method, space=space, joints="Chest,Neck,Head,UpperArm_L,UpperLeg_R", feet="off")
+    transfer = ms.StyleTransfer(method=method, space=space, joints="Chest,Neck,Head,UpperArm_L,UpperLeg_R", feet="off",
+                                jitter="off")
     styled = transfer.fit(neutral_walk, reference).transform(neutral_walk)
     out, ref = output_stats(transfer, styled), transfer.reference_stats_
     np.testing.assert_allclose(out.mean, ref.mean, atol=1e-6)
@@ -273,7 +274,8 @@ def test_evaluate_scores_a_perfect_transfer_at_zero(neutral_walk):
     from motionstyle.evaluate import evaluate
 
     reference = ms.read_bvh(bandai("walk_sad_001"))
-    styled = ms.StyleTransfer(root="full", feet="off").fit(neutral_walk, reference).transform(neutral_walk)
+    plain = ms.StyleTransfer(root="full", feet="off", jitter="off")
+    styled = plain.fit(neutral_walk, reference).transform(neutral_walk)
     result = evaluate(neutral_walk, reference, styled)
     assert result.style_distance.max() < 1e-4
     assert result.style_distance_before.mean() > 1
@@ -301,9 +303,10 @@ def test_root_tilt_from_a_style_model_equals_from_the_clip(tmp_path, neutral_wal
         ms.StyleTransfer(root="tilt").fit(still_root, no_tilt)
 
 
-def test_jitter_bound_keeps_a_noisy_still_joint_no_jerkier_than_its_sources():
+def test_the_default_keeps_a_noisy_still_joint_no_jerkier_than_its_sources(tmp_path):
     """A joint that barely moves in the input (capture noise) while the reference moves it slowly:
-    the plain map scales the noise up; jitter='bound' keeps its acceleration within the sources'."""
+    the plain map (jitter='off') scales the noise up; the default (jitter='bound') keeps its
+    acceleration within the sources', from the clip and from a saved style model alike."""
     from motionstyle.spaces import JointLayout
 
     skel = chain_skeleton(3, "ZXY")
@@ -324,10 +327,13 @@ def test_jitter_bound_keeps_a_noisy_still_joint_no_jerkier_than_its_sources():
     sources = max(acceleration(source), acceleration(reference))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        plain = ms.StyleTransfer(joints="J2", space="euler").fit(source, reference).transform(source)
-        bounded = ms.StyleTransfer(joints="J2", space="euler", jitter="bound").fit(source, reference).transform(source)
+        plain = ms.StyleTransfer(joints="J2", jitter="off").fit(source, reference).transform(source)
+        default = ms.StyleTransfer(joints="J2").fit(source, reference).transform(source)
+        save_style_model(fit_style_model([reference]), tmp_path / "slow.style")
+        model = ms.StyleTransfer(joints="J2").fit(source, load_style_model(tmp_path / "slow.style")).transform(source)
     assert acceleration(plain) > 5 * sources
-    assert acceleration(bounded) <= 1.05 * sources
+    assert acceleration(default) <= 1.05 * sources
+    assert np.array_equal(model.channels, default.channels)
 
 
 def test_fit_refuses_takes_that_disagree_and_names_the_joints(tmp_path):

@@ -270,7 +270,7 @@ def test_plot_rotvec_puts_the_output_on_the_reference_near_gimbal_lock(tmp_path)
 
     walk, proud = near_lock("neutral", 0), near_lock("proud", 1)
     paths = [tmp_path / f"{name}.bvh" for name in ("walk", "proud", "styled")]
-    for path, clip in zip(paths, (walk, proud, ms.StyleTransfer().fit(walk, proud).transform(walk))):
+    for path, clip in zip(paths, (walk, proud, ms.StyleTransfer(jitter="off").fit(walk, proud).transform(walk))):
         ms.write_bvh(clip, path)
     png = tmp_path / "p.png"
     assert main(["plot", *map(str, paths), "--joint", "LeftArm", "--space", "rotvec", "-o", str(png)]) == 0

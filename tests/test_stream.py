@@ -17,7 +17,7 @@ from make_fixtures import chain_skeleton, random_motion
 import motionstyle as ms
 from motionstyle.stream import OnlineStyleStream, StyleStream, run_line_stream, serve_tcp
 
-EULER = {"space": "euler"}  # streaming applies Euler-space maps
+EULER = {"space": "euler", "jitter": "off"}  # the plain Euler-space map
 
 
 def fitted(source, reference, **kw):

@@ -15,7 +15,7 @@ from motionstyle.groups import BodyGroups
 from motionstyle.maps import paper_map
 from motionstyle.rotations import unwrap_deg
 
-PAPER = {"method": "paper", "space": "euler", "feet": "off"}  # the paper's map on Euler angles alone (the baseline)
+PAPER = {"method": "paper", "space": "euler", "feet": "off", "jitter": "off"}  # the paper's map alone (the baseline)
 
 
 def fitted_columns(transfer: ms.StyleTransfer, motion: ms.Motion) -> np.ndarray:

@@ -306,9 +306,10 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    f"vectors about each joint's mean rotation (rotvec; order- and gimbal-lock-free) "
                    f"(default: {DEFAULT_SPACE})")
     p.add_argument("--up", choices=list(AXES), help="world up axis for --root tilt (default: from the data)")
-    p.add_argument("--jitter", default="off", choices=list(JITTER_MODES),
+    p.add_argument("--jitter", default="bound", choices=list(JITTER_MODES),
                    help="bound: shrink the map where it would make a joint jerkier than both the input and the "
-                   "reference (costs some style); off: the plain map (default: off)")
+                   "reference, e.g. a still head scaled up into shaking (costs some style distance); off: the "
+                   "plain map, the reference's covariance exactly (default: bound)")
     p.add_argument("--map", type=Path, metavar="FILE",
                    help="joint map for a reference of another rig: a .toml ('InputJoint = \"RefJoint\"' lines) or "
                    ".json object; without it joints are matched by name, then spelling, then role (see info)")

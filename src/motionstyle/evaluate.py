@@ -102,7 +102,8 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     >>> len(scores.joints), scores.joints[:3]
     (21, ('Hips', 'Spine', 'Chest'))
     >>> summary = scores.summary()
-    >>> round(summary["style_distance_before"]), bool(summary["style_distance"] < 0.1)
+    >>> before, after = summary["style_distance_before"], summary["style_distance"]
+    >>> round(before), bool(after < 0.25 * before)
     (6, True)
     """
     skel, ref_skel = input_motion.skeleton, reference.skeleton

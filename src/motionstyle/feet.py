@@ -373,7 +373,8 @@ class FootCleaner:
                              min(cleanup.soft_reach, 0.5)])
         confirm = max(1, int(round(cleanup.min_contact / cleanup.frame_time_)))
         self._plan = (kin._rotation_columns, kin._axes, kin._translation_columns, kin._offsets, kin._parents,
-                      legs, cleanup.knee_poles_, leg_columns, leg_axes, toes, toe_columns, toe_axes, points, tips, is_tip,
+                      legs, cleanup.knee_poles_, leg_columns, leg_axes, toes, toe_columns, toe_axes, points, tips,
+                      is_tip,
                       np.ascontiguousarray(cleanup.ground_, dtype=np.float64).reshape(n_legs, -1),
                       np.ascontiguousarray(cleanup.up_, dtype=np.float64), settings, confirm, pelvis_columns,
                       pelvis_parent)

@@ -345,8 +345,8 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             delta[:] = goal - hip
             distance, start = _norm(delta), (1.0 - soft) * length
             if soft > 0.0 and distance > start:
-                goal[:] = hip + delta * ((start + soft * length * (1.0 - math.exp((start - distance) / (soft * length))))
-                                         / distance)
+                zone = soft * length
+                goal[:] = hip + delta * ((start + zone * (1.0 - math.exp((start - distance) / zone))) / distance)
             pole[:] = 0.0
             _turn(out_world[thigh_s], poles[leg, 0], poles[leg, 1], poles[leg, 2], pole)
             _two_bone(hip, knee, ankle, goal, pole, turn_hip, turn_knee)

@@ -14,6 +14,9 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
     (quaternion x y z w).
 ``euler_flips`` (J,), optional
     Frames with single-frame Euler flips per joint (a diagnostic).
+``euler_jerk_cov``, ``rotvec_jerk_cov`` (J, 3, 3), ``tilt_jerk_cov`` (1, 3, 3), optional
+    Covariances of the samples' second differences along time (how jerky each joint is): the
+    budget of ``jitter="bound"``. Without them the budget is the input's own jitter.
 ``tilt_mean`` (1, 3), ``tilt_cov`` (1, 3, 3), ``tilt_anchor`` (1, 4), ``tilt_up`` (1, 3) optional
     The pelvis tilt (for ``--root tilt``), present when metadata ``tilt_joint`` names the
     pelvis: rotation vectors of the root rotation's swing away from the up axis ``tilt_up``.
@@ -42,7 +45,7 @@ import struct
 import warnings
 import zipfile
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
@@ -78,12 +81,15 @@ class StyleModel:
         have a rotating root chain.
     sources : tuple of str
         The clips it was fitted on.
+    jerks : dict of str to Gaussians
+        Per space, the Gaussians of the samples' second differences (acceleration), if known.
     """
 
     joints: tuple[str, ...]
     orders: tuple[str, ...]
     spaces: dict[str, tuple[SampleSpace, Gaussians]]
     sources: tuple[str, ...] = ()
+    jerks: dict[str, Gaussians] = field(default_factory=dict)
 
     @property
     def n_frames(self) -> int:
@@ -138,6 +144,11 @@ class StyleModel:
         if isinstance(chosen, TiltSpace) and up is not None:
             chosen = chosen.with_up(up)
         return chosen, gaussians.subset(names)
+
+    def jerk(self, space: str, names: tuple[str, ...]) -> Gaussians | None:
+        """The Gaussians of the named joints' accelerations in ``space``, or None if not saved."""
+        found = self.jerks.get(space)
+        return None if found is None else found.subset(names)
 
 
 DISAGREEMENT = (30.0, 4.0)
@@ -199,9 +210,9 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     for k, clip in enumerate(clips):
         _check_rotations(clip, names, str(sources[k]) if k < len(sources) else f"clip {k + 1}")
     orders = JointLayout.of(first, names).orders
-    spaces = {name: _fit_pooled(make_space(name, orders), clips, names) for name in SPACES}
+    fitted = {name: _fit_pooled(make_space(name, orders), clips, names) for name in SPACES}
     labels = [str(sources[k]) if k < len(sources) else f"clip {k + 1}" for k in range(len(clips))]
-    found = _disagreement(spaces[RotvecSpace.name][0], clips, names, labels)
+    found = _disagreement(fitted[RotvecSpace.name][0], clips, names, labels)
     if found and disagreeing == "refuse":
         raise ModelError(f"{found}; pooled, they make a pose neither clip takes. Fit a model per clip, "
                          "or pool them all the same (--pool-anyway; disagreeing='warn')")
@@ -213,8 +224,10 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     if pelvis_name is not None and len(ups) == 1:
         joint = (pelvis_name,)
         tilt_order = JointLayout.of(first, joint).orders
-        spaces[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, np.array(ups.pop())), clips, joint)
-    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources))
+        fitted[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, np.array(ups.pop())), clips, joint)
+    spaces = {name: (space, gaussians) for name, (space, gaussians, _) in fitted.items()}
+    jerks = {name: jerk for name, (_, _, jerk) in fitted.items() if jerk is not None}
+    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks)
     _check_arrays(_arrays(model), _meta(model), "the fitted style model")
     return model
 
@@ -255,10 +268,11 @@ def _check_rotations(clip: Motion, names: tuple[str, ...], source: str) -> None:
                              f"({frames.size} frames); no style model can be fitted on them")
 
 
-def _fit_pooled(space: SampleSpace, clips: list[Motion], names: tuple[str, ...]) -> tuple[SampleSpace, Gaussians]:
+def _fit_pooled(space: SampleSpace, clips: list[Motion],
+                names: tuple[str, ...]) -> tuple[SampleSpace, Gaussians, Gaussians | None]:
     blocks = [JointLayout.of(c.skeleton, names).angle_blocks(c, space.orders) for c in clips]
     space.fit(blocks)
-    return space, space.gaussians(blocks, names)
+    return (space, *space.statistics(blocks, names))
 
 
 def _meta(model: StyleModel) -> dict:
@@ -274,6 +288,7 @@ def _arrays(model: StyleModel) -> dict[str, np.ndarray]:
     for name, (space, gaussians) in model.spaces.items():
         arrays |= {f"{name}_mean": gaussians.mean, f"{name}_cov": gaussians.cov}
         arrays |= {f"{name}_{key}": np.asarray(value) for key, value in space.arrays().items()}
+    arrays |= {f"{name}_jerk_cov": jerk.cov for name, jerk in model.jerks.items()}
     return arrays
 
 
@@ -301,7 +316,8 @@ _MAX_METADATA = 16 << 20
 _NPY_HEADER = 4096  # an .npy member's header, at most (np.savez writes 128 bytes)
 _MAX_N_FRAMES = 1 << 53
 _ARRAYS = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "euler_flips", "rotvec_mean", "rotvec_cov",
-           "rotvec_anchor", "tilt_mean", "tilt_cov", "tilt_anchor", "tilt_up"}
+           "rotvec_anchor", "tilt_mean", "tilt_cov", "tilt_anchor", "tilt_up", "euler_jerk_cov", "rotvec_jerk_cov",
+           "tilt_jerk_cov"}
 _MEMBERS = {f"{key}.npy" for key in _ARRAYS | {"metadata"}}
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 # what any fit gives, with a wide margin (the Euler statistics of unwrapped angles can exceed a turn)
@@ -366,12 +382,16 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
     def entry(name: str, cls: type[SampleSpace], joints: tuple[str, ...], joint_orders: tuple[str, ...]):
         own = {k[len(name) + 1:]: v for k, v in arrays.items() if k.startswith(f"{name}_")}
         gaussians = Gaussians(joints, own.pop("mean"), own.pop("cov"), n_frames)
+        jerk = own.pop("jerk_cov", None)
+        if jerk is not None:
+            jerks[name] = Gaussians(joints, np.zeros((len(joints), 3)), jerk, max(n_frames - 2, 1))
         return cls.from_arrays(joint_orders, own), gaussians
 
+    jerks: dict[str, Gaussians] = {}
     spaces = {"euler": entry("euler", EulerSpace, names, orders), "rotvec": entry("rotvec", RotvecSpace, names, orders)}
     if meta.get("tilt_joint") is not None:
         spaces["tilt"] = entry("tilt", TiltSpace, (meta["tilt_joint"],), (meta["tilt_order"],))
-    return StyleModel(names, orders, spaces, tuple(meta["sources"]))
+    return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks)
 
 
 def _check_zip_end(archive: BinaryIO, size: int, path) -> None:
@@ -427,9 +447,9 @@ def _shapes(n: int, meta: dict) -> dict[str, tuple[tuple[int, ...], str]]:
     """Shape and dtype kinds of every array a model of ``n`` joints may hold."""
     shapes = {"euler_mean": (n, 3), "euler_cov": (n, 3, 3), "euler_first": (n, 3), "euler_gimbal": (n,),
               "rotvec_mean": (n, 3), "rotvec_cov": (n, 3, 3), "rotvec_anchor": (n, 4), "euler_flips": (n,),
-              "tilt_up": (1, 3)}
+              "tilt_up": (1, 3), "euler_jerk_cov": (n, 3, 3), "rotvec_jerk_cov": (n, 3, 3)}
     if meta.get("tilt_joint") is not None:
-        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4)}
+        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4), "tilt_jerk_cov": (1, 3, 3)}
     return {key: (shape, "fi" if key == "euler_flips" else "f") for key, shape in shapes.items()}
 
 

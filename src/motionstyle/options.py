@@ -20,7 +20,7 @@ SPACES = ("euler", "rotvec")
 """Sample spaces (``space=``); the pelvis tilt space is chosen by ``root="tilt"``."""
 ROOT_MODES = ("keep", "tilt", "full")
 """What happens to the root chain's rotation (``root=``)."""
-JITTER_MODES = ("off", "bound")
+JITTER_MODES = ("bound", "off")
 """Whether a map may make a joint jerkier than both its sources (``jitter=``)."""
 FEET_MODES = ("keep", "off")
 """Whether feet the input plants stay planted (``feet=``, see :mod:`motionstyle.feet`)."""

@@ -309,11 +309,13 @@ class StyleTransfer(_Estimator):
         World up axis for ``root="tilt"``; found from each clip's first chunk when omitted.
     min_variance : float, default 1e-6
         Floor (deg²) for the input's variances before dividing by their square root.
-    jitter : {"off", "bound"}, default "off"
-        ``bound``: no joint gets jerkier than the jerkier of its two sources — the map is
-        shrunk along the directions where it would scale capture noise up (see
-        :func:`motionstyle.maps.bound_jitter`), at a cost in style (measured in the README);
-        ``off``: the plain map.
+    jitter : {"bound", "off"}, default "bound"
+        ``bound``: no joint gets jerkier than the jerkier of its two sources — where the input
+        barely moves, its covariance is mostly capture noise, and the map is shrunk along the
+        directions where it would scale that noise up (see :func:`motionstyle.maps.bound_jitter`;
+        a head no longer shakes at 6x its input's jitter), at a cost in style distance (measured
+        in the README); ``off``: the plain map, which matches the reference's covariance
+        exactly.
     joint_map : dict of str to str, optional
         Input joint name to reference joint name, overriding the matching (an empty name leaves
         the input joint unmatched). Without it, joints are matched by name, then by name with
@@ -378,7 +380,7 @@ class StyleTransfer(_Estimator):
         root: str = "keep",
         up: np.ndarray | list[float] | None = None,
         min_variance: float = 1e-6,
-        jitter: str = "off",
+        jitter: str = "bound",
         feet: str = "keep",
         joint_map: Mapping[str, str] | None = None,
         min_coverage: float = 0.8,
@@ -530,6 +532,7 @@ class StyleTransfer(_Estimator):
         reference_acceleration = None
         if isinstance(reference, StyleModel):
             reference_space, reference_stats = reference.fitted(space, names, orders, up)
+            reference_acceleration = reference.jerk(space, names)
         else:
             ref_layout = JointLayout.of(reference.skeleton, names)
             ref_up = None if up is None else _clip_up(reference, self.up)
