@@ -2,7 +2,7 @@
 
     python benchmarks/quality.py [--data ../shared/data/bandai-namco-1]
 
-First the defaults, before and after the foot clean-up (``--feet``), on walk normal_001 →
+First the plain map, the foot clean-up alone and the defaults (clean-up and ``--jitter bound``), on walk normal_001 →
 every walk style and bye normal_001 → every bye style (take 001 as reference). Then, on the
 walks, each method x space, the root modes and the jitter modes. Measures (``motionstyle
 evaluate``): style distance (2-Wasserstein to the reference, degrees; lower is better), content
@@ -32,7 +32,7 @@ DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "band
 
 
 def defaults_table(data: Path) -> None:
-    """Input vs the defaults before the foot clean-up (``feet="off"``) and after it."""
+    """Input vs the plain map, the foot clean-up alone and the defaults (clean-up and jitter bound)."""
     print("| clips | output | style dist (deg) | content change (deg) | foot sliding (cm/s) | floor (cm) "
           "| jitter | worst joint jitter / sources |")
     print("|---|---|---:|---:|---:|---:|---:|---|")
@@ -41,9 +41,11 @@ def defaults_table(data: Path) -> None:
         references = {s: ms.read_bvh(path) for s in STYLES
                       if (path := data / f"dataset-1_{content}_{s}_001.bvh").exists()}
         label = f"{content} normal_001 → {len(references)} {content} styles"
-        for name, settings in (("--feet off (default before)", {"feet": "off"}), ("default (--feet keep)", {})):
+        for name, settings in (("plain map, no clean-up (--feet off --jitter off)", {"feet": "off", "jitter": "off"}),
+                               ("--feet keep --jitter off", {"jitter": "off"}),
+                               ("default (--feet keep --jitter bound)", {})):
             r = run(settings, source, references)
-            if settings:  # the first row: the input itself
+            if settings.get("feet") == "off":  # the first row: the input itself
                 print(f"| {label} | input | {r['style_distance_before']:.2f} | 0 | {r['foot_sliding_before']:.1f} | "
                       f"{r['floor_penetration_before']:.2f} | 1 | 1 |")
             print(f"| {label} | {name} | {r['style_distance']:.2f} | {r['content_change']:.2f} | "
