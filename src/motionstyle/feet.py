@@ -146,11 +146,13 @@ class FootCleanup:
         Contact height above a foot point's ground level, in body heights.
     speed : float, default 0.15
         Contact horizontal speed, in body heights per second.
-    blend_in, blend : float, default 0 and 0.1
+    blend_in, blend : float, default 0 and 0.2
         Seconds over which a pin blends in and out. With ``target="styled"`` the pin starts
         where the styled foot already is, so it needs no blend in (any blend lets the foot slide:
         measured at 120 frames/s, 8.3 cm/s against the input's 6.2 with 0.03 s); lifting off
-        blends over 0.1 s. ``target="input"`` needs a blend in (0.1 s) to avoid a jump.
+        blends over 0.2 s (0.1 s swung the thigh back within three frames at 30 fps: 1.4x the
+        jerkier source's jitter on the not-confident walk, 1.1x with 0.2 s). ``target="input"``
+        needs a blend in (0.1 s) to avoid a jump.
     min_contact : float, default 0.05
         Seconds a foot must touch before a contact starts.
     max_drop : float, default 0.05
@@ -180,7 +182,7 @@ class FootCleanup:
     """
 
     def __init__(self, *, target: str = "styled", up: np.ndarray | list[float] | None = None,
-                 height: float = 0.02, speed: float = 0.15, blend_in: float = 0.0, blend: float = 0.1,
+                 height: float = 0.02, speed: float = 0.15, blend_in: float = 0.0, blend: float = 0.2,
                  min_contact: float = 0.05, max_drop: float = 0.05, soft_reach: float = 0.02) -> None:
         self.target = target
         self.up = up

@@ -38,7 +38,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .stats import Gaussians, sqrtm_psd
+from .stats import Accelerations, Gaussians, sqrtm_psd
 
 MapFunction = Callable[[Gaussians, Gaussians, float], tuple[np.ndarray, np.ndarray]]
 
@@ -82,29 +82,35 @@ def _offset(matrix: np.ndarray, source: Gaussians, reference: Gaussians) -> np.n
 
 MAPS: dict[str, MapFunction] = {"paper": paper_map, "mk": mk_map, "diagonal": diagonal_map}
 
-def bound_jitter(matrix: np.ndarray, source_acceleration: np.ndarray, reference_acceleration: np.ndarray | None,
-                 min_variance: float = 1e-6) -> np.ndarray:
+def bound_jitter(matrix: np.ndarray, source_acceleration: Accelerations,
+                 reference_acceleration: Accelerations | None, min_variance: float = 1e-6) -> np.ndarray:
     """The map's matrices shrunk, per joint, along the output directions where the mapped
     input would be jerkier than both clips it comes from.
 
     Where the input barely moves, its covariance is mostly capture noise, and a map that scales
     it up to the reference's variance scales the noise up too: a head that shook 6× its input's.
-    With J the covariances of the samples' second differences along time (acceleration), the
-    mapped input's acceleration is O = A J_in Aᵀ; the budget B is the jerkier source's J (the
-    input's or the reference's, by trace). In B's whitened frame, O = V D Vᵀ; every direction
-    with d > 1 is scaled by 1/√d, so A' = B^½ V min(1, D^-½) Vᵀ B^-½ A gives A' J_in A'ᵀ ≼ B:
-    no joint gets jerkier than its sources, and directions within budget keep the exact map.
-    Shapes: matrix (n_joints, 3, 3), accelerations (n_joints, 3, 3) covariances (deg²).
+    With J the second moments of the samples' second differences along time (acceleration),
+    the mapped input's acceleration is O = A J_in Aᵀ. Jitter is what a viewer sees, the mean
+    length of those differences, and a linear map keeps the input's ratio κ of mean to RMS
+    length; so the budget B is the input's J where the input is the jerkier source (by mean
+    length), else the reference's J scaled by (κ_ref / κ_in)² (a reference still most of the
+    time and fast in bursts has a large J for its mean jitter). In B's whitened frame,
+    O = V D Vᵀ; every direction with d > 1 is scaled by 1/√d, so A' = B^½ V min(1, D^-½) Vᵀ
+    B^-½ A gives A' J_in A'ᵀ ≼ B: no joint gets jerkier than its sources, and directions within
+    budget keep the exact map. ``matrix`` has shape (n_joints, 3, 3).
     """
-    budget = source_acceleration
+    source = source_acceleration.cov
+    budget = source
     if reference_acceleration is not None:
-        larger = np.trace(reference_acceleration, axis1=1, axis2=2) > np.trace(source_acceleration, axis1=1, axis2=2)
-        budget = np.where(larger[:, None, None], reference_acceleration, source_acceleration)
+        ratio = reference_acceleration.shape_factor / np.maximum(source_acceleration.shape_factor, 1e-12)
+        reference = reference_acceleration.cov * (ratio**2)[:, None, None]
+        larger = reference_acceleration.mean_norm > source_acceleration.mean_norm
+        budget = np.where(larger[:, None, None], reference, source)
     values, vectors = np.linalg.eigh(budget)
     values = np.maximum(values, min_variance)
     root = (vectors * np.sqrt(values)[:, None, :]) @ vectors.transpose(0, 2, 1)
     inverse_root = (vectors / np.sqrt(values)[:, None, :]) @ vectors.transpose(0, 2, 1)
-    mapped = matrix @ source_acceleration @ matrix.transpose(0, 2, 1)
+    mapped = matrix @ source @ matrix.transpose(0, 2, 1)
     excess, directions = np.linalg.eigh(inverse_root @ mapped @ inverse_root)
     shrink = 1.0 / np.sqrt(np.maximum(excess, 1.0))
     return root @ (directions * shrink[:, None, :]) @ directions.transpose(0, 2, 1) @ inverse_root @ matrix

@@ -14,9 +14,10 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
     (quaternion x y z w).
 ``euler_flips`` (J,), optional
     Frames with single-frame Euler flips per joint (a diagnostic).
-``euler_jerk_cov``, ``rotvec_jerk_cov`` (J, 3, 3), ``tilt_jerk_cov`` (1, 3, 3), optional
-    Covariances of the samples' second differences along time (how jerky each joint is): the
-    budget of ``jitter="bound"``. Without them the budget is the input's own jitter.
+``euler_jerk_cov`` (J, 3, 3), ``euler_jerk_norm`` (J,), the same for ``rotvec`` and ``tilt``, optional
+    Second moment and mean length of the samples' second differences along time (how jerky
+    each joint is): the budget of ``jitter="bound"``. Without them the budget is the input's
+    own jitter.
 ``tilt_mean`` (1, 3), ``tilt_cov`` (1, 3, 3), ``tilt_anchor`` (1, 4), ``tilt_up`` (1, 3) optional
     The pelvis tilt (for ``--root tilt``), present when metadata ``tilt_joint`` names the
     pelvis: rotation vectors of the root rotation's swing away from the up axis ``tilt_up``.
@@ -58,7 +59,7 @@ from .io import atomic_write
 from .io.bvh import MAX_ROTATION, read_bvh_from
 from .motion import Motion
 from .spaces import SPACES, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space
-from .stats import Gaussians
+from .stats import Accelerations, Gaussians
 
 FORMAT, VERSION = "motionstyle.style", 1
 _ORDERS = {a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if len({a, b, c}) == 3}
@@ -81,15 +82,15 @@ class StyleModel:
         have a rotating root chain.
     sources : tuple of str
         The clips it was fitted on.
-    jerks : dict of str to Gaussians
-        Per space, the Gaussians of the samples' second differences (acceleration), if known.
+    jerks : dict of str to Accelerations
+        Per space, the statistics of the samples' second differences (acceleration), if known.
     """
 
     joints: tuple[str, ...]
     orders: tuple[str, ...]
     spaces: dict[str, tuple[SampleSpace, Gaussians]]
     sources: tuple[str, ...] = ()
-    jerks: dict[str, Gaussians] = field(default_factory=dict)
+    jerks: dict[str, Accelerations] = field(default_factory=dict)
 
     @property
     def n_frames(self) -> int:
@@ -145,8 +146,8 @@ class StyleModel:
             chosen = chosen.with_up(up)
         return chosen, gaussians.subset(names)
 
-    def jerk(self, space: str, names: tuple[str, ...]) -> Gaussians | None:
-        """The Gaussians of the named joints' accelerations in ``space``, or None if not saved."""
+    def jerk(self, space: str, names: tuple[str, ...]) -> Accelerations | None:
+        """The named joints' accelerations in ``space``, or None if the model has none."""
         found = self.jerks.get(space)
         return None if found is None else found.subset(names)
 
@@ -269,7 +270,7 @@ def _check_rotations(clip: Motion, names: tuple[str, ...], source: str) -> None:
 
 
 def _fit_pooled(space: SampleSpace, clips: list[Motion],
-                names: tuple[str, ...]) -> tuple[SampleSpace, Gaussians, Gaussians | None]:
+                names: tuple[str, ...]) -> tuple[SampleSpace, Gaussians, Accelerations | None]:
     blocks = [JointLayout.of(c.skeleton, names).angle_blocks(c, space.orders) for c in clips]
     space.fit(blocks)
     return (space, *space.statistics(blocks, names))
@@ -288,7 +289,8 @@ def _arrays(model: StyleModel) -> dict[str, np.ndarray]:
     for name, (space, gaussians) in model.spaces.items():
         arrays |= {f"{name}_mean": gaussians.mean, f"{name}_cov": gaussians.cov}
         arrays |= {f"{name}_{key}": np.asarray(value) for key, value in space.arrays().items()}
-    arrays |= {f"{name}_jerk_cov": jerk.cov for name, jerk in model.jerks.items()}
+    for name, jerk in model.jerks.items():
+        arrays |= {f"{name}_jerk_cov": jerk.cov, f"{name}_jerk_norm": jerk.mean_norm}
     return arrays
 
 
@@ -317,7 +319,7 @@ _NPY_HEADER = 4096  # an .npy member's header, at most (np.savez writes 128 byte
 _MAX_N_FRAMES = 1 << 53
 _ARRAYS = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "euler_flips", "rotvec_mean", "rotvec_cov",
            "rotvec_anchor", "tilt_mean", "tilt_cov", "tilt_anchor", "tilt_up", "euler_jerk_cov", "rotvec_jerk_cov",
-           "tilt_jerk_cov"}
+           "tilt_jerk_cov", "euler_jerk_norm", "rotvec_jerk_norm", "tilt_jerk_norm"}
 _MEMBERS = {f"{key}.npy" for key in _ARRAYS | {"metadata"}}
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 # what any fit gives, with a wide margin (the Euler statistics of unwrapped angles can exceed a turn)
@@ -382,12 +384,12 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
     def entry(name: str, cls: type[SampleSpace], joints: tuple[str, ...], joint_orders: tuple[str, ...]):
         own = {k[len(name) + 1:]: v for k, v in arrays.items() if k.startswith(f"{name}_")}
         gaussians = Gaussians(joints, own.pop("mean"), own.pop("cov"), n_frames)
-        jerk = own.pop("jerk_cov", None)
-        if jerk is not None:
-            jerks[name] = Gaussians(joints, np.zeros((len(joints), 3)), jerk, max(n_frames - 2, 1))
+        jerk, norm = own.pop("jerk_cov", None), own.pop("jerk_norm", None)
+        if jerk is not None and norm is not None:
+            jerks[name] = Accelerations(joints, jerk, norm, max(n_frames - 2, 1))
         return cls.from_arrays(joint_orders, own), gaussians
 
-    jerks: dict[str, Gaussians] = {}
+    jerks: dict[str, Accelerations] = {}
     spaces = {"euler": entry("euler", EulerSpace, names, orders), "rotvec": entry("rotvec", RotvecSpace, names, orders)}
     if meta.get("tilt_joint") is not None:
         spaces["tilt"] = entry("tilt", TiltSpace, (meta["tilt_joint"],), (meta["tilt_order"],))
@@ -447,9 +449,11 @@ def _shapes(n: int, meta: dict) -> dict[str, tuple[tuple[int, ...], str]]:
     """Shape and dtype kinds of every array a model of ``n`` joints may hold."""
     shapes = {"euler_mean": (n, 3), "euler_cov": (n, 3, 3), "euler_first": (n, 3), "euler_gimbal": (n,),
               "rotvec_mean": (n, 3), "rotvec_cov": (n, 3, 3), "rotvec_anchor": (n, 4), "euler_flips": (n,),
-              "tilt_up": (1, 3), "euler_jerk_cov": (n, 3, 3), "rotvec_jerk_cov": (n, 3, 3)}
+              "tilt_up": (1, 3), "euler_jerk_cov": (n, 3, 3), "rotvec_jerk_cov": (n, 3, 3),
+              "euler_jerk_norm": (n,), "rotvec_jerk_norm": (n,)}
     if meta.get("tilt_joint") is not None:
-        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4), "tilt_jerk_cov": (1, 3, 3)}
+        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4), "tilt_jerk_cov": (1, 3, 3),
+                   "tilt_jerk_norm": (1,)}
     return {key: (shape, "fi" if key == "euler_flips" else "f") for key, shape in shapes.items()}
 
 
@@ -515,6 +519,8 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
             refuse(key, ~(np.abs(_norms(value) - 1) <= 1e-6), "holds non-unit quaternions")
         elif key == "tilt_up":
             refuse(key, ~(np.abs(_norms(value) - 1) <= 1e-6), "is not a unit vector")
+        elif key.endswith("_jerk_norm"):
+            refuse(key, (value < 0) | (value > _MAX_MEAN), f"holds lengths outside 0..{_MAX_MEAN:g}")
         elif key == "euler_gimbal":
             refuse(key, (value < 0) | (value > 1), "holds fractions outside 0..1")
         elif key == "euler_flips":

@@ -46,7 +46,7 @@ from .rotations import (
     swing_twist,
 )
 from .skeleton import Skeleton
-from .stats import Gaussians, pooled
+from .stats import Accelerations, Gaussians, pooled
 
 AngleBlocks = Callable[[], Iterable[np.ndarray]]
 """A re-readable clip: each call yields, in order, blocks of shape (n_frames, n_joints, 3) of
@@ -153,7 +153,8 @@ class SampleSpace:
         """The Gaussians of all the clips' samples, pooled (one pass over each clip)."""
         return self.statistics(clips, names)[0]
 
-    def statistics(self, clips: Sequence[AngleBlocks], names: tuple[str, ...]) -> tuple[Gaussians, Gaussians | None]:
+    def statistics(self, clips: Sequence[AngleBlocks],
+                   names: tuple[str, ...]) -> tuple[Gaussians, Accelerations | None]:
         """In one pass over each clip: the Gaussians of the samples, and those of their second
         differences along time (the samples' acceleration: how jerky each joint is), or None
         for clips of fewer than three frames."""
@@ -165,8 +166,7 @@ class SampleSpace:
                 parts.append(Gaussians.from_samples(samples, names))
                 joined = samples if previous is None else np.concatenate([previous, samples])
                 if joined.shape[0] >= 3:
-                    second = joined[2:] - 2.0 * joined[1:-1] + joined[:-2]
-                    accelerations.append(Gaussians.from_samples(second, names))
+                    accelerations.append(Accelerations.from_samples(joined, names))
                 previous = joined[-2:]
             per_clip.append(pooled(parts))
         return self._pool(per_clip), pooled(accelerations) if accelerations else None

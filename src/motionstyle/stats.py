@@ -19,6 +19,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TypeVar
 
 import numpy as np
 
@@ -106,7 +107,57 @@ class Gaussians:
         return replace(self, names=tuple(names), mean=self.mean[rows], cov=self.cov[rows])
 
 
-def pooled(parts: list[Gaussians]) -> Gaussians:
+@dataclass(frozen=True, eq=False)
+class Accelerations:
+    """How jerky each joint is: statistics of its samples' second differences along time.
+
+    Attributes
+    ----------
+    names : tuple of str
+    cov : ndarray of shape (n_joints, 3, 3)
+        Second moment of the second differences (deg² per frame⁴; their mean is ~0).
+    mean_norm : ndarray of shape (n_joints,)
+        Mean length of the second differences (deg per frame²): what a viewer sees as jitter.
+    n_frames : int
+        Number of second differences.
+    """
+
+    names: tuple[str, ...]
+    cov: np.ndarray
+    mean_norm: np.ndarray
+    n_frames: int
+
+    @classmethod
+    def from_samples(cls, samples: np.ndarray, names: tuple[str, ...] | list[str]) -> Accelerations:
+        """The accelerations of consecutive samples (n_frames >= 3, n_joints, 3)."""
+        second = samples[2:] - 2.0 * samples[1:-1] + samples[:-2]
+        cov = np.einsum("fja,fjb->jab", second, second) / second.shape[0]
+        return cls(tuple(names), cov, np.linalg.norm(second, axis=-1).mean(axis=0), second.shape[0])
+
+    def combine(self, later: Accelerations) -> Accelerations:
+        """These accelerations and ``later``'s together."""
+        n = self.n_frames + later.n_frames
+        a, b = self.n_frames / n, later.n_frames / n
+        return replace(self, cov=a * self.cov + b * later.cov, mean_norm=a * self.mean_norm + b * later.mean_norm,
+                       n_frames=n)
+
+    def subset(self, names: list[str] | tuple[str, ...]) -> Accelerations:
+        """The accelerations of the named joints only, in that order."""
+        rows = [self.names.index(n) for n in names]
+        return replace(self, names=tuple(names), cov=self.cov[rows], mean_norm=self.mean_norm[rows])
+
+    @property
+    def shape_factor(self) -> np.ndarray:
+        """Mean length over root-mean-square length, per joint: 0.8 for Gaussian noise, lower
+        for motion that is still most of the time and fast in bursts."""
+        rms = np.sqrt(np.trace(self.cov, axis1=1, axis2=2))
+        return np.where(rms > 0, self.mean_norm / np.where(rms > 0, rms, 1.0), 1.0)
+
+
+_Pooled = TypeVar("_Pooled", Gaussians, Accelerations)
+
+
+def pooled(parts: list[_Pooled]) -> _Pooled:
     """All parts combined in order (at least one)."""
     if not parts:
         raise StatisticsError("no frames to compute statistics from")

@@ -47,7 +47,7 @@ from .roles import match_joints
 from .rotations import Unwrapper
 from .skeleton import Skeleton
 from .spaces import JointLayout, SampleSpace, TiltSpace, check_space, make_space, quote
-from .stats import Gaussians
+from .stats import Accelerations, Gaussians
 
 Reference = Motion | ClipSource | StyleModel
 """What ``fit`` takes as the style: a clip (in memory or a file source) or a saved style model."""
@@ -78,8 +78,8 @@ class FittedMap:
     matrix: np.ndarray
     offset: np.ndarray
     strength: np.ndarray
-    source_acceleration: Gaussians | None = None
-    reference_acceleration: Gaussians | None = None
+    source_acceleration: Accelerations | None = None
+    reference_acceleration: Accelerations | None = None
     partial: np.ndarray = field(init=False, repr=False)
     """Joints (rows) with strength below 1, blended towards the input."""
 
@@ -549,16 +549,14 @@ class StyleTransfer(_Estimator):
         return FittedMap(layout, source_space, reference_space, source_stats, reference_stats, matrix, offset,
                          strength, source_acceleration, reference_acceleration)
 
-    def fit_affine(self, source: Gaussians, reference: Gaussians, source_acceleration: Gaussians | None = None,
-                   reference_acceleration: Gaussians | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def fit_affine(self, source: Gaussians, reference: Gaussians, source_acceleration: Accelerations | None = None,
+                   reference_acceleration: Accelerations | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The affine map (matrix (J, 3, 3), offset (J, 3)) of this transfer's ``method`` between
         two Gaussians, with ``jitter="bound"`` shrunk where the mapped input would be jerkier than
         both sources (:func:`motionstyle.maps.bound_jitter`; needs the input's acceleration)."""
         matrix, offset = MAPS[self.method](source, reference, self.min_variance)
         if self.jitter == "bound" and source_acceleration is not None:
-            matrix = bound_jitter(matrix, source_acceleration.cov,
-                                  None if reference_acceleration is None else reference_acceleration.cov,
-                                  self.min_variance)
+            matrix = bound_jitter(matrix, source_acceleration, reference_acceleration, self.min_variance)
             offset = reference.mean - np.einsum("jab,jb->ja", matrix, source.mean)
         return matrix, offset
 
