@@ -1,7 +1,10 @@
 """Live stream benchmarks (`motionstyle stream`): every figure beside its baseline, measured in the same run.
 
-    python benchmarks/stream_bench.py                  # Euler and rotvec, about a minute
-    python benchmarks/stream_bench.py --space euler    # one space
+    python benchmarks/stream_bench.py                  # Euler, rotvec, rotvec + tilt, 3 runs each: a few minutes
+    python benchmarks/stream_bench.py --space euler --runs 1
+
+Round trips and bulk throughput are measured ``--runs`` times, each run beside its own baseline
+run; the medians are printed, with the baseline's own p99 so that the machine's noise shows.
 
 A 31-joint generated CMU-layout clip (96 channels, benchmarks/run.py's ``cmu_motion``), so nothing
 here depends on downloaded data. The CLI runs in a subprocess as a user runs it; round trips are
@@ -24,6 +27,7 @@ import threading
 import time
 import warnings
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -44,10 +48,12 @@ ECHO_SERVER = """
 import socket, sys
 server = socket.create_server(("127.0.0.1", 0))
 print(server.getsockname()[1], flush=True)
-conn, _ = server.accept()
-conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-while data := conn.recv(1 << 16):
-    conn.sendall(data)
+while True:
+    conn, _ = server.accept()
+    conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    while data := conn.recv(1 << 16):
+        conn.sendall(data)
+    conn.close()
 """
 
 
@@ -56,20 +62,36 @@ def row(name: str, ours: str, baseline: str, target: str = "") -> None:
     print(f"  {name:<46} {ours:>26}   {baseline:<36} {target}", flush=True)
 
 
-def percentiles(times_ns: list[int]) -> str:
+def p50_p99(times_ns: list[int]) -> tuple[float, float]:
     p50, p99 = np.percentile(np.array(times_ns[WARMUP:]) / 1e3, [50, 99])
-    return f"{p50:.0f} / {p99:.0f} us"
+    return float(p50), float(p99)
 
 
-def quiet_fit(space: str, source: ms.Motion, reference: ms.Motion) -> ms.StyleTransfer:
+def median_runs(runs: list[tuple[float, float]]) -> str:
+    """Median p50 / p99 over runs, and the p99 range."""
+    p50s, p99s = zip(*runs)
+    spread = f" (p99 {min(p99s):.0f}-{max(p99s):.0f})" if len(runs) > 1 else ""
+    return f"{np.median(p50s):.0f} / {np.median(p99s):.0f} us{spread}"
+
+
+def quiet_fit(source: ms.Motion, reference: ms.Motion, **settings: Any) -> ms.StyleTransfer:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        return ms.StyleTransfer(space=space).fit(source, reference)
+        return ms.StyleTransfer(**settings).fit(source, reference)
 
 
-def stream_cmd(tmp: Path, space: str, *extra: str) -> list[str]:
+def stream_cmd(tmp: Path, options: list[str]) -> list[str]:
     return [sys.executable, "-m", "motionstyle", "stream", "--style", str(tmp / "ref.bvh"),
-            "--skeleton", str(tmp / "skel.bvh"), "--space", space, *extra]
+            "--skeleton", str(tmp / "skel.bvh"), *options]
+
+
+# the spaces the stream accepts, and the root mode that adds most per-frame work: settings, CLI options
+CASES: dict[str, tuple[dict[str, Any], list[str]]] = {
+    "euler": ({"space": "euler"}, ["--space", "euler"]),
+    "rotvec": ({"space": "rotvec"}, ["--space", "rotvec"]),
+    "rotvec+tilt": ({"space": "rotvec", "root": "tilt", "up": (0.0, 1.0, 0.0)},
+                    ["--space", "rotvec", "--root", "tilt", "--up", "y"]),
+}
 
 
 # ---------------------------------------------------------------------------- pipe
@@ -207,7 +229,7 @@ def big_line_memory(server: CliServer, good_line: bytes) -> tuple[float, float]:
 
 
 # ---------------------------------------------------------------------------- in process
-def stages(transfer: ms.StyleTransfer, source: ms.Motion, lines: list[bytes], space: str) -> None:
+def stages(transfer: ms.StyleTransfer, source: ms.Motion, lines: list[bytes], case: str) -> None:
     """What one frame costs inside the server: parse, style, format (µs, p50)."""
     stream = StyleStream(transfer, source.skeleton)
     n = source.skeleton.n_channels
@@ -222,22 +244,24 @@ def stages(transfer: ms.StyleTransfer, source: ms.Motion, lines: list[bytes], sp
             times.append(time.perf_counter_ns() - start)
         return float(np.median(times)) / 1e3
 
-    if space == "euler":  # the format stages do not depend on the space
+    if case == "euler":  # the format stages do not depend on the space
         row("parse one line (io.lines.parse_line)", f"{p50(lambda i: parse_line(lines[i], n)):.1f} us",
             f"polars parse_motion_lines {p50(lambda i: parse_motion_lines(lines[i], n), 300):.0f} us")
         row("format one frame (io.lines.format_line)", f"{p50(lambda i: format_line(frames[i])):.1f} us",
             f"polars write_frames {p50(lambda i: write_frames(frames[i][None], io.BytesIO()), 300):.0f} us")
-    row(f"style one frame {space} (StyleStream.process)", f"{p50(lambda i: stream.process(frames[i], out)):.1f} us",
+    row(f"style one frame {case} (StyleStream.process)", f"{p50(lambda i: stream.process(frames[i], out)):.1f} us",
         f"frame copy {p50(lambda i: frames[i].copy()):.2f} us")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    parser.add_argument("--space", choices=["euler", "rotvec"], action="append",
-                        help="space(s) to measure (default: both)")
-    spaces = parser.parse_args().space or ["euler", "rotvec"]
+    parser.add_argument("--space", choices=list(CASES), action="append",
+                        help="case(s) to measure (default: all)")
+    parser.add_argument("--runs", type=int, default=3, help="runs of each round-trip and bulk figure (median)")
+    args = parser.parse_args()
+    cases = args.space or list(CASES)
     print(f"motionstyle {ms.__version__}, Python {sys.version.split()[0]}, {os.cpu_count()} cores, "
-          f"load average {os.getloadavg()[0]:.1f}")
+          f"load average {os.getloadavg()[0]:.1f}, median of {args.runs} run(s)")
     source, reference = cmu_motion(2_000, seed=4), cmu_motion(2_000, seed=5, scale=30)
     lines = format_lines(source.channels)
     bulk = format_lines(cmu_motion(BULK_FRAMES, seed=6).channels)
@@ -247,23 +271,30 @@ def main() -> None:
         ms.write_bvh(reference, tmp / "ref.bvh")
         (tmp / "bulk.txt").write_bytes(b"".join(bulk))
         print(f"  {'':<46} {'motionstyle':>26}   {'baseline (same run)':<36} target")
-        for space in spaces:
-            print(f"{space} space, 31 joints, 96 channels")
-            stages(quiet_fit(space, source, reference), source, lines, space)
-            cat_pipe = pipe_round_trips(["cat"], lines)
-            row(f"pipe round trip p50 / p99 {space}", percentiles(pipe_round_trips(stream_cmd(tmp, space), lines)),
-                f"cat {percentiles(cat_pipe)}", "p99 <= 200 us")
-            server = CliServer(stream_cmd(tmp, space))
+        for case in cases:
+            settings, options = CASES[case]
+            cmd = stream_cmd(tmp, options)
+            print(f"{case}, 31 joints, 96 channels")
+            stages(quiet_fit(source, reference, **settings), source, lines, case)
+            ours, cat = [], []
+            for _ in range(args.runs):
+                cat.append(p50_p99(pipe_round_trips(["cat"], lines)))
+                ours.append(p50_p99(pipe_round_trips(cmd, lines)))
+            row(f"pipe round trip p50 / p99 {case}", median_runs(ours), f"cat {median_runs(cat)}", "p99 <= 200 us")
+            server = CliServer(cmd)
             echo = subprocess.Popen([sys.executable, "-c", ECHO_SERVER], stdout=subprocess.PIPE, text=True)
             echo_port = int(echo.stdout.readline())  # type: ignore[union-attr]
             try:
-                echo_times = tcp_round_trips(("127.0.0.1", echo_port), lines)
-                row(f"TCP round trip p50 / p99 {space}", percentiles(tcp_round_trips(server.address, lines)),
-                    f"echo server {percentiles(echo_times)}", "p99 <= 200 us")
+                ours, base = [], []
+                for _ in range(args.runs):
+                    base.append(p50_p99(tcp_round_trips(("127.0.0.1", echo_port), lines)))
+                    ours.append(p50_p99(tcp_round_trips(server.address, lines)))
+                row(f"TCP round trip p50 / p99 {case}", median_runs(ours), f"echo server {median_runs(base)}",
+                    "p99 <= 200 us")
                 one = tcp_throughput(server.address, b"".join(bulk[:20_000]), 20_000, 1)
                 four = tcp_throughput(server.address, b"".join(bulk[:20_000]), 20_000, 4)
-                row(f"TCP 4 clients at once, total {space}", f"{four:,.0f} frames/s", f"1 client {one:,.0f} frames/s")
-                if space == spaces[0]:
+                row(f"TCP 4 clients at once, total {case}", f"{four:,.0f} frames/s", f"1 client {one:,.0f} frames/s")
+                if case == cases[0]:
                     before, after = big_line_memory(server, lines[0])
                     row("server peak RSS while a client sends 50 MB", f"{after:.0f} MB",
                         f"before the line {before:.0f} MB", "bounded")
@@ -271,13 +302,17 @@ def main() -> None:
                 server.close()
                 echo.kill()
                 echo.wait()
-            cmd = " ".join(stream_cmd(tmp, space))
-            steady, total = pipe_throughput(f"{cmd} > /dev/stdout", tmp / "bulk.txt", BULK_FRAMES)
-            cat_steady, _ = pipe_throughput("cat", tmp / "bulk.txt", BULK_FRAMES)
-            row(f"bulk pipe throughput {space} (flush per frame)", f"{steady:,.0f} frames/s",
-                f"cat {cat_steady:,.0f} frames/s", ">= 50,000 frames/s")
-            row(f"  same, whole run with start-up and fit {space}", f"{BULK_FRAMES / total:,.0f} frames/s",
-                f"{total:.2f} s for {BULK_FRAMES:,} frames")
+            shell = " ".join(cmd)
+            steady, totals, cat_steady = [], [], []
+            for _ in range(args.runs):
+                cat_steady.append(pipe_throughput("cat", tmp / "bulk.txt", BULK_FRAMES)[0])
+                rate, total = pipe_throughput(f"{shell} > /dev/stdout", tmp / "bulk.txt", BULK_FRAMES)
+                steady.append(rate)
+                totals.append(total)
+            row(f"bulk pipe throughput {case} (flush per frame)", f"{np.median(steady):,.0f} frames/s",
+                f"cat {np.median(cat_steady):,.0f} frames/s", ">= 50,000 frames/s")
+            row(f"  same, whole run with start-up and fit {case}", f"{BULK_FRAMES / np.median(totals):,.0f} frames/s",
+                f"{np.median(totals):.2f} s for {BULK_FRAMES:,} frames")
 
 
 if __name__ == "__main__":

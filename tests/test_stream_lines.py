@@ -17,7 +17,7 @@ from make_fixtures import chain_skeleton, random_motion
 
 import motionstyle as ms
 from motionstyle.io.bvh import parse_motion_lines, write_frames
-from motionstyle.io.lines import format_line, format_lines, parse_line
+from motionstyle.io.lines import format_block, format_line, format_lines, parse_line
 from motionstyle.stream import BLOCK_LINES, OnlineStyleStream, StyleStream, run_line_stream
 
 SKEL = chain_skeleton(4)  # 15 channels
@@ -66,6 +66,15 @@ def stream_bytes(pieces, space="euler", **kw) -> bytes:
 
 
 # ---------------------------------------------------------------------------- lines module
+def test_formatting_equals_the_file_writer_for_every_subnormal_power_of_two_and_non_finite_value():
+    tiny = np.arange(1, 200_001, dtype=np.uint64).view(np.float64)  # the widest rounding intervals
+    powers = np.ldexp(1.0, np.arange(-1074, 1024))  # asymmetric intervals
+    values = np.concatenate([tiny, powers, np.nextafter(powers, 0), -powers[:-1] * 1.5, [np.nan, np.inf, -np.inf]])
+    rows = values[: values.size // 8 * 8].reshape(-1, 8)
+    assert format_block(rows) == b"".join(file_lines(rows))
+    assert format_line(values[-3:]) == file_lines(values[None, -3:])[0]
+
+
 def test_formatting_equals_the_file_writer_for_any_float():
     rng = np.random.default_rng(0)
     bits = rng.integers(0, 2**64, size=96 * 400, dtype=np.uint64).view(np.float64)
@@ -78,6 +87,7 @@ def test_formatting_equals_the_file_writer_for_any_float():
     expected = file_lines(rows)
     assert format_lines(rows) == expected
     assert [format_line(row) for row in rows[::7]] == expected[::7]
+    assert format_block(rows) == b"".join(expected)
     readable = np.where(np.abs(rows) <= ms.io.bvh.MAX_POSITION, rows, 1.0)  # what a file may hold
     back = np.array([parse_line(line, 96) for line in format_lines(readable)])
     assert np.array_equal(back.view(np.uint64), readable.view(np.uint64))  # read back bit for bit, -0.0 included
@@ -147,6 +157,25 @@ def test_single_line_and_block_paths_write_the_file_writers_bytes(space):
     assert stream_bytes(lines, space) == expected  # a line per read: the single-line path
     small = [b"".join(lines[i:i + BLOCK_LINES - 1]) for i in range(0, len(lines), BLOCK_LINES - 1)]
     assert stream_bytes(small, space) == expected
+
+
+class Writes(io.BytesIO):
+    """A sink that counts its writes."""
+
+    writes = 0
+
+    def write(self, data):
+        self.writes += 1
+        return super().write(data)
+
+
+def test_lines_styled_together_go_out_in_one_write_and_a_live_line_in_one_write_each():
+    lines = file_lines(CLIP.channels)
+    expected = b"".join(file_lines(TRANSFERS["euler"].transform(CLIP).channels))
+    for pieces, writes in (([b"".join(lines)], 1), (lines, len(lines))):
+        sink = Writes()
+        run_line_stream(StyleStream(TRANSFERS["euler"]), Chunks(pieces), sink)
+        assert (sink.writes, sink.getvalue()) == (writes, expected)
 
 
 @settings(max_examples=25, deadline=None)

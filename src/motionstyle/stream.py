@@ -12,6 +12,7 @@ first frames and then follows the input's statistics as frames arrive.
 
 from __future__ import annotations
 
+import gc
 import os
 import select
 import selectors
@@ -28,7 +29,7 @@ import numpy as np
 
 from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, StreamError
 from .io.bvh import max_line_bytes, parse_motion_lines
-from .io.lines import format_line, format_lines, parse_line
+from .io.lines import format_block, format_line, parse_line
 from .motion import Motion
 from .skeleton import Skeleton
 from .stats import Gaussians
@@ -269,7 +270,9 @@ class _Reader:
     """One read, then more while more is waiting (up to ``BLOCK_BYTES``): a sender that
     writes in bulk is read in large blocks, a live one line by line. After a read that
     filled the whole buffer (the sender is ahead), more is awaited for up to
-    ``BULK_WAIT_MS``, time enough for a bulk writer on a busy machine to refill the pipe."""
+    ``BULK_WAIT_MS``, time enough for a bulk writer on a busy machine to refill the pipe.
+    A short read that ends a line (a live sender's frame) is returned at once, without
+    asking whether more is waiting: one system call a frame, not two."""
 
     def __init__(self, read: Callable[[int], bytes], fileno: int | None) -> None:
         self._read = read
@@ -288,7 +291,7 @@ class _Reader:
         if self._eof:
             return b""
         data = self._read(READ_BYTES)
-        if not data or self._poll is None:
+        if not data or self._poll is None or len(data) < READ_BYTES and data.endswith(b"\n"):
             return data
         parts, size, last = [data], len(data), len(data)
         while size < BLOCK_BYTES and self._poll.poll(BULK_WAIT_MS if last == READ_BYTES else 0):
@@ -313,8 +316,9 @@ class _LineSession:
 
     Lines end in LF, CRLF or CR, and are read as in a file (same checks, same messages,
     same line numbers). Complete lines are styled as they arrive; many at once go through
-    the block path (one polars parse, ``process_block``, one polars format), fewer through
-    the single-line path (:mod:`motionstyle.io.lines`); both give the same bytes. A bad line
+    the block path (one polars parse, ``process_block``, one format, their styled lines
+    given as one ``bytes`` for one write), fewer through the single-line path
+    (:mod:`motionstyle.io.lines`); both give the same bytes. A bad line
     raises, or with ``skip`` is passed to ``report`` and dropped; the good lines around it
     are styled either way. Memory is bounded: a line longer than the file reader's limit
     (:func:`~motionstyle.io.bvh.max_line_bytes`) is refused as soon as that many bytes of
@@ -391,7 +395,7 @@ class _LineSession:
                 styled = self.stream.process_block(rows)
                 self.frames += rows.shape[0]
                 self.line += n_lines
-                yield from format_lines(styled)
+                yield format_block(styled)
                 return
         if (n_lines == 0 or n_lines == 1 and block.endswith(b"\n")) and b"\r" not in block:  # live: one line
             yield from self._line(block[:-1] if n_lines else block)
@@ -447,7 +451,7 @@ def _first_line_end(data: bytes) -> int:
 def run_line_stream(stream: AnyStream, source: BinaryIO, sink: BinaryIO, name: str = "<stdin>", *,
                     on_error: str = "stop", report: Callable[[MotionStyleError], None] | None = None) -> int:
     """Read BVH motion lines from ``source``, write the styled lines to ``sink``, each
-    written and flushed as soon as it is styled.
+    written and flushed as soon as it is styled (lines styled together in one write).
 
     A line waiting alone goes through the single-line path (:mod:`motionstyle.io.lines`,
     tens of microseconds); many waiting at once (``cat take.bvh | ...``) are parsed, styled
@@ -488,7 +492,7 @@ def run_line_stream(stream: AnyStream, source: BinaryIO, sink: BinaryIO, name: s
     >>> import motionstyle as ms
     >>> neutral, proud = ms.demo_clips()
     >>> stream = ms.StyleStream(ms.StyleTransfer().fit(neutral, proud))
-    >>> lines = io.BytesIO(b"".join(format_lines(neutral.channels[:3])) + b"1 2 3\\n")
+    >>> lines = io.BytesIO(format_block(neutral.channels[:3]) + b"1 2 3\\n")
     >>> errors = []
     >>> run_line_stream(stream, lines, io.BytesIO(), on_error="skip", report=errors.append)
     3
@@ -496,6 +500,7 @@ def run_line_stream(stream: AnyStream, source: BinaryIO, sink: BinaryIO, name: s
     <stdin>:4: frame 4 has 3 values, expected ...
     """
     session = _LineSession(stream, name, on_error, report)
+    gc.freeze()  # what exists now lives as long as the stream: collections need not scan it
     reader = _Reader(getattr(source, "read1", source.read), _fileno(source))
     write, flush = sink.write, sink.flush
     while True:
@@ -569,7 +574,7 @@ class LineServer:
     ...                           kwargs={"max_connections": 1})
     >>> thread.start()
     >>> with socket.create_connection(server.address) as conn, conn.makefile("rb") as replies:
-    ...     conn.sendall(b"".join(format_lines(neutral.channels[:2])))
+    ...     conn.sendall(format_block(neutral.channels[:2]))
     ...     first = replies.readline()
     >>> thread.join()
     >>> first == format_line(transfer.transform(neutral).channels[0])
@@ -681,6 +686,7 @@ class LineServer:
             conn.settimeout(self.idle_timeout)
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             session = _LineSession(make_stream(), name, self.on_error, report)
+            gc.freeze()  # the fitted state is long-lived: collections between frames need not scan it
             reader = _Reader(conn.recv, conn.fileno())
             while True:
                 sending = False

@@ -5,10 +5,11 @@ writer, whose fixed cost of a few hundred microseconds to a millisecond per call
 for a file but most of the time of one live frame. Here one line is split on ASCII
 whitespace and each value read by Python's ``float`` (correctly rounded, as polars is) and
 range-checked; anything that path does not take goes to the file reader's parser, so a line
-is accepted, or refused with the same message, exactly as in a file. One frame is formatted
-by casting its values to text in polars, the same shortest round-trip formatting the file
-writer uses, so a line written here equals the file's line byte for byte;
-:func:`format_lines` formats a block of frames in one cast (a few microseconds a frame).
+is accepted, or refused with the same message, exactly as in a file. Frames are formatted by a
+compiled shortest round-trip formatter (Schubfach: the fewest digits that read back to the
+same float64) laid out as polars' cast to text lays them out, so a line written here equals
+the file writer's line byte for byte, in about 2 microseconds a frame and with no fixed cost
+per call; only a frame holding NaN or infinity goes through polars itself.
 
 Examples
 --------
@@ -20,6 +21,8 @@ array([ 1.     , -0.5    ,  0.00225])
 b'1.0 -0.5 0.00225\\n'
 >>> format_lines(np.array([[1.0, 2.0], [0.1, -0.0]]))
 [b'1.0 2.0\\n', b'0.1 -0.0\\n']
+>>> format_block(np.array([[1.0, 2.0], [0.1, -0.0]]))
+b'1.0 2.0\\n0.1 -0.0\\n'
 >>> parse_line(b"   \\n", 3) is None  # a blank line is no frame
 True
 """
@@ -27,9 +30,11 @@ True
 from __future__ import annotations
 
 import os
+from typing import Any
 
 import numpy as np
 import polars as pl
+from numba import njit
 
 from ..errors import BvhError
 from ..skeleton import Skeleton
@@ -108,21 +113,217 @@ def format_line(values: np.ndarray) -> bytes:
     >>> format_line(np.array([12.5, 1e-05, 1e-07, 3e+20]))
     b'12.5 0.00001 1e-7 3e+20\\n'
     """
-    text = pl.Series(values, dtype=pl.Float64).cast(pl.String).to_list()
-    return (" ".join(text) + _NEWLINE).encode()
+    return format_block(np.asarray(values, dtype=np.float64).reshape(1, -1))
 
 
 def format_lines(rows: np.ndarray) -> list[bytes]:
-    """Rows of shape (n_frames, n_channels) as motion lines, one polars cast for the block.
+    """Rows of shape (n_frames, n_channels) as motion lines, one ``bytes`` a line.
 
     Examples
     --------
     >>> format_lines(np.zeros((2, 0)))
     [b'\\n', b'\\n']
     """
+    return format_block(rows).splitlines(keepends=True)
+
+
+def format_block(rows: np.ndarray) -> bytes:
+    """Rows of shape (n_frames, n_channels) as consecutive motion lines in one ``bytes``
+    (what :func:`format_lines` joined gives, without a ``bytes`` per line)."""
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    buffer = np.empty(rows.size * _VALUE_BYTES + rows.shape[0], np.uint8)
+    end = _format_rows(rows.view(np.uint64), _POWERS, buffer)
+    return buffer[:end].tobytes() if end >= 0 else _polars_block(rows)
+
+
+def _polars_block(rows: np.ndarray) -> bytes:
+    """:func:`format_block` by polars' cast to text (which also spells NaN and infinity)."""
     n_frames, n_channels = rows.shape
     if n_frames == 0 or n_channels == 0:
-        return [_NEWLINE.encode()] * n_frames
+        return _NEWLINE.encode() * n_frames
     text = pl.Series(np.ascontiguousarray(rows).reshape(-1), dtype=pl.Float64).cast(pl.String)
-    lines = text.reshape((n_frames, n_channels)).arr.join(" ") + _NEWLINE
-    return lines.cast(pl.Binary).to_list()
+    lines = text.reshape((n_frames, n_channels)).arr.join(" ")
+    return (_NEWLINE.join(lines.to_list()) + _NEWLINE).encode()
+
+
+# ---------------------------------------------------------------------------- shortest digits
+_VALUE_BYTES = 25  # "-" + 17 digits + "." + "e-324", and the separator after it
+_K_MIN, _K_MAX = -324, 292  # decimal exponents of the 126-bit powers of ten
+_U = np.uint64
+_MASK_63 = _U((1 << 63) - 1)
+_MASK_32 = _U(0xFFFFFFFF)
+_EXPONENT = _U(0x7FF << 52)
+_C_MIN = 1 << 52  # the implicit bit of a normal double's significand
+_Q_MIN = -1074  # binary exponent of the smallest subnormal
+
+
+def _flog2pow10(e: int) -> int:
+    """floor(e * log2(10)) for |e| <= 5456."""
+    return (e * 913124641741) >> 38
+
+
+def _powers_of_ten() -> np.ndarray:
+    """For each k in [_K_MIN, _K_MAX], g = floor(10**-k / 2**r) + 1 with 2**125 <= g < 2**126,
+    as (g >> 63, g mod 2**63): the one table Schubfach needs (exact, from Python integers)."""
+    table = np.empty((_K_MAX - _K_MIN + 1, 2), np.uint64)
+    for k in range(_K_MIN, _K_MAX + 1):
+        r = _flog2pow10(-k) - 125
+        num, den = (10 ** -k, 1) if k <= 0 else (1, 10 ** k)
+        num, den = (num, den << r) if r >= 0 else (num << -r, den)
+        g = num // den + 1
+        table[k - _K_MIN] = (g >> 63, g & ((1 << 63) - 1))
+    table.flags.writeable = False
+    return table
+
+
+_POWERS = _powers_of_ten()
+_DIGIT_LIMITS = np.array([10**i for i in range(17)], np.uint64)  # the smallest number of i + 1 digits
+
+
+@njit(cache=True, inline="always")
+def _mul_high(a: Any, b: Any) -> Any:
+    """The high 64 bits of the 128-bit product of two uint64."""
+    a_lo, a_hi = a & _MASK_32, a >> _U(32)
+    b_lo, b_hi = b & _MASK_32, b >> _U(32)
+    lo_lo, hi_lo, lo_hi = a_lo * b_lo, a_hi * b_lo, a_lo * b_hi
+    cross = (lo_lo >> _U(32)) + (hi_lo & _MASK_32) + lo_hi
+    return (hi_lo >> _U(32)) + (cross >> _U(32)) + a_hi * b_hi
+
+
+@njit(cache=True, inline="always")
+def _round_to_odd(g1: Any, g0: Any, cp: Any) -> Any:
+    """floor(g * cp / 2**127) with its lowest bit set if anything was cut off."""
+    x1 = _mul_high(g0, cp)
+    y1 = _mul_high(g1, cp)
+    z = ((g1 * cp) >> _U(1)) + x1
+    return np.int64((y1 + (z >> _U(63))) | (((z & _MASK_63) + _MASK_63) >> _U(63)))
+
+
+@njit(cache=True, inline="always")
+def _shortest(bits: Any, powers: np.ndarray) -> tuple[int, int]:
+    """(digits, exponent) of the shortest decimal, closest of those (ties to even digits), in
+    the rounding interval of the positive finite double with these bits (R. Giulietti,
+    "The Schubfach way to render doubles", 2020; without Java's two-digit minimum)."""
+    t = np.int64(bits & _U(_C_MIN - 1))
+    bq = np.int64(bits >> _U(52))
+    if bq == 0:
+        q, c = _Q_MIN, t
+    else:
+        mq = 1 - _Q_MIN - bq
+        c = _C_MIN | t
+        if 0 < mq < 53 and (c >> mq) << mq == c:  # an integer below 2**53: its own digits
+            return c >> mq, 0
+        q = -mq
+    out = c & 1
+    cb = c << 2
+    cbr = cb + 2
+    if c != _C_MIN or q == _Q_MIN:
+        cbl = cb - 2
+        k = (q * 661971961083) >> 41  # floor(q * log10(2))
+    else:  # at a power of two the interval below is half as wide
+        cbl = cb - 1
+        k = (q * 661971961083 - 274743187321) >> 41  # floor(q * log10(2) + log10(3/4))
+    h = q + ((-k * 913124641741) >> 38) + 2
+    g1, g0 = powers[k - _K_MIN, 0], powers[k - _K_MIN, 1]
+    vb = _round_to_odd(g1, g0, _U(cb << h))
+    vbl = _round_to_odd(g1, g0, _U(cbl << h))
+    vbr = _round_to_odd(g1, g0, _U(cbr << h))
+    s = vb >> 2
+    sp10 = 10 * np.int64(_mul_high(_U(s), _U(1844674407370955168)))  # 10 * (s // 10)
+    tp10 = sp10 + 10
+    upin = vbl + out <= sp10 << 2
+    wpin = (tp10 << 2) + out <= vbr
+    if upin != wpin:
+        return (sp10 if upin else tp10), k
+    t1 = s + 1
+    uin = vbl + out <= s << 2
+    win = (t1 << 2) + out <= vbr
+    if uin != win:
+        return (s if uin else t1), k
+    cmp = vb - ((s + t1) << 1)
+    return (s if cmp < 0 or (cmp == 0 and (s & 1) == 0) else t1), k
+
+
+@njit(cache=True, inline="always")
+def _put_digits(u: Any, n: int, buffer: np.ndarray, pos: int) -> None:
+    """The ``n`` decimal digits of ``u`` (uint64: no sign fix-ups) at ``buffer[pos:]``."""
+    for i in range(n - 1, -1, -1):
+        q = u // _U(10)
+        buffer[pos + i] = _U(48) + u - q * _U(10)
+        u = q
+
+
+@njit(cache=True, inline="always")
+def _put_value(bits: Any, powers: np.ndarray, powers_of_ten: np.ndarray, buffer: np.ndarray, pos: int) -> int:
+    """Write the finite double with these bits at ``buffer[pos:]`` as polars spells it; the end."""
+    if bits >> _U(63):
+        buffer[pos] = 45  # -
+        pos += 1
+        bits &= _MASK_63
+    if bits == 0:
+        buffer[pos], buffer[pos + 1], buffer[pos + 2] = 48, 46, 48  # 0.0
+        return pos + 3
+    digits, e = _shortest(bits, powers)
+    f = _U(digits)
+    while f % _U(10) == _U(0):
+        f //= _U(10)
+        e += 1
+    n = 17
+    while n > 1 and f < powers_of_ten[n - 1]:  # most values have 15 to 17 digits
+        n -= 1
+    point = n + e  # digits before the decimal point
+    if 0 <= e and point <= 16:  # 1200.0
+        _put_digits(f, n, buffer, pos)
+        pos += n
+        for _ in range(e):
+            buffer[pos] = 48
+            pos += 1
+        buffer[pos], buffer[pos + 1] = 46, 48
+        return pos + 2
+    if 0 < point <= 16:  # 12.34
+        _put_digits(f, n, buffer, pos + 1)
+        for i in range(point):
+            buffer[pos + i] = buffer[pos + i + 1]
+        buffer[pos + point] = 46
+        return pos + n + 1
+    if -5 < point <= 0:  # 0.001234
+        buffer[pos], buffer[pos + 1] = 48, 46
+        pos += 2
+        for _ in range(-point):
+            buffer[pos] = 48
+            pos += 1
+        _put_digits(f, n, buffer, pos)
+        return pos + n
+    _put_digits(f, n, buffer, pos + 1)  # 1.234e+20, 1e-7
+    buffer[pos] = buffer[pos + 1]
+    if n == 1:
+        pos += 1
+    else:
+        buffer[pos + 1] = 46
+        pos += n + 1
+    exponent = point - 1
+    buffer[pos] = 101  # e
+    buffer[pos + 1] = 45 if exponent < 0 else 43
+    exponent = abs(exponent)
+    width = 1 if exponent < 10 else 2 if exponent < 100 else 3
+    _put_digits(_U(exponent), width, buffer, pos + 2)
+    return pos + 2 + width
+
+
+@njit(cache=True)
+def _format_rows(bits: np.ndarray, powers: np.ndarray, buffer: np.ndarray) -> int:
+    """Motion lines for rows of float64 (given by their bits, uint64) into ``buffer``: their
+    length, or -1 if a value is not finite."""
+    pos = 0
+    for i in range(bits.shape[0]):
+        for j in range(bits.shape[1]):
+            value = bits[i, j]
+            if value & _EXPONENT == _EXPONENT:  # NaN or infinity
+                return -1
+            if j:
+                buffer[pos] = 32
+                pos += 1
+            pos = _put_value(value, powers, _DIGIT_LIMITS, buffer, pos)
+        buffer[pos] = 10
+        pos += 1
+    return pos
