@@ -10,6 +10,7 @@ from conftest import bandai
 from make_fixtures import cmu_skeleton, random_motion
 
 import motionstyle as ms
+from motionstyle.cli import main
 from motionstyle.feet import FootCleanup, find_legs, two_bone_ik
 from motionstyle.rotations import quat_apply, quat_between, quat_multiply
 
@@ -218,7 +219,7 @@ def test_bad_clean_up_settings_are_refused_before_reading():
         FootCleanup(target="mean").check_params()
 
 
-def test_a_skeleton_without_legs_has_no_contacts_and_is_left_alone():
+def test_a_skeleton_without_legs_has_no_contacts_and_is_left_alone(tmp_path, capsys):
     from make_fixtures import chain_skeleton
 
     clip, reference = random_motion(chain_skeleton(4), seed=1), random_motion(chain_skeleton(4), seed=2)
@@ -229,7 +230,17 @@ def test_a_skeleton_without_legs_has_no_contacts_and_is_left_alone():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
         from motionstyle.evaluate import evaluate
 
-        assert evaluate(clip, reference, styled(clip, reference)).foot_sliding == 0.0
+        scores = evaluate(clip, reference, styled(clip, reference))
+    assert scores.foot_sliding is None and scores.floor_penetration_before is None  # not measurable: no legs
+    assert scores.to_dict()["summary"]["foot_sliding"] is None
+    out = tmp_path / "styled.bvh"
+    ms.write_bvh(styled(clip, reference), out)
+    paths = [tmp_path / "clip.bvh", tmp_path / "reference.bvh", out]
+    ms.write_bvh(clip, paths[0])
+    ms.write_bvh(reference, paths[1])
+    assert main(["evaluate", *map(str, paths)]) == 0
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.strip().startswith(("(input)", "styled"))]
+    assert len(rows) == 2 and all(line.split()[-2:] == ["n/a", "n/a"] for line in rows)
 
 
 def test_a_clip_turned_z_up_over_a_y_up_rest_pose_gets_its_real_height(neutral_walk):

@@ -673,16 +673,22 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
           f"{'sliding':>8} {'floor':>6}")
     first = results[0].summary()
     print(f"  {'(input)':<24} {first['style_distance_before']:10.2f} {0:8.2f} {1:7.2f} {'':>26} "
-          f"{first['foot_sliding_before']:8.2f} {first['floor_penetration_before']:6.2f}")
+          f"{_measured(first['foot_sliding_before'], 8)} {_measured(first['floor_penetration_before'], 6)}")
     for result, path in zip(results, args.output):
         s = result.summary()
         worst = f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})"
         print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
-              f"{s['jitter_ratio']:7.2f} {worst:>26} {s['foot_sliding']:8.2f} {s['floor_penetration']:6.2f}")
+              f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['foot_sliding'], 8)} "
+              f"{_measured(s['floor_penetration'], 6)}")
     print("style dist: 2-Wasserstein to the reference (deg); content: mean angle to the input (deg); jitter: "
           "angular acceleration / input's (vs sources: / the jerkier of input and reference); sliding: foot "
-          "speed in the input's contacts (units/s); floor: deepest foot point below the ground (units)")
+          "speed in the input's contacts (units/s); floor: deepest foot point below the ground (units); n/a: "
+          "no legs found (or, for sliding, no foot contact in the input)")
     return EXIT_OK
+
+
+def _measured(value: float | None, width: int) -> str:
+    return f"{'n/a':>{width}}" if value is None else f"{value:{width}.2f}"
 
 
 def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: str | None = None) -> StyleTransfer:

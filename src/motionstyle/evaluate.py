@@ -20,7 +20,8 @@ And overall, from forward kinematics, with the ground contacts the foot clean-up
 input (:class:`motionstyle.feet.FootCleanup`; where the feet should be planted):
 ``foot_sliding`` (mean horizontal speed, file units per second, of each foot's lowest point
 during the input's contacts) and ``floor_penetration`` (deepest a foot point goes below the
-input's ground level, file units), for the output and the input (``*_before``).
+input's ground level, file units), for the output and the input (``*_before``); None where
+they cannot be measured (no legs found; no contact for the sliding).
 """
 
 from __future__ import annotations
@@ -49,10 +50,10 @@ class Evaluation:
     content_change: np.ndarray
     jitter_ratio: np.ndarray
     jitter_vs_sources: np.ndarray
-    foot_sliding: float
-    foot_sliding_before: float
-    floor_penetration: float
-    floor_penetration_before: float
+    foot_sliding: float | None
+    foot_sliding_before: float | None
+    floor_penetration: float | None
+    floor_penetration_before: float | None
 
     def summary(self) -> dict[str, Any]:
         """Overall figures: means over joints, foot sliding of output and input."""
@@ -132,8 +133,12 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     sources = acceleration_out / np.maximum(np.maximum(acceleration_in, acceleration_ref), 1e-12)
     feet = FootCleanup(up=up_axis(input_motion)).fit(input_motion)
     contacts = feet.contacts(input_motion)
-    (sliding, penetration), (sliding_before, penetration_before) = (
-        feet.measure(clip, contacts) for clip in (output, input_motion))
+    measured: list[float | None] = [value for clip in (output, input_motion) for value in feet.measure(clip, contacts)]
+    if not feet.legs_:
+        measured = [None] * 4
+    elif not contacts.any():
+        measured[0] = measured[2] = None
+    sliding, penetration, sliding_before, penetration_before = measured
     return Evaluation(tuple(names), style, before, change, jitter, sources,
                       sliding, sliding_before, penetration, penetration_before)
 
