@@ -9,8 +9,9 @@ run; the medians are printed, with the baseline's own p99 so that the machine's 
 A 31-joint generated CMU-layout clip (96 channels, benchmarks/run.py's ``cmu_motion``), so nothing
 here depends on downloaded data. The CLI runs in a subprocess as a user runs it; round trips are
 one frame sent, its styled line read back, then the next. Baselines: the same transport with
-``cat`` (pipe) or a Python echo server (TCP) in place of motionstyle, the polars path that single
-lines took before (io.bvh's parse_motion_lines / write_frames), one client alone against four.
+``cat`` (pipe) or a Python echo server (TCP) in place of motionstyle, the paths lines took before
+(a single line split and read by ``float``, a block by io.bvh's parse_motion_lines; write_frames),
+one client alone against four.
 """
 
 from __future__ import annotations
@@ -35,8 +36,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run import cmu_motion  # noqa: E402  (the 31-joint generated clip of the main benchmarks)
 
 import motionstyle as ms  # noqa: E402
-from motionstyle.io.bvh import parse_motion_lines, write_frames  # noqa: E402
-from motionstyle.io.lines import format_line, format_lines, parse_line  # noqa: E402
+from motionstyle.io.bvh import MAX_POSITION, parse_motion_lines, write_frames  # noqa: E402
+from motionstyle.io.lines import format_line, format_lines, parse_line, parse_lines  # noqa: E402
 from motionstyle.stream import StyleStream  # noqa: E402
 
 ROUND_TRIPS = 5_000
@@ -229,24 +230,42 @@ def big_line_memory(server: CliServer, good_line: bytes) -> tuple[float, float]:
 
 
 # ---------------------------------------------------------------------------- in process
+def split_and_float(line: bytes, n_channels: int) -> np.ndarray | None:
+    """The single-line parse before the compiled parser: split, ``float`` each value, range check."""
+    values = np.fromiter(map(float, line.split()), np.float64, n_channels)
+    return values if (np.abs(values) <= MAX_POSITION).all() else None
+
+
+def median_us(fn: Any, repeat: int) -> float:
+    """Median over ``repeat`` calls ``fn(i)`` (µs)."""
+    times = []
+    for i in range(repeat):
+        start = time.perf_counter_ns()
+        fn(i)
+        times.append(time.perf_counter_ns() - start)
+    return float(np.median(times)) / 1e3
+
+
 def stages(transfer: ms.StyleTransfer, source: ms.Motion, lines: list[bytes], case: str) -> None:
-    """What one frame costs inside the server: parse, style, format (µs, p50)."""
+    """What one frame costs inside the server: parse, style, format (µs, median of many calls)."""
     stream = StyleStream(transfer, source.skeleton)
     n = source.skeleton.n_channels
     out = np.empty(n)
     frames = list(source.channels)  # what parse_line gives for the lines, exactly
 
-    def p50(fn, repeat: int = 2000) -> float:
-        times = []
-        for i in range(repeat):
-            start = time.perf_counter_ns()
-            fn(i % len(lines))
-            times.append(time.perf_counter_ns() - start)
-        return float(np.median(times)) / 1e3
+    def p50(fn: Any, repeat: int = 20_000) -> float:
+        return median_us(lambda i: fn(i % len(lines)), repeat)
 
-    if case == "euler":  # the format stages do not depend on the space
+    if case == "euler":  # the parse and format stages do not depend on the space
+        assert all(np.array_equal(parse_line(line, n), frame) for line, frame in zip(lines, frames))
         row("parse one line (io.lines.parse_line)", f"{p50(lambda i: parse_line(lines[i], n)):.1f} us",
-            f"polars parse_motion_lines {p50(lambda i: parse_motion_lines(lines[i], n), 300):.0f} us")
+            f"split + float {p50(lambda i: split_and_float(lines[i], n)):.1f} us, "
+            f"polars {p50(lambda i: parse_motion_lines(lines[i], n), 300):.0f} us")
+        block = b"".join(lines)
+        per_frame = 1e3 / len(lines)  # µs a call, in ns: per frame
+        new = median_us(lambda i: parse_lines(block, n), 30) * per_frame
+        old = median_us(lambda i: parse_motion_lines(block, n), 30) * per_frame
+        row(f"parse a block of {len(lines)} lines, a frame", f"{new:.0f} ns", f"parse_motion_lines {old:.0f} ns")
         row("format one frame (io.lines.format_line)", f"{p50(lambda i: format_line(frames[i])):.1f} us",
             f"polars write_frames {p50(lambda i: write_frames(frames[i][None], io.BytesIO()), 300):.0f} us")
     row(f"style one frame {case} (StyleStream.process)", f"{p50(lambda i: stream.process(frames[i], out)):.1f} us",

@@ -17,7 +17,7 @@ from make_fixtures import chain_skeleton, random_motion
 
 import motionstyle as ms
 from motionstyle.io.bvh import parse_motion_lines, write_frames
-from motionstyle.io.lines import format_block, format_line, format_lines, parse_line
+from motionstyle.io.lines import _parse_rows, format_block, format_line, format_lines, parse_line, parse_lines
 from motionstyle.stream import BLOCK_LINES, OnlineStyleStream, StyleStream, run_line_stream
 
 SKEL = chain_skeleton(4)  # 15 channels
@@ -95,7 +95,14 @@ def test_formatting_equals_the_file_writer_for_any_float():
 
 ODD_LINES = [b"1 2 3", b"+1 .5 5.", b"1e5 1E-5 -0", b"1 2 3\r\n", b"\t1  2\t 3  ", b"1_0 2 3", b"nan 2 3",
              b"1 inf 3", b"1 2 -Infinity", b"1e999 2 3", b"0x10 2 3", b"1,5 2 3", b"1 2", b"1 2 3 4", b"1 2 3e",
-             b"2e6 2 3", b"1 2 2e6", b"1 2 3\r4 5 6", b"   ", b"", b"1 2 \xff", b"1\x0b2\x0c3"]
+             b"2e6 2 3", b"1 2 2e6", b"1 2 3\r4 5 6", b"   ", b"", b"1 2 \xff", b"1\x0b2\x0c3",
+             b". 2 3", b"+ 2 3", b"- 2 3", b"1.2.3 2 3", b"1e5.5 2 3", b"--1 2 3", b"+-1 2 3", b"1e+ 2 3", b"e5 2 3",
+             b".e5 2 3", b"1d5 2 3", b"+nan 2 3", b"1 +INF 3", b"1e-400 2 3", b"4.9e-324 -0.0 +0",
+             b"1" + b"0" * 25 + b" 2 3", b"0." + b"0" * 30 + b"1 2 3", b"000001.50000 +2 -.5e+3",
+             b"1e999999999999 2 3", b"1 2 3\x00", b"1\x1c2 3", b"1 2 3\r", b"\r\n", b"1000000000.0000001 2 3",
+             b"1000000000.00000000001 2 3", b"-999999999.99999999 2 3", b"1.7976931348623159e308 2 3", b"1 2 3\n",
+             b"1 2 3\n\n", b"\n1 2 3", b"1 2 3\r\n4 5 6\r\n", b"1 2 3 \t\r\n", b"1 2 3\r\r\n", b"0x1p3 2 3",
+             b"1e5e5 2 3", b"1__0 2 3", b"12345678901234567890123 2 3"]
 
 
 @pytest.mark.parametrize("line", ODD_LINES, ids=range(len(ODD_LINES)))
@@ -122,6 +129,160 @@ def test_a_line_is_read_as_the_file_reader_reads_it(line):
     assert (got is None) == (expected is None)
     if got is not None:
         assert np.array_equal(got, expected)
+
+
+def spellings(values: np.ndarray, rng: np.random.Generator) -> list[bytes]:
+    """Each value written one of many ways the grammar allows: shortest, fixed or scientific with
+    0 to 24 digits, a '+' or leading zeros, 'E', exponents with leading zeros, '.5' and '5.'."""
+    out = []
+    for v in values.tolist():
+        style = int(rng.integers(0, 8))
+        digits = int(rng.integers(0, 25))
+        if style == 0:
+            text = repr(v)
+        elif style == 1:
+            text = f"{v:.{digits}e}"
+        elif style == 2:
+            text = f"{v:.{digits}f}" if abs(v) < 1e15 else repr(v)
+        elif style == 3:
+            text = f"{v:.{digits + 1}g}".replace("e", "E")
+        elif style == 4:
+            text = f"{v:.17e}".replace("e-", "e-00").replace("e+", "e+0")
+        elif style == 5:
+            text = f"{v:.{digits}f}".replace("0.", ".", 1) if abs(v) < 1 else f"{v:.0f}."
+        elif style == 6:
+            text = f"{v:.{min(digits, 17) + 1}e}".replace("e", "0000e")  # trailing zeros, more digits
+        else:
+            text = ("-" if v < 0 or str(v)[0] == "-" else "") + "000" + repr(abs(v))
+        if text[0] != "-" and rng.random() < 0.3:
+            text = "+" + text
+        out.append(text.encode())
+    return out
+
+
+BLANKS = [b" ", b"  ", b"\t", b" \t ", b"\x0b", b"\x0c", b"   "]
+ENDS = [b"\n", b"\r\n", b" \n", b"\t\r\n", b"  \r\n"]
+
+
+def test_parsing_gives_floats_bits_for_every_spelling_and_layout():
+    rng = np.random.default_rng(7)
+    n = 12
+    bits = rng.integers(0, 2**64, size=40_000, dtype=np.uint64).view(np.float64)
+    scaled = rng.normal(size=40_000) * 10.0 ** rng.integers(-12, 9, 40_000)
+    special = [0.0, -0.0, 5e-324, -2.2250738585072014e-308, 1e9, -1e9, 0.1, 0.3, 1 / 3, 9007199254740993.0,
+               2.0**53 + 2, 123456789.12345679, 1e-7, 4.35e-5, 999999999.9999999]
+    values = np.concatenate([bits[np.abs(bits) <= 1e9], scaled, np.round(scaled, 6), special])
+    values = values[: values.size // n * n]
+    tokens = spellings(values, rng)
+    lines = []
+    for row in range(values.size // n):
+        cells = tokens[row * n:(row + 1) * n]
+        gaps = [BLANKS[int(k)] for k in rng.integers(0, len(BLANKS), n)]
+        line = (b" " if rng.random() < 0.1 else b"") + b"".join(c + g for c, g in zip(cells, gaps[1:] + [b""]))
+        lines.append(line + (b" " * int(rng.integers(0, 3))) + ENDS[int(rng.integers(0, len(ENDS)))])
+    expected = np.array([float(t) for t in tokens]).reshape(-1, n)  # Python's float is correctly rounded
+    single = np.array([parse_line(line, n) for line in lines])
+    assert np.array_equal(single.view(np.uint64), expected.view(np.uint64))
+    block = parse_lines(b"".join(lines), n)
+    assert np.array_equal(block.view(np.uint64), expected.view(np.uint64))
+    plain = b"".join(line.replace(b"\x0b", b" ").replace(b"\x0c", b" ") for line in lines)
+    assert np.array_equal(parse_lines(plain, n).view(np.uint64), parse_motion_lines(plain, n).view(np.uint64))
+
+
+def test_the_compiled_conversion_rounds_as_float_does_over_the_whole_double_range():
+    """Halfway cases (ties to even), their neighbours, 16 to 20 digits, exponents from -340 to 308,
+    subnormals: what the compiled parser takes has float's bits, what it cannot decide it leaves."""
+    rng = np.random.default_rng(11)
+    tokens = []
+    for _ in range(4000):
+        m = int(rng.integers(1 << 52, 1 << 53))
+        halfway = (2 * m + 1) << int(rng.integers(0, 11))  # exactly between two doubles above 2**53
+        tokens += [str(halfway + d).encode() for d in (-1, 0, 1)]
+        tokens.append(f"{halfway}e{int(rng.integers(-330, 290))}".encode())
+    wide = rng.integers(0, 2**64, size=20_000, dtype=np.uint64).view(np.float64)
+    tokens += [t for v in wide[np.isfinite(wide)].tolist() for t in (repr(v).encode(), f"{v:.18e}".encode())]
+    tokens += [b"9007199254740993", b"9223372036854775807", b"18446744073709551615", b"2.2250738585072011e-308",
+               b"4.9406564584124654e-324", b"1.7976931348623157e308", b"1.7976931348623159e308", b"1e-400",
+               b"0e999999999"]
+    taken = []
+    for token in tokens:
+        out = np.empty(1)
+        if _parse_rows(token, np.array([np.inf]), 100, out) == 1:
+            taken.append(token)
+            assert out.view(np.uint64)[0] == np.float64(float(token)).view(np.uint64), token
+    assert {b"9007199254740993", b"9223372036854775807", b"1.7976931348623157e308"} <= set(taken)
+    assert len(taken) > 0.9 * len(tokens)
+
+
+@pytest.mark.parametrize("line", ODD_LINES, ids=range(len(ODD_LINES)))
+def test_a_block_is_read_as_the_file_reader_reads_it(line):
+    good = file_lines(CLIP.channels[:3, :6])
+    skel = chain_skeleton(1)
+    block = good[0] + good[1] + line + (b" 0 0 0" if line.strip() else b"") + b"\n" + good[2]
+
+    def read(parse):
+        try:
+            rows = parse(block, 6, 7, "<x>", first_frame=4, skeleton=skel)
+        except ms.BvhError as exc:
+            return str(exc)
+        return rows.view(np.uint64).tolist()
+
+    assert read(parse_lines) == read(parse_motion_lines)
+
+
+def test_lines_at_the_length_limit_are_read_and_longer_ones_refused_as_in_a_file():
+    skel = chain_skeleton(1)
+    limit = 64 * 6 + 4096
+
+    def outcome(parse, line):
+        try:
+            return np.reshape(parse(line, 6, 3, "<x>", skeleton=skel), (-1, 6)).tolist()
+        except ms.BvhError as exc:
+            return str(exc)
+
+    for end in (b"", b"\n", b"\r\n", b"\r"):
+        for pad in (0, 1):
+            line = b"1 2 3 4 5 6".ljust(limit + pad) + end
+            expected = outcome(parse_motion_lines, line)
+            assert outcome(parse_line, line) == outcome(parse_lines, line) == expected
+            assert isinstance(expected, list) == (pad == 0)
+
+
+def no_csv_reader(*args, **kwargs):
+    raise AssertionError("the CSV reader was called")
+
+
+def test_a_single_line_good_or_bad_never_goes_through_the_csv_reader(monkeypatch):
+    """(A line holding a CR still does: the CSV reader reads it its own way. The stream splits
+    lines at CR before they get here.)"""
+    skel = chain_skeleton(1)
+    lines = [line + b" 0 0 0" for line in ODD_LINES if b"\r" not in line]
+    lines += [b"1 2 3 4 5 " + b"7" * 30, b" ".join(str(v).encode() for v in CLIP.channels[0, :6])]
+    sent = [line if i % 3 else b"1 x 2\n" for i, line in enumerate(file_lines(CLIP.channels[:30]))]
+
+    def outcome(line):
+        try:
+            values = parse_line(line, 6, 3, "<x>", frame=2, skeleton=skel)
+        except ms.BvhError as exc:
+            return str(exc)
+        return None if values is None else values.view(np.uint64).tolist()
+
+    def streamed():
+        errors: list[ms.MotionStyleError] = []
+        return stream_bytes(sent, on_error="skip", report=errors.append), [str(e) for e in errors]
+
+    expected = [outcome(line) for line in lines], streamed()
+    monkeypatch.setattr(ms.io.bvh, "_read_table", no_csv_reader)
+    monkeypatch.setattr(ms.io.bvh, "_read_wide", no_csv_reader)
+    assert ([outcome(line) for line in lines], streamed()) == expected
+
+
+def test_a_regular_block_is_not_read_by_the_csv_reader(monkeypatch):
+    lines = file_lines(CLIP.channels)
+    expected = stream_bytes([b"".join(lines)])
+    monkeypatch.setattr(ms.io.bvh, "_read_table", no_csv_reader)
+    assert stream_bytes([b"".join(lines)]) == expected
+    assert stream_bytes([b"".join(lines).replace(b"\n", b"\r\n")]) == expected
 
 
 # ---------------------------------------------------------------------------- process_block

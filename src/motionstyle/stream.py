@@ -28,8 +28,8 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, StreamError
-from .io.bvh import max_line_bytes, parse_motion_lines
-from .io.lines import format_block, format_line, parse_line
+from .io.bvh import max_line_bytes
+from .io.lines import format_block, format_line, parse_line, parse_lines
 from .motion import Motion
 from .skeleton import Skeleton
 from .stats import Gaussians
@@ -316,9 +316,9 @@ class _LineSession:
 
     Lines end in LF, CRLF or CR, and are read as in a file (same checks, same messages,
     same line numbers). Complete lines are styled as they arrive; many at once go through
-    the block path (one polars parse, ``process_block``, one format, their styled lines
-    given as one ``bytes`` for one write), fewer through the single-line path
-    (:mod:`motionstyle.io.lines`); both give the same bytes. A bad line
+    the block path (one compiled parse, ``process_block``, one format, their styled lines
+    given as one ``bytes`` for one write), fewer through the single-line path; both are
+    :mod:`motionstyle.io.lines` and give the same bytes. A bad line
     raises, or with ``skip`` is passed to ``report`` and dropped; the good lines around it
     are styled either way. Memory is bounded: a line longer than the file reader's limit
     (:func:`~motionstyle.io.bvh.max_line_bytes`) is refused as soon as that many bytes of
@@ -387,8 +387,8 @@ class _LineSession:
         n_lines = block.count(b"\n")
         if n_lines >= BLOCK_LINES and self._regular(block):
             try:
-                rows = parse_motion_lines(block, self.n_channels, self.line, self.name, first_frame=self.frames,
-                                          skeleton=self.skeleton)
+                rows = parse_lines(block, self.n_channels, self.line, self.name, first_frame=self.frames,
+                                   skeleton=self.skeleton)
             except BvhError:  # found and reported line by line below, after the good lines before it
                 pass
             else:
@@ -454,8 +454,8 @@ def run_line_stream(stream: AnyStream, source: BinaryIO, sink: BinaryIO, name: s
     written and flushed as soon as it is styled (lines styled together in one write).
 
     A line waiting alone goes through the single-line path (:mod:`motionstyle.io.lines`,
-    tens of microseconds); many waiting at once (``cat take.bvh | ...``) are parsed, styled
-    (:meth:`StyleStream.process_block`) and formatted as one block. The bytes written are
+    a few microseconds to parse and format); many waiting at once (``cat take.bvh | ...``)
+    are parsed, styled (:meth:`StyleStream.process_block`) and formatted as one block. The bytes written are
     the same either way, and equal what :func:`~motionstyle.io.bvh.write_bvh` writes for
     the styled frames. Lines are read as a file's motion lines are (same checks and
     messages); blank lines are skipped. Memory stays bounded whatever ``source`` sends: a

@@ -2,14 +2,17 @@
 
 The file reader and writer (:mod:`motionstyle.io.bvh`) go through polars' CSV reader and
 writer, whose fixed cost of a few hundred microseconds to a millisecond per call is nothing
-for a file but most of the time of one live frame. Here one line is split on ASCII
-whitespace and each value read by Python's ``float`` (correctly rounded, as polars is) and
-range-checked; anything that path does not take goes to the file reader's parser, so a line
-is accepted, or refused with the same message, exactly as in a file. Frames are formatted by a
-compiled shortest round-trip formatter (Schubfach: the fewest digits that read back to the
-same float64) laid out as polars' cast to text lays them out, so a line written here equals
-the file writer's line byte for byte, in about 2 microseconds a frame and with no fixed cost
-per call; only a frame holding NaN or infinity goes through polars itself.
+for a file but most of the time of one live frame. Here lines are read by a compiled parser
+(one line in about 2 microseconds, a block at under 2 microseconds a frame, no fixed cost per
+call) that takes only plainly good lines, the file reader's grammar, and converts each value
+correctly rounded (Clinger's exact fast path, else Eisel-Lemire), so the bits equal Python's
+``float`` and polars'; a line it does not take (a bad one, or a value beyond its reach, such as
+20 significant digits) goes to the file reader's own parser, so a line is accepted, or refused
+with the same message, exactly as in a file. Frames are formatted by a compiled shortest
+round-trip formatter (Schubfach: the fewest digits that read back to the same float64) laid
+out as polars' cast to text lays them out, so a line written here equals the file writer's
+line byte for byte, in about 2 microseconds a frame and with no fixed cost per call; only a
+frame holding NaN or infinity goes through polars itself.
 
 Examples
 --------
@@ -29,6 +32,8 @@ True
 
 from __future__ import annotations
 
+import functools
+import math
 import os
 from typing import Any
 
@@ -38,7 +43,7 @@ from numba import njit
 
 from ..errors import BvhError
 from ..skeleton import Skeleton
-from .bvh import MAX_POSITION, channel_bounds, max_line_bytes, parse_motion_lines
+from .bvh import MAX_POSITION, _check_line_lengths, _diagnose_rows, channel_bounds, max_line_bytes, parse_motion_lines
 
 _NEWLINE = "\n"
 
@@ -49,8 +54,11 @@ def parse_line(line: bytes, n_channels: int, lineno: int = 1,
     """The values of one motion line, or None if it is blank.
 
     Accepts exactly what :func:`~motionstyle.io.bvh.parse_motion_lines` accepts for that
-    line, and refuses the rest with its message: a line the fast path (split, ``float``,
-    range check) does not take is handed to it.
+    line, with the same float64 bits, and refuses the rest with its message. The compiled
+    parser takes a regular line; one it does not (a bad line, more than 19 significant digits,
+    a value outside the compiled conversion's reach) is read or refused by the file reader's
+    line-by-line parser, and only a line holding a CR goes to the file reader whole (its CSV
+    reader takes a CR inside a line for a blank).
 
     Parameters
     ----------
@@ -83,25 +91,55 @@ def parse_line(line: bytes, n_channels: int, lineno: int = 1,
     ...
     motionstyle.errors.BvhError: <stdin>:7:5: frame 1: 'x' is not a number
     """
-    tokens = line.split()
-    if not tokens:
+    bounds = _bounds(n_channels, skeleton)
+    values = np.empty(n_channels)
+    rows = _parse_rows(line, bounds, max_line_bytes(n_channels), values)
+    if rows == 1:
+        return values
+    if rows == 0:
         return None
-    if len(tokens) == n_channels and b"_" not in line and len(line) <= max_line_bytes(n_channels):
-        # (float() also reads 1_000, which files may not hold)
-        try:
-            values = np.fromiter(map(float, tokens), np.float64, n_channels)
-        except ValueError:
-            pass
-        else:
-            body = line.rstrip(b"\r\n")
-            bounds = MAX_POSITION if skeleton is None else channel_bounds(skeleton)
-            if (np.abs(values) <= bounds).all() and (  # NaN and inf fail it
-                    b"\r" not in body and b"\n" not in body):
-                return values
-    rows = parse_motion_lines(line, n_channels, lineno, path, first_frame=frame - 1, skeleton=skeleton)
-    if rows.shape[0] > 1:
+    if b"\r" in line:  # the CSV reader reads a CR inside a line as the line-by-line parser does not
+        found = parse_motion_lines(line, n_channels, lineno, path, first_frame=frame - 1, skeleton=skeleton)
+    else:
+        _check_line_lengths(line, n_channels, lineno, path)
+        found = _diagnose_rows(line, n_channels, lineno, path, math.inf, frame - 1, bounds, skeleton)
+    if found.shape[0] > 1:
         raise BvhError(f"frame {frame}: a line break inside the line", path, lineno)
-    return rows[0] if rows.shape[0] else None
+    return found[0] if found.shape[0] else None
+
+
+def parse_lines(data: bytes, n_channels: int, first_line: int = 1,
+                path: str | os.PathLike[str] | None = None, first_frame: int = 0, *,
+                skeleton: Skeleton | None = None) -> np.ndarray:
+    """Complete motion lines as rows of shape (n_frames, n_channels): the rows, bits and
+    errors of :func:`~motionstyle.io.bvh.parse_motion_lines`, without its fixed cost.
+
+    The compiled parser reads regular lines (LF or CRLF line ends); anything it does not
+    take goes to :func:`~motionstyle.io.bvh.parse_motion_lines` whole, which reads it or
+    names the first bad line.
+
+    Examples
+    --------
+    >>> parse_lines(b"1 2\\r\\n\\n-3e2 .5\\n", 2)
+    array([[   1. ,    2. ],
+           [-300. ,    0.5]])
+    """
+    bounds = _bounds(n_channels, skeleton)
+    values = np.empty((data.count(b"\n") + 1) * n_channels)
+    rows = _parse_rows(data, bounds, max_line_bytes(n_channels), values)
+    if rows >= 0:
+        return values[: rows * n_channels].reshape(rows, n_channels)
+    return parse_motion_lines(data, n_channels, first_line, path, first_frame=first_frame, skeleton=skeleton)
+
+
+@functools.lru_cache(maxsize=16)
+def _bounds(n_channels: int, skeleton: Skeleton | None) -> np.ndarray:
+    """Each channel's largest magnitude (skeletons compare by identity: one entry each)."""
+    if skeleton is None:
+        bounds = np.full(n_channels, MAX_POSITION)
+        bounds.flags.writeable = False
+        return bounds
+    return channel_bounds(skeleton)
 
 
 def format_line(values: np.ndarray) -> bytes:
@@ -327,3 +365,183 @@ def _format_rows(bits: np.ndarray, powers: np.ndarray, buffer: np.ndarray) -> in
         buffer[pos] = 10
         pos += 1
     return pos
+
+
+# ---------------------------------------------------------------------------- reading numbers
+_POWER_MIN, _POWER_MAX = -342, 308  # decimal exponents of the 128-bit powers of five
+_MAX_DIGITS = 19  # significant digits that fit a uint64
+_EXACT_POWERS = np.array([float(10**i) for i in range(23)])  # the powers of ten a double holds exactly
+_MASK_9 = _U(0x1FF)  # the bits below the 53 + 2 that decide rounding, in the high word
+_ALL_ONES = _U(0xFFFFFFFFFFFFFFFF)
+
+
+def _powers_of_five() -> np.ndarray:
+    """For each q in [_POWER_MIN, _POWER_MAX], 5**q scaled to [2**127, 2**128) as (high, low)
+    64-bit words, rounded as fast_float's table of Eisel-Lemire is (truncated for q >= 0, from
+    the quotient plus one for q < 0; exact, from Python integers)."""
+    table = np.empty((_POWER_MAX - _POWER_MIN + 1, 2), np.uint64)
+    for q in range(_POWER_MIN, _POWER_MAX + 1):
+        if q >= 0:
+            c = 5**q
+            c = c << (128 - c.bit_length()) if c.bit_length() <= 128 else c >> (c.bit_length() - 128)
+        else:
+            power = 5**-q
+            z = (power - 1).bit_length()  # the smallest z with 2**z >= power
+            c = (1 << (z + 127 if q >= -27 else 2 * z + 128)) // power + 1
+            c >>= max(0, c.bit_length() - 128)
+        table[q - _POWER_MIN] = (c >> 64, c & ((1 << 64) - 1))
+    table.flags.writeable = False
+    return table
+
+
+_FIVES = _powers_of_five()
+
+
+@njit(cache=True, inline="always")
+def _leading_zeros(w: Any) -> int:
+    """Leading zero bits of a nonzero uint64."""
+    n = 0
+    for width in (32, 16, 8, 4, 2, 1):
+        if w >> _U(64 - width) == _U(0):
+            w <<= _U(width)
+            n += width
+    return n
+
+
+@njit(cache=True, inline="always")
+def _eisel_lemire(w: Any, q: int) -> float:
+    """w * 10**q correctly rounded, for 0 < w < 2**64 and q in [_POWER_MIN, _POWER_MAX], or -1.0
+    where the 128-bit product cannot decide (the caller falls back) or the result is subnormal
+    or infinite (D. Lemire, "Number parsing at a gigabyte per second", 2021)."""
+    lz = _leading_zeros(w)
+    w <<= _U(lz)
+    high, low = _FIVES[q - _POWER_MIN, 0], _FIVES[q - _POWER_MIN, 1]
+    lo = w * high
+    hi = _mul_high(w, high)
+    if hi & _MASK_9 == _MASK_9:  # the bits that decide may be carried into: take the next word
+        more = _mul_high(w, low)
+        lo += more
+        if more > lo:
+            hi += _U(1)
+    if lo == _ALL_ONES and (q < -27 or q > 55):
+        return -1.0
+    upper = np.int64(hi >> _U(63))
+    shift = _U(upper + 9)
+    mantissa = hi >> shift
+    power2 = ((217706 * q) >> 16) + 63 + upper - lz + 1023  # biased binary exponent
+    if power2 <= 0:
+        return -1.0
+    if lo <= _U(1) and -4 <= q <= 23 and mantissa & _U(3) == _U(1) and mantissa << shift == hi:
+        mantissa &= ~_U(1)  # exactly halfway: round to even, down
+    mantissa += mantissa & _U(1)
+    mantissa >>= _U(1)
+    if mantissa >= _U(1 << 53):
+        mantissa = _U(1 << 52)
+        power2 += 1
+    if power2 >= 2047:
+        return -1.0
+    return math.ldexp(float(mantissa), power2 - 1075)
+
+
+@njit(cache=True, inline="always")
+def _blank(c: Any) -> bool:
+    """Space, tab, vertical tab or form feed: what splits values within a line."""
+    return c == 32 or c == 9 or c == 11 or c == 12
+
+
+@njit(cache=True)
+def _parse_rows(data: Any, bounds: np.ndarray, limit: int, out: np.ndarray) -> int:
+    """Motion lines into ``out`` (flat, room for ``out.size // len(bounds)`` rows): how many rows,
+    or -1 if a line is not plainly good (then the caller asks the file reader).
+
+    Good: lines end in LF, CRLF or, last, CR alone; values are split by blanks, each a plain
+    decimal (``[+-]?(digits[.digits?]|.digits)([eE][+-]?digits)?``) of at most 19 significant
+    digits within its channel's bound, exactly ``len(bounds)`` a line and at most ``limit``
+    bytes a line; blank lines give no row. Values are correctly rounded: exact (Clinger's fast
+    path) for at most 2**53 and |exponent| <= 22, else Eisel-Lemire."""
+    n = len(data)
+    n_channels = bounds.shape[0]
+    rows = 0
+    i = 0
+    while i < n:
+        start = i
+        end = -1  # where the line's bytes end (before a CR line end)
+        count = 0
+        base = rows * n_channels
+        while True:
+            while i < n and _blank(data[i]):
+                i += 1
+            if i == n or data[i] == 10:
+                break
+            if data[i] == 13:
+                if i + 1 < n and data[i + 1] != 10:
+                    return -1  # a CR alone inside: the file reader numbers the lines
+                end = i
+                i += 1
+                break
+            if count == n_channels or base + count >= out.size:
+                return -1
+            negative = data[i] == 45
+            if data[i] == 43 or data[i] == 45:
+                i += 1
+            w = _U(0)
+            digits = 0
+            exponent = 0
+            seen = False
+            point = False
+            while i < n:
+                c = data[i]
+                if 48 <= c <= 57:
+                    seen = True
+                    if w != _U(0) or c != 48:
+                        digits += 1
+                        if digits > _MAX_DIGITS:
+                            return -1
+                        w = w * _U(10) + _U(c - 48)
+                    if point:
+                        exponent -= 1
+                elif c == 46 and not point:
+                    point = True
+                else:
+                    break
+                i += 1
+            if not seen:
+                return -1
+            if i < n and (data[i] == 101 or data[i] == 69):
+                i += 1
+                sign = 1
+                if i < n and (data[i] == 43 or data[i] == 45):
+                    sign = -1 if data[i] == 45 else 1
+                    i += 1
+                if i == n or not 48 <= data[i] <= 57:
+                    return -1
+                e = 0
+                while i < n and 48 <= data[i] <= 57:
+                    if e < 100_000:
+                        e = e * 10 + (data[i] - 48)
+                    i += 1
+                exponent += sign * e
+            if i < n and not (_blank(data[i]) or data[i] == 10 or data[i] == 13):
+                return -1
+            if w == _U(0):
+                value = 0.0
+            elif -22 <= exponent <= 22 and w <= _U(1 << 53):
+                value = float(w) * _EXACT_POWERS[exponent] if exponent >= 0 else float(w) / _EXACT_POWERS[-exponent]
+            elif _POWER_MIN <= exponent <= _POWER_MAX:
+                value = _eisel_lemire(w, exponent)
+                if value < 0.0:
+                    return -1
+            else:
+                return -1
+            if not value <= bounds[count]:
+                return -1
+            out[base + count] = -value if negative else value
+            count += 1
+        if (i if end < 0 else end) - start > limit:
+            return -1
+        if count:
+            if count != n_channels:
+                return -1
+            rows += 1
+        i += 1
+    return rows
