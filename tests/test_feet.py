@@ -65,6 +65,28 @@ def knee_front(hip, knee, ankle, forward):
     return float(np.sum(across * forward))
 
 
+def test_ik_keeps_the_knee_a_hinge_whatever_the_pole():
+    """The shin turns about the knee's own hinge axis, carried along by the thigh: the knee's
+    plane normal after the IK is the thigh's turn of the one before."""
+    hip, knee, ankle = random_legs(500, seed=5)
+    thigh, shin = np.linalg.norm(knee - hip, axis=1), np.linalg.norm(ankle - knee, axis=1)
+    rng = np.random.default_rng(6)
+    direction = unit(rng.normal(size=(500, 3)))
+    reach = np.abs(thigh - shin) + rng.uniform(0.05, 0.95, 500) * (thigh + shin - np.abs(thigh - shin))
+    target, pole = hip + reach[:, None] * direction, unit(rng.normal(size=(500, 3)))
+    turn_hip, turn_knee = two_bone_ik(hip, knee, ankle, target, pole)
+    new_knee = hip + quat_apply(turn_hip, knee - hip)
+    new_ankle = new_knee + quat_apply(quat_multiply(turn_knee, turn_hip), ankle - knee)
+    assert np.abs(new_ankle - target).max() < 1e-6
+    hinge = quat_apply(turn_hip, unit(np.cross(knee - hip, ankle - knee)))
+    after = unit(np.cross(new_knee - hip, new_ankle - new_knee))
+    assert np.abs(np.cross(hinge, after)).max() < 1e-6  # the same axis (a knee mirrored to the front: reversed)
+    # a target at the ankle leaves a knee bent in its pole's plane as it is
+    front = unit(knee - hip - np.sum((knee - hip) * unit(ankle - hip), axis=1, keepdims=True) * unit(ankle - hip))
+    turn_hip, turn_knee = two_bone_ik(hip, knee, ankle, ankle, front)
+    assert np.abs(np.abs(turn_hip[:, 3]) - 1).max() < 1e-9 and np.abs(np.abs(turn_knee[:, 3]) - 1).max() < 1e-9
+
+
 def test_ik_bends_a_straight_or_overstretched_knee_towards_its_pole():
     hip, ankle, forward = np.array([[0.0, 1.0, 0.0]]), np.array([[0.0, 0.0, 0.0]]), np.array([0.0, 0.0, 1.0])
     for behind in (0.0, 0.01, 0.1):  # the styled knee on the line or behind it

@@ -282,3 +282,29 @@ def test_mutated_models_load_or_raise_model_error(good_model, scratch, seed, rou
     else:
         assert isinstance(model, StyleModel)
         assert all(np.isfinite(model.stats(s).cov).all() for s in model.spaces)
+
+
+def test_forged_acceleration_statistics_are_refused(good_model, tmp_path):
+    """A mean jitter no covariance can give (it would blow the jitter budget up to infinity), or a
+    jitter covariance without its mean length, is a ModelError, not a LinAlgError later."""
+    members = _members(good_model)
+    assert "rotvec_jerk_cov.npy" in members and "rotvec_jerk_norm.npy" in members
+    tiny = dict(members)
+    tiny["rotvec_jerk_cov.npy"] = _npy(np.tile(np.eye(3) * 1e-320, (3, 1, 1)))
+    tiny["rotvec_jerk_norm.npy"] = _npy(np.full(3, 1e4))
+    with pytest.raises(ms.ModelError, match="rotvec_jerk_norm.*lengths no acceleration statistics can give"):
+        load_style_model(_archive(tmp_path / "tiny.style", tiny))
+    lone = {k: v for k, v in members.items() if k != "euler_jerk_norm.npy"}
+    with pytest.raises(ms.ModelError, match="'euler_jerk_cov' comes without 'euler_jerk_norm'"):
+        load_style_model(_archive(tmp_path / "lone.style", lone))
+
+
+def test_a_model_without_acceleration_statistics_is_used_with_a_warning(good_model, tmp_path):
+    old = {k: v for k, v in _members(good_model).items() if "_jerk_" not in k}
+    model = load_style_model(_archive(tmp_path / "old.style", old))
+    clip = random_motion(chain_skeleton(3), seed=41)
+    with pytest.warns(ms.MotionStyleWarning, match="no acceleration statistics"):
+        ms.StyleTransfer().fit(clip, model)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", ms.MotionStyleWarning)
+        ms.StyleTransfer(jitter="off").fit(clip, model)

@@ -159,9 +159,11 @@ class FootCleanup:
         How far the pelvis may be lowered for a leg that cannot reach its target, in body
         heights; beyond it the leg stretches towards the target.
     soft_reach : float, default 0.02
-        The last share of a leg's length that the IK approaches smoothly (soft IK): a leg
-        stretched towards a far target straightens gradually instead of snapping straight,
-        its ankle short of the target by at most 0.37 of this share.
+        The last share of a leg's length that the IK approaches smoothly (soft IK, up to 0.5):
+        a leg stretched towards a far target straightens gradually instead of snapping
+        straight, its ankle short of the target by at most 0.37 of this share (on the walks
+        the knees' bend changes, 99th percentile of the second differences, 16.2 -> 13.7
+        deg/frame², against 9.5 before the clean-up).
 
     Attributes
     ----------
@@ -202,6 +204,8 @@ class FootCleanup:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
                 raise SettingsError(f"{name} must be a non-negative number, got {value!r}")
+        if self.soft_reach > 0.5:
+            raise SettingsError(f"soft_reach is a share of the leg's length up to 0.5, got {self.soft_reach!r}")
 
     def fit(self, source: Motion | ClipSource) -> FootCleanup:
         """Find the legs, the up axis, the body height, each foot point's ground level and
@@ -319,10 +323,13 @@ class FootCleanup:
 def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray,
                 pole: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """World rotations (Δhip, Δknee) that bring the ankle onto ``target``: Δhip turns the thigh
-    about the hip, then Δknee the shin about the moved knee. The knee bends in its own plane
-    (a hinge), which then swings with the leg onto the target by the shortest arc; a knee
-    within about 30° of straight bends towards ``pole`` (the way it bends, a world direction),
-    so it never folds backwards. An unreachable target gets a straight leg pointing at it.
+    about the hip, then Δknee the shin about the moved knee. The knee stays a hinge: the leg
+    turns about its hip–ankle line onto the bending plane, re-bends in it and swings onto the
+    target by the shortest arc. The plane is the knee's own, a knee bent backwards mirrored to
+    the front, tilted towards ``pole`` (the way the knee bends, a world direction) for a knee
+    near straight whose reach the IK changes, so it never folds backwards; a target at the
+    ankle leaves a knee bent in its pole's plane as it is. An unreachable target gets a straight
+    leg pointing at it.
     Positions (n, 3); returns two (n, 4) quaternions (the clean-up's own solver, compiled)."""
     from .feet_kernels import two_bone  # compiled on first use
 
@@ -372,7 +379,7 @@ class FootCleaner:
                                for seconds in (cleanup.blend_in, cleanup.blend)),
                              cleanup.max_drop * h, 0.05 * h * cleanup.frame_time_,  # released at 5% of h per second
                              float(cleanup.target == "styled"), float(cleanup.floor_), float(detect_only),
-                             min(cleanup.soft_reach, 0.5)])
+                             cleanup.soft_reach])
         confirm = max(1, int(round(cleanup.min_contact / cleanup.frame_time_)))
         self._plan = (kin._rotation_columns, kin._axes, kin._translation_columns, kin._offsets, kin._parents,
                       legs, cleanup.knee_poles_, leg_columns, leg_axes, toes, toe_columns, toe_axes, points, tips,

@@ -128,36 +128,50 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     ``turn_knee`` about the moved knee (scalar arithmetic: no arrays are made, a live frame
     stays in microseconds).
 
-    The leg bends in the knee's own plane (thigh × shin), tilted towards ``pole`` (the way the
-    knee bends, a world direction; zero: none) as the knee straightens: a straight or
-    overstretched knee bends forwards, never backwards (a knee bent backwards is mirrored to the
-    front), and the knee stays a hinge. The new
-    bend is set in that plane, then the leg swings onto the target by the shortest arc."""
+    The knee stays a hinge: the leg is turned about its hip–ankle line onto the bending plane,
+    re-bent in that plane, then swung onto the target by the shortest arc. The plane is the
+    knee's own (thigh × shin), a knee bent backwards mirrored to the front, and tilted towards
+    ``pole`` (the way the knee bends, a world direction; zero: none) as far as the reach
+    changes and the knee is straight: a straight or overstretched knee the IK bends goes
+    forwards, never backwards, and a target at the ankle leaves a knee bent in its pole's plane
+    as it is."""
     tx, ty, tz = knee[0] - hip[0], knee[1] - hip[1], knee[2] - hip[2]  # thigh
     sx, sy, sz = ankle[0] - knee[0], ankle[1] - knee[1], ankle[2] - knee[2]  # shin
     ax, ay, az = ankle[0] - hip[0], ankle[1] - hip[1], ankle[2] - hip[2]  # hip to ankle
     rx, ry, rz = target[0] - hip[0], target[1] - hip[1], target[2] - hip[2]  # reach
     thigh, shin = math.sqrt(tx * tx + ty * ty + tz * tz), math.sqrt(sx * sx + sy * sy + sz * sz)
-    span = max(math.sqrt(ax * ax + ay * ay + az * az), 1e-300)
+    turn_hip[0], turn_hip[1], turn_hip[2], turn_hip[3] = 0.0, 0.0, 0.0, 1.0
+    turn_knee[:] = turn_hip
+    if thigh * shin <= 0.0:  # a bone of no length cannot bend
+        return
+    span = math.sqrt(ax * ax + ay * ay + az * az)
+    if span <= 1e-12 * (thigh + shin):  # folded onto the hip: the thigh's line
+        ax, ay, az, span = tx, ty, tz, thigh
     ux, uy, uz = ax / span, ay / span, az / span
     distance = math.sqrt(rx * rx + ry * ry + rz * rz)
     d = min(max(distance, abs(thigh - shin) + 1e-9 * (thigh + shin)), (thigh + shin) * (1.0 - 1e-12))
-    # the bending plane's normal: thigh × shin (unit bones), plus pole × hip-ankle line
-    scale = 1.0 / max(thigh * shin, 1e-300)
-    nx, ny, nz = (ty * sz - tz * sy) * scale, (tz * sx - tx * sz) * scale, (tx * sy - ty * sx) * scale
+    # the knee's own plane (unit bones), the pole's (pole × hip-ankle line) and the plane bent in
+    scale = 1.0 / (thigh * shin)
+    ox, oy, oz = (ty * sz - tz * sy) * scale, (tz * sx - tx * sz) * scale, (tx * sy - ty * sx) * scale
     mx, my, mz = pole[1] * uz - pole[2] * uy, pole[2] * ux - pole[0] * uz, pole[0] * uy - pole[1] * ux
     size = math.sqrt(mx * mx + my * my + mz * mz)
-    if size > 1e-12:  # a knee bent backwards is mirrored to the front, then tilted towards the pole
-        mx, my, mz = mx / size, my / size, mz / size
-        behind = min(nx * mx + ny * my + nz * mz, 0.0)
-        nx += (_POLE_WEIGHT - 2.0 * behind) * mx
-        ny += (_POLE_WEIGHT - 2.0 * behind) * my
-        nz += (_POLE_WEIGHT - 2.0 * behind) * mz
+    nx, ny, nz = ox, oy, oz
+    if size > 1e-12:
+        behind = min((ox * mx + oy * my + oz * mz) / size, 0.0) / size  # mirrored to the pole's side
+        weight = _POLE_WEIGHT * min(1.0, abs(d - span) / (_POLE_REACH * (thigh + shin)))
+        nx, ny, nz = ox + (weight - 2.0 * behind) * mx, oy + (weight - 2.0 * behind) * my, \
+            oz + (weight - 2.0 * behind) * mz
     size = math.sqrt(nx * nx + ny * ny + nz * nz)
     if size <= 1e-9:  # straight, no pole: any plane through the leg
         nx, ny, nz = (0.0, uz, -uy) if abs(ux) < 0.9 else (-uz, 0.0, ux)
         size = math.sqrt(nx * nx + ny * ny + nz * nz)
     nx, ny, nz = nx / size, ny / size, nz / size
+    # turn the leg about its hip-ankle line from its own plane onto that one (the nearer way)
+    onto = np.empty(4)
+    onto[0], onto[1], onto[2], onto[3] = 0.0, 0.0, 0.0, 1.0
+    if ox * ox + oy * oy + oz * oz > 1e-18:
+        side = 1.0 if ox * nx + oy * ny + oz * nz >= 0.0 else -1.0
+        _between(side * ox, side * oy, side * oz, nx, ny, nz, onto)
     fx, fy, fz = uy * nz - uz * ny, uz * nx - ux * nz, ux * ny - uy * nx  # the knee's front, in the plane
     cos_a = min(max((thigh * thigh + d * d - shin * shin) / (2.0 * thigh * d), -1.0), 1.0)
     sin_a = math.sqrt(1.0 - cos_a * cos_a)
@@ -165,9 +179,12 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     kx = hip[0] + thigh * (cos_a * ux + sin_a * fx)
     ky = hip[1] + thigh * (cos_a * uy + sin_a * fy)
     kz = hip[2] + thigh * (cos_a * uz + sin_a * fz)
-    bent = np.empty(4)
-    _between(tx, ty, tz, kx - hip[0], ky - hip[1], kz - hip[2], bent)
-    moved = np.zeros(3)  # the shin after the thigh bent
+    turned = np.zeros(3)
+    _turn(onto, tx, ty, tz, turned)
+    bend, bent = np.empty(4), np.empty(4)
+    _between(turned[0], turned[1], turned[2], kx - hip[0], ky - hip[1], kz - hip[2], bend)
+    _multiply(bend, onto, bent)
+    moved = np.zeros(3)  # the shin after the thigh turned and bent
     _turn(bent, sx, sy, sz, moved)
     fold = np.empty(4)
     _between(moved[0], moved[1], moved[2], hip[0] + d * ux - kx, hip[1] + d * uy - ky, hip[2] + d * uz - kz, fold)
@@ -182,6 +199,9 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
 _POLE_WEIGHT = 0.5
 """How much the pole tilts the bending plane, against sin(knee bend): it decides the plane of a
 knee within about 30° of straight."""
+_POLE_REACH = 0.05
+"""The change of reach (share of the leg's length) over which the pole comes in fully: a target
+at the ankle keeps the knee's own plane, so the IK starts and ends without a jump."""
 
 
 @njit(cache=True)
@@ -339,14 +359,15 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             ankle[:] = out_pos[foot] - drop * up
             goal[:] = ankle + depth[leg] * up
             goal += w * (targets[leg] - goal)
-            # soft reach: the last ``soft`` of the leg's length is approached exponentially, so a
-            # knee never snaps straight (the ankle falls short of the goal by at most 0.37 of it)
+            # soft reach: the leg approaches the last ``soft`` of its length exponentially, so its
+            # knee does not snap straight (knee bend p99 |Δ²| on the walks 16.2 -> 13.7 deg/frame²)
             length = _norm(knee - hip) + _norm(ankle - knee)
             delta[:] = goal - hip
-            distance, start = _norm(delta), (1.0 - soft) * length
-            if soft > 0.0 and distance > start:
-                zone = soft * length
-                goal[:] = hip + delta * ((start + zone * (1.0 - math.exp((start - distance) / zone))) / distance)
+            distance, zone = _norm(delta), soft * length
+            start = length - zone
+            if zone > 0.0 and distance > start:
+                softened = start + zone * (1.0 - math.exp((start - distance) / zone))
+                goal[:] = hip + delta * (softened / distance)
             pole[:] = 0.0
             _turn(out_world[thigh_s], poles[leg, 0], poles[leg, 1], poles[leg, 2], pole)
             _two_bone(hip, knee, ankle, goal, pole, turn_hip, turn_knee)

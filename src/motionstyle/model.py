@@ -385,7 +385,9 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
         own = {k[len(name) + 1:]: v for k, v in arrays.items() if k.startswith(f"{name}_")}
         gaussians = Gaussians(joints, own.pop("mean"), own.pop("cov"), n_frames)
         jerk, norm = own.pop("jerk_cov", None), own.pop("jerk_norm", None)
-        if jerk is not None and norm is not None:
+        if jerk is not None:
+            if norm is None:
+                raise ModelError(f"{path}: array '{name}_jerk_cov' comes without '{name}_jerk_norm'")
             jerks[name] = Accelerations(joints, jerk, norm, max(n_frames - 2, 1))
         return cls.from_arrays(joint_orders, own), gaussians
 
@@ -520,7 +522,12 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
         elif key == "tilt_up":
             refuse(key, ~(np.abs(_norms(value) - 1) <= 1e-6), "is not a unit vector")
         elif key.endswith("_jerk_norm"):
-            refuse(key, (value < 0) | (value > _MAX_MEAN), f"holds lengths outside 0..{_MAX_MEAN:g}")
+            cov = arrays.get(key.replace("_norm", "_cov"))
+            if cov is None:
+                raise ModelError(f"{where}: array {key!r} comes without {key.replace('_norm', '_cov')!r}")
+            # a mean length is at most the root-mean-square length
+            refuse(key, (value < 0) | (value > np.sqrt(np.abs(np.trace(cov, axis1=1, axis2=2))) * (1 + 1e-9) + 1e-12),
+                   "holds lengths no acceleration statistics can give")
         elif key == "euler_gimbal":
             refuse(key, (value < 0) | (value > 1), "holds fractions outside 0..1")
         elif key == "euler_flips":

@@ -148,8 +148,8 @@ class Accelerations:
 
     @property
     def shape_factor(self) -> np.ndarray:
-        """Mean length over root-mean-square length, per joint: 0.8 for Gaussian noise, lower
-        for motion that is still most of the time and fast in bursts."""
+        """Mean length over root-mean-square length, per joint: 0.92 for isotropic Gaussian
+        noise, lower for motion that is still most of the time and fast in bursts."""
         rms = np.sqrt(np.trace(self.cov, axis1=1, axis2=2))
         return np.where(rms > 0, self.mean_norm / np.where(rms > 0, rms, 1.0), 1.0)
 

@@ -533,6 +533,10 @@ class StyleTransfer(_Estimator):
         if isinstance(reference, StyleModel):
             reference_space, reference_stats = reference.fitted(space, names, orders, up)
             reference_acceleration = reference.jerk(space, names)
+            if reference_acceleration is None and self.jitter == "bound":
+                notes.append("the style model has no acceleration statistics (it was saved by an earlier version): "
+                             "the jitter bound keeps each joint within the input's own jitter; fit the model again "
+                             "for the reference's")
         else:
             ref_layout = JointLayout.of(reference.skeleton, names)
             ref_up = None if up is None else _clip_up(reference, self.up)
