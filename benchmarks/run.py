@@ -19,6 +19,7 @@ import time
 import warnings
 from pathlib import Path
 
+import numba
 import numpy as np
 
 import motionstyle as ms
@@ -112,7 +113,15 @@ def bench_kernel() -> None:
     rotvec = quiet_fit(ms.StyleTransfer(space="rotvec"), source, reference)
     short = source.with_channels(source.channels[:50_000])
     full_rotvec = median_time(lambda: rotvec.transform(short), repeat=5)
-    row("full transform, rotvec (default)", f"{short.n_frames / full_rotvec / 1e6:.2f} M frames/s", "", "", "")
+    whole = median_time(lambda: quiet_fit(ms.StyleTransfer(), short, reference).transform(short), repeat=5)
+    cores = numba.get_num_threads()
+    numba.set_num_threads(1)
+    one_core = median_time(lambda: rotvec.transform(short), repeat=5)
+    numba.set_num_threads(cores)
+    row("full transform, rotvec (default)", f"{short.n_frames / full_rotvec / 1e6:.2f} M frames/s",
+        f"1 core {short.n_frames / one_core / 1e6:.2f} M frames/s", f"{one_core / full_rotvec:.2f}x",
+        ">= 0.5 M frames/s")
+    row("fit + transform, rotvec (default)", f"{short.n_frames / whole / 1e6:.2f} M frames/s", "", "", "")
     orders = transfer.rotation_orders_
     x = short.channels[:, cols.ravel()].reshape(short.n_frames, -1, 3)
     ours = median_time(lambda: euler_to_quat(x, orders), repeat=5)

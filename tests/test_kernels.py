@@ -105,3 +105,30 @@ def test_one_frame_gives_the_same_bits_as_a_block():
     decoded = rotvec_decode(block, axes, anchor, angles)
     assert np.array_equal(decoded, np.concatenate([rotvec_decode(block[f:f + 1], axes, anchor, angles[f:f + 1])
                                                    for f in range(angles.shape[0])]))
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_compiled_quaternions_equal_the_numpy_closed_form_bit_for_bit(order):
+    from motionstyle.kernels import PARALLEL_FRAMES, euler_quats
+
+    orders = (order, order)
+    for n in (1, PARALLEL_FRAMES + 77):  # one core, then tiles on all cores
+        angles = clip(order, n=n, seed=8)
+        assert np.array_equal(euler_quats(angles, order_axes(orders)), euler_to_quat(angles, orders))
+
+
+def test_a_block_run_on_all_cores_gives_the_bits_of_short_blocks():
+    from motionstyle.kernels import PARALLEL_FRAMES
+
+    angles, orders = clip("YXZ", n=3 * PARALLEL_FRAMES + 5, seed=9), ("YXZ", "YXZ")
+    axes, anchor = order_axes(orders), mean_rotation(euler_to_quat(angles, orders))
+    up = np.array([0.0, 0.0, 1.0])
+    short = range(0, angles.shape[0], PARALLEL_FRAMES // 3)
+    for tilt in (None, up):
+        block = rotvec_encode(angles, axes, anchor, tilt)
+        pieces = [rotvec_encode(angles[s:s + PARALLEL_FRAMES // 3], axes, anchor, tilt) for s in short]
+        assert np.array_equal(block, np.concatenate(pieces))
+        decoded = rotvec_decode(block * 0.7, axes, anchor, angles, tilt)
+        pieces = [rotvec_decode(block[s:s + PARALLEL_FRAMES // 3] * 0.7, axes, anchor,
+                                angles[s:s + PARALLEL_FRAMES // 3], tilt) for s in short]
+        assert np.array_equal(decoded, np.concatenate(pieces))

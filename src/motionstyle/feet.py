@@ -42,6 +42,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -200,13 +201,14 @@ class FootCleanup:
         self.legs_ = find_legs(skeleton)
         heights, speeds = [], []
         up = None if self.up is None else np.asarray(self.up, dtype=np.float64) / np.linalg.norm(self.up)
-        kinematics, whole, last, extents = self._kinematics(), _Kinematics(skeleton, range(skeleton.n_joints)), None, []
+        whole, last, extents = _Kinematics(skeleton, range(skeleton.n_joints)), None, []
         for rows in source.chunks():
             if up is None:
                 up = up_axis(Motion(skeleton, rows, source.frame_time))
-            extents.append(np.ptp(_along(whole.world(rows)[2], up), axis=1))  # the body's height, frame by frame
+            _, world, position = whole.world(rows)
+            extents.append(np.ptp(_along(position, up), axis=1))  # the body's height, frame by frame
             if self.legs_:
-                points = self._points(kinematics, rows)[1]
+                points = self._foot_points(whole, world, position)
                 heights.append(_along(points, up))
                 speeds.append(_horizontal_speed(points, points[:1] if last is None else last, up, self.frame_time_))
                 last = points[-1:]
@@ -349,6 +351,15 @@ class FootCleaner:
                       np.ascontiguousarray(cleanup.ground_, dtype=np.float64).reshape(n_legs, -1),
                       np.ascontiguousarray(cleanup.up_, dtype=np.float64), settings, confirm, pelvis_columns,
                       pelvis_parent)
+        # the same plan on the columns it reads only (rows gathered once, C-ordered: the kernel
+        # reads row after row, and a row of a column-major block spans as many pages as it has columns)
+        compact: list[Any] = list(self._plan)
+        self._columns = np.unique(np.concatenate([compact[k][compact[k] >= 0] for k in _COLUMN_ARRAYS]))
+        where = np.full(skeleton.n_channels, -1, dtype=np.int64)
+        where[self._columns] = np.arange(self._columns.size)
+        for k in _COLUMN_ARRAYS:
+            compact[k] = np.where(compact[k] >= 0, where[compact[k]], -1)
+        self._compact = tuple(compact)
         track = np.zeros((n_legs, 4))
         track[:, 3] = 1.0  # fresh: a foot on the ground at the first frame is pinned at once
         identity = np.tile([0.0, 0.0, 0.0, 1.0], (n_legs, 1))
@@ -362,7 +373,17 @@ class FootCleaner:
 
         if not self.cleanup.legs_:
             return np.zeros((rows.shape[0], 0), dtype=bool)
-        return clean(rows, out, self._plan, self._state)
+        if rows.flags.c_contiguous and out.flags.c_contiguous:  # a live frame: no gathering
+            return clean(rows, out, self._plan, self._state)
+        styled = np.ascontiguousarray(out[:, self._columns])
+        contacts = clean(np.ascontiguousarray(rows[:, self._columns]), styled, self._compact, self._state)
+        out[:, self._columns] = styled
+        return contacts
+
+
+_COLUMN_ARRAYS = (0, 2, 6, 9, 18)
+"""The parts of a :class:`FootCleaner` plan that hold channel columns (-1: none): rotations,
+translations, legs, toes, pelvis."""
 
 
 def _order_axes(skeleton: Skeleton, j: int) -> list[int]:

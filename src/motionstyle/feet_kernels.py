@@ -26,9 +26,9 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from .kernels import _euler_quat, _exp, _log, _multiply, _quat_euler_near, _turn, _twist
+from .kernels import TILE, _euler_quat, _exp, _log, _multiply, _quat_euler_near, _turn, _twist, run_frames
 
 
 @njit(cache=True)
@@ -60,10 +60,20 @@ def _kinematics(row: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray,
 @njit(cache=True)
 def _chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
                  offsets: np.ndarray, parents: np.ndarray, local: np.ndarray, world: np.ndarray,
-                 position: np.ndarray) -> None:
-    for f in range(rows.shape[0]):
+                 position: np.ndarray, start: int, stop: int) -> None:
+    for f in range(start, stop):
         _kinematics(rows[f], rotation_columns, axes, translation_columns, offsets, parents, local[f], world[f],
                     position[f])
+
+
+@njit(cache=True, parallel=True)
+def _chain_world_tiles(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray,
+                       translation_columns: np.ndarray, offsets: np.ndarray, parents: np.ndarray, local: np.ndarray,
+                       world: np.ndarray, position: np.ndarray) -> None:
+    n = rows.shape[0]
+    for t in prange((n + TILE - 1) // TILE):
+        _chain_world(rows, rotation_columns, axes, translation_columns, offsets, parents, local, world, position,
+                     t * TILE, min(n, (t + 1) * TILE))
 
 
 def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
@@ -72,11 +82,11 @@ def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray
     block of channel rows: local and world quaternions (n, P, 4) and world positions (n, P, 3).
     Per joint: ``rotation_columns`` (P, 3) of its Euler channels (-1: none) in order ``axes``;
     ``translation_columns`` (P, 3) of its X, Y, Z position channels (-1: its ``offsets`` row);
-    ``parents`` (P,) its parent's place in the path (-1: a root)."""
+    ``parents`` (P,) its parent's place in the path (-1: a root). A long block runs on all cores."""
     n, size = rows.shape[0], parents.shape[0]
     local, world, position = np.empty((n, size, 4)), np.empty((n, size, 4)), np.empty((n, size, 3))
-    _chain_world(np.ascontiguousarray(rows, dtype=np.float64), rotation_columns, axes, translation_columns,
-                 offsets, parents, local, world, position)
+    run_frames(_chain_world, _chain_world_tiles, n, np.ascontiguousarray(rows, dtype=np.float64), rotation_columns,
+               axes, translation_columns, offsets, parents, local, world, position)
     return local, world, position
 
 
@@ -95,6 +105,25 @@ def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 @njit(cache=True, inline="always")
 def _norm(a: np.ndarray) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+@njit(cache=True, inline="always")
+def _difference(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a − b (3-vectors, no temporary array)."""
+    out[0], out[1], out[2] = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+
+
+@njit(cache=True, inline="always")
+def _step(a: np.ndarray, scale: float, v: np.ndarray, out: np.ndarray) -> None:
+    """out = a + scale · v (3-vectors, no temporary array)."""
+    out[0], out[1], out[2] = a[0] + scale * v[0], a[1] + scale * v[1], a[2] + scale * v[2]
+
+
+@njit(cache=True, inline="always")
+def _level(v: np.ndarray, up: np.ndarray) -> None:
+    """Remove ``v``'s component along the unit axis ``up``, in place."""
+    along = _dot(v, up)
+    v[0], v[1], v[2] = v[0] - along * up[0], v[1] - along * up[1], v[2] - along * up[2]
 
 
 @njit(cache=True, inline="always")
@@ -123,10 +152,10 @@ def _between(ax: float, ay: float, az: float, bx: float, by: float, bz: float, o
 
 @njit(cache=True)
 def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, turn_hip: np.ndarray,
-              turn_knee: np.ndarray) -> None:
+              turn_knee: np.ndarray, moved: np.ndarray) -> None:
     """World rotations bringing the ankle onto ``target``: ``turn_hip`` about the hip, then
     ``turn_knee`` about the moved knee, in the plane through hip, knee and target (scalar
-    arithmetic: no arrays are made, a live frame stays in microseconds)."""
+    arithmetic: no arrays are made, a live frame stays in microseconds); ``moved`` (3,) is scratch."""
     tx, ty, tz = knee[0] - hip[0], knee[1] - hip[1], knee[2] - hip[2]  # thigh
     sx, sy, sz = ankle[0] - knee[0], ankle[1] - knee[1], ankle[2] - knee[2]  # shin
     rx, ry, rz = target[0] - hip[0], target[1] - hip[1], target[2] - hip[2]  # reach
@@ -147,7 +176,7 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     ky = hip[1] + thigh * (cos_a * uy + sin_a * (uz * nx - ux * nz))
     kz = hip[2] + thigh * (cos_a * uz + sin_a * (ux * ny - uy * nx))
     _between(tx, ty, tz, kx - hip[0], ky - hip[1], kz - hip[2], turn_hip)
-    moved = np.zeros(3)  # the shin after the hip turned
+    moved[:] = 0.0  # the shin after the hip turned
     _turn(turn_hip, sx, sy, sz, moved)
     _between(moved[0], moved[1], moved[2], target[0] - kx, target[1] - ky, target[2] - kz, turn_knee)
 
@@ -155,8 +184,9 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
 @njit(cache=True)
 def _two_bone_all(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, turn_hip: np.ndarray,
                   turn_knee: np.ndarray) -> None:
+    moved = np.empty(3)
     for f in range(hip.shape[0]):
-        _two_bone(hip[f], knee[f], ankle[f], target[f], turn_hip[f], turn_knee[f])
+        _two_bone(hip[f], knee[f], ankle[f], target[f], turn_hip[f], turn_knee[f], moved)
 
 
 def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -230,8 +260,8 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
                 above = _dot(point, up) - ground[leg, k]
                 moved = 0.0
                 if flags[0] > 0.5:
-                    delta[:] = point - last_points[leg, k]
-                    delta -= _dot(delta, up) * up
+                    _difference(point, last_points[leg, k], delta)
+                    _level(delta, up)
                     moved = _norm(delta) / frame_time
                 last_points[leg, k] = point
                 enter = enter or (above < height and moved < speed)
@@ -255,8 +285,8 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             # where the pin goes: the styled foot's offset from the input's one frame before touch-down
             foot = legs[leg, 2]
             if styled:
-                delta[:] = out_pos[foot] - in_pos[foot]
-                delta -= _dot(delta, up) * up
+                _difference(out_pos[foot], in_pos[foot], delta)
+                _level(delta, up)
                 _conjugate(in_world[foot], inverse)
                 _multiply(out_world[foot], inverse, r)
                 _twist(r, up, q)
@@ -268,7 +298,7 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             if onset[leg]:
                 shift[leg], heading[leg] = previous_shift[leg], previous_turn[leg]
             previous_shift[leg], previous_turn[leg] = delta, q
-            targets[leg] = in_pos[foot] + shift[leg]
+            _step(in_pos[foot], 1.0, shift[leg], targets[leg])
             _multiply(heading[leg], in_world[foot], facings[leg])
         flags[0], flags[1] = 1.0, 1.0
         if detect_only:
@@ -277,10 +307,13 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
         need = 0.0
         for leg in range(n_legs):
             thigh_s, shin_s, foot = legs[leg, 0], legs[leg, 1], legs[leg, 2]
-            reach = 0.999 * (_norm(out_pos[shin_s] - out_pos[thigh_s]) + _norm(out_pos[foot] - out_pos[shin_s]))
-            delta[:] = targets[leg] - out_pos[thigh_s]
+            _difference(out_pos[shin_s], out_pos[thigh_s], delta)
+            thigh = _norm(delta)
+            _difference(out_pos[foot], out_pos[shin_s], delta)
+            reach = 0.999 * (thigh + _norm(delta))
+            _difference(targets[leg], out_pos[thigh_s], delta)
             along = _dot(delta, up)
-            delta -= along * up
+            _step(delta, -along, up, delta)
             lower = -math.sqrt(max(reach * reach - _dot(delta, delta), 0.0)) - along
             need = max(need, weight[leg] * min(max(lower, 0.0), max_drop))
         drop = max(need, flags[2] - release, 0.0)
@@ -299,12 +332,13 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             if w <= 0.0 and depth[leg] <= 0.0:
                 continue
             thigh_s, shin_s, foot = legs[leg, 0], legs[leg, 1], legs[leg, 2]
-            hip[:] = out_pos[thigh_s] - drop * up
-            knee[:] = out_pos[shin_s] - drop * up
-            ankle[:] = out_pos[foot] - drop * up
-            goal[:] = ankle + depth[leg] * up
-            goal += w * (targets[leg] - goal)
-            _two_bone(hip, knee, ankle, goal, turn_hip, turn_knee)
+            _step(out_pos[thigh_s], -drop, up, hip)
+            _step(out_pos[shin_s], -drop, up, knee)
+            _step(out_pos[foot], -drop, up, ankle)
+            _step(ankle, depth[leg], up, goal)
+            _difference(targets[leg], goal, delta)
+            _step(goal, w, delta, goal)
+            _two_bone(hip, knee, ankle, goal, turn_hip, turn_knee, point)
             _multiply(turn_knee, turn_hip, both)
             _slerp(out_world[foot], facings[leg], w, facing, spin)
             # thigh: parent ⁻¹ · turn_hip · world

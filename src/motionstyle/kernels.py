@@ -8,9 +8,10 @@ each against the NumPy reference and SciPy in all six rotation orders.
 
 Conventions as in :mod:`motionstyle.rotations`: intrinsic orders given as axis indices
 ``(i, j, k)`` (``"ZXY"`` → ``(2, 0, 1)``), angles in degrees in channel order, quaternions
-scalar last (x, y, z, w), rotation vectors in degrees. Every kernel works on C-contiguous
-arrays of shape (n_frames, n_joints, ...) and any number of frames, one included, with the
-same operations per element: a live frame gives the same bits as a whole clip.
+scalar last (x, y, z, w), rotation vectors in degrees. Every kernel works on arrays of
+shape (n_frames, n_joints, ...) and any number of frames, one included, with the
+same operations per element: a live frame gives the same bits as a whole clip. A long block
+runs in tiles of frames on all cores (:func:`run_frames`), each frame as it would alone.
 
 Examples
 --------
@@ -28,12 +29,23 @@ True
 from __future__ import annotations
 
 import math
+import os
+import threading
+from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, parallel_chunksize, prange
 
 _DEG = 180.0 / math.pi
 _RAD = math.pi / 180.0
+TILE = 256
+"""Frames per task of a kernel run on all cores."""
+PARALLEL_FRAMES = 2 * TILE
+"""Blocks of at least this many frames run on all cores; shorter ones (a live frame) on one."""
+_LAUNCH = threading.Lock()
+# OpenMP workers that spin between kernels take the core from the serial work around them on a
+# busy machine (measured: the whole transform at 0.6x); unless told otherwise, they sleep.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
 def order_axes(orders: tuple[str, ...]) -> np.ndarray:
@@ -144,29 +156,38 @@ def _twist(q: np.ndarray, up: np.ndarray, out: np.ndarray) -> None:
 
 @njit(cache=True)
 def _encode(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
-            out: np.ndarray) -> None:
+            out: np.ndarray, start: int, stop: int) -> None:
+    """Frames ``start:stop`` of :func:`rotvec_encode`."""
     q, rel, twist, swing = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
     inverse = anchor.copy()
     inverse[:, :3] = -inverse[:, :3]
-    for f in range(angles.shape[0]):
-        for j in range(angles.shape[1]):
-            inv = inverse[j]
+    for j in range(angles.shape[1]):  # joint by joint: each channel is read in order, whatever the layout
+        for f in range(start, stop):
             _euler_quat(angles[f, j, 0], angles[f, j, 1], angles[f, j, 2], axes[j, 0], axes[j, 1], axes[j, 2], q)
             if tilt:
                 _twist(q, up, twist)
                 twist[0], twist[1], twist[2] = -twist[0], -twist[1], -twist[2]
                 _multiply(twist, q, swing)
                 q[:] = swing
-            _multiply(inv, q, rel)
+            _multiply(inverse[j], q, rel)
             _log(rel, out[f, j])
+
+
+@njit(cache=True, parallel=True)
+def _encode_tiles(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
+                  out: np.ndarray) -> None:
+    n = angles.shape[0]
+    for t in prange((n + TILE - 1) // TILE):
+        _encode(angles, axes, anchor, up, tilt, out, t * TILE, min(n, (t + 1) * TILE))
 
 
 @njit(cache=True)
 def _decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
-            near: np.ndarray, out: np.ndarray) -> None:
+            near: np.ndarray, out: np.ndarray, start: int, stop: int) -> None:
+    """Frames ``start:stop`` of :func:`rotvec_decode`."""
     e, q, heading, styled = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
-    for f in range(samples.shape[0]):
-        for j in range(samples.shape[1]):
+    for j in range(samples.shape[1]):
+        for f in range(start, stop):
             _exp(samples[f, j], e)
             _multiply(anchor[j], e, q)
             if tilt:
@@ -175,6 +196,44 @@ def _decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.nd
                 _multiply(heading, q, styled)
                 q[:] = styled
             _quat_euler_near(q, axes[j, 0], axes[j, 1], axes[j, 2], near[f, j], out[f, j])
+
+
+@njit(cache=True, parallel=True)
+def _decode_tiles(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
+                  near: np.ndarray, out: np.ndarray) -> None:
+    n = samples.shape[0]
+    for t in prange((n + TILE - 1) // TILE):
+        _decode(samples, axes, anchor, up, tilt, near, out, t * TILE, min(n, (t + 1) * TILE))
+
+
+@njit(cache=True)
+def _quats(angles: np.ndarray, axes: np.ndarray, out: np.ndarray, start: int, stop: int) -> None:
+    """Frames ``start:stop`` of :func:`euler_quats`."""
+    for j in range(angles.shape[1]):
+        for f in range(start, stop):
+            _euler_quat(angles[f, j, 0], angles[f, j, 1], angles[f, j, 2], axes[j, 0], axes[j, 1], axes[j, 2],
+                        out[f, j])
+
+
+@njit(cache=True, parallel=True)
+def _quats_tiles(angles: np.ndarray, axes: np.ndarray, out: np.ndarray) -> None:
+    n = angles.shape[0]
+    for t in prange((n + TILE - 1) // TILE):
+        _quats(angles, axes, out, t * TILE, min(n, (t + 1) * TILE))
+
+
+def run_frames(serial: Any, tiles: Any, n_frames: int, *args: Any) -> None:
+    """Run a kernel over ``n_frames`` frames: ``serial(*args, 0, n_frames)`` for a short block (a
+    live frame), ``tiles(*args)`` (the same per-frame work, tiles of frames on all cores) for a
+    long one. Every frame's arithmetic is the same either way, so the bits are. Parallel
+    launches are serialised (Numba's fallback threading layer, workqueue, aborts on concurrent
+    ones: a server styles clients on threads); tiles are handed out one at a time, so a core
+    busy with other work takes fewer of them."""
+    if n_frames < PARALLEL_FRAMES:
+        serial(*args, 0, n_frames)
+        return
+    with _LAUNCH, parallel_chunksize(1):
+        tiles(*args)
 
 
 @njit(cache=True)
@@ -213,10 +272,12 @@ def rotvec_encode(angles_deg: np.ndarray, axes: np.ndarray, anchor: np.ndarray,
                   up: np.ndarray | None = None) -> np.ndarray:
     """Rotation vectors (degrees) of each rotation relative to its joint's ``anchor``:
     ``log(anchor⁻¹ · q)``; with ``up``, of the rotation's swing away from the ``up`` axis (its
-    tilt). angles (n_frames, n_joints, 3) → (n_frames, n_joints, 3)."""
-    angles = np.ascontiguousarray(angles_deg, dtype=np.float64)
-    out = np.empty_like(angles)
-    _encode(angles, axes, np.ascontiguousarray(anchor), _NO_UP if up is None else _unit(up), up is not None, out)
+    tilt). angles (n_frames, n_joints, 3), any memory layout (read in place) → C order
+    (statistics sum in memory order: their bits depend on it)."""
+    angles = np.asarray(angles_deg, dtype=np.float64)
+    out = np.empty(angles.shape)
+    run_frames(_encode, _encode_tiles, angles.shape[0], angles, axes, np.ascontiguousarray(anchor, dtype=np.float64),
+               _NO_UP if up is None else _unit(up), up is not None, out)
     return out
 
 
@@ -224,11 +285,23 @@ def rotvec_decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, nea
                   up: np.ndarray | None = None) -> np.ndarray:
     """Euler angles (degrees) of ``anchor · exp(v)`` — with ``up``, of ``heading(near) · anchor ·
     exp(v)`` — each the equivalent triple nearest ``near_deg`` (see
-    :func:`motionstyle.rotations.quat_to_euler_near`). All of shape (n_frames, n_joints, 3)."""
-    v = np.ascontiguousarray(samples, dtype=np.float64)
-    near = np.ascontiguousarray(near_deg, dtype=np.float64)
+    :func:`motionstyle.rotations.quat_to_euler_near`). All of shape (n_frames, n_joints, 3),
+    any memory layout (read in place); the result has the samples' layout."""
+    v = np.asarray(samples, dtype=np.float64)
+    near = np.asarray(near_deg, dtype=np.float64)
     out = np.empty_like(v)
-    _decode(v, axes, np.ascontiguousarray(anchor), _NO_UP if up is None else _unit(up), up is not None, near, out)
+    run_frames(_decode, _decode_tiles, v.shape[0], v, axes, np.ascontiguousarray(anchor, dtype=np.float64),
+               _NO_UP if up is None else _unit(up), up is not None, near, out)
+    return out
+
+
+def euler_quats(angles_deg: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """Quaternions (n_frames, n_joints, 4) of Euler angles (n_frames, n_joints, 3): the compiled
+    :func:`motionstyle.rotations.euler_to_quat` (the same closed form, the same bits); any
+    memory layout, read in place."""
+    angles = np.asarray(angles_deg, dtype=np.float64)
+    out = np.empty(angles.shape[:2] + (4,))
+    run_frames(_quats, _quats_tiles, angles.shape[0], angles, axes, out)
     return out
 
 

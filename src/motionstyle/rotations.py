@@ -82,24 +82,24 @@ class Unwrapper:
         x = np.asarray(angles_deg, dtype=np.float64)
         if x.shape[0] == 0:
             return x.copy()
+        steps = np.empty_like(x)
         if self._turns is None or self._last_raw is None:
-            first = first_turns(x[0], self.start_deg)
-            steps = np.empty_like(x)
-            steps[0] = first
-            np.subtract(x[1:], x[:-1], out=steps[1:])
-            steps[1:] /= 360.0
-            steps[1:] += 0.5
-            np.floor(steps[1:], out=steps[1:])
+            turns = first_turns(x[0], self.start_deg)
+            steps[0] = 0.0
         else:
-            steps = np.empty_like(x)
+            turns = self._turns
             np.subtract(x[:1], self._last_raw, out=steps[:1])
-            np.subtract(x[1:], x[:-1], out=steps[1:])
-            steps /= 360.0
-            steps += 0.5
-            np.floor(steps, out=steps)
-            steps[0] += self._turns
+        np.subtract(x[1:], x[:-1], out=steps[1:])
+        self._last_raw = x[-1].copy()
+        if steps.max() < 179.0 and steps.min() > -179.0:  # no step of half a turn: every count stays ``turns``
+            self._turns = np.array(turns, dtype=np.float64)
+            return np.subtract(x, 360.0 * turns, out=steps)
+        steps /= 360.0
+        steps += 0.5
+        np.floor(steps, out=steps)
+        steps[0] += turns
         np.cumsum(steps, axis=0, out=steps)
-        self._turns, self._last_raw = steps[-1].copy(), x[-1].copy()
+        self._turns = steps[-1].copy()
         steps *= 360.0
         return np.subtract(x, steps, out=steps)
 

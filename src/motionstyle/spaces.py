@@ -38,7 +38,6 @@ from .motion import ClipSource
 from .rotations import (
     Unwrapper,
     euler_flip_frames,
-    euler_to_quat,
     gimbal_lock_fraction,
     quaternion_scatter,
     reorder_euler_deg,
@@ -315,7 +314,7 @@ class RotvecSpace(SampleSpace):
         self._axes = kernels.order_axes(self.orders)
 
     def _rotations(self, angles_deg: np.ndarray) -> np.ndarray:
-        return euler_to_quat(angles_deg, self.orders)
+        return self._kernels.euler_quats(angles_deg, self._axes)
 
     def _kernel_up(self) -> np.ndarray | None:
         return None
@@ -362,7 +361,7 @@ class TiltSpace(RotvecSpace):
         self.up = None if up is None else np.asarray(up, dtype=np.float64)
 
     def _rotations(self, angles_deg: np.ndarray) -> np.ndarray:
-        return swing_twist(euler_to_quat(angles_deg, self.orders), self._kernel_up())[1]
+        return swing_twist(super()._rotations(angles_deg), self._kernel_up())[1]
 
     def _kernel_up(self) -> np.ndarray:
         if self.up is None:
