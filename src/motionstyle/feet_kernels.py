@@ -26,9 +26,9 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
-from .kernels import _euler_quat, _exp, _log, _multiply, _quat_euler_near, _turn, _twist
+from .kernels import TILE, _euler_quat, _exp, _log, _multiply, _quat_euler_near, _turn, _twist, run_frames
 
 
 @njit(cache=True)
@@ -60,10 +60,20 @@ def _kinematics(row: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray,
 @njit(cache=True)
 def _chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
                  offsets: np.ndarray, parents: np.ndarray, local: np.ndarray, world: np.ndarray,
-                 position: np.ndarray) -> None:
-    for f in range(rows.shape[0]):
+                 position: np.ndarray, start: int, stop: int) -> None:
+    for f in range(start, stop):
         _kinematics(rows[f], rotation_columns, axes, translation_columns, offsets, parents, local[f], world[f],
                     position[f])
+
+
+@njit(cache=True, parallel=True)
+def _chain_world_tiles(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray,
+                       translation_columns: np.ndarray, offsets: np.ndarray, parents: np.ndarray, local: np.ndarray,
+                       world: np.ndarray, position: np.ndarray) -> None:
+    n = rows.shape[0]
+    for t in prange((n + TILE - 1) // TILE):
+        _chain_world(rows, rotation_columns, axes, translation_columns, offsets, parents, local, world, position,
+                     t * TILE, min(n, (t + 1) * TILE))
 
 
 def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
@@ -72,11 +82,11 @@ def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray
     block of channel rows: local and world quaternions (n, P, 4) and world positions (n, P, 3).
     Per joint: ``rotation_columns`` (P, 3) of its Euler channels (-1: none) in order ``axes``;
     ``translation_columns`` (P, 3) of its X, Y, Z position channels (-1: its ``offsets`` row);
-    ``parents`` (P,) its parent's place in the path (-1: a root)."""
+    ``parents`` (P,) its parent's place in the path (-1: a root). A long block runs on all cores."""
     n, size = rows.shape[0], parents.shape[0]
     local, world, position = np.empty((n, size, 4)), np.empty((n, size, 4)), np.empty((n, size, 3))
-    _chain_world(np.ascontiguousarray(rows, dtype=np.float64), rotation_columns, axes, translation_columns,
-                 offsets, parents, local, world, position)
+    run_frames(_chain_world, _chain_world_tiles, n, np.ascontiguousarray(rows, dtype=np.float64), rotation_columns,
+               axes, translation_columns, offsets, parents, local, world, position)
     return local, world, position
 
 
@@ -95,6 +105,25 @@ def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 @njit(cache=True, inline="always")
 def _norm(a: np.ndarray) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+@njit(cache=True, inline="always")
+def _difference(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
+    """out = a − b (3-vectors, no temporary array)."""
+    out[0], out[1], out[2] = a[0] - b[0], a[1] - b[1], a[2] - b[2]
+
+
+@njit(cache=True, inline="always")
+def _step(a: np.ndarray, scale: float, v: np.ndarray, out: np.ndarray) -> None:
+    """out = a + scale · v (3-vectors, no temporary array)."""
+    out[0], out[1], out[2] = a[0] + scale * v[0], a[1] + scale * v[1], a[2] + scale * v[2]
+
+
+@njit(cache=True, inline="always")
+def _level(v: np.ndarray, up: np.ndarray) -> None:
+    """Remove ``v``'s component along the unit axis ``up``, in place."""
+    along = _dot(v, up)
+    v[0], v[1], v[2] = v[0] - along * up[0], v[1] - along * up[1], v[2] - along * up[2]
 
 
 @njit(cache=True, inline="always")
@@ -123,10 +152,10 @@ def _between(ax: float, ay: float, az: float, bx: float, by: float, bz: float, o
 
 @njit(cache=True)
 def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, pole: np.ndarray,
-              turn_hip: np.ndarray, turn_knee: np.ndarray) -> None:
+              turn_hip: np.ndarray, turn_knee: np.ndarray, work: np.ndarray) -> None:
     """World rotations bringing the ankle onto ``target``: ``turn_hip`` about the hip, then
-    ``turn_knee`` about the moved knee (scalar arithmetic: no arrays are made, a live frame
-    stays in microseconds).
+    ``turn_knee`` about the moved knee (scalar arithmetic into ``work``, (8, 4) scratch: no arrays
+    are made, a live frame stays in microseconds).
 
     The knee stays a hinge: the leg is turned about its hip–ankle line onto the bending plane,
     re-bent in that plane, then swung onto the target by the shortest arc. The plane is the
@@ -167,7 +196,7 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
         size = math.sqrt(nx * nx + ny * ny + nz * nz)
     nx, ny, nz = nx / size, ny / size, nz / size
     # turn the leg about its hip-ankle line from its own plane onto that one (the nearer way)
-    onto = np.empty(4)
+    onto = work[0]
     onto[0], onto[1], onto[2], onto[3] = 0.0, 0.0, 0.0, 1.0
     if ox * ox + oy * oy + oz * oz > 1e-18:
         side = 1.0 if ox * nx + oy * ny + oz * nz >= 0.0 else -1.0
@@ -179,16 +208,15 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     kx = hip[0] + thigh * (cos_a * ux + sin_a * fx)
     ky = hip[1] + thigh * (cos_a * uy + sin_a * fy)
     kz = hip[2] + thigh * (cos_a * uz + sin_a * fz)
-    turned = np.zeros(3)
+    onto, bend, bent, fold, swing, inverse, turned, moved = (work[0], work[1], work[2], work[3], work[4], work[5],
+                                                             work[6], work[7])
+    turned[:] = 0.0
     _turn(onto, tx, ty, tz, turned)
-    bend, bent = np.empty(4), np.empty(4)
     _between(turned[0], turned[1], turned[2], kx - hip[0], ky - hip[1], kz - hip[2], bend)
     _multiply(bend, onto, bent)
-    moved = np.zeros(3)  # the shin after the thigh turned and bent
+    moved[:] = 0.0  # the shin after the thigh turned and bent
     _turn(bent, sx, sy, sz, moved)
-    fold = np.empty(4)
     _between(moved[0], moved[1], moved[2], hip[0] + d * ux - kx, hip[1] + d * uy - ky, hip[2] + d * uz - kz, fold)
-    swing, inverse = np.empty(4), np.empty(4)
     _between(ux, uy, uz, rx, ry, rz, swing)
     _multiply(swing, bent, turn_hip)
     _conjugate(swing, inverse)  # the fold seen after the swing: swing · fold · swing⁻¹
@@ -207,8 +235,9 @@ at the ankle keeps the knee's own plane, so the IK starts and ends without a jum
 @njit(cache=True)
 def _two_bone_all(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, pole: np.ndarray,
                   turn_hip: np.ndarray, turn_knee: np.ndarray) -> None:
+    work = np.empty((8, 4))
     for f in range(hip.shape[0]):
-        _two_bone(hip[f], knee[f], ankle[f], target[f], pole[f], turn_hip[f], turn_knee[f])
+        _two_bone(hip[f], knee[f], ankle[f], target[f], pole[f], turn_hip[f], turn_knee[f], work)
 
 
 def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray,
@@ -248,10 +277,10 @@ def _write_joint(q: np.ndarray, columns: np.ndarray, axes: np.ndarray, row: np.n
 @njit(cache=True)
 def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
            rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray, offsets: np.ndarray,
-           parents: np.ndarray, legs: np.ndarray, poles: np.ndarray, leg_columns: np.ndarray, leg_axes: np.ndarray,
+           parents: np.ndarray, legs: np.ndarray, leg_columns: np.ndarray, leg_axes: np.ndarray,
            toes: np.ndarray, toe_columns: np.ndarray, toe_axes: np.ndarray,
            points: np.ndarray, tips: np.ndarray, is_tip: np.ndarray, ground: np.ndarray, up: np.ndarray,
-           settings: np.ndarray, confirm: int, pelvis_columns: np.ndarray, pelvis_parent: int,
+           settings: np.ndarray, confirm: int, pelvis_columns: np.ndarray, pelvis_parent: int, poles: np.ndarray,
            track: np.ndarray, last_points: np.ndarray, shift: np.ndarray, heading: np.ndarray,
            previous_shift: np.ndarray, previous_turn: np.ndarray, flags: np.ndarray, contacts: np.ndarray) -> None:
     height, speed, frame_time, rise, fall, max_drop, release, styled, floor, detect_only, soft = (
@@ -264,7 +293,7 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
     targets, facings = np.empty((n_legs, 3)), np.empty((n_legs, 4))
     point, delta, q, r, inverse = np.empty(3), np.empty(3), np.empty(4), np.empty(4), np.empty(4)
     turn_hip, turn_knee, both, facing, lifted = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
-    pole = np.empty(3)
+    pole, ik_work = np.empty(3), np.empty((8, 4))  # the knee's pole; scratch of _two_bone
     new_world, parent_world, hip, knee, ankle, goal = (np.empty(4), np.empty(4), np.empty(3), np.empty(3),
                                                        np.empty(3), np.empty(3))
     spin, digits = np.empty((3, 4)), np.empty((2, 3))  # scratch of _slerp and _write_joint
@@ -285,8 +314,8 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
                 above = _dot(point, up) - ground[leg, k]
                 moved = 0.0
                 if flags[0] > 0.5:
-                    delta[:] = point - last_points[leg, k]
-                    delta -= _dot(delta, up) * up
+                    _difference(point, last_points[leg, k], delta)
+                    _level(delta, up)
                     moved = _norm(delta) / frame_time
                 last_points[leg, k] = point
                 enter = enter or (above < height and moved < speed)
@@ -310,8 +339,8 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             # where the pin goes: the styled foot's offset from the input's one frame before touch-down
             foot = legs[leg, 2]
             if styled:
-                delta[:] = out_pos[foot] - in_pos[foot]
-                delta -= _dot(delta, up) * up
+                _difference(out_pos[foot], in_pos[foot], delta)
+                _level(delta, up)
                 _conjugate(in_world[foot], inverse)
                 _multiply(out_world[foot], inverse, r)
                 _twist(r, up, q)
@@ -323,7 +352,7 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             if onset[leg]:
                 shift[leg], heading[leg] = previous_shift[leg], previous_turn[leg]
             previous_shift[leg], previous_turn[leg] = delta, q
-            targets[leg] = in_pos[foot] + shift[leg]
+            _step(in_pos[foot], 1.0, shift[leg], targets[leg])
             _multiply(heading[leg], in_world[foot], facings[leg])
         flags[0], flags[1] = 1.0, 1.0
         if detect_only:
@@ -332,10 +361,13 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
         need = 0.0
         for leg in range(n_legs):
             thigh_s, shin_s, foot = legs[leg, 0], legs[leg, 1], legs[leg, 2]
-            reach = 0.999 * (_norm(out_pos[shin_s] - out_pos[thigh_s]) + _norm(out_pos[foot] - out_pos[shin_s]))
-            delta[:] = targets[leg] - out_pos[thigh_s]
+            _difference(out_pos[shin_s], out_pos[thigh_s], delta)
+            thigh = _norm(delta)
+            _difference(out_pos[foot], out_pos[shin_s], delta)
+            reach = 0.999 * (thigh + _norm(delta))
+            _difference(targets[leg], out_pos[thigh_s], delta)
             along = _dot(delta, up)
-            delta -= along * up
+            _step(delta, -along, up, delta)
             lower = -math.sqrt(max(reach * reach - _dot(delta, delta), 0.0)) - along
             need = max(need, weight[leg] * min(max(lower, 0.0), max_drop))
         drop = max(need, flags[2] - release, 0.0)
@@ -354,23 +386,26 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             if w <= 0.0 and depth[leg] <= 0.0:
                 continue
             thigh_s, shin_s, foot = legs[leg, 0], legs[leg, 1], legs[leg, 2]
-            hip[:] = out_pos[thigh_s] - drop * up
-            knee[:] = out_pos[shin_s] - drop * up
-            ankle[:] = out_pos[foot] - drop * up
-            goal[:] = ankle + depth[leg] * up
-            goal += w * (targets[leg] - goal)
+            _step(out_pos[thigh_s], -drop, up, hip)
+            _step(out_pos[shin_s], -drop, up, knee)
+            _step(out_pos[foot], -drop, up, ankle)
+            _step(ankle, depth[leg], up, goal)
+            _difference(targets[leg], goal, delta)
+            _step(goal, w, delta, goal)
             # soft reach: the leg approaches the last ``soft`` of its length exponentially, so its
             # knee does not snap straight (knee bend p99 |Δ²| on the walks 16.2 -> 13.7 deg/frame²)
-            length = _norm(knee - hip) + _norm(ankle - knee)
-            delta[:] = goal - hip
+            _difference(knee, hip, point)
+            length = _norm(point)
+            _difference(ankle, knee, point)
+            length += _norm(point)
+            _difference(goal, hip, delta)
             distance, zone = _norm(delta), soft * length
             start = length - zone
             if zone > 0.0 and distance > start:
-                softened = start + zone * (1.0 - math.exp((start - distance) / zone))
-                goal[:] = hip + delta * (softened / distance)
+                _step(hip, (start + zone * (1.0 - math.exp((start - distance) / zone))) / distance, delta, goal)
             pole[:] = 0.0
             _turn(out_world[thigh_s], poles[leg, 0], poles[leg, 1], poles[leg, 2], pole)
-            _two_bone(hip, knee, ankle, goal, pole, turn_hip, turn_knee)
+            _two_bone(hip, knee, ankle, goal, pole, turn_hip, turn_knee, ik_work)
             _multiply(turn_knee, turn_hip, both)
             _slerp(out_world[foot], facings[leg], w, facing, spin)
             # thigh: parent ⁻¹ · turn_hip · world
