@@ -130,6 +130,29 @@ def test_online_converges_to_offline_map_on_a_long_stationary_clip():
     assert np.abs(fading.maps_[0].matrix - offline.matrix_).max() > 1e-6
 
 
+@pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")  # degenerate joints of generated data
+def test_online_jitter_bound_follows_the_input_seen_so_far():
+    """With the default jitter bound, the online map's budget is the input's jitter over every
+    frame seen (not only the warm-up's): without forgetting it ends on the offline map."""
+    skel = chain_skeleton(3)
+    rng = np.random.default_rng(8)
+    values = np.array(random_motion(skel, n_frames=3000, seed=8).channels)
+    cols = skel.rotation_index[2]
+    values[:, cols] = 0.05 * rng.normal(size=(3000, 3))
+    values[1500:, cols] *= 8.0  # the input gets jerkier after the warm-up
+    source = ms.Motion(skel, values, 1 / 30)
+    t = np.arange(500) / 30
+    slow = np.array(random_motion(skel, n_frames=500, seed=9).channels)
+    slow[:, cols] = 25.0 * np.stack([np.sin(0.7 * t), np.cos(0.5 * t), np.sin(0.3 * t)], 1)
+    reference = ms.Motion(skel, slow, 1 / 30)
+    settings = ms.StyleTransfer(space="euler")  # the default jitter bound
+    offline = ms.StyleTransfer(space="euler").fit(source, reference)
+    online = OnlineStyleStream(reference, skel, settings, forgetting=1.0, warmup=100, refit_every=1)
+    for frame in source.channels:
+        online.process(frame)
+    np.testing.assert_allclose(online.maps_[0].matrix, offline.matrix_, atol=1e-9)
+
+
 def test_online_warmup_passes_input_through():
     skel = chain_skeleton(3)
     clip = random_motion(skel, n_frames=100)

@@ -32,7 +32,7 @@ from .io.bvh import max_line_bytes
 from .io.lines import format_block, format_line, parse_line, parse_lines
 from .motion import Motion
 from .skeleton import Skeleton
-from .stats import Gaussians
+from .stats import Accelerations, Gaussians
 from .transfer import FittedMap, PartsTransfer, Reference, Restyler, StyleTransfer
 
 
@@ -106,7 +106,9 @@ class OnlineStyleStream:
 
     The first ``warmup`` frames pass through unchanged; on the last of them the transfer is
     fitted (anchors and statistics of the input from those frames). From then on the input's
-    mean and covariance in each fitted space follow the frames with exponential forgetting:
+    mean and covariance in each fitted space, and its jitter (the second moment and mean length
+    of the samples' second differences, the jitter bound's budget), follow the frames with
+    exponential forgetting:
     frame i has weight ``forgetting ** age`` (the warm-up frames count as one block of weight
     ``warmup``), so with ``forgetting=1`` the estimate is the exact running (ddof=0) statistic
     of all frames and, in Euler space, the map converges to the offline one; with
@@ -208,24 +210,31 @@ class OnlineStyleStream:
             for running in self._running:
                 fitted = running.fitted
                 matrix, offset = settings.fit_affine(running.gaussians(), fitted.reference,
-                                                     fitted.source_acceleration, fitted.reference_acceleration)
+                                                     running.accelerations(), fitted.reference_acceleration)
                 maps.append(replace(fitted, matrix=matrix, offset=offset))
         self._restyle.replace_maps(maps)  # type: ignore[union-attr]
 
 
 class _RunningGaussians:
-    """Exponentially forgetting running mean and covariance of one map's input samples, one
-    frame at a time (``n_frames`` counts the frames, not their weights)."""
+    """Exponentially forgetting running mean and covariance of one map's input samples, and the
+    second moment and mean length of their second differences (the jitter bound's input side),
+    one frame at a time (``n_frames`` counts the frames, not their weights)."""
 
     def __init__(self, fitted: FittedMap, warm: Motion, forgetting: float) -> None:
         self.fitted, self.forgetting = fitted, forgetting
         self._columns = fitted.layout.flat
         self._unwrap = fitted.unwrapper()
-        self._unwrap(warm.channels[:, self._columns])
+        near = self._unwrap(warm.channels[:, self._columns]).reshape(warm.n_frames, -1, 3)
         self._count = fitted.source.n_frames
         self._weight = float(self._count)
         self._mean = fitted.source.mean.copy()
         self._m2 = fitted.source.cov * self._weight
+        self._last = fitted.source_space.encode(near[-2:])  # the two samples before the next frame
+        jerk = fitted.source_acceleration
+        self._jerk_count = 0 if jerk is None else jerk.n_frames
+        self._jerk_weight = float(self._jerk_count)
+        self._jerk_m2 = np.zeros_like(self._m2) if jerk is None else jerk.cov * self._jerk_weight
+        self._jerk_norm = np.zeros(self._mean.shape[0]) if jerk is None else jerk.mean_norm * self._jerk_weight
 
     def update(self, rows: np.ndarray) -> None:
         near = self._unwrap(rows[:, self._columns]).reshape(-1, len(self.fitted.layout.names), 3)
@@ -236,9 +245,24 @@ class _RunningGaussians:
         self._mean += delta / self._weight
         self._m2 *= self.forgetting
         self._m2 += delta[:, :, None] * (u - self._mean)[:, None, :]
+        if self._last.shape[0] == 2:
+            second = u - 2.0 * self._last[1] + self._last[0]
+            self._jerk_count += 1
+            self._jerk_weight = self.forgetting * self._jerk_weight + 1.0
+            self._jerk_m2 *= self.forgetting
+            self._jerk_m2 += second[:, :, None] * second[:, None, :]
+            self._jerk_norm *= self.forgetting
+            self._jerk_norm += np.linalg.norm(second, axis=-1)
+        self._last = np.concatenate([self._last[-1:], u[None]])
 
     def gaussians(self) -> Gaussians:
         return Gaussians(self.fitted.source.names, self._mean.copy(), self._m2 / self._weight, self._count)
+
+    def accelerations(self) -> Accelerations | None:
+        if self._jerk_count == 0:
+            return None
+        return Accelerations(self.fitted.source.names, self._jerk_m2 / self._jerk_weight,
+                             self._jerk_norm / self._jerk_weight, self._jerk_count)
 
 
 def _check_frame(frame: np.ndarray, n_channels: int) -> np.ndarray:
