@@ -30,6 +30,7 @@ from __future__ import annotations
 import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, TypeVar
 
 import numpy as np
@@ -110,13 +111,21 @@ class FittedMap:
         """Decode mapped samples to Euler angles near the input's and blend by strength."""
         styled = self.reference_space.decode(mapped, near)
         if self.partial.size:
-            from .kernels import order_axes, slerp_euler  # compiled on first use
+            from .kernels import slerp_euler  # compiled on first use
 
             partial = self.partial
-            axes = order_axes(tuple(layout.orders[k] for k in partial))
             styled = styled.copy()
-            styled[:, partial] = slerp_euler(near[:, partial], styled[:, partial], axes, self.strength[partial])
+            styled[:, partial] = slerp_euler(near[:, partial], styled[:, partial], self.partial_axes,
+                                             self.strength[partial])
         return styled
+
+    @cached_property
+    def partial_axes(self) -> np.ndarray:
+        """Axis indices (n_partial, 3) of the partial joints' rotation orders (a clip transformed
+        has the fitted orders), found once rather than every frame."""
+        from .kernels import order_axes
+
+        return order_axes(tuple(self.layout.orders[k] for k in self.partial))
 
 
 class FrameWork:
