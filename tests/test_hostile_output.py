@@ -98,9 +98,16 @@ with atomic_write(sys.argv[1], overwrite=True) as handle:
 """
 
 
+def _default_signals() -> None:
+    """A writer started with the signals' default actions, as from a shell (a session under
+    ``nohup`` would hand it SIGHUP ignored, and the writer rightly keeps what is ignored)."""
+    for signum in (signal.SIGTERM, signal.SIGHUP, signal.SIGINT):
+        signal.signal(signum, signal.SIG_DFL)
+
+
 def _start_writer(target):
     proc = subprocess.Popen([sys.executable, "-c", _SLOW_WRITER, str(target)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_default_signals)
     assert proc.stdout.readline() == "writing\n", proc.stderr.read()
     assert len(_temporaries(target.parent)) == 1
     return proc
