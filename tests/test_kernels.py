@@ -6,12 +6,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from motionstyle.kernels import order_axes, rotvec_decode, rotvec_encode, slerp_euler
+from motionstyle.kernels import rotvec_decode, rotvec_encode, slerp_euler
 from motionstyle.rotations import (
     euler_to_quat,
     exp_map_deg,
     log_map_deg,
     mean_rotation,
+    order_axes,
     quat_multiply,
     quat_to_euler_near,
     slerp_quat,

@@ -52,9 +52,7 @@ from .errors import SettingsError, SkeletonError
 from .fk import body_height, up_axis
 from .groups import BodyGroups, main_chain
 from .motion import ClipSource, Motion
-from .rotations import (
-    quat_apply,
-)
+from .rotations import order_axes, quat_apply
 from .skeleton import Skeleton
 
 FEET_TARGETS = ("styled", "input")
@@ -105,8 +103,7 @@ class _Kinematics:
         none = np.full(3, -1, dtype=np.int64)
         self._rotation_columns = np.array([skeleton.rotation_index[j] if skeleton.has_rotation(j) else none
                                            for j in self.path], dtype=np.int64).reshape(-1, 3)
-        self._axes = np.array([["XYZ".index(a) for a in (skeleton.rotation_order(j) or "XYZ")] for j in self.path],
-                              dtype=np.int64).reshape(-1, 3)
+        self._axes = order_axes(tuple(skeleton.rotation_order(j) or "XYZ" for j in self.path)).reshape(-1, 3)
         self._translation_columns = np.array([skeleton.position_xyz(j) if skeleton.position_xyz(j).size else none
                                               for j in self.path], dtype=np.int64).reshape(-1, 3)
         self._offsets = np.ascontiguousarray(skeleton.offsets[self.path], dtype=np.float64).reshape(-1, 3)
@@ -363,8 +360,7 @@ class FootCleaner:
         joints = [(leg.thigh, leg.shin, leg.foot) for leg in cleanup.legs_]
         leg_columns = np.array([[skeleton.rotation_index[j] for j in three] for three in joints],
                                dtype=np.int64).reshape(-1, 3, 3)
-        leg_axes = np.array([[_order_axes(skeleton, j) for j in three] for three in joints],
-                            dtype=np.int64).reshape(-1, 3, 3)
+        leg_axes = order_axes(tuple(skeleton.rotation_order(j) for three in joints for j in three)).reshape(-1, 3, 3)
         bending = [[t for t in leg.toes if skeleton.has_rotation(t)] for leg in cleanup.legs_]
         width = max([len(b) for b in bending] + [1])
         toes = np.full((n_legs, width), -1, dtype=np.int64)
@@ -372,8 +368,8 @@ class FootCleaner:
         toe_axes = np.zeros((n_legs, width, 3), dtype=np.int64)
         for k, bent in enumerate(bending):
             for t, toe in enumerate(bent):
-                toes[k, t], toe_columns[k, t], toe_axes[k, t] = slot[toe], skeleton.rotation_index[toe], \
-                    _order_axes(skeleton, toe)
+                toes[k, t], toe_columns[k, t] = slot[toe], skeleton.rotation_index[toe]
+                toe_axes[k, t] = order_axes((skeleton.rotation_order(toe),))[0]
         points, tips, is_tip = cleanup._point_plan(kin)
         h = cleanup.body_height_
         settings = np.array([cleanup.height * h, cleanup.speed * h, cleanup.frame_time_,
@@ -422,6 +418,3 @@ _COLUMN_ARRAYS = (0, 2, 6, 9, 18)
 """The parts of a :class:`FootCleaner` plan that hold channel columns (-1: none): rotations,
 translations, legs, toes, pelvis."""
 
-
-def _order_axes(skeleton: Skeleton, j: int) -> list[int]:
-    return ["XYZ".index(a) for a in skeleton.rotation_order(j)]

@@ -96,13 +96,6 @@ def _dot(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @njit(cache=True, inline="always")
-def _cross(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    out[0] = a[1] * b[2] - a[2] * b[1]
-    out[1] = a[2] * b[0] - a[0] * b[2]
-    out[2] = a[0] * b[1] - a[1] * b[0]
-
-
-@njit(cache=True, inline="always")
 def _norm(a: np.ndarray) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
@@ -195,8 +188,9 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
         nx, ny, nz = (0.0, uz, -uy) if abs(ux) < 0.9 else (-uz, 0.0, ux)
         size = math.sqrt(nx * nx + ny * ny + nz * nz)
     nx, ny, nz = nx / size, ny / size, nz / size
+    onto, bend, bent, fold, swing, inverse, turned, moved = (work[0], work[1], work[2], work[3], work[4], work[5],
+                                                             work[6], work[7])
     # turn the leg about its hip-ankle line from its own plane onto that one (the nearer way)
-    onto = work[0]
     onto[0], onto[1], onto[2], onto[3] = 0.0, 0.0, 0.0, 1.0
     if ox * ox + oy * oy + oz * oz > 1e-18:
         side = 1.0 if ox * nx + oy * ny + oz * nz >= 0.0 else -1.0
@@ -208,8 +202,6 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     kx = hip[0] + thigh * (cos_a * ux + sin_a * fx)
     ky = hip[1] + thigh * (cos_a * uy + sin_a * fy)
     kz = hip[2] + thigh * (cos_a * uz + sin_a * fz)
-    onto, bend, bent, fold, swing, inverse, turned, moved = (work[0], work[1], work[2], work[3], work[4], work[5],
-                                                             work[6], work[7])
     turned[:] = 0.0
     _turn(onto, tx, ty, tz, turned)
     _between(turned[0], turned[1], turned[2], kx - hip[0], ky - hip[1], kz - hip[2], bend)
@@ -289,7 +281,7 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
     size, n_legs, n_points = parents.shape[0], legs.shape[0], points.shape[1]
     in_local, in_world, in_pos = np.empty((size, 4)), np.empty((size, 4)), np.empty((size, 3))
     out_local, out_world, out_pos = np.empty((size, 4)), np.empty((size, 4)), np.empty((size, 3))
-    weight, depth, onset = np.empty(n_legs), np.empty(n_legs), np.empty(n_legs, np.bool_)
+    weight, depth, onset, lengths = np.empty(n_legs), np.empty(n_legs), np.empty(n_legs, np.bool_), np.empty(n_legs)
     targets, facings = np.empty((n_legs, 3)), np.empty((n_legs, 4))
     point, delta, q, r, inverse = np.empty(3), np.empty(3), np.empty(4), np.empty(4), np.empty(4)
     turn_hip, turn_knee, both, facing, lifted = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
@@ -364,7 +356,8 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             _difference(out_pos[shin_s], out_pos[thigh_s], delta)
             thigh = _norm(delta)
             _difference(out_pos[foot], out_pos[shin_s], delta)
-            reach = 0.999 * (thigh + _norm(delta))
+            lengths[leg] = thigh + _norm(delta)
+            reach = 0.999 * lengths[leg]
             _difference(targets[leg], out_pos[thigh_s], delta)
             along = _dot(delta, up)
             _step(delta, -along, up, delta)
@@ -394,13 +387,9 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             _step(goal, w, delta, goal)
             # soft reach: the leg approaches the last ``soft`` of its length exponentially, so its
             # knee does not snap straight (knee bend p99 |Δ²| on the walks 16.2 -> 13.7 deg/frame²)
-            _difference(knee, hip, point)
-            length = _norm(point)
-            _difference(ankle, knee, point)
-            length += _norm(point)
             _difference(goal, hip, delta)
-            distance, zone = _norm(delta), soft * length
-            start = length - zone
+            distance, zone = _norm(delta), soft * lengths[leg]
+            start = lengths[leg] - zone
             if zone > 0.0 and distance > start:
                 _step(hip, (start + zone * (1.0 - math.exp((start - distance) / zone))) / distance, delta, goal)
             pole[:] = 0.0
@@ -445,7 +434,8 @@ def clean(rows_in: np.ndarray, rows_out: np.ndarray, plan: tuple, state: tuple) 
     (with ``plan``'s detect-only setting, only the contacts are found). ``plan`` holds the
     skeleton's arrays and settings, ``state`` the arrays carried from block to block (see
     :class:`motionstyle.feet.FootCleaner`). Returns the input's contacts (n_frames, n_legs)."""
-    contacts = np.empty((rows_in.shape[0], plan[6].shape[0]), dtype=np.bool_)
+    n_legs = plan[5].shape[0]  # the plan's legs (n_legs, 6)
+    contacts = np.empty((rows_in.shape[0], n_legs), dtype=np.bool_)
     run: Any = _clean  # a compiled function: its arguments are checked when it is compiled, not by mypy
     run(np.asarray(rows_in, dtype=np.float64), rows_out, *plan, *state, contacts)  # any memory order
     return contacts

@@ -16,7 +16,7 @@ runs in tiles of frames on all cores (:func:`run_frames`), each frame as it woul
 Examples
 --------
 >>> import numpy as np
->>> from motionstyle.rotations import euler_to_quat, log_map_deg
+>>> from motionstyle.rotations import euler_to_quat, log_map_deg, order_axes
 >>> angles = np.array([[[30.0, -20.0, 50.0]]])
 >>> anchor = np.array([[0.0, 0.0, 0.0, 1.0]])
 >>> samples = rotvec_encode(angles, order_axes(("ZXY",)), anchor)
@@ -46,11 +46,6 @@ _LAUNCH = threading.Lock()
 # OpenMP workers that spin between kernels take the core from the serial work around them on a
 # busy machine (measured: the whole transform at 0.6x); unless told otherwise, they sleep.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-
-
-def order_axes(orders: tuple[str, ...]) -> np.ndarray:
-    """Axis indices (n_joints, 3) of intrinsic orders such as ``"ZXY"`` → ``(2, 0, 1)``."""
-    return np.array([["XYZ".index(axis) for axis in order] for order in orders], dtype=np.int64)
 
 
 @njit(cache=True, inline="always")

@@ -385,9 +385,7 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
         own = {k[len(name) + 1:]: v for k, v in arrays.items() if k.startswith(f"{name}_")}
         gaussians = Gaussians(joints, own.pop("mean"), own.pop("cov"), n_frames)
         jerk, norm = own.pop("jerk_cov", None), own.pop("jerk_norm", None)
-        if jerk is not None:
-            if norm is None:
-                raise ModelError(f"{path}: array '{name}_jerk_cov' comes without '{name}_jerk_norm'")
+        if jerk is not None and norm is not None:  # both or neither (_check_arrays)
             jerks[name] = Accelerations(joints, jerk, norm, max(n_frames - 2, 1))
         return cls.from_arrays(joint_orders, own), gaussians
 
@@ -493,6 +491,11 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
         required |= {"tilt_mean", "tilt_cov", "tilt_anchor"}
     for key in sorted(required - set(arrays)):
         raise ModelError(f"{where}: missing array {key!r}")
+    for space in ("euler", "rotvec", "tilt"):  # the jitter statistics come as a pair or not at all
+        moment, length = f"{space}_jerk_cov", f"{space}_jerk_norm"
+        if (moment in arrays) != (length in arrays):
+            present, absent = (moment, length) if moment in arrays else (length, moment)
+            raise ModelError(f"{where}: array {present!r} comes without {absent!r}")
     for key, value in arrays.items():
         shape, kinds = shapes.get(key, (None, "f"))
         if value.shape != shape or value.dtype.kind not in kinds:
@@ -522,9 +525,7 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
         elif key == "tilt_up":
             refuse(key, ~(np.abs(_norms(value) - 1) <= 1e-6), "is not a unit vector")
         elif key.endswith("_jerk_norm"):
-            cov = arrays.get(key.replace("_norm", "_cov"))
-            if cov is None:
-                raise ModelError(f"{where}: array {key!r} comes without {key.replace('_norm', '_cov')!r}")
+            cov = arrays[key.replace("_norm", "_cov")]
             # a mean length is at most the root-mean-square length
             refuse(key, (value < 0) | (value > np.sqrt(np.abs(np.trace(cov, axis1=1, axis2=2))) * (1 + 1e-9) + 1e-12),
                    "holds lengths no acceleration statistics can give")

@@ -51,6 +51,7 @@ from .groups import BodyGroups, rest_positions
 from .motion import Motion
 from .rotations import (
     euler_to_quat,
+    order_axes,
     quat_apply,
     quat_between,
     quat_conjugate,
@@ -203,7 +204,7 @@ class RigAlignment:
             columns = ours.rotation_index[joints]
             start = np.zeros((n, len(joints), 3)) if near is None else \
                 np.broadcast_to(np.asarray(near, dtype=np.float64), (n, ours.n_channels))[:, columns]
-            from .kernels import euler_near, order_axes  # compiled on first use
+            from .kernels import euler_near  # compiled on first use
 
             out[:, columns] = euler_near(quats, order_axes(tuple(ours.rotation_order(j) for j in joints)), start)
         return out

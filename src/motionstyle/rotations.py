@@ -156,6 +156,11 @@ def gimbal_lock_fraction(angles_deg: np.ndarray, margin_deg: float = 10.0) -> np
 
 
 # ---------------------------------------------------------------------------- rotations
+def order_axes(orders: tuple[str, ...]) -> np.ndarray:
+    """Axis indices (n_joints, 3) of intrinsic orders such as ``"ZXY"`` → ``(2, 0, 1)``."""
+    return np.array([["XYZ".index(axis) for axis in order] for order in orders], dtype=np.int64)
+
+
 def euler_to_quat(angles_deg: np.ndarray, orders: tuple[str, ...]) -> np.ndarray:
     """Quaternions (x, y, z, w) of per-joint Euler angles: (n_frames, n_joints, 3) -> (n_frames, n_joints, 4).
 
@@ -169,7 +174,7 @@ def euler_to_quat(angles_deg: np.ndarray, orders: tuple[str, ...]) -> np.ndarray
     out = np.empty(half.shape[:-1] + (4,))
     sin, cos = np.sin(half), np.cos(half)
     for order, joints in _by_order(orders):
-        i, j, k = ("XYZ".index(axis) for axis in order)
+        i, j, k = order_axes((order,))[0]
         sign = 1.0 if (j - i) % 3 == 1 else -1.0
         sa, sb, sc = sin[..., joints, 0], sin[..., joints, 1], sin[..., joints, 2]
         ca, cb, cc = cos[..., joints, 0], cos[..., joints, 1], cos[..., joints, 2]

@@ -39,6 +39,7 @@ from .rotations import (
     Unwrapper,
     euler_flip_frames,
     gimbal_lock_fraction,
+    order_axes,
     quaternion_scatter,
     reorder_euler_deg,
     rotation_from_scatter,
@@ -311,7 +312,7 @@ class RotvecSpace(SampleSpace):
         from . import kernels  # compiled on first use; Euler-space work never loads Numba
 
         self._kernels = kernels
-        self._axes = kernels.order_axes(self.orders)
+        self._axes = order_axes(self.orders)
 
     def _rotations(self, angles_deg: np.ndarray) -> np.ndarray:
         return self._kernels.euler_quats(angles_deg, self._axes)

@@ -45,7 +45,7 @@ from .motion import ClipSource, Motion
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, FEET_MODES, JITTER_MODES, ROOT_MODES
 from .rig import RigAlignment
 from .roles import match_joints
-from .rotations import Unwrapper
+from .rotations import Unwrapper, order_axes
 from .skeleton import Skeleton
 from .spaces import JointLayout, SampleSpace, TiltSpace, check_space, make_space, quote
 from .stats import Accelerations, Gaussians
@@ -97,7 +97,7 @@ class FittedMap:
         n = rows.shape[0]
         near = unwrap(rows[:, layout.flat]).reshape(n, -1, 3)
         mapped = apply_affine(self.source_space.encode(near), self.matrix, self.offset)
-        out[:, layout.flat] = self._finish(mapped, near, layout).reshape(n, -1)
+        out[:, layout.flat] = self._finish(mapped, near).reshape(n, -1)
 
     def apply_frame(self, frame: np.ndarray, layout: JointLayout, unwrap: Unwrapper, out: np.ndarray,
                     work: FrameWork) -> None:
@@ -105,9 +105,9 @@ class FittedMap:
         np.take(frame, layout.flat, out=work.raw)
         near = unwrap.next_frame(work.raw, work.near).reshape(1, -1, 3)
         mapped = work.affine(self.source_space.encode(near)[0])[None]
-        out[layout.flat] = self._finish(mapped, near, layout).reshape(-1)
+        out[layout.flat] = self._finish(mapped, near).reshape(-1)
 
-    def _finish(self, mapped: np.ndarray, near: np.ndarray, layout: JointLayout) -> np.ndarray:
+    def _finish(self, mapped: np.ndarray, near: np.ndarray) -> np.ndarray:
         """Decode mapped samples to Euler angles near the input's and blend by strength."""
         styled = self.reference_space.decode(mapped, near)
         if self.partial.size:
@@ -123,8 +123,6 @@ class FittedMap:
     def partial_axes(self) -> np.ndarray:
         """Axis indices (n_partial, 3) of the partial joints' rotation orders (a clip transformed
         has the fitted orders), found once rather than every frame."""
-        from .kernels import order_axes
-
         return order_axes(tuple(self.layout.orders[k] for k in self.partial))
 
 
