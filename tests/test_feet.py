@@ -12,7 +12,7 @@ from make_fixtures import cmu_skeleton, random_motion
 import motionstyle as ms
 from motionstyle.cli import main
 from motionstyle.feet import FootCleanup, find_legs, two_bone_ik
-from motionstyle.rotations import quat_apply, quat_between, quat_multiply
+from motionstyle.rotations import quat_apply, quat_between, quat_multiply, quat_to_rotvec_deg
 
 
 def styled(source, reference, **settings):
@@ -67,7 +67,8 @@ def knee_front(hip, knee, ankle, forward):
 
 def test_ik_keeps_the_knee_a_hinge_whatever_the_pole():
     """The shin turns about the knee's own hinge axis, carried along by the thigh: the knee's
-    plane normal after the IK is the thigh's turn of the one before."""
+    plane normal after the IK is the thigh's turn of the one before (for a knee bent 10° or more:
+    nearer straight its plane is mostly noise, and a leg is not spun about itself to keep it)."""
     hip, knee, ankle = random_legs(500, seed=5)
     thigh, shin = np.linalg.norm(knee - hip, axis=1), np.linalg.norm(ankle - knee, axis=1)
     rng = np.random.default_rng(6)
@@ -78,13 +79,26 @@ def test_ik_keeps_the_knee_a_hinge_whatever_the_pole():
     new_knee = hip + quat_apply(turn_hip, knee - hip)
     new_ankle = new_knee + quat_apply(quat_multiply(turn_knee, turn_hip), ankle - knee)
     assert np.abs(new_ankle - target).max() < 1e-6
+    bent = np.linalg.norm(np.cross(unit(knee - hip), unit(ankle - knee)), axis=1) >= np.sin(np.radians(10.0))
+    assert bent.mean() > 0.9
     hinge = quat_apply(turn_hip, unit(np.cross(knee - hip, ankle - knee)))
     after = unit(np.cross(new_knee - hip, new_ankle - new_knee))
-    assert np.abs(np.cross(hinge, after)).max() < 1e-6  # the same axis (a knee mirrored to the front: reversed)
+    assert np.abs(np.cross(hinge, after))[bent].max() < 1e-6  # the same axis (a knee mirrored to the front: reversed)
     # a target at the ankle leaves a knee bent in its pole's plane as it is
     front = unit(knee - hip - np.sum((knee - hip) * unit(ankle - hip), axis=1, keepdims=True) * unit(ankle - hip))
     turn_hip, turn_knee = two_bone_ik(hip, knee, ankle, ankle, front)
     assert np.abs(np.abs(turn_hip[:, 3]) - 1).max() < 1e-9 and np.abs(np.abs(turn_knee[:, 3]) - 1).max() < 1e-9
+
+
+def test_ik_does_not_spin_a_nearly_straight_leg_about_itself():
+    """A knee within a degree of straight, its own plane at right angles to its pole's: the leg the
+    IK shortens a little is turned about its hip-ankle line by a fraction of that right angle."""
+    hip, ankle = np.array([[0.0, 1.0, 0.0]]), np.array([[0.0, 0.0, 0.0]])
+    knee = np.array([[0.008, 0.5, 0.0]])  # bent sideways by under a degree
+    target = np.array([[0.0, 0.02, 0.0]])
+    turn_hip, _ = two_bone_ik(hip, knee, ankle, target, np.array([0.0, 0.0, 1.0]))
+    about_line = abs(quat_to_rotvec_deg(turn_hip)[0, 1])  # the turn about the hip-ankle line (y), degrees
+    assert about_line < 25.0
 
 
 def test_ik_bends_a_straight_or_overstretched_knee_towards_its_pole():

@@ -150,9 +150,10 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     ``turn_knee`` about the moved knee (scalar arithmetic into ``work``, (8, 4) scratch: no arrays
     are made, a live frame stays in microseconds).
 
-    The knee stays a hinge: the leg is turned about its hip–ankle line onto the bending plane,
-    re-bent in that plane, then swung onto the target by the shortest arc. The plane is the
-    knee's own (thigh × shin), a knee bent backwards mirrored to the front, and tilted towards
+    The knee stays a hinge: the leg is turned about its hip–ankle line onto the bending plane
+    (a knee bent by less than 10° only in part: its own plane is mostly noise), re-bent in
+    that plane, then swung onto the target by the shortest arc. The plane is the knee's own
+    (thigh × shin), a knee bent backwards mirrored to the front, and tilted towards
     ``pole`` (the way the knee bends, a world direction; zero: none) as far as the reach
     changes and the knee is straight: a straight or overstretched knee the IK bends goes
     forwards, never backwards, and a target at the ankle leaves a knee bent in its pole's plane
@@ -192,9 +193,15 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
                                                              work[6], work[7])
     # turn the leg about its hip-ankle line from its own plane onto that one (the nearer way)
     onto[0], onto[1], onto[2], onto[3] = 0.0, 0.0, 0.0, 1.0
-    if ox * ox + oy * oy + oz * oz > 1e-18:
+    bent_by = math.sqrt(ox * ox + oy * oy + oz * oz)  # sin of the knee's bend
+    if bent_by > 1e-9:  # a knee near straight has no plane of its own to keep: no turn
         side = 1.0 if ox * nx + oy * ny + oz * nz >= 0.0 else -1.0
         _between(side * ox, side * oy, side * oz, nx, ny, nz, onto)
+        share = min(1.0, bent_by / _HINGE_BEND)
+        if share < 1.0:  # the turn's angle scaled by the share, about the same axis
+            half = math.acos(min(onto[3], 1.0)) * share
+            scale = math.sin(half) / max(math.sqrt(1.0 - min(onto[3], 1.0) ** 2), 1e-300)
+            onto[0], onto[1], onto[2], onto[3] = onto[0] * scale, onto[1] * scale, onto[2] * scale, math.cos(half)
     fx, fy, fz = uy * nz - uz * ny, uz * nx - ux * nz, ux * ny - uy * nx  # the knee's front, in the plane
     cos_a = min(max((thigh * thigh + d * d - shin * shin) / (2.0 * thigh * d), -1.0), 1.0)
     sin_a = math.sqrt(1.0 - cos_a * cos_a)
@@ -219,6 +226,9 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
 _POLE_WEIGHT = 0.5
 """How much the pole tilts the bending plane, against sin(knee bend): it decides the plane of a
 knee within about 30° of straight."""
+_HINGE_BEND = 0.17
+"""sin(10°): a knee bent less turns its leg onto the bending plane only in part (its own plane
+is mostly noise there; turning by it would spin the thigh)."""
 _POLE_REACH = 0.05
 """The change of reach (share of the leg's length) over which the pole comes in fully: a target
 at the ankle keeps the knee's own plane, so the IK starts and ends without a jump."""
