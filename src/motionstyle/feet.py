@@ -325,10 +325,10 @@ def two_bone_ik(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np
     about the hip, then Δknee the shin about the moved knee. The knee stays a hinge: the leg
     turns about its hip–ankle line onto the bending plane (a knee bent by less than 10° only in
     part), re-bends in it and swings onto the target by the shortest arc. The plane is the
-    knee's own, a knee bent backwards mirrored to the front, tilted towards ``pole`` (the way the knee bends, a world direction) for a knee
-    near straight whose reach the IK changes, so it never folds backwards; a target at the
-    ankle leaves a knee bent in its pole's plane as it is. An unreachable target gets a straight
-    leg pointing at it.
+    knee's own, a knee bent backwards mirrored to the front, tilted towards ``pole`` (the way
+    the knee bends, a world direction) for a knee near straight whose reach the IK changes, so
+    it never folds backwards; a target at the ankle leaves a knee bent in its pole's plane as
+    it is. An unreachable target gets a straight leg pointing at it.
     Positions (n, 3); returns two (n, 4) quaternions (the clean-up's own solver, compiled)."""
     from .feet_kernels import two_bone  # compiled on first use
 
