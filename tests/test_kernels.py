@@ -109,13 +109,14 @@ def test_one_frame_gives_the_same_bits_as_a_block():
 
 
 @pytest.mark.parametrize("order", ORDERS)
-def test_compiled_quaternions_equal_the_numpy_closed_form_bit_for_bit(order):
+def test_compiled_quaternions_equal_the_numpy_closed_form_to_an_ulp_or_two(order):
     from motionstyle.kernels import PARALLEL_FRAMES, euler_quats
 
     orders = (order, order)
     for n in (1, PARALLEL_FRAMES + 77):  # one core, then tiles on all cores
         angles = clip(order, n=n, seed=8)
-        assert np.array_equal(euler_quats(angles, order_axes(orders)), euler_to_quat(angles, orders))
+        np.testing.assert_allclose(euler_quats(angles, order_axes(orders)), euler_to_quat(angles, orders),
+                                   rtol=0, atol=6e-16)
 
 
 def test_a_block_run_on_all_cores_gives_the_bits_of_short_blocks():
@@ -133,3 +134,63 @@ def test_a_block_run_on_all_cores_gives_the_bits_of_short_blocks():
         pieces = [rotvec_decode(block[s:s + PARALLEL_FRAMES // 3] * 0.7, axes, anchor,
                                 angles[s:s + PARALLEL_FRAMES // 3], tilt) for s in short]
         assert np.array_equal(decoded, np.concatenate(pieces))
+
+
+def test_polynomial_sine_cosine_and_arctangent_match_libm_to_a_few_ulps():
+    import math
+
+    from numba import njit
+
+    from motionstyle.kernels import _atan2, _sincos_deg
+
+    @njit
+    def sines(degrees, s, c):
+        for n in range(degrees.shape[0]):
+            s[n], c[n] = _sincos_deg(degrees[n])
+
+    @njit
+    def arctangents(y, x, out):
+        for n in range(y.shape[0]):
+            out[n] = _atan2(y[n], x[n])
+
+    rng = np.random.default_rng(11)
+    degrees = np.concatenate([rng.uniform(-1e4, 1e4, 20_000), rng.uniform(-1.0, 1.0, 2_000),
+                              np.arange(-1080.0, 1081.0, 15.0), [0.0, -0.0, 5e-324, 1e9]])
+    s, c = np.empty_like(degrees), np.empty_like(degrees)
+    sines(degrees, s, c)
+    reduced = np.radians(np.fmod(degrees, 360.0))  # exact in degrees first: libm's own argument then has no error
+    np.testing.assert_allclose(s, np.sin(reduced), rtol=0, atol=6e-16)
+    np.testing.assert_allclose(c, np.cos(reduced), rtol=0, atol=6e-16)
+    quarter = np.fmod(degrees, 90.0) == 0.0  # whole quarter turns give exact values, as no libm call on radians does
+    assert set(np.abs(s[quarter])) | set(np.abs(c[quarter])) <= {0.0, 1.0}
+    y = np.concatenate([rng.normal(size=20_000) * 10.0 ** rng.integers(-9, 9, 20_000), [0.0, -0.0, 0.0, -0.0, 1.0]])
+    x = np.concatenate([rng.normal(size=20_000) * 10.0 ** rng.integers(-9, 9, 20_000), [0.0, 0.0, -0.0, -0.0, 0.0]])
+    out = np.empty_like(y)
+    arctangents(y, x, out)
+    expected = np.arctan2(y, x)
+    assert np.all(np.abs(out - expected) <= 4 * np.spacing(np.abs(expected)))
+    assert [math.copysign(1.0, v) for v in out[-5:-1]] == [math.copysign(1.0, v) for v in expected[-5:-1]]
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_the_one_pass_map_equals_encode_affine_decode_bit_for_bit(order):
+    from motionstyle.kernels import PARALLEL_FRAMES, rotvec_map
+    from motionstyle.maps import apply_affine
+
+    orders = (order, order)
+    angles = clip(order, n=PARALLEL_FRAMES + 77, seed=12)
+    angles[::50, 1, 1] = 90.0  # some frames mapped onto gimbal lock below
+    rng = np.random.default_rng(13)
+    axes = order_axes(orders)
+    source, reference = mean_rotation(euler_to_quat(angles, orders)), mean_rotation(euler_to_quat(angles[::-1], orders))
+    matrix, offset = rng.normal(scale=0.5, size=(2, 3, 3)), rng.normal(scale=20.0, size=(2, 3))
+    matrix[1], offset[1] = np.eye(3), 0.0
+    reference[1] = source[1]  # the second joint mapped onto itself: the gimbal-lock frames stay there
+    expected = rotvec_decode(apply_affine(rotvec_encode(angles, axes, source), matrix, offset), axes, reference, angles)
+    columns = np.array([[5, 3, 4], [0, 2, 1]])  # anywhere in the rows, in any order
+    for n in (1, angles.shape[0]):  # one frame (one core), then tiles on all cores
+        rows = np.asfortranarray(np.zeros((n, 6)))
+        rotvec_map(np.asfortranarray(angles[:n].reshape(n, -1)), axes, source, reference, matrix, offset, rows,
+                   columns)
+        assert np.array_equal(rows[:, columns.ravel()].reshape(n, 2, 3), expected[:n])
+    same_rotation(expected[:, 1], angles[:, 1], (order,))

@@ -384,8 +384,8 @@ class FootCleaner:
                       np.ascontiguousarray(cleanup.ground_, dtype=np.float64).reshape(n_legs, -1),
                       np.ascontiguousarray(cleanup.up_, dtype=np.float64), settings, confirm, pelvis_columns,
                       pelvis_parent, cleanup.knee_poles_)
-        # the same plan on the columns it reads only (rows gathered once, C-ordered: the kernel
-        # reads row after row, and a row of a column-major block spans as many pages as it has columns)
+        # the same plan on the columns it reads only (rows gathered once, column-major: the
+        # kinematics read joint by joint, each column over the frames)
         compact: list[Any] = list(self._plan)
         self._columns = np.unique(np.concatenate([compact[k][compact[k] >= 0] for k in _COLUMN_ARRAYS]))
         where = np.full(skeleton.n_channels, -1, dtype=np.int64)
@@ -406,10 +406,10 @@ class FootCleaner:
 
         if not self.cleanup.legs_:
             return np.zeros((rows.shape[0], 0), dtype=bool)
-        if rows.flags.c_contiguous and out.flags.c_contiguous:  # a live frame: no gathering
+        if rows.shape[0] == 1:  # a live frame: no gathering
             return clean(rows, out, self._plan, self._state)
-        styled = np.ascontiguousarray(out[:, self._columns])
-        contacts = clean(np.ascontiguousarray(rows[:, self._columns]), styled, self._compact, self._state)
+        styled = np.asfortranarray(out[:, self._columns])
+        contacts = clean(np.asfortranarray(rows[:, self._columns]), styled, self._compact, self._state)
         out[:, self._columns] = styled
         return contacts
 

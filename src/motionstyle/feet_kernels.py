@@ -28,7 +28,20 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
-from .kernels import TILE, _euler_quat, _exp, _log, _multiply, _quat_euler_near, _turn, _twist, run_frames
+from .kernels import (
+    TILE,
+    _euler_quat,
+    _exp,
+    _log,
+    _multiply,
+    _product,
+    _quat_euler_near,
+    _quat_of_euler,
+    _turn,
+    _turned,
+    _twist,
+    run_frames,
+)
 
 
 @njit(cache=True)
@@ -57,13 +70,43 @@ def _kinematics(row: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray,
             _turn(world[p], v0, v1, v2, position[k])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
                  offsets: np.ndarray, parents: np.ndarray, local: np.ndarray, world: np.ndarray,
                  position: np.ndarray, start: int, stop: int) -> None:
-    for f in range(start, stop):
-        _kinematics(rows[f], rotation_columns, axes, translation_columns, offsets, parents, local[f], world[f],
-                    position[f])
+    """Frames ``start:stop`` of :func:`chain_world`, joint by joint: the local rotations in a loop
+    over frames that LLVM vectorises (fastest on column-major rows), then the world rotations
+    and positions (the same arithmetic as :func:`_kinematics`, so the same bits)."""
+    local_rotations = np.empty((4, stop - start))
+    for k in range(parents.shape[0]):
+        p = parents[k]
+        c0, c1, c2 = rotation_columns[k, 0], rotation_columns[k, 1], rotation_columns[k, 2]
+        t0, t1, t2 = translation_columns[k, 0], translation_columns[k, 1], translation_columns[k, 2]
+        if c0 >= 0:
+            i, j, m = axes[k, 0], axes[k, 1], axes[k, 2]
+            a, b, c = rows[start:stop, c0], rows[start:stop, c1], rows[start:stop, c2]
+            qx, qy, qz, qw = local_rotations[0], local_rotations[1], local_rotations[2], local_rotations[3]
+            for g in range(a.shape[0]):
+                qx[g], qy[g], qz[g], qw[g] = _quat_of_euler(a[g], b[g], c[g], i, j, m)
+        else:
+            local_rotations[:3] = 0.0
+            local_rotations[3] = 1.0
+        o0, o1, o2 = offsets[k, 0], offsets[k, 1], offsets[k, 2]
+        for g in range(stop - start):
+            f = start + g
+            x, y, z, w = local_rotations[0, g], local_rotations[1, g], local_rotations[2, g], local_rotations[3, g]
+            v0, v1, v2 = (rows[f, t0], rows[f, t1], rows[f, t2]) if t0 >= 0 else (o0, o1, o2)
+            local[f, k, 0], local[f, k, 1], local[f, k, 2], local[f, k, 3] = x, y, z, w
+            if p < 0:
+                world[f, k, 0], world[f, k, 1], world[f, k, 2], world[f, k, 3] = x, y, z, w
+                position[f, k, 0], position[f, k, 1], position[f, k, 2] = v0, v1, v2
+            else:
+                px, py, pz, pw = world[f, p, 0], world[f, p, 1], world[f, p, 2], world[f, p, 3]
+                world[f, k, 0], world[f, k, 1], world[f, k, 2], world[f, k, 3] = _product(px, py, pz, pw, x, y, z, w)
+                d0, d1, d2 = _turned(px, py, pz, pw, v0, v1, v2)
+                position[f, k, 0] = position[f, p, 0] + d0
+                position[f, k, 1] = position[f, p, 1] + d1
+                position[f, k, 2] = position[f, p, 2] + d2
 
 
 @njit(cache=True, parallel=True)
@@ -85,7 +128,7 @@ def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray
     ``parents`` (P,) its parent's place in the path (-1: a root). A long block runs on all cores."""
     n, size = rows.shape[0], parents.shape[0]
     local, world, position = np.empty((n, size, 4)), np.empty((n, size, 4)), np.empty((n, size, 3))
-    run_frames(_chain_world, _chain_world_tiles, n, np.ascontiguousarray(rows, dtype=np.float64), rotation_columns,
+    run_frames(_chain_world, _chain_world_tiles, n, np.asfortranarray(rows, dtype=np.float64), rotation_columns,
                axes, translation_columns, offsets, parents, local, world, position)
     return local, world, position
 
@@ -284,13 +327,16 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
            points: np.ndarray, tips: np.ndarray, is_tip: np.ndarray, ground: np.ndarray, up: np.ndarray,
            settings: np.ndarray, confirm: int, pelvis_columns: np.ndarray, pelvis_parent: int, poles: np.ndarray,
            track: np.ndarray, last_points: np.ndarray, shift: np.ndarray, heading: np.ndarray,
-           previous_shift: np.ndarray, previous_turn: np.ndarray, flags: np.ndarray, contacts: np.ndarray) -> None:
+           previous_shift: np.ndarray, previous_turn: np.ndarray, flags: np.ndarray, contacts: np.ndarray,
+           kinematics: np.ndarray, positions: np.ndarray) -> None:
+    """The clean-up, frame after frame (its state carries over), given each frame's kinematics
+    of the input and of the styled rows before the clean-up: ``kinematics`` (4, n, P, 4) holds
+    their local and world rotations (input, input, styled, styled), ``positions`` (2, n, P, 3)
+    their world positions."""
     height, speed, frame_time, rise, fall, max_drop, release, styled, floor, detect_only, soft = (
         settings[0], settings[1], settings[2], settings[3], settings[4], settings[5], settings[6],
         settings[7] > 0.5, settings[8] > 0.5, settings[9] > 0.5, settings[10])
-    size, n_legs, n_points = parents.shape[0], legs.shape[0], points.shape[1]
-    in_local, in_world, in_pos = np.empty((size, 4)), np.empty((size, 4)), np.empty((size, 3))
-    out_local, out_world, out_pos = np.empty((size, 4)), np.empty((size, 4)), np.empty((size, 3))
+    n_legs, n_points = legs.shape[0], points.shape[1]
     weight, depth, onset, lengths = np.empty(n_legs), np.empty(n_legs), np.empty(n_legs, np.bool_), np.empty(n_legs)
     targets, facings = np.empty((n_legs, 3)), np.empty((n_legs, 4))
     point, delta, q, r, inverse = np.empty(3), np.empty(3), np.empty(4), np.empty(4), np.empty(4)
@@ -301,10 +347,8 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
     spin, digits = np.empty((3, 4)), np.empty((2, 3))  # scratch of _slerp and _write_joint
     for f in range(rows_in.shape[0]):
         row_out = rows_out[f]
-        _kinematics(rows_in[f], rotation_columns, axes, translation_columns, offsets, parents, in_local, in_world,
-                    in_pos)
-        _kinematics(row_out, rotation_columns, axes, translation_columns, offsets, parents, out_local, out_world,
-                    out_pos)
+        in_local, in_world, in_pos = kinematics[0, f], kinematics[1, f], positions[0, f]
+        out_local, out_world, out_pos = kinematics[2, f], kinematics[3, f], positions[1, f]
         for leg in range(n_legs):
             # contacts of the input: a foot point near its ground level and slow (twice both to stay)
             enter, stay = False, False
@@ -444,8 +488,16 @@ def clean(rows_in: np.ndarray, rows_out: np.ndarray, plan: tuple, state: tuple) 
     (with ``plan``'s detect-only setting, only the contacts are found). ``plan`` holds the
     skeleton's arrays and settings, ``state`` the arrays carried from block to block (see
     :class:`motionstyle.feet.FootCleaner`). Returns the input's contacts (n_frames, n_legs)."""
-    n_legs = plan[5].shape[0]  # the plan's legs (n_legs, 6)
-    contacts = np.empty((rows_in.shape[0], n_legs), dtype=np.bool_)
+    n, n_legs = rows_in.shape[0], plan[5].shape[0]  # the plan's legs (n_legs, 6)
+    contacts = np.empty((n, n_legs), dtype=np.bool_)
+    rows_in = np.asarray(rows_in, dtype=np.float64)
+    # the kinematics of every frame first, on all cores for a long block (a frame's own rows
+    # only: the same as frame by frame); then the clean-up, which carries its state, in order
+    rotation_columns, axes, translation_columns, offsets, parents = plan[:5]
+    kinematics, positions = np.empty((4, n, parents.shape[0], 4)), np.empty((2, n, parents.shape[0], 3))
+    for k, rows in enumerate((rows_in, rows_out)):
+        run_frames(_chain_world, _chain_world_tiles, n, rows, rotation_columns, axes, translation_columns, offsets,
+                   parents, kinematics[2 * k], kinematics[2 * k + 1], positions[k])
     run: Any = _clean  # a compiled function: its arguments are checked when it is compiled, not by mypy
-    run(np.asarray(rows_in, dtype=np.float64), rows_out, *plan, *state, contacts)  # any memory order
+    run(rows_in, rows_out, *plan, *state, contacts, kinematics, positions)  # any memory order
     return contacts

@@ -48,93 +48,184 @@ _LAUNCH = threading.Lock()
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 
+# ---------------------------------------------------------------------------- scalar math
+# sin, cos and atan2 as branch-free polynomials, so LLVM vectorises the loops over frames that
+# call them (libm's are calls, one value at a time: about 7x slower). Both are accurate to an
+# ulp or two: the argument is reduced in degrees, exactly (d - 90 n is exact by Sterbenz's
+# lemma), and the Taylor series are cut where the next term is below 1e-19.
+_TAN_1_16 = 0.19891236737965800691  # tan(pi/16)
+_TAN_3_16 = 0.66817863791929891999  # tan(3 pi/16)
+_TAN_1_8 = 0.41421356237309504880  # tan(pi/8)
+
+
+@njit(cache=True, inline="always")
+def _sincos_deg(d: float) -> tuple[float, float]:
+    """(sin, cos) of ``d`` degrees."""
+    n = math.floor(d / 90.0 + 0.5)  # the nearest quarter turn
+    r = (d - 90.0 * n) * _RAD  # |r| <= pi/4
+    r2 = r * r
+    s = r + r * r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 * (
+        1.0 / 362880.0 + r2 * (-1.0 / 39916800.0 + r2 * (1.0 / 6227020800.0 + r2 * (
+            -1.0 / 1307674368000.0 + r2 * (1.0 / 355687428096000.0))))))))
+    c = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40320.0 + r2 * (
+        -1.0 / 3628800.0 + r2 * (1.0 / 479001600.0 + r2 * (-1.0 / 87178291200.0 + r2 * (
+            1.0 / 20922789888000.0))))))))
+    quarter = n - 4.0 * math.floor(n * 0.25)  # 0, 1, 2 or 3
+    odd = quarter == 1.0 or quarter == 3.0
+    sin, cos = (c, -s) if odd else (s, c)
+    return (-sin, -cos) if quarter >= 2.0 else (sin, cos)
+
+
+@njit(cache=True, inline="always")
+def _atan2(y: float, x: float) -> float:
+    """atan2(y, x) in radians (the signs of zeros as libm reads them)."""
+    ax, ay = abs(x), abs(y)
+    t = min(ax, ay) / max(max(ax, ay), 1e-300)  # in [0, 1]
+    # atan(t) = atan(c) + atan(u) with u = (t - c) / (1 + t c), c = tan(0), tan(pi/8) or 1: |u| <= tan(pi/16)
+    c = 1.0 if t > _TAN_3_16 else (_TAN_1_8 if t > _TAN_1_16 else 0.0)
+    base = math.pi / 4.0 if t > _TAN_3_16 else (math.pi / 8.0 if t > _TAN_1_16 else 0.0)
+    u = (t - c) / (1.0 + t * c)
+    u2 = u * u
+    r = base + (u + u * u2 * (-1.0 / 3.0 + u2 * (1.0 / 5.0 + u2 * (-1.0 / 7.0 + u2 * (1.0 / 9.0 + u2 * (
+        -1.0 / 11.0 + u2 * (1.0 / 13.0 + u2 * (-1.0 / 15.0 + u2 * (1.0 / 17.0 + u2 * (
+            -1.0 / 19.0 + u2 * (1.0 / 21.0 + u2 * (-1.0 / 23.0))))))))))))
+    r = math.pi / 2.0 - r if ay > ax else r
+    r = math.pi - r if math.copysign(1.0, x) < 0.0 else r
+    return math.copysign(r, y)
+
+
+@njit(cache=True, inline="always")
+def _pick(axis: int, p_i: float, p_j: float, p_k: float, i: int, j: int) -> float:
+    """The component on ``axis`` of a vector given along an order's axes (i, j, k)."""
+    return p_i if i == axis else (p_j if j == axis else p_k)
+
+
+@njit(cache=True, inline="always")
+def _quat_of_euler(a: float, b: float, c: float, i: int, j: int, k: int) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees (the closed form of
+    rotations.euler_to_quat)."""
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    sa, ca = _sincos_deg(0.5 * a)
+    sb, cb = _sincos_deg(0.5 * b)
+    sc, cc = _sincos_deg(0.5 * c)
+    cbcc, sbsc, cbsc, sbcc = cb * cc, sb * sc, cb * sc, sb * cc
+    p_i = sa * cbcc + sign * (ca * sbsc)
+    p_j = ca * sbcc - sign * (sa * cbsc)
+    p_k = ca * cbsc + sign * (sa * sbcc)
+    w = ca * cbcc - sign * (sa * sbsc)
+    return _pick(0, p_i, p_j, p_k, i, j), _pick(1, p_i, p_j, p_k, i, j), _pick(2, p_i, p_j, p_k, i, j), w
+
+
+@njit(cache=True, inline="always")
+def _product(ax: float, ay: float, az: float, aw: float,
+             bx: float, by: float, bz: float, bw: float) -> tuple[float, float, float, float]:
+    """a ⊗ b."""
+    return (aw * bx + bw * ax + (ay * bz - az * by), aw * by + bw * ay + (az * bx - ax * bz),
+            aw * bz + bw * az + (ax * by - ay * bx), aw * bw - (ax * bx + ay * by + az * bz))
+
+
+@njit(cache=True, inline="always")
+def _log_of(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
+    """Rotation vector (degrees, angle ≤ 180°) of a unit quaternion."""
+    s = -1.0 if w < 0.0 else 1.0
+    x, y, z, w = s * x, s * y, s * z, s * w
+    norm = math.sqrt(x * x + y * y + z * z)
+    scale = (2.0 * _atan2(norm, w) / max(norm, 1e-300) if norm > 1e-12 else 2.0 / max(w, 1e-12)) * _DEG
+    return x * scale, y * scale, z * scale
+
+
+@njit(cache=True, inline="always")
+def _exp_of(vx: float, vy: float, vz: float) -> tuple[float, float, float, float]:
+    """Unit quaternion of a rotation vector in degrees."""
+    x, y, z = vx * _RAD, vy * _RAD, vz * _RAD
+    angle = math.sqrt(x * x + y * y + z * z)
+    half_sin, half_cos = _sincos_deg(angle * (0.5 * _DEG))
+    scale = 0.5 - angle * angle / 48.0 if angle < 1e-8 else half_sin / max(angle, 1e-300)
+    return x * scale, y * scale, z * scale, half_cos
+
+
+@njit(cache=True, inline="always")
+def _nearest_turn(value: float, near: float) -> float:
+    return value + 360.0 * math.floor((near - value) / 360.0 + 0.5)
+
+
+@njit(cache=True, inline="always")
+def _nearest_triple(a: float, b: float, c: float, near_a: float, near_b: float,
+                    near_c: float) -> tuple[float, float, float]:
+    """Of (a, b, c) and (a+180°, 180°−b, c+180°), plus whole turns, the triple closest to the near one."""
+    a1, b1, c1 = _nearest_turn(a, near_a), _nearest_turn(b, near_b), _nearest_turn(c, near_c)
+    a2, b2, c2 = _nearest_turn(a + 180.0, near_a), _nearest_turn(180.0 - b, near_b), _nearest_turn(c + 180.0, near_c)
+    first = (a1 - near_a) ** 2 + (b1 - near_b) ** 2 + (c1 - near_c) ** 2
+    second = (a2 - near_a) ** 2 + (b2 - near_b) ** 2 + (c2 - near_c) ** 2
+    return (a2, b2, c2) if second < first else (a1, b1, c1)
+
+
+@njit(cache=True, inline="always")
+def _euler_raw(x: float, y: float, z: float, w: float, i: int, j: int,
+               k: int) -> tuple[float, float, float, float]:
+    """The Euler triple (degrees) of a unit quaternion in intrinsic order (i, j, k), and the
+    cosine of its middle angle (at gimbal lock, 0, the outer angles are not defined by it)."""
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    q_i, q_j, q_k = _pick(i, x, y, z, 0, 1), _pick(j, x, y, z, 0, 1), _pick(k, x, y, z, 0, 1)
+    # the rotation matrix elements needed; R[m, n] = 2 (q_m q_n − e q_l w) off the diagonal
+    # (e = +1 when (m, n, l) is an even permutation), 1 − 2 (q_n² + q_l²) on it
+    r_ii = 1.0 - 2.0 * (q_j * q_j + q_k * q_k)
+    r_kk = 1.0 - 2.0 * (q_i * q_i + q_j * q_j)
+    r_ij = 2.0 * (q_i * q_j - sign * q_k * w)
+    r_ik = 2.0 * (q_i * q_k + sign * q_j * w)
+    r_jk = 2.0 * (q_j * q_k - sign * q_i * w)
+    cos_b = math.sqrt(r_ii * r_ii + r_ij * r_ij)
+    b = _atan2(sign * r_ik, cos_b) * _DEG
+    return _atan2(-sign * r_jk, r_kk) * _DEG, b, _atan2(-sign * r_ij, r_ii) * _DEG, cos_b
+
+
+_LOCKED = 1e-9
+"""Below this cosine of the middle angle a rotation is at gimbal lock."""
+
+
+# ---------------------------------------------------------------------------- array helpers
 @njit(cache=True, inline="always")
 def _euler_quat(a: float, b: float, c: float, i: int, j: int, k: int, q: np.ndarray) -> None:
-    """q = q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees (closed form of rotations.euler_to_quat)."""
-    sign = 1.0 if (j - i) % 3 == 1 else -1.0
-    ha, hb, hc = a * _RAD / 2.0, b * _RAD / 2.0, c * _RAD / 2.0
-    sa, ca, sb, cb, sc, cc = math.sin(ha), math.cos(ha), math.sin(hb), math.cos(hb), math.sin(hc), math.cos(hc)
-    cbcc, sbsc, cbsc, sbcc = cb * cc, sb * sc, cb * sc, sb * cc
-    q[i] = sa * cbcc + sign * (ca * sbsc)
-    q[j] = ca * sbcc - sign * (sa * cbsc)
-    q[k] = ca * cbsc + sign * (sa * sbcc)
-    q[3] = ca * cbcc - sign * (sa * sbsc)
+    """q = q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees."""
+    q[0], q[1], q[2], q[3] = _quat_of_euler(a, b, c, i, j, k)
 
 
 @njit(cache=True, inline="always")
 def _multiply(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """out = a ⊗ b (out must not alias a or b)."""
-    out[0] = a[3] * b[0] + b[3] * a[0] + (a[1] * b[2] - a[2] * b[1])
-    out[1] = a[3] * b[1] + b[3] * a[1] + (a[2] * b[0] - a[0] * b[2])
-    out[2] = a[3] * b[2] + b[3] * a[2] + (a[0] * b[1] - a[1] * b[0])
-    out[3] = a[3] * b[3] - (a[0] * b[0] + a[1] * b[1] + a[2] * b[2])
+    out[0], out[1], out[2], out[3] = _product(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3])
 
 
 @njit(cache=True, inline="always")
 def _log(q: np.ndarray, out: np.ndarray) -> None:
     """Rotation vector (degrees, angle ≤ 180°) of a unit quaternion."""
-    s = -1.0 if q[3] < 0.0 else 1.0
-    x, y, z, w = s * q[0], s * q[1], s * q[2], s * q[3]
-    norm = math.sqrt(x * x + y * y + z * z)
-    if norm > 1e-12:
-        scale = 2.0 * math.atan2(norm, w) / norm
-    else:
-        scale = 2.0 / max(w, 1e-12)
-    out[0], out[1], out[2] = x * scale * _DEG, y * scale * _DEG, z * scale * _DEG
+    out[0], out[1], out[2] = _log_of(q[0], q[1], q[2], q[3])
 
 
 @njit(cache=True, inline="always")
 def _exp(v: np.ndarray, out: np.ndarray) -> None:
     """Unit quaternion of a rotation vector in degrees."""
-    x, y, z = v[0] * _RAD, v[1] * _RAD, v[2] * _RAD
-    angle = math.sqrt(x * x + y * y + z * z)
-    if angle < 1e-8:
-        scale = 0.5 - angle * angle / 48.0
-    else:
-        scale = math.sin(angle / 2.0) / angle
-    out[0], out[1], out[2], out[3] = x * scale, y * scale, z * scale, math.cos(angle / 2.0)
+    out[0], out[1], out[2], out[3] = _exp_of(v[0], v[1], v[2])
 
 
 @njit(cache=True, inline="always")
 def _quat_euler_near(q: np.ndarray, i: int, j: int, k: int, near: np.ndarray, out: np.ndarray) -> None:
     """The Euler triple (degrees) of q in intrinsic order (i, j, k), written as the one of
     (a, b, c) and (a+180°, 180°−b, c+180°), plus whole turns, closest to ``near``."""
-    sign = 1.0 if (j - i) % 3 == 1 else -1.0
-    # the rotation matrix elements needed; R[m, n] = 2 (q_m q_n − e q_l w) off the diagonal
-    # (e = +1 when (m, n, l) is an even permutation), 1 − 2 (q_n² + q_l²) on it
-    w = q[3]
-    r_ii = 1.0 - 2.0 * (q[j] * q[j] + q[k] * q[k])
-    r_kk = 1.0 - 2.0 * (q[i] * q[i] + q[j] * q[j])
-    r_ij = 2.0 * (q[i] * q[j] - sign * q[k] * w)
-    r_ik = 2.0 * (q[i] * q[k] + sign * q[j] * w)
-    r_jk = 2.0 * (q[j] * q[k] - sign * q[i] * w)
-    cos_b = math.sqrt(r_ii * r_ii + r_ij * r_ij)
-    b = math.atan2(sign * r_ik, cos_b)
-    if cos_b > 1e-9:
-        a = math.atan2(-sign * r_jk, r_kk)
-        c = math.atan2(-sign * r_ij, r_ii)
-    else:  # gimbal lock: only a ± c is defined; keep the outer angle nearest the input's
-        c = near[2] * _RAD
-        # R = R_i(a) R_j(±90°) R_k(c): solve a from the remaining freedom with c fixed
-        rk = np.empty(4)
-        _euler_quat(0.0, b * _DEG, c * _DEG, i, j, k, rk)
-        conj = np.empty(4)
-        conj[0], conj[1], conj[2], conj[3] = -rk[0], -rk[1], -rk[2], rk[3]
-        qa = np.empty(4)
-        _multiply(q, conj, qa)  # q_i(a) = q ⊗ (q_j(b) q_k(c))⁻¹
-        s = -1.0 if qa[3] < 0.0 else 1.0
-        a = 2.0 * math.atan2(s * qa[i], s * qa[3])
-    a, b, c = a * _DEG, b * _DEG, c * _DEG
-    best = 1e300
-    for candidate in range(2):
-        ca_, cb_, cc_ = (a, b, c) if candidate == 0 else (a + 180.0, 180.0 - b, c + 180.0)
-        ca_ += 360.0 * math.floor((near[0] - ca_) / 360.0 + 0.5)
-        cb_ += 360.0 * math.floor((near[1] - cb_) / 360.0 + 0.5)
-        cc_ += 360.0 * math.floor((near[2] - cc_) / 360.0 + 0.5)
-        distance = (ca_ - near[0]) ** 2 + (cb_ - near[1]) ** 2 + (cc_ - near[2]) ** 2
-        if distance < best:
-            best = distance
-            out[0], out[1], out[2] = ca_, cb_, cc_
+    a, b, c, cos_b = _euler_raw(q[0], q[1], q[2], q[3], i, j, k)
+    if cos_b <= _LOCKED:  # gimbal lock: only a ± c is defined; keep the outer angle nearest the input's
+        a, c = _locked_first(q[0], q[1], q[2], q[3], i, j, k, b, near[2]), near[2]
+    out[0], out[1], out[2] = _nearest_triple(a, b, c, near[0], near[1], near[2])
+
+
+@njit(cache=True, inline="always")
+def _locked_first(x: float, y: float, z: float, w: float, i: int, j: int, k: int, b: float, c: float) -> float:
+    """At gimbal lock, the first angle (degrees) of the rotation q = R_i(a) R_j(b) R_k(c) given
+    the other two: q_i(a) = q ⊗ (q_j(b) q_k(c))⁻¹."""
+    rx, ry, rz, rw = _quat_of_euler(0.0, b, c, i, j, k)
+    ax, ay, az, aw = _product(x, y, z, w, -rx, -ry, -rz, rw)
+    s = -1.0 if aw < 0.0 else 1.0
+    return 2.0 * _atan2(s * _pick(i, ax, ay, az, 0, 1), s * aw) * _DEG
 
 
 @njit(cache=True, inline="always")
@@ -199,6 +290,68 @@ def _decode_tiles(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up:
     n = samples.shape[0]
     for t in prange((n + TILE - 1) // TILE):
         _decode(samples, axes, anchor, up, tilt, near, out, t * TILE, min(n, (t + 1) * TILE))
+
+
+@njit(cache=True, inline="always")
+def _mapped(a: float, b: float, c: float, i: int, j: int, k: int, inverse: tuple[float, float, float, float],
+            m: tuple[float, float, float, float, float, float, float, float, float], offset: tuple[float, float, float],
+            anchor: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    """The rotation ``anchor · exp(m · log(inverse · q) + offset)`` of the Euler triple (a, b, c)."""
+    x, y, z, w = _quat_of_euler(a, b, c, i, j, k)
+    rx, ry, rz, rw = _product(inverse[0], inverse[1], inverse[2], inverse[3], x, y, z, w)
+    v0, v1, v2 = _log_of(rx, ry, rz, rw)
+    # the order of maps.apply_affine: ((x0 m0 + b) + x1 m1) + x2 m2
+    u0 = ((v0 * m[0] + offset[0]) + v1 * m[1]) + v2 * m[2]
+    u1 = ((v0 * m[3] + offset[1]) + v1 * m[4]) + v2 * m[5]
+    u2 = ((v0 * m[6] + offset[2]) + v1 * m[7]) + v2 * m[8]
+    ex, ey, ez, ew = _exp_of(u0, u1, u2)
+    return _product(anchor[0], anchor[1], anchor[2], anchor[3], ex, ey, ez, ew)
+
+
+@njit(cache=True, error_model="numpy")
+def _map(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, reference_anchor: np.ndarray,
+         matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, columns: np.ndarray, start: int, stop: int) -> None:
+    """Frames ``start:stop`` of :func:`rotvec_map`: joint by joint, a loop over frames that
+    LLVM vectorises (no call, no branch but selects), then the frames at gimbal lock, if any."""
+    buffer = np.empty((3, stop - start))
+    for joint in range(axes.shape[0]):
+        i, j, k = axes[joint, 0], axes[joint, 1], axes[joint, 2]
+        s = source_anchor[joint]
+        inverse = (-s[0], -s[1], -s[2], s[3])
+        r = reference_anchor[joint]
+        anchor = (r[0], r[1], r[2], r[3])
+        mj = matrix[joint]
+        m = (mj[0, 0], mj[0, 1], mj[0, 2], mj[1, 0], mj[1, 1], mj[1, 2], mj[2, 0], mj[2, 1], mj[2, 2])
+        b = (offset[joint, 0], offset[joint, 1], offset[joint, 2])
+        near_a, near_b = near[start:stop, 3 * joint], near[start:stop, 3 * joint + 1]
+        near_c = near[start:stop, 3 * joint + 2]
+        out_a, out_b, out_c = buffer[0], buffer[1], buffer[2]
+        locked = 0
+        for f in range(near_a.shape[0]):
+            x, y, z, w = _mapped(near_a[f], near_b[f], near_c[f], i, j, k, inverse, m, b, anchor)
+            ea, eb, ec, cos_b = _euler_raw(x, y, z, w, i, j, k)
+            out_a[f], out_b[f], out_c[f] = _nearest_triple(ea, eb, ec, near_a[f], near_b[f], near_c[f])
+            locked += cos_b <= _LOCKED
+        if locked:
+            for f in range(near_a.shape[0]):
+                x, y, z, w = _mapped(near_a[f], near_b[f], near_c[f], i, j, k, inverse, m, b, anchor)
+                ea, eb, ec, cos_b = _euler_raw(x, y, z, w, i, j, k)
+                if cos_b <= _LOCKED:
+                    ea = _locked_first(x, y, z, w, i, j, k, eb, near_c[f])
+                    out_a[f], out_b[f], out_c[f] = _nearest_triple(ea, eb, near_c[f], near_a[f], near_b[f], near_c[f])
+        for axis in range(3):  # from the contiguous buffer (``out`` may be a strided view)
+            column = out[start:stop, columns[joint, axis]]
+            for f in range(near_a.shape[0]):
+                column[f] = buffer[axis, f]
+
+
+@njit(cache=True, parallel=True)
+def _map_tiles(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, reference_anchor: np.ndarray,
+               matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, columns: np.ndarray) -> None:
+    n = near.shape[0]
+    for t in prange((n + TILE - 1) // TILE):
+        _map(near, axes, source_anchor, reference_anchor, matrix, offset, out, columns, t * TILE,
+             min(n, (t + 1) * TILE))
 
 
 @njit(cache=True)
@@ -290,6 +443,18 @@ def rotvec_decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, nea
     return out
 
 
+def rotvec_map(near_deg: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, reference_anchor: np.ndarray,
+               matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, columns: np.ndarray) -> None:
+    """Encode, map and decode in one pass: for each joint j, write into ``out[:, columns[j]]``
+    the Euler angles, nearest ``near_deg``'s, of ``reference_anchor · exp(matrix[j] · v +
+    offset[j])`` with ``v = log(source_anchor⁻¹ · q)`` the sample of ``near_deg``'s rotation
+    (what :func:`rotvec_encode`, :func:`motionstyle.maps.apply_affine` and :func:`rotvec_decode`
+    do in three). ``near_deg`` has shape (n_frames, 3·n_joints), ``out`` (n_frames, n_channels);
+    column-major arrays (each channel contiguous) are read and written fastest."""
+    run_frames(_map, _map_tiles, near_deg.shape[0], near_deg, axes, source_anchor, reference_anchor, matrix, offset,
+               out, columns)
+
+
 def euler_quats(angles_deg: np.ndarray, axes: np.ndarray) -> np.ndarray:
     """Quaternions (n_frames, n_joints, 4) of Euler angles (n_frames, n_joints, 3): the compiled
     :func:`motionstyle.rotations.euler_to_quat` (the same closed form, the same bits); any
@@ -306,14 +471,23 @@ def _unit(up: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
+def _turned(qx: float, qy: float, qz: float, qw: float, v0: float, v1: float,
+            v2: float) -> tuple[float, float, float]:
+    """The vector (v0, v1, v2) turned by the unit quaternion q."""
+    t0 = 2.0 * (qy * v2 - qz * v1)
+    t1 = 2.0 * (qz * v0 - qx * v2)
+    t2 = 2.0 * (qx * v1 - qy * v0)
+    return (v0 + qw * t0 + (qy * t2 - qz * t1), v1 + qw * t1 + (qz * t0 - qx * t2),
+            v2 + qw * t2 + (qx * t1 - qy * t0))
+
+
+@njit(cache=True, inline="always")
 def _turn(q: np.ndarray, v0: float, v1: float, v2: float, out: np.ndarray) -> None:
     """out += q · v (the vector (v0, v1, v2) turned by unit quaternion q)."""
-    t0 = 2.0 * (q[1] * v2 - q[2] * v1)
-    t1 = 2.0 * (q[2] * v0 - q[0] * v2)
-    t2 = 2.0 * (q[0] * v1 - q[1] * v0)
-    out[0] += v0 + q[3] * t0 + (q[1] * t2 - q[2] * t1)
-    out[1] += v1 + q[3] * t1 + (q[2] * t0 - q[0] * t2)
-    out[2] += v2 + q[3] * t2 + (q[0] * t1 - q[1] * t0)
+    o0, o1, o2 = _turned(q[0], q[1], q[2], q[3], v0, v1, v2)
+    out[0] += o0
+    out[1] += o1
+    out[2] += o2
 
 
 @njit(cache=True)

@@ -48,6 +48,10 @@ from .rotations import (
 from .skeleton import Skeleton
 from .stats import Accelerations, Gaussians, pooled
 
+Mapper = Callable[[np.ndarray, np.ndarray, np.ndarray], None]
+"""``mapper(near, out, columns)``: the mapped Euler angles of ``near`` (n_frames, 3·n_joints),
+unwrapped, written into ``out[:, columns[j]]`` for each joint j (see :meth:`SampleSpace.mapper`)."""
+
 AngleBlocks = Callable[[], Iterable[np.ndarray]]
 """A re-readable clip: each call yields, in order, blocks of shape (n_frames, n_joints, 3) of
 the joints' unwrapped Euler angles (degrees) in the space's rotation orders."""
@@ -148,6 +152,11 @@ class SampleSpace:
     def decode(self, samples: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
         """Euler angles of ``samples``, each the equivalent triple closest to ``near_deg``."""
         raise NotImplementedError
+
+    def mapper(self, decoder: SampleSpace, matrix: np.ndarray, offset: np.ndarray) -> Mapper | None:
+        """Encoding here, ``matrix[j] @ x + offset[j]`` and decoding in ``decoder`` in one pass, if
+        this space has such a kernel for that decoder (else None: do the three steps)."""
+        return None
 
     def gaussians(self, clips: Sequence[AngleBlocks], names: tuple[str, ...]) -> Gaussians:
         """The Gaussians of all the clips' samples, pooled (one pass over each clip)."""
@@ -326,6 +335,18 @@ class RotvecSpace(SampleSpace):
     def decode(self, samples: np.ndarray, near_deg: np.ndarray) -> np.ndarray:
         return self._kernels.rotvec_decode(samples, self._axes, self.anchor_, near_deg, self._kernel_up())
 
+    def mapper(self, decoder: SampleSpace, matrix: np.ndarray, offset: np.ndarray) -> Mapper | None:
+        if type(decoder) is not type(self) or decoder.orders != self.orders:
+            return None
+        rotvec_map, axes = self._kernels.rotvec_map, self._axes
+        source, reference = np.ascontiguousarray(self.anchor_), np.ascontiguousarray(decoder.anchor_)
+        matrix, offset = np.ascontiguousarray(matrix, dtype=np.float64), np.ascontiguousarray(offset, dtype=np.float64)
+
+        def mapped(near: np.ndarray, out: np.ndarray, columns: np.ndarray) -> None:
+            rotvec_map(near, axes, source, reference, matrix, offset, out, columns)
+
+        return mapped
+
     def arrays(self) -> dict[str, np.ndarray]:
         self._check_fitted("anchor_")
         return {"anchor": self.anchor_}
@@ -363,6 +384,9 @@ class TiltSpace(RotvecSpace):
 
     def _rotations(self, angles_deg: np.ndarray) -> np.ndarray:
         return swing_twist(super()._rotations(angles_deg), self._kernel_up())[1]
+
+    def mapper(self, decoder: SampleSpace, matrix: np.ndarray, offset: np.ndarray) -> Mapper | None:
+        return None  # decoding puts back the input's heading: the three steps
 
     def _kernel_up(self) -> np.ndarray:
         if self.up is None:

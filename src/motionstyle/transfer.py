@@ -47,7 +47,7 @@ from .rig import RigAlignment
 from .roles import match_joints
 from .rotations import Unwrapper, order_axes
 from .skeleton import Skeleton
-from .spaces import JointLayout, SampleSpace, TiltSpace, check_space, make_space, quote
+from .spaces import JointLayout, Mapper, SampleSpace, TiltSpace, check_space, make_space, quote
 from .stats import Accelerations, Gaussians
 
 Reference = Motion | ClipSource | StyleModel
@@ -92,31 +92,55 @@ class FittedMap:
         branch = self.source_space.branch_
         return Unwrapper(None if branch is None else branch.ravel())
 
-    def apply(self, rows: np.ndarray, layout: JointLayout, unwrap: Unwrapper, out: np.ndarray) -> None:
-        """Write the styled angles of the block ``rows`` into ``out`` (same shape) at ``layout``."""
-        n = rows.shape[0]
-        near = unwrap(rows[:, layout.flat]).reshape(n, -1, 3)
-        mapped = apply_affine(self.source_space.encode(near), self.matrix, self.offset)
-        out[:, layout.flat] = self._finish(mapped, near).reshape(n, -1)
+    def apply(self, block: np.ndarray, layout: JointLayout, unwrap: Unwrapper) -> None:
+        """Style, in place, the angles at ``layout`` of ``block`` (channel rows, column-major
+        for speed), whose other columns are left alone."""
+        n = block.shape[0]
+        near = unwrap(block[:, layout.flat])  # of a column-major block: column-major, what the kernels read fastest
+        styled: np.ndarray | None = None
+        if self.mapper is not None:
+            self.mapper(near, block, layout.columns)
+            if self.partial.size:
+                styled = block[:, layout.flat].reshape(n, -1, 3)
+        else:
+            angles = near.reshape(n, -1, 3)
+            mapped = apply_affine(self.source_space.encode(angles), self.matrix, self.offset)
+            styled = self.reference_space.decode(mapped, angles)
+        if styled is not None:
+            block[:, layout.flat] = self._blend(styled, near.reshape(n, -1, 3)).reshape(n, -1)
 
     def apply_frame(self, frame: np.ndarray, layout: JointLayout, unwrap: Unwrapper, out: np.ndarray,
                     work: FrameWork) -> None:
-        """:meth:`apply` for one frame of shape (n_channels,), through ``work``'s reused buffers."""
+        """:meth:`apply` for one frame of shape (n_channels,) into ``out``, through ``work``'s
+        reused buffers."""
         np.take(frame, layout.flat, out=work.raw)
-        near = unwrap.next_frame(work.raw, work.near).reshape(1, -1, 3)
-        mapped = work.affine(self.source_space.encode(near)[0])[None]
-        out[layout.flat] = self._finish(mapped, near).reshape(-1)
+        near = unwrap.next_frame(work.raw, work.near).reshape(1, -1)
+        styled: np.ndarray | None = None
+        if self.mapper is not None:
+            self.mapper(near, out.reshape(1, -1), layout.columns)
+            if self.partial.size:
+                styled = out[layout.flat].reshape(1, -1, 3)
+        else:
+            angles = near.reshape(1, -1, 3)
+            styled = self.reference_space.decode(work.affine(self.source_space.encode(angles)[0])[None], angles)
+        if styled is not None:
+            out[layout.flat] = self._blend(styled, near.reshape(1, -1, 3)).ravel()
 
-    def _finish(self, mapped: np.ndarray, near: np.ndarray) -> np.ndarray:
-        """Decode mapped samples to Euler angles near the input's and blend by strength."""
-        styled = self.reference_space.decode(mapped, near)
-        if self.partial.size:
-            from .kernels import slerp_euler  # compiled on first use
+    @cached_property
+    def mapper(self) -> Mapper | None:
+        """The one-pass encode, map and decode of the spaces, if they have one."""
+        return self.source_space.mapper(self.reference_space, self.matrix, self.offset)
 
-            partial = self.partial
-            styled = styled.copy()
-            styled[:, partial] = slerp_euler(near[:, partial], styled[:, partial], self.partial_axes,
-                                             self.strength[partial])
+    def _blend(self, styled: np.ndarray, near: np.ndarray) -> np.ndarray:
+        """Styled Euler angles (n_frames, n_joints, 3) blended towards the input's by strength."""
+        if not self.partial.size:
+            return styled
+        from .kernels import slerp_euler  # compiled on first use
+
+        partial = self.partial
+        styled = styled.copy()
+        styled[:, partial] = slerp_euler(near[:, partial], styled[:, partial], self.partial_axes,
+                                         self.strength[partial])
         return styled
 
     @cached_property
@@ -187,8 +211,8 @@ class Restyler:
         if rows.shape[0] == 1:
             self.frame(rows[0], out[0])
             return out
-        for (fitted, layout), unwrap in zip(self._steps, self._unwrappers):
-            fitted.apply(rows, layout, unwrap, out)
+        for (fitted, layout), unwrap in zip(self._steps, self._unwrappers):  # disjoint joints: in turn, in place
+            fitted.apply(out, layout, unwrap)
         if self._cleaner is not None:
             self._cleaner(rows, out)
         return out
@@ -262,7 +286,7 @@ class _Estimator:
             If ``motion`` lacks a fitted joint or has another rotation order for it.
         """
         restyle = self.restyler(motion.skeleton)
-        out = np.array(motion.channels, order="F")
+        out = np.empty(motion.channels.shape, order="F")  # each block copied in by the restyler
         start = 0
         for rows in motion.chunks():
             restyle(rows, out[start : start + rows.shape[0]])
