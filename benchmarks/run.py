@@ -287,6 +287,13 @@ def bench_cli(tmp: Path) -> None:
         ours = min(run(base + extra) for _ in range(3))
         row(f"transfer {label}", f"{ours:.2f} s", f"NumPy script {numpy_time:.2f} s", f"{ours / numpy_time:.2f}x",
             "<= 0.5x the script")
+    # a new install's first run compiles the kernels it uses; Numba caches them (here in a fresh folder)
+    env = os.environ | {"NUMBA_CACHE_DIR": str(tmp / "fresh_kernel_cache")}
+    start = time.perf_counter()
+    subprocess.run(base, check=True, capture_output=True, env=env)
+    first = time.perf_counter() - start
+    warm = min(run(base) for _ in range(2))
+    row("transfer, first run (kernels compiled)", f"{first:.1f} s", f"cached {warm:.2f} s", f"{first / warm:.0f}x", "")
     startup = min(run([sys.executable, "-m", "motionstyle", "--help"]) for _ in range(5))
     version = min(run([sys.executable, "-m", "motionstyle", "--version"]) for _ in range(5))
     row("start-up: --help / --version", f"{startup:.3f} / {version:.3f} s", "", "", "<= 0.15 s")

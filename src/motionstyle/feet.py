@@ -403,13 +403,15 @@ class FootCleaner:
         """Pin the feet of the styled block ``out`` during the input block ``rows``' contacts (in
         place); returns the input's contacts, (n_frames, n_legs) booleans."""
         from .feet_kernels import clean  # compiled on first use
+        from .kernels import gather_columns
 
         if not self.cleanup.legs_:
             return np.zeros((rows.shape[0], 0), dtype=bool)
         if rows.shape[0] == 1:  # a live frame: no gathering
             return clean(rows, out, self._plan, self._state)
         styled = np.asfortranarray(out[:, self._columns])
-        contacts = clean(np.asfortranarray(rows[:, self._columns]), styled, self._compact, self._state)
+        read = gather_columns(rows, self._columns, np.empty(styled.shape, order="F"))
+        contacts = clean(read, styled, self._compact, self._state)
         out[:, self._columns] = styled
         return contacts
 

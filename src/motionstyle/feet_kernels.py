@@ -133,41 +133,41 @@ def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray
     return local, world, position
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _norm(a: np.ndarray) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _difference(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """out = a − b (3-vectors, no temporary array)."""
     out[0], out[1], out[2] = a[0] - b[0], a[1] - b[1], a[2] - b[2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _step(a: np.ndarray, scale: float, v: np.ndarray, out: np.ndarray) -> None:
     """out = a + scale · v (3-vectors, no temporary array)."""
     out[0], out[1], out[2] = a[0] + scale * v[0], a[1] + scale * v[1], a[2] + scale * v[2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _level(v: np.ndarray, up: np.ndarray) -> None:
     """Remove ``v``'s component along the unit axis ``up``, in place."""
     along = _dot(v, up)
     v[0], v[1], v[2] = v[0] - along * up[0], v[1] - along * up[1], v[2] - along * up[2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _conjugate(q: np.ndarray, out: np.ndarray) -> None:
     out[0], out[1], out[2], out[3] = -q[0], -q[1], -q[2], q[3]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _between(ax: float, ay: float, az: float, bx: float, by: float, bz: float, out: np.ndarray) -> None:
     """The shortest-arc rotation turning direction a onto b (a half turn if opposite)."""
     na, nb = math.sqrt(ax * ax + ay * ay + az * az), math.sqrt(bx * bx + by * by + bz * bz)
@@ -297,7 +297,7 @@ def two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.nd
     return turn_hip, turn_knee
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _slerp(a: np.ndarray, b: np.ndarray, t: float, out: np.ndarray, work: np.ndarray) -> None:
     """out = a · exp(t · log(a⁻¹ · b)); ``work`` (3, 4) is scratch."""
     _conjugate(a, work[0])
@@ -308,7 +308,7 @@ def _slerp(a: np.ndarray, b: np.ndarray, t: float, out: np.ndarray, work: np.nda
     _multiply(a, work[0], out)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _write_joint(q: np.ndarray, columns: np.ndarray, axes: np.ndarray, row: np.ndarray, work: np.ndarray) -> None:
     """Write rotation ``q`` into ``row``'s Euler channels, the triple nearest the ones there;
     ``work`` (2, 3) is scratch."""

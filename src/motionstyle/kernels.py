@@ -183,32 +183,38 @@ _LOCKED = 1e-9
 """Below this cosine of the middle angle a rotation is at gimbal lock."""
 
 
+@njit(cache=True)
+def _is_locked(x: float, y: float, z: float, w: float, i: int, j: int, k: int) -> bool:
+    """Whether the rotation is at gimbal lock in order (i, j, k), as :func:`_euler_raw` finds it."""
+    return _euler_raw(x, y, z, w, i, j, k)[3] <= _LOCKED
+
+
 # ---------------------------------------------------------------------------- array helpers
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _euler_quat(a: float, b: float, c: float, i: int, j: int, k: int, q: np.ndarray) -> None:
     """q = q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees."""
     q[0], q[1], q[2], q[3] = _quat_of_euler(a, b, c, i, j, k)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _multiply(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """out = a ⊗ b (out must not alias a or b)."""
     out[0], out[1], out[2], out[3] = _product(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _log(q: np.ndarray, out: np.ndarray) -> None:
     """Rotation vector (degrees, angle ≤ 180°) of a unit quaternion."""
     out[0], out[1], out[2] = _log_of(q[0], q[1], q[2], q[3])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _exp(v: np.ndarray, out: np.ndarray) -> None:
     """Unit quaternion of a rotation vector in degrees."""
     out[0], out[1], out[2], out[3] = _exp_of(v[0], v[1], v[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _quat_euler_near(q: np.ndarray, i: int, j: int, k: int, near: np.ndarray, out: np.ndarray) -> None:
     """The Euler triple (degrees) of q in intrinsic order (i, j, k), written as the one of
     (a, b, c) and (a+180°, 180°−b, c+180°), plus whole turns, closest to ``near``."""
@@ -218,7 +224,7 @@ def _quat_euler_near(q: np.ndarray, i: int, j: int, k: int, near: np.ndarray, ou
     out[0], out[1], out[2] = _nearest_triple(a, b, c, near[0], near[1], near[2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _locked_first(x: float, y: float, z: float, w: float, i: int, j: int, k: int, b: float, c: float) -> float:
     """At gimbal lock, the first angle (degrees) of the rotation q = R_i(a) R_j(b) R_k(c) given
     the other two: q_i(a) = q ⊗ (q_j(b) q_k(c))⁻¹."""
@@ -228,7 +234,7 @@ def _locked_first(x: float, y: float, z: float, w: float, i: int, j: int, k: int
     return 2.0 * _atan2(s * _pick(i, ax, ay, az, 0, 1), s * aw) * _DEG
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _twist(q: np.ndarray, up: np.ndarray, out: np.ndarray) -> None:
     """The twist of q about the unit axis ``up`` (swing-twist decomposition, q = twist · swing)."""
     along = q[0] * up[0] + q[1] * up[1] + q[2] * up[2]
@@ -313,7 +319,7 @@ def _map(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, referenc
          matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, columns: np.ndarray, start: int, stop: int) -> None:
     """Frames ``start:stop`` of :func:`rotvec_map`: joint by joint, a loop over frames that
     LLVM vectorises (no call, no branch but selects), then the frames at gimbal lock, if any."""
-    buffer = np.empty((3, stop - start))
+    buffer, quats = np.empty((3, stop - start)), np.empty((5, stop - start))  # the angles; rotations, middle angles
     for joint in range(axes.shape[0]):
         i, j, k = axes[joint, 0], axes[joint, 1], axes[joint, 2]
         s = source_anchor[joint]
@@ -326,19 +332,20 @@ def _map(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, referenc
         near_a, near_b = near[start:stop, 3 * joint], near[start:stop, 3 * joint + 1]
         near_c = near[start:stop, 3 * joint + 2]
         out_a, out_b, out_c = buffer[0], buffer[1], buffer[2]
+        qx, qy, qz, qw, middle = quats[0], quats[1], quats[2], quats[3], quats[4]
         locked = 0
         for f in range(near_a.shape[0]):
             x, y, z, w = _mapped(near_a[f], near_b[f], near_c[f], i, j, k, inverse, m, b, anchor)
             ea, eb, ec, cos_b = _euler_raw(x, y, z, w, i, j, k)
             out_a[f], out_b[f], out_c[f] = _nearest_triple(ea, eb, ec, near_a[f], near_b[f], near_c[f])
+            qx[f], qy[f], qz[f], qw[f], middle[f] = x, y, z, w, eb
             locked += cos_b <= _LOCKED
-        if locked:
+        if locked:  # the outer angles of a rotation at gimbal lock: the first one solved, the last kept
             for f in range(near_a.shape[0]):
-                x, y, z, w = _mapped(near_a[f], near_b[f], near_c[f], i, j, k, inverse, m, b, anchor)
-                ea, eb, ec, cos_b = _euler_raw(x, y, z, w, i, j, k)
-                if cos_b <= _LOCKED:
-                    ea = _locked_first(x, y, z, w, i, j, k, eb, near_c[f])
-                    out_a[f], out_b[f], out_c[f] = _nearest_triple(ea, eb, near_c[f], near_a[f], near_b[f], near_c[f])
+                if _is_locked(qx[f], qy[f], qz[f], qw[f], i, j, k):
+                    ea = _locked_first(qx[f], qy[f], qz[f], qw[f], i, j, k, middle[f], near_c[f])
+                    out_a[f], out_b[f], out_c[f] = _nearest_triple(ea, middle[f], near_c[f], near_a[f], near_b[f],
+                                                                   near_c[f])
         for axis in range(3):  # from the contiguous buffer (``out`` may be a strided view)
             column = out[start:stop, columns[joint, axis]]
             for f in range(near_a.shape[0]):
@@ -382,6 +389,30 @@ def run_frames(serial: Any, tiles: Any, n_frames: int, *args: Any) -> None:
         return
     with _LAUNCH, parallel_chunksize(1):
         tiles(*args)
+
+
+@njit(cache=True)
+def _gather(source: np.ndarray, columns: np.ndarray, out: np.ndarray, start: int, stop: int) -> None:
+    """Frames ``start:stop`` of :func:`gather_columns`."""
+    for k in range(columns.shape[0]):
+        c = columns[k]
+        for f in range(start, stop):
+            out[f, k] = source[f, c]
+
+
+@njit(cache=True, parallel=True)
+def _gather_tiles(source: np.ndarray, columns: np.ndarray, out: np.ndarray) -> None:
+    n = source.shape[0]
+    for t in prange((n + TILE - 1) // TILE):
+        _gather(source, columns, out, t * TILE, min(n, (t + 1) * TILE))
+
+
+def gather_columns(source: np.ndarray, columns: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``out[:, k] = source[:, columns[k]]``, in tiles of frames: between row-major and
+    column-major blocks several times faster than NumPy's strided copy, which walks one of
+    them a whole column at a time (``benchmarks/run.py``). Returns ``out``."""
+    run_frames(_gather, _gather_tiles, source.shape[0], source, np.ascontiguousarray(columns, dtype=np.int64), out)
+    return out
 
 
 @njit(cache=True)
@@ -481,7 +512,7 @@ def _turned(qx: float, qy: float, qz: float, qw: float, v0: float, v1: float,
             v2 + qw * t2 + (qx * t1 - qy * t0))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _turn(q: np.ndarray, v0: float, v1: float, v2: float, out: np.ndarray) -> None:
     """out += q · v (the vector (v0, v1, v2) turned by unit quaternion q)."""
     o0, o1, o2 = _turned(q[0], q[1], q[2], q[3], v0, v1, v2)

@@ -172,6 +172,8 @@ class Restyler:
         self.skeleton = skeleton
         self._steps = steps
         self._feet = feet
+        self._compiled = feet is not None or any(fitted.mapper is not None for fitted, _ in steps)
+        """Whether compiled kernels do the work (then they copy the blocks too)."""
         self.reset()
 
     def reset(self) -> None:
@@ -206,7 +208,11 @@ class Restyler:
 
     def __call__(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Write the styled block into ``out``: a copy of ``rows`` with the fitted joints mapped."""
-        if out is not rows:
+        if out is not rows and self._compiled and rows.shape[0] > 1:
+            from .kernels import gather_columns  # loaded already
+
+            gather_columns(rows, np.arange(rows.shape[1]), out)
+        elif out is not rows:
             out[...] = rows
         if rows.shape[0] == 1:
             self.frame(rows[0], out[0])
