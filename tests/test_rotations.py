@@ -703,3 +703,13 @@ def test_quat_from_matrix_matches_scipy_including_half_turns():
         q = quat_from_matrix(rotation.as_matrix())
         assert q[3] >= 0 and np.isclose(np.linalg.norm(q), 1.0)
         assert np.allclose(Rotation.from_quat(q).as_matrix(), rotation.as_matrix(), atol=1e-12)
+
+
+def test_outer_sums_give_the_bits_of_the_three_operand_einsum():
+    from motionstyle.rotations import outer_sums
+
+    rng = np.random.default_rng(21)
+    for shape in [(1, 2, 3), (4099, 31, 3), (777, 4, 4)]:
+        x = rng.normal(size=shape) * 10.0 ** rng.integers(-3, 4, size=shape)
+        for layout in (x, np.asfortranarray(x.reshape(shape[0], -1)).reshape(shape), x[::2]):
+            assert np.array_equal(outer_sums(layout), np.einsum("fja,fjb->jab", layout, layout))

@@ -1,7 +1,8 @@
 """Forward kinematics with BVH semantics: world positions of joints and End Sites.
 
-Each joint's local rotation is its Euler channels read with SciPy's upper-case (intrinsic)
-sequence equal to the channel order; its local translation is its position channels when it
+Each joint's local rotation is its Euler channels read as the intrinsic sequence of the
+channel order (SciPy's upper-case ``from_euler`` sequence; computed in closed form by
+:func:`motionstyle.rotations.euler_to_quat`); its local translation is its position channels when it
 has them (they replace the OFFSET, as MotionBuilder-style files that write positions on every
 joint expect), else its OFFSET. World rotation and position follow parent first.
 """
@@ -15,6 +16,7 @@ import numpy as np
 
 from .groups import BodyGroups, rest_positions
 from .motion import Motion
+from .rotations import euler_to_quat, quat_apply, quat_multiply
 from .skeleton import Skeleton
 
 
@@ -54,25 +56,24 @@ def forward_kinematics(motion: Motion) -> Pose:
     n_frames, n_joints = motion.n_frames, skel.n_joints
     ends = [j for j in range(n_joints) if skel.end_sites[j] is not None]
     positions = np.zeros((n_frames, n_joints + len(ends), 3))
-    from scipy.spatial.transform import Rotation  # loaded when first needed (~0.2 s)
-
-    world: list[Rotation] = []
+    turning = [j for j in range(n_joints) if skel.rotation_order(j)]
+    local = np.zeros((n_frames, n_joints, 4))
+    local[..., 3] = 1.0
+    if turning:
+        angles = motion.channels[:, skel.rotation_index[np.asarray(turning, dtype=np.intp)]]
+        local[:, turning] = euler_to_quat(angles, tuple(skel.rotation_order(j) for j in turning))
+    world = np.empty_like(local)
     for j in range(n_joints):
-        order = skel.rotation_order(j)
-        if order:
-            local = Rotation.from_euler(order, motion.channels[:, skel.rotation_index[j]], degrees=True)
-        else:
-            local = Rotation.identity(n_frames)
         translation = _translation(motion, j)
         parent = skel.parents[j]
         if parent < 0:
-            world.append(local)
+            world[:, j] = local[:, j]
             positions[:, j] = translation
         else:
-            world.append(world[parent] * local)
-            positions[:, j] = positions[:, parent] + world[parent].apply(translation)
+            world[:, j] = quat_multiply(world[:, parent], local[:, j])
+            positions[:, j] = positions[:, parent] + quat_apply(world[:, parent], translation)
     for k, j in enumerate(ends):
-        positions[:, n_joints + k] = positions[:, j] + world[j].apply(skel.end_sites[j])
+        positions[:, n_joints + k] = positions[:, j] + quat_apply(world[:, j], np.asarray(skel.end_sites[j]))
     parents = np.concatenate([skel.parents, np.array(ends, dtype=np.intp)])
     names = skel.names + tuple(f"{skel.names[j]}_end" for j in ends)
     return Pose(positions, parents, names)

@@ -234,35 +234,48 @@ def _locked_first(x: float, y: float, z: float, w: float, i: int, j: int, k: int
     return 2.0 * _atan2(s * _pick(i, ax, ay, az, 0, 1), s * aw) * _DEG
 
 
+@njit(cache=True, inline="always")
+def _twist_of(x: float, y: float, z: float, w: float, up0: float, up1: float,
+              up2: float) -> tuple[float, float, float, float]:
+    """The twist of q about the unit axis ``up`` (swing-twist decomposition, q = twist · swing)."""
+    along = x * up0 + y * up1 + z * up2
+    tx, ty, tz = along * up0, along * up1, along * up2
+    norm = math.sqrt(tx * tx + ty * ty + tz * tz + w * w)
+    scale = 1.0 / max(norm, 1e-300)
+    if norm > 1e-12:
+        return tx * scale, ty * scale, tz * scale, w * scale
+    return 0.0, 0.0, 0.0, 1.0
+
+
 @njit(cache=True)
 def _twist(q: np.ndarray, up: np.ndarray, out: np.ndarray) -> None:
     """The twist of q about the unit axis ``up`` (swing-twist decomposition, q = twist · swing)."""
-    along = q[0] * up[0] + q[1] * up[1] + q[2] * up[2]
-    x, y, z, w = along * up[0], along * up[1], along * up[2], q[3]
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
-    if norm > 1e-12:
-        out[0], out[1], out[2], out[3] = x / norm, y / norm, z / norm, w / norm
-    else:
-        out[0], out[1], out[2], out[3] = 0.0, 0.0, 0.0, 1.0
+    out[0], out[1], out[2], out[3] = _twist_of(q[0], q[1], q[2], q[3], up[0], up[1], up[2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _encode(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
             out: np.ndarray, start: int, stop: int) -> None:
-    """Frames ``start:stop`` of :func:`rotvec_encode`."""
-    q, rel, twist, swing = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
-    inverse = anchor.copy()
-    inverse[:, :3] = -inverse[:, :3]
-    for j in range(angles.shape[1]):  # joint by joint: each channel is read in order, whatever the layout
-        for f in range(start, stop):
-            _euler_quat(angles[f, j, 0], angles[f, j, 1], angles[f, j, 2], axes[j, 0], axes[j, 1], axes[j, 2], q)
-            if tilt:
-                _twist(q, up, twist)
-                twist[0], twist[1], twist[2] = -twist[0], -twist[1], -twist[2]
-                _multiply(twist, q, swing)
-                q[:] = swing
-            _multiply(inverse[j], q, rel)
-            _log(rel, out[f, j])
+    """Frames ``start:stop`` of :func:`rotvec_encode`: joint by joint, the angles copied into a
+    contiguous buffer, a loop over frames that LLVM vectorises, the samples copied out."""
+    n = stop - start
+    buffer = np.empty((6, n))
+    up0, up1, up2 = up[0], up[1], up[2]
+    for joint in range(angles.shape[1]):  # joint by joint: each channel is read in order, whatever the layout
+        i, j, k = axes[joint, 0], axes[joint, 1], axes[joint, 2]
+        ix, iy, iz, iw = -anchor[joint, 0], -anchor[joint, 1], -anchor[joint, 2], anchor[joint, 3]
+        a, b, c, v0, v1, v2 = buffer[0], buffer[1], buffer[2], buffer[3], buffer[4], buffer[5]
+        for f in range(n):
+            a[f], b[f], c[f] = angles[start + f, joint, 0], angles[start + f, joint, 1], angles[start + f, joint, 2]
+        for f in range(n):
+            x, y, z, w = _quat_of_euler(a[f], b[f], c[f], i, j, k)
+            if tilt:  # the swing: twist⁻¹ · q
+                tx, ty, tz, tw = _twist_of(x, y, z, w, up0, up1, up2)
+                x, y, z, w = _product(-tx, -ty, -tz, tw, x, y, z, w)
+            rx, ry, rz, rw = _product(ix, iy, iz, iw, x, y, z, w)
+            v0[f], v1[f], v2[f] = _log_of(rx, ry, rz, rw)
+        for f in range(n):
+            out[start + f, joint, 0], out[start + f, joint, 1], out[start + f, joint, 2] = v0[f], v1[f], v2[f]
 
 
 @njit(cache=True, parallel=True)
@@ -361,13 +374,21 @@ def _map_tiles(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, re
              min(n, (t + 1) * TILE))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _quats(angles: np.ndarray, axes: np.ndarray, out: np.ndarray, start: int, stop: int) -> None:
-    """Frames ``start:stop`` of :func:`euler_quats`."""
-    for j in range(angles.shape[1]):
-        for f in range(start, stop):
-            _euler_quat(angles[f, j, 0], angles[f, j, 1], angles[f, j, 2], axes[j, 0], axes[j, 1], axes[j, 2],
-                        out[f, j])
+    """Frames ``start:stop`` of :func:`euler_quats` (buffered as :func:`_encode`)."""
+    n = stop - start
+    buffer = np.empty((7, n))
+    for joint in range(angles.shape[1]):
+        i, j, k = axes[joint, 0], axes[joint, 1], axes[joint, 2]
+        a, b, c, qx, qy, qz, qw = buffer[0], buffer[1], buffer[2], buffer[3], buffer[4], buffer[5], buffer[6]
+        for f in range(n):
+            a[f], b[f], c[f] = angles[start + f, joint, 0], angles[start + f, joint, 1], angles[start + f, joint, 2]
+        for f in range(n):
+            qx[f], qy[f], qz[f], qw[f] = _quat_of_euler(a[f], b[f], c[f], i, j, k)
+        for f in range(n):
+            out[start + f, joint, 0], out[start + f, joint, 1] = qx[f], qy[f]
+            out[start + f, joint, 2], out[start + f, joint, 3] = qz[f], qw[f]
 
 
 @njit(cache=True, parallel=True)

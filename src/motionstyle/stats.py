@@ -24,6 +24,7 @@ from typing import TypeVar
 import numpy as np
 
 from .errors import StatisticsError
+from .rotations import outer_sums
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,7 +67,7 @@ class Gaussians:
         with np.errstate(over="ignore", invalid="ignore"):
             mean = x.mean(axis=0)
             centred = x - mean
-            cov = np.einsum("fja,fjb->jab", centred, centred) / x.shape[0]
+            cov = outer_sums(centred) / x.shape[0]
         bad = ~(np.isfinite(mean).all(axis=1) & np.isfinite(cov).all(axis=(1, 2)))
         if bad.any():
             joints = ", ".join(n for n, b in zip(names, bad) if b)
@@ -131,7 +132,7 @@ class Accelerations:
     def from_samples(cls, samples: np.ndarray, names: tuple[str, ...] | list[str]) -> Accelerations:
         """The accelerations of consecutive samples (n_frames >= 3, n_joints, 3)."""
         second = samples[2:] - 2.0 * samples[1:-1] + samples[:-2]
-        cov = np.einsum("fja,fjb->jab", second, second) / second.shape[0]
+        cov = outer_sums(second) / second.shape[0]
         return cls(tuple(names), cov, np.linalg.norm(second, axis=-1).mean(axis=0), second.shape[0])
 
     def combine(self, later: Accelerations) -> Accelerations:
