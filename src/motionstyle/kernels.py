@@ -2,9 +2,12 @@
 
 The NumPy functions of :mod:`motionstyle.rotations` are the reference; these fuse the same
 steps per joint and frame — Euler angles to quaternion, relative to an anchor, log map (and
-back: exp map, Euler angles nearest the input's) — so the default rotation-vector path runs
-at kernel speed instead of through a dozen array temporaries. ``tests/test_kernels.py`` checks
-each against the NumPy reference and SciPy in all six rotation orders.
+back: exp map, Euler angles nearest the input's; :func:`rotvec_map` does all of it and the
+affine map in one pass) — so the default rotation-vector path runs at kernel speed instead of
+through a dozen array temporaries. Their sine, cosine and arc tangent are branch-free
+polynomials (a few ulps from libm's), so each joint's loop over frames is vectorised.
+``tests/test_kernels.py`` checks each against the NumPy reference and SciPy in all six
+rotation orders.
 
 Conventions as in :mod:`motionstyle.rotations`: intrinsic orders given as axis indices
 ``(i, j, k)`` (``"ZXY"`` → ``(2, 0, 1)``), angles in degrees in channel order, quaternions
@@ -509,7 +512,7 @@ def rotvec_map(near_deg: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray
 
 def euler_quats(angles_deg: np.ndarray, axes: np.ndarray) -> np.ndarray:
     """Quaternions (n_frames, n_joints, 4) of Euler angles (n_frames, n_joints, 3): the compiled
-    :func:`motionstyle.rotations.euler_to_quat` (the same closed form, the same bits); any
+    :func:`motionstyle.rotations.euler_to_quat` (the same closed form, to an ulp or two); any
     memory layout, read in place."""
     angles = np.asarray(angles_deg, dtype=np.float64)
     out = np.empty(angles.shape[:2] + (4,))
