@@ -68,13 +68,17 @@ def cmu_motion(n_frames: int, seed: int = 0, scale: float = 20.0) -> ms.Motion:
     return ms.Motion(skel, np.round(values, 4), 1 / 120, "0.008333")
 
 
-def median_time(fn, repeat: int = 7) -> float:
+def run_times(fn, repeat: int) -> list[float]:
     times = []
     for _ in range(repeat):
         start = time.perf_counter()
         fn()
         times.append(time.perf_counter() - start)
-    return float(np.median(times))
+    return times
+
+
+def median_time(fn, repeat: int = 7) -> float:
+    return float(np.median(run_times(fn, repeat)))
 
 
 ROWS: list[tuple[str, str, str, str, str]] = []
@@ -112,13 +116,15 @@ def bench_kernel() -> None:
     row("full transform, euler (unwrap+map)", f"{n / full / 1e6:.2f} M frames/s", "", "", "")
     rotvec = quiet_fit(ms.StyleTransfer(space="rotvec"), source, reference)
     short = source.with_channels(source.channels[:50_000])
-    full_rotvec = median_time(lambda: rotvec.transform(short), repeat=5)
+    rotvec_times = run_times(lambda: rotvec.transform(short), repeat=9)
+    full_rotvec, best_rotvec = float(np.median(rotvec_times)), min(rotvec_times)  # best: least disturbed by neighbours
     whole = median_time(lambda: quiet_fit(ms.StyleTransfer(), short, reference).transform(short), repeat=5)
     cores = numba.get_num_threads()
     numba.set_num_threads(1)
     one_core = median_time(lambda: rotvec.transform(short), repeat=5)
     numba.set_num_threads(cores)
-    row("full transform, rotvec (default)", f"{short.n_frames / full_rotvec / 1e6:.2f} M frames/s",
+    row("full transform, rotvec (default)",
+        f"{short.n_frames / full_rotvec / 1e6:.2f} (best {short.n_frames / best_rotvec / 1e6:.2f}) M frames/s",
         f"1 core {short.n_frames / one_core / 1e6:.2f} M frames/s", f"{one_core / full_rotvec:.2f}x",
         ">= 0.5 M frames/s")
     row("fit + transform, rotvec (default)", f"{short.n_frames / whole / 1e6:.2f} M frames/s", "", "", "")
