@@ -12,6 +12,7 @@ from make_fixtures import cmu_skeleton, random_motion
 import motionstyle as ms
 from motionstyle.cli import main
 from motionstyle.feet import FootCleanup, find_legs, two_bone_ik
+from motionstyle.fk import forward_kinematics
 from motionstyle.rotations import quat_apply, quat_between, quat_multiply, quat_to_rotvec_deg
 
 
@@ -201,6 +202,28 @@ def test_sliding_comes_back_to_the_inputs_and_nothing_goes_under_the_floor(style
     assert sliding_raw > 4 * sliding_in  # the map alone slides
     assert sliding <= 1.2 * sliding_in
     assert floor <= floor_in + 1e-6
+
+
+def knee_bend_jerk(motion):
+    """Per leg, the 99th percentile of |second difference| of the knee's bend (degrees/frame²),
+    from forward kinematics: a knee that pops shows here, whatever its Euler channels do."""
+    points, names = forward_kinematics(motion).positions, motion.skeleton.names
+    jerks = []
+    for side in "LR":
+        hip, knee, ankle = (points[:, names.index(f"{joint}_{side}")] for joint in ("UpperLeg", "LowerLeg", "Foot"))
+        thigh, shin = unit(knee - hip), unit(ankle - knee)
+        bend = np.degrees(np.arccos(np.clip(np.sum(thigh * shin, axis=-1), -1.0, 1.0)))
+        jerks.append(np.percentile(np.abs(np.diff(bend, 2)), 99))
+    return max(jerks)
+
+
+@pytest.mark.parametrize("style", ["angry", "old"])
+def test_a_foot_settles_onto_its_pin_at_touch_down_without_yanking_the_knee_straight(style, neutral_walk):
+    # the styled foot is still in the air when the input's touches down: pulled onto the ground
+    # at once, the knee straightened by ~19 degrees for a frame (1.55x the jerkier source's pops)
+    reference = ms.read_bvh(bandai(f"walk_{style}_001"))
+    sources = max(knee_bend_jerk(neutral_walk), knee_bend_jerk(reference))
+    assert knee_bend_jerk(styled(neutral_walk, reference)) <= 1.1 * sources
 
 
 def test_the_pelvis_is_lowered_only_when_a_leg_cannot_reach(neutral_walk):

@@ -162,6 +162,12 @@ class FootCleanup:
         straight, its ankle short of the target by at most 0.37 of this share (on the walks
         the knees' bend changes, 99th percentile of the second differences, 16.2 -> 13.7
         deg/frame², against 9.5 before the clean-up).
+    settle : float, default 0.1
+        Seconds over which a foot still above its pin's height at touch-down (the styled step
+        lands later than the input's) settles onto it; its horizontal pin holds at once, so it
+        does not slide. Pulled down at once, the leg was yanked straight for a frame: on the
+        angry and old walks the knee's bend changed by up to 1.55x the jerkier source's
+        (99th percentile of its second differences), 0.96x and 0.72x with 0.1 s.
 
     Attributes
     ----------
@@ -183,7 +189,8 @@ class FootCleanup:
 
     def __init__(self, *, target: str = "styled", up: np.ndarray | list[float] | None = None,
                  height: float = 0.02, speed: float = 0.15, blend_in: float = 0.0, blend: float = 0.2,
-                 min_contact: float = 0.05, max_drop: float = 0.05, soft_reach: float = 0.02) -> None:
+                 min_contact: float = 0.05, max_drop: float = 0.05, soft_reach: float = 0.02,
+                 settle: float = 0.1) -> None:
         self.target = target
         self.up = up
         self.height = height
@@ -193,12 +200,13 @@ class FootCleanup:
         self.max_drop = max_drop
         self.min_contact = min_contact
         self.soft_reach = soft_reach
+        self.settle = settle
 
     def check_params(self) -> None:
         """Raise :class:`SettingsError` for a bad setting."""
         if self.target not in FEET_TARGETS:
             raise SettingsError(f"unknown foot target {self.target!r}; choose from {', '.join(FEET_TARGETS)}")
-        for name in ("height", "speed", "blend_in", "blend", "min_contact", "max_drop", "soft_reach"):
+        for name in ("height", "speed", "blend_in", "blend", "min_contact", "max_drop", "soft_reach", "settle"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
                 raise SettingsError(f"{name} must be a non-negative number, got {value!r}")
@@ -372,12 +380,12 @@ class FootCleaner:
                 toe_axes[k, t] = order_axes((skeleton.rotation_order(toe),))[0]
         points, tips, is_tip = cleanup._point_plan(kin)
         h = cleanup.body_height_
-        settings = np.array([cleanup.height * h, cleanup.speed * h, cleanup.frame_time_,
-                             *(1.0 if seconds <= 0 else min(1.0, cleanup.frame_time_ / seconds)
-                               for seconds in (cleanup.blend_in, cleanup.blend)),
+        rise, fall, settle = (1.0 if seconds <= 0 else min(1.0, cleanup.frame_time_ / seconds)  # per frame
+                              for seconds in (cleanup.blend_in, cleanup.blend, cleanup.settle))
+        settings = np.array([cleanup.height * h, cleanup.speed * h, cleanup.frame_time_, rise, fall,
                              cleanup.max_drop * h, 0.05 * h * cleanup.frame_time_,  # released at 5% of h per second
                              float(cleanup.target == "styled"), float(cleanup.floor_), float(detect_only),
-                             cleanup.soft_reach])
+                             cleanup.soft_reach, settle])
         confirm = max(1, int(round(cleanup.min_contact / cleanup.frame_time_)))
         self._plan = (kin._rotation_columns, kin._axes, kin._translation_columns, kin._offsets, kin._parents,
                       legs, leg_columns, leg_axes, toes, toe_columns, toe_axes, points, tips, is_tip,
@@ -393,7 +401,7 @@ class FootCleaner:
         for k in _COLUMN_ARRAYS:
             compact[k] = np.where(compact[k] >= 0, where[compact[k]], -1)
         self._compact = tuple(compact)
-        track = np.zeros((n_legs, 4))
+        track = np.zeros((n_legs, 5))
         track[:, 3] = 1.0  # fresh: a foot on the ground at the first frame is pinned at once
         identity = np.tile([0.0, 0.0, 0.0, 1.0], (n_legs, 1))
         self._state = (track, np.zeros((n_legs, points.shape[1], 3)), np.zeros((n_legs, 3)), identity.copy(),

@@ -333,11 +333,12 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
     of the input and of the styled rows before the clean-up: ``kinematics`` (4, n, P, 4) holds
     their local and world rotations (input, input, styled, styled), ``positions`` (2, n, P, 3)
     their world positions."""
-    height, speed, frame_time, rise, fall, max_drop, release, styled, floor, detect_only, soft = (
+    height, speed, frame_time, rise, fall, max_drop, release, styled, floor, detect_only, soft, settle = (
         settings[0], settings[1], settings[2], settings[3], settings[4], settings[5], settings[6],
-        settings[7] > 0.5, settings[8] > 0.5, settings[9] > 0.5, settings[10])
+        settings[7] > 0.5, settings[8] > 0.5, settings[9] > 0.5, settings[10], settings[11])
     n_legs, n_points = legs.shape[0], points.shape[1]
     weight, depth, onset, lengths = np.empty(n_legs), np.empty(n_legs), np.empty(n_legs, np.bool_), np.empty(n_legs)
+    settled = np.empty(n_legs)  # the weight of the pin's height (at most the pin's own)
     targets, facings = np.empty((n_legs, 3)), np.empty((n_legs, 4))
     point, delta, q, r, inverse = np.empty(3), np.empty(3), np.empty(4), np.empty(4), np.empty(4)
     turn_hip, turn_knee, both, facing, lifted = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
@@ -378,9 +379,13 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
                     if fresh:
                         level = 1.0
             level = min(1.0, level + rise) if on else max(0.0, level - fall)
+            down = track[leg, 4]  # how far the foot has settled onto its pin's height
+            down = (1.0 if started and fresh else min(1.0, down + settle)) if on else max(0.0, down - fall)
             track[leg, 0], track[leg, 1], track[leg, 2], track[leg, 3] = 1.0 if on else 0.0, count, level, 0.0
+            track[leg, 4] = down
             contacts[f, leg] = on
             weight[leg] = level * level * (3.0 - 2.0 * level)  # smoothstep: no kink where a blend starts
+            settled[leg] = min(weight[leg], down * down * (3.0 - 2.0 * down))
             onset[leg] = started
             # where the pin goes: the styled foot's offset from the input's one frame before touch-down
             foot = legs[leg, 2]
@@ -399,6 +404,11 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
                 shift[leg], heading[leg] = previous_shift[leg], previous_turn[leg]
             previous_shift[leg], previous_turn[leg] = delta, q
             _step(in_pos[foot], 1.0, shift[leg], targets[leg])
+            # a foot still above its pin's height at touch-down settles onto it over ``settle`` (its
+            # horizontal pin holds at once: no sliding), so the leg is not yanked straight
+            above = _dot(out_pos[foot], up) - _dot(targets[leg], up)
+            if above > 0.0 and weight[leg] > 0.0:
+                _step(targets[leg], above * (1.0 - settled[leg] / weight[leg]), up, targets[leg])
             _multiply(heading[leg], in_world[foot], facings[leg])
         flags[0], flags[1] = 1.0, 1.0
         if detect_only:
