@@ -226,6 +226,15 @@ def test_a_foot_settles_onto_its_pin_at_touch_down_without_yanking_the_knee_stra
     assert knee_bend_jerk(styled(neutral_walk, reference)) <= 1.1 * sources
 
 
+@pytest.mark.parametrize("style", ["not-confident", "chimpira"])
+def test_a_leg_the_pin_held_straight_bends_back_smoothly_at_lift_off(style, neutral_walk):
+    # late in a stance the pin holds the leg straight while the styled body moves on; blending
+    # the pin's target out snapped the knee from ~9 to ~33 degrees in a frame (1.41x, 1.26x)
+    reference = ms.read_bvh(bandai(f"walk_{style}_001"))
+    sources = max(knee_bend_jerk(neutral_walk), knee_bend_jerk(reference))
+    assert knee_bend_jerk(styled(neutral_walk, reference)) <= 1.1 * sources
+
+
 def test_the_pelvis_is_lowered_only_when_a_leg_cannot_reach(neutral_walk):
     skeleton = neutral_walk.skeleton
     pelvis = skeleton.position_index[skeleton.index("Hips")]

@@ -278,6 +278,22 @@ at the ankle keeps the knee's own plane, so the IK starts and ends without a jum
 
 
 @njit(cache=True)
+def _reach(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, pole: np.ndarray, zone: float,
+           length: float, turn_hip: np.ndarray, turn_knee: np.ndarray, work: np.ndarray) -> None:
+    """:func:`_two_bone` towards ``target`` with a soft reach: the leg approaches the last
+    ``zone`` of its ``length`` exponentially, so its knee does not snap straight (knee bend p99
+    |Δ²| on the walks 16.2 -> 13.7 deg/frame²). ``work`` (9, 4) is scratch."""
+    goal = work[8, :3]
+    goal[0], goal[1], goal[2] = target[0] - hip[0], target[1] - hip[1], target[2] - hip[2]
+    distance, start = math.sqrt(goal[0] ** 2 + goal[1] ** 2 + goal[2] ** 2), length - zone
+    scale = 1.0
+    if zone > 0.0 and distance > start:
+        scale = (start + zone * (1.0 - math.exp((start - distance) / zone))) / distance
+    goal[0], goal[1], goal[2] = hip[0] + scale * goal[0], hip[1] + scale * goal[1], hip[2] + scale * goal[2]
+    _two_bone(hip, knee, ankle, goal, pole, turn_hip, turn_knee, work)
+
+
+@njit(cache=True)
 def _two_bone_all(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.ndarray, pole: np.ndarray,
                   turn_hip: np.ndarray, turn_knee: np.ndarray) -> None:
     work = np.empty((8, 4))
@@ -342,7 +358,8 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
     targets, facings = np.empty((n_legs, 3)), np.empty((n_legs, 4))
     point, delta, q, r, inverse = np.empty(3), np.empty(3), np.empty(4), np.empty(4), np.empty(4)
     turn_hip, turn_knee, both, facing, lifted = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
-    pole, ik_work = np.empty(3), np.empty((8, 4))  # the knee's pole; scratch of _two_bone
+    pole, ik_work = np.empty(3), np.empty((9, 4))  # the knee's pole; scratch of _reach
+    free_hip, free_knee = np.empty(4), np.empty(4)
     new_world, parent_world, hip, knee, ankle, goal = (np.empty(4), np.empty(4), np.empty(3), np.empty(3),
                                                        np.empty(3), np.empty(3))
     spin, digits = np.empty((3, 4)), np.empty((2, 3))  # scratch of _slerp and _write_joint
@@ -446,19 +463,30 @@ def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
             _step(out_pos[thigh_s], -drop, up, hip)
             _step(out_pos[shin_s], -drop, up, knee)
             _step(out_pos[foot], -drop, up, ankle)
-            _step(ankle, depth[leg], up, goal)
-            _difference(targets[leg], goal, delta)
-            _step(goal, w, delta, goal)
-            # soft reach: the leg approaches the last ``soft`` of its length exponentially, so its
-            # knee does not snap straight (knee bend p99 |Δ²| on the walks 16.2 -> 13.7 deg/frame²)
-            _difference(goal, hip, delta)
-            distance, zone = _norm(delta), soft * lengths[leg]
-            start = lengths[leg] - zone
-            if zone > 0.0 and distance > start:
-                _step(hip, (start + zone * (1.0 - math.exp((start - distance) / zone))) / distance, delta, goal)
             pole[:] = 0.0
             _turn(out_world[thigh_s], poles[leg, 0], poles[leg, 1], poles[leg, 2], pole)
-            _two_bone(hip, knee, ankle, goal, pole, turn_hip, turn_knee, ik_work)
+            _step(ankle, depth[leg], up, goal)  # the floor fix alone
+            if contacts[f, leg]:  # pinned, or blending in: towards the pin's target
+                _difference(targets[leg], goal, delta)
+                _step(goal, w, delta, goal)
+                _reach(hip, knee, ankle, goal, pole, soft * lengths[leg], lengths[leg], turn_hip, turn_knee, ik_work)
+            else:  # blending out: the leg's turns without the pin (the floor fix only) and with it,
+                # blended as rotations, so a leg the pin held straight bends back smoothly, where
+                # blending the target would snap the knee (near straight, a small change of reach
+                # is a large one of bend)
+                free_hip[0], free_hip[1], free_hip[2], free_hip[3] = 0.0, 0.0, 0.0, 1.0
+                free_knee[:] = free_hip
+                if depth[leg] > 0.0:
+                    _reach(hip, knee, ankle, goal, pole, soft * lengths[leg], lengths[leg], free_hip, free_knee,
+                           ik_work)
+                turn_hip[:], turn_knee[:] = free_hip, free_knee
+                if w > 0.0:
+                    _reach(hip, knee, ankle, targets[leg], pole, soft * lengths[leg], lengths[leg], turn_hip,
+                           turn_knee, ik_work)
+                    _slerp(free_hip, turn_hip, w, both, spin)
+                    turn_hip[:] = both
+                    _slerp(free_knee, turn_knee, w, both, spin)
+                    turn_knee[:] = both
             _multiply(turn_knee, turn_hip, both)
             _slerp(out_world[foot], facings[leg], w, facing, spin)
             # thigh: parent ⁻¹ · turn_hip · world
