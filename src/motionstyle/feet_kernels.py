@@ -30,7 +30,6 @@ from numba import njit, prange
 
 from .kernels import (
     TILE,
-    _euler_quat,
     _exp,
     _log,
     _multiply,
@@ -44,39 +43,13 @@ from .kernels import (
 )
 
 
-@njit(cache=True)
-def _kinematics(row: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
-                offsets: np.ndarray, parents: np.ndarray, local: np.ndarray, world: np.ndarray,
-                position: np.ndarray) -> None:
-    """Local and world rotations and world positions of a path of joints for one row."""
-    for k in range(parents.shape[0]):
-        if rotation_columns[k, 0] >= 0:
-            c = rotation_columns[k]
-            _euler_quat(row[c[0]], row[c[1]], row[c[2]], axes[k, 0], axes[k, 1], axes[k, 2], local[k])
-        else:
-            local[k, 0], local[k, 1], local[k, 2], local[k, 3] = 0.0, 0.0, 0.0, 1.0
-        if translation_columns[k, 0] >= 0:
-            c = translation_columns[k]
-            v0, v1, v2 = row[c[0]], row[c[1]], row[c[2]]
-        else:
-            v0, v1, v2 = offsets[k, 0], offsets[k, 1], offsets[k, 2]
-        p = parents[k]
-        if p < 0:
-            world[k] = local[k]
-            position[k, 0], position[k, 1], position[k, 2] = v0, v1, v2
-        else:
-            _multiply(world[p], local[k], world[k])
-            position[k] = position[p]
-            _turn(world[p], v0, v1, v2, position[k])
-
-
 @njit(cache=True, error_model="numpy")
 def _chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
                  offsets: np.ndarray, parents: np.ndarray, local: np.ndarray, world: np.ndarray,
                  position: np.ndarray, start: int, stop: int) -> None:
     """Frames ``start:stop`` of :func:`chain_world`, joint by joint: the local rotations in a loop
     over frames that LLVM vectorises (fastest on column-major rows), then the world rotations
-    and positions (the same arithmetic as :func:`_kinematics`, so the same bits)."""
+    and positions, parent first."""
     local_rotations = np.empty((4, stop - start))
     for k in range(parents.shape[0]):
         p = parents[k]
