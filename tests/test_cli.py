@@ -147,3 +147,26 @@ def test_outputs_of_a_format_the_command_does_not_write_are_refused_in_one_line(
         assert done.returncode == 2, args
         assert done.stderr.count("\n") == 1 and done.stderr.startswith("motionstyle: error: "), done.stderr
         assert list(tmp_path.iterdir()) == []
+
+
+def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at_all(capsys):
+    from numba import njit
+
+    from motionstyle import kernels  # noqa: F401 (its loading starts the watch)
+    from motionstyle.progress import on_first_compile
+
+    assert main(["--version"]) == 0  # the CLI sets its notice
+    capsys.readouterr()
+
+    def probe(x):
+        return x + 1
+
+    probe.__module__ = "motionstyle.probe"  # compiled as one of ours, not cached
+    foreign = njit(lambda x: x * 2)
+    assert foreign(2) == 4  # another package's compile: no notice
+    assert capsys.readouterr().err == ""
+    assert njit(probe)(1) == 2 and njit(probe)(1.5) == 2.5  # two compiles, one notice
+    assert capsys.readouterr().err.count("compiling the kernels for this install") == 1
+    assert kernels.euler_quats(np.zeros((1, 1, 3)), np.array([[2, 0, 1]])).shape == (1, 1, 4)  # cached
+    assert capsys.readouterr().err == ""
+    on_first_compile(None)

@@ -387,6 +387,11 @@ def _need_previews(what: str, modules: tuple[str, ...], hint: str = "") -> None:
         raise InputError(f"cannot {what} without {names} (not installed): pip install 'motionstyle[preview]'{hint}")
 
 
+def _compile_notice() -> None:
+    print("motionstyle: compiling the kernels for this install (once, about half a minute; cached "
+          "afterwards)", file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the CLI; return the exit status.
 
@@ -405,6 +410,9 @@ def main(argv: list[str] | None = None) -> int:
     >>> print(err.getvalue(), end="")
     motionstyle: error: no-such-file.bvh: cannot read: No such file or directory
     """
+    from .progress import on_first_compile
+
+    on_first_compile(_compile_notice)
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -39,6 +39,8 @@ from typing import Any
 import numpy as np
 from numba import njit, parallel_chunksize, prange
 
+from .progress import watch_compiles
+
 _DEG = 180.0 / math.pi
 _RAD = math.pi / 180.0
 TILE = 256
@@ -49,6 +51,7 @@ _LAUNCH = threading.Lock()
 # OpenMP workers that spin between kernels take the core from the serial work around them on a
 # busy machine (measured: the whole transform at 0.6x); unless told otherwise, they sleep.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+watch_compiles()
 
 
 # ---------------------------------------------------------------------------- scalar math

@@ -1,4 +1,5 @@
-"""Progress bars for the CLI (rich), shown only when stderr is an interactive terminal."""
+"""Progress for the CLI: bars (rich), shown only when stderr is an interactive terminal, and a
+notice when a new install's first run compiles the kernels (Numba; about half a minute, once)."""
 
 from __future__ import annotations
 
@@ -42,3 +43,43 @@ def _stderr_console():
     from rich.console import Console
 
     return Console(stderr=True)
+
+
+_first_compile: list[Callable[[], None]] = []
+"""The notice :func:`on_first_compile` set, until it is given."""
+_watching: list[bool] = []
+
+
+def on_first_compile(notice: Callable[[], None] | None) -> None:
+    """Have ``notice()`` called once, when this process first compiles one of motionstyle's
+    kernels: on a new install's first run Numba compiles them (about half a minute), then
+    caches them. ``None`` removes the notice.
+
+    Examples
+    --------
+    >>> on_first_compile(lambda: print("compiling…"))
+    >>> on_first_compile(None)
+    """
+    _first_compile[:] = [] if notice is None else [notice]
+
+
+def watch_compiles() -> None:
+    """Called by each module of compiled kernels as it loads (Numba is loaded then): from now
+    on, Numba starting to compile a motionstyle function gives :func:`on_first_compile`'s
+    notice. Loading a cached kernel compiles nothing and says nothing."""
+    if _watching:
+        return
+    from numba.core import event
+
+    class FirstCompile(event.Listener):
+        def on_start(self, event: event.Event) -> None:
+            dispatcher = event.data.get("dispatcher") if isinstance(event.data, dict) else None
+            module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+            if _first_compile and module.startswith("motionstyle"):
+                _first_compile.pop()()
+
+        def on_end(self, event: event.Event) -> None:
+            pass
+
+    event.register("numba:compile", FirstCompile())
+    _watching.append(True)

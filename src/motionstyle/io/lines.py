@@ -42,10 +42,12 @@ import polars as pl
 from numba import njit
 
 from ..errors import BvhError
+from ..progress import watch_compiles
 from ..skeleton import Skeleton
 from .bvh import MAX_POSITION, _check_line_lengths, _diagnose_rows, channel_bounds, max_line_bytes, parse_motion_lines
 
 _NEWLINE = "\n"
+watch_compiles()
 
 
 def parse_line(line: bytes, n_channels: int, lineno: int = 1,
