@@ -149,7 +149,7 @@ def test_outputs_of_a_format_the_command_does_not_write_are_refused_in_one_line(
         assert list(tmp_path.iterdir()) == []
 
 
-def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at_all(capsys):
+def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at_all(capsys, monkeypatch):
     from numba import njit
 
     from motionstyle import kernels  # noqa: F401 (its loading starts the watch)
@@ -157,6 +157,7 @@ def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at
 
     assert main(["--version"]) == 0  # the CLI sets its notice
     capsys.readouterr()
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)  # shown on a terminal only, as progress is
 
     def probe(x):
         return x + 1

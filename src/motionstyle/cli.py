@@ -388,8 +388,10 @@ def _need_previews(what: str, modules: tuple[str, ...], hint: str = "") -> None:
 
 
 def _compile_notice() -> None:
-    print("motionstyle: compiling the kernels for this install (once, about half a minute; cached "
-          "afterwards)", file=sys.stderr, flush=True)
+    """On a terminal, as progress is (pipes and logs stay clean): why the first run waits."""
+    if sys.stderr.isatty():
+        print("motionstyle: compiling the kernels for this install (once, about half a minute; cached "
+              "afterwards)", file=sys.stderr, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
