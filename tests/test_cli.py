@@ -171,3 +171,17 @@ def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at
     assert kernels.euler_quats(np.zeros((1, 1, 3)), np.array([[2, 0, 1]])).shape == (1, 1, 4)  # cached
     assert capsys.readouterr().err == ""
     on_first_compile(None)
+
+
+def test_an_argument_error_names_the_program_once(capsys):
+    assert main(["transfer", "walk.bvh", "--style", "proud.bvh", "--space", "eular", "-o", "out.bvh"]) == 2
+    assert capsys.readouterr().err == ("motionstyle: error: transfer: argument --space: invalid choice: 'eular' "
+                                       "(choose from 'euler', 'rotvec') (see motionstyle transfer --help)\n")
+    assert main(["tranfser"]) == 2
+    assert capsys.readouterr().err.startswith("motionstyle: error: argument COMMAND: invalid choice: 'tranfser'")
+
+
+def test_an_output_folder_that_does_not_exist_is_refused_before_any_file_is_read(tmp_path, capsys):
+    missing_input, output = tmp_path / "no-such-walk.bvh", tmp_path / "no-such-folder" / "out.bvh"
+    assert main(["transfer", str(missing_input), "--style", str(missing_input), "-o", str(output)]) == 2
+    assert capsys.readouterr().err == f"motionstyle: error: {output}: cannot write: No such file or directory\n"

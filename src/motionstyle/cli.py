@@ -52,7 +52,9 @@ class _Parser(argparse.ArgumentParser):
     """argparse with the one-line error every user mistake gets, pointing at ``--help``."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USER, f"motionstyle: error: {self.prog}: {message} (see {self.prog} --help)\n")
+        command = self.prog.removeprefix("motionstyle").strip()  # a subcommand's, once: "transfer: "
+        where = f"{command}: " if command else ""
+        self.exit(EXIT_USER, f"motionstyle: error: {where}{message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

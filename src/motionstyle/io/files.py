@@ -85,7 +85,8 @@ def check_output_path(
     ------
     OutputError
         If ``output`` resolves to an input file, exists and ``overwrite`` is false, exists and
-        is not a regular file, is a symlink loop, or has a name too long for its folder.
+        is not a regular file, is a symlink loop, has a name too long for its folder, or its
+        folder does not exist.
 
     Examples
     --------
@@ -127,6 +128,9 @@ def check_output_path(
     _check_name(out)
     if existing is not None and not overwrite:
         raise OutputError(f"{out}: already exists (use --force to overwrite)")
+    if not out.parent.is_dir():  # said now, as the writer would say it after all the work
+        code = errno.ENOTDIR if out.parent.exists() else errno.ENOENT
+        raise OutputError(f"{out}: cannot write: {os.strerror(code)}")
     return out
 
 
