@@ -185,3 +185,11 @@ def test_an_output_folder_that_does_not_exist_is_refused_before_any_file_is_read
     missing_input, output = tmp_path / "no-such-walk.bvh", tmp_path / "no-such-folder" / "out.bvh"
     assert main(["transfer", str(missing_input), "--style", str(missing_input), "-o", str(output)]) == 2
     assert capsys.readouterr().err == f"motionstyle: error: {output}: cannot write: No such file or directory\n"
+
+
+def test_traceback_shows_the_stack_and_keeps_the_user_error_status(tmp_path, capsys):
+    missing = tmp_path / "no-such-walk.bvh"
+    assert main(["--traceback", "info", str(missing)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("Traceback (most recent call last):")
+    assert err.endswith(f"motionstyle: error: {missing}: cannot read: No such file or directory\n")

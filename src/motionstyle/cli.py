@@ -428,8 +428,10 @@ def main(argv: list[str] | None = None) -> int:
         try:
             return args.func(args)
         except MotionStyleError as exc:
-            if args.traceback:
-                raise
+            if args.traceback:  # the full story first; the status stays a user error's
+                import traceback
+
+                traceback.print_exc()
             print(f"motionstyle: error: {exc}", file=sys.stderr)
             return EXIT_USER
         except KeyboardInterrupt:
