@@ -189,12 +189,6 @@ _LOCKED = 1e-9
 """Below this cosine of the middle angle a rotation is at gimbal lock."""
 
 
-@njit(cache=True)
-def _is_locked(x: float, y: float, z: float, w: float, i: int, j: int, k: int) -> bool:
-    """Whether the rotation is at gimbal lock in order (i, j, k), as :func:`_euler_raw` finds it."""
-    return _euler_raw(x, y, z, w, i, j, k)[3] <= _LOCKED
-
-
 # ---------------------------------------------------------------------------- array helpers
 @njit(cache=True)
 def _euler_quat(a: float, b: float, c: float, i: int, j: int, k: int, q: np.ndarray) -> None:
@@ -259,6 +253,14 @@ def _twist(q: np.ndarray, up: np.ndarray, out: np.ndarray) -> None:
     out[0], out[1], out[2], out[3] = _twist_of(q[0], q[1], q[2], q[3], up[0], up[1], up[2])
 
 
+@njit(cache=True, inline="always")
+def _load_joint(angles: np.ndarray, joint: int, start: int, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> None:
+    """A joint's angles of frames ``start:start + len(a)`` into contiguous buffers (any layout
+    of ``angles``, (n_frames, n_joints, 3)), for a loop over them that LLVM vectorises."""
+    for f in range(a.shape[0]):
+        a[f], b[f], c[f] = angles[start + f, joint, 0], angles[start + f, joint, 1], angles[start + f, joint, 2]
+
+
 @njit(cache=True, error_model="numpy")
 def _encode(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
             out: np.ndarray, start: int, stop: int) -> None:
@@ -271,8 +273,7 @@ def _encode(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.nda
         i, j, k = axes[joint, 0], axes[joint, 1], axes[joint, 2]
         ix, iy, iz, iw = -anchor[joint, 0], -anchor[joint, 1], -anchor[joint, 2], anchor[joint, 3]
         a, b, c, v0, v1, v2 = buffer[0], buffer[1], buffer[2], buffer[3], buffer[4], buffer[5]
-        for f in range(n):
-            a[f], b[f], c[f] = angles[start + f, joint, 0], angles[start + f, joint, 1], angles[start + f, joint, 2]
+        _load_joint(angles, joint, start, a, b, c)
         for f in range(n):
             x, y, z, w = _quat_of_euler(a[f], b[f], c[f], i, j, k)
             if tilt:  # the swing: twist⁻¹ · q
@@ -338,7 +339,8 @@ def _map(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, referenc
          matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, columns: np.ndarray, start: int, stop: int) -> None:
     """Frames ``start:stop`` of :func:`rotvec_map`: joint by joint, a loop over frames that
     LLVM vectorises (no call, no branch but selects), then the frames at gimbal lock, if any."""
-    buffer, quats = np.empty((3, stop - start)), np.empty((5, stop - start))  # the angles; rotations, middle angles
+    # the angles; the rotations, their middle angles and its cosines
+    buffer, quats = np.empty((3, stop - start)), np.empty((6, stop - start))
     for joint in range(axes.shape[0]):
         i, j, k = axes[joint, 0], axes[joint, 1], axes[joint, 2]
         s = source_anchor[joint]
@@ -351,17 +353,17 @@ def _map(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, referenc
         near_a, near_b = near[start:stop, 3 * joint], near[start:stop, 3 * joint + 1]
         near_c = near[start:stop, 3 * joint + 2]
         out_a, out_b, out_c = buffer[0], buffer[1], buffer[2]
-        qx, qy, qz, qw, middle = quats[0], quats[1], quats[2], quats[3], quats[4]
+        qx, qy, qz, qw, middle, cosine = quats[0], quats[1], quats[2], quats[3], quats[4], quats[5]
         locked = 0
         for f in range(near_a.shape[0]):
             x, y, z, w = _mapped(near_a[f], near_b[f], near_c[f], i, j, k, inverse, m, b, anchor)
             ea, eb, ec, cos_b = _euler_raw(x, y, z, w, i, j, k)
             out_a[f], out_b[f], out_c[f] = _nearest_triple(ea, eb, ec, near_a[f], near_b[f], near_c[f])
-            qx[f], qy[f], qz[f], qw[f], middle[f] = x, y, z, w, eb
+            qx[f], qy[f], qz[f], qw[f], middle[f], cosine[f] = x, y, z, w, eb, cos_b
             locked += cos_b <= _LOCKED
         if locked:  # the outer angles of a rotation at gimbal lock: the first one solved, the last kept
             for f in range(near_a.shape[0]):
-                if _is_locked(qx[f], qy[f], qz[f], qw[f], i, j, k):
+                if cosine[f] <= _LOCKED:
                     ea = _locked_first(qx[f], qy[f], qz[f], qw[f], i, j, k, middle[f], near_c[f])
                     out_a[f], out_b[f], out_c[f] = _nearest_triple(ea, middle[f], near_c[f], near_a[f], near_b[f],
                                                                    near_c[f])
@@ -388,8 +390,7 @@ def _quats(angles: np.ndarray, axes: np.ndarray, out: np.ndarray, start: int, st
     for joint in range(angles.shape[1]):
         i, j, k = axes[joint, 0], axes[joint, 1], axes[joint, 2]
         a, b, c, qx, qy, qz, qw = buffer[0], buffer[1], buffer[2], buffer[3], buffer[4], buffer[5], buffer[6]
-        for f in range(n):
-            a[f], b[f], c[f] = angles[start + f, joint, 0], angles[start + f, joint, 1], angles[start + f, joint, 2]
+        _load_joint(angles, joint, start, a, b, c)
         for f in range(n):
             qx[f], qy[f], qz[f], qw[f] = _quat_of_euler(a[f], b[f], c[f], i, j, k)
         for f in range(n):
