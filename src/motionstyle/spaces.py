@@ -29,6 +29,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from types import ModuleType
 from typing import ClassVar
 
 import numpy as np
@@ -318,10 +319,15 @@ class RotvecSpace(SampleSpace):
 
     def __init__(self, orders: tuple[str, ...]) -> None:
         super().__init__(orders)
-        from . import kernels  # compiled on first use; Euler-space work never loads Numba
-
-        self._kernels = kernels
         self._axes = order_axes(self.orders)
+
+    @property
+    def _kernels(self) -> ModuleType:
+        """The compiled kernels, looked up where they are used (a module in the instance's state
+        would not pickle); imported on first use, so Euler-space work never loads Numba."""
+        from . import kernels
+
+        return kernels
 
     def _rotations(self, angles_deg: np.ndarray) -> np.ndarray:
         return self._kernels.euler_quats(angles_deg, self._axes)
@@ -338,14 +344,10 @@ class RotvecSpace(SampleSpace):
     def mapper(self, decoder: SampleSpace, matrix: np.ndarray, offset: np.ndarray) -> Mapper | None:
         if type(decoder) is not type(self) or decoder.orders != self.orders:
             return None
-        rotvec_map, axes = self._kernels.rotvec_map, self._axes
-        source, reference = np.ascontiguousarray(self.anchor_), np.ascontiguousarray(decoder.anchor_)
-        matrix, offset = np.ascontiguousarray(matrix, dtype=np.float64), np.ascontiguousarray(offset, dtype=np.float64)
-
-        def mapped(near: np.ndarray, out: np.ndarray, columns: np.ndarray) -> None:
-            rotvec_map(near, axes, source, reference, matrix, offset, out, columns)
-
-        return mapped
+        reference_anchor = np.ascontiguousarray(decoder.anchor_)  # type: ignore[attr-defined]  # the same type
+        return RotvecMapper(self._axes, np.ascontiguousarray(self.anchor_), reference_anchor,
+                            np.ascontiguousarray(matrix, dtype=np.float64),
+                            np.ascontiguousarray(offset, dtype=np.float64))
 
     def arrays(self) -> dict[str, np.ndarray]:
         self._check_fitted("anchor_")
@@ -357,6 +359,23 @@ class RotvecSpace(SampleSpace):
         space = cls(orders)
         space.anchor_ = arrays["anchor"]
         return space
+
+
+@dataclass(frozen=True, eq=False)
+class RotvecMapper:
+    """The one-pass rotation-vector map (encode, affine, decode) of fitted arrays; plain data, so a
+    fitted transfer pickles (the kernel is looked up when called)."""
+
+    axes: np.ndarray
+    source_anchor: np.ndarray
+    reference_anchor: np.ndarray
+    matrix: np.ndarray
+    offset: np.ndarray
+
+    def __call__(self, near: np.ndarray, out: np.ndarray, columns: np.ndarray) -> None:
+        from .kernels import rotvec_map
+
+        rotvec_map(near, self.axes, self.source_anchor, self.reference_anchor, self.matrix, self.offset, out, columns)
 
 
 class TiltSpace(RotvecSpace):
