@@ -344,7 +344,7 @@ class RotvecSpace(SampleSpace):
     def mapper(self, decoder: SampleSpace, matrix: np.ndarray, offset: np.ndarray) -> Mapper | None:
         if type(decoder) is not type(self) or decoder.orders != self.orders:
             return None
-        reference_anchor = np.ascontiguousarray(decoder.anchor_)  # type: ignore[attr-defined]  # the same type
+        reference_anchor = np.ascontiguousarray(decoder.anchor_)  # the same type (checked above)
         return RotvecMapper(self._axes, np.ascontiguousarray(self.anchor_), reference_anchor,
                             np.ascontiguousarray(matrix, dtype=np.float64),
                             np.ascontiguousarray(offset, dtype=np.float64))
