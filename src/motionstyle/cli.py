@@ -317,10 +317,11 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    ".json object; without it joints are matched by name, then spelling, then role (see info)")
     p.add_argument("--min-coverage", type=float, default=0.8, metavar="F",
                    help="share of the selected joints that must find a counterpart in the reference (default: 0.8)")
-    p.add_argument("--feet", default="keep", choices=list(FEET_MODES),
-                   help="keep: where the input plants a foot, the styled foot stays planted (leg IK during the "
-                   "input's ground contacts; the pelvis is lowered a little where a leg cannot reach); "
-                   "off: the mapped rotations as they are (default: keep)")
+    p.add_argument("--feet", default="root", choices=list(FEET_MODES),
+                   help="where the input plants a foot, the styled foot stays planted: root moves the root "
+                   "under the styled legs (the style's stride and speed; the path's direction and heading stay "
+                   "the input's); ik bends the legs onto the input's path (to hit marks); off: the mapped "
+                   "rotations as they are (default: root)")
     p.add_argument("--strength", default="1", metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
     p.add_argument("--root", default="keep", choices=list(ROOT_MODES),

@@ -56,7 +56,9 @@ from .rotations import order_axes, quat_apply
 from .skeleton import Skeleton
 
 FEET_TARGETS = ("styled", "input")
-"""Where a pinned foot stays: where the styled foot touched down, or the input's footprint."""
+"""Where a pinned foot stays (``plant="ik"``): where the styled foot touched down, or the input's footprint."""
+PLANTINGS = ("root", "ik")
+"""How a planted foot is kept in place: by moving the root under the styled legs, or by IK on the legs."""
 
 
 @dataclass(frozen=True)
@@ -135,9 +137,16 @@ class FootCleanup:
 
     Parameters
     ----------
+    plant : {"root", "ik"}, default "root"
+        How a foot the input plants is kept planted. ``"root"``: the styled leg rotations are
+        kept and the root moves so that the planted foot's lowest point stays where it landed
+        and on the floor (the stride, and with it the walking speed, become the styled legs';
+        the path's direction and the heading stay the input's); IK takes only what a double
+        support leaves beyond ``tolerance``. ``"ik"``: the root keeps the input's path and
+        two-bone IK pins the legs (the input's stride: for a performance that must hit marks).
     target : {"styled", "input"}, default "styled"
-        Where a pinned foot stays: where the styled foot touched down (the style's stance,
-        chosen by ``benchmarks/quality.py``), or the input's own footprint.
+        With ``plant="ik"``: where a pinned foot stays: where the styled foot touched down (the
+        style's stance), or the input's own footprint.
     up : array-like of shape (3,), optional
         World up axis; found from the input when omitted.
     height : float, default 0.02
@@ -168,6 +177,16 @@ class FootCleanup:
         does not slide. Pulled down at once, the leg was yanked straight for a frame: on the
         angry and old walks the knee's bend changed by up to 1.55x the jerkier source's
         (99th percentile of its second differences), 0.96x and 0.72x with 0.1 s.
+    overlap : float, default 0.15
+        With ``plant="root"``: seconds over which a newer contact takes the root over from the
+        older one in double support (the root never jumps).
+    coast : float, default 0.1
+        With ``plant="root"``: time constant, seconds, of the root's extra velocity when no foot
+        is planted (a flight phase: the root coasts, then moves as the input's).
+    tolerance : float, default 0.005
+        With ``plant="root"``: how far (body heights) a planted foot may be from its anchor
+        after the root moved before IK corrects the leg (double support, a standing clip whose
+        styled legs do not span the two footprints); the correction blends in up to twice it.
 
     Attributes
     ----------
@@ -187,10 +206,11 @@ class FootCleanup:
     frame_time_ : float
     """
 
-    def __init__(self, *, target: str = "styled", up: np.ndarray | list[float] | None = None,
+    def __init__(self, *, plant: str = "root", target: str = "styled", up: np.ndarray | list[float] | None = None,
                  height: float = 0.02, speed: float = 0.15, blend_in: float = 0.0, blend: float = 0.2,
                  min_contact: float = 0.05, max_drop: float = 0.05, soft_reach: float = 0.02,
-                 settle: float = 0.1) -> None:
+                 settle: float = 0.1, overlap: float = 0.15, coast: float = 0.1, tolerance: float = 0.005) -> None:
+        self.plant = plant
         self.target = target
         self.up = up
         self.height = height
@@ -201,12 +221,18 @@ class FootCleanup:
         self.min_contact = min_contact
         self.soft_reach = soft_reach
         self.settle = settle
+        self.overlap = overlap
+        self.coast = coast
+        self.tolerance = tolerance
 
     def check_params(self) -> None:
         """Raise :class:`SettingsError` for a bad setting."""
+        if self.plant not in PLANTINGS:
+            raise SettingsError(f"unknown way to plant the feet {self.plant!r}; choose from {', '.join(PLANTINGS)}")
         if self.target not in FEET_TARGETS:
             raise SettingsError(f"unknown foot target {self.target!r}; choose from {', '.join(FEET_TARGETS)}")
-        for name in ("height", "speed", "blend_in", "blend", "min_contact", "max_drop", "soft_reach", "settle"):
+        for name in ("height", "speed", "blend_in", "blend", "min_contact", "max_drop", "soft_reach", "settle",
+                     "overlap", "coast", "tolerance"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
                 raise SettingsError(f"{name} must be a non-negative number, got {value!r}")
@@ -349,6 +375,8 @@ class FootCleaner:
     (:mod:`motionstyle.feet_kernels`), so every block size gives the same bits."""
 
     def __init__(self, cleanup: FootCleanup, *, detect_only: bool = False) -> None:
+        from .feet_kernels import CleanupPlan, CleanupSettings, new_state
+
         self.cleanup = cleanup
         if not cleanup.legs_:
             return
@@ -379,33 +407,36 @@ class FootCleaner:
                 toes[k, t], toe_columns[k, t] = slot[toe], skeleton.rotation_index[toe]
                 toe_axes[k, t] = order_axes((skeleton.rotation_order(toe),))[0]
         points, tips, is_tip = cleanup._point_plan(kin)
-        h = cleanup.body_height_
-        rise, fall, settle = (1.0 if seconds <= 0 else min(1.0, cleanup.frame_time_ / seconds)  # per frame
-                              for seconds in (cleanup.blend_in, cleanup.blend, cleanup.settle))
-        settings = np.array([cleanup.height * h, cleanup.speed * h, cleanup.frame_time_, rise, fall,
-                             cleanup.max_drop * h, 0.05 * h * cleanup.frame_time_,  # released at 5% of h per second
-                             float(cleanup.target == "styled"), float(cleanup.floor_), float(detect_only),
-                             cleanup.soft_reach, settle])
-        confirm = max(1, int(round(cleanup.min_contact / cleanup.frame_time_)))
-        self._plan = (kin._rotation_columns, kin._axes, kin._translation_columns, kin._offsets, kin._parents,
-                      legs, leg_columns, leg_axes, toes, toe_columns, toe_axes, points, tips, is_tip,
-                      np.ascontiguousarray(cleanup.ground_, dtype=np.float64).reshape(n_legs, -1),
-                      np.ascontiguousarray(cleanup.up_, dtype=np.float64), settings, confirm, pelvis_columns,
-                      pelvis_parent, cleanup.knee_poles_)
+        moved = np.array([_descends(skeleton, j, pelvis) for j in kin.path], dtype=np.bool_)
+        plan = CleanupPlan(kin._rotation_columns, kin._axes, kin._translation_columns, kin._offsets, kin._parents,
+                           legs, leg_columns, leg_axes, toes, toe_columns, toe_axes, points, tips, is_tip,
+                           np.ascontiguousarray(cleanup.ground_, dtype=np.float64).reshape(n_legs, -1),
+                           np.ascontiguousarray(cleanup.up_, dtype=np.float64), cleanup.knee_poles_,
+                           pelvis_columns, pelvis_parent, moved)
+        h, frame_time = cleanup.body_height_, cleanup.frame_time_
+
+        def per_frame(seconds: float) -> float:
+            return 1.0 if seconds <= 0 else min(1.0, frame_time / seconds)
+
+        self._settings = CleanupSettings(
+            height=cleanup.height * h, speed=cleanup.speed * h, frame_time=frame_time,
+            rise=per_frame(cleanup.blend_in), fall=per_frame(cleanup.blend), settle=per_frame(cleanup.settle),
+            max_drop=cleanup.max_drop * h, release=0.05 * h * frame_time,  # released at 5% of h per second
+            styled_target=cleanup.target == "styled", floor=bool(cleanup.floor_), detect_only=detect_only,
+            soft_reach=float(cleanup.soft_reach), confirm=max(1, int(round(cleanup.min_contact / frame_time))),
+            follow_root=cleanup.plant == "root" and pelvis is not None, overlap=per_frame(cleanup.overlap),
+            coast=float(np.exp(-frame_time / cleanup.coast)) if cleanup.coast > 0 else 0.0,
+            tolerance=cleanup.tolerance * h)
+        self._plan = plan
         # the same plan on the columns it reads only (rows gathered once, column-major: the
         # kinematics read joint by joint, each column over the frames)
-        compact: list[Any] = list(self._plan)
-        self._columns = np.unique(np.concatenate([compact[k][compact[k] >= 0] for k in _COLUMN_ARRAYS]))
+        self._columns = np.unique(np.concatenate([np.ravel(getattr(plan, k)) for k in _COLUMN_FIELDS]))
+        self._columns = self._columns[self._columns >= 0]
         where = np.full(skeleton.n_channels, -1, dtype=np.int64)
         where[self._columns] = np.arange(self._columns.size)
-        for k in _COLUMN_ARRAYS:
-            compact[k] = np.where(compact[k] >= 0, where[compact[k]], -1)
-        self._compact = tuple(compact)
-        track = np.zeros((n_legs, 5))
-        track[:, 3] = 1.0  # fresh: a foot on the ground at the first frame is pinned at once
-        identity = np.tile([0.0, 0.0, 0.0, 1.0], (n_legs, 1))
-        self._state = (track, np.zeros((n_legs, points.shape[1], 3)), np.zeros((n_legs, 3)), identity.copy(),
-                       np.zeros((n_legs, 3)), identity.copy(), np.zeros(3))
+        self._compact = plan._replace(**{k: np.where(getattr(plan, k) >= 0, where[getattr(plan, k)], -1)
+                                         for k in _COLUMN_FIELDS})
+        self._state = new_state(n_legs, points.shape[1])
 
     def __call__(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Pin the feet of the styled block ``out`` during the input block ``rows``' contacts (in
@@ -416,15 +447,22 @@ class FootCleaner:
         if not self.cleanup.legs_:
             return np.zeros((rows.shape[0], 0), dtype=bool)
         if rows.shape[0] == 1:  # a live frame: no gathering
-            return clean(rows, out, self._plan, self._state)
+            return clean(rows, out, self._plan, self._settings, self._state)
         styled = np.asfortranarray(out[:, self._columns])
         read = gather_columns(rows, self._columns, np.empty(styled.shape, order="F"))
-        contacts = clean(read, styled, self._compact, self._state)
+        contacts = clean(read, styled, self._compact, self._settings, self._state)
         out[:, self._columns] = styled
         return contacts
 
 
-_COLUMN_ARRAYS = (0, 2, 6, 9, 18)
-"""The parts of a :class:`FootCleaner` plan that hold channel columns (-1: none): rotations,
-translations, legs, toes, pelvis."""
+_COLUMN_FIELDS = ("rotation_columns", "translation_columns", "leg_columns", "toe_columns", "pelvis_columns")
+"""The fields of a :class:`~motionstyle.feet_kernels.CleanupPlan` that hold channel columns (-1: none)."""
 
+
+def _descends(skeleton: Skeleton, joint: int, ancestor: int | None) -> bool:
+    """Whether ``joint`` is ``ancestor`` or below it."""
+    while ancestor is not None and joint >= 0:
+        if joint == ancestor:
+            return True
+        joint = int(skeleton.parents[joint])
+    return False

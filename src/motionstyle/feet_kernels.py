@@ -23,7 +23,7 @@ A bent leg reaches a target below the hip, its bones keeping their lengths:
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -308,207 +308,476 @@ def _write_joint(q: np.ndarray, columns: np.ndarray, axes: np.ndarray, row: np.n
         row[columns[a]] = work[1, a]
 
 
+class CleanupPlan(NamedTuple):
+    """What the compiled clean-up reads of a skeleton and a fitted :class:`~motionstyle.feet.FootCleanup`
+    (every index a kinematics slot or a channel column; -1: none)."""
+
+    rotation_columns: np.ndarray
+    """(P, 3) each path joint's Euler channels, in order ``axes`` (P, 3)."""
+    axes: np.ndarray
+    translation_columns: np.ndarray
+    """(P, 3) each path joint's X, Y, Z position channels (-1: its ``offsets`` row)."""
+    offsets: np.ndarray
+    parents: np.ndarray
+    """(P,) each path joint's parent's slot (-1: a root)."""
+    legs: np.ndarray
+    """(L, 6) slots of thigh, shin, foot and of their parents."""
+    leg_columns: np.ndarray
+    """(L, 3, 3) Euler channels of thigh, shin and foot, in orders ``leg_axes``."""
+    leg_axes: np.ndarray
+    toes: np.ndarray
+    """(L, T) slots of the toes with rotations (-1: padding), channels ``toe_columns`` (L, T, 3)."""
+    toe_columns: np.ndarray
+    toe_axes: np.ndarray
+    points: np.ndarray
+    """(L, K) slots of each leg's foot points; ``is_tip`` (L, K) marks an End Site at ``tips`` (L, K, 3)."""
+    tips: np.ndarray
+    is_tip: np.ndarray
+    ground: np.ndarray
+    """(L, K) each foot point's ground level along ``up`` (3,)."""
+    up: np.ndarray
+    poles: np.ndarray
+    """(L, 3) the way each knee bends, in its thigh's frame."""
+    pelvis_columns: np.ndarray
+    """(3,) the pelvis' position channels, in the frame of its parent's slot ``pelvis_parent``."""
+    pelvis_parent: int
+    moved_by_pelvis: np.ndarray
+    """(P,) the slots the pelvis' translation moves (itself and everything below it)."""
+
+
+class CleanupSettings(NamedTuple):
+    """The clean-up's settings in file units and frames (see :class:`~motionstyle.feet.FootCleanup`)."""
+
+    height: float
+    speed: float
+    frame_time: float
+    rise: float
+    """Per frame: how fast a pin blends in, out (``fall``) and a foot settles onto it (``settle``)."""
+    fall: float
+    settle: float
+    max_drop: float
+    release: float
+    """How far the lowered pelvis comes back per frame."""
+    styled_target: bool
+    floor: bool
+    detect_only: bool
+    soft_reach: float
+    confirm: int
+    """Frames a foot must touch before a contact starts."""
+    follow_root: bool
+    """Plant the feet by moving the root (``feet="root"``) rather than by IK on the legs."""
+    overlap: float
+    """Per frame: how fast a newer contact takes over the root from the older one."""
+    coast: float
+    """Per frame: the share of the root's extra velocity kept when no foot is planted."""
+    tolerance: float
+    """Distance from a planted foot's anchor beyond which IK takes the residual (root mode)."""
+
+
+class CleanupState(NamedTuple):
+    """What the clean-up carries from frame to frame, block to block (arrays, changed in place)."""
+
+    on: np.ndarray
+    """(L,) bool: each leg's contact."""
+    count: np.ndarray
+    """(L,) frames the foot has touched while not in contact."""
+    level: np.ndarray
+    """(L,) the pin's blend, 0–1."""
+    fresh: np.ndarray
+    """(L,) bool: no frame seen yet (a foot on the ground at the first frame is pinned at once)."""
+    down: np.ndarray
+    """(L,) how far the foot has settled onto its pin's height."""
+    last_points: np.ndarray
+    """(L, K, 3) the input's foot points at the previous frame."""
+    shift: np.ndarray
+    """(L, 3) the pin's offset from the input's foot, and its turn ``heading`` (L, 4)."""
+    heading: np.ndarray
+    previous_shift: np.ndarray
+    previous_turn: np.ndarray
+    seen: np.ndarray
+    """(1,) bool: a frame before this one exists."""
+    drop: np.ndarray
+    """(1,) how far the pelvis is lowered."""
+    age: np.ndarray
+    """(L,) frames since the leg's contact began (root mode)."""
+    pivot: np.ndarray
+    """(L,) the foot point that stays where it is, and where: ``anchor`` (L, 3) (root mode)."""
+    anchor: np.ndarray
+    estimate: np.ndarray
+    """(L, 3) each planted leg's root offset that keeps its pivot on its anchor; kept at lift-off."""
+    holding: np.ndarray
+    """(L,) bool: a lifted leg whose estimate still takes part while the newer contact takes over."""
+    root_shift: np.ndarray
+    """(3,) the root's world offset from the styled clip's, and its change per frame ``root_step``."""
+    root_step: np.ndarray
+    residual: np.ndarray
+    """(L, 3) the planted foot's offset from its anchor after the root moved (IK's target shift)."""
+    ik_level: np.ndarray
+    """(L,) how much of the residual the IK takes (root mode)."""
+
+
+def new_state(n_legs: int, n_points: int) -> CleanupState:
+    """The state before a clip's first frame."""
+    identity = np.tile([0.0, 0.0, 0.0, 1.0], (n_legs, 1))
+    return CleanupState(np.zeros(n_legs, np.bool_), np.zeros(n_legs, np.int64), np.zeros(n_legs),
+                        np.ones(n_legs, np.bool_), np.zeros(n_legs), np.zeros((n_legs, n_points, 3)),
+                        np.zeros((n_legs, 3)), identity.copy(), np.zeros((n_legs, 3)), identity.copy(),
+                        np.zeros(1, np.bool_), np.zeros(1), np.zeros(n_legs, np.int64), np.zeros(n_legs, np.int64),
+                        np.zeros((n_legs, 3)), np.zeros((n_legs, 3)), np.zeros(n_legs, np.bool_), np.zeros(3),
+                        np.zeros(3), np.zeros((n_legs, 3)), np.zeros(n_legs))
+
+
 @njit(cache=True)
-def _clean(rows_in: np.ndarray, rows_out: np.ndarray,
-           rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray, offsets: np.ndarray,
-           parents: np.ndarray, legs: np.ndarray, leg_columns: np.ndarray, leg_axes: np.ndarray,
-           toes: np.ndarray, toe_columns: np.ndarray, toe_axes: np.ndarray,
-           points: np.ndarray, tips: np.ndarray, is_tip: np.ndarray, ground: np.ndarray, up: np.ndarray,
-           settings: np.ndarray, confirm: int, pelvis_columns: np.ndarray, pelvis_parent: int, poles: np.ndarray,
-           track: np.ndarray, last_points: np.ndarray, shift: np.ndarray, heading: np.ndarray,
-           previous_shift: np.ndarray, previous_turn: np.ndarray, flags: np.ndarray, contacts: np.ndarray,
-           kinematics: np.ndarray, positions: np.ndarray) -> None:
+def _point(position: np.ndarray, world: np.ndarray, plan: CleanupPlan, leg: int, k: int, out: np.ndarray) -> None:
+    """World position of foot point ``k`` of ``leg`` from one frame's kinematics."""
+    s = plan.points[leg, k]
+    out[:] = position[s]
+    if plan.is_tip[leg, k]:
+        _turn(world[s], plan.tips[leg, k, 0], plan.tips[leg, k, 1], plan.tips[leg, k, 2], out)
+
+
+@njit(cache=True)
+def _detect(f: int, plan: CleanupPlan, settings: CleanupSettings, state: CleanupState, kinematics: np.ndarray,
+            positions: np.ndarray, contacts: np.ndarray, weight: np.ndarray, settled: np.ndarray,
+            onset: np.ndarray, scratch: np.ndarray) -> None:
+    """Frame ``f``'s contacts of the input (a foot point near its ground level and slow; twice
+    both to stay), each leg's pin blend ``weight`` and settling ``settled``, and whether its
+    contact begins (``onset``); ``scratch`` (2, 3)."""
+    up, frame_time = plan.up, settings.frame_time
+    in_world, in_pos = kinematics[1, f], positions[0, f]
+    point, delta = scratch[0], scratch[1]
+    for leg in range(plan.legs.shape[0]):
+        enter, stay = False, False
+        for k in range(plan.points.shape[1]):
+            _point(in_pos, in_world, plan, leg, k, point)
+            above = _dot(point, up) - plan.ground[leg, k]
+            moved = 0.0
+            if state.seen[0]:
+                _difference(point, state.last_points[leg, k], delta)
+                _level(delta, up)
+                moved = _norm(delta) / frame_time
+            state.last_points[leg, k] = point
+            enter = enter or (above < settings.height and moved < settings.speed)
+            stay = stay or (above < 2.0 * settings.height and moved < 2.0 * settings.speed)
+        on, count, level, fresh = state.on[leg], state.count[leg], state.level[leg], state.fresh[leg]
+        started = False
+        if on:
+            if not stay:
+                on, count = False, 0
+        else:
+            count = count + 1 if enter else 0
+            if count >= settings.confirm or (fresh and enter):
+                on, started = True, True
+                if fresh:
+                    level = 1.0
+        level = min(1.0, level + settings.rise) if on else max(0.0, level - settings.fall)
+        down = state.down[leg]
+        down = (1.0 if started and fresh else min(1.0, down + settings.settle)) if on else \
+            max(0.0, down - settings.fall)
+        state.on[leg], state.count[leg], state.level[leg], state.fresh[leg], state.down[leg] = \
+            on, count, level, False, down
+        contacts[f, leg] = on
+        weight[leg] = level * level * (3.0 - 2.0 * level)  # smoothstep: no kink where a blend starts
+        settled[leg] = min(weight[leg], down * down * (3.0 - 2.0 * down))
+        onset[leg] = started
+
+
+@njit(cache=True)
+def _input_targets(f: int, plan: CleanupPlan, settings: CleanupSettings, state: CleanupState,
+                   kinematics: np.ndarray, positions: np.ndarray, weight: np.ndarray, settled: np.ndarray,
+                   onset: np.ndarray, targets: np.ndarray, facings: np.ndarray, scratch: np.ndarray) -> None:
+    """IK mode: each leg's pin target, the input's foot shifted to where the styled foot was the
+    frame before touch-down, and the foot's world rotation (the input's, turned by the styled
+    heading); ``scratch`` (1, 3) and (3, 4) as ``quats``."""
+    up = plan.up
+    in_world, in_pos = kinematics[1, f], positions[0, f]
+    out_world, out_pos = kinematics[3, f], positions[1, f]
+    delta = scratch[0]
+    q, r, inverse = np.empty(4), np.empty(4), np.empty(4)
+    for leg in range(plan.legs.shape[0]):
+        foot = plan.legs[leg, 2]
+        if settings.styled_target:
+            _difference(out_pos[foot], in_pos[foot], delta)
+            _level(delta, up)
+            _conjugate(in_world[foot], inverse)
+            _multiply(out_world[foot], inverse, r)
+            _twist(r, up, q)
+        else:
+            delta[:] = 0.0
+            q[0], q[1], q[2], q[3] = 0.0, 0.0, 0.0, 1.0
+        if not state.seen[0]:  # a clip's first frame has no earlier frame: its own
+            state.previous_shift[leg], state.previous_turn[leg] = delta, q
+        if onset[leg]:
+            state.shift[leg], state.heading[leg] = state.previous_shift[leg], state.previous_turn[leg]
+        state.previous_shift[leg], state.previous_turn[leg] = delta, q
+        _step(in_pos[foot], 1.0, state.shift[leg], targets[leg])
+        # a foot still above its pin's height at touch-down settles onto it over ``settle`` (its
+        # horizontal pin holds at once: no sliding), so the leg is not yanked straight
+        above = _dot(out_pos[foot], up) - _dot(targets[leg], up)
+        if above > 0.0 and weight[leg] > 0.0:
+            _step(targets[leg], above * (1.0 - settled[leg] / weight[leg]), up, targets[leg])
+        _multiply(state.heading[leg], in_world[foot], facings[leg])
+
+
+@njit(cache=True)
+def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: CleanupState,
+                 kinematics: np.ndarray, positions: np.ndarray, contacts: np.ndarray, row_out: np.ndarray,
+                 weight: np.ndarray, targets: np.ndarray, facings: np.ndarray, scratch: np.ndarray) -> None:
+    """Root mode: move the styled root so that each planted foot's lowest point stays where it
+    landed (horizontally) and on its ground level (vertically), the styled legs kept as they are.
+
+    A planted leg's estimate is the root offset that keeps its pivot (its lowest foot point,
+    re-anchored where it is when another point becomes the lowest) on its anchor; with both feet
+    planted the newer contact takes over from the older one over ``overlap`` (the older's last
+    estimate kept should it lift off first), so the root never jumps; with none planted the
+    root keeps a decaying share of its last extra velocity (vertically it returns to the
+    styled height). The pelvis channels and the styled kinematics below it are moved; what a
+    double support leaves (the two styled feet do not span the two anchors) is each leg's
+    ``residual``, which the IK takes where it exceeds ``tolerance``: ``weight`` and
+    ``targets`` (the ankle moved by the residual) are set for :func:`_pin_legs`, ``facings``
+    the foot's own world rotation. ``scratch`` (2, 3)."""
+    up, n_legs, n_points = plan.up, plan.legs.shape[0], plan.points.shape[1]
+    out_world, out_pos = kinematics[3, f], positions[1, f]
+    point, delta = scratch[0], scratch[1]
+    total, vertical = 0.0, 0.0
+    horizontal = np.zeros(3)
+    newest = -1
+    for leg in range(n_legs):
+        if contacts[f, leg] and (newest < 0 or state.age[leg] < state.age[newest]):
+            newest = leg
+    for leg in range(n_legs):
+        planted = contacts[f, leg]
+        if planted:
+            lowest, pivot = 1e300, 0
+            for k in range(n_points):
+                _point(out_pos, out_world, plan, leg, k, point)
+                height = _dot(point, up) - plan.ground[leg, k]
+                if height < lowest:
+                    lowest, pivot = height, k
+            _point(out_pos, out_world, plan, leg, pivot, point)
+            if state.age[leg] == 0 or pivot != state.pivot[leg]:  # lands, or rolls onto another point
+                _step(point, 1.0, state.root_shift, state.anchor[leg])
+                state.pivot[leg] = pivot
+            _difference(state.anchor[leg], point, delta)
+            _level(delta, up)
+            state.estimate[leg, 0], state.estimate[leg, 1], state.estimate[leg, 2] = delta[0], delta[1], delta[2]
+            _step(state.estimate[leg], -lowest, up, state.estimate[leg])  # its lowest point onto the ground
+            state.age[leg] += 1
+            state.holding[leg] = False
+        elif state.age[leg] > 0:  # lifted off: its estimate is held while a newer contact takes over
+            state.age[leg] = 0
+            state.holding[leg] = newest >= 0 and state.age[newest] * settings.overlap < 1.0
+        if state.holding[leg] and (newest < 0 or state.age[newest] * settings.overlap >= 1.0):
+            state.holding[leg] = False
+    for leg in range(n_legs):
+        if not (contacts[f, leg] or state.holding[leg]):
+            continue
+        w = 1.0
+        if leg == newest:  # the newer contact takes over from every older one
+            older = False
+            for other in range(n_legs):
+                older = older or (other != leg and (contacts[f, other] or state.holding[other]))
+            if older:
+                level = min(1.0, state.age[leg] * settings.overlap)
+                w = level * level * (3.0 - 2.0 * level)
+        elif newest >= 0:
+            level = min(1.0, state.age[newest] * settings.overlap)
+            w = 1.0 - level * level * (3.0 - 2.0 * level)
+        total += w
+        along = _dot(state.estimate[leg], up)
+        for a in range(3):
+            horizontal[a] += w * (state.estimate[leg, a] - along * up[a])
+        vertical += w * along
+    if total > 0.0:
+        for a in range(3):
+            delta[a] = horizontal[a] / total + (vertical / total) * up[a]
+    else:  # no foot planted: coast on the last extra velocity, return to the styled height
+        along = _dot(state.root_shift, up)
+        for a in range(3):
+            delta[a] = state.root_shift[a] + settings.coast * state.root_step[a]
+        _step(delta, -settings.fall * along - settings.coast * _dot(state.root_step, up), up, delta)
+    if state.seen[0]:
+        _difference(delta, state.root_shift, state.root_step)
+    state.root_shift[:] = delta
+    for s in range(plan.parents.shape[0]):  # the styled kinematics below the pelvis move with it
+        if plan.moved_by_pelvis[s]:
+            _step(out_pos[s], 1.0, delta, out_pos[s])
+    if plan.pelvis_columns[0] >= 0:
+        point[:] = delta
+        if plan.pelvis_parent >= 0:
+            inverse = np.empty(4)
+            _conjugate(out_world[plan.pelvis_parent], inverse)
+            point[:] = 0.0
+            _turn(inverse, delta[0], delta[1], delta[2], point)
+        for a in range(3):
+            row_out[plan.pelvis_columns[a]] += point[a]
+    for leg in range(n_legs):  # what the root cannot take: the IK, beyond the tolerance
+        foot = plan.legs[leg, 2]
+        facings[leg] = out_world[foot]
+        if contacts[f, leg]:
+            pivot = state.pivot[leg]
+            _point(out_pos, out_world, plan, leg, pivot, point)
+            _difference(state.anchor[leg], point, state.residual[leg])
+            _level(state.residual[leg], up)
+            _step(state.residual[leg], plan.ground[leg, pivot] - _dot(point, up), up, state.residual[leg])
+            size = _norm(state.residual[leg])
+            level = min(1.0, max(0.0, size / settings.tolerance - 1.0)) if settings.tolerance > 0.0 else 1.0
+            state.ik_level[leg] = level
+        else:  # lifted off: the IK's last correction blends out
+            state.ik_level[leg] = max(0.0, state.ik_level[leg] - settings.fall)
+        level = state.ik_level[leg]
+        weight[leg] = level * level * (3.0 - 2.0 * level)
+        _step(out_pos[foot], 1.0, state.residual[leg], targets[leg])
+
+
+@njit(cache=True)
+def _pin_legs(f: int, plan: CleanupPlan, settings: CleanupSettings, state: CleanupState, kinematics: np.ndarray,
+              positions: np.ndarray, contacts: np.ndarray, row_out: np.ndarray, weight: np.ndarray,
+              targets: np.ndarray, facings: np.ndarray, scratch: np.ndarray, quats: np.ndarray) -> None:
+    """Lower the pelvis where a pinned leg cannot reach (at once; it comes back slowly), lift a
+    free foot the map pushed under the floor, and turn each leg with the IK towards its
+    target by its ``weight``; ``scratch`` (6, 3), ``quats`` (16, 4)."""
+    up, n_legs, n_points = plan.up, plan.legs.shape[0], plan.points.shape[1]
+    in_local = kinematics[0, f]
+    out_local, out_world, out_pos = kinematics[2, f], kinematics[3, f], positions[1, f]
+    point, delta, hip, knee, ankle, goal = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5]
+    q, inverse, turn_hip, turn_knee, both, facing, lifted = (quats[0], quats[1], quats[2], quats[3], quats[4],
+                                                            quats[5], quats[6])
+    free_hip, free_knee, new_world, parent_world = quats[7], quats[8], quats[9], quats[10]
+    spin, ik_work = quats[11:14], np.empty((9, 4))
+    digits, pole = np.empty((2, 3)), np.empty(3)
+    lengths, depth = np.empty(n_legs), np.empty(n_legs)
+    need = 0.0
+    for leg in range(n_legs):
+        thigh_s, shin_s, foot = plan.legs[leg, 0], plan.legs[leg, 1], plan.legs[leg, 2]
+        _difference(out_pos[shin_s], out_pos[thigh_s], delta)
+        thigh = _norm(delta)
+        _difference(out_pos[foot], out_pos[shin_s], delta)
+        lengths[leg] = thigh + _norm(delta)
+        reach = 0.999 * lengths[leg]
+        _difference(targets[leg], out_pos[thigh_s], delta)
+        along = _dot(delta, up)
+        _step(delta, -along, up, delta)
+        lower = -math.sqrt(max(reach * reach - _dot(delta, delta), 0.0)) - along
+        need = max(need, weight[leg] * min(max(lower, 0.0), settings.max_drop))
+    drop = max(need, state.drop[0] - settings.release, 0.0)
+    state.drop[0] = drop
+    for leg in range(n_legs):  # a free foot the map pushed under the floor comes out of it
+        lowest = 1e300
+        for k in range(n_points):
+            _point(out_pos, out_world, plan, leg, k, point)
+            lowest = min(lowest, _dot(point, up) - drop - plan.ground[leg, k])
+        depth[leg] = max(-lowest, 0.0) if settings.floor else 0.0
+    soft = settings.soft_reach
+    for leg in range(n_legs):
+        w = weight[leg]
+        if w <= 0.0 and depth[leg] <= 0.0:
+            continue
+        thigh_s, shin_s, foot = plan.legs[leg, 0], plan.legs[leg, 1], plan.legs[leg, 2]
+        _step(out_pos[thigh_s], -drop, up, hip)
+        _step(out_pos[shin_s], -drop, up, knee)
+        _step(out_pos[foot], -drop, up, ankle)
+        pole[:] = 0.0
+        _turn(out_world[thigh_s], plan.poles[leg, 0], plan.poles[leg, 1], plan.poles[leg, 2], pole)
+        _step(ankle, depth[leg], up, goal)  # the floor fix alone
+        if contacts[f, leg]:  # pinned, or blending in: towards the pin's target
+            _difference(targets[leg], goal, delta)
+            _step(goal, w, delta, goal)
+            _reach(hip, knee, ankle, goal, pole, soft * lengths[leg], lengths[leg], turn_hip, turn_knee, ik_work)
+        else:  # blending out: the leg's turns without the pin (the floor fix only) and with it,
+            # blended as rotations, so a leg the pin held straight bends back smoothly, where
+            # blending the target would snap the knee (near straight, a small change of reach
+            # is a large one of bend)
+            free_hip[0], free_hip[1], free_hip[2], free_hip[3] = 0.0, 0.0, 0.0, 1.0
+            free_knee[:] = free_hip
+            if depth[leg] > 0.0:
+                _reach(hip, knee, ankle, goal, pole, soft * lengths[leg], lengths[leg], free_hip, free_knee, ik_work)
+            turn_hip[:], turn_knee[:] = free_hip, free_knee
+            if w > 0.0:
+                _reach(hip, knee, ankle, targets[leg], pole, soft * lengths[leg], lengths[leg], turn_hip,
+                       turn_knee, ik_work)
+                _slerp(free_hip, turn_hip, w, both, spin)
+                turn_hip[:] = both
+                _slerp(free_knee, turn_knee, w, both, spin)
+                turn_knee[:] = both
+        _multiply(turn_knee, turn_hip, both)
+        _slerp(out_world[foot], facings[leg], w, facing, spin)
+        # thigh: parent ⁻¹ · turn_hip · world
+        _conjugate(out_world[plan.legs[leg, 3]], inverse)
+        _multiply(turn_hip, out_world[thigh_s], new_world)
+        _multiply(inverse, new_world, q)
+        _write_joint(q, plan.leg_columns[leg, 0], plan.leg_axes[leg, 0], row_out, digits)
+        # shin: (turn_hip · parent)⁻¹ · both · world
+        _multiply(turn_hip, out_world[plan.legs[leg, 4]], parent_world)
+        _conjugate(parent_world, inverse)
+        _multiply(both, out_world[shin_s], new_world)
+        _multiply(inverse, new_world, q)
+        _write_joint(q, plan.leg_columns[leg, 1], plan.leg_axes[leg, 1], row_out, digits)
+        # foot: (both · parent)⁻¹ · facing
+        _multiply(both, out_world[plan.legs[leg, 5]], parent_world)
+        _conjugate(parent_world, inverse)
+        _multiply(inverse, facing, q)
+        _write_joint(q, plan.leg_columns[leg, 2], plan.leg_axes[leg, 2], row_out, digits)
+        if not settings.follow_root:
+            for t in range(plan.toes.shape[1]):  # the toes bend as the input's
+                s = plan.toes[leg, t]
+                if s >= 0:
+                    _slerp(out_local[s], in_local[s], w, lifted, spin)
+                    _write_joint(lifted, plan.toe_columns[leg, t], plan.toe_axes[leg, t], row_out, digits)
+    if plan.pelvis_columns[0] >= 0 and drop > 0.0:
+        point[:] = 0.0
+        if plan.pelvis_parent >= 0:
+            _conjugate(out_world[plan.pelvis_parent], inverse)
+            _turn(inverse, up[0], up[1], up[2], point)
+        else:
+            point[:] = up
+        for a in range(3):
+            row_out[plan.pelvis_columns[a]] -= drop * point[a]
+
+
+@njit(cache=True)
+def _clean(rows_out: np.ndarray, plan: CleanupPlan, settings: CleanupSettings, state: CleanupState,
+           contacts: np.ndarray, kinematics: np.ndarray, positions: np.ndarray) -> None:
     """The clean-up, frame after frame (its state carries over), given each frame's kinematics
     of the input and of the styled rows before the clean-up: ``kinematics`` (4, n, P, 4) holds
     their local and world rotations (input, input, styled, styled), ``positions`` (2, n, P, 3)
-    their world positions."""
-    height, speed, frame_time, rise, fall, max_drop, release, styled, floor, detect_only, soft, settle = (
-        settings[0], settings[1], settings[2], settings[3], settings[4], settings[5], settings[6],
-        settings[7] > 0.5, settings[8] > 0.5, settings[9] > 0.5, settings[10], settings[11])
-    n_legs, n_points = legs.shape[0], points.shape[1]
-    weight, depth, onset, lengths = np.empty(n_legs), np.empty(n_legs), np.empty(n_legs, np.bool_), np.empty(n_legs)
-    settled = np.empty(n_legs)  # the weight of the pin's height (at most the pin's own)
+    their world positions: contacts, then the pins' targets (the input's footprints, or the root
+    moved under the styled legs), then the legs."""
+    n_legs = plan.legs.shape[0]
+    weight, settled, onset = np.empty(n_legs), np.empty(n_legs), np.empty(n_legs, np.bool_)
     targets, facings = np.empty((n_legs, 3)), np.empty((n_legs, 4))
-    point, delta, q, r, inverse = np.empty(3), np.empty(3), np.empty(4), np.empty(4), np.empty(4)
-    turn_hip, turn_knee, both, facing, lifted = np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4)
-    pole, ik_work = np.empty(3), np.empty((9, 4))  # the knee's pole; scratch of _reach
-    free_hip, free_knee = np.empty(4), np.empty(4)
-    new_world, parent_world, hip, knee, ankle, goal = (np.empty(4), np.empty(4), np.empty(3), np.empty(3),
-                                                       np.empty(3), np.empty(3))
-    spin, digits = np.empty((3, 4)), np.empty((2, 3))  # scratch of _slerp and _write_joint
-    for f in range(rows_in.shape[0]):
-        row_out = rows_out[f]
-        in_local, in_world, in_pos = kinematics[0, f], kinematics[1, f], positions[0, f]
-        out_local, out_world, out_pos = kinematics[2, f], kinematics[3, f], positions[1, f]
-        for leg in range(n_legs):
-            # contacts of the input: a foot point near its ground level and slow (twice both to stay)
-            enter, stay = False, False
-            for k in range(n_points):
-                s = points[leg, k]
-                point[:] = in_pos[s]
-                if is_tip[leg, k]:
-                    _turn(in_world[s], tips[leg, k, 0], tips[leg, k, 1], tips[leg, k, 2], point)
-                above = _dot(point, up) - ground[leg, k]
-                moved = 0.0
-                if flags[0] > 0.5:
-                    _difference(point, last_points[leg, k], delta)
-                    _level(delta, up)
-                    moved = _norm(delta) / frame_time
-                last_points[leg, k] = point
-                enter = enter or (above < height and moved < speed)
-                stay = stay or (above < 2.0 * height and moved < 2.0 * speed)
-            on, count, level, fresh = track[leg, 0] > 0.5, int(track[leg, 1]), track[leg, 2], track[leg, 3] > 0.5
-            started = False
-            if on:
-                if not stay:
-                    on, count = False, 0
+    scratch, quats = np.empty((6, 3)), np.empty((16, 4))
+    for f in range(contacts.shape[0]):
+        _detect(f, plan, settings, state, kinematics, positions, contacts, weight, settled, onset, scratch)
+        if not settings.detect_only:
+            if settings.follow_root:
+                _follow_root(f, plan, settings, state, kinematics, positions, contacts, rows_out[f], weight,
+                             targets, facings, scratch)
             else:
-                count = count + 1 if enter else 0
-                if count >= confirm or (fresh and enter):
-                    on, started = True, True
-                    if fresh:
-                        level = 1.0
-            level = min(1.0, level + rise) if on else max(0.0, level - fall)
-            down = track[leg, 4]  # how far the foot has settled onto its pin's height
-            down = (1.0 if started and fresh else min(1.0, down + settle)) if on else max(0.0, down - fall)
-            track[leg, 0], track[leg, 1], track[leg, 2], track[leg, 3] = 1.0 if on else 0.0, count, level, 0.0
-            track[leg, 4] = down
-            contacts[f, leg] = on
-            weight[leg] = level * level * (3.0 - 2.0 * level)  # smoothstep: no kink where a blend starts
-            settled[leg] = min(weight[leg], down * down * (3.0 - 2.0 * down))
-            onset[leg] = started
-            # where the pin goes: the styled foot's offset from the input's one frame before touch-down
-            foot = legs[leg, 2]
-            if styled:
-                _difference(out_pos[foot], in_pos[foot], delta)
-                _level(delta, up)
-                _conjugate(in_world[foot], inverse)
-                _multiply(out_world[foot], inverse, r)
-                _twist(r, up, q)
-            else:
-                delta[:] = 0.0
-                q[0], q[1], q[2], q[3] = 0.0, 0.0, 0.0, 1.0
-            if flags[1] < 0.5:  # a clip's first frame has no earlier frame: its own
-                previous_shift[leg], previous_turn[leg] = delta, q
-            if onset[leg]:
-                shift[leg], heading[leg] = previous_shift[leg], previous_turn[leg]
-            previous_shift[leg], previous_turn[leg] = delta, q
-            _step(in_pos[foot], 1.0, shift[leg], targets[leg])
-            # a foot still above its pin's height at touch-down settles onto it over ``settle`` (its
-            # horizontal pin holds at once: no sliding), so the leg is not yanked straight
-            above = _dot(out_pos[foot], up) - _dot(targets[leg], up)
-            if above > 0.0 and weight[leg] > 0.0:
-                _step(targets[leg], above * (1.0 - settled[leg] / weight[leg]), up, targets[leg])
-            _multiply(heading[leg], in_world[foot], facings[leg])
-        flags[0], flags[1] = 1.0, 1.0
-        if detect_only:
-            continue
-        # the pelvis goes down at once where a pinned leg cannot reach, and comes back slowly
-        need = 0.0
-        for leg in range(n_legs):
-            thigh_s, shin_s, foot = legs[leg, 0], legs[leg, 1], legs[leg, 2]
-            _difference(out_pos[shin_s], out_pos[thigh_s], delta)
-            thigh = _norm(delta)
-            _difference(out_pos[foot], out_pos[shin_s], delta)
-            lengths[leg] = thigh + _norm(delta)
-            reach = 0.999 * lengths[leg]
-            _difference(targets[leg], out_pos[thigh_s], delta)
-            along = _dot(delta, up)
-            _step(delta, -along, up, delta)
-            lower = -math.sqrt(max(reach * reach - _dot(delta, delta), 0.0)) - along
-            need = max(need, weight[leg] * min(max(lower, 0.0), max_drop))
-        drop = max(need, flags[2] - release, 0.0)
-        flags[2] = drop
-        for leg in range(n_legs):  # a free foot the map pushed under the floor comes out of it
-            lowest = 1e300
-            for k in range(n_points):
-                s = points[leg, k]
-                point[:] = out_pos[s]
-                if is_tip[leg, k]:
-                    _turn(out_world[s], tips[leg, k, 0], tips[leg, k, 1], tips[leg, k, 2], point)
-                lowest = min(lowest, _dot(point, up) - drop - ground[leg, k])
-            depth[leg] = max(-lowest, 0.0) if floor else 0.0
-        for leg in range(n_legs):
-            w = weight[leg]
-            if w <= 0.0 and depth[leg] <= 0.0:
-                continue
-            thigh_s, shin_s, foot = legs[leg, 0], legs[leg, 1], legs[leg, 2]
-            _step(out_pos[thigh_s], -drop, up, hip)
-            _step(out_pos[shin_s], -drop, up, knee)
-            _step(out_pos[foot], -drop, up, ankle)
-            pole[:] = 0.0
-            _turn(out_world[thigh_s], poles[leg, 0], poles[leg, 1], poles[leg, 2], pole)
-            _step(ankle, depth[leg], up, goal)  # the floor fix alone
-            if contacts[f, leg]:  # pinned, or blending in: towards the pin's target
-                _difference(targets[leg], goal, delta)
-                _step(goal, w, delta, goal)
-                _reach(hip, knee, ankle, goal, pole, soft * lengths[leg], lengths[leg], turn_hip, turn_knee, ik_work)
-            else:  # blending out: the leg's turns without the pin (the floor fix only) and with it,
-                # blended as rotations, so a leg the pin held straight bends back smoothly, where
-                # blending the target would snap the knee (near straight, a small change of reach
-                # is a large one of bend)
-                free_hip[0], free_hip[1], free_hip[2], free_hip[3] = 0.0, 0.0, 0.0, 1.0
-                free_knee[:] = free_hip
-                if depth[leg] > 0.0:
-                    _reach(hip, knee, ankle, goal, pole, soft * lengths[leg], lengths[leg], free_hip, free_knee,
-                           ik_work)
-                turn_hip[:], turn_knee[:] = free_hip, free_knee
-                if w > 0.0:
-                    _reach(hip, knee, ankle, targets[leg], pole, soft * lengths[leg], lengths[leg], turn_hip,
-                           turn_knee, ik_work)
-                    _slerp(free_hip, turn_hip, w, both, spin)
-                    turn_hip[:] = both
-                    _slerp(free_knee, turn_knee, w, both, spin)
-                    turn_knee[:] = both
-            _multiply(turn_knee, turn_hip, both)
-            _slerp(out_world[foot], facings[leg], w, facing, spin)
-            # thigh: parent ⁻¹ · turn_hip · world
-            _conjugate(out_world[legs[leg, 3]], inverse)
-            _multiply(turn_hip, out_world[thigh_s], new_world)
-            _multiply(inverse, new_world, q)
-            _write_joint(q, leg_columns[leg, 0], leg_axes[leg, 0], row_out, digits)
-            # shin: (turn_hip · parent)⁻¹ · both · world
-            _multiply(turn_hip, out_world[legs[leg, 4]], parent_world)
-            _conjugate(parent_world, inverse)
-            _multiply(both, out_world[shin_s], new_world)
-            _multiply(inverse, new_world, q)
-            _write_joint(q, leg_columns[leg, 1], leg_axes[leg, 1], row_out, digits)
-            # foot: (both · parent)⁻¹ · facing
-            _multiply(both, out_world[legs[leg, 5]], parent_world)
-            _conjugate(parent_world, inverse)
-            _multiply(inverse, facing, q)
-            _write_joint(q, leg_columns[leg, 2], leg_axes[leg, 2], row_out, digits)
-            for t in range(toes.shape[1]):  # the toes bend as the input's
-                s = toes[leg, t]
-                if s >= 0:
-                    _slerp(out_local[s], in_local[s], w, lifted, spin)
-                    _write_joint(lifted, toe_columns[leg, t], toe_axes[leg, t], row_out, digits)
-        if pelvis_columns[0] >= 0 and drop > 0.0:
-            point[:] = 0.0
-            if pelvis_parent >= 0:
-                _conjugate(out_world[pelvis_parent], inverse)
-                _turn(inverse, up[0], up[1], up[2], point)
-            else:
-                point[:] = up
-            for a in range(3):
-                row_out[pelvis_columns[a]] -= drop * point[a]
+                _input_targets(f, plan, settings, state, kinematics, positions, weight, settled, onset, targets,
+                               facings, scratch)
+            _pin_legs(f, plan, settings, state, kinematics, positions, contacts, rows_out[f], weight, targets,
+                      facings, scratch, quats)
+        state.seen[0] = True
 
 
-def clean(rows_in: np.ndarray, rows_out: np.ndarray, plan: tuple, state: tuple) -> np.ndarray:
+def clean(rows_in: np.ndarray, rows_out: np.ndarray, plan: CleanupPlan, settings: CleanupSettings,
+          state: CleanupState) -> np.ndarray:
     """Run the clean-up over a block: ``rows_out`` (float64, any memory order) is changed in place
-    (with ``plan``'s detect-only setting, only the contacts are found). ``plan`` holds the
-    skeleton's arrays and settings, ``state`` the arrays carried from block to block (see
-    :class:`motionstyle.feet.FootCleaner`). Returns the input's contacts (n_frames, n_legs)."""
-    n, n_legs = rows_in.shape[0], plan[5].shape[0]  # the plan's legs (n_legs, 6)
+    (with ``settings.detect_only``, only the contacts are found); ``state`` carries over from
+    block to block (see :class:`motionstyle.feet.FootCleaner`). Returns the input's contacts
+    (n_frames, n_legs)."""
+    n, n_legs = rows_in.shape[0], plan.legs.shape[0]
     contacts = np.empty((n, n_legs), dtype=np.bool_)
     rows_in = np.asarray(rows_in, dtype=np.float64)
     # the kinematics of every frame first, on all cores for a long block (a frame's own rows
     # only: the same as frame by frame); then the clean-up, which carries its state, in order
-    rotation_columns, axes, translation_columns, offsets, parents = plan[:5]
-    kinematics, positions = np.empty((4, n, parents.shape[0], 4)), np.empty((2, n, parents.shape[0], 3))
+    size = plan.parents.shape[0]
+    kinematics, positions = np.empty((4, n, size, 4)), np.empty((2, n, size, 3))
     for k, rows in enumerate((rows_in, rows_out)):
-        run_frames(_chain_world, _chain_world_tiles, n, rows, rotation_columns, axes, translation_columns, offsets,
-                   parents, kinematics[2 * k], kinematics[2 * k + 1], positions[k])
+        run_frames(_chain_world, _chain_world_tiles, n, rows, plan.rotation_columns, plan.axes,
+                   plan.translation_columns, plan.offsets, plan.parents, kinematics[2 * k], kinematics[2 * k + 1],
+                   positions[k])
     run: Any = _clean  # a compiled function: its arguments are checked when it is compiled, not by mypy
-    run(rows_in, rows_out, *plan, *state, contacts, kinematics, positions)  # any memory order
+    run(rows_out, plan, settings, state, contacts, kinematics, positions)  # any memory order
     return contacts

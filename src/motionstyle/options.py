@@ -22,8 +22,9 @@ ROOT_MODES = ("keep", "tilt", "full")
 """What happens to the root chain's rotation (``root=``)."""
 JITTER_MODES = ("bound", "off")
 """Whether a map may make a joint jerkier than both its sources (``jitter=``)."""
-FEET_MODES = ("keep", "off")
-"""Whether feet the input plants stay planted (``feet=``, see :mod:`motionstyle.feet`)."""
+FEET_MODES = ("root", "ik", "off")
+"""Whether and how feet the input plants stay planted (``feet=``, see :mod:`motionstyle.feet`): by moving
+the root under the styled legs, by IK on the legs along the input's path, or not at all."""
 POSITION_MODES = ("all", "root")
 """Which joints' position channels a BVH file is written with (``positions=``, see
 :func:`motionstyle.io.bvh.write_bvh_chunks`)."""

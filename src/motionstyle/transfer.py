@@ -340,8 +340,8 @@ class StyleTransfer(_Estimator):
         The root chain's rotation (``joint_Root``/``Hips``...): ``keep`` it; ``tilt``
         transfers only the pelvis tilt (the swing away from the up axis), keeping the heading
         and so the trajectory; ``full`` transfers the whole rotation, heading included.
-        Root positions are kept, but for the foot clean-up lowering the pelvis where a leg
-        cannot reach (``feet``).
+        Root positions are kept, but for the foot clean-up (``feet``), which moves the root
+        under the styled legs (``root``) or lowers the pelvis where a leg cannot reach (``ik``).
     up : array-like of shape (3,), optional
         World up axis for ``root="tilt"``; found from each clip's first chunk when omitted.
     min_variance : float, default 1e-6
@@ -362,10 +362,13 @@ class StyleTransfer(_Estimator):
     min_coverage : float, default 0.8
         The share of the selected input joints that must find a counterpart in a reference
         clip; below it ``fit`` refuses, listing the unmatched roles.
-    feet : {"keep", "off"}, default "keep"
-        ``keep``: where the input plants a foot, the styled foot stays planted (two-bone IK on
-        the legs during the input's ground contacts, see :mod:`motionstyle.feet`; only when the
-        transfer changes the legs or the root); ``off``: the mapped rotations as they are.
+    feet : {"root", "ik", "off"}, default "root"
+        Where the input plants a foot, the styled foot stays planted (during the input's ground
+        contacts, see :mod:`motionstyle.feet`; only when the transfer changes the legs or the
+        root). ``root``: the styled legs are kept and the root moves under them (the stride and
+        the speed become the style's; path direction and heading stay the input's); ``ik``: the
+        root keeps the input's path and two-bone IK pins the legs (a performance that must hit
+        its marks); ``off``: the mapped rotations as they are.
 
     Attributes
     ----------
@@ -418,7 +421,7 @@ class StyleTransfer(_Estimator):
         up: np.ndarray | list[float] | None = None,
         min_variance: float = 1e-6,
         jitter: str = "bound",
-        feet: str = "keep",
+        feet: str = "root",
         joint_map: Mapping[str, str] | None = None,
         min_coverage: float = 0.8,
     ) -> None:
@@ -605,12 +608,12 @@ class StyleTransfer(_Estimator):
         """The foot clean-up, fitted on the input, if feet are kept and a map moves the legs."""
         if not self.cleans_feet(source.skeleton, [n for m in maps for n in m.layout.names]):
             return None
-        cleanup = FootCleanup(up=self.up).fit(source)
+        cleanup = FootCleanup(plant=self.feet, up=self.up).fit(source)
         return cleanup if cleanup.legs_ else None
 
     def cleans_feet(self, skeleton: Skeleton, joints: Sequence[str] | None = None) -> bool:
         """Whether this transfer fits a foot clean-up on clips of ``skeleton``: with
-        ``feet="keep"``, if it changes a leg or root joint (of ``joints``, default: those the
+        ``feet`` not ``"off"``, if it changes a leg or root joint (of ``joints``, default: those the
         settings select)."""
         if self.feet == "off":
             return False
