@@ -403,6 +403,8 @@ class CleanupState(NamedTuple):
     pivot: np.ndarray
     """(L,) the foot point that stays where it is, and where: ``anchor`` (L, 3) (root mode)."""
     anchor: np.ndarray
+    last_styled: np.ndarray
+    """(L, K, 3) the styled foot points at the previous frame, the root moved (root mode)."""
     estimate: np.ndarray
     """(L, 3) each planted leg's root offset that keeps its pivot on its anchor; kept at lift-off."""
     holding: np.ndarray
@@ -423,7 +425,8 @@ def new_state(n_legs: int, n_points: int) -> CleanupState:
                         np.ones(n_legs, np.bool_), np.zeros(n_legs), np.zeros((n_legs, n_points, 3)),
                         np.zeros((n_legs, 3)), identity.copy(), np.zeros((n_legs, 3)), identity.copy(),
                         np.zeros(1, np.bool_), np.zeros(1), np.zeros(n_legs, np.int64), np.zeros(n_legs, np.int64),
-                        np.zeros((n_legs, 3)), np.zeros((n_legs, 3)), np.zeros(n_legs, np.bool_), np.zeros(3),
+                        np.zeros((n_legs, 3)), np.zeros((n_legs, n_points, 3)), np.zeros((n_legs, 3)),
+                        np.zeros(n_legs, np.bool_), np.zeros(3),
                         np.zeros(3), np.zeros((n_legs, 3)), np.zeros(n_legs))
 
 
@@ -555,8 +558,13 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
                 if height < lowest:
                     lowest, pivot = height, k
             _point(out_pos, out_world, plan, leg, pivot, point)
-            if state.age[leg] == 0 or pivot != state.pivot[leg]:  # lands, or rolls onto another point
-                _step(point, 1.0, state.root_shift, state.anchor[leg])
+            if state.age[leg] == 0 or pivot != state.pivot[leg]:  # lands, or rolls onto another point:
+                # it stays where it was the frame before (the styled foot's own last step is not a slide)
+                # it stays where it was the frame before (its last step is not a slide): the root takes it back
+                if state.seen[0]:
+                    state.anchor[leg] = state.last_styled[leg, pivot]
+                else:
+                    _step(point, 1.0, state.root_shift, state.anchor[leg])
                 state.pivot[leg] = pivot
             _difference(state.anchor[leg], point, delta)
             _level(delta, up)
@@ -602,6 +610,9 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
     for s in range(plan.parents.shape[0]):  # the styled kinematics below the pelvis move with it
         if plan.moved_by_pelvis[s]:
             _step(out_pos[s], 1.0, delta, out_pos[s])
+    for leg in range(n_legs):
+        for k in range(n_points):
+            _point(out_pos, out_world, plan, leg, k, state.last_styled[leg, k])
     if plan.pelvis_columns[0] >= 0:
         point[:] = delta
         if plan.pelvis_parent >= 0:
