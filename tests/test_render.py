@@ -121,7 +121,7 @@ def test_three_clips_of_300_frames_render_with_progress_to_every_frame(tmp_path)
 def test_render_refuses_a_frame_rate_no_video_can_play(tmp_path):
     import dataclasses
 
-    slow = dataclasses.replace(ms.demo_walk(), frame_time=1e308, frame_time_text=None)
+    slow = dataclasses.replace(ms.demo_walk(), frame_time=100.0, frame_time_text=None)
     with pytest.raises(ms.MotionError, match="cannot be encoded"):
         render_preview([slow], tmp_path / "slow.mp4")
     assert list(tmp_path.iterdir()) == []

@@ -555,9 +555,11 @@ def _model_info(model: StyleModel) -> dict:
 def _cmd_convert(args: argparse.Namespace) -> int:
     from .io import check_output_path, write_bvh
     from .io.asf import read_asf_amc
+    from .motion import MAX_FRAME_TIME, MIN_FRAME_TIME, frame_time_problem
 
-    if not (0.01 <= args.fps <= 1e6):
-        raise SettingsError(f"--fps must be a frame rate from 0.01 to 1e6 frames per second, got {args.fps}")
+    if not args.fps > 0 or frame_time_problem(1.0 / args.fps) is not None:
+        raise SettingsError(f"--fps must be a frame rate from {1 / MAX_FRAME_TIME:g} to {round(1 / MIN_FRAME_TIME):g} "
+                            f"frames per second, got {args.fps}")
     if args.output is not None and Path(str(args.output)).suffix.lower() in (".glb", ".gltf"):
         raise SettingsError(f"{_shown(args.output)}: convert writes BVH; export it to glTF afterwards")
     check_output_path(args.output, [args.input, args.asf], overwrite=args.force)

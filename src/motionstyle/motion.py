@@ -14,6 +14,31 @@ from .errors import MotionError, SkeletonError
 from .rotations import euler_to_quat, quat_to_euler_near, slerp_quat
 from .skeleton import Skeleton
 
+MIN_FRAME_TIME = 1e-6
+"""Shortest frame time a clip may have, in seconds (a million frames per second)."""
+MAX_FRAME_TIME = 100.0
+"""Longest frame time a clip may have, in seconds (0.01 frames per second)."""
+
+
+def frame_time_problem(frame_time: float) -> str | None:
+    """Why ``frame_time`` (seconds) cannot be a clip's, or ``None`` if it can: it must be a
+    finite number from :data:`MIN_FRAME_TIME` to :data:`MAX_FRAME_TIME`; outside that range,
+    times and rates overflow or round to zero (float32 key times, frame counts of durations).
+
+    Examples
+    --------
+    >>> frame_time_problem(0.04) is None
+    True
+    >>> frame_time_problem(1e-300)
+    'must be from 1e-06 to 100 seconds'
+    """
+    if not math.isfinite(frame_time) or frame_time <= 0:
+        return "must be positive"
+    if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+        return f"must be from {MIN_FRAME_TIME:g} to {MAX_FRAME_TIME:g} seconds"
+    return None
+
+
 Joint = str | int | np.integer
 """A joint named as in the file (``"Hips"``) or by its index in file order."""
 Joints = Joint | Sequence[Joint] | np.ndarray | None
@@ -85,8 +110,9 @@ class Motion:
             frame_time = float(self.frame_time)
         except (TypeError, ValueError):
             raise MotionError(f"frame time must be a number of seconds, got {self.frame_time!r}") from None
-        if not (math.isfinite(frame_time) and frame_time > 0):
-            raise MotionError(f"frame time must be positive, got {self.frame_time}")
+        problem = frame_time_problem(frame_time)
+        if problem is not None:
+            raise MotionError(f"frame time {problem}, got {self.frame_time}")
         object.__setattr__(self, "frame_time", frame_time)
         if self.frame_time_text is not None and _literal_value(self.frame_time_text) != frame_time:
             object.__setattr__(self, "frame_time_text", None)  # the literal would lie about the rate

@@ -34,7 +34,7 @@ import polars as pl
 
 from ..errors import BvhError, MotionError, OutputError, SettingsError, printable
 from ..fk import forward_kinematics
-from ..motion import Motion
+from ..motion import Motion, frame_time_problem
 from ..options import POSITION_MODES
 from ..rotations import euler_to_quat, quat_apply
 from ..skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, VALID_CHANNELS, Skeleton, _fmt3
@@ -750,9 +750,9 @@ def _parse_motion_header(
     frame_time_text = match.group(1).decode("utf-8", "backslashreplace")
     if not _NUMBER.fullmatch(frame_time_text):
         raise BvhError(f"Frame Time: needs a number, got '{_shown(frame_time_text)}'", path, line)
-    frame_time = float(frame_time_text)
-    if not (math.isfinite(frame_time) and frame_time > 0):
-        raise BvhError(f"Frame Time: must be positive, got '{_shown(frame_time_text)}'", path, line)
+    problem = frame_time_problem(float(frame_time_text))
+    if problem is not None:
+        raise BvhError(f"Frame Time: {problem}, got '{_shown(frame_time_text)}'", path, line)
     return frames, frame_time_text, match.end(), line + 1
 
 
