@@ -67,3 +67,21 @@ def test_r1_r2_r11_commands_refuse_a_tiny_or_huge_frame_time(tmp_path, command):
             continue
         user_error(proc, f"{bad.name}:134: Frame Time: must be from 1e-06 to 100 seconds")
     assert not (tmp_path / "o.bvh").exists() and not (tmp_path / "o.glb").exists()
+
+
+# ----------------------------------------------------------------------------- 3. a still clip
+def test_r3_evaluate_on_clips_where_no_joint_moves_gives_a_result(tmp_path, capsys):
+    import json
+
+    from motionstyle.cli import main
+
+    walk = ms.read_bvh(bandai("walk_normal_001"))
+    still = dataclasses.replace(walk, channels=np.repeat(walk.channels[:1], 40, axis=0), frame_time_text=None)
+    ms.write_bvh(still, tmp_path / "still.bvh")
+    path = str(tmp_path / "still.bvh")
+    assert main(["evaluate", path, path, path, "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)["summary"]
+    assert summary["style_distance"] == 0.0 and summary["content_change"] == 0.0
+    assert summary["worst_jitter_joint"] is None and summary["jitter_ratio"] == 1.0
+    assert main(["evaluate", path, path, path]) == 0
+    assert "still.bvh" in capsys.readouterr().out

@@ -692,7 +692,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
           f"{_measured(first['foot_sliding_before'], 8)} {_measured(first['floor_penetration_before'], 6)}")
     for result, path in zip(results, args.output):
         s = result.summary()
-        worst = f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})"
+        worst = ("-" if s["worst_jitter_joint"] is None
+                 else f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})")
         print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
               f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['foot_sliding'], 8)} "
               f"{_measured(s['floor_penetration'], 6)}")

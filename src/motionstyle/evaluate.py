@@ -56,15 +56,29 @@ class Evaluation:
     floor_penetration_before: float | None
 
     def summary(self) -> dict[str, Any]:
-        """Overall figures: means over joints, foot sliding of output and input."""
-        worst = int(np.argmax(self.jitter_vs_sources))
+        """Overall figures: means over joints, foot sliding of output and input.
+
+        When no joint moves in any of the three clips there is nothing to compare: the
+        distances are 0, the jitter ratio 1 and the worst joint ``None``.
+        """
+        if not self.joints:
+            worst_value, worst_joint = None, None
+            distance = distance_before = change = 0.0
+            jitter = 1.0
+        else:
+            worst = int(np.argmax(self.jitter_vs_sources))
+            worst_value, worst_joint = float(self.jitter_vs_sources[worst]), self.joints[worst]
+            distance = float(self.style_distance.mean())
+            distance_before = float(self.style_distance_before.mean())
+            change = float(self.content_change.mean())
+            jitter = float(np.exp(np.log(np.maximum(self.jitter_ratio, 1e-12)).mean()))
         return {
-            "style_distance": float(self.style_distance.mean()),
-            "style_distance_before": float(self.style_distance_before.mean()),
-            "content_change": float(self.content_change.mean()),
-            "jitter_ratio": float(np.exp(np.log(np.maximum(self.jitter_ratio, 1e-12)).mean())),
-            "worst_jitter_vs_sources": float(self.jitter_vs_sources[worst]),
-            "worst_jitter_joint": self.joints[worst],
+            "style_distance": distance,
+            "style_distance_before": distance_before,
+            "content_change": change,
+            "jitter_ratio": jitter,
+            "worst_jitter_vs_sources": worst_value,
+            "worst_jitter_joint": worst_joint,
             "foot_sliding": self.foot_sliding,
             "foot_sliding_before": self.foot_sliding_before,
             "floor_penetration": self.floor_penetration,
