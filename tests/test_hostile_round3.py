@@ -8,12 +8,14 @@ Tests are numbered by the case they cover (``test_r1_...`` for the first).
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 from conftest import bandai
 from test_bvh import MINIMAL
-from test_hostile_input import parse, run_cli, user_error
+from test_hostile_input import _RUN, parse, run_cli, user_error
 
 import motionstyle as ms
 
@@ -85,3 +87,58 @@ def test_r3_evaluate_on_clips_where_no_joint_moves_gives_a_result(tmp_path, caps
     assert summary["worst_jitter_joint"] is None and summary["jitter_ratio"] == 1.0
     assert main(["evaluate", path, path, path]) == 0
     assert "still.bvh" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------- 4, 14. failing standard streams
+_SINKS = {"full": ">/dev/full", "closed": ">&-"}
+
+
+def _redirected(redirect: str, *args: object, cwd=None) -> subprocess.CompletedProcess:
+    """``motionstyle ARGS`` with a shell redirection such as ``>&-`` or ``2>/dev/full``."""
+    script = f'exec "$@" {redirect}'
+    return subprocess.run(["sh", "-c", script, "sh", sys.executable, "-m", "motionstyle", *map(str, args)],
+                          capture_output=True, text=True, timeout=300, cwd=cwd)
+
+
+def _commands(tmp_path) -> dict[str, list[object]]:
+    from test_asf import write as write_asf
+
+    walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
+    amc, asf = write_asf(tmp_path)
+    return {"transfer": ["transfer", walk, "--style", proud, "-o", "-"],
+            "convert": ["convert", amc, "--asf", asf, "-o", "-"],
+            "info": ["info", walk], "info-json": ["info", walk, "--json"],
+            "evaluate": ["evaluate", walk, proud, walk], "help": ["--help"]}
+
+
+@pytest.mark.parametrize("sink", list(_SINKS))
+@pytest.mark.parametrize("command", ["transfer", "convert", "info", "info-json", "evaluate", "help"])
+def test_r4_a_standard_output_that_fails_is_a_one_line_error(tmp_path, command, sink):
+    proc = _redirected(_SINKS[sink], *_commands(tmp_path)[command])
+    reason = "No space left on device" if sink == "full" else "standard output is closed"
+    user_error(proc, f"<stdout>: cannot write: {reason}")
+
+
+@pytest.mark.parametrize("command", ["transfer", "convert", "info-json"])
+def test_r4_standard_output_past_the_file_size_limit_is_a_one_line_error(tmp_path, command):
+    with open(tmp_path / "out", "wb") as out:
+        code = _RUN.format(limits={"RLIMIT_FSIZE": 200})
+        proc = subprocess.run([sys.executable, "-c", code, *map(str, _commands(tmp_path)[command])], stdout=out,
+                              stderr=subprocess.PIPE, text=True, timeout=300)
+    user_error(proc, "<stdout>: cannot write: File too large")
+
+
+@pytest.mark.parametrize("sink", list(_SINKS))
+def test_r4_stream_to_a_standard_output_that_fails_is_a_one_line_error(tmp_path, sink):
+    walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
+    lines = walk.read_text().splitlines()[-5:]
+    (tmp_path / "lines").write_text("\n".join(lines) + "\n")
+    proc = _redirected(f"{_SINKS[sink]} <{tmp_path / 'lines'}", "stream", "--style", proud, "--skeleton", walk)
+    user_error(proc, "<stdout>: cannot write:")
+
+
+@pytest.mark.parametrize("redirect", ["2>&-", "2>/dev/full"])
+def test_r14_a_user_error_with_a_failing_standard_error_still_exits_2(tmp_path, redirect):
+    assert _redirected(redirect, "info", tmp_path / "missing.bvh").returncode == 2
+    assert _redirected(redirect, "transfer", "--bogus").returncode == 2
+    assert _redirected(redirect, "info", bandai("walk_normal_001")).returncode == 0

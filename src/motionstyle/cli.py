@@ -414,6 +414,18 @@ def main(argv: list[str] | None = None) -> int:
     >>> print(err.getvalue(), end="")
     motionstyle: error: no-such-file.bvh: cannot read: No such file or directory
     """
+    from .stdio import guarded_stdio
+
+    with guarded_stdio():  # a failing or closed stdout is a user error; a failing stderr is not heard
+        try:
+            return _main(argv)
+        except MotionStyleError as exc:  # --help or --version to a standard output that fails
+            print(f"motionstyle: error: {exc}", file=sys.stderr)
+            return EXIT_USER
+
+
+def _main(argv: list[str] | None) -> int:
+    """:func:`main` once the standard streams are guarded."""
     from .progress import on_first_compile
 
     on_first_compile(_compile_notice)
@@ -426,7 +438,9 @@ def main(argv: list[str] | None = None) -> int:
         warnings.simplefilter("always")
         warnings.showwarning = _show_warning
         try:
-            return args.func(args)
+            status = args.func(args)
+            sys.stdout.flush()  # here, to hear of a full disk or a file-size limit behind it
+            return status
         except MotionStyleError as exc:
             if args.traceback:  # the full story first; the status stays a user error's
                 import traceback

@@ -170,8 +170,13 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
     motionstyle.errors.OutputError: ...notes.txt: already exists (use --force to overwrite)
     """
     if isinstance(path, Stdio):
-        with _to_stdout() as handle:
-            yield handle
+        try:
+            with _to_stdout() as handle:
+                yield handle
+        except OSError as exc:  # the spool filled the disk or passed the file-size limit
+            if _errno(exc) in _FULL:
+                raise OutputError(f"{path}: cannot write: {_reason(exc)}") from None
+            raise
         return
     target = Path(path)
     existing = _existing(target)
