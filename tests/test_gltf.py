@@ -1,5 +1,7 @@
-"""glTF export: a valid document, the positions of our forward kinematics in a real loader
-(three.js in Node), metres and Y-up, clean errors."""
+"""glTF export: a valid document (pygltflib, the Khronos validator and the rules checked
+here), a skin whose joints are the BVH's with a body bound to it, the positions of our forward
+kinematics in a real loader (three.js in Node, bones and skinned vertices), metres and Y-up,
+clean errors."""
 
 from __future__ import annotations
 
@@ -13,7 +15,8 @@ import numpy as np
 import pygltflib
 import pytest
 from conftest import bandai
-from make_fixtures import ORDERS, chain_skeleton, random_motion, tree_skeleton, wrap_deg
+from make_fixtures import ORDERS, chain_skeleton, cmu_skeleton, random_motion, tree_skeleton, wrap_deg
+from scipy.spatial.transform import Rotation
 
 import motionstyle as ms
 from motionstyle.fk import forward_kinematics
@@ -21,9 +24,13 @@ from motionstyle.io.gltf import UNITS, write_gltf
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tools" / "gltf_positions.mjs"
+VALIDATE = ROOT / "tools" / "gltf_validate.mjs"
 THREE = ROOT / "tools" / "js" / "node_modules" / "three" / "package.json"
+VALIDATOR = ROOT / "tools" / "js" / "node_modules" / "gltf-validator" / "package.json"
 INSTALL = "npm ci --prefix tools/js"
-WIDTH = {"SCALAR": 1, "VEC3": 3, "VEC4": 4}
+WIDTH = {"SCALAR": 1, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+DTYPES = {pygltflib.FLOAT: "<f4", pygltflib.UNSIGNED_BYTE: "u1", pygltflib.UNSIGNED_SHORT: "<u2",
+          pygltflib.UNSIGNED_INT: "<u4"}
 TO_Y_UP = {"+y": lambda p: p, "+z": lambda p: p[..., [0, 2, 1]] * [1.0, 1.0, -1.0]}  # (x, y, z) -> (x, z, -y)
 
 
@@ -57,6 +64,25 @@ def odd_channels() -> ms.Motion:
     return motion.with_channels(values)
 
 
+def two_roots() -> ms.Motion:
+    """Two figures side by side, each a ROOT of its own."""
+    skeleton = tree_skeleton([("A", None, (0, 0, 0)), ("A1", "A", (0, 40, 0)), ("A2", "A1", (0, 40, 0)),
+                              ("B", None, (60, 0, 0)), ("B1", "B", (0, 40, 0)), ("B2", "B1", (0, 40, 0))])
+    return random_motion(skeleton, 30, seed=3)
+
+
+def cmu_walk(height: float = 30.0, n_frames: int = 40) -> ms.Motion:
+    """A clip on CMU's rig in CMU's unit (1/0.45 inch): ``height`` units tall when it stands
+    (a CMU subject: about 30), its limbs swinging a little."""
+    skeleton = cmu_skeleton()
+    factor = height / 69.0  # the fixture's rig is 69 units tall
+    skeleton = dataclasses.replace(skeleton, offsets=skeleton.offsets * factor, hierarchy_text=None)
+    motion = random_motion(skeleton, n_frames, seed=4, scale=3.0)
+    values = motion.channels.copy()
+    values[:, skeleton.position_index[0]] = [0.0, 45.0 * factor, 0.0] + np.linspace(0, 1, n_frames)[:, None] * [0, 0, 9]
+    return motion.with_channels(values)
+
+
 def scaled(motion: ms.Motion, factor: float) -> ms.Motion:
     """``motion`` with every length times ``factor`` (the same clip in another unit)."""
     skel = motion.skeleton
@@ -72,10 +98,16 @@ def accessor(gltf: pygltflib.GLTF2, index: int) -> np.ndarray:
     """An accessor's values, shape (count, width), from the GLB blob or the data URI."""
     acc = gltf.accessors[index]
     view = gltf.bufferViews[acc.bufferView]
-    blob = gltf.get_data_from_buffer_uri(gltf.buffers[view.buffer].uri)
-    width = WIDTH[acc.type]
-    assert acc.componentType == pygltflib.FLOAT and view.byteLength == acc.count * width * 4
-    return np.frombuffer(blob, "<f4", acc.count * width, view.byteOffset + acc.byteOffset).reshape(acc.count, width)
+    blob = gltf.binary_blob() if view.buffer == 0 and gltf.buffers[0].uri is None else \
+        gltf.get_data_from_buffer_uri(gltf.buffers[view.buffer].uri)
+    width, dtype = WIDTH[acc.type], np.dtype(DTYPES[acc.componentType])
+    assert view.byteLength == acc.count * width * dtype.itemsize and not view.byteStride
+    return np.frombuffer(blob, dtype, acc.count * width, view.byteOffset + acc.byteOffset).reshape(acc.count, width)
+
+
+def animation_accessors(gltf: pygltflib.GLTF2) -> set[int]:
+    return {index for animation in gltf.animations for sampler in animation.samplers
+            for index in (sampler.input, sampler.output)}
 
 
 def node_parents(gltf: pygltflib.GLTF2) -> list[int]:
@@ -95,21 +127,22 @@ def test_the_document_holds_the_skeleton_and_the_animation(suffix, tmp_path):
     export = write_gltf(walk, tmp_path / f"walk{suffix}")
     gltf = pygltflib.GLTF2().load(str(tmp_path / f"walk{suffix}"))
     assert (suffix == ".glb") == (gltf.buffers[0].uri is None)
-    assert gltf.scene == 0 and gltf.scenes[0].nodes == [0] and gltf.asset.version == "2.0"
     ends = [j for j, end in enumerate(skel.end_sites) if end is not None]
+    body = skel.n_joints + len(ends) + 1
+    assert gltf.scene == 0 and gltf.scenes[0].nodes == [0, body] and gltf.asset.version == "2.0"
     names = [node.name for node in gltf.nodes]
-    assert names == ["walk", *skel.names, *(f"{skel.names[j]}_end" for j in ends)]
-    assert node_parents(gltf) == [-1, *(skel.parents + 1).tolist(), *(j + 1 for j in ends)]
-    assert np.allclose([node.translation for node in gltf.nodes[1:]],
+    assert names == ["walk", *skel.names, *(f"{skel.names[j]}_end" for j in ends), "walk_body"]
+    assert node_parents(gltf) == [-1, *(skel.parents + 1).tolist(), *(j + 1 for j in ends), -1]
+    assert np.allclose([node.translation for node in gltf.nodes[1:body]],
                        np.vstack([skel.offsets, *(skel.end_sites[j] for j in ends)]) * 0.01, atol=1e-12)
-    assert gltf.nodes[0].rotation == [0.0, 0.0, 0.0, 1.0] and export.up == "+y"
+    assert gltf.nodes[0].rotation == [0.0, 0.0, 0.0, 1.0] and export.up == "+y" and export.mesh
 
     (animation,) = gltf.animations
     rotating = [j for j in range(skel.n_joints) if skel.has_rotation(j)]
     targets = [(channel.target.node, channel.target.path) for channel in animation.channels]
     assert targets == [(j + 1, "rotation") for j in rotating] + [(1, "translation")]  # only Hips has positions
-    for index, acc in enumerate(gltf.accessors):
-        values = accessor(gltf, index)
+    for index in animation_accessors(gltf):
+        acc, values = gltf.accessors[index], accessor(gltf, index)
         assert acc.count == walk.n_frames and acc.min == values.min(axis=0).tolist()
         assert acc.max == values.max(axis=0).tolist()
     (times,) = {sampler.input for sampler in animation.samplers}
@@ -149,6 +182,163 @@ def test_glb_and_gltf_hold_the_same_document(tmp_path):
     assert glb.to_json() == text.to_json()
 
 
+# ---------------------------------------------------------------------------- the skin and the body
+def rest_world(gltf: pygltflib.GLTF2) -> np.ndarray:
+    """Every node's world matrix (nodes, 4, 4) from the nodes' translations and rotations."""
+    parents = node_parents(gltf)
+    world = np.zeros((len(gltf.nodes), 4, 4))
+    for i, node in enumerate(gltf.nodes):
+        assert parents[i] < i and node.matrix is None and node.scale is None  # parents first; no scales
+        local = np.eye(4)
+        local[:3, :3] = Rotation.from_quat(node.rotation or [0, 0, 0, 1]).as_matrix()
+        local[:3, 3] = node.translation or [0, 0, 0]
+        world[i] = local if parents[i] < 0 else world[parents[i]] @ local
+    return world
+
+
+def body_parts(gltf: pygltflib.GLTF2) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """The body's vertices, their joints (rigid weights checked) and its closed parts (vertex
+    indices of each connected piece of surface)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    (primitive,) = gltf.meshes[0].primitives
+    vertices = accessor(gltf, primitive.attributes.POSITION)
+    joints, weights = accessor(gltf, primitive.attributes.JOINTS_0), accessor(gltf, primitive.attributes.WEIGHTS_0)
+    assert np.array_equal(weights, np.tile([1.0, 0.0, 0.0, 0.0], (len(vertices), 1)))  # rigid, summing to 1
+    assert (joints[:, 1:] == 0).all()
+    triangles = accessor(gltf, primitive.indices).reshape(-1, 3).astype(np.intp)
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    n = len(vertices)
+    _, label = connected_components(coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n)))
+    # closed and consistently wound: every directed edge once, and its reverse once
+    keys = edges[:, 0] * n + edges[:, 1]
+    assert len(np.unique(keys)) == len(keys) and np.isin(edges[:, 1] * n + edges[:, 0], keys).all()
+    a, b, c = (vertices[triangles[:, k]].astype(float) for k in range(3))
+    volume = np.bincount(label[triangles[:, 0]], np.einsum("ij,ij->i", a, np.cross(b, c)) / 6.0)
+    assert (volume > 0).all(), "a part is wound inside out"
+    parts = [np.flatnonzero(label == k) for k in range(label.max() + 1)]
+    assert all(len(np.unique(joints[part, 0])) == 1 for part in parts)  # a part moves with one joint
+    return vertices, joints[:, 0], parts
+
+
+def check_skin(gltf: pygltflib.GLTF2, motion: ms.Motion, scale: float, mesh: bool = True) -> None:
+    """The glTF rules for skins, meshes and buffers, and a skin whose joints are the BVH's,
+    bound in the BVH rest pose; with ``mesh``, a body: a closed part at each bone."""
+    skel = motion.skeleton
+    n = skel.n_joints
+    (skin,) = gltf.skins
+    assert skin.joints == list(range(1, n + 1)) and [gltf.nodes[j].name for j in skin.joints] == list(skel.names)
+    parents = node_parents(gltf)
+    roots = [j + 1 for j in range(n) if skel.parents[j] < 0]
+    assert [parents[j] for j in skin.joints] == [p + 1 if p >= 0 else 0 for p in skel.parents]  # one tree
+    assert skin.skeleton == (roots[0] if len(roots) == 1 else 0)  # the joints' closest common root
+    ibm = gltf.accessors[skin.inverseBindMatrices]
+    assert (ibm.type, ibm.componentType, ibm.count) == ("MAT4", pygltflib.FLOAT, n)
+    matrices = accessor(gltf, skin.inverseBindMatrices).reshape(n, 4, 4).transpose(0, 2, 1)  # column-major
+    world = rest_world(gltf)
+    assert np.allclose(matrices @ world[skin.joints], np.eye(4), atol=1e-6)  # bound at rest
+    blob_length = gltf.buffers[0].byteLength
+    attribute_views, index_views = set(), set()
+    if mesh:
+        (node,) = [i for i, node in enumerate(gltf.nodes) if node.mesh is not None]
+        body = gltf.nodes[node]
+        assert body.skin == 0 and parents[node] == -1 and node in gltf.scenes[0].nodes  # not under a joint
+        assert body.translation is None and body.rotation is None and body.matrix is None
+        (primitive,) = gltf.meshes[body.mesh].primitives
+        assert primitive.mode == pygltflib.TRIANGLES and gltf.materials[primitive.material]
+        attrs = primitive.attributes
+        position = gltf.accessors[attrs.POSITION]
+        values = accessor(gltf, attrs.POSITION)
+        assert position.min == values.min(axis=0).tolist() and position.max == values.max(axis=0).tolist()
+        assert gltf.accessors[attrs.JOINTS_0].componentType == (pygltflib.UNSIGNED_BYTE if n <= 256
+                                                                 else pygltflib.UNSIGNED_SHORT)
+        assert gltf.accessors[attrs.WEIGHTS_0].componentType == pygltflib.FLOAT
+        assert gltf.accessors[primitive.indices].componentType == pygltflib.UNSIGNED_SHORT
+        assert accessor(gltf, primitive.indices).max() < position.count
+        attribute_views = {gltf.accessors[a].bufferView for a in (attrs.POSITION, attrs.JOINTS_0, attrs.WEIGHTS_0)}
+        index_views = {gltf.accessors[primitive.indices].bufferView}
+        vertices, joints, parts = body_parts(gltf)
+        assert joints.max() < n
+        # each part in its joint's frame (metres, the BVH's axes): a capsule from the joint to a
+        # child joint that does not move in that frame or to an End Site (its centre half way),
+        # or a ball on a joint where no bone starts (its centre on the joint)
+        local = np.einsum("vab,vb->va", matrices[joints], np.column_stack([vertices, np.ones(len(vertices))]))[:, :3]
+        found = [(int(joints[part[0]]), 2 * local[part].mean(axis=0) / scale) for part in parts]
+        bones = []
+        for c in range(n):
+            columns = skel.position_xyz(c)
+            place = motion.channels[:, columns] if columns.size else skel.offsets[c][None]
+            if skel.parents[c] >= 0 and np.ptp(place, axis=0).max() < 1e-9 and np.linalg.norm(place[0]) > 0:
+                bones.append((int(skel.parents[c]), place[0]))
+        bones += [(j, end) for j, end in enumerate(skel.end_sites) if end is not None and end.any()]
+        tolerance = 1e-5 / scale  # 10 micrometres: float32 metres
+        for j, end in bones:  # every bone, once
+            assert sum(k == j and np.allclose(centre, end, atol=tolerance) for k, centre in found) == 1
+        balls = [(k, centre) for k, centre in found
+                 if not any(k == j and np.allclose(centre, end, atol=tolerance) for j, end in bones)]
+        starts = {j for j, _ in bones}
+        assert all(np.allclose(centre, 0, atol=tolerance) and skel.parents[k] >= 0 and k not in starts
+                   for k, centre in balls)
+        assert len({k for k, _ in balls}) == len(balls) == len(found) - len(bones)
+        if "Head" in skel.names:
+            assert skel.index("Head") in {k for k, _ in found}  # a head
+    else:
+        assert not gltf.meshes and gltf.scenes[0].nodes == [0]
+    for i, view in enumerate(gltf.bufferViews):
+        assert view.byteOffset % 4 == 0 and view.byteOffset + view.byteLength <= blob_length
+        assert view.target == (34962 if i in attribute_views else 34963 if i in index_views else None)
+    assert blob_length % 4 == 0
+
+
+def khronos_report(path: Path) -> dict:
+    """The Khronos glTF-Validator's report on ``path``; skips without Node.js or the validator."""
+    node = shutil.which("node")
+    if node is None:
+        pytest.skip(f"Node.js not found: install it (Debian: apt-get install nodejs npm), then run `{INSTALL}`")
+    if not VALIDATOR.exists():
+        pytest.skip(f"gltf-validator not installed in {VALIDATOR.parents[2]}: run `{INSTALL}` (.ci/run does)")
+    done = subprocess.run([node, str(VALIDATE), str(path)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout)
+
+
+@pytest.mark.parametrize(("name", "suffix", "mesh"), [
+    ("demo", ".glb", True), ("demo", ".gltf", True), ("demo", ".glb", False), ("z-up", ".glb", True),
+    ("odd-channels", ".glb", True), ("two-roots", ".glb", True), ("cmu", ".glb", True),
+    ("walk_normal_001", ".glb", True), ("walk_normal_001", ".glb", False)])
+def test_the_skin_and_the_body_follow_the_gltf_rules(name, suffix, mesh, tmp_path):
+    from pygltflib.validator import validate
+
+    motion = clip(name)
+    path = tmp_path / f"clip{suffix}"
+    export = write_gltf(motion, path, unit="cm" if name in ("two-roots", "odd-channels") else None, mesh=mesh)
+    assert export.mesh == mesh
+    gltf = pygltflib.GLTF2().load(str(path))
+    check_skin(gltf, motion, export.scale, mesh)
+    with pytest.warns(UserWarning, match="provisional"):
+        assert validate(gltf) == []
+    issues = khronos_report(path)["issues"]
+    assert (issues["numErrors"], issues["numWarnings"]) == (0, 0), issues["messages"]
+    # infos: End Site nodes are empty; without a body nothing uses the skin (it still makes an armature)
+    assert {m["code"] for m in issues["messages"]} <= {"NODE_EMPTY", *(() if mesh else ("UNUSED_OBJECT",))}
+
+
+def test_no_mesh_writes_the_same_skeleton_and_animation(tmp_path):
+    walk = ms.demo_walk()
+    write_gltf(walk, tmp_path / "walk.glb")
+    (tmp_path / "bones").mkdir()
+    write_gltf(walk, tmp_path / "bones" / "walk.glb", mesh=False)
+    body, bones = (pygltflib.GLTF2().load(str(tmp_path / name)) for name in ("walk.glb", "bones/walk.glb"))
+    assert [n.name for n in body.nodes[:-1]] == [n.name for n in bones.nodes]
+    assert body.skins[0].joints == bones.skins[0].joints
+    assert np.array_equal(accessor(body, body.skins[0].inverseBindMatrices),
+                          accessor(bones, bones.skins[0].inverseBindMatrices))
+    assert len(bones.binary_blob()) < len(body.binary_blob()) - 8 * 1024
+    for b, a in zip(body.animations[0].samplers, bones.animations[0].samplers):
+        assert np.array_equal(accessor(body, b.output), accessor(bones, a.output))
+
+
 # ---------------------------------------------------------------------------- a real loader
 def three_positions(path: Path, times: np.ndarray) -> tuple[list[str], np.ndarray]:
     """World positions of every node (times, nodes, 3) as three.js's GLTFLoader and
@@ -172,6 +362,10 @@ def clip(name: str) -> ms.Motion:
         return z_up_walk()
     if name == "odd-channels":
         return odd_channels()
+    if name == "two-roots":
+        return two_roots()
+    if name == "cmu":
+        return cmu_walk()
     return ms.read_bvh(bandai(name))
 
 

@@ -32,11 +32,15 @@ class Pose:
         Parent point of each point (-1 for roots): the bones are (parent, point) pairs.
     names : tuple of str
         Joint names, End Sites named ``"<joint>_end"``.
+    rotations : ndarray of shape (n_frames, n_joints, 4)
+        Each joint's world rotation, a unit quaternion (x, y, z, w): the product of its own and
+        its ancestors' local rotations, parent first. An End Site turns with its joint.
     """
 
     positions: np.ndarray
     parents: np.ndarray
     names: tuple[str, ...]
+    rotations: np.ndarray
 
 
 def forward_kinematics(motion: Motion) -> Pose:
@@ -76,7 +80,7 @@ def forward_kinematics(motion: Motion) -> Pose:
         positions[:, n_joints + k] = positions[:, j] + quat_apply(world[:, j], np.asarray(skel.end_sites[j]))
     parents = np.concatenate([skel.parents, np.array(ends, dtype=np.intp)])
     names = skel.names + tuple(f"{skel.names[j]}_end" for j in ends)
-    return Pose(positions, parents, names)
+    return Pose(positions, parents, names, world)
 
 
 def _translation(motion: Motion, j: int) -> np.ndarray:

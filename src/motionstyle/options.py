@@ -12,6 +12,8 @@ True
 
 from __future__ import annotations
 
+import math
+
 __version__ = "0.1.0"
 
 METHODS = ("paper", "mk", "diagonal")
@@ -33,8 +35,42 @@ GROUP_NAMES = (
     "left-arm", "right-arm", "left-leg", "right-leg",
 )
 """Body groups found from any hierarchy (see :mod:`motionstyle.groups`)."""
-LENGTH_UNITS = ("m", "cm", "mm", "inch", "in", "ft")
-"""Length units a clip's file units can be declared in (``--unit``, see :mod:`motionstyle.io.gltf`)."""
+LENGTH_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "ft": 0.3048, "cmu": 0.0254 / 0.45}
+"""Metres per unit of each length unit a clip's file units can be declared in (``--unit``,
+``unit=`` of :func:`motionstyle.io.gltf.write_gltf`; ``in`` is inch too). ``cmu`` is the CMU
+motion capture database's unit: its ASF files declare ``:units length 0.45``, one unit is
+1/0.45 inch (0.05644 m)."""
+UNIT_ALIASES = {"in": "inch"}
+"""Other names of :data:`LENGTH_UNITS`."""
 AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0),
         "-x": (-1.0, 0.0, 0.0), "-y": (0.0, -1.0, 0.0), "-z": (0.0, 0.0, -1.0)}
 """Up axes by name (``--up``)."""
+
+
+def length_unit(text: str) -> tuple[str, float]:
+    """The name and metres per unit of a length unit: a name of :data:`LENGTH_UNITS` or
+    :data:`UNIT_ALIASES` (any case), or a positive number of metres per file unit (named
+    ``"<number> m"``).
+
+    Raises
+    ------
+    ValueError
+        For anything else, saying what is accepted.
+
+    Examples
+    --------
+    >>> length_unit(" In "), length_unit("0.056444")
+    (('inch', 0.0254), ('0.056444 m', 0.056444))
+    """
+    name = text.strip().lower()
+    name = UNIT_ALIASES.get(name, name)
+    if name in LENGTH_UNITS:
+        return name, LENGTH_UNITS[name]
+    try:
+        metres = float(name)
+    except ValueError:
+        metres = math.nan
+    if not 0.0 < metres < math.inf:  # also false for NaN
+        raise ValueError(f"unknown unit {text!r}: choose one of {', '.join(LENGTH_UNITS)} (or in), "
+                         "or give a positive number of metres per file unit (CMU: 0.056444)")
+    return f"{metres:g} m", metres
