@@ -340,9 +340,10 @@ def test_no_mesh_writes_the_same_skeleton_and_animation(tmp_path):
 
 
 # ---------------------------------------------------------------------------- a real loader
-def three_positions(path: Path, times: np.ndarray) -> tuple[list[str], np.ndarray]:
-    """World positions of every node (times, nodes, 3) as three.js's GLTFLoader and
-    AnimationMixer give them; skips without Node.js or three.js."""
+def three_js(path: Path, times: np.ndarray) -> dict:
+    """What three.js's GLTFLoader and AnimationMixer make of ``path`` at ``times``: every node's
+    world position, which nodes are bones, the skinned meshes' bones and world vertices (see
+    tools/gltf_positions.mjs); skips without Node.js or three.js."""
     node = shutil.which("node")
     if node is None:
         pytest.skip(f"Node.js not found: install it (Debian: apt-get install nodejs npm), then run `{INSTALL}`")
@@ -351,8 +352,7 @@ def three_positions(path: Path, times: np.ndarray) -> tuple[list[str], np.ndarra
     got = subprocess.run([node, str(SCRIPT), str(path), ",".join(map(repr, times.tolist()))],
                          capture_output=True, text=True, timeout=120)
     assert got.returncode == 0, got.stderr
-    out = json.loads(got.stdout)
-    return out["names"], np.array(out["positions"])
+    return json.loads(got.stdout)
 
 
 def clip(name: str) -> ms.Motion:
@@ -369,21 +369,59 @@ def clip(name: str) -> ms.Motion:
     return ms.read_bvh(bandai(name))
 
 
+@pytest.mark.parametrize(("name", "suffix", "mesh"), [
+    ("demo", ".glb", True), ("demo", ".gltf", True), ("z-up", ".glb", True), ("odd-channels", ".glb", True),
+    ("two-roots", ".glb", True), ("walk_normal_001", ".glb", True), ("walk_normal_001", ".glb", False),
+    ("walk-left_proud_001", ".glb", True)])
+def test_a_gltf_round_trip_through_three_js_gives_the_bvh_world_positions_and_a_skin_of_its_joints(
+        name, suffix, mesh, tmp_path):
+    motion = clip(name)
+    path = tmp_path / f"clip{suffix}"
+    export = write_gltf(motion, path, unit="cm", mesh=mesh)
+    times = np.arange(motion.n_frames) * motion.frame_time
+    three = three_js(path, times)
+    pose = forward_kinematics(motion)
+    n, n_points = motion.skeleton.n_joints, len(pose.names)
+    assert three["names"] == ["clip", *pose.names, *(["clip_body"] if mesh else [])]
+    positions = np.array(three["positions"])
+    expected = TO_Y_UP[export.up](pose.positions * export.scale)
+    assert np.abs(positions[:, 0]).max() == 0.0
+    error = np.abs(positions[:, 1:n_points + 1] - expected).max()
+    assert error < 1e-4, f"{name}: three.js is {error:.2g} m off"
+    # the file's skin: three.js made the BVH's joints, and only them, its bones
+    assert three["bones"] == [False, *[True] * n, *[False] * (len(three["names"]) - n - 1)]
+    if mesh:
+        (skinned,) = three["skinned"]
+        assert skinned["node"] == len(three["names"]) - 1 and skinned["bones"] == list(range(1, n + 1))
+    else:
+        assert three["skinned"] == []
+
+
 @pytest.mark.parametrize(("name", "suffix"), [("demo", ".glb"), ("demo", ".gltf"), ("z-up", ".glb"),
-                                              ("odd-channels", ".glb"), ("walk_normal_001", ".glb"),
-                                              ("walk-left_proud_001", ".glb")])
-def test_three_js_plays_the_positions_of_our_forward_kinematics(name, suffix, tmp_path):
+                                              ("odd-channels", ".glb"), ("two-roots", ".glb"), ("cmu", ".glb"),
+                                              ("walk_normal_001", ".glb"), ("walk-left_proud_001", ".glb")])
+def test_three_js_skins_the_body_as_our_forward_kinematics_moves_the_joints(name, suffix, tmp_path):
     motion = clip(name)
     path = tmp_path / f"clip{suffix}"
     export = write_gltf(motion, path, unit="cm")
-    times = np.arange(motion.n_frames) * motion.frame_time
-    names, positions = three_positions(path, times)
+    frames = np.linspace(0, motion.n_frames - 1, 5).round().astype(int)
+    (skinned,) = three_js(path, frames * motion.frame_time)["skinned"]
+    gltf = pygltflib.GLTF2().load(str(path))
+    (primitive,) = gltf.meshes[0].primitives
+    vertices = accessor(gltf, primitive.attributes.POSITION).astype(float)
+    joints = accessor(gltf, primitive.attributes.JOINTS_0)[:, 0].astype(np.intp)
+    n = motion.skeleton.n_joints
+    inverse_bind = accessor(gltf, gltf.skins[0].inverseBindMatrices).reshape(n, 4, 4).transpose(0, 2, 1)
+    local = np.einsum("vab,vb->va", inverse_bind[joints], np.column_stack([vertices, np.ones(len(vertices))]))
+    # glTF skinning: a vertex follows its joint's world transform, here from our forward kinematics
     pose = forward_kinematics(motion)
-    assert names == ["clip", *pose.names]
-    expected = TO_Y_UP[export.up](pose.positions * export.scale)
-    assert np.abs(positions[:, 0]).max() == 0.0
-    error = np.abs(positions[:, 1:] - expected).max()
-    assert error < 1e-4, f"{name}: three.js is {error:.2g} m off"
+    turned = Rotation.from_quat(pose.rotations[frames][:, joints].reshape(-1, 4)).apply(np.tile(local[:, :3], (5, 1)))
+    world = pose.positions[frames][:, joints] * export.scale + turned.reshape(5, -1, 3)
+    expected = TO_Y_UP[export.up](world)
+    error = np.abs(np.array(skinned["vertices"]) - expected).max()
+    assert error < 1e-4, f"{name}: three.js skins the body {error:.2g} m off"
+    moved = np.abs(expected - expected[:1]).max()
+    assert moved > 100 * error  # the body moves
 
 
 # ---------------------------------------------------------------------------- metres and Y-up
