@@ -47,8 +47,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import MotionError, NotFittedError, SkeletonError, printable
-from .groups import BodyGroups, rest_positions
-from .motion import Motion
+from .groups import BodyGroups
+from .motion import ClipSource, Motion
 from .rotations import (
     euler_to_quat,
     order_axes,
@@ -57,23 +57,30 @@ from .rotations import (
     quat_conjugate,
     quat_from_matrix,
     quat_multiply,
+    quat_to_euler_near,
+    quaternion_scatter,
+    rotation_from_scatter,
 )
 from .skeleton import Skeleton
 
 _IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
+STEADY_DEG = 2.0
+"""A reference joint without a partner whose rotation stays this close to its mean (degrees,
+root mean square) holds a rest rotation (a roll) that its rig's rest directions include."""
 
 
 @dataclass(frozen=True)
 class _Path:
     """How one paired input joint's local transform is built from reference joints:
-    ``left · R(lca→x)⁻¹ · R(lca→k) · right`` (see the module docstring)."""
+    ``left · R(lca→x)⁻¹ · R(lca→k) · right`` (see the module docstring); ``left`` also undoes
+    the rest rotations of the unpaired input joints between a and j."""
 
     joint: int
     left: np.ndarray | None  # G_a⁻¹, None for the identity
     right: np.ndarray | None  # G_j
     up: tuple[int, ...]  # reference joints from below the common ancestor down to m(a)
     down: tuple[int, ...]  # ... and down to k
-    between: np.ndarray  # sum of the OFFSETs of the unpaired input joints between a and j
+    shift: np.ndarray  # R⁻¹·T of the unpaired input joints between a and j (rotation R, translation T)
     copy: bool  # the identity recipe (L_in,j = L_ref,k), the rotation channels copied as they are
 
 
@@ -102,9 +109,17 @@ class RigAlignment:
     def __init__(self, tolerance_deg: float = 1e-4) -> None:
         self.tolerance_deg = tolerance_deg
 
-    def fit(self, input_skeleton: Skeleton, reference_skeleton: Skeleton, pairs: Mapping[str, str]) -> RigAlignment:
+    def fit(self, input_skeleton: Skeleton, reference_skeleton: Skeleton, pairs: Mapping[str, str],
+            input_rest: RigRest | None = None, reference_rest: RigRest | None = None) -> RigAlignment:
         """Find each G_j from the rest poses of the paired joints (``pairs``: input joint name to
         reference joint name, as :func:`motionstyle.roles.match_joints` gives); returns ``self``.
+
+        ``input_rest`` and ``reference_rest`` (:meth:`RigRest.of_clip`) give each rig's bones as
+        its clip holds them: the translations its position channels carry (which replace the
+        OFFSETs) and the rotations of the joints without a partner (CMU's ``LHipJoint`` with
+        its constant roll, a third spine joint). The input's are what the transfer keeps, so
+        the rows written hold them too, and each paired joint's rotation makes up for them:
+        nothing is applied twice. Default: the OFFSETs and zero rotations.
 
         Raises
         ------
@@ -122,27 +137,36 @@ class RigAlignment:
         above = np.full(ours.n_joints, -1, dtype=np.intp)  # nearest paired ancestor
         for j, p in enumerate(ours.parents):
             above[j] = -1 if p < 0 else p if partner[p] >= 0 else above[p]
-        rest_in, rest_ref = rest_positions(ours), rest_positions(theirs)
+        own = input_rest if input_rest is not None else RigRest.of_skeleton(ours)
+        other = reference_rest if reference_rest is not None else RigRest.of_skeleton(theirs)
+        for rest, skeleton, which in ((own, ours, "input"), (other, theirs, "reference")):
+            if rest.rotations.shape != (skeleton.n_joints, 4):
+                raise SkeletonError(f"the {which} rest is of another skeleton")
+        paired_ref = np.zeros(theirs.n_joints, dtype=bool)
+        paired_ref[partner[partner >= 0]] = True
+        world_in, rest_in = own.pose(ours, partner >= 0)
+        world_ref, rest_ref = other.pose(theirs, paired_ref)
         # a root chain joint placed by position channels (Hips under joint_Root) is where the take
         # starts, not a bone: its offset says nothing about the rest pose
         placed = {j for j in BodyGroups.from_skeleton(ours).groups["root"] if len(ours.position_axes(j)) == 3}
         g = np.tile(_IDENTITY, (ours.n_joints, 1))
         for j in range(ours.n_joints):
             inherited = g[above[j]] if above[j] >= 0 else _IDENTITY
-            directions = (_directions(ours, theirs, partner, rest_in, rest_ref, j, placed)
+            directions = (_directions(ours, theirs, partner, (world_in, rest_in), (world_ref, rest_ref), j, placed)
                           if partner[j] >= 0 else [])
             g[j] = _snap(_best_rotation(directions), self.tolerance_deg) if directions else inherited
         self.G_ = g
         self.pairs_ = dict(pairs)
         self.input_skeleton_, self.reference_skeleton_ = ours, theirs
+        self._placed = placed
         self._paths = [
-            _path(ours, theirs, partner, above, g, j)
+            _path(ours, theirs, partner, above, g, j, own)
             for j in range(ours.n_joints)
-            if partner[j] >= 0 and (ours.has_rotation(j) or len(ours.position_axes(j)) == 3)
+            if partner[j] >= 0 and (ours.has_rotation(j) or (j in placed))
         ]
         self.identity_ = (ours == theirs and bool(np.all(partner == np.arange(ours.n_joints)))
                           and all(p.copy for p in self._paths))
-        self._rest_rows = _rest_rows(ours)
+        self._rest_rows = _rest_rows(ours, own, partner < 0)
         return self
 
     @property
@@ -182,7 +206,7 @@ class RigAlignment:
         turned, joints = [], []
         for path in self._paths:
             j, k = path.joint, path.down[-1]
-            placed = len(ours.position_axes(j)) == 3
+            placed = j in self._placed  # the take's trajectory; other bones keep the input's own translations
             rotates = ours.has_rotation(j) and not path.copy
             if ours.has_rotation(j) and path.copy:
                 out[:, ours.rotation_index[j]] = rows[:, theirs.rotation_index[k]]
@@ -198,7 +222,7 @@ class RigAlignment:
                 turned.append(_or_identity(_mul(_mul(path.left, q), path.right)))
                 joints.append(j)
             if placed:
-                out[:, ours.position_xyz(j)] = _rotate(path.left, d) - path.between
+                out[:, ours.position_xyz(j)] = _rotate(path.left, d) - path.shift
         if joints:
             quats = np.stack([np.broadcast_to(q, (n, 4)) for q in turned], axis=1)
             columns = ours.rotation_index[joints]
@@ -210,9 +234,11 @@ class RigAlignment:
         return out
 
 
-def align_reference(reference: Motion, input_skeleton: Skeleton, pairs: Mapping[str, str]) -> Motion:
-    """``reference`` on ``input_skeleton``: :class:`RigAlignment` fitted on the two rigs and
-    applied to all its frames (same frame time).
+def align_reference(reference: Motion, input_skeleton: Skeleton, pairs: Mapping[str, str],
+                    input_rest: RigRest | None = None) -> Motion:
+    """``reference`` on ``input_skeleton``: :class:`RigAlignment` fitted on the two rigs (the
+    reference's rest from its own frames, the input's ``input_rest``) and applied to all its
+    frames (same frame time).
 
     Examples
     --------
@@ -221,7 +247,9 @@ def align_reference(reference: Motion, input_skeleton: Skeleton, pairs: Mapping[
     >>> align_reference(walk, walk.skeleton, {"Hips": "Hips", "Spine": "Spine"})
     Motion(120 frames at 30 fps, 21 joints, 66 channels)
     """
-    rows = RigAlignment().fit(input_skeleton, reference.skeleton, pairs).transform(reference.channels)
+    alignment = RigAlignment().fit(input_skeleton, reference.skeleton, pairs, input_rest,
+                                          RigRest.of_clip(reference, STEADY_DEG))
+    rows = alignment.transform(reference.channels)
     return Motion(input_skeleton, rows, reference.frame_time, reference.frame_time_text, reference.newline)
 
 
@@ -274,12 +302,16 @@ def _rotate(q: np.ndarray | None, v: np.ndarray) -> np.ndarray:
     return v if q is None else quat_apply(q, v)
 
 
-def _directions(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, rest_in: np.ndarray,
-                rest_ref: np.ndarray, j: int, placed: set[int]) -> list[tuple[np.ndarray, np.ndarray, int]]:
+def _directions(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, pose_in: tuple[np.ndarray, np.ndarray],
+                pose_ref: tuple[np.ndarray, np.ndarray], j: int,
+                placed: set[int]) -> list[tuple[np.ndarray, np.ndarray, int]]:
     """(input direction, reference direction, branch size) from joint ``j`` to each nearest
-    paired joint below it, on both rigs; joints at the same place as ``j`` are looked past, and
-    ``placed`` joints are no bone ends."""
+    paired joint below it, on both rigs, in the frames of ``j`` and its partner (``pose_*``:
+    world rotations and positions of :meth:`RigRest.pose`); joints at the same place as ``j``
+    are looked past, and ``placed`` joints are no bone ends."""
     k = partner[j]
+    (world_in, rest_in), (world_ref, rest_ref) = pose_in, pose_ref
+    to_j, to_k = quat_conjugate(world_in[j]), quat_conjugate(world_ref[k])
     size_in = max(float(np.ptp(rest_in, axis=0).max()), 1e-300)
     size_ref = max(float(np.ptp(rest_ref, axis=0).max()), 1e-300)
     found = []
@@ -290,7 +322,8 @@ def _directions(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, rest_in: 
         while stack:
             d = stack.pop()
             if partner[d] >= 0:
-                a, b = rest_in[d] - rest_in[j], rest_ref[partner[d]] - rest_ref[k]
+                a = quat_apply(to_j, rest_in[d] - rest_in[j])
+                b = quat_apply(to_k, rest_ref[partner[d]] - rest_ref[k])
                 if np.linalg.norm(a) > 1e-9 * size_in and np.linalg.norm(b) > 1e-9 * size_ref:
                     found.append((a, b, branch))
                     continue
@@ -321,7 +354,7 @@ def _snap(q: np.ndarray, tolerance_deg: float) -> np.ndarray:
 
 
 def _path(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, above: np.ndarray, g: np.ndarray,
-          j: int) -> _Path:
+          j: int, rest: RigRest) -> _Path:
     """The recipe of paired input joint ``j`` (see :class:`_Path`)."""
     a, k = int(above[j]), int(partner[j])
     x = int(partner[a]) if a >= 0 else -1
@@ -338,22 +371,109 @@ def _path(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, above: np.ndarr
     common = next((c for c in over_k if c in over_x), -1)
     up = tuple(reversed(over_x[:over_x.index(common)] if common >= 0 else over_x))
     down = tuple(reversed(over_k[:over_k.index(common)] if common >= 0 else over_k))
-    between = np.zeros(3)
+    unpaired = []  # the input joints between a and j, top down
     p = int(ours.parents[j])
     while p >= 0 and p != a:
-        between = between + ours.offsets[p]
+        unpaired.insert(0, p)
         p = int(ours.parents[p])
-    left = None if a < 0 or np.array_equal(g[a], _IDENTITY) else quat_conjugate(g[a])
+    turn, move = _IDENTITY, np.zeros(3)  # their rotation and translation, composed
+    for u in unpaired:
+        move = move + quat_apply(turn, rest.translations[u])
+        turn = quat_multiply(turn, rest.rotations[u])
+    before = (g[a] if a >= 0 else _IDENTITY)
+    shift = quat_apply(quat_conjugate(turn), move)
+    turn = quat_multiply(before, turn)
+    left = None if np.array_equal(turn, _IDENTITY) else quat_conjugate(turn)
     right = None if np.array_equal(g[j], _IDENTITY) else g[j]
-    same = left is None and right is None and not up and down == (k,) and not between.any()
+    same = left is None and right is None and not up and down == (k,) and not shift.any()
     copies = not ours.has_rotation(j) or ours.rotation_order(j) == theirs.rotation_order(k)
-    return _Path(j, left, right, up, down, between, same and copies)
+    return _Path(j, left, right, up, down, shift, same and copies)
 
 
-def _rest_rows(skeleton: Skeleton) -> np.ndarray:
-    """One row of zero rotations with each joint's OFFSET in its position channels."""
+def _rest_rows(skeleton: Skeleton, rest: RigRest, unpaired: np.ndarray) -> np.ndarray:
+    """One row with the rest's translations in the position channels, its rotations on the
+    ``unpaired`` joints and zero rotations elsewhere."""
     row = np.zeros(skeleton.n_channels)
     for j in range(skeleton.n_joints):
         if len(skeleton.position_axes(j)) == 3:
-            row[skeleton.position_xyz(j)] = skeleton.offsets[j]
+            row[skeleton.position_xyz(j)] = rest.translations[j]
+    turning = [j for j in range(skeleton.n_joints) if unpaired[j] and skeleton.has_rotation(j)
+               and not np.array_equal(rest.rotations[j], _IDENTITY)]
+    if turning:
+        orders = tuple(skeleton.rotation_order(j) for j in turning)
+        angles = quat_to_euler_near(rest.rotations[None, turning], orders, np.zeros((1, len(turning), 3)))
+        row[skeleton.rotation_index[turning]] = angles[0]
     return row
+
+
+@dataclass(frozen=True, eq=False)
+class RigRest:
+    """A rig's bones as one clip holds them: the mean local rotation of each joint and the
+    mean translation (its position channels, which replace the OFFSET, else the OFFSET).
+
+    Attributes
+    ----------
+    rotations : ndarray of shape (n_joints, 4)
+        Chordal mean quaternions (x, y, z, w); the identity for joints without rotations.
+    translations : ndarray of shape (n_joints, 3)
+        File units.
+    """
+
+    rotations: np.ndarray
+    translations: np.ndarray
+
+    @classmethod
+    def of_skeleton(cls, skeleton: Skeleton) -> RigRest:
+        """Zero rotations and the OFFSETs: the rest pose as the hierarchy gives it."""
+        return cls(np.tile(_IDENTITY, (skeleton.n_joints, 1)), np.array(skeleton.offsets, dtype=np.float64))
+
+    @classmethod
+    def of_clip(cls, source: ClipSource, steady_deg: float | None = None) -> RigRest:
+        """The means over all frames of ``source`` (read once, chunk by chunk); with
+        ``steady_deg``, only the rotations of joints that stay that close to their mean (root
+        mean square) are kept, the others are zero: a rest rotation or roll, not a movement.
+
+        Examples
+        --------
+        >>> import motionstyle as ms
+        >>> walk = ms.demo_walk()
+        >>> rest = RigRest.of_clip(walk)
+        >>> rest.rotations.shape, bool((rest.translations[1:] == walk.skeleton.offsets[1:]).all())
+        ((21, 4), True)
+        """
+        skeleton = source.skeleton
+        turning = [j for j in range(skeleton.n_joints) if skeleton.has_rotation(j)]
+        placed = [j for j in range(skeleton.n_joints) if len(skeleton.position_axes(j)) == 3]
+        orders = tuple(skeleton.rotation_order(j) for j in turning)
+        scatter = np.zeros((len(turning), 4, 4))
+        sums = np.zeros((len(placed), 3))
+        frames = 0
+        for rows in source.chunks():
+            if turning:
+                scatter += quaternion_scatter(euler_to_quat(rows[:, skeleton.rotation_index[turning]], orders))
+            if placed:
+                sums += rows[:, np.concatenate([skeleton.position_xyz(j) for j in placed])].reshape(
+                    len(rows), len(placed), 3).sum(axis=0)
+            frames += len(rows)
+        rest = cls.of_skeleton(skeleton)
+        if frames and turning:
+            means = rotation_from_scatter(scatter)
+            if steady_deg is not None:  # the scatter's top eigenvalue per frame is the mean cos² of half the angle off
+                near = np.einsum("ja,jab,jb->j", means, scatter, means) / frames
+                means[near < np.cos(np.radians(steady_deg) / 2.0) ** 2] = _IDENTITY
+            rest.rotations[turning] = means
+        if frames and placed:
+            rest.translations[placed] = sums / frames
+        return rest
+
+    def pose(self, skeleton: Skeleton, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World rotations (n_joints, 4) and positions (n_joints, 3) with these translations,
+        these rotations on joints where ``keep`` is False and zero rotations where it is True."""
+        world = np.tile(_IDENTITY, (skeleton.n_joints, 1))
+        positions = np.zeros((skeleton.n_joints, 3))
+        for j, p in enumerate(skeleton.parents):
+            local = _IDENTITY if keep[j] else self.rotations[j]
+            above = world[p] if p >= 0 else _IDENTITY
+            positions[j] = (positions[p] if p >= 0 else 0.0) + quat_apply(above, self.translations[j])
+            world[j] = quat_multiply(above, local)
+        return world, positions
