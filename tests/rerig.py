@@ -76,13 +76,16 @@ def rerig(motion: ms.Motion, bend: Mapping[str, Sequence[float]] | None = None,
     return ms.Motion(new, rows, motion.frame_time)
 
 
-def insert_joint(motion: ms.Motion, joint: str, name: str, twist_deg: np.ndarray, fraction: float = 0.5) -> ms.Motion:
+def insert_joint(motion: ms.Motion, joint: str, name: str, twist_deg: np.ndarray | float,
+                 fraction: float = 0.5) -> ms.Motion:
     """``motion`` with a joint ``name`` inserted above ``joint``, at ``fraction`` of its bone,
-    turning by ``twist_deg`` (one angle per frame) about the bone; ``joint`` turns back by as
-    much, so the world motion is the same (CMU's ``LHipJoint``, a third spine joint)."""
+    turning by ``twist_deg`` (one angle per frame, or one for all) about the bone; ``joint``
+    turns back by as much, so the world motion is the same (CMU's ``LHipJoint`` with its
+    constant roll, a third spine joint)."""
     skel = motion.skeleton
     j = skel.index(joint)
     axis = skel.offsets[j] / np.linalg.norm(skel.offsets[j])
+    twist_deg = np.broadcast_to(np.asarray(twist_deg, dtype=np.float64), (motion.n_frames,))
     twist = Rotation.from_rotvec(np.outer(twist_deg, axis), degrees=True)
     order = skel.rotation_order(j)
     at = j  # the new joint takes j's place in file order, j moves one down
@@ -119,3 +122,186 @@ def world_rotations(motion: ms.Motion) -> np.ndarray:
         world.append(world[p] * local if p >= 0 else local)
     quats = np.stack([w.as_quat() for w in world], axis=1)
     return np.where(quats[..., 3:] < 0, -quats, quats)
+
+
+def with_frames(motion: ms.Motion, frames: Sequence[Rotation], rename: Mapping[str, str] | None = None,
+                orders: str | None = None) -> ms.Motion:
+    """``motion`` on a rig whose joint ``j`` has its rest frame turned by ``frames[j]`` (the G_j of
+    the module docstring), the same world motion; ``rename`` and ``orders`` as :func:`rerig`."""
+    skel = motion.skeleton
+    n = skel.n_joints
+
+    def parent_g(j: int) -> Rotation:
+        return frames[skel.parents[j]] if skel.parents[j] >= 0 else Rotation.identity()
+
+    new_order = [skel.rotation_order(j) and (orders or skel.rotation_order(j)) for j in range(n)]
+    channels = tuple(tuple(c for c in skel.channels[j] if c.lower().endswith("position"))
+                     + tuple(f"{axis}rotation" for axis in new_order[j]) for j in range(n))
+    names = tuple((rename or {}).get(name, name) for name in skel.names)
+    offsets = np.array([parent_g(j).apply(np.array(skel.offsets[j])) for j in range(n)])
+    ends = tuple(None if e is None else frames[j].apply(e) for j, e in enumerate(skel.end_sites))
+    new = ms.Skeleton(names, skel.parents, offsets, channels, ends)
+    rows = np.zeros((motion.n_frames, new.n_channels))
+    for j in range(n):
+        angles = motion.channels[:, skel.rotation_index[j]]
+        local = Rotation.from_euler(skel.rotation_order(j), angles, degrees=True)
+        rows[:, new.rotation_index[j]] = _euler(parent_g(j) * local * frames[j].inv(), new_order[j])
+        if len(skel.position_axes(j)) == 3:
+            rows[:, new.position_xyz(j)] = parent_g(j).apply(np.array(motion.channels[:, skel.position_xyz(j)]))
+    return ms.Motion(new, rows, motion.frame_time)
+
+
+def posed_rest(motion: ms.Motion, frame: int = 0, bend: Mapping[str, Sequence[float]] | None = None) -> list[Rotation]:
+    """Frames for :func:`with_frames` that make ``motion``'s pose at ``frame`` the rest pose
+    with world-aligned joint frames (a standing body, arms hanging), each joint's subtree then
+    turned by ``bend`` (joint name to world rotation vector, degrees; an A- or T-pose)."""
+    skel = motion.skeleton
+    world = world_rotations(motion[frame:frame + 1])[0]
+    frames = [Rotation.from_quat(q) for q in world]
+    for name, v in (bend or {}).items():
+        turn = Rotation.from_rotvec(v, degrees=True)
+        for j in skel.subtree(skel.index(name)):
+            frames[j] = turn * frames[j]
+    root = frames[0].inv()  # the rest faces as the root does at rest, not as the take does
+    return [root * f for f in frames]
+
+
+def arm_bend(motion: ms.Motion, frames: Sequence[Rotation], arm: str, down_deg: float) -> tuple[float, float, float]:
+    """The world rotation vector (degrees) that turns ``arm``'s rest direction (on the rig of
+    ``frames``) to ``down_deg`` below the horizontal, out to its side."""
+    skel = motion.skeleton
+    j = skel.index(arm)
+    child = skel.children[j][0]
+    bone = frames[j].apply(np.array(skel.offsets[child]))
+    bone /= np.linalg.norm(bone)
+    up = np.array([0.0, 1.0, 0.0])
+    side = bone - (bone @ up) * up
+    side /= np.linalg.norm(side)
+    target = np.cos(np.radians(down_deg)) * side - np.sin(np.radians(down_deg)) * up
+    axis = np.cross(bone, target)
+    angle = np.degrees(np.arccos(np.clip(bone @ target, -1.0, 1.0)))
+    return tuple(axis / np.linalg.norm(axis) * angle)
+
+
+def without_positions(motion: ms.Motion) -> ms.Motion:
+    """Position channels only on the root: every other joint's OFFSET becomes the (constant)
+    translation its position channels held."""
+    skel = motion.skeleton
+    offsets = np.array(skel.offsets)
+    keep = []
+    for j in range(skel.n_joints):
+        columns = skel.position_xyz(j)
+        if j > 0 and columns.size:
+            values = motion.channels[:, columns]
+            assert np.ptp(values, axis=0).max() < 1e-6, skel.names[j]
+            offsets[j] = values.mean(axis=0)
+        keep.append(j == 0 or not columns.size)
+    channels = tuple(chans if keep[j] else tuple(c for c in chans if c.lower().endswith("rotation"))
+                     for j, chans in enumerate(skel.channels))
+    new = ms.Skeleton(skel.names, skel.parents, offsets, channels, skel.end_sites)
+    rows = np.zeros((motion.n_frames, new.n_channels))
+    for j in range(skel.n_joints):
+        rows[:, new.rotation_index[j]] = motion.channels[:, skel.rotation_index[j]]
+        if keep[j] and skel.position_xyz(j).size:
+            rows[:, new.position_xyz(j)] = motion.channels[:, skel.position_xyz(j)]
+    return ms.Motion(new, rows, motion.frame_time)
+
+
+def positions_apart(motion: ms.Motion, scale: float) -> ms.Motion:
+    """Every OFFSET of a joint with position channels scaled by ``scale``: the position
+    channels, which replace the OFFSETs, still hold the bones (the same world motion)."""
+    skel = motion.skeleton
+    offsets = np.array([o * scale if len(skel.position_axes(j)) == 3 else o for j, o in enumerate(skel.offsets)])
+    new = ms.Skeleton(skel.names, skel.parents, offsets, skel.channels, skel.end_sites)
+    return ms.Motion(new, np.array(motion.channels), motion.frame_time)
+
+
+def without_joints(motion: ms.Motion, names: Sequence[str]) -> ms.Motion:
+    """``motion`` without the leaf joints ``names`` (no toes): each becomes its parent's End Site."""
+    skel = motion.skeleton
+    drop = {skel.index(n) for n in names}
+    assert all(not skel.children[j] for j in drop), "only leaves"
+    keep = [j for j in range(skel.n_joints) if j not in drop]
+    renumber = {j: k for k, j in enumerate(keep)}
+    ends = list(skel.end_sites)
+    for j in drop:
+        ends[skel.parents[j]] = np.array(skel.offsets[j])
+    new = ms.Skeleton(tuple(skel.names[j] for j in keep),
+                      np.array([renumber[skel.parents[j]] if skel.parents[j] >= 0 else -1 for j in keep]),
+                      skel.offsets[keep], tuple(skel.channels[j] for j in keep), tuple(ends[j] for j in keep))
+    columns = np.concatenate([np.arange(skel.channel_starts[j], skel.channel_starts[j] + len(skel.channels[j]))
+                              for j in keep])
+    return ms.Motion(new, np.array(motion.channels[:, columns]), motion.frame_time)
+
+
+def with_leaf(motion: ms.Motion, parent: str, name: str, offset: Sequence[float]) -> ms.Motion:
+    """``motion`` with a still joint ``name`` (a finger) added under ``parent``, after its subtree."""
+    skel = motion.skeleton
+    p = skel.index(parent)
+    at = max(skel.subtree(p)) + 1
+    parents = [q + (q >= at) for q in skel.parents]
+    parents.insert(at, p)
+    offsets = list(skel.offsets)
+    offsets.insert(at, np.asarray(offset, dtype=np.float64))
+    channels = list(skel.channels)
+    channels.insert(at, ("Zrotation", "Xrotation", "Yrotation"))
+    ends = list(skel.end_sites)
+    ends.insert(at, np.asarray(offset, dtype=np.float64) * 0.5)
+    new = ms.Skeleton(skel.names[:at] + (name,) + skel.names[at:], np.array(parents), np.array(offsets),
+                      tuple(channels), tuple(ends))
+    start = skel.channel_starts[at] if at < skel.n_joints else skel.n_channels
+    rows = np.concatenate([motion.channels[:, :start], np.zeros((motion.n_frames, 3)), motion.channels[:, start:]],
+                          axis=1)
+    return ms.Motion(new, rows, motion.frame_time)
+
+
+def without_root(motion: ms.Motion) -> ms.Motion:
+    """``motion`` without its ROOT joint, which must stay at the origin unturned
+    (Bandai-Namco's ``joint_Root``): the joints below it become the roots."""
+    skel = motion.skeleton
+    assert not np.abs(motion.channels[:, :skel.channel_starts[1]]).any() and not np.abs(skel.offsets[0]).any()
+    new = ms.Skeleton(skel.names[1:], np.array([p - 1 if p > 0 else -1 for p in skel.parents[1:]]),
+                      skel.offsets[1:], skel.channels[1:], skel.end_sites[1:])
+    return ms.Motion(new, np.array(motion.channels[:, skel.channel_starts[1]:]), motion.frame_time)
+
+
+# Bandai-Namco joints as a CMU-style rig and an Aalto-style rig name them
+CMU_STYLE = {"Spine": "LowerBack", "Chest": "Spine1", "Shoulder_L": "LeftShoulder", "UpperArm_L": "LeftArm",
+             "LowerArm_L": "LeftForeArm", "Hand_L": "LeftHand", "UpperLeg_L": "LeftUpLeg", "LowerLeg_L": "LeftLeg",
+             "Foot_L": "LeftFoot", "Toes_L": "LeftToeBase"}
+AALTO_STYLE = {"Spine": "Ab", "Shoulder_L": "LeftCollar", "UpperArm_L": "LeftShoulder", "LowerArm_L": "LeftElbow",
+               "Hand_L": "LeftWrist", "UpperLeg_L": "LeftHip", "LowerLeg_L": "LeftKnee", "Foot_L": "LeftAnkle"}
+for _names in (CMU_STYLE, AALTO_STYLE):
+    _names.update({k.replace("_L", "_R"): v.replace("Left", "Right") for k, v in list(_names.items()) if "_L" in k})
+
+
+def cmu_style(motion: ms.Motion, posed: ms.Motion | None = None) -> ms.Motion:
+    """A Bandai-Namco clip on a CMU-style rig: Hips the root, world-aligned frames in a T-pose
+    (from the first pose of ``posed``, default ``motion``: give clips one rig with one clip),
+    rotations only below the root (ZYX), ``LHipJoint``/``RHipJoint`` with a constant 10° roll
+    between the pelvis and the thighs, three spine joints, ``Neck1``, fingers, 120 fps."""
+    bare, pose = without_root(motion), without_root(posed or motion)
+    frames = posed_rest(pose)
+    bend = {arm: arm_bend(pose, frames, arm, 0.0) for arm in ("UpperArm_L", "UpperArm_R")}
+    clip = without_positions(with_frames(bare, posed_rest(pose, bend=bend), rename=CMU_STYLE, orders="ZYX"))
+    steps = np.linspace(0.0, 6.0, clip.n_frames)
+    for side, sign in (("Left", 1.0), ("Right", -1.0)):
+        clip = insert_joint(clip, f"{side}UpLeg", f"{side[0]}HipJoint", sign * 10.0, fraction=0.0)
+    clip = insert_joint(clip, "Spine1", "Spine", 4.0 * np.sin(steps), fraction=0.4)
+    clip = insert_joint(clip, "Head", "Neck1", 3.0 * np.cos(steps), fraction=0.5)
+    for side in ("Left", "Right"):
+        out = clip.skeleton.offsets[clip.skeleton.index(f"{side}Hand")] * 0.15
+        clip = with_leaf(clip, f"{side}Hand", f"{side}HandIndex1", out)
+        clip = with_leaf(clip, f"{side}Hand", f"{side[0]}Thumb", out * 0.5 + np.array([0.0, 0.0, 1.5]))
+    return clip.resample(120)
+
+
+def aalto_style(motion: ms.Motion, posed: ms.Motion | None = None) -> ms.Motion:
+    """A Bandai-Namco clip on an Aalto-style rig: Hips the root, world-aligned frames in an A-pose
+    (arms 45° down; from the first pose of ``posed`` as in :func:`cmu_style`), rotations only
+    below the root (ZXY), collars, no toes, 100 fps."""
+    bare, pose = without_root(motion), without_root(posed or motion)
+    frames = posed_rest(pose)
+    bend = {arm: arm_bend(pose, frames, arm, 45.0) for arm in ("UpperArm_L", "UpperArm_R")}
+    clip = without_positions(with_frames(bare, posed_rest(pose, bend=bend), rename=AALTO_STYLE, orders="ZXY"))
+    return without_joints(clip, ["Toes_L", "Toes_R"]).resample(100)

@@ -278,12 +278,35 @@ class JointMatch(Mapping[str, str]):
         """The input joints without a partner, each with its role (None if it has none)."""
         return {n: self.input_roles.role_of.get(n) for n in self.input_roles.skeleton.names if n not in self.pairs}
 
+    @cached_property
+    def in_segments(self) -> dict[str, str | None]:
+        """The input joints without a partner that the pairs still cover, each with its role:
+        a joint between two paired joints of one chain (CMU's ``LHipJoint`` between ``Hips``
+        and ``LeftUpLeg``, a third spine joint, ``Neck1``), whose rotation the segment's
+        composed rotation takes in, and a joint without a role below a paired one (fingers,
+        thumbs, helpers), which keeps its own."""
+        skeleton = self.input_roles.skeleton
+        paired = [n in self.pairs for n in skeleton.names]
+        below = [False] * skeleton.n_joints  # a paired joint somewhere below
+        for j in reversed(range(skeleton.n_joints)):
+            p = skeleton.parents[j]
+            if p >= 0 and (paired[j] or below[j]):
+                below[p] = True
+        above = [False] * skeleton.n_joints  # a paired joint somewhere above
+        for j, p in enumerate(skeleton.parents):
+            above[j] = p >= 0 and (paired[p] or above[p])
+        roles = self.input_roles.role_of
+        return {n: roles.get(n) for j, n in enumerate(skeleton.names)
+                if not paired[j] and above[j] and (below[j] or n not in roles)}
+
     def coverage(self, joints: Iterable[str] | None = None) -> float:
         """Fraction of ``joints`` (input joint names; default: those with a body role, all but
-        ``root``) that have a partner; 1.0 for none."""
+        ``root``) that have a partner or lie in a segment the pairs cover (:attr:`in_segments`);
+        1.0 for none."""
         body = [n for n, role in self.input_roles.role_of.items() if role != "root"]
         chosen = list(body if joints is None else joints)
-        return sum(n in self.pairs for n in chosen) / len(chosen) if chosen else 1.0
+        covered = self.pairs.keys() | self.in_segments.keys()
+        return sum(n in covered for n in chosen) / len(chosen) if chosen else 1.0
 
 
 def match_joints(input_skeleton: Skeleton, reference_skeleton: Skeleton,

@@ -43,8 +43,9 @@ from .maps import MAPS, FrameAffine, apply_affine, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, FEET_MODES, JITTER_MODES, ROOT_MODES
-from .rig import RigAlignment
-from .roles import match_joints
+from .posture import measure_posture, posture_problems
+from .rig import STEADY_DEG, RigAlignment, RigRest
+from .roles import JointMatch, match_joints
 from .rotations import Unwrapper, order_axes
 from .skeleton import Skeleton
 from .spaces import JointLayout, Mapper, SampleSpace, TiltSpace, check_space, make_space, quote
@@ -225,6 +226,39 @@ class Restyler:
 
 
 _E = TypeVar("_E", bound="_Estimator")
+
+
+def _check_coverage(match: JointMatch, names: list[str], min_coverage: float) -> None:
+    """Refuse a match covering fewer than ``min_coverage`` of the selected joints, naming the
+    joints without a partner and every remedy."""
+    covered = match.coverage(names)
+    if covered >= min_coverage:
+        return
+    lost = {n: match.unmatched.get(n) for n in names if n not in match and n not in match.in_segments}
+    listed = ", ".join(f"{n} ({role or 'no role'})" for n, role in lost.items())
+    raise SkeletonError(
+        f"only {covered:.0%} of the selected joints have a counterpart in the reference (at least "
+        f"{min_coverage:.0%} needed); unmatched: {listed}. Name the pairs in a joint map (--map FILE, lines "
+        "\"InputJoint\" = \"ReferenceJoint\"), leave those joints out (--joints), or accept less "
+        f"(--min-coverage {max(0.0, covered - 0.005):.2f})")
+
+
+def _check_posture(reference: ClipSource, alignment: RigAlignment, max_frames: int = 300) -> None:
+    """Refuse an alignment whose reference, played on the input's rig as the transfer writes
+    it (the input's bones, the aligned rotations), does not keep the reference's world posture
+    on its own rig (segment directions, shoulders against hips, trunk lean, knees, feet)."""
+    rows = np.concatenate(list(reference.chunks()))
+    if len(rows) < 1:
+        return
+    rows = rows[::-(-len(rows) // max_frames)]
+    own = Motion(reference.skeleton, rows, reference.frame_time)
+    aligned = Motion(alignment.input_skeleton_, alignment.transform(rows), reference.frame_time)
+    up = up_axis(own)
+    problems = posture_problems(measure_posture(aligned, up), measure_posture(own, up))
+    if problems:
+        raise SkeletonError("the reference aligned onto the input's rig does not keep its posture: "
+                            + "; ".join(problems) + ". Pair the joints in a joint map (--map FILE) or use a "
+                            "reference of the input's rig")
 
 
 class AlignedClip:
@@ -497,7 +531,7 @@ class StyleTransfer(_Estimator):
         if isinstance(reference, StyleModel):
             available = set(reference.joints)
         else:
-            reference, available = self._aligned(skeleton, names, reference, notes)
+            reference, available = self._aligned(skeleton, names, reference, notes, source)
         missing = [n for n in names if n not in available]
         if missing:
             notes.append(f"joints left unchanged, not in the reference {quote(missing)}")
@@ -524,39 +558,43 @@ class StyleTransfer(_Estimator):
         return self
 
     def _aligned(self, skeleton: Skeleton, names: list[str], reference: ClipSource,
-                 notes: list[str]) -> tuple[ClipSource, set[str]]:
+                 notes: list[str], source: ClipSource) -> tuple[ClipSource, set[str]]:
         """``reference`` on the input's rig: its joints matched to the input's (by name, then
-        role, or ``joint_map``) and its rotations expressed in the input's rest frames (the
-        reference itself when it is the same rig with the same names), and the input joints it
-        has rotations for.
+        role, or ``joint_map``) and its rotations expressed in the input's rest frames, on the
+        bones the input's own clip holds (the reference itself when it is the same rig with
+        the same names), and the input joints it has rotations for.
 
         Raises
         ------
         SkeletonError
-            If fewer than ``min_coverage`` of the selected joints find a counterpart.
+            If fewer than ``min_coverage`` of the selected joints find a counterpart (a joint
+            inside a segment the pairs cover counts as found), or if the aligned reference,
+            played on the input's rig as the transfer writes it, does not keep the reference's
+            posture (:func:`motionstyle.posture.posture_problems`).
         """
         match = match_joints(skeleton, reference.skeleton, self.joint_map)
         self.joint_match_ = match
-        covered = match.coverage(names)
-        if covered < self.min_coverage:
-            lost = {n: match.unmatched.get(n) for n in names if n not in match}
-            listed = ", ".join(f"{n} ({role or 'no role'})" for n, role in lost.items())
-            raise SkeletonError(
-                f"only {covered:.0%} of the selected joints have a counterpart in the reference "
-                f"(at least {self.min_coverage:.0%} needed, --min-coverage); unmatched: {listed}. Name the "
-                "pairs in a joint map (--map FILE, lines \"InputJoint\" = \"ReferenceJoint\")")
+        _check_coverage(match, names, self.min_coverage)
         alignment = RigAlignment().fit(skeleton, reference.skeleton, match)
         renamed = [n for n in names if n in match and match[n] != n]
         ref = reference.skeleton
         available = {n for n in match if ref.has_rotation(ref.index(match[n]))}
-        turned = alignment.largest_turn_deg
-        if not renamed and turned == 0.0:
+        if not renamed and alignment.largest_turn_deg == 0.0 and alignment.identity_:
             return reference, available  # the same joints in the same rest pose: nothing to re-express
+        alignment.fit(skeleton, ref, match, RigRest.of_clip(source), RigRest.of_clip(reference, STEADY_DEG))
+        turned = alignment.largest_turn_deg
+        if not renamed and turned == 0.0 and alignment.identity_:
+            return reference, available
         by_role = sum(match.how.get(n) == "role" for n in names)
         if renamed or turned >= 1.0:  # (takes of one rig by other actors differ by hundredths of a degree)
             notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected "
                          f"joints matched ({len(renamed)} of other names, {by_role} by role), rotations expressed in "
                          f"the input's rest pose (rest poses up to {turned:.0f}° apart)")
+        kept = [n for n in names if n in match.in_segments]
+        if kept:
+            notes.append(f"joints without a partner that keep the input's rotations, inside segments the reference "
+                         f"covers {quote(kept)}")
+        _check_posture(reference, alignment)
         return AlignedClip(reference, alignment), available
 
     def _fit_map(self, layout: JointLayout, source: ClipSource, reference: Reference, space: str,
