@@ -21,6 +21,12 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
 ``tilt_mean`` (1, 3), ``tilt_cov`` (1, 3, 3), ``tilt_anchor`` (1, 4), ``tilt_up`` (1, 3) optional
     The pelvis tilt (for ``--root tilt``), present when metadata ``tilt_joint`` names the
     pelvis: rotation vectors of the root rotation's swing away from the up axis ``tilt_up``.
+``cycles_stance`` (L,), ``cycles_phases`` (2L - 1,), optional
+    The style's tempo (:class:`~motionstyle.timing.CycleStats`, for ``timing=``), when metadata
+    ``cycles`` is ``{"kind", "frequency", "legs": L}``: each foot's stance ratio and the
+    stride's event phases, -1 where unknown (empty for a period). Metadata ``cycles`` is
+    ``{"reason": ...}`` when the clips have no clear cycle; a model without the key was saved by
+    an earlier version (it keeps the input's timing, with a note).
 
 Each space's arrays are what its :meth:`~motionstyle.spaces.SampleSpace.arrays` gives, prefixed
 with the space's name, beside its Gaussians' ``mean`` and ``cov``.
@@ -60,8 +66,12 @@ from .io.bvh import MAX_ROTATION, read_bvh_from
 from .motion import Motion
 from .spaces import SPACES, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space
 from .stats import Accelerations, Gaussians
+from .timing import CycleStats, find_cycles
 
 FORMAT, VERSION = "motionstyle.style", 1
+OLD_CYCLES = ("the style model has no cycle statistics (it was saved by an earlier version); fit it again "
+              "(motionstyle fit) for the style's tempo")
+"""Why a model has no cycles when its file predates them."""
 _ORDERS = {a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if len({a, b, c}) == 3}
 
 __all__ = ["ModelError", "StyleModel", "fit_style_model", "load_reference", "load_style_model", "save_style_model"]
@@ -84,6 +94,9 @@ class StyleModel:
         The clips it was fitted on.
     jerks : dict of str to Accelerations
         Per space, the statistics of the samples' second differences (acceleration), if known.
+    cycles : CycleStats or None
+        The style's tempo (the clips' cycles pooled), if known; ``cycles_reason`` says why not.
+    cycles_reason : str
     """
 
     joints: tuple[str, ...]
@@ -91,6 +104,8 @@ class StyleModel:
     spaces: dict[str, tuple[SampleSpace, Gaussians]]
     sources: tuple[str, ...] = ()
     jerks: dict[str, Accelerations] = field(default_factory=dict)
+    cycles: CycleStats | None = None
+    cycles_reason: str = OLD_CYCLES
 
     @property
     def n_frames(self) -> int:
@@ -228,9 +243,27 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         fitted[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, np.array(ups.pop())), clips, joint)
     spaces = {name: (space, gaussians) for name, (space, gaussians, _) in fitted.items()}
     jerks = {name: jerk for name, (_, _, jerk) in fitted.items() if jerk is not None}
-    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks)
+    cycles, reason = pool_cycles(clips)
+    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks, cycles, reason)
     _check_arrays(_arrays(model), _meta(model), "the fitted style model")
     return model
+
+
+def pool_cycles(clips: list[Motion]) -> tuple[CycleStats | None, str]:
+    """The clips' cycles pooled (medians over the clips that have the most common kind), or
+    None and why."""
+    found = [find_cycles(c) for c in clips]
+    stats = [f.stats for f in found if f.stats is not None]
+    if not stats:
+        return None, "its clips have no clear cycle (" + "; ".join(f.reason for f in found) + ")"
+    kinds = [s.kind for s in stats]
+    kind = max(set(kinds), key=kinds.count)
+    same = [s for s in stats if s.kind == kind and s.stance.size == stats[0].stance.size]
+    with warnings.catch_warnings():  # an event no clip shows stays NaN
+        warnings.simplefilter("ignore", RuntimeWarning)
+        stance = np.nanmedian(np.array([s.stance for s in same]), axis=0) if kind == "steps" else np.zeros(0)
+        phases = np.nanmedian(np.array([s.phases for s in same]), axis=0) if kind == "steps" else np.zeros(0)
+    return CycleStats(kind, float(np.median([s.frequency for s in same])), stance, phases), ""
 
 
 def _disagreement(space: SampleSpace, clips: list[Motion], names: tuple[str, ...], labels: list[str]) -> str:
@@ -281,7 +314,10 @@ def _meta(model: StyleModel) -> dict:
     return {"format": FORMAT, "version": VERSION, "joints": list(model.joints), "orders": list(model.orders),
             "n_frames": model.n_frames, "sources": list(model.sources),
             "tilt_joint": None if tilt is None else tilt[1].names[0],
-            "tilt_order": None if tilt is None else tilt[0].orders[0]}
+            "tilt_order": None if tilt is None else tilt[0].orders[0],
+            "cycles": ({"reason": model.cycles_reason} if model.cycles is None else
+                       {"kind": model.cycles.kind, "frequency": model.cycles.frequency,
+                        "legs": int(model.cycles.stance.size)})}
 
 
 def _arrays(model: StyleModel) -> dict[str, np.ndarray]:
@@ -291,6 +327,9 @@ def _arrays(model: StyleModel) -> dict[str, np.ndarray]:
         arrays |= {f"{name}_{key}": np.asarray(value) for key, value in space.arrays().items()}
     for name, jerk in model.jerks.items():
         arrays |= {f"{name}_jerk_cov": jerk.cov, f"{name}_jerk_norm": jerk.mean_norm}
+    if model.cycles is not None:  # unknown (NaN) as -1: a model's arrays are finite
+        arrays |= {f"cycles_{key}": np.nan_to_num(np.asarray(value, dtype=np.float64), nan=-1.0)
+                   for key, value in (("stance", model.cycles.stance), ("phases", model.cycles.phases))}
     return arrays
 
 
@@ -319,7 +358,7 @@ _NPY_HEADER = 4096  # an .npy member's header, at most (np.savez writes 128 byte
 _MAX_N_FRAMES = 1 << 53
 _ARRAYS = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "euler_flips", "rotvec_mean", "rotvec_cov",
            "rotvec_anchor", "tilt_mean", "tilt_cov", "tilt_anchor", "tilt_up", "euler_jerk_cov", "rotvec_jerk_cov",
-           "tilt_jerk_cov", "euler_jerk_norm", "rotvec_jerk_norm", "tilt_jerk_norm"}
+           "tilt_jerk_cov", "euler_jerk_norm", "rotvec_jerk_norm", "tilt_jerk_norm", "cycles_stance", "cycles_phases"}
 _MEMBERS = {f"{key}.npy" for key in _ARRAYS | {"metadata"}}
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 # what any fit gives, with a wide margin (the Euler statistics of unwrapped angles can exceed a turn)
@@ -393,7 +432,19 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
     spaces = {"euler": entry("euler", EulerSpace, names, orders), "rotvec": entry("rotvec", RotvecSpace, names, orders)}
     if meta.get("tilt_joint") is not None:
         spaces["tilt"] = entry("tilt", TiltSpace, (meta["tilt_joint"],), (meta["tilt_order"],))
-    return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks)
+    cycles, reason = _cycles_of(meta, arrays)
+    return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks, cycles, reason)
+
+
+def _cycles_of(meta: dict, arrays: dict[str, np.ndarray]) -> tuple[CycleStats | None, str]:
+    """A loaded model's cycle statistics (checked by :func:`_metadata` and :func:`_check_arrays`)."""
+    cycles = meta.get("cycles")
+    if cycles is None:
+        return None, OLD_CYCLES
+    if "reason" in cycles:
+        return None, cycles["reason"]
+    stance, phases = (np.where(arrays[key] < 0, np.nan, arrays[key]) for key in ("cycles_stance", "cycles_phases"))
+    return CycleStats(cycles["kind"], cycles["frequency"], stance, phases), ""
 
 
 def _check_zip_end(archive: BinaryIO, size: int, path) -> None:
@@ -454,6 +505,10 @@ def _shapes(n: int, meta: dict) -> dict[str, tuple[tuple[int, ...], str]]:
     if meta.get("tilt_joint") is not None:
         shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4), "tilt_jerk_cov": (1, 3, 3),
                    "tilt_jerk_norm": (1,)}
+    legs = _cycle_legs(meta)
+    if legs is not None:
+        steps = meta["cycles"]["kind"] == "steps"
+        shapes |= {"cycles_stance": (legs if steps else 0,), "cycles_phases": (2 * legs - 1 if steps else 0,)}
     return {key: (shape, "fi" if key == "euler_flips" else "f") for key, shape in shapes.items()}
 
 
@@ -489,6 +544,8 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
     required = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "rotvec_mean", "rotvec_cov", "rotvec_anchor"}
     if meta.get("tilt_joint") is not None:
         required |= {"tilt_mean", "tilt_cov", "tilt_anchor"}
+    if _cycle_legs(meta) is not None:
+        required |= {"cycles_stance", "cycles_phases"}
     for key in sorted(required - set(arrays)):
         raise ModelError(f"{where}: missing array {key!r}")
     for space in ("euler", "rotvec", "tilt"):  # the jitter statistics come as a pair or not at all
@@ -501,6 +558,8 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
         if value.shape != shape or value.dtype.kind not in kinds:
             raise ModelError(f"{where}: array {key!r} has shape {value.shape} {value.dtype}, expected {shape} float")
     joint_of = {key: (names if not key.startswith("tilt_") else [meta.get("tilt_joint")]) for key in arrays}
+    joint_of |= {key: [f"cycle statistic {k + 1}" for k in range(arrays[key].size)]
+                 for key in arrays if key.startswith("cycles_")}
 
     def refuse(key: str, bad: np.ndarray, problem: str) -> None:
         rows = np.flatnonzero(bad.reshape(bad.shape[0], -1).any(axis=1))
@@ -533,6 +592,8 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
             refuse(key, (value < 0) | (value > 1), "holds fractions outside 0..1")
         elif key == "euler_flips":
             refuse(key, (value < 0) | (value > meta["n_frames"]), "holds flip counts outside 0..n_frames")
+        elif key.startswith("cycles_"):
+            refuse(key, ((value < 0) | (value > 1)) & (value != -1), "holds shares outside 0..1 (or -1, unknown)")
 
 
 def _metadata(raw: np.ndarray, path) -> dict:
@@ -560,11 +621,27 @@ def _metadata(raw: np.ndarray, path) -> dict:
     if not isinstance(sources, list) or not all(isinstance(s, str) for s in sources):
         raise ModelError(f"{path}: sources must be a list of strings")
     meta["sources"] = sources
+    cycles = meta.get("cycles")
+    if cycles is not None and not (isinstance(cycles, dict) and (
+            (set(cycles) == {"reason"} and isinstance(cycles["reason"], str))
+            or (set(cycles) == {"kind", "frequency", "legs"} and cycles["kind"] in ("steps", "period")
+                and isinstance(cycles["frequency"], (int, float)) and not isinstance(cycles["frequency"], bool)
+                and 1e-6 < cycles["frequency"] < 1e6 and isinstance(cycles["legs"], int)
+                and not isinstance(cycles["legs"], bool) and 0 <= cycles["legs"] <= 64
+                and (cycles["kind"] == "period" or cycles["legs"] >= 1)))):
+        raise ModelError(f"{path}: cycles must be {{\"kind\": \"steps\" or \"period\", \"frequency\": Hz, "
+                         "\"legs\": count}} or {\"reason\": text}")
     tilt_joint, tilt_order = meta.get("tilt_joint"), meta.get("tilt_order")
     if tilt_joint is not None and (not isinstance(tilt_joint, str) or not tilt_joint or _CONTROL.search(tilt_joint)
                                    or not isinstance(tilt_order, str) or tilt_order not in _ORDERS):
         raise ModelError(f"{path}: tilt_joint must be a joint name with a tilt_order")
     return meta
+
+
+def _cycle_legs(meta: dict) -> int | None:
+    """The feet of a model's cycle statistics, None if it has none."""
+    cycles = meta.get("cycles")
+    return cycles["legs"] if isinstance(cycles, dict) and "legs" in cycles else None
 
 
 def load_reference(path: str | os.PathLike[str]) -> Motion | StyleModel:

@@ -295,21 +295,8 @@ class Motion:
             return replace(self, frame_time=frame_time)
         last = (n - 1) * self.frame_time * rate  # the last original frame, in new frames
         n_new = int(math.floor(last + 1e-9 * max(1.0, last))) + 1
-        pos = np.arange(n_new) / (self.frame_time * rate)  # in original frames
-        nearest = np.rint(pos)
-        on_frame = np.abs(pos - nearest) <= 1e-9 * np.maximum(1.0, pos)
-        pos = np.minimum(np.where(on_frame, nearest, pos), n - 1)
-        i0 = np.minimum(np.floor(pos).astype(np.intp), max(n - 2, 0))
-        i1 = np.minimum(i0 + 1, n - 1)
-        frac = (pos - i0)[:, None]
-        c0, c1 = self.channels[i0], self.channels[i1]
-        out = c0 + frac * (c1 - c0)
-        rotating = [j for j in range(self.skeleton.n_joints) if self.skeleton.has_rotation(j)]
-        if rotating:
-            cols = self._rotation_columns(rotating)
-            orders = tuple(self.skeleton.rotation_order(j) for j in rotating)
-            out[:, cols] = _slerp_euler(c0[:, cols], c1[:, cols], frac, orders)
-        out[on_frame] = self.channels[nearest[on_frame].astype(np.intp)]
+        index, fraction = frame_weights(np.arange(n_new) / (self.frame_time * rate), n)  # in original frames
+        out = interpolate_rows(self.skeleton, self.channels, index, fraction)
         return replace(self, channels=out, frame_time=frame_time)
 
     def with_channels(self, channels: np.ndarray) -> Motion:
@@ -358,6 +345,38 @@ def _literal_value(text: object) -> float:
         return float(text)
     except ValueError:
         return math.nan
+
+
+def frame_weights(positions: np.ndarray, n_frames: int) -> tuple[np.ndarray, np.ndarray]:
+    """Where fractional frame ``positions`` (in ``[0, n_frames - 1]``) fall: the frame at or
+    before each (intp) and the fraction of the way to the next, exactly 0 for a position within
+    1e-9 (relative) of a frame, which :func:`interpolate_rows` then copies bit for bit."""
+    pos = np.asarray(positions, dtype=np.float64)
+    nearest = np.rint(pos)
+    on_frame = np.abs(pos - nearest) <= 1e-9 * np.maximum(1.0, pos)
+    pos = np.clip(np.where(on_frame, nearest, pos), 0.0, max(n_frames - 1, 0))
+    index = np.floor(pos).astype(np.intp)
+    return index, pos - index
+
+
+def interpolate_rows(skeleton: Skeleton, rows: np.ndarray, index: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+    """Channel rows between ``rows[index]`` and ``rows[index + 1]`` by ``fraction`` (from
+    :func:`frame_weights`): rotations by slerp (the shorter arc between the two frames'
+    quaternions), written as the Euler triple nearest the linear path of the angles (no 360°
+    jumps, no 180° flips); position channels linearly; a fraction of 0 copies ``rows[index]``.
+    Row by row, so any split of the rows into overlapping blocks gives the same bits."""
+    i1 = np.minimum(index + 1, rows.shape[0] - 1)
+    c0, c1 = rows[index], rows[i1]
+    frac = np.asarray(fraction, dtype=np.float64)[:, None]
+    out = c0 + frac * (c1 - c0)
+    rotating = [j for j in range(skeleton.n_joints) if skeleton.has_rotation(j)]
+    if rotating:
+        cols = skeleton.rotation_index[rotating]
+        orders = tuple(skeleton.rotation_order(j) for j in rotating)
+        out[:, cols] = _slerp_euler(c0[:, cols], c1[:, cols], frac, orders)
+    on_frame = frac[:, 0] == 0.0
+    out[on_frame] = c0[on_frame]
+    return out
 
 
 def _slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, fraction: np.ndarray,

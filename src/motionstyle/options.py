@@ -27,10 +27,14 @@ JITTER_MODES = ("bound", "off")
 FEET_MODES = ("root", "ik", "off")
 """Whether and how feet the input plants stay planted (``feet=``, see :mod:`motionstyle.feet`): by moving
 the root under the styled legs, by IK on the legs along the input's path, or not at all."""
+TIMING_MODES = ("keep", "cadence", "phase")
+"""Whether the styled clip keeps the input's tempo or takes the reference's (``timing=``, see
+:mod:`motionstyle.timing`): its cycle frequency, or that and its stance and swing proportions."""
 POSITION_MODES = ("all", "root")
 """Which joints' position channels a BVH file is written with (``positions=``, see
 :func:`motionstyle.io.bvh.write_bvh_chunks`)."""
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
+DEFAULT_TIMING = "cadence"  # chosen by benchmarks/style_recognition.py (README)
 GROUP_NAMES = (
     "all", "root", "upper-body", "lower-body", "spine", "head",
     "left-arm", "right-arm", "left-leg", "right-leg",

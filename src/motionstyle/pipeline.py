@@ -80,9 +80,17 @@ def transfer_file(
     """
     transfer, source = _fit(input_path, parts, chunk_frames, progress, extra_passes=1)
     rows = transfer.transform_chunks(source.chunks(), source.skeleton)
-    write_bvh_chunks(source.header.empty_motion(), source.n_frames, rows, output_path, overwrite=overwrite,
-                     positions=positions, source=source)
+    retimed = output_frames(transfer, source.n_frames) != source.n_frames
+    write_bvh_chunks(source.header.empty_motion(), output_frames(transfer, source.n_frames), rows, output_path,
+                     overwrite=overwrite, positions=positions, source=None if retimed else source)
     return transfer
+
+
+def output_frames(transfer: PartsTransfer, n_frames: int) -> int:
+    """Frames the fitted ``transfer`` writes for its input of ``n_frames`` frames (another
+    count when it retimes, see :mod:`motionstyle.timing`)."""
+    timing = transfer.retiming()
+    return n_frames if timing is None or timing[1] is None else timing[1].n_out
 
 
 def transfer_to_motion(
@@ -107,8 +115,11 @@ def _fit(input_path: str | os.PathLike[str], parts: Sequence[tuple[StyleTransfer
     source = BvhSource(input_path, chunk_frames=chunk_frames, progress=progress)
     # per part: anchors and statistics (and the tilt's up axis, anchors, statistics), the foot
     # clean-up's ground, the content check against a reference clip; then the passes that write
+    # and the input's cycles (contacts and rotations, after fitting the ground) for the timing part
+    timed = transfer.timed_part(source.skeleton)
     source.passes = extra_passes + any(settings.cleans_feet(source.skeleton) for settings, _ in parts) + sum(
         (5 if settings.root == "tilt" else 2) + (not isinstance(reference, StyleModel))
-        for settings, reference in parts)
+        for settings, reference in parts) + 2 * (parts[timed][0].timing != "keep" and not (
+            isinstance(parts[timed][1], StyleModel) and parts[timed][1].cycles is None))
     transfer.fit(source, [reference for _, reference in parts])
     return transfer, source

@@ -42,7 +42,7 @@ from .groups import BodyGroups
 from .maps import MAPS, FrameAffine, apply_affine, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
-from .options import DEFAULT_METHOD, DEFAULT_SPACE, FEET_MODES, JITTER_MODES, ROOT_MODES
+from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, FEET_MODES, JITTER_MODES, ROOT_MODES
 from .posture import measure_posture, posture_problems
 from .rig import STEADY_DEG, RigAlignment, RigRest
 from .roles import JointMatch, match_joints
@@ -50,6 +50,7 @@ from .rotations import Unwrapper, order_axes
 from .skeleton import Skeleton
 from .spaces import JointLayout, Mapper, SampleSpace, TiltSpace, check_space, make_space, quote
 from .stats import Accelerations, Gaussians
+from .timing import Retimer, TimeMap
 
 Reference = Motion | ClipSource | StyleModel
 """What ``fit`` takes as the style: a clip (in memory or a file source) or a saved style model."""
@@ -315,6 +316,22 @@ class _Estimator:
         """A :class:`Restyler` applying this fitted transfer to clips of ``skeleton``."""
         raise NotImplementedError
 
+    def retiming(self) -> tuple[Retimer, TimeMap | None] | None:
+        """The fitted :class:`~motionstyle.timing.Retimer` and the fitted input's time map
+        (None: its timing is kept), or None when nothing is retimed (``timing="keep"``)."""
+        raise NotImplementedError
+
+    def _retimed(self, styled: Motion, motion: Motion) -> Motion:
+        """``styled`` (restyled ``motion``) retimed by ``motion``'s own cycles (see ``timing``)."""
+        timing = self.retiming()
+        if timing is None:
+            return styled
+        retimer, _ = timing
+        plan, _ = retimer.time_map(motion)
+        if plan is None:
+            return styled
+        return styled.with_channels(np.vstack(list(retimer.transform_chunks(styled.chunks(), plan, styled.skeleton))))
+
     def transform(self, motion: Motion) -> Motion:
         """A new Motion with the fitted joints' rotations styled; all other channels as read.
 
@@ -332,17 +349,23 @@ class _Estimator:
             restyle(rows, out[start : start + rows.shape[0]])
             start += rows.shape[0]
         out.flags.writeable = False  # handed over to the new Motion without another copy
-        return motion.with_channels(out)
+        return self._retimed(motion.with_channels(out), motion)
 
     def transform_chunks(self, chunks: Iterable[np.ndarray], skeleton: Skeleton | None = None) -> Iterator[np.ndarray]:
         """Transform a clip that arrives as consecutive blocks of channel rows (bounded memory).
 
         Unwrapping carries over from block to block, so the result equals :meth:`transform`
-        of the whole clip, bit for bit.
+        of the whole clip, bit for bit. With a ``timing``, the blocks must be the fitted input's:
+        they are retimed by its time map (:meth:`retiming`), and the rows yielded add up to its
+        ``n_out`` frames.
         """
         restyle = self.restyler(skeleton)
-        for rows in chunks:
-            yield restyle(rows, np.array(rows, order="F"))
+        styled = (restyle(rows, np.array(rows, order="F")) for rows in chunks)
+        timing = self.retiming()
+        if timing is None:
+            yield from styled
+        else:
+            yield from timing[0].transform_chunks(styled, timing[1], restyle.skeleton)
 
     def fit_transform(self, source: Motion, reference: Any) -> Motion:
         """``fit(source, reference).transform(source)``."""
@@ -403,6 +426,13 @@ class StyleTransfer(_Estimator):
         the speed become the style's; path direction and heading stay the input's); ``ik``: the
         root keeps the input's path and two-bone IK pins the legs (a performance that must hit
         its marks); ``off``: the mapped rotations as they are.
+    timing : {"cadence", "phase", "keep"}, default "cadence"
+        The style's tempo (:mod:`motionstyle.timing`): ``cadence`` resamples the styled clip in
+        time so that its cycles (strides from the feet's contacts, or the dominant period of a
+        gesture) take the reference's frequency; ``phase`` also warps each stride so that its
+        stance and swing take the reference's proportions; ``keep`` keeps the input's timing.
+        The frame time stays the input's; the frame count changes (``time_map_.n_out``). A clip
+        without a clear cycle, or whose reference has none, keeps its timing (warned).
 
     Attributes
     ----------
@@ -431,18 +461,22 @@ class StyleTransfer(_Estimator):
         or when the transfer changes neither the legs nor the root.
     skeleton_ : Skeleton
         The fitted input's skeleton.
+    retimer_ : Retimer or None
+        The reference's cycle statistics (None with ``timing="keep"`` or none known).
+    time_map_ : TimeMap or None
+        Where each output frame samples the fitted input (None: its timing is kept).
 
     Examples
     --------
     >>> import motionstyle as ms
     >>> neutral, proud = ms.demo_clips()
-    >>> styled = ms.StyleTransfer(joints="upper-body").fit(neutral, proud).transform(neutral)
+    >>> styled = ms.StyleTransfer(joints="upper-body", timing="keep").fit(neutral, proud).transform(neutral)
     >>> styled.n_frames == neutral.n_frames
     True
     """
 
     _params = ("joints", "method", "space", "strength", "root", "up", "min_variance", "jitter", "feet", "joint_map",
-               "min_coverage")
+               "min_coverage", "timing")
 
     def __init__(
         self,
@@ -458,6 +492,7 @@ class StyleTransfer(_Estimator):
         feet: str = "root",
         joint_map: Mapping[str, str] | None = None,
         min_coverage: float = 0.8,
+        timing: str = DEFAULT_TIMING,
     ) -> None:
         self.joints = joints
         self.method = method
@@ -470,6 +505,7 @@ class StyleTransfer(_Estimator):
         self.feet = feet
         self.joint_map = joint_map
         self.min_coverage = min_coverage
+        self.timing = timing
 
     def check_params(self) -> None:
         """Check every setting that can be checked without data.
@@ -505,6 +541,7 @@ class StyleTransfer(_Estimator):
         if not isinstance(self.joints, (str, list, tuple)) or not self.joints:
             raise SettingsError(f"joints must be a name, group or list of them, got {self.joints!r}")
         parse_strength(self.strength)
+        Retimer(self.timing).check_params()
 
     # ------------------------------------------------------------------ fitting
     def fit(self, source: Motion | ClipSource, reference: Reference) -> StyleTransfer:
@@ -556,9 +593,34 @@ class StyleTransfer(_Estimator):
         self.matrix_, self.offset_, self.strength_ = body.matrix, body.offset, body.strength
         if not isinstance(original, StyleModel):
             notes += _content_mismatch(source, original, self.up)
+        self.retimer_, self.time_map_ = self._fit_timing(source, original, notes)
         for note in notes:
             warnings.warn(note, MotionStyleWarning, stacklevel=2)
         return self
+
+    def _fit_timing(self, source: ClipSource, reference: Reference,
+                    notes: list[str]) -> tuple[Retimer | None, TimeMap | None]:
+        """The retimer fitted on the reference's cycles and the input's time map (None, None
+        with ``timing="keep"`` or a style model without cycles); notes what to warn about."""
+        if self.timing == "keep":
+            return None, None
+        retimer = Retimer(self.timing, up=self.up)
+        if isinstance(reference, StyleModel):
+            if reference.cycles is None:
+                notes.append(f"the timing is kept: {reference.cycles_reason}")
+                return None, None
+            retimer.fit(reference.cycles)
+        else:
+            retimer.fit(reference)
+        plan, reason = retimer.time_map(source)
+        if reason:
+            notes.append(reason)
+        return retimer, plan
+
+    def retiming(self) -> tuple[Retimer, TimeMap | None] | None:
+        if not hasattr(self, "maps_"):
+            raise NotFittedError(f"call fit(source, reference) before using this {type(self).__name__}")
+        return None if self.retimer_ is None else (self.retimer_, self.time_map_)
 
     def _aligned(self, skeleton: Skeleton, names: list[str], reference: ClipSource,
                  notes: list[str], source: ClipSource) -> tuple[ClipSource, set[str]]:
@@ -731,6 +793,9 @@ class PartsTransfer(_Estimator):
     parts : list of StyleTransfer
         Each part's ``joints`` selects its joints; the parts must not overlap. At most one
         part may own the root (``root`` other than ``"keep"``).
+    timing_from : int, optional
+        The part (index) whose ``timing`` and reference set the tempo of the whole body; by
+        default the first part that selects a leg joint (else the first part).
 
     Examples
     --------
@@ -742,10 +807,11 @@ class PartsTransfer(_Estimator):
     [True, True]
     """
 
-    _params = ("parts",)
+    _params = ("parts", "timing_from")
 
-    def __init__(self, parts: Sequence[StyleTransfer]) -> None:
+    def __init__(self, parts: Sequence[StyleTransfer], timing_from: int | None = None) -> None:
         self.parts = parts
+        self.timing_from = timing_from
 
     def check_params(self) -> None:
         """Check every part's settings and that at most one part owns the root.
@@ -762,6 +828,18 @@ class PartsTransfer(_Estimator):
         if len(owners) > 1:
             raise SettingsError(f"style parts {' and '.join(map(str, owners))} both set the root "
                                 f"(root={self.parts[owners[0] - 1].root!r}); only one part may own it")
+        if self.timing_from is not None and not (isinstance(self.timing_from, int) and not isinstance(
+                self.timing_from, bool) and 0 <= self.timing_from < len(self.parts)):
+            raise SettingsError(f"timing_from must be the index of a part (0 to {len(self.parts) - 1}), "
+                                f"got {self.timing_from!r}")
+
+    def timed_part(self, skeleton: Skeleton) -> int:
+        """The index of the part whose timing retimes the whole body (see ``timing_from``)."""
+        if self.timing_from is not None:
+            return self.timing_from
+        groups = BodyGroups.from_skeleton(skeleton).groups
+        legs = {skeleton.names[j] for j in groups["lower-body"]}
+        return next((k for k, p in enumerate(self.parts) if legs.intersection(p.select_joints(skeleton))), 0)
 
     def check_overlap(self, skeleton: Skeleton) -> None:
         """Raise :class:`SettingsError` if two parts select the same joint of ``skeleton``."""
@@ -785,13 +863,21 @@ class PartsTransfer(_Estimator):
         if len(references) != len(self.parts):
             raise SettingsError(f"{len(self.parts)} parts need {len(self.parts)} references, got {len(references)}")
         self.check_overlap(source.skeleton)
+        self.timing_part_ = self.timed_part(source.skeleton)
         self.parts_: list[StyleTransfer] = []
-        for part, ref in zip(self.parts, references):
+        for k, (part, ref) in enumerate(zip(self.parts, references)):
             fitted = part.clone()
             if any(done.feet_ is not None for done in self.parts_):
                 fitted.set_params(feet="off")  # one clean-up runs after all parts: fitted once
+            if k != self.timing_part_:
+                fitted.set_params(timing="keep")  # one timing for the whole body
             self.parts_.append(fitted.fit(source, ref))
         return self
+
+    def retiming(self) -> tuple[Retimer, TimeMap | None] | None:
+        if not hasattr(self, "parts_"):
+            raise NotFittedError("call fit(source, references) before using this PartsTransfer")
+        return self.parts_[self.timing_part_].retiming()
 
     def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
         """A :class:`Restyler` applying every fitted part (see :meth:`StyleTransfer.restyler`)."""
