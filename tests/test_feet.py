@@ -19,7 +19,7 @@ from motionstyle.rotations import quat_apply, quat_between, quat_multiply, quat_
 def styled(source, reference, **settings):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        return ms.StyleTransfer(**settings).fit(source, reference).transform(source)
+        return ms.StyleTransfer(**settings, timing="keep").fit(source, reference).transform(source)
 
 
 def legs_after_ik(hip, knee, ankle, target, pole=None):
@@ -251,10 +251,10 @@ def test_parts_apply_one_clean_up_that_looks_at_the_input(neutral_walk):
     proud, tired = ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_tired_001"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt"), ms.StyleTransfer("lower-body")])
+        parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", timing="keep"), ms.StyleTransfer("lower-body", timing="keep")])
         both = parts.fit(neutral_walk, [proud, tired]).transform(neutral_walk)
-        raw = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", feet="off"),
-                                ms.StyleTransfer("lower-body", feet="off")]).fit(neutral_walk, [proud, tired])
+        raw = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", feet="off", timing="keep"),
+                                ms.StyleTransfer("lower-body", feet="off", timing="keep")]).fit(neutral_walk, [proud, tired])
     mapped = np.array(raw.transform(neutral_walk).channels)
     (cleanup,) = [part.feet_ for part in parts.parts_ if part.feet_ is not None]  # fitted once, for all parts
     cleanup.cleaner()(np.asarray(neutral_walk.channels), mapped)
@@ -268,10 +268,10 @@ def test_stream_file_and_memory_give_the_same_clean_up_with_no_latency(neutral_w
     reference = ms.read_bvh(bandai("walk_sad_001"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        transfer = ms.StyleTransfer(space="euler").fit(neutral_walk, reference)
+        transfer = ms.StyleTransfer(space="euler", timing="keep").fit(neutral_walk, reference)
         whole = transfer.transform(neutral_walk)
-        raw = ms.StyleTransfer(space="euler", feet="off").fit(neutral_walk, reference).transform(neutral_walk)
-        parts = [(ms.StyleTransfer(space="euler"), ms.BvhSource(bandai("walk_sad_001")))]
+        raw = ms.StyleTransfer(space="euler", feet="off", timing="keep").fit(neutral_walk, reference).transform(neutral_walk)
+        parts = [(ms.StyleTransfer(space="euler", timing="keep"), ms.BvhSource(bandai("walk_sad_001")))]
         transfer_file(bandai("walk_normal_001"), parts, tmp_path / "out.bvh")
     assert not np.array_equal(whole.channels, raw.channels)  # the clean-up did something
     stream = StyleStream(transfer, neutral_walk.skeleton)
@@ -282,7 +282,7 @@ def test_stream_file_and_memory_give_the_same_clean_up_with_no_latency(neutral_w
 
 def test_bad_clean_up_settings_are_refused_before_reading():
     with pytest.raises(ms.SettingsError, match="feet mode"):
-        ms.StyleTransfer(feet="pin").check_params()
+        ms.StyleTransfer(feet="pin", timing="keep").check_params()
     with pytest.raises(ms.SettingsError, match="foot target"):
         FootCleanup(target="mean").check_params()
 
@@ -307,7 +307,8 @@ def test_a_skeleton_without_legs_has_no_contacts_and_is_left_alone(tmp_path, cap
     ms.write_bvh(clip, paths[0])
     ms.write_bvh(reference, paths[1])
     assert main(["evaluate", *map(str, paths)]) == 0
-    rows = [line for line in capsys.readouterr().out.splitlines() if line.strip().startswith(("(input)", "styled"))]
+    table = capsys.readouterr().out.split("\n  tempo")[0]  # (the tempo table below has its own rows)
+    rows = [line for line in table.splitlines() if line.strip().startswith(("(input)", "styled"))]
     assert len(rows) == 2 and all(line.split()[-2:] == ["n/a", "n/a"] for line in rows)
 
 

@@ -89,7 +89,7 @@ def test_mk_has_the_least_displacement_of_all_maps_to_the_reference_gaussian():
 def test_real_walk_output_matches_reference_in_each_space(method, space, neutral_walk):
     reference = ms.read_bvh(bandai("walk_happy_001"))
     transfer = ms.StyleTransfer(method=method, space=space, joints="Chest,Neck,Head,UpperArm_L,UpperLeg_R", feet="off",
-                                jitter="off")
+                                jitter="off", timing="keep")
     styled = transfer.fit(neutral_walk, reference).transform(neutral_walk)
     out, ref = output_stats(transfer, styled), transfer.reference_stats_
     np.testing.assert_allclose(out.mean, ref.mean, atol=1e-6)
@@ -109,7 +109,7 @@ def test_rotvec_gives_the_same_style_whatever_the_rotation_order():
                 order, degrees=True
             )
         clip = ms.Motion(other, values, source.frame_time)
-        styled = ms.StyleTransfer(space="rotvec").fit(clip, reference).transform(clip)
+        styled = ms.StyleTransfer(space="rotvec", timing="keep").fit(clip, reference).transform(clip)
         results.append(joint_quats(styled, ["J1", "J2", "J3"]))
     for quats in results[1:]:
         dots = np.abs(np.sum(quats * results[0], axis=-1))
@@ -118,14 +118,14 @@ def test_rotvec_gives_the_same_style_whatever_the_rotation_order():
 
 def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_walk):
     reference = ms.read_bvh(bandai("walk_giant_001"))
-    full = ms.StyleTransfer(feet="off").fit(neutral_walk, reference).transform(neutral_walk)
-    one = ms.StyleTransfer(strength=1.0, feet="off").fit(neutral_walk, reference).transform(neutral_walk)
+    full = ms.StyleTransfer(feet="off", timing="keep").fit(neutral_walk, reference).transform(neutral_walk)
+    one = ms.StyleTransfer(strength=1.0, feet="off", timing="keep").fit(neutral_walk, reference).transform(neutral_walk)
     assert np.array_equal(one.channels, full.channels)
     for nothing in (0, "upper-body=0,lower-body=0"):
         with pytest.raises(ms.SettingsError, match="strength 0 on every selected joint changes nothing"):
-            ms.StyleTransfer(strength=nothing).fit(neutral_walk, reference)
+            ms.StyleTransfer(strength=nothing, timing="keep").fit(neutral_walk, reference)
     names = ["Chest", "UpperLeg_L", "LowerArm_R"]
-    half = ms.StyleTransfer(strength=0.5, joints=",".join(names), feet="off").fit(neutral_walk, reference)
+    half = ms.StyleTransfer(strength=0.5, joints=",".join(names), feet="off", timing="keep").fit(neutral_walk, reference)
     half = half.transform(neutral_walk)
     q_in, q_full, q_half = (joint_quats(m, names) for m in (neutral_walk, full, half))
     def angle(a, b):
@@ -133,18 +133,18 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
 
     np.testing.assert_allclose(angle(q_in, q_half), angle(q_in, q_full) / 2, atol=1e-6)
     np.testing.assert_allclose(angle(q_half, q_full), angle(q_in, q_full) / 2, atol=1e-6)
-    partial = ms.StyleTransfer(strength="upper-body=1,lower-body=0").fit(neutral_walk, reference)
+    partial = ms.StyleTransfer(strength="upper-body=1,lower-body=0", timing="keep").fit(neutral_walk, reference)
     styled = partial.transform(neutral_walk)
     legs = [j for j in ms.BodyGroups.from_skeleton(neutral_walk.skeleton).groups["lower-body"]]
     cols = neutral_walk.skeleton.rotation_index[legs].ravel()
     assert np.array_equal(styled.channels[:, cols], neutral_walk.channels[:, cols])
     with pytest.raises(ms.SettingsError, match="between 0 and 1"):
-        ms.StyleTransfer(strength=1.5).fit(neutral_walk, reference)
+        ms.StyleTransfer(strength=1.5, timing="keep").fit(neutral_walk, reference)
 
 
 def test_root_tilt_keeps_the_heading_and_moves_the_tilt(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    transfer = ms.StyleTransfer(root="tilt", feet="off").fit(neutral_walk, reference)
+    transfer = ms.StyleTransfer(root="tilt", feet="off", timing="keep").fit(neutral_walk, reference)
     styled = transfer.transform(neutral_walk)
     up = transfer.up_
     np.testing.assert_array_equal(up, [0, 1, 0])
@@ -174,11 +174,11 @@ def test_flips_and_gimbal_swaps_are_detected_and_vanish_in_rotvec():
     found = euler_flip_frames(flipped.rotations_deg([1, 2]), ("ZXY", "ZXY"))
     assert set(np.flatnonzero(found[:, 0])) >= set(frames) and not found[:, 1].any()
     assert not euler_flip_frames(clean.rotations_deg([1, 2]), ("ZXY", "ZXY")).any()
-    euler_clean = ms.StyleTransfer(space="euler").fit(clean, reference).source_stats_.cov[0]
-    euler_flipped = ms.StyleTransfer(space="euler").fit(flipped, reference).source_stats_.cov[0]
+    euler_clean = ms.StyleTransfer(space="euler", timing="keep").fit(clean, reference).source_stats_.cov[0]
+    euler_flipped = ms.StyleTransfer(space="euler", timing="keep").fit(flipped, reference).source_stats_.cov[0]
     assert np.trace(euler_flipped) > 5 * np.trace(euler_clean)  # Euler statistics inflated by the flips
-    q_clean = joint_quats(ms.StyleTransfer().fit(clean, reference).transform(clean), ["J1"])
-    q_flipped = joint_quats(ms.StyleTransfer().fit(flipped, reference).transform(flipped), ["J1"])
+    q_clean = joint_quats(ms.StyleTransfer(timing="keep").fit(clean, reference).transform(clean), ["J1"])
+    q_flipped = joint_quats(ms.StyleTransfer(timing="keep").fit(flipped, reference).transform(flipped), ["J1"])
     np.testing.assert_allclose(np.abs(np.sum(q_clean * q_flipped, -1)), 1.0, atol=1e-9)
 
 
@@ -192,13 +192,13 @@ def test_style_model_round_trip_and_pooling(tmp_path, neutral_walk):
     for space in ("euler", "rotvec"):
         a, b = model.stats(space), loaded.stats(space)
         assert np.array_equal(a.mean, b.mean) and np.array_equal(a.cov, b.cov)
-        from_model = ms.StyleTransfer(space=space).fit(neutral_walk, loaded).transform(neutral_walk)
-        from_memory = ms.StyleTransfer(space=space).fit(neutral_walk, model).transform(neutral_walk)
+        from_model = ms.StyleTransfer(space=space, timing="keep").fit(neutral_walk, loaded).transform(neutral_walk)
+        from_memory = ms.StyleTransfer(space=space, timing="keep").fit(neutral_walk, model).transform(neutral_walk)
         assert np.array_equal(from_model.channels, from_memory.channels)
     single = fit_style_model(clips[:1])
-    direct = ms.StyleTransfer().fit(neutral_walk, clips[0]).transform(neutral_walk)
+    direct = ms.StyleTransfer(timing="keep").fit(neutral_walk, clips[0]).transform(neutral_walk)
     assert np.array_equal(
-        ms.StyleTransfer().fit(neutral_walk, single).transform(neutral_walk).channels, direct.channels
+        ms.StyleTransfer(timing="keep").fit(neutral_walk, single).transform(neutral_walk).channels, direct.channels
     )
 
 
@@ -252,12 +252,12 @@ def test_cli_fit_parts_and_evaluate(tmp_path):
     assert main(["fit", *takes, "-o", str(tmp_path / "proud.style")]) == 0
     out = tmp_path / "out.bvh"
     assert main(["transfer", str(walk), "--style", f"upper-body={tmp_path / 'proud.style'}",
-                 "--style", f"lower-body={tired}", "-o", str(out)]) == 0
+                 "--style", f"lower-body={tired}", "--timing", "keep", "-o", str(out)]) == 0
     source, styled = ms.read_bvh(walk), ms.read_bvh(out)
-    upper = (ms.StyleTransfer(joints="upper-body")
+    upper = (ms.StyleTransfer(joints="upper-body", timing="keep")
              .fit(source, load_style_model(tmp_path / "proud.style"))
              .transform(source))
-    both = ms.StyleTransfer(joints="lower-body").fit(source, ms.read_bvh(tired)).transform(upper)
+    both = ms.StyleTransfer(joints="lower-body", timing="keep").fit(source, ms.read_bvh(tired)).transform(upper)
     assert np.array_equal(styled.channels, both.channels)
     assert main(["transfer", str(walk), "--style", f"all={proud}", "--style", f"lower-body={tired}",
                  "-o", str(tmp_path / "x.bvh")]) == 2
@@ -274,7 +274,7 @@ def test_evaluate_scores_a_perfect_transfer_at_zero(neutral_walk):
     from motionstyle.evaluate import evaluate
 
     reference = ms.read_bvh(bandai("walk_sad_001"))
-    plain = ms.StyleTransfer(root="full", feet="off", jitter="off")
+    plain = ms.StyleTransfer(root="full", feet="off", jitter="off", timing="keep")
     styled = plain.fit(neutral_walk, reference).transform(neutral_walk)
     result = evaluate(neutral_walk, reference, styled)
     assert result.style_distance.max() < 1e-4
@@ -289,8 +289,8 @@ def test_root_tilt_from_a_style_model_equals_from_the_clip(tmp_path, neutral_wal
     save_style_model(fit_style_model([reference]), tmp_path / "proud.style")
     model = load_style_model(tmp_path / "proud.style")
     assert model.pelvis == "Hips" and model.stats("tilt").names == ("Hips",)
-    from_clip = ms.StyleTransfer(root="tilt").fit(neutral_walk, reference).transform(neutral_walk)
-    from_model = ms.StyleTransfer(root="tilt").fit(neutral_walk, model).transform(neutral_walk)
+    from_clip = ms.StyleTransfer(root="tilt", timing="keep").fit(neutral_walk, reference).transform(neutral_walk)
+    from_model = ms.StyleTransfer(root="tilt", timing="keep").fit(neutral_walk, model).transform(neutral_walk)
     np.testing.assert_allclose(from_model.channels, from_clip.channels, atol=1e-9)
     from test_bvh import MINIMAL, parse
 
@@ -300,7 +300,7 @@ def test_root_tilt_from_a_style_model_equals_from_the_clip(tmp_path, neutral_wal
     no_tilt = fit_style_model([still_root])
     assert no_tilt.pelvis is None
     with pytest.raises(ms.SkeletonError, match="root chain has no rotation channels"):
-        ms.StyleTransfer(root="tilt").fit(still_root, no_tilt)
+        ms.StyleTransfer(root="tilt", timing="keep").fit(still_root, no_tilt)
 
 
 def test_the_default_keeps_a_noisy_still_joint_no_jerkier_than_its_sources(tmp_path):
@@ -327,10 +327,10 @@ def test_the_default_keeps_a_noisy_still_joint_no_jerkier_than_its_sources(tmp_p
     sources = max(acceleration(source), acceleration(reference))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        plain = ms.StyleTransfer(joints="J2", jitter="off").fit(source, reference).transform(source)
-        default = ms.StyleTransfer(joints="J2").fit(source, reference).transform(source)
+        plain = ms.StyleTransfer(joints="J2", jitter="off", timing="keep").fit(source, reference).transform(source)
+        default = ms.StyleTransfer(joints="J2", timing="keep").fit(source, reference).transform(source)
         save_style_model(fit_style_model([reference]), tmp_path / "slow.style")
-        model = ms.StyleTransfer(joints="J2").fit(source, load_style_model(tmp_path / "slow.style")).transform(source)
+        model = ms.StyleTransfer(joints="J2", timing="keep").fit(source, load_style_model(tmp_path / "slow.style")).transform(source)
     assert acceleration(plain) > 5 * sources
     assert acceleration(default) <= 1.05 * sources
     assert np.array_equal(model.channels, default.channels)

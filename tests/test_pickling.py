@@ -27,14 +27,14 @@ def clips() -> tuple[ms.Motion, ms.Motion, ms.Motion]:
 def _fitted(kind: str, clips: tuple[ms.Motion, ms.Motion, ms.Motion]) -> object:
     walk, proud, old = clips
     if kind == "transfer":
-        return ms.StyleTransfer().fit(walk, proud)
+        return ms.StyleTransfer(timing="keep").fit(walk, proud)
     if kind == "tilt":
-        return ms.StyleTransfer(root="tilt", strength=0.5).fit(walk, proud)
+        return ms.StyleTransfer(root="tilt", strength=0.5, timing="keep").fit(walk, proud)
     if kind == "parts":
-        return ms.PartsTransfer([ms.StyleTransfer("upper-body"), ms.StyleTransfer("lower-body")]).fit(walk,
+        return ms.PartsTransfer([ms.StyleTransfer("upper-body", timing="keep"), ms.StyleTransfer("lower-body", timing="keep")]).fit(walk,
                                                                                                        [proud, old])
     if kind == "model":
-        return ms.StyleTransfer().fit(walk, ms.fit_style_model([proud]))
+        return ms.StyleTransfer(timing="keep").fit(walk, ms.fit_style_model([proud]))
     raise AssertionError(kind)
 
 
@@ -54,9 +54,9 @@ def test_a_style_model_and_a_stream_pickle(clips):
     walk, proud, _ = clips
     model = ms.fit_style_model([proud])
     again = pickle.loads(pickle.dumps(model))
-    stream = ms.StyleStream(ms.StyleTransfer().fit(walk, model))
+    stream = ms.StyleStream(ms.StyleTransfer(timing="keep").fit(walk, model))
     expected = [stream.process(row).copy() for row in walk.channels[:3]]
-    twin = pickle.loads(pickle.dumps(ms.StyleStream(ms.StyleTransfer().fit(walk, again))))
+    twin = pickle.loads(pickle.dumps(ms.StyleStream(ms.StyleTransfer(timing="keep").fit(walk, again))))
     got = [twin.process(row).copy() for row in walk.channels[:3]]
     assert all(np.array_equal(a, b) for a, b in zip(expected, got))
 

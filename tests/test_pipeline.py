@@ -19,9 +19,9 @@ pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning"
 def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
     calls = []
-    transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(joints="upper-body"), reference)],
+    transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(joints="upper-body", timing="keep"), reference)],
                   tmp_path / "file.bvh", progress=lambda d, t: calls.append((d, t)))
-    memory = ms.StyleTransfer(joints="upper-body").fit(neutral_walk, reference).transform(neutral_walk)
+    memory = ms.StyleTransfer(joints="upper-body", timing="keep").fit(neutral_walk, reference).transform(neutral_walk)
     ms.write_bvh(memory, tmp_path / "memory.bvh")
     # the same values, bit for bit (the file spells the values left alone as the input does)
     assert np.array_equal(ms.read_bvh(tmp_path / "file.bvh").channels.view(np.int64), memory.channels.view(np.int64))
@@ -33,9 +33,9 @@ def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutra
 @pytest.mark.parametrize("space, tolerance", [("euler", 1e-5), ("rotvec", 1e-6)])
 def test_small_chunks_give_the_same_result(tmp_path, neutral_walk, space, tolerance):
     reference = ms.read_bvh(bandai("walk_sad_001"))
-    (fitted,) = transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(space=space), reference)],
+    (fitted,) = transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(space=space, timing="keep"), reference)],
                               tmp_path / "c.bvh", chunk_frames=7).parts_
-    whole = ms.StyleTransfer(space=space).fit(neutral_walk, reference)
+    whole = ms.StyleTransfer(space=space, timing="keep").fit(neutral_walk, reference)
     np.testing.assert_allclose(fitted.source_stats_.cov, whole.source_stats_.cov, rtol=1e-10, atol=1e-10)
     np.testing.assert_array_equal(fitted.source_space_.branch_, whole.source_space_.branch_)
     np.testing.assert_allclose(ms.read_bvh(tmp_path / "c.bvh").channels, whole.transform(neutral_walk).channels,
@@ -62,14 +62,14 @@ def test_batch_mirrors_layout_resumes_and_reports_failures(tmp_path):
     make_takes(tmp_path / "in")
     (tmp_path / "in" / "day2" / "broken.bvh").write_text("HIERARCHY\nROOT Hips\n{\n")
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    report = run_batch(tmp_path / "in", [(ms.StyleTransfer(), reference)], tmp_path / "out")
+    report = run_batch(tmp_path / "in", [(ms.StyleTransfer(timing="keep"), reference)], tmp_path / "out")
     assert sorted(r.output.relative_to(tmp_path / "out").as_posix() for r in report.done) == [
         "day1/happy.bvh", "day1/normal.bvh", "day2/old.bvh"]
     assert [r.source.name for r in report.failed] == ["broken.bvh"]
     assert "broken.bvh:4" in report.failed[0].error and report.return_code == 2
     assert not (tmp_path / "out" / "day2" / "broken.bvh").exists()
     (tmp_path / "out" / "day1" / "happy.bvh").unlink()
-    again = run_batch(tmp_path / "in", [(ms.StyleTransfer(), reference)], tmp_path / "out")
+    again = run_batch(tmp_path / "in", [(ms.StyleTransfer(timing="keep"), reference)], tmp_path / "out")
     assert [r.source.name for r in again.done] == ["happy.bvh"]
     assert sorted(p.name for p in again.skipped) == ["normal.bvh", "old.bvh"]
 
@@ -78,7 +78,7 @@ def test_batch_two_workers_and_dask_are_byte_identical_to_one(tmp_path):
     distributed = pytest.importorskip("distributed", reason="Dask distributed is not installed")
     make_takes(tmp_path / "in")
     reference = ms.read_bvh(bandai("walk_childish_001"))
-    parts = [(ms.StyleTransfer(joints="upper-body,left-leg"), reference)]
+    parts = [(ms.StyleTransfer(joints="upper-body,left-leg", timing="keep"), reference)]
     run_batch(tmp_path / "in", parts, tmp_path / "one", workers=1)
     run_batch(tmp_path / "in", parts, tmp_path / "two", workers=2)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
@@ -102,7 +102,7 @@ def test_cli_batch_exit_status(tmp_path, capsys):
 
 def test_batch_output_folder_inside_the_input_folder_is_not_read_as_input(tmp_path):
     make_takes(tmp_path / "in")
-    parts = [(ms.StyleTransfer(), ms.read_bvh(bandai("walk_proud_001")))]
+    parts = [(ms.StyleTransfer(timing="keep"), ms.read_bvh(bandai("walk_proud_001")))]
     first = run_batch(tmp_path / "in", parts, tmp_path / "in" / "styled")
     second = run_batch(tmp_path / "in", parts, tmp_path / "in" / "styled")
     assert len(first.done) == 3 and not second.done and len(second.skipped) == 3

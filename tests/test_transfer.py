@@ -59,7 +59,7 @@ def fit_quietly(transfer, source, reference):
 @pytest.mark.parametrize("style", STYLES)
 def test_walk_normal_to_every_style_matches_reference_gaussians(style, neutral_walk):
     reference = ms.read_bvh(bandai(f"walk_{style}_001"))
-    transfer = fit_quietly(ms.StyleTransfer(**PAPER), neutral_walk, reference)
+    transfer = fit_quietly(ms.StyleTransfer(**PAPER, timing="keep"), neutral_walk, reference)
     styled = transfer.transform(neutral_walk)
     assert len(transfer.joints_) == 20  # every joint but joint_Root and Hips
     assert "Hips" not in transfer.joints_
@@ -74,7 +74,7 @@ def test_walk_normal_to_every_style_matches_reference_gaussians(style, neutral_w
 def test_bye_gesture_upper_body_leaves_legs_untouched(style):
     source = ms.read_bvh(bandai("bye_normal_001"))
     reference = ms.read_bvh(bandai(f"bye_{style}_001"))
-    transfer = fit_quietly(ms.StyleTransfer(**PAPER, joints="upper-body"), source, reference)
+    transfer = fit_quietly(ms.StyleTransfer(**PAPER, joints="upper-body", timing="keep"), source, reference)
     styled = transfer.transform(source)
     assert_matches_reference(transfer, styled)
     skel = source.skeleton
@@ -88,7 +88,7 @@ def test_bye_gesture_upper_body_leaves_legs_untouched(style):
 def test_knees_keep_bending_forwards(style, neutral_walk):
     """The sign rule keeps each knee's flexion in phase with the input's, never mirrored."""
     reference = ms.read_bvh(bandai(f"walk_{style}_001"))
-    transfer = fit_quietly(ms.StyleTransfer(**PAPER, joints="lower-body"), neutral_walk, reference)
+    transfer = fit_quietly(ms.StyleTransfer(**PAPER, joints="lower-body", timing="keep"), neutral_walk, reference)
     styled = transfer.transform(neutral_walk)
     skel = neutral_walk.skeleton
     for knee in ("LowerLeg_L", "LowerLeg_R"):
@@ -104,7 +104,7 @@ def test_knees_keep_bending_forwards(style, neutral_walk):
 
 def test_partial_body_named_joints_only(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    transfer = fit_quietly(ms.StyleTransfer(**PAPER, joints="Chest,Neck,Head"), neutral_walk, reference)
+    transfer = fit_quietly(ms.StyleTransfer(**PAPER, joints="Chest,Neck,Head", timing="keep"), neutral_walk, reference)
     styled = transfer.transform(neutral_walk)
     assert transfer.joints_ == ("Chest", "Neck", "Head")
     keep = untouched_columns(transfer, styled)
@@ -114,7 +114,7 @@ def test_partial_body_named_joints_only(neutral_walk):
 
 def test_root_full_transfers_hips_rotation_but_never_position(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    transfer = fit_quietly(ms.StyleTransfer(**PAPER, root="full"), neutral_walk, reference)
+    transfer = fit_quietly(ms.StyleTransfer(**PAPER, root="full", timing="keep"), neutral_walk, reference)
     styled = transfer.transform(neutral_walk)
     assert "Hips" in transfer.joints_
     skel = neutral_walk.skeleton
@@ -128,7 +128,7 @@ def test_missing_joints_warn_and_stay_unchanged():
     source = random_motion(chain_skeleton(6), seed=1)  # five joints below the root, the reference four
     reference = random_motion(chain_skeleton(5), seed=2)
     with pytest.warns(ms.MotionStyleWarning) as record:
-        transfer = ms.StyleTransfer(**PAPER).fit(source, reference)
+        transfer = ms.StyleTransfer(**PAPER, timing="keep").fit(source, reference)
     assert any(re.search(r"not in the reference \(1\): J", str(w.message)) for w in record)
     assert any("another rig: 4 of 5 selected joints matched" in str(w.message) for w in record)
     styled = transfer.transform(source)
@@ -141,19 +141,19 @@ def test_too_few_joints_in_common_is_an_error_naming_them():
     source = random_motion(chain_skeleton(5), seed=1)  # four joints below the root, the reference three
     reference = random_motion(chain_skeleton(4), seed=2)
     with pytest.raises(ms.SkeletonError, match=r"only 75% of the selected joints .* unmatched: J\d \(spine\d\).*--map"):
-        ms.StyleTransfer(**PAPER).fit(source, reference)
+        ms.StyleTransfer(**PAPER, timing="keep").fit(source, reference)
     with pytest.warns(ms.MotionStyleWarning) as record:
-        ms.StyleTransfer(**PAPER, min_coverage=0.7).fit(source, reference)
+        ms.StyleTransfer(**PAPER, min_coverage=0.7, timing="keep").fit(source, reference)
     assert any("not in the reference (1)" in str(w.message) for w in record)
     lone = random_motion(chain_skeleton(1), seed=3)
     with pytest.raises(ms.SkeletonError, match="only 0% of the selected joints"):
-        ms.StyleTransfer(**PAPER).fit(source, lone)
+        ms.StyleTransfer(**PAPER, timing="keep").fit(source, lone)
 
 
 def test_unknown_joint_is_an_error():
     motion = random_motion(chain_skeleton(3))
     with pytest.raises(ms.SkeletonError, match="'Tail' is neither"):
-        ms.StyleTransfer(**PAPER, joints="Tail").fit(motion, motion)
+        ms.StyleTransfer(**PAPER, joints="Tail", timing="keep").fit(motion, motion)
 
 
 @pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")  # degenerate joints of generated data
@@ -161,7 +161,7 @@ def test_unknown_joint_is_an_error():
 def test_every_rotation_order_matches_reference(order):
     source = random_motion(chain_skeleton(4, order), seed=4)
     reference = random_motion(chain_skeleton(4, order), seed=5, scale=35)
-    transfer = ms.StyleTransfer(**PAPER).fit(source, reference)
+    transfer = ms.StyleTransfer(**PAPER, timing="keep").fit(source, reference)
     assert_matches_reference(transfer, transfer.transform(source))
 
 
@@ -178,8 +178,8 @@ def test_reference_in_another_order_is_reexpressed_in_the_input_order():
     values = np.array(reference.channels)
     values[:, cols] = xyz.reshape(values.shape[0], -1)
     other = ms.Motion(other_skel, values, reference.frame_time)
-    same = ms.StyleTransfer(**PAPER).fit(source, reference).transform(source)
-    reordered = ms.StyleTransfer(**PAPER).fit(source, other).transform(source)
+    same = ms.StyleTransfer(**PAPER, timing="keep").fit(source, reference).transform(source)
+    reordered = ms.StyleTransfer(**PAPER, timing="keep").fit(source, other).transform(source)
     np.testing.assert_allclose(reordered.channels, same.channels, atol=1e-8)
 
 
@@ -193,8 +193,8 @@ def test_wrapped_input_gives_the_same_rotations_as_unwrapped():
     wrapped_values[:, cols] = wrap_deg(wrapped_values[:, cols])
     wrapped = source.with_channels(wrapped_values)
     assert np.abs(np.diff(wrapped_values[:, cols], axis=0)).max() > 300  # really wraps
-    plain = ms.StyleTransfer(**PAPER).fit(source, reference).transform(source)
-    folded = ms.StyleTransfer(**PAPER).fit(wrapped, reference).transform(wrapped)
+    plain = ms.StyleTransfer(**PAPER, timing="keep").fit(source, reference).transform(source)
+    folded = ms.StyleTransfer(**PAPER, timing="keep").fit(wrapped, reference).transform(wrapped)
     np.testing.assert_allclose(wrap_deg(folded.channels[:, cols] - plain.channels[:, cols]), 0, atol=1e-8)
 
 
@@ -206,7 +206,7 @@ def test_still_joint_in_input_takes_reference_mean_with_warning():
     source = source.with_channels(values)
     reference = random_motion(skel, seed=11)
     with pytest.warns(ms.MotionStyleWarning, match=r"barely move .* input .*\(1\): J2"):
-        transfer = ms.StyleTransfer(**PAPER).fit(source, reference)
+        transfer = ms.StyleTransfer(**PAPER, timing="keep").fit(source, reference)
     styled = transfer.transform(source)
     assert np.isfinite(styled.channels).all()
     np.testing.assert_allclose(styled.channels[:, skel.rotation_index[2]],
@@ -220,7 +220,7 @@ def test_still_joint_in_reference_holds_its_pose_with_warning():
     values[:, skel.rotation_index[1]] = [-5.0, 0.0, 5.0]
     reference = source.with_channels(values)
     with pytest.warns(ms.MotionStyleWarning, match=r"in the reference; .* \(1\): J1"):
-        transfer = ms.StyleTransfer(**PAPER).fit(source, reference)
+        transfer = ms.StyleTransfer(**PAPER, timing="keep").fit(source, reference)
     styled = transfer.transform(source)
     np.testing.assert_allclose(
         styled.channels[:, skel.rotation_index[1]], [[-5.0, 0.0, 5.0]] * source.n_frames, atol=1e-9
@@ -232,10 +232,10 @@ def test_one_frame_input_and_reference_give_finite_output():
     clip = random_motion(skel, seed=14)
     one = clip.with_channels(clip.channels[:1])
     with pytest.warns(ms.MotionStyleWarning):
-        styled = ms.StyleTransfer(**PAPER).fit(one, clip).transform(one)
+        styled = ms.StyleTransfer(**PAPER, timing="keep").fit(one, clip).transform(one)
     assert np.isfinite(styled.channels).all() and styled.n_frames == 1
     with pytest.warns(ms.MotionStyleWarning):
-        styled = ms.StyleTransfer(**PAPER).fit(clip, one).transform(clip)
+        styled = ms.StyleTransfer(**PAPER, timing="keep").fit(clip, one).transform(clip)
     cols = skel.rotation_index[1:]
     np.testing.assert_allclose(styled.channels[:, cols], np.broadcast_to(one.channels[0, cols], (clip.n_frames, 2, 3)))
 
@@ -255,12 +255,12 @@ def test_contract_fit_returns_self_not_fitted_deterministic_input_untouched():
     skel = chain_skeleton(4)
     source, reference = random_motion(skel, seed=16), random_motion(skel, seed=17)
     before = source.channels.copy()
-    transfer = ms.StyleTransfer(**PAPER)
+    transfer = ms.StyleTransfer(**PAPER, timing="keep")
     with pytest.raises(ms.NotFittedError):
         transfer.transform(source)
     assert transfer.fit(source, reference) is transfer
     first = transfer.transform(source)
-    second = ms.StyleTransfer(**PAPER).fit(source, reference).transform(source)
+    second = ms.StyleTransfer(**PAPER, timing="keep").fit(source, reference).transform(source)
     assert np.array_equal(first.channels, second.channels)
     assert np.array_equal(source.channels, before)
     assert first is not source and not first.channels.flags.writeable
@@ -269,7 +269,7 @@ def test_contract_fit_returns_self_not_fitted_deterministic_input_untouched():
 
 def test_transform_refuses_a_clip_with_another_rotation_order():
     source = random_motion(chain_skeleton(3, "ZXY"))
-    transfer = ms.StyleTransfer(**PAPER).fit(source, source)
+    transfer = ms.StyleTransfer(**PAPER, timing="keep").fit(source, source)
     other = random_motion(chain_skeleton(3, "XYZ"))
     with pytest.raises(ms.SkeletonError, match="rotation order XYZ"):
         transfer.transform(other)

@@ -23,6 +23,7 @@ from .options import (
     AXES,
     DEFAULT_METHOD,
     DEFAULT_SPACE,
+    DEFAULT_TIMING,
     FEET_MODES,
     GROUP_NAMES,
     JITTER_MODES,
@@ -31,13 +32,14 @@ from .options import (
     POSITION_MODES,
     ROOT_MODES,
     SPACES,
+    TIMING_MODES,
     __version__,
 )
 
 if TYPE_CHECKING:  # the commands import what they use when they run: `--help` loads no NumPy
     from .model import StyleModel
     from .motion import Motion
-    from .transfer import Reference, StyleTransfer
+    from .transfer import PartsTransfer, Reference, StyleTransfer
 
 EXIT_OK, EXIT_BUG, EXIT_USER, EXIT_INTERRUPT, EXIT_TERMINATED = 0, 1, 2, 130, 143
 _ORDER_HELP = "the clips in the order used by every command: INPUT REFERENCE OUTPUT"
@@ -329,6 +331,18 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    "trajectory), or transfer it in full (default: keep)")
     p.add_argument("--include-root", dest="root", action="store_const", const="full",
                    help="same as --root full: also restyle the root's rotation (this moves the heading too)")
+    _add_timing_options(p)
+
+
+def _add_timing_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--timing", choices=list(TIMING_MODES),
+                   help="the style's tempo: cadence resamples the styled clip in time to the reference's cycle "
+                   "frequency (strides from the feet's contacts, or a gesture's period), phase also gives each "
+                   "stride the reference's stance and swing proportions, keep keeps the input's timing; the frame "
+                   f"time stays the input's, the frame count changes (default: {DEFAULT_TIMING}; stream: keep)")
+    p.add_argument("--timing-from", metavar="PART",
+                   help="with several --style PART=REF: the part whose reference sets the tempo of the whole body "
+                   "(default: the part with the legs)")
 
 
 def _add_positions_option(p: argparse.ArgumentParser) -> None:
@@ -638,8 +652,19 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
             fitted, motion = transfer_to_motion(args.input, parts, progress=progress)
             note = writer(motion, args)
     print(f"wrote {_shown(args.output)}: {sum(len(t.joints_) for t in fitted.parts_)} joints restyled, "
-          f"{fitted.parts_[0].source_stats_.n_frames} frames{note}", file=sys.stderr)
+          f"{_frames_note(fitted)}{note}", file=sys.stderr)
     return EXIT_OK
+
+
+def _frames_note(fitted: PartsTransfer) -> str:
+    """``"195 frames"``, or the change a retiming made: ``"195 -> 301 frames (0.94 Hz strides -> ...)"``."""
+    n_frames = fitted.parts_[0].source_stats_.n_frames
+    timing = fitted.retiming()
+    plan = None if timing is None else timing[1]
+    if plan is None:
+        return f"{n_frames} frames"
+    change = plan.n_out - n_frames
+    return f"{n_frames} -> {plan.n_out} frames ({change:+d}; timing {plan.note})"
 
 
 def _shown(path: object, limit: int | None = None) -> str:
@@ -668,8 +693,20 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
     # the root mode belongs to the first style; later parts never touch the root
     transfers = [_transfer_from(args, joints, root=args.root if k == 0 else "keep")
                  for k, (joints, _) in enumerate(specs)]
-    PartsTransfer(transfers).check_params()
+    PartsTransfer(transfers, timing_from=_timing_part(args, specs)).check_params()
     return [(transfer, load_reference(path)) for transfer, (_, path) in zip(transfers, specs)]
+
+
+def _timing_part(args: argparse.Namespace, specs: list[tuple[str, str]]) -> int | None:
+    """The index of the --style part named by --timing-from (None: the part with the legs)."""
+    wanted = getattr(args, "timing_from", None)
+    if wanted is None:
+        return None
+    names = [joints for joints, _ in specs]
+    if len(specs) < 2 or wanted not in names:
+        raise SettingsError(f"--timing-from {wanted!r} names no --style PART=REF part"
+                            + (f"; the parts are {', '.join(names)}" if len(specs) > 1 else ""))
+    return names.index(wanted)
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
@@ -690,7 +727,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .io import read_bvh
 
     source, reference = read_bvh(args.input), read_bvh(args.reference)
-    results = [evaluate(source, reference, read_bvh(path)) for path in args.output]
+    outputs = [read_bvh(path) for path in args.output]
+    results = [evaluate(source, reference, output) for output in outputs]
     if args.json:
         dicts = [r.to_dict() | {"output": str(path)} for r, path in zip(results, args.output)]
         print(json.dumps(dicts[0] if len(dicts) == 1 else dicts, indent=2))
@@ -716,7 +754,22 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
           "angular acceleration / input's (vs sources: / the jerkier of input and reference); sliding: foot "
           "speed in the input's contacts (units/s); floor: deepest foot point below the ground (units); n/a: "
           "no legs found (or, for sliding, no foot contact in the input)")
+    _print_tempo([source, reference, *outputs], results, args.output)
     return EXIT_OK
+
+
+def _print_tempo(clips: list[Motion], results: list, paths: list) -> None:
+    """The tempo table of `evaluate`: frames, cadence, root speed and stance ratio of input,
+    reference and every output."""
+    print(f"\n  {'tempo':<24} {'frames':>7} {'cadence':>8} {'speed':>8} {'stance':>7}")
+    names = ["(input)", "(reference)"] + [_shown(path.name, 24) for path in paths]
+    tempos = [results[0].tempo["input"], results[0].tempo["reference"]] + [r.tempo["output"] for r in results]
+    for name, clip, tempo in zip(names, clips, tempos):
+        print(f"  {name:<24} {clip.n_frames:>7} {_measured(tempo['cadence'], 8)} "
+              f"{_measured(tempo['root_speed'], 8)} {_measured(tempo['stance'], 7)}")
+    print("cadence: cycles per second (strides from the feet's contacts, or the dominant period; Hz); speed: the "
+          "root's horizontal speed (units/s); stance: share of a stride a foot is planted; outputs of another "
+          "length than the input are compared time-normalised")
 
 
 def _measured(value: float | None, width: int) -> str:
@@ -733,7 +786,7 @@ def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: st
     return StyleTransfer(joints=joints or args.joints, method=args.method, space=args.space,
                          strength=args.strength, root=root or args.root, up=list(AXES[args.up]) if args.up else None,
                          jitter=args.jitter, feet=args.feet, joint_map=getattr(args, "joint_map", None),
-                         min_coverage=args.min_coverage)
+                         min_coverage=args.min_coverage, timing=args.timing or DEFAULT_TIMING)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:
@@ -775,6 +828,12 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     from .io import read_bvh
     from .stream import LineServer, OnlineStyleStream, StyleStream, run_line_stream
     from .transfer import PartsTransfer
+
+    if args.timing not in (None, "keep"):
+        raise SettingsError(f"stream: --timing {args.timing} changes the number of frames, and a live stream "
+                            "writes one styled frame per frame received; the stream keeps the input's timing "
+                            "(--timing keep). Restyle a recorded clip with `transfer` for the style's tempo")
+    args.timing = "keep"
 
     lock = threading.Lock()
 

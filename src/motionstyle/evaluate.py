@@ -22,6 +22,13 @@ input (:class:`motionstyle.feet.FootCleanup`; where the feet should be planted):
 during the input's contacts) and ``floor_penetration`` (deepest a foot point goes below the
 input's ground level, file units), for the output and the input (``*_before``); None where
 they cannot be measured (no legs found; no contact for the sliding).
+
+The tempo of input, reference and output (:func:`motionstyle.timing.gait`): ``cadence`` (cycle
+frequency, Hz), ``root_speed`` (file units per second) and ``stance`` (share of a stride a foot
+is planted), None where not measurable. An output of another length than the input (retimed,
+``timing=``) is compared time-normalised: resampled to the input's frame count for the content
+change, the input's contacts stretched to its length for the feet; its jitter is its own (per
+second²).
 """
 
 from __future__ import annotations
@@ -38,6 +45,7 @@ from .fk import up_axis
 from .motion import Motion
 from .rotations import euler_to_quat, log_map_deg, mean_rotation
 from .stats import Gaussians, gaussian_w2
+from .timing import gait, time_normalised
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,6 +62,8 @@ class Evaluation:
     foot_sliding_before: float | None
     floor_penetration: float | None
     floor_penetration_before: float | None
+    tempo: dict[str, dict[str, float | None]] | None = None
+    """``{"input": ..., "reference": ..., "output": ...}``, each ``{"cadence", "root_speed", "stance"}``."""
 
     def summary(self) -> dict[str, Any]:
         """Overall figures: means over joints, foot sliding of output and input.
@@ -83,7 +93,16 @@ class Evaluation:
             "foot_sliding_before": self.foot_sliding_before,
             "floor_penetration": self.floor_penetration,
             "floor_penetration_before": self.floor_penetration_before,
-        }
+        } | self._tempo_summary()
+
+    def _tempo_summary(self) -> dict[str, float | None]:
+        """``cadence``, ``root_speed``, ``stance`` of the output, ``*_before`` of the input and
+        ``*_reference`` of the reference."""
+        if self.tempo is None:
+            return {}
+        return {f"{measure}{suffix}": self.tempo[clip][measure] for clip, suffix in
+                (("output", ""), ("input", "_before"), ("reference", "_reference"))
+                for measure in ("cadence", "root_speed", "stance")}
 
     def to_dict(self) -> dict:
         """JSON-ready dict: ``summary`` and ``joints`` (one dict per joint)."""
@@ -107,6 +126,7 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     ------
     SkeletonError
         If input and output differ in skeleton, or no joint is shared with the reference.
+        (An output of another length is compared time-normalised, see the module docstring.)
 
     Examples
     --------
@@ -122,8 +142,13 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     (6, True)
     """
     skel, ref_skel = input_motion.skeleton, reference.skeleton
-    if output.skeleton.names != skel.names or output.n_frames != input_motion.n_frames:
-        raise SkeletonError("the output must have the input's skeleton and frame count")
+    if output.skeleton.names != skel.names:
+        raise SkeletonError("the output must have the input's skeleton")
+    if output.n_frames < 2 <= input_motion.n_frames:
+        raise SkeletonError(f"the output has {output.n_frames} frame(s); a restyled clip has at least two")
+    tempo = {name: _tempo(clip) for name, clip in (("input", input_motion), ("reference", reference),
+                                                     ("output", output))}
+    timed, output = output, time_normalised(output, input_motion.n_frames)  # phase for phase
     names = [n for j, n in enumerate(skel.names) if skel.has_rotation(j)
              and n in ref_skel and ref_skel.has_rotation(ref_skel.index(n))]
     if not names:
@@ -133,28 +158,35 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
               if max(_spread(q[:, k]) for q in (q_in, q_out, q_ref)) > 1e-6]
     names = [names[k] for k in moving]
     q_in, q_out, q_ref = q_in[:, moving], q_out[:, moving], q_ref[:, moving]
+    q_timed = q_out if timed is output else _quats(timed, names)  # the output as it plays, for its own measures
     anchor = mean_rotation(q_ref)
     ref_stats, out_stats, in_stats = (
-        Gaussians.from_samples(log_map_deg(anchor, q), tuple(names)) for q in (q_ref, q_out, q_in))
+        Gaussians.from_samples(log_map_deg(anchor, q), tuple(names)) for q in (q_ref, q_timed, q_in))
     style = gaussian_w2(out_stats.mean, out_stats.cov, ref_stats.mean, ref_stats.cov)
     before = gaussian_w2(in_stats.mean, in_stats.cov, ref_stats.mean, ref_stats.cov)
     change = _angle_between(q_in, q_out).mean(axis=0)
     # per second², so that clips at other frame rates compare
     acceleration_in = _angular_acceleration(q_in) / input_motion.frame_time**2
-    acceleration_out = _angular_acceleration(q_out) / output.frame_time**2
+    acceleration_out = _angular_acceleration(q_timed) / timed.frame_time**2
     acceleration_ref = _angular_acceleration(q_ref) / reference.frame_time**2
     jitter = acceleration_out / np.maximum(acceleration_in, 1e-12)
     sources = acceleration_out / np.maximum(np.maximum(acceleration_in, acceleration_ref), 1e-12)
     feet = FootCleanup(up=up_axis(input_motion)).fit(input_motion)
     contacts = feet.contacts(input_motion)
-    measured: list[float | None] = [value for clip in (output, input_motion) for value in feet.measure(clip, contacts)]
+    stretched = contacts[np.rint(np.linspace(0, max(input_motion.n_frames - 1, 0), timed.n_frames)).astype(np.intp)]
+    measured: list[float | None] = [*feet.measure(timed, stretched), *feet.measure(input_motion, contacts)]
     if not feet.legs_:
         measured = [None] * 4
     elif not contacts.any():
         measured[0] = measured[2] = None
     sliding, penetration, sliding_before, penetration_before = measured
     return Evaluation(tuple(names), style, before, change, jitter, sources,
-                      sliding, sliding_before, penetration, penetration_before)
+                      sliding, sliding_before, penetration, penetration_before, tempo)
+
+
+def _tempo(motion: Motion) -> dict[str, float | None]:
+    measured = gait(motion)
+    return {"cadence": measured["cadence"], "root_speed": measured["speed"], "stance": measured["stance"]}
 
 
 def _quats(motion: Motion, names: list[str]) -> np.ndarray:

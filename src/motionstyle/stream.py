@@ -27,13 +27,17 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, StreamError
+from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, SettingsError, StreamError
 from .io.bvh import max_line_bytes
 from .io.lines import format_block, format_line, parse_line, parse_lines
 from .motion import Motion
 from .skeleton import Skeleton
 from .stats import Accelerations, Gaussians
 from .transfer import FittedMap, PartsTransfer, Reference, Restyler, StyleTransfer
+
+_RETIMED = ("a live stream keeps the input's timing: it writes one styled frame per frame received, and a "
+            "retimed one would fall ever further behind or ahead of its input; set timing='keep' (--timing keep), "
+            "or restyle a recorded clip (transfer) for the style's tempo")
 
 
 class StyleStream:
@@ -43,7 +47,9 @@ class StyleStream:
     ----------
     transfer : StyleTransfer or PartsTransfer
         A fitted transfer (the map is computed offline, Kilias & Mousas Sec. 4), with any
-        method, space, root mode and strength.
+        method, space, root mode and strength, and ``timing="keep"``: a stream writes one
+        styled frame per frame received, so it keeps the input's tempo (a retimed stream
+        would fall behind or run ahead of its input by ``|1 - k|`` frames per frame).
     skeleton : Skeleton, optional
         The skeleton of the incoming frames (channel layout); default: the fitted input's.
 
@@ -51,13 +57,15 @@ class StyleStream:
     --------
     >>> import motionstyle as ms
     >>> neutral, proud = ms.demo_clips()
-    >>> stream = ms.StyleStream(ms.StyleTransfer().fit(neutral, proud))
+    >>> stream = ms.StyleStream(ms.StyleTransfer(timing="keep").fit(neutral, proud))
     >>> styled_first = stream.process(neutral.channels[0])
     >>> styled_first.shape == (neutral.skeleton.n_channels,)
     True
     """
 
     def __init__(self, transfer: StyleTransfer | PartsTransfer, skeleton: Skeleton | None = None) -> None:
+        if transfer.retiming() is not None:
+            raise SettingsError(_RETIMED)
         self.transfer = transfer
         self._restyle = transfer.restyler(skeleton)
         self.skeleton = self._restyle.skeleton
@@ -90,7 +98,7 @@ class StyleStream:
         --------
         >>> import numpy as np, motionstyle as ms
         >>> neutral, proud = ms.demo_clips()
-        >>> stream = ms.StyleStream(ms.StyleTransfer().fit(neutral, proud))
+        >>> stream = ms.StyleStream(ms.StyleTransfer(timing="keep").fit(neutral, proud))
         >>> block = stream.process_block(neutral.channels[:10])
         >>> stream.reset()
         >>> np.array_equal(block, [stream.process(frame) for frame in neutral.channels[:10]])
@@ -123,7 +131,8 @@ class OnlineStyleStream:
         Layout of the incoming frames.
     transfer : StyleTransfer, optional
         The settings (joints, method, space, root, strength...); it is cloned, never fitted
-        in place. Default ``StyleTransfer()``.
+        in place, and must keep the input's timing (``timing="keep"``, as for
+        :class:`StyleStream`). Default ``StyleTransfer(timing="keep")``.
     warmup : int, default 60
     forgetting : float, default 0.999
     refit_every : int, default 10
@@ -142,8 +151,10 @@ class OnlineStyleStream:
             raise StreamError(f"forgetting must be in (0, 1], got {forgetting!r}")
         if warmup < 2 or refit_every < 1:
             raise StreamError("warmup must be at least 2 frames and refit_every at least 1")
-        self.transfer = transfer or StyleTransfer()
+        self.transfer = transfer or StyleTransfer(timing="keep")
         self.transfer.check_params()
+        if self.transfer.timing != "keep":
+            raise SettingsError(_RETIMED)
         self.reference = reference
         self.skeleton = skeleton
         self.warmup, self.forgetting, self.refit_every = warmup, forgetting, refit_every
@@ -515,7 +526,7 @@ def run_line_stream(stream: AnyStream, source: BinaryIO, sink: BinaryIO, name: s
     >>> import io
     >>> import motionstyle as ms
     >>> neutral, proud = ms.demo_clips()
-    >>> stream = ms.StyleStream(ms.StyleTransfer().fit(neutral, proud))
+    >>> stream = ms.StyleStream(ms.StyleTransfer(timing="keep").fit(neutral, proud))
     >>> lines = io.BytesIO(format_block(neutral.channels[:3]) + b"1 2 3\\n")
     >>> errors = []
     >>> run_line_stream(stream, lines, io.BytesIO(), on_error="skip", report=errors.append)
@@ -592,7 +603,7 @@ class LineServer:
     >>> import socket, threading
     >>> import motionstyle as ms
     >>> neutral, proud = ms.demo_clips()
-    >>> transfer = ms.StyleTransfer().fit(neutral, proud)
+    >>> transfer = ms.StyleTransfer(timing="keep").fit(neutral, proud)
     >>> server = LineServer("127.0.0.1", 0)
     >>> thread = threading.Thread(target=server.serve, args=(lambda: StyleStream(transfer),),
     ...                           kwargs={"max_connections": 1})

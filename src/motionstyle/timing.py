@@ -423,6 +423,17 @@ def _resample_chunks(chunks: Iterable[np.ndarray], plan: TimeMap, skeleton: Skel
         raise SettingsError(f"the time map is for a clip of {plan.n_frames} frames; {start} arrived")
 
 
+def time_normalised(motion: Motion, n_frames: int) -> Motion:
+    """``motion`` resampled uniformly to ``n_frames`` frames spanning the same first and last
+    frame (slerp of rotations, positions linearly): clips of other lengths compared frame by
+    frame, phase for phase."""
+    if motion.n_frames == n_frames or motion.n_frames == 0:
+        return motion
+    positions = np.linspace(0.0, motion.n_frames - 1, n_frames)
+    index, fraction = frame_weights(positions, motion.n_frames)
+    return motion.with_channels(interpolate_rows(motion.skeleton, motion.channels, index, fraction))
+
+
 def gait(motion: Motion, up: np.ndarray | None = None) -> dict[str, float | None]:
     """A clip's tempo: ``cadence`` (cycle frequency, Hz: strides, or the period without steps),
     ``speed`` (the root's mean horizontal speed, file units per second) and ``stance`` (the
