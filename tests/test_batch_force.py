@@ -30,7 +30,8 @@ def _batch(takes, *extra) -> int:
 def _expected(takes, name: str) -> bytes:
     out = takes / "expected" / name
     out.parent.mkdir(parents=True, exist_ok=True)
-    transfer_file(takes / "in" / name, [(ms.StyleTransfer(feet="off"), ms.read_bvh(takes / "ref.bvh"))], out)
+    transfer_file(takes / "in" / name, [(ms.StyleTransfer(feet="off", timing="keep"),
+                                         ms.read_bvh(takes / "ref.bvh"))], out)
     return out.read_bytes()
 
 
@@ -50,7 +51,7 @@ def test_existing_outputs_are_skipped_unless_forced(takes, capsys):
 
 
 def test_force_on_a_process_pool_replaces_every_output(takes):
-    parts = [(ms.StyleTransfer(feet="off"), ms.read_bvh(takes / "ref.bvh"))]
+    parts = [(ms.StyleTransfer(feet="off", timing="keep"), ms.read_bvh(takes / "ref.bvh"))]
     run_batch(takes / "in", parts, takes / "out", workers=1)
     for path in (takes / "out").rglob("*.bvh"):
         path.write_text("stale")
@@ -68,5 +69,5 @@ def test_portable_outputs(tmp_path):
     channels = ms.read_bvh(tmp_path / "out" / "walk.bvh").skeleton.channels
     assert channels[0] == clip.skeleton.channels[0] and {len(c) for c in channels[1:]} == {3}
     with pytest.raises(ms.SettingsError, match="positions must be one of all, root, got 'every'"):
-        run_batch(tmp_path / "in", [(ms.StyleTransfer(), clip)], tmp_path / "other", positions="every")
+        run_batch(tmp_path / "in", [(ms.StyleTransfer(timing="keep"), clip)], tmp_path / "other", positions="every")
     assert not (tmp_path / "other").exists()

@@ -66,7 +66,7 @@ def test_a_file_where_a_mirrored_folder_must_be_created_is_refused_before_any_fi
     assert "day1: is a file" in _one_error_line(capsys)
     assert _tree(takes / "out") == ["day1"]  # walk.bvh was not written either: nothing was started
     with pytest.raises(ms.OutputError, match="day1: is a file"):
-        run_batch(takes / "in", [(ms.StyleTransfer(), ms.read_bvh(takes / "ref.bvh"))], takes / "out")
+        run_batch(takes / "in", [(ms.StyleTransfer(timing="keep"), ms.read_bvh(takes / "ref.bvh"))], takes / "out")
 
 
 def test_dask_not_installed_says_how_to_install_it(takes, capsys, monkeypatch):

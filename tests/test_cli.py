@@ -48,7 +48,7 @@ def test_transfer_upper_body_and_named_joints(tmp_path, capsys):
     legs = [j for j, n in enumerate(source.skeleton.names) if "Leg" in n or "Foot" in n or "Toes" in n]
     cols = np.concatenate([source.skeleton.channel_starts[j] + np.arange(6) for j in legs])
     assert np.array_equal(styled.channels[:, cols], source.channels[:, cols])
-    expected = ms.StyleTransfer(joints="upper-body").fit(source, ms.read_bvh(ref)).transform(source)
+    expected = ms.StyleTransfer(joints="upper-body", timing="keep").fit(source, ms.read_bvh(ref)).transform(source)
     assert np.array_equal(styled.channels, expected.channels)
     out2 = tmp_path / "out2.bvh"
     assert main(["transfer", str(src), "--style", str(ref), "--joints", "Spine,Chest,Neck,Head", "-o", str(out2)]) == 0

@@ -48,7 +48,7 @@ def test_cli_transfer_warns_exactly_as_the_library(tmp_path, capsys):
     clip, reference = flipped_clip()
     ms.write_bvh(clip, tmp_path / "in.bvh")
     ms.write_bvh(reference, tmp_path / "ref.bvh")
-    library = warning_texts(lambda: ms.StyleTransfer(space="euler").fit(clip, reference))
+    library = warning_texts(lambda: ms.StyleTransfer(space="euler", timing="keep").fit(clip, reference))
     assert any("Euler flips" in w for w in library)
     assert main(["transfer", str(tmp_path / "in.bvh"), "--style", str(tmp_path / "ref.bvh"), "--space", "euler",
                  "-o", str(tmp_path / "out.bvh")]) == 0
@@ -61,7 +61,7 @@ def test_cli_transfer_warns_exactly_as_the_library(tmp_path, capsys):
                                  {"strength": "upper-body"}, {"min_variance": 0}, {"up": [0, 0, 0]}])
 def test_every_bad_setting_fails_before_any_file_is_read(tmp_path, bad):
     missing = tmp_path / "missing.bvh"  # reading it would be a BvhError; a SettingsError proves it was not read
-    settings = ms.StyleTransfer(**bad)
+    settings = ms.StyleTransfer(**bad, timing="keep")
     with pytest.raises(ms.SettingsError):
         transfer_file(missing, [(settings, ms.BvhSource(missing))], tmp_path / "out.bvh")
     with pytest.raises(ms.SettingsError):
@@ -80,8 +80,8 @@ def test_cli_bad_strength_is_reported_before_reading(tmp_path, capsys):
 
 def test_two_parts_cannot_both_own_the_root(tmp_path, neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    parts = [(ms.StyleTransfer("upper-body", root="tilt"), reference),
-             (ms.StyleTransfer("lower-body", root="tilt"), reference)]
+    parts = [(ms.StyleTransfer("upper-body", root="tilt", timing="keep"), reference),
+             (ms.StyleTransfer("lower-body", root="tilt", timing="keep"), reference)]
     with pytest.raises(ms.SettingsError, match="only one part may own it"):
         transfer_file(bandai("walk_normal_001"), parts, tmp_path / "out.bvh")
     with pytest.raises(ms.SettingsError, match="only one part may own it"):
@@ -91,7 +91,7 @@ def test_two_parts_cannot_both_own_the_root(tmp_path, neutral_walk):
 
 def test_overlapping_parts_are_refused_by_the_library(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    parts = ms.PartsTransfer([ms.StyleTransfer("all"), ms.StyleTransfer("left-arm")])
+    parts = ms.PartsTransfer([ms.StyleTransfer("all", timing="keep"), ms.StyleTransfer("left-arm", timing="keep")])
     with pytest.raises(ms.SettingsError, match="selected by style parts 1 and 2"):
         parts.fit(neutral_walk, [reference, reference])
 
@@ -99,11 +99,12 @@ def test_overlapping_parts_are_refused_by_the_library(neutral_walk):
 def test_parts_transfer_equals_parts_applied_one_after_another(neutral_walk):
     proud, tired = ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_tired_001"))
     # the maps alone: the foot clean-up looks at the original input (tests/test_feet.py)
-    parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", feet="off"),
-                              ms.StyleTransfer("lower-body", feet="off")])
+    parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", feet="off", timing="keep"),
+                              ms.StyleTransfer("lower-body", feet="off", timing="keep")])
     both = parts.fit(neutral_walk, [proud, tired]).transform(neutral_walk)
-    upper = ms.StyleTransfer("upper-body", root="tilt", feet="off").fit(neutral_walk, proud).transform(neutral_walk)
-    lower = ms.StyleTransfer("lower-body", feet="off").fit(neutral_walk, tired).transform(upper)
+    upper = ms.StyleTransfer("upper-body", root="tilt", feet="off",
+                             timing="keep").fit(neutral_walk, proud).transform(neutral_walk)
+    lower = ms.StyleTransfer("lower-body", feet="off", timing="keep").fit(neutral_walk, tired).transform(upper)
     assert np.array_equal(both.channels, lower.channels)
 
 
@@ -111,7 +112,7 @@ def test_parts_transfer_equals_parts_applied_one_after_another(neutral_walk):
 def test_online_stream_never_fits_the_callers_transfer():
     skel = chain_skeleton(3)
     clip, reference = random_motion(skel, seed=1), random_motion(skel, seed=2, scale=30)
-    settings = ms.StyleTransfer(space="euler")
+    settings = ms.StyleTransfer(space="euler", timing="keep")
     stream = OnlineStyleStream(reference, skel, settings, warmup=20)
     for frame in clip.channels:
         stream.process(frame)
@@ -146,7 +147,7 @@ def test_plot_puts_the_reference_in_the_inputs_rotation_order():
 
 def test_rotvec_plot_of_a_near_gimbal_lock_joint_shows_the_output_on_the_reference(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    styled = ms.StyleTransfer(jitter="off").fit(neutral_walk, reference).transform(neutral_walk)
+    styled = ms.StyleTransfer(jitter="off", timing="keep").fit(neutral_walk, reference).transform(neutral_walk)
     samples = joint_samples((neutral_walk, reference, styled), "Spine", "rotvec")
     out, ref = ms.Gaussians.from_samples(samples["output"][:, None], ("Spine",)), \
         ms.Gaussians.from_samples(samples["reference"][:, None], ("Spine",))
@@ -168,17 +169,18 @@ def test_one_argument_order_everywhere():
 
 def test_scikit_learn_clone_and_params():
     sklearn_base = pytest.importorskip("sklearn.base")
-    transfer = ms.StyleTransfer("upper-body", method="paper", strength=0.5)
+    transfer = ms.StyleTransfer("upper-body", method="paper", strength=0.5, timing="keep")
     copy = sklearn_base.clone(transfer)
     assert copy is not transfer and copy.get_params() == transfer.get_params()
     assert transfer.get_params(deep=True)["method"] == "paper"
     assert transfer.set_params(method="mk", space="euler") is transfer and transfer.method == "mk"
     with pytest.raises(ms.SettingsError, match="unknown setting"):
         transfer.set_params(colour="red")
-    parts = sklearn_base.clone(ms.PartsTransfer([ms.StyleTransfer("upper-body"), ms.StyleTransfer("lower-body")]))
+    parts = sklearn_base.clone(ms.PartsTransfer([ms.StyleTransfer("upper-body", timing="keep"),
+                                                 ms.StyleTransfer("lower-body", timing="keep")]))
     assert [p.joints for p in parts.parts] == ["upper-body", "lower-body"]
     neutral, proud = ms.demo_clips()
-    fitted = ms.StyleTransfer().fit(neutral, proud)
+    fitted = ms.StyleTransfer(timing="keep").fit(neutral, proud)
     assert not hasattr(sklearn_base.clone(fitted), "maps_")  # fitted attributes end in _ and are not cloned
     assert all(name.endswith("_") for name in vars(fitted) if name not in fitted.get_params())
 
@@ -191,7 +193,7 @@ SETTINGS = [dict(space=space, root=root, strength=strength)
 @pytest.mark.parametrize("settings", SETTINGS, ids=lambda s: "-".join(map(str, s.values())))
 def test_stream_equals_transform_bit_for_bit_in_every_setting(neutral_walk, settings):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    transfer = ms.StyleTransfer(**settings).fit(neutral_walk, reference)
+    transfer = ms.StyleTransfer(**settings, timing="keep").fit(neutral_walk, reference)
     stream = StyleStream(transfer)
     frames = np.array([stream.process(f) for f in neutral_walk.channels])
     assert np.array_equal(frames, transfer.transform(neutral_walk).channels)
@@ -217,7 +219,8 @@ def test_stream_of_parts_equals_transfer_of_parts(neutral_walk):
     import io
 
     proud, tired = ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_tired_001"))
-    parts = ms.PartsTransfer([ms.StyleTransfer("upper-body"), ms.StyleTransfer("lower-body", space="euler")])
+    parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", timing="keep"),
+                              ms.StyleTransfer("lower-body", space="euler", timing="keep")])
     parts.fit(neutral_walk, [proud, tired])
     text = bandai("walk_normal_001").read_bytes().split(b"Frame Time:")[1].split(b"\n", 1)[1]
     sink = io.BytesIO()
@@ -229,8 +232,9 @@ def test_stream_of_parts_equals_transfer_of_parts(neutral_walk):
 def test_bounded_memory_file_source_equals_memory_with_tilt(tmp_path, neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
     source = ms.BvhSource(bandai("walk_normal_001"), chunk_frames=16, cache_bytes=0)  # never kept in memory
-    from_file = ms.StyleTransfer(root="tilt").fit(source, ms.BvhSource(bandai("walk_proud_001"), cache_bytes=0))
-    in_memory = ms.StyleTransfer(root="tilt").fit(neutral_walk, reference)
+    from_file = ms.StyleTransfer(root="tilt", timing="keep").fit(source, ms.BvhSource(bandai("walk_proud_001"),
+                                                                                      cache_bytes=0))
+    in_memory = ms.StyleTransfer(root="tilt", timing="keep").fit(neutral_walk, reference)
     np.testing.assert_allclose(from_file.tilt_.source.cov, in_memory.tilt_.source.cov, rtol=1e-9, atol=1e-12)
     chunks = list(from_file.transform_chunks(source.chunks()))
     np.testing.assert_allclose(np.concatenate(chunks), in_memory.transform(neutral_walk).channels, atol=1e-9)
@@ -261,10 +265,10 @@ def test_no_clip_of_the_shared_data_is_taken_for_the_other_content():
 
 def test_a_gesture_style_on_a_walk_is_warned_with_the_measured_reason(neutral_walk, tmp_path, capsys):
     bye = ms.read_bvh(bandai("bye_proud_001"))
-    messages = warning_texts(lambda: ms.StyleTransfer(joints="upper-body").fit(neutral_walk, bye))
+    messages = warning_texts(lambda: ms.StyleTransfer(joints="upper-body", timing="keep").fit(neutral_walk, bye))
     assert any("different content" in m and "body heights/s" in m for m in messages)
     assert not any("different content" in m for m in warning_texts(
-        lambda: ms.StyleTransfer().fit(neutral_walk, ms.read_bvh(bandai("walk_proud_001")))))
+        lambda: ms.StyleTransfer(timing="keep").fit(neutral_walk, ms.read_bvh(bandai("walk_proud_001")))))
     assert main(["transfer", str(bandai("walk_normal_001")), "--style", str(bandai("bye_proud_001")),
                  "--joints", "upper-body", "-o", str(tmp_path / "out.bvh")]) == 0
     assert "different content" in capsys.readouterr().err

@@ -251,10 +251,13 @@ def test_parts_apply_one_clean_up_that_looks_at_the_input(neutral_walk):
     proud, tired = ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_tired_001"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", timing="keep"), ms.StyleTransfer("lower-body", timing="keep")])
+        parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", timing="keep"),
+                                  ms.StyleTransfer("lower-body", timing="keep")])
         both = parts.fit(neutral_walk, [proud, tired]).transform(neutral_walk)
-        raw = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", feet="off", timing="keep"),
-                                ms.StyleTransfer("lower-body", feet="off", timing="keep")]).fit(neutral_walk, [proud, tired])
+        raw = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", feet="off",
+                                                 timing="keep"),
+                                ms.StyleTransfer("lower-body", feet="off",
+                                                 timing="keep")]).fit(neutral_walk, [proud, tired])
     mapped = np.array(raw.transform(neutral_walk).channels)
     (cleanup,) = [part.feet_ for part in parts.parts_ if part.feet_ is not None]  # fitted once, for all parts
     cleanup.cleaner()(np.asarray(neutral_walk.channels), mapped)
@@ -268,9 +271,11 @@ def test_stream_file_and_memory_give_the_same_clean_up_with_no_latency(neutral_w
     reference = ms.read_bvh(bandai("walk_sad_001"))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        transfer = ms.StyleTransfer(space="euler", timing="keep").fit(neutral_walk, reference)
+        transfer = ms.StyleTransfer(space="euler",
+                                    timing="keep").fit(neutral_walk, reference)
         whole = transfer.transform(neutral_walk)
-        raw = ms.StyleTransfer(space="euler", feet="off", timing="keep").fit(neutral_walk, reference).transform(neutral_walk)
+        raw = ms.StyleTransfer(space="euler", feet="off",
+                               timing="keep").fit(neutral_walk, reference).transform(neutral_walk)
         parts = [(ms.StyleTransfer(space="euler", timing="keep"), ms.BvhSource(bandai("walk_sad_001")))]
         transfer_file(bandai("walk_normal_001"), parts, tmp_path / "out.bvh")
     assert not np.array_equal(whole.channels, raw.channels)  # the clean-up did something

@@ -91,11 +91,11 @@ def test_tabs_blank_lines_crlf_and_odd_spellings_are_kept(tmp_path):
     clip, data = irregular_file(tmp_path)
     assert np.array_equal(np.signbit(clip.channels[::5, 4]), np.ones(8, bool))
     reference = random_motion(chain_skeleton(6), 80, seed=9)
-    parts = [(ms.StyleTransfer(joints="J2,J4", feet="off"), reference)]
+    parts = [(ms.StyleTransfer(joints="J2,J4", feet="off", timing="keep"), reference)]
     transfer_file(tmp_path / "irregular.bvh", parts, tmp_path / "out.bvh")
     after = (tmp_path / "out.bvh").read_bytes()
     styled = ms.read_bvh(tmp_path / "out.bvh")
-    expected = ms.StyleTransfer(joints="J2,J4", feet="off").fit(clip, reference).transform(clip)
+    expected = ms.StyleTransfer(joints="J2,J4", feet="off", timing="keep").fit(clip, reference).transform(clip)
     assert np.array_equal(styled.channels, expected.channels)
     assert after.split(b"MOTION")[0] == data.split(b"MOTION")[0]
     assert b"MOTION\r\nFrames:\t40\r\nFrame Time:  0.0333\r\n" in after
@@ -106,7 +106,8 @@ def test_tabs_blank_lines_crlf_and_odd_spellings_are_kept(tmp_path):
 @pytest.mark.parametrize("kind", ["kept", "chunks", "pipe", "spooled pipe"])
 def test_the_same_bytes_from_a_file_kept_read_in_chunks_or_a_pipe(tmp_path, kind):
     clip, data = irregular_file(tmp_path)
-    fitted = ms.StyleTransfer(joints="J1,J3", feet="off").fit(clip, random_motion(chain_skeleton(6), 80, seed=2))
+    fitted = ms.StyleTransfer(joints="J1,J3", feet="off",
+                              timing="keep").fit(clip, random_motion(chain_skeleton(6), 80, seed=2))
     ms.write_bvh(fitted.transform(clip), tmp_path / "rows.bvh")  # the same values, spelled anew
     kept = BvhSource(tmp_path / "irregular.bvh")
     write_bvh_chunks(kept.header.empty_motion(), kept.n_frames, fitted.transform_chunks(kept.chunks()),

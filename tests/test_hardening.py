@@ -88,7 +88,7 @@ SETTINGS = [{"method": "paper", "space": "euler"}, {"method": "mk", "space": "ro
 def transfer_warnings(source, reference, **kw):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        styled = ms.StyleTransfer(**kw).fit(source, reference).transform(source)
+        styled = ms.StyleTransfer(**kw, timing="keep").fit(source, reference).transform(source)
     assert np.isfinite(styled.channels).all()
     return styled, " | ".join(str(w.message) for w in caught)
 
@@ -163,7 +163,7 @@ def _set(values, columns, data):
 def test_styled_output_round_trips_exactly_in_every_order(order, tmp_path):
     skel = chain_skeleton(4, order)
     source, reference = random_motion(skel, seed=11), random_motion(skel, seed=12, scale=40)
-    styled = ms.StyleTransfer().fit(source, reference).transform(source)
+    styled = ms.StyleTransfer(timing="keep").fit(source, reference).transform(source)
     ms.write_bvh(styled, tmp_path / "s.bvh")
     assert np.array_equal(ms.read_bvh(tmp_path / "s.bvh").channels, styled.channels)
 

@@ -242,7 +242,7 @@ def test_5_a_transfer_whose_input_is_replaced_midway_fails_and_writes_nothing(tm
     # what transfer_file does, with a source read again on every pass (as a file over 256 MiB is)
     source = BvhSource(path, chunk_frames=1000, cache_bytes=0, progress=progress)
     with pytest.raises(ms.BvhError, match="in.bvh: the file changed while it was being read"):
-        transfer = PartsTransfer([ms.StyleTransfer(space="euler")]).fit(source, [reference])
+        transfer = PartsTransfer([ms.StyleTransfer(space="euler", timing="keep")]).fit(source, [reference])
         rows = transfer.transform_chunks(source.chunks(), source.skeleton)
         write_bvh_chunks(source.header.empty_motion(), source.n_frames, rows, tmp_path / "out.bvh")
     assert swapped and not (tmp_path / "out.bvh").exists()

@@ -304,7 +304,7 @@ def test_a_model_without_acceleration_statistics_is_used_with_a_warning(good_mod
     model = load_style_model(_archive(tmp_path / "old.style", old))
     clip = random_motion(chain_skeleton(3), seed=41)
     with pytest.warns(ms.MotionStyleWarning, match="no acceleration statistics"):
-        ms.StyleTransfer().fit(clip, model)
+        ms.StyleTransfer(timing="keep").fit(clip, model)
     with warnings.catch_warnings():
         warnings.simplefilter("error", ms.MotionStyleWarning)
-        ms.StyleTransfer(jitter="off").fit(clip, model)
+        ms.StyleTransfer(jitter="off", timing="keep").fit(clip, model)

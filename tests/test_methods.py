@@ -125,7 +125,8 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
         with pytest.raises(ms.SettingsError, match="strength 0 on every selected joint changes nothing"):
             ms.StyleTransfer(strength=nothing, timing="keep").fit(neutral_walk, reference)
     names = ["Chest", "UpperLeg_L", "LowerArm_R"]
-    half = ms.StyleTransfer(strength=0.5, joints=",".join(names), feet="off", timing="keep").fit(neutral_walk, reference)
+    half = ms.StyleTransfer(strength=0.5, joints=",".join(names), feet="off",
+                            timing="keep").fit(neutral_walk, reference)
     half = half.transform(neutral_walk)
     q_in, q_full, q_half = (joint_quats(m, names) for m in (neutral_walk, full, half))
     def angle(a, b):
@@ -330,7 +331,8 @@ def test_the_default_keeps_a_noisy_still_joint_no_jerkier_than_its_sources(tmp_p
         plain = ms.StyleTransfer(joints="J2", jitter="off", timing="keep").fit(source, reference).transform(source)
         default = ms.StyleTransfer(joints="J2", timing="keep").fit(source, reference).transform(source)
         save_style_model(fit_style_model([reference]), tmp_path / "slow.style")
-        model = ms.StyleTransfer(joints="J2", timing="keep").fit(source, load_style_model(tmp_path / "slow.style")).transform(source)
+        model = ms.StyleTransfer(joints="J2",
+                                 timing="keep").fit(source, load_style_model(tmp_path / "slow.style")).transform(source)
     assert acceleration(plain) > 5 * sources
     assert acceleration(default) <= 1.05 * sources
     assert np.array_equal(model.channels, default.channels)

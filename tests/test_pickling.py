@@ -31,8 +31,8 @@ def _fitted(kind: str, clips: tuple[ms.Motion, ms.Motion, ms.Motion]) -> object:
     if kind == "tilt":
         return ms.StyleTransfer(root="tilt", strength=0.5, timing="keep").fit(walk, proud)
     if kind == "parts":
-        return ms.PartsTransfer([ms.StyleTransfer("upper-body", timing="keep"), ms.StyleTransfer("lower-body", timing="keep")]).fit(walk,
-                                                                                                       [proud, old])
+        return ms.PartsTransfer([ms.StyleTransfer("upper-body", timing="keep"),
+                                 ms.StyleTransfer("lower-body", timing="keep")]).fit(walk, [proud, old])
     if kind == "model":
         return ms.StyleTransfer(timing="keep").fit(walk, ms.fit_style_model([proud]))
     raise AssertionError(kind)

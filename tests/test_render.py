@@ -25,7 +25,7 @@ pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning"
 @pytest.fixture(scope="module")
 def clips():
     neutral, proud = ms.demo_clips()
-    return neutral, proud, ms.StyleTransfer().fit(neutral, proud).transform(neutral)
+    return neutral, proud, ms.StyleTransfer(timing="keep").fit(neutral, proud).transform(neutral)
 
 
 def test_fk_bone_lengths_are_constant_on_real_data():
@@ -110,7 +110,7 @@ def test_three_clips_of_300_frames_render_with_progress_to_every_frame(tmp_path)
     import imageio_ffmpeg
 
     neutral, proud = ms.demo_walk("neutral", 10.0), ms.demo_walk("proud", 10.0, seed=1)
-    clips = [neutral, proud, ms.StyleTransfer().fit(neutral, proud).transform(neutral)]
+    clips = [neutral, proud, ms.StyleTransfer(timing="keep").fit(neutral, proud).transform(neutral)]
     calls: list[tuple[int, int]] = []
     render_preview(clips, tmp_path / "p.mp4", size=480, progress=lambda done, total: calls.append((done, total)))
     assert calls[0] == (1, 300) and calls[-1] == (300, 300) and len(calls) == 300
@@ -218,7 +218,7 @@ def test_the_bone_that_changed_most_wears_the_top_of_the_scale(tmp_path):
 def test_contacts_colour_the_feet_the_input_plants():
     walk = ms.read_bvh(bandai("walk_normal_001"))
     proud = ms.read_bvh(bandai("walk_proud_001"))
-    styled = ms.StyleTransfer(feet="off").fit(walk, proud).transform(walk)
+    styled = ms.StyleTransfer(feet="off", timing="keep").fit(walk, proud).transform(walk)
     clips = [walk, proud, styled]
     scene = prepare_scenes(clips)[-1]
     contacts = compute_highlight("contacts", clips, scene)
@@ -270,7 +270,8 @@ def test_plot_rotvec_puts_the_output_on_the_reference_near_gimbal_lock(tmp_path)
 
     walk, proud = near_lock("neutral", 0), near_lock("proud", 1)
     paths = [tmp_path / f"{name}.bvh" for name in ("walk", "proud", "styled")]
-    for path, clip in zip(paths, (walk, proud, ms.StyleTransfer(jitter="off").fit(walk, proud).transform(walk))):
+    for path, clip in zip(paths, (walk, proud, ms.StyleTransfer(jitter="off",
+                                                                timing="keep").fit(walk, proud).transform(walk))):
         ms.write_bvh(clip, path)
     png = tmp_path / "p.png"
     assert main(["plot", *map(str, paths), "--joint", "LeftArm", "--space", "rotvec", "-o", str(png)]) == 0

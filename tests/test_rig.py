@@ -196,9 +196,9 @@ def test_a_reference_on_another_rig_gives_the_same_styled_pose(space, real_walk)
     other_rig = rerig(proud, bend=BANDAI_BENDS, rename=CMU_NAMES, orders=ORDERS)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        same = ms.StyleTransfer(space=space).fit(real_walk, proud).transform(real_walk)
+        same = ms.StyleTransfer(space=space, timing="keep").fit(real_walk, proud).transform(real_walk)
         with pytest.warns(ms.MotionStyleWarning, match=r"another rig: 20 of 20 selected joints matched"):
-            across = ms.StyleTransfer(space=space).fit(real_walk, other_rig).transform(real_walk)
+            across = ms.StyleTransfer(space=space, timing="keep").fit(real_walk, other_rig).transform(real_walk)
     height = np.ptp(forward_kinematics(real_walk).positions[0, :, 1])
     gap = np.abs(forward_kinematics(across).positions - forward_kinematics(same).positions).max()
     assert gap < 0.01 * height
@@ -218,7 +218,7 @@ def test_a_joint_map_file_pairs_what_names_and_roles_cannot(tmp_path, real_walk)
     assert main([*args, "--map", str(joint_map)]) == 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        direct = ms.StyleTransfer().fit(real_walk, proud).transform(real_walk)
+        direct = ms.StyleTransfer(timing="keep").fit(real_walk, proud).transform(real_walk)
     assert np.allclose(ms.read_bvh(out).channels, direct.channels, atol=1e-4)
     joint_map.write_text('"Hips" = "Pelvis"\n')
     assert main([*args, "--map", str(joint_map), "--force"]) == 2  # a joint the reference lacks
@@ -229,5 +229,5 @@ def test_takes_of_one_rig_by_other_actors_raise_no_rig_warning():
     source, reference = ms.read_bvh(bandai("walk_normal_002")), ms.read_bvh(bandai("walk_proud_001"))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        ms.StyleTransfer().fit(source, reference)
+        ms.StyleTransfer(timing="keep").fit(source, reference)
     assert not [w for w in caught if "another rig" in str(w.message)]

@@ -23,7 +23,7 @@ EULER = {"space": "euler", "jitter": "off"}  # the plain Euler-space map
 def fitted(source, reference, **kw):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        return ms.StyleTransfer(**EULER, **kw).fit(source, reference)
+        return ms.StyleTransfer(**EULER, **kw, timing="keep").fit(source, reference)
 
 
 def motion_lines(motion: ms.Motion) -> bytes:
@@ -58,7 +58,7 @@ def test_line_protocol_equals_transform(neutral_walk):
 def test_line_protocol_rejects_a_bad_line():
     skel = chain_skeleton(3)
     clip = random_motion(skel)
-    stream = StyleStream(ms.StyleTransfer(**EULER).fit(clip, clip), skel)
+    stream = StyleStream(ms.StyleTransfer(**EULER, timing="keep").fit(clip, clip), skel)
     with pytest.raises(ms.BvhError, match=r"<stdin>:2: frame 2 has 2 values, expected 12"):
         run_line_stream(stream, io.BytesIO(motion_lines(clip)[:200].split(b"\n")[0] + b"\n1 2\n"), io.BytesIO())
 
@@ -66,7 +66,7 @@ def test_line_protocol_rejects_a_bad_line():
 def test_tcp_round_trip_on_loopback():
     skel = chain_skeleton(4)
     source, reference = random_motion(skel, seed=1), random_motion(skel, seed=2)
-    transfer = ms.StyleTransfer(**EULER).fit(source, reference)
+    transfer = ms.StyleTransfer(**EULER, timing="keep").fit(source, reference)
     ready = threading.Event()
     address = {}
 
@@ -97,7 +97,8 @@ def test_cli_stream_through_a_pipe(tmp_path):
     assert proc.returncode == 0, proc.stderr
     values = np.array([np.array(line.split(), float) for line in proc.stdout.splitlines()])
     source = ms.read_bvh(src)
-    expected = ms.StyleTransfer().fit(source, ms.read_bvh(ref)).transform(source)  # the defaults, as `transfer`
+    # the defaults, as `transfer` (the stream keeps the timing)
+    expected = ms.StyleTransfer(timing="keep").fit(source, ms.read_bvh(ref)).transform(source)
     assert np.array_equal(values, expected.channels)
 
 
@@ -115,8 +116,8 @@ def test_online_converges_to_offline_map_on_a_long_stationary_clip():
         values[:, skel.rotation_index[j]] = (rng.normal(size=(n, 3)) * [2.0, 5.0, 12.0]) @ axes + 20
     source = base.with_channels(values)
     reference = random_motion(skel, n_frames=500, seed=5, scale=30)
-    offline = ms.StyleTransfer(**EULER).fit(source, reference)
-    settings = ms.StyleTransfer(**EULER)
+    offline = ms.StyleTransfer(**EULER, timing="keep").fit(source, reference)
+    settings = ms.StyleTransfer(**EULER, timing="keep")
     exact = OnlineStyleStream(reference, skel, settings, forgetting=1.0, warmup=50, refit_every=1)
     fading = OnlineStyleStream(reference, skel, settings, forgetting=0.9995, warmup=50, refit_every=50)
     for frame in source.channels:
@@ -145,8 +146,8 @@ def test_online_jitter_bound_follows_the_input_seen_so_far():
     slow = np.array(random_motion(skel, n_frames=500, seed=9).channels)
     slow[:, cols] = 25.0 * np.stack([np.sin(0.7 * t), np.cos(0.5 * t), np.sin(0.3 * t)], 1)
     reference = ms.Motion(skel, slow, 1 / 30)
-    settings = ms.StyleTransfer(space="euler")  # the default jitter bound
-    offline = ms.StyleTransfer(space="euler").fit(source, reference)
+    settings = ms.StyleTransfer(space="euler", timing="keep")  # the default jitter bound
+    offline = ms.StyleTransfer(space="euler", timing="keep").fit(source, reference)
     online = OnlineStyleStream(reference, skel, settings, forgetting=1.0, warmup=100, refit_every=1)
     for frame in source.channels:
         online.process(frame)
@@ -157,7 +158,7 @@ def test_online_warmup_passes_input_through():
     skel = chain_skeleton(3)
     clip = random_motion(skel, n_frames=100)
     reference = random_motion(skel, n_frames=100, seed=7, scale=30)
-    stream = OnlineStyleStream(reference, skel, ms.StyleTransfer(**EULER), warmup=30)
+    stream = OnlineStyleStream(reference, skel, ms.StyleTransfer(**EULER, timing="keep"), warmup=30)
     out = np.array([stream.process(f) for f in clip.channels])
     assert np.array_equal(out[:30], clip.channels[:30])
     assert not np.array_equal(out[40:], clip.channels[40:])
@@ -167,8 +168,8 @@ def test_online_warmup_passes_input_through():
 def test_stream_needs_fitted_transfer_and_right_frame_size():
     skel = chain_skeleton(3)
     with pytest.raises(ms.NotFittedError):
-        StyleStream(ms.StyleTransfer(**EULER), skel)
+        StyleStream(ms.StyleTransfer(**EULER, timing="keep"), skel)
     clip = random_motion(skel)
-    stream = StyleStream(ms.StyleTransfer(**EULER).fit(clip, clip), skel)
+    stream = StyleStream(ms.StyleTransfer(**EULER, timing="keep").fit(clip, clip), skel)
     with pytest.raises(ms.MotionStyleError, match="needs 12 values"):
         stream.process(np.zeros(5))

@@ -33,7 +33,7 @@ def quiet(fn):
         return fn()
 
 
-TRANSFERS = {space: quiet(lambda space=space: ms.StyleTransfer(space=space, root="tilt", strength=0.7)
+TRANSFERS = {space: quiet(lambda space=space: ms.StyleTransfer(space=space, root="tilt", strength=0.7, timing="keep")
                           .fit(CLIP, REFERENCE)) for space in ("euler", "rotvec")}
 
 
@@ -301,7 +301,7 @@ def test_process_block_equals_frame_by_frame_bit_for_bit(space):
 
 @pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
 def test_online_process_block_equals_frame_by_frame():
-    settings = ms.StyleTransfer(space="euler")
+    settings = ms.StyleTransfer(space="euler", timing="keep")
     one = OnlineStyleStream(REFERENCE, SKEL, settings, warmup=30, refit_every=7)
     other = OnlineStyleStream(REFERENCE, SKEL, settings, warmup=30, refit_every=7)
     frames = np.array([one.process(f) for f in CLIP.channels])
@@ -426,7 +426,8 @@ def stream_command(folder, *extra):
 
 
 def test_cli_answers_each_line_before_the_next_arrives(clip_files):
-    expected = file_lines(quiet(lambda: ms.StyleTransfer(space="euler").fit(CLIP, REFERENCE)).transform(CLIP).channels)
+    euler = ms.StyleTransfer(space="euler", timing="keep")
+    expected = file_lines(quiet(lambda: euler.fit(CLIP, REFERENCE)).transform(CLIP).channels)
     with subprocess.Popen(stream_command(clip_files), stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                           stderr=subprocess.DEVNULL) as proc:
         for i, line in enumerate(file_lines(CLIP.channels[:20])):
@@ -442,7 +443,8 @@ def test_cli_on_error_skip_reports_line_numbers_and_goes_on(clip_files):
     sent = lines[:10] + [b"1 2 3\n"] + lines[10:70] + [b"oops\n"] + lines[70:]
     proc = subprocess.run(stream_command(clip_files, "--on-error", "skip"), input=b"".join(sent),
                           capture_output=True, timeout=60)
-    expected = file_lines(quiet(lambda: ms.StyleTransfer(space="euler").fit(CLIP, REFERENCE)).transform(CLIP).channels)
+    euler = ms.StyleTransfer(space="euler", timing="keep")
+    expected = file_lines(quiet(lambda: euler.fit(CLIP, REFERENCE)).transform(CLIP).channels)
     assert proc.stdout.splitlines(keepends=True) == expected[:100]
     err = proc.stderr.decode().splitlines()
     assert [line for line in err if "skipped" in line and "<stdin>" in line] == [
@@ -467,7 +469,8 @@ def test_cli_skips_a_50_mb_line_in_bounded_memory(clip_files):
     """The process's peak memory grows by less than a few MB while a 50 MB line goes through
     (the old reader kept the line whole, and polars took 11 GB for it); the frames after it
     are styled."""
-    expected = file_lines(quiet(lambda: ms.StyleTransfer(space="euler").fit(CLIP, REFERENCE)).transform(CLIP).channels)
+    euler = ms.StyleTransfer(space="euler", timing="keep")
+    expected = file_lines(quiet(lambda: euler.fit(CLIP, REFERENCE)).transform(CLIP).channels)
     lines = file_lines(CLIP.channels[:51])
     with subprocess.Popen(stream_command(clip_files, "--on-error", "skip"), stdin=subprocess.PIPE,
                           stdout=subprocess.PIPE, stderr=subprocess.PIPE) as proc:

@@ -32,7 +32,7 @@ CLIPS = [random_motion(SKEL, n_frames=200, seed=10 + k) for k in range(4)]
 REFERENCE = random_motion(SKEL, n_frames=300, seed=2, scale=30)
 with warnings.catch_warnings():
     warnings.simplefilter("ignore", ms.MotionStyleWarning)  # degenerate joints of generated data
-    TRANSFER = ms.StyleTransfer(space="euler").fit(CLIPS[0], REFERENCE)
+    TRANSFER = ms.StyleTransfer(space="euler", timing="keep").fit(CLIPS[0], REFERENCE)
 WAIT = 20.0  # seconds: generous, for a loaded machine; nothing waits this long when all is well
 
 

@@ -50,7 +50,7 @@ def near(pixels: np.ndarray, colour, tolerance: int = 40) -> np.ndarray:
 def transfer(tmp_path_factory):
     folder = tmp_path_factory.mktemp("viewer")
     neutral, proud = ms.demo_clips()
-    styled = ms.StyleTransfer().fit(neutral, proud).transform(neutral)
+    styled = ms.StyleTransfer(timing="keep").fit(neutral, proud).transform(neutral)
     paths = []
     for name, clip in (("neutral", neutral), ("proud", proud), ("styled", styled)):
         ms.write_bvh(clip, folder / f"{name}.bvh")
@@ -169,7 +169,7 @@ def test_the_viewer_needs_no_pillow(tmp_path):
     """`view` is not a preview: it works without the preview extra (Pillow, matplotlib, ffmpeg)."""
     script = ("import sys, motionstyle as ms\nfrom motionstyle.render.viewer import write_viewer\n"
               "neutral, proud = ms.demo_clips()\n"
-              "styled = ms.StyleTransfer().fit(neutral, proud).transform(neutral)\n"
+              "styled = ms.StyleTransfer(timing='keep').fit(neutral, proud).transform(neutral)\n"
               f"write_viewer([neutral, proud, styled], {str(tmp_path / 'v.html')!r}, highlight='contacts')\n"
               "print(sorted({'PIL', 'matplotlib', 'imageio_ffmpeg'} & set(sys.modules)))")
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True).stdout

@@ -23,8 +23,9 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
     pelvis: rotation vectors of the root rotation's swing away from the up axis ``tilt_up``.
 ``cycles_stance`` (L,), ``cycles_phases`` (2L - 1,), optional
     The style's tempo (:class:`~motionstyle.timing.CycleStats`, for ``timing=``), when metadata
-    ``cycles`` is ``{"kind", "frequency", "legs": L}``: each foot's stance ratio and the
-    stride's event phases, -1 where unknown (empty for a period). Metadata ``cycles`` is
+    ``cycles`` is ``{"kind": "steps" or "period", "frequency": Hz, "legs": L}`` (L = 0 for a
+    period, which has no arrays): each foot's stance ratio and the stride's event phases, -1
+    where unknown. Metadata ``cycles`` is
     ``{"reason": ...}`` when the clips have no clear cycle; a model without the key was saved by
     an earlier version (it keeps the input's timing, with a note).
 
@@ -327,7 +328,7 @@ def _arrays(model: StyleModel) -> dict[str, np.ndarray]:
         arrays |= {f"{name}_{key}": np.asarray(value) for key, value in space.arrays().items()}
     for name, jerk in model.jerks.items():
         arrays |= {f"{name}_jerk_cov": jerk.cov, f"{name}_jerk_norm": jerk.mean_norm}
-    if model.cycles is not None:  # unknown (NaN) as -1: a model's arrays are finite
+    if model.cycles is not None and model.cycles.kind == "steps":  # unknown (NaN) as -1: a model's arrays are finite
         arrays |= {f"cycles_{key}": np.nan_to_num(np.asarray(value, dtype=np.float64), nan=-1.0)
                    for key, value in (("stance", model.cycles.stance), ("phases", model.cycles.phases))}
     return arrays
@@ -443,6 +444,8 @@ def _cycles_of(meta: dict, arrays: dict[str, np.ndarray]) -> tuple[CycleStats | 
         return None, OLD_CYCLES
     if "reason" in cycles:
         return None, cycles["reason"]
+    if cycles["kind"] != "steps":
+        return CycleStats(cycles["kind"], cycles["frequency"], np.zeros(0), np.zeros(0)), ""
     stance, phases = (np.where(arrays[key] < 0, np.nan, arrays[key]) for key in ("cycles_stance", "cycles_phases"))
     return CycleStats(cycles["kind"], cycles["frequency"], stance, phases), ""
 
@@ -507,8 +510,7 @@ def _shapes(n: int, meta: dict) -> dict[str, tuple[tuple[int, ...], str]]:
                    "tilt_jerk_norm": (1,)}
     legs = _cycle_legs(meta)
     if legs is not None:
-        steps = meta["cycles"]["kind"] == "steps"
-        shapes |= {"cycles_stance": (legs if steps else 0,), "cycles_phases": (2 * legs - 1 if steps else 0,)}
+        shapes |= {"cycles_stance": (legs,), "cycles_phases": (2 * legs - 1,)}
     return {key: (shape, "fi" if key == "euler_flips" else "f") for key, shape in shapes.items()}
 
 
@@ -628,7 +630,7 @@ def _metadata(raw: np.ndarray, path) -> dict:
                 and isinstance(cycles["frequency"], (int, float)) and not isinstance(cycles["frequency"], bool)
                 and 1e-6 < cycles["frequency"] < 1e6 and isinstance(cycles["legs"], int)
                 and not isinstance(cycles["legs"], bool) and 0 <= cycles["legs"] <= 64
-                and (cycles["kind"] == "period" or cycles["legs"] >= 1)))):
+                and (cycles["legs"] >= 1) == (cycles["kind"] == "steps")))):
         raise ModelError(f"{path}: cycles must be {{\"kind\": \"steps\" or \"period\", \"frequency\": Hz, "
                          "\"legs\": count}} or {\"reason\": text}")
     tilt_joint, tilt_order = meta.get("tilt_joint"), meta.get("tilt_order")
@@ -639,9 +641,9 @@ def _metadata(raw: np.ndarray, path) -> dict:
 
 
 def _cycle_legs(meta: dict) -> int | None:
-    """The feet of a model's cycle statistics, None if it has none."""
+    """The feet of a model's cycle statistics of steps, None if it has none."""
     cycles = meta.get("cycles")
-    return cycles["legs"] if isinstance(cycles, dict) and "legs" in cycles else None
+    return cycles["legs"] if isinstance(cycles, dict) and cycles.get("kind") == "steps" else None
 
 
 def load_reference(path: str | os.PathLike[str]) -> Motion | StyleModel:

@@ -12,8 +12,8 @@ also the reference's proportions of stance and swing within each cycle (``"phase
   foot's touch-down and lift-off fall (medians). Without steps (a wave, a bye), from the dominant
   period: the first peak of the autocorrelation of the joints' rotations (quaternions, centred,
   all joints together) at least :attr:`Retimer.min_correlation` strong, within half the clip (two
-  periods seen), refined between frames by a parabola. No clear period: no retiming, and the
-  reason is given.
+  periods seen), refined between frames by a parabola (a clip that repeats exactly after whole
+  frames, a loop, has that period). No clear period: no retiming, and the reason is given.
 * **Time map.** ``k = f_in / f_ref``. ``cadence``: output frame ``i`` samples the clip at input
   frame ``i / k``. ``phase``: per stride of the first foot, a piecewise-linear map sending the
   input's events to the reference's phases in a stride ``k`` times as long as the input's
@@ -33,10 +33,10 @@ Examples
 >>> walk = ms.demo_walk()
 >>> cycles = find_cycles(walk)
 >>> cycles.stats.kind, round(cycles.stats.frequency, 2)
-('steps', 1.0)
->>> slower = Retimer("cadence").fit(CycleStats.of_frequency(0.5)).transform(walk)
+('period', 0.91)
+>>> slower = Retimer("cadence").fit(CycleStats.of_frequency(0.455)).transform(walk)
 >>> walk.n_frames, slower.n_frames, slower.frame_time == walk.frame_time
-(120, 239, True)
+(120, 238, True)
 """
 
 from __future__ import annotations
@@ -235,6 +235,8 @@ def _dominant_period(quats: np.ndarray, min_correlation: float) -> tuple[float |
     if strong.size == 0:
         return None, float(acf[peaks].max()) if peaks.size else 0.0
     lag = int(strong[0])
+    if np.abs(x[lag:] - x[:-lag]).max() <= 1e-12 * max(1.0, float(np.abs(x).max())):
+        return float(lag), float(acf[lag])  # it repeats exactly after whole frames (a looped clip)
     a, b, c = acf[lag - 1], acf[lag], acf[lag + 1]
     bend = a - 2.0 * b + c
     shift = 0.5 * (a - c) / bend if bend < 0 else 0.0
@@ -321,10 +323,10 @@ class Retimer:
             return None, ""
         found = clip if isinstance(clip, ClipCycles) else self.cycles(clip)
         ref = self.reference_
-        if ref is None:
-            return None, f"the timing is kept: the reference has no clear cycle ({self.reason_})"
         if found.stats is None:
             return None, f"the timing is kept: the input has no clear cycle ({found.reason})"
+        if ref is None:
+            return None, f"the timing is kept: the reference has no clear cycle ({self.reason_})"
         mine = found.stats
         if mine.kind != ref.kind:
             what = {"steps": "steps", "period": "has no steps"}
