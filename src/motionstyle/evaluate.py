@@ -45,7 +45,7 @@ from .fk import up_axis
 from .motion import Motion
 from .rotations import euler_to_quat, log_map_deg, mean_rotation
 from .stats import Gaussians, gaussian_w2
-from .timing import gait, time_normalised
+from .timing import gait, nearest_frames, time_normalised
 
 
 @dataclass(frozen=True, eq=False)
@@ -173,7 +173,7 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     sources = acceleration_out / np.maximum(np.maximum(acceleration_in, acceleration_ref), 1e-12)
     feet = FootCleanup(up=up_axis(input_motion)).fit(input_motion)
     contacts = feet.contacts(input_motion)
-    stretched = contacts[np.rint(np.linspace(0, max(input_motion.n_frames - 1, 0), timed.n_frames)).astype(np.intp)]
+    stretched = contacts[nearest_frames(input_motion.n_frames, timed.n_frames)]
     measured: list[float | None] = [*feet.measure(timed, stretched), *feet.measure(input_motion, contacts)]
     if not feet.legs_:
         measured = [None] * 4

@@ -354,7 +354,8 @@ class Retimer:
 
     def transform(self, motion: Motion) -> Motion:
         """``motion`` retimed by its own cycles (unchanged if it or the reference has none);
-        the frame time is kept."""
+        the frame time is kept. (A transfer retimes its restyled clip by the restyled clip's
+        cycles: the contacts are found on the output, not copied from the input.)"""
         plan, _ = self.time_map(motion)
         if plan is None:
             return motion
@@ -423,6 +424,12 @@ def _resample_chunks(chunks: Iterable[np.ndarray], plan: TimeMap, skeleton: Skel
         start = stop
     if done < index.size:
         raise SettingsError(f"the time map is for a clip of {plan.n_frames} frames; {start} arrived")
+
+
+def nearest_frames(n_frames: int, n_out: int) -> np.ndarray:
+    """For each of ``n_out`` frames spanning a clip of ``n_frames``, time-normalised, the nearest
+    of its frames (intp): per-frame flags such as contacts, stretched to another length."""
+    return np.rint(np.linspace(0.0, max(n_frames - 1, 0), n_out)).astype(np.intp)
 
 
 def time_normalised(motion: Motion, n_frames: int) -> Motion:

@@ -262,6 +262,48 @@ def _check_posture(reference: ClipSource, alignment: RigAlignment, max_frames: i
                             "reference of the input's rig")
 
 
+def _fit_timing(timing: str, up: Any, styled: ClipSource, reference: Reference,
+                notes: list[str]) -> tuple[Retimer | None, TimeMap | None]:
+    """The retimer fitted on the reference's cycles and the time map of the ``styled`` input
+    (its cycles as the output will have them), or None, None with ``timing="keep"`` or a style
+    model without cycles; notes what to warn about."""
+    if timing == "keep":
+        return None, None
+    retimer = Retimer(timing, up=up)
+    if isinstance(reference, StyleModel):
+        if reference.cycles is None:
+            notes.append(f"the timing is kept: {reference.cycles_reason}")
+            return None, None
+        retimer.fit(reference.cycles)
+    else:
+        retimer.fit(reference)
+    plan, reason = retimer.time_map(styled)
+    if reason:
+        notes.append(reason)
+    return retimer, plan
+
+
+class StyledClip:
+    """A clip restyled by a fitted transfer, read as blocks of rows (a :class:`ClipSource`):
+    each pass restyles the source's blocks afresh (not retimed)."""
+
+    def __init__(self, source: ClipSource, transfer: _Estimator) -> None:
+        self.source, self.transfer = source, transfer
+
+    @property
+    def skeleton(self) -> Skeleton:
+        return self.source.skeleton
+
+    @property
+    def frame_time(self) -> float:
+        return self.source.frame_time
+
+    def chunks(self) -> Iterator[np.ndarray]:
+        restyle = self.transfer.restyler(self.source.skeleton)
+        for rows in self.source.chunks():
+            yield restyle(rows, np.array(rows, order="F"))
+
+
 class AlignedClip:
     """A reference clip of another rig, read as rows of the input's skeleton (a :class:`ClipSource`):
     each block of the reference converted by a fitted :class:`~motionstyle.rig.RigAlignment`."""
@@ -322,12 +364,12 @@ class _Estimator:
         raise NotImplementedError
 
     def _retimed(self, styled: Motion, motion: Motion) -> Motion:
-        """``styled`` (restyled ``motion``) retimed by ``motion``'s own cycles (see ``timing``)."""
+        """``styled`` (restyled ``motion``) retimed by its own cycles (see ``timing``)."""
         timing = self.retiming()
         if timing is None:
             return styled
         retimer, _ = timing
-        plan, _ = retimer.time_map(motion)
+        plan, _ = retimer.time_map(styled)
         if plan is None:
             return styled
         return styled.with_channels(np.vstack(list(retimer.transform_chunks(styled.chunks(), plan, styled.skeleton))))
@@ -464,7 +506,8 @@ class StyleTransfer(_Estimator):
     retimer_ : Retimer or None
         The reference's cycle statistics (None with ``timing="keep"`` or none known).
     time_map_ : TimeMap or None
-        Where each output frame samples the fitted input (None: its timing is kept).
+        Where each output frame samples the fitted input restyled (None: its timing is kept);
+        its cycles are found on the restyled clip, as the output will have them.
 
     Examples
     --------
@@ -593,29 +636,10 @@ class StyleTransfer(_Estimator):
         self.matrix_, self.offset_, self.strength_ = body.matrix, body.offset, body.strength
         if not isinstance(original, StyleModel):
             notes += _content_mismatch(source, original, self.up)
-        self.retimer_, self.time_map_ = self._fit_timing(source, original, notes)
+        self.retimer_, self.time_map_ = _fit_timing(self.timing, self.up, StyledClip(source, self), original, notes)
         for note in notes:
             warnings.warn(note, MotionStyleWarning, stacklevel=2)
         return self
-
-    def _fit_timing(self, source: ClipSource, reference: Reference,
-                    notes: list[str]) -> tuple[Retimer | None, TimeMap | None]:
-        """The retimer fitted on the reference's cycles and the input's time map (None, None
-        with ``timing="keep"`` or a style model without cycles); notes what to warn about."""
-        if self.timing == "keep":
-            return None, None
-        retimer = Retimer(self.timing, up=self.up)
-        if isinstance(reference, StyleModel):
-            if reference.cycles is None:
-                notes.append(f"the timing is kept: {reference.cycles_reason}")
-                return None, None
-            retimer.fit(reference.cycles)
-        else:
-            retimer.fit(reference)
-        plan, reason = retimer.time_map(source)
-        if reason:
-            notes.append(reason)
-        return retimer, plan
 
     def retiming(self) -> tuple[Retimer, TimeMap | None] | None:
         if not hasattr(self, "maps_"):
@@ -795,7 +819,17 @@ class PartsTransfer(_Estimator):
         part may own the root (``root`` other than ``"keep"``).
     timing_from : int, optional
         The part (index) whose ``timing`` and reference set the tempo of the whole body; by
-        default the first part that selects a leg joint (else the first part).
+        default the first part that selects a leg joint (else the first part). The parts
+        themselves are fitted with ``timing="keep"``; the whole restyled clip is retimed.
+
+    Attributes
+    ----------
+    parts_ : list of StyleTransfer
+        Each part fitted (with ``timing="keep"``).
+    timing_part_ : int
+        The part whose timing and reference retime the whole body.
+    retimer_, time_map_
+        As :class:`StyleTransfer`'s, for the whole restyled clip.
 
     Examples
     --------
@@ -865,19 +899,22 @@ class PartsTransfer(_Estimator):
         self.check_overlap(source.skeleton)
         self.timing_part_ = self.timed_part(source.skeleton)
         self.parts_: list[StyleTransfer] = []
-        for k, (part, ref) in enumerate(zip(self.parts, references)):
-            fitted = part.clone()
+        for part, ref in zip(self.parts, references):
+            fitted = part.clone().set_params(timing="keep")  # one timing for the whole body, below
             if any(done.feet_ is not None for done in self.parts_):
                 fitted.set_params(feet="off")  # one clean-up runs after all parts: fitted once
-            if k != self.timing_part_:
-                fitted.set_params(timing="keep")  # one timing for the whole body
             self.parts_.append(fitted.fit(source, ref))
+        timed, notes = self.parts[self.timing_part_], []
+        self.retimer_, self.time_map_ = _fit_timing(timed.timing, timed.up, StyledClip(source, self),
+                                                    references[self.timing_part_], notes)
+        for note in notes:
+            warnings.warn(note, MotionStyleWarning, stacklevel=2)
         return self
 
     def retiming(self) -> tuple[Retimer, TimeMap | None] | None:
         if not hasattr(self, "parts_"):
             raise NotFittedError("call fit(source, references) before using this PartsTransfer")
-        return self.parts_[self.timing_part_].retiming()
+        return None if self.retimer_ is None else (self.retimer_, self.time_map_)
 
     def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
         """A :class:`Restyler` applying every fitted part (see :meth:`StyleTransfer.restyler`)."""

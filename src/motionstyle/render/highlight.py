@@ -106,7 +106,8 @@ def compute_highlight(kind: str, motions: list[Motion], scene: ClipScene) -> Hig
     SettingsError
         For an unknown kind, or fewer than three clips.
     SkeletonError
-        If the output has not the input's skeleton and frame count.
+        If the output has not the input's skeleton. (An output of another length, retimed, is
+        compared time-normalised, as :func:`~motionstyle.evaluate.evaluate` does.)
 
     Examples
     --------
@@ -124,9 +125,9 @@ def compute_highlight(kind: str, motions: list[Motion], scene: ClipScene) -> Hig
     """
     check_highlight(kind, len(motions))
     source, reference, output = motions[0], motions[1], motions[-1]
-    if output.skeleton.names != source.skeleton.names or output.n_frames != source.n_frames:
+    if output.skeleton.names != source.skeleton.names:
         raise SkeletonError("a highlight needs the output (the last clip) to have the input's (the first clip's) "
-                            "skeleton and frame count")
+                            "skeleton")
     if kind == "contacts":
         return _contacts(source, output, scene)
     from ..evaluate import evaluate
@@ -150,10 +151,12 @@ def _contacts(source: Motion, output: Motion, scene: ClipScene) -> Highlight:
     """Sliding speed of the output's feet where the input's are planted (see the module)."""
     from ..feet import FootCleanup
     from ..fk import up_axis
+    from ..timing import nearest_frames
 
     cleanup = FootCleanup(up=up_axis(source)).fit(source)
     values = np.full((output.n_frames, len(scene.names)), np.nan)
     contacts = cleanup.contacts(source) if cleanup.legs_ else np.zeros((source.n_frames, 0), bool)
+    contacts = contacts[nearest_frames(source.n_frames, output.n_frames)]  # a retimed output: time-normalised
     for k, points in enumerate(scene.feet):  # the clean-up's legs: both from find_legs on the same skeleton
         feet = scene.positions[:, list(points)]
         lowest = np.argmin(feet[..., 1], axis=1)
