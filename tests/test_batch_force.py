@@ -23,7 +23,8 @@ def takes(tmp_path):
 
 
 def _batch(takes, *extra) -> int:
-    return main(["batch", str(takes / "in"), "--style", str(takes / "ref.bvh"), "-o", str(takes / "out"),
+    return main(["batch", "--timing", "keep",
+                 str(takes / "in"), "--style", str(takes / "ref.bvh"), "-o", str(takes / "out"),
                  "--workers", "1", "--feet", "off", *extra])
 
 
@@ -64,7 +65,7 @@ def test_portable_outputs(tmp_path):
     (tmp_path / "in").mkdir()
     clip = pelvis_under_a_moving_root()
     ms.write_bvh(clip, tmp_path / "in" / "walk.bvh")
-    assert main(["batch", str(tmp_path / "in"), "--style", str(tmp_path / "in" / "walk.bvh"), "-o",
+    assert main(["batch", "--timing", "keep", str(tmp_path / "in"), "--style", str(tmp_path / "in" / "walk.bvh"), "-o",
                  str(tmp_path / "out"), "--workers", "1", "--feet", "off", "--positions", "root"]) == 0
     channels = ms.read_bvh(tmp_path / "out" / "walk.bvh").skeleton.channels
     assert channels[0] == clip.skeleton.channels[0] and {len(c) for c in channels[1:]} == {3}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import subprocess
+import warnings
 import sys
 
 import numpy as np
@@ -25,7 +26,11 @@ def test_demo_writes_three_files_and_reports_distances(tmp_path, capsys):
     assert float(spine.split()[2]) < 0.5 * float(spine.split()[1])
     styled = ms.read_bvh(tmp_path / "demo" / "neutral_walk_proud.bvh")
     neutral = ms.read_bvh(tmp_path / "demo" / "neutral_walk.bvh")
-    assert styled.n_frames == neutral.n_frames == 120
+    assert neutral.n_frames == 120 and styled.frame_time == neutral.frame_time  # retimed to the proud walk's tempo
+    proud = ms.read_bvh(tmp_path / "demo" / "proud_walk.bvh")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        assert styled.n_frames == ms.StyleTransfer().fit(neutral, proud).transform(neutral).n_frames
     assert main(["demo", "-o", str(tmp_path / "demo")]) == 2  # exists: refuses without --force
     assert "already exists" in capsys.readouterr().err
     assert main(["demo", "-o", str(tmp_path / "demo"), "--force"]) == 0
@@ -42,7 +47,8 @@ def test_info_prints_tree_and_groups(capsys):
 def test_transfer_upper_body_and_named_joints(tmp_path, capsys):
     src, ref = bandai("walk_normal_001"), bandai("walk_proud_001")
     out = tmp_path / "out.bvh"
-    assert main(["transfer", str(src), "--style", str(ref), "--joints", "upper-body", "-o", str(out)]) == 0
+    assert main(["transfer", "--timing", "keep",
+                 str(src), "--style", str(ref), "--joints", "upper-body", "-o", str(out)]) == 0
     assert "12 joints restyled" in capsys.readouterr().err
     styled, source = ms.read_bvh(out), ms.read_bvh(src)
     legs = [j for j, n in enumerate(source.skeleton.names) if "Leg" in n or "Foot" in n or "Toes" in n]
@@ -51,7 +57,8 @@ def test_transfer_upper_body_and_named_joints(tmp_path, capsys):
     expected = ms.StyleTransfer(joints="upper-body", timing="keep").fit(source, ms.read_bvh(ref)).transform(source)
     assert np.array_equal(styled.channels, expected.channels)
     out2 = tmp_path / "out2.bvh"
-    assert main(["transfer", str(src), "--style", str(ref), "--joints", "Spine,Chest,Neck,Head", "-o", str(out2)]) == 0
+    assert main(["transfer", "--timing", "keep",
+                 str(src), "--style", str(ref), "--joints", "Spine,Chest,Neck,Head", "-o", str(out2)]) == 0
 
 
 def test_transfer_refuses_existing_output_and_input_as_output(tmp_path, capsys):

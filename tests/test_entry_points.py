@@ -50,7 +50,8 @@ def test_cli_transfer_warns_exactly_as_the_library(tmp_path, capsys):
     ms.write_bvh(reference, tmp_path / "ref.bvh")
     library = warning_texts(lambda: ms.StyleTransfer(space="euler", timing="keep").fit(clip, reference))
     assert any("Euler flips" in w for w in library)
-    assert main(["transfer", str(tmp_path / "in.bvh"), "--style", str(tmp_path / "ref.bvh"), "--space", "euler",
+    assert main(["transfer", "--timing", "keep",
+                 str(tmp_path / "in.bvh"), "--style", str(tmp_path / "ref.bvh"), "--space", "euler",
                  "-o", str(tmp_path / "out.bvh")]) == 0
     cli = sorted(line.removeprefix("motionstyle: warning: ") for line in capsys.readouterr().err.splitlines()
                  if line.startswith("motionstyle: warning: "))
@@ -203,7 +204,8 @@ def test_stream_equals_transform_bit_for_bit_in_every_setting(neutral_walk, sett
 def test_cli_stream_lines_equal_cli_transfer(tmp_path, settings):
     src, ref = bandai("walk_normal_001"), bandai("walk_proud_001")
     options = ["--space", settings["space"], "--root", settings["root"], "--strength", str(settings["strength"])]
-    assert main(["transfer", str(src), "--style", str(ref), "-o", str(tmp_path / "out.bvh"), *options]) == 0
+    assert main(["transfer", "--timing", "keep",
+                 str(src), "--style", str(ref), "-o", str(tmp_path / "out.bvh"), *options]) == 0
     lines = src.read_bytes().split(b"Frame Time:")[1].split(b"\n", 1)[1]
     proc = subprocess.run([sys.executable, "-m", "motionstyle", "stream", "--style", str(ref), "--skeleton", str(src),
                            *options], input=lines, capture_output=True, timeout=120)

@@ -50,7 +50,8 @@ def assert_only_changed_values_differ(before: bytes, after: bytes, rows_before: 
 def test_an_upper_body_transfer_changes_the_text_of_the_upper_body_only(tmp_path):
     src, ref = bandai("walk_normal_001"), bandai("walk_proud_001")
     out = tmp_path / "out.bvh"
-    assert main(["transfer", str(src), "--style", str(ref), "--joints", "upper-body", "-o", str(out)]) == 0
+    assert main(["transfer", "--timing", "keep",
+                 str(src), "--style", str(ref), "--joints", "upper-body", "-o", str(out)]) == 0
     before, after = src.read_bytes(), out.read_bytes()
     header = len(before) - len(b"".join(motion_lines(before)))
     assert after[:header] == before[:header]  # the hierarchy, MOTION, "Frames:\t195", "Frame Time:\t0.0333333"
@@ -128,7 +129,8 @@ def test_the_same_bytes_from_a_file_kept_read_in_chunks_or_a_pipe(tmp_path, kind
 def test_a_portable_transfer_keeps_the_spelling_of_the_values_it_writes_unchanged(tmp_path):
     src, ref = bandai("walk_normal_001"), bandai("walk_proud_001")
     out = tmp_path / "out.bvh"
-    assert main(["transfer", str(src), "--style", str(ref), "--joints", "upper-body", "--positions", "root",
+    assert main(["transfer", "--timing", "keep",
+                 str(src), "--style", str(ref), "--joints", "upper-body", "--positions", "root",
                  "-o", str(out)]) == 0
     source, styled = ms.read_bvh(src), ms.read_bvh(out)
     skel = source.skeleton

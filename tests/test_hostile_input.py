@@ -148,11 +148,12 @@ def _piped(path):
 
 def test_4_process_substitution_input_and_style_work(tmp_path):
     walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
-    assert run_cli("transfer", walk, "--style", proud, "-o", tmp_path / "file.bvh").returncode == 0
+    assert run_cli("transfer", "--timing", "keep", walk, "--style", proud, "-o", tmp_path / "file.bvh").returncode == 0
     feeders = [_piped(walk), _piped(proud)]
     (_, walk_fd), (_, proud_fd) = feeders
     fds = [p.stdout.fileno() for p, _ in feeders]
-    proc = run_cli("transfer", walk_fd, "--style", proud_fd, "-o", tmp_path / "pipe.bvh", pass_fds=fds)
+    proc = run_cli("transfer", "--timing", "keep",
+                   walk_fd, "--style", proud_fd, "-o", tmp_path / "pipe.bvh", pass_fds=fds)
     for feeder, _ in feeders:
         feeder.stdout.close()
         feeder.wait()
@@ -166,7 +167,7 @@ def test_4_a_fifo_input_is_read_once(tmp_path):
     os.mkfifo(fifo)
     writer = threading.Thread(target=lambda: fifo.write_bytes(walk.read_bytes()), daemon=True)
     writer.start()
-    proc = run_cli("transfer", fifo, "--style", proud, "-o", tmp_path / "out.bvh", timeout=30)
+    proc = run_cli("transfer", "--timing", "keep", fifo, "--style", proud, "-o", tmp_path / "out.bvh", timeout=30)
     writer.join(5)
     assert proc.returncode == 0, proc.stderr
     assert ms.read_bvh(tmp_path / "out.bvh").n_frames == 195

@@ -87,5 +87,6 @@ def test_batch_with_a_style_model_restyles_every_file(tmp_path):
     for name in ("walk_normal_001", "walk_normal_002"):
         (takes / f"{name}.bvh").write_bytes(bandai(name).read_bytes())
     assert main(["fit", str(bandai("walk_old_001")), "-o", str(tmp_path / "old.style")]) == 0
-    assert main(["batch", str(takes), "--style", str(tmp_path / "old.style"), "-o", str(tmp_path / "out")]) == 0
+    assert main(["batch", "--timing", "keep",
+                 str(takes), "--style", str(tmp_path / "old.style"), "-o", str(tmp_path / "out")]) == 0
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["walk_normal_001.bvh", "walk_normal_002.bvh"]

@@ -214,7 +214,8 @@ def test_a_joint_map_file_pairs_what_names_and_roles_cannot(tmp_path, real_walk)
     joint_map = tmp_path / "map.toml"
     joint_map.write_text("".join(f'"{n}" = "bone{k}"\n' for k, n in enumerate(real_walk.skeleton.names)))
     out = tmp_path / "out.bvh"
-    args = ["transfer", str(tmp_path / "walk.bvh"), "--style", str(tmp_path / "proud.bvh"), "-o", str(out)]
+    args = ["transfer", "--timing", "keep",
+            str(tmp_path / "walk.bvh"), "--style", str(tmp_path / "proud.bvh"), "-o", str(out)]
     assert main([*args, "--map", str(joint_map)]) == 0
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)

@@ -10,8 +10,8 @@ Quick start on the embedded demo walks (a BVH file works the same, through :func
 >>> import motionstyle as ms
 >>> neutral, proud = ms.demo_clips()
 >>> styled = ms.StyleTransfer(joints="upper-body").fit(neutral, proud).transform(neutral)
->>> styled.n_frames == neutral.n_frames
-True
+>>> neutral.n_frames, styled.n_frames  # at the proud walk's tempo (timing="cadence"; "keep" keeps 120)
+(120, 136)
 """
 
 from __future__ import annotations

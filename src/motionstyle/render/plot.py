@@ -124,7 +124,7 @@ def joint_samples(clips: tuple[Motion, Motion, Motion], joint: str, space: str) 
     >>> import numpy as np
     >>> import motionstyle as ms
     >>> neutral, proud = ms.demo_clips()
-    >>> styled = ms.StyleTransfer().fit(neutral, proud).transform(neutral)
+    >>> styled = ms.StyleTransfer(timing="keep").fit(neutral, proud).transform(neutral)
     >>> samples = joint_samples((neutral, proud, styled), "LeftArm", "rotvec")
     >>> {name: x.shape for name, x in samples.items()}
     {'input': (120, 3), 'reference': (150, 3), 'output': (120, 3)}
