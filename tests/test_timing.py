@@ -251,3 +251,20 @@ def test_evaluate_compares_an_output_of_another_length_time_normalised(neutral_w
     # the same poses, played slower: the content change and style distance barely move
     assert retimed["content_change"] == pytest.approx(same["content_change"], abs=0.5)
     assert retimed["style_distance"] == pytest.approx(same["style_distance"], abs=0.5)
+
+
+def test_view_plays_a_retimed_output_beside_its_input_and_highlights_it_time_normalised(tmp_path):
+    neutral, proud = ms.demo_clips()
+    styled = quiet(ms.StyleTransfer().fit, neutral, proud).transform(neutral)
+    assert styled.n_frames != neutral.n_frames
+    paths = [tmp_path / f"{name}.bvh" for name in ("neutral", "proud", "styled")]
+    for clip, path in zip((neutral, proud, styled), paths):
+        ms.write_bvh(clip, path)
+    for kind in ("contacts", "change"):
+        html = tmp_path / f"{kind}.html"
+        assert main(["view", *map(str, paths), "-o", str(html), "--highlight", kind]) == 0
+        text = html.read_text()
+        data = json.loads(text.split('id="data"')[1].split(">", 1)[1].split("</script>")[0].replace("<\\/", "</"))
+        assert data["highlight"]["kind"] == kind
+        # each panel keeps (and loops) its own length; the highlight has a row per output frame
+        assert [len(c["positions"]) // (3 * c["points"]) for c in data["clips"]] == [120, 150, styled.n_frames]
