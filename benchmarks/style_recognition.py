@@ -196,8 +196,11 @@ def main() -> None:
               f"input unchanged {source.accuracy:.0%} (p {source.probability:.2f})")
         print("| output | recognised | p(target) |")
         print("|---|---:|---:|")
-        for name, settings in (("plain map (--feet off --jitter off)", {"feet": "off", "jitter": "off"}),
-                               ("default", {})):
+        for name, settings in (("plain map (--feet off --jitter off --timing keep)",
+                                {"feet": "off", "jitter": "off", "timing": "keep"}),
+                               ("default but --timing keep", {"timing": "keep"}),
+                               ("default but --timing phase", {"timing": "phase"}),
+                               ("default (--timing cadence)", {})):
             r = bench.recognise(settings)
             print(f"| {name} | {r.accuracy:.0%} | {r.probability:.2f} |", flush=True)
 
