@@ -135,9 +135,12 @@ def test_the_file_path_and_the_memory_path_give_the_same_bits(tmp_path, neutral_
     in_memory = quiet(ms.StyleTransfer(timing=timing).fit, neutral_walk, reference).transform(neutral_walk)
     assert in_memory.n_frames > 1.4 * neutral_walk.n_frames  # sad walks at 0.61 Hz, the input at 0.92
     ms.write_bvh(in_memory, tmp_path / "memory.bvh")
+    calls = []
     fitted = quiet(transfer_file, bandai("walk_normal_001"), [(ms.StyleTransfer(timing=timing), reference)],
-                   tmp_path / "file.bvh")
+                   tmp_path / "file.bvh", progress=lambda done, total: calls.append((done, total)))
     assert fitted.retiming()[1].n_out == in_memory.n_frames
+    # anchors, statistics, the feet's ground, the content check, the restyled clip's cycles (2), mapping
+    assert calls[-1] == (195 * 7, 195 * 7)
     assert (tmp_path / "file.bvh").read_bytes() == (tmp_path / "memory.bvh").read_bytes()
     # the resampling alone, from blocks of any size (boundaries between the two frames an output frame reads)
     retimer, plan = fitted.retiming()

@@ -116,10 +116,10 @@ def _fit(input_path: str | os.PathLike[str], parts: Sequence[tuple[StyleTransfer
     # per part: anchors and statistics (and the tilt's up axis, anchors, statistics), the foot
     # clean-up's ground, the content check against a reference clip; then the passes that write
     # and the input's cycles (contacts and rotations, after fitting the ground) for the timing part
-    timed = transfer.timed_part(source.skeleton)
+    timing, tempo = parts[transfer.timed_part(source.skeleton)]
+    retimes = timing.timing != "keep" and not (isinstance(tempo, StyleModel) and tempo.cycles is None)
     source.passes = extra_passes + any(settings.cleans_feet(source.skeleton) for settings, _ in parts) + sum(
         (5 if settings.root == "tilt" else 2) + (not isinstance(reference, StyleModel))
-        for settings, reference in parts) + 2 * (parts[timed][0].timing != "keep" and not (
-            isinstance(parts[timed][1], StyleModel) and parts[timed][1].cycles is None))
+        for settings, reference in parts) + 2 * retimes
     transfer.fit(source, [reference for _, reference in parts])
     return transfer, source

@@ -904,7 +904,8 @@ class PartsTransfer(_Estimator):
             if any(done.feet_ is not None for done in self.parts_):
                 fitted.set_params(feet="off")  # one clean-up runs after all parts: fitted once
             self.parts_.append(fitted.fit(source, ref))
-        timed, notes = self.parts[self.timing_part_], []
+        timed = self.parts[self.timing_part_]
+        notes: list[str] = []
         self.retimer_, self.time_map_ = _fit_timing(timed.timing, timed.up, StyledClip(source, self),
                                                     references[self.timing_part_], notes)
         for note in notes:
