@@ -183,7 +183,8 @@ def test_the_part_with_the_legs_sets_the_tempo_unless_timing_from_names_another(
                  "lower-body=y.bvh", "--timing-from", "arms", "-o", "out.bvh"]) == 2
 
 
-def test_a_style_model_keeps_the_cycle_statistics_and_an_older_model_keeps_the_timing(tmp_path, neutral_walk):
+def test_a_style_model_keeps_the_cycle_statistics_and_an_older_model_keeps_the_timing(tmp_path, neutral_walk,
+                                                                                     capsys):
     sad = ms.read_bvh(bandai("walk_sad_001"))
     model = fit_style_model([sad], ["sad.bvh"])
     found = find_cycles(sad).stats
@@ -211,6 +212,9 @@ def test_a_style_model_keeps_the_cycle_statistics_and_an_older_model_keeps_the_t
     assert fitted.retiming() is None and fitted.transform(neutral_walk).n_frames == neutral_walk.n_frames
     with zipfile.ZipFile(tmp_path / "sad.style") as zf:
         assert {"cycles_stance.npy", "cycles_phases.npy"} <= set(zf.namelist())
+    assert main(["info", str(tmp_path / "sad.style")]) == 0 and main(["info", str(tmp_path / "old.style")]) == 0
+    shown = capsys.readouterr().out
+    assert f"tempo: {found.frequency:.2f} Hz strides" in shown and "tempo: none (the style model has no cycle" in shown
 
 
 def test_a_forged_cycle_entry_is_refused(tmp_path):

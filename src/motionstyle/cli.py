@@ -533,6 +533,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
         print("  clips: " + (", ".join(info["clips"]) or "-"))
         pelvis = f" (pelvis tilt: {info['pelvis']})" if info["pelvis"] else ""
         print(f"  spaces: {', '.join(info['spaces'])}{pelvis}")
+        tempo = info["cycles"]
+        print(f"  tempo: {tempo['frequency']:.2f} Hz {'strides' if tempo['kind'] == 'steps' else 'period'}"
+              if tempo["kind"] else f"  tempo: none ({tempo['reason']})")
         print(f"{len(info['joints'])} joints:")
         for joint in info["joints"]:
             print(f"  {joint['name']}  order {joint['rotation_order']}")
@@ -576,8 +579,12 @@ def _clip_info(motion: Motion) -> dict:
 
 def _model_info(model: StyleModel) -> dict:
     """What `info` tells about a style model: its clips, frames, sample spaces and joints."""
+    cycles = model.cycles
     return {"format": "style model", "clips": list(model.sources), "frames": model.n_frames,
             "spaces": list(model.spaces), "pelvis": model.pelvis,
+            "cycles": {"kind": None if cycles is None else cycles.kind,
+                       "frequency": None if cycles is None else cycles.frequency,
+                       "reason": model.cycles_reason if cycles is None else ""},
             "joints": [{"name": name, "rotation_order": order} for name, order in zip(model.joints, model.orders)]}
 
 
