@@ -129,7 +129,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "the reference's (Kilias & Mousas 2017; by default with the minimum-displacement "
                        "map on rotation vectors, see --method and --space), then keep the feet the input "
                        "plants planted (--feet). Root positions are kept (the foot clean-up may lower the pelvis "
-                       "a little); joints not selected and not in the legs are written exactly as read.",
+                       "a little); joints not selected and not in the legs are written exactly as read. Then the "
+                       "clip is resampled in time to the reference's tempo (--timing; the frame count changes and "
+                       "is reported).",
                        epilog="example: motionstyle transfer walk.bvh --style proud_walk.bvh "
                        "--joints upper-body -o walk_proud.bvh")
     p.add_argument("input", type=inputs, help="BVH clip to restyle (the content; - reads standard input)")

@@ -47,7 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import SettingsError
+from .errors import NotFittedError, SettingsError
 from .feet import FootCleaner, FootCleanup
 from .fk import body_height, root_speed, up_axis
 from .motion import ClipSource, Motion, frame_weights, interpolate_rows
@@ -316,8 +316,6 @@ class Retimer:
             Before :meth:`fit`.
         """
         if not hasattr(self, "reference_"):
-            from .errors import NotFittedError
-
             raise NotFittedError("call fit(reference) before using this Retimer")
         if self.mode == "keep":
             return None, ""
