@@ -10,6 +10,8 @@ change (mean angle to the input, degrees; lower keeps more of the content), foot
 (horizontal foot speed during the input's contacts, cm/s), floor penetration (deepest foot
 point under the input's ground, cm), jitter (angular acceleration over the input's; 1 = as
 smooth) and the worst joint's jitter over the jerkier of input and reference, with its style.
+Every transfer here keeps the input's timing (``--timing keep``; the tempo is measured by
+``benchmarks/tempo.py``).
 Means over styles, worst style distance and worst penetration over styles.
 """
 
@@ -64,7 +66,8 @@ def foot_targets_table(source: ms.Motion, references: dict) -> None:
         for reference in references.values():
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", ms.MotionStyleWarning)
-                mapped = np.array(ms.StyleTransfer(feet="off").fit(source, reference).transform(source).channels)
+                mapped = np.array(ms.StyleTransfer(feet="off", timing="keep").fit(source, reference)
+                                  .transform(source).channels)
             cleanup.cleaner()(np.asarray(source.channels), mapped)
             result = evaluate(source, reference, source.with_channels(mapped))
             lower = [k for k, name in enumerate(result.joints) if name in legs]
@@ -80,10 +83,11 @@ def run(settings: dict, source: ms.Motion, references: dict) -> dict:
     for style, reference in references.items():
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", ms.MotionStyleWarning)
-            styled = ms.StyleTransfer(**settings).fit(source, reference).transform(source)
+            # the map's quality at the input's timing (the tempo: benchmarks/tempo.py)
+            styled = ms.StyleTransfer(**({"timing": "keep"} | settings)).fit(source, reference).transform(source)
         rows.append(evaluate(source, reference, styled).summary() | {"style": style})
     worst = max(rows, key=lambda r: r["worst_jitter_vs_sources"])
-    numbers = [key for key, value in rows[0].items() if isinstance(value, float)]
+    numbers = [key for key in rows[0] if all(isinstance(r[key], float) for r in rows)]
     return {key: float(np.mean([r[key] for r in rows])) for key in numbers} | {
         "worst_style_distance": float(max(r["style_distance"] for r in rows)),
         "worst_floor_penetration": float(max(r["floor_penetration"] for r in rows)),
