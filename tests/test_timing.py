@@ -275,3 +275,16 @@ def test_view_plays_a_retimed_output_beside_its_input_and_highlights_it_time_nor
         assert data["highlight"]["kind"] == kind
         # each panel keeps (and loops) its own length; the highlight has a row per output frame
         assert [len(c["positions"]) // (3 * c["points"]) for c in data["clips"]] == [120, 150, styled.n_frames]
+
+
+def test_a_batch_retimes_each_take_as_a_transfer_does(tmp_path, neutral_walk):
+    from motionstyle.batch import run_batch
+
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    (tmp_path / "in").mkdir()
+    ms.write_bvh(neutral_walk, tmp_path / "in" / "walk.bvh")
+    report = run_batch(tmp_path / "in", [(ms.StyleTransfer(timing="phase"), sad)], tmp_path / "out")
+    assert len(report.done) == 1 and not report.failed
+    ms.write_bvh(quiet(ms.StyleTransfer(timing="phase").fit, neutral_walk, sad).transform(neutral_walk),
+                 tmp_path / "memory.bvh")
+    assert (tmp_path / "out" / "walk.bvh").read_bytes() == (tmp_path / "memory.bvh").read_bytes()
