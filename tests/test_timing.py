@@ -169,7 +169,7 @@ def test_the_cli_prints_the_frame_count_change(tmp_path, capsys):
     assert tempo[3].split()[:3] == ["sad.bvh", found[1], "0.61"]
 
 
-def test_the_part_with_the_legs_sets_the_tempo_unless_timing_from_names_another(neutral_walk):
+def test_the_part_with_the_legs_sets_the_tempo_unless_timing_from_names_another(tmp_path, neutral_walk):
     sad, angry = ms.read_bvh(bandai("walk_sad_001")), ms.read_bvh(bandai("walk_angry_001"))
     parts = [ms.StyleTransfer("upper-body"), ms.StyleTransfer("lower-body")]
     legs = quiet(ms.PartsTransfer(parts).fit, neutral_walk, [angry, sad])
@@ -177,6 +177,10 @@ def test_the_part_with_the_legs_sets_the_tempo_unless_timing_from_names_another(
     assert gait(legs.transform(neutral_walk))["cadence"] == pytest.approx(gait(sad)["cadence"], rel=0.03)
     upper = quiet(ms.PartsTransfer(parts, timing_from=0).fit, neutral_walk, [angry, sad])
     assert gait(upper.transform(neutral_walk))["cadence"] == pytest.approx(gait(angry)["cadence"], rel=0.03)
+    out = tmp_path / "parts.bvh"
+    assert main(["transfer", str(bandai("walk_normal_001")), "--style", f"upper-body={bandai('walk_angry_001')}",
+                 "--style", f"lower-body={bandai('walk_sad_001')}", "--timing-from", "upper-body", "-o", str(out)]) == 0
+    assert ms.read_bvh(out).n_frames == upper.transform(neutral_walk).n_frames
     with pytest.raises(ms.SettingsError, match="timing_from must be the index of a part"):
         ms.PartsTransfer(parts, timing_from=2).check_params()
     assert main(["transfer", str(bandai("walk_normal_001")), "--style", "upper-body=x.bvh", "--style",
