@@ -123,10 +123,10 @@ def _check_folders(folders: set[Path]) -> None:
 
 
 def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]], *, overwrite: bool = False,
-                positions: str = "all") -> FileResult:
+                positions: str = "all", timing_from: int | None = None) -> FileResult:
     """Restyle one file (runs in a worker process) with ``(settings, reference)`` parts, as
-    :func:`~motionstyle.pipeline.transfer_file` with ``overwrite`` and ``positions``; never
-    raises for a bad input."""
+    :func:`~motionstyle.pipeline.transfer_file` with ``overwrite``, ``positions`` and
+    ``timing_from``; never raises for a bad input."""
     result = FileResult(source, output)
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -136,7 +136,7 @@ def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]],
             except OSError as exc:
                 raise OutputError(f"{output.parent}: cannot create the folder: {exc.strerror or exc}") from None
             transfer_file(source, [(StyleTransfer(**params), ref) for params, ref in parts], output,
-                          overwrite=overwrite, positions=positions)
+                          overwrite=overwrite, positions=positions, timing_from=timing_from)
         result.warnings = [str(w.message) for w in caught]
     except MotionStyleError as exc:
         result.error = str(exc)
@@ -156,6 +156,7 @@ def run_batch(
     progress: Callable[[int, int], None] | None = None,
     overwrite: bool = False,
     positions: str = "all",
+    timing_from: int | None = None,
 ) -> BatchReport:
     """Restyle every BVH file under ``input_dir`` into ``output_dir``.
 
@@ -173,6 +174,8 @@ def run_batch(
     overwrite : bool
         Restyle the files whose output exists too, replacing it (else they are skipped).
     positions : {"all", "root"}
+        As in :func:`~motionstyle.pipeline.transfer_file`.
+    timing_from : int, optional
         As in :func:`~motionstyle.pipeline.transfer_file`.
 
     Raises
@@ -192,7 +195,7 @@ def run_batch(
     if dask_address is not None:
         _import_distributed()
     task = functools.partial(restyle_one, parts=[(transfer.get_params(), reference) for transfer, reference in parts],
-                             overwrite=overwrite, positions=positions)
+                             overwrite=overwrite, positions=positions, timing_from=timing_from)
     report = BatchReport()
     todo = []
     for src, dst in plan_batch(input_dir, output_dir):

@@ -656,9 +656,9 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     with progress_bar(f"restyling {args.input.name}") as progress:
         if writer is None:
             fitted = transfer_file(args.input, parts, args.output, overwrite=args.force, positions=args.positions,
-                                   progress=progress)
+                                   progress=progress, timing_from=args.timing_part)
         else:
-            fitted, motion = transfer_to_motion(args.input, parts, progress=progress)
+            fitted, motion = transfer_to_motion(args.input, parts, progress=progress, timing_from=args.timing_part)
             note = writer(motion, args)
     print(f"wrote {_shown(args.output)}: {sum(len(t.joints_) for t in fitted.parts_)} joints restyled, "
           f"{_frames_note(fitted)}{note}", file=sys.stderr)
@@ -702,7 +702,8 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
     # the root mode belongs to the first style; later parts never touch the root
     transfers = [_transfer_from(args, joints, root=args.root if k == 0 else "keep")
                  for k, (joints, _) in enumerate(specs)]
-    PartsTransfer(transfers, timing_from=_timing_part(args, specs)).check_params()
+    args.timing_part = _timing_part(args, specs)  # for the command's PartsTransfer
+    PartsTransfer(transfers, timing_from=args.timing_part).check_params()
     return [(transfer, load_reference(path)) for transfer, (_, path) in zip(transfers, specs)]
 
 
@@ -813,7 +814,7 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         with progress_bar(f"restyling {args.input_dir}") as progress:
             report = run_batch(args.input_dir, parts, args.output, workers=args.workers,
                                dask_address=args.dask, progress=count, overwrite=args.force,
-                               positions=args.positions)
+                               positions=args.positions, timing_from=args.timing_part)
     except (KeyboardInterrupt, Terminated):  # the files not begun were cancelled, the running ones stopped
         rerun = "run the same command without --force" if args.force else "run the same command again"
         print(f"motionstyle: stopped after {finished[0]} file(s); {rerun} to finish the batch "

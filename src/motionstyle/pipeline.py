@@ -32,6 +32,7 @@ def transfer_file(
     positions: str = "all",
     chunk_frames: int = 16384,
     progress: Progress | None = None,
+    timing_from: int | None = None,
 ) -> PartsTransfer:
     """Restyle the BVH file ``input_path`` and write ``output_path`` (atomically).
 
@@ -50,6 +51,8 @@ def transfer_file(
         Frames per chunk: memory is proportional to it for files too large to keep.
     progress : callable, optional
         Called as ``progress(done, total)`` after each chunk of each pass.
+    timing_from : int, optional
+        The part whose timing retimes the whole clip (see :class:`~motionstyle.transfer.PartsTransfer`).
 
     Returns
     -------
@@ -78,7 +81,7 @@ def transfer_file(
     >>> (folder / "walk_proud.bvh").read_bytes() == (folder / "in_memory.bvh").read_bytes()
     True
     """
-    transfer, source = _fit(input_path, parts, chunk_frames, progress, extra_passes=1)
+    transfer, source = _fit(input_path, parts, chunk_frames, progress, extra_passes=1, timing_from=timing_from)
     rows = transfer.transform_chunks(source.chunks(), source.skeleton)
     retimed = output_frames(transfer, source.n_frames) != source.n_frames
     write_bvh_chunks(source.header.empty_motion(), output_frames(transfer, source.n_frames), rows, output_path,
@@ -99,18 +102,20 @@ def transfer_to_motion(
     *,
     chunk_frames: int = 16384,
     progress: Progress | None = None,
+    timing_from: int | None = None,
 ) -> tuple[PartsTransfer, Motion]:
     """:func:`transfer_file` into memory: the fitted transfer and the restyled clip (for
     writers that need the whole clip, such as glTF)."""
-    transfer, source = _fit(input_path, parts, chunk_frames, progress, extra_passes=1)
+    transfer, source = _fit(input_path, parts, chunk_frames, progress, extra_passes=1, timing_from=timing_from)
     rows = np.vstack(list(transfer.transform_chunks(source.chunks(), source.skeleton)))
     return transfer, source.header.empty_motion().with_channels(rows)
 
 
 def _fit(input_path: str | os.PathLike[str], parts: Sequence[tuple[StyleTransfer, Reference]], chunk_frames: int,
-         progress: Progress | None, extra_passes: int) -> tuple[PartsTransfer, BvhSource]:
+         progress: Progress | None, extra_passes: int,
+         timing_from: int | None = None) -> tuple[PartsTransfer, BvhSource]:
     """The parts fitted on the file (settings checked before it is read), and its source."""
-    transfer = PartsTransfer([settings for settings, _ in parts])
+    transfer = PartsTransfer([settings for settings, _ in parts], timing_from=timing_from)
     transfer.check_params()
     source = BvhSource(input_path, chunk_frames=chunk_frames, progress=progress)
     # per part: anchors and statistics (and the tilt's up axis, anchors, statistics), the foot
