@@ -217,7 +217,9 @@ def build_parser() -> argparse.ArgumentParser:
                        "acceleration of OUTPUT over INPUT, and over the jerkier of INPUT and REFERENCE: above 1, "
                        "the joint shakes more than both), foot sliding (horizontal foot speed during INPUT's "
                        "ground contacts, file units/s) and floor penetration (deepest a foot goes below "
-                       "INPUT's ground, file units). Arguments: " + _ORDER_HELP + ".",
+                       "INPUT's ground, file units); and the tempo of every clip: cadence (cycle frequency, Hz), root "
+                       "speed (file units/s) and stance ratio. An output of another length (retimed, --timing) is "
+                       "compared time-normalised. Arguments: " + _ORDER_HELP + ".",
                        epilog="examples:\n  motionstyle evaluate walk.bvh proud.bvh walk_proud.bvh\n"
                        "  motionstyle evaluate walk.bvh proud.bvh clean.bvh raw.bvh   # --feet keep vs off",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
