@@ -148,12 +148,13 @@ def test_a_clip_without_contacts_is_unchanged():
     assert np.array_equal(kept.channels, off.channels)
 
 
-def test_planted_feet_stay_planted_after_a_transfer(neutral_walk):
-    """During every input contact the styled foot moves exactly as the input's (1e-3 units), but
-    where the leg is nearly stretched: there the soft reach leaves it short by a bounded amount."""
-    cleanup = FootCleanup().fit(neutral_walk)
+def test_planted_feet_stay_planted_after_a_transfer_along_the_inputs_path(neutral_walk):
+    """``feet="ik"``: during every input contact the styled foot moves exactly as the input's
+    (1e-3 units), but where the leg is nearly stretched: there the soft reach leaves it short by
+    a bounded amount."""
+    cleanup = FootCleanup(plant="ik").fit(neutral_walk)
     contacts = cleanup.contacts(neutral_walk)
-    out = styled(neutral_walk, ms.read_bvh(bandai("walk_sad_001")))  # (legs that reach: see the pelvis test)
+    out = styled(neutral_walk, ms.read_bvh(bandai("walk_sad_001")), feet="ik")  # (legs that reach: see the pelvis test)
     kinematics = cleanup._kinematics()
     (_, _, before), _ = cleanup._points(kinematics, np.asarray(neutral_walk.channels))
     (_, _, after), _ = cleanup._points(kinematics, np.asarray(out.channels))
@@ -223,7 +224,7 @@ def test_a_foot_settles_onto_its_pin_at_touch_down_without_yanking_the_knee_stra
     # at once, the knee straightened by ~19 degrees for a frame (1.55x the jerkier source's pops)
     reference = ms.read_bvh(bandai(f"walk_{style}_001"))
     sources = max(knee_bend_jerk(neutral_walk), knee_bend_jerk(reference))
-    assert knee_bend_jerk(styled(neutral_walk, reference)) <= 1.1 * sources
+    assert knee_bend_jerk(styled(neutral_walk, reference, feet="ik")) <= 1.1 * sources
 
 
 @pytest.mark.parametrize("style", ["not-confident", "chimpira"])
@@ -232,15 +233,15 @@ def test_a_leg_the_pin_held_straight_bends_back_smoothly_at_lift_off(style, neut
     # the pin's target out snapped the knee from ~9 to ~33 degrees in a frame (1.41x, 1.26x)
     reference = ms.read_bvh(bandai(f"walk_{style}_001"))
     sources = max(knee_bend_jerk(neutral_walk), knee_bend_jerk(reference))
-    assert knee_bend_jerk(styled(neutral_walk, reference)) <= 1.1 * sources
+    assert knee_bend_jerk(styled(neutral_walk, reference, feet="ik")) <= 1.1 * sources
 
 
-def test_the_pelvis_is_lowered_only_when_a_leg_cannot_reach(neutral_walk):
+def test_along_the_inputs_path_the_pelvis_is_lowered_only_when_a_leg_cannot_reach(neutral_walk):
     skeleton = neutral_walk.skeleton
     pelvis = skeleton.position_index[skeleton.index("Hips")]
-    reachable = styled(neutral_walk, ms.read_bvh(bandai("walk_old_001")))  # legs that reach every footprint
+    reachable = styled(neutral_walk, ms.read_bvh(bandai("walk_old_001")), feet="ik")  # legs that reach every footprint
     assert np.array_equal(reachable.channels[:, pelvis], neutral_walk.channels[:, pelvis])
-    out = styled(neutral_walk, ms.read_bvh(bandai("walk_tired_001")))  # a longer stride: late stance is short
+    out = styled(neutral_walk, ms.read_bvh(bandai("walk_tired_001")), feet="ik")  # a longer stride: late stance is short
     drop = neutral_walk.channels[:, pelvis[1]] - out.channels[:, pelvis[1]]
     assert drop.max() > 1.0
     assert drop.max() <= 0.05 * FootCleanup().fit(neutral_walk).body_height_ + 1e-9

@@ -183,10 +183,12 @@ class FootCleanup:
     coast : float, default 0.1
         With ``plant="root"``: time constant, seconds, of the root's extra velocity when no foot
         is planted (a flight phase: the root coasts, then moves as the input's).
-    tolerance : float, default 0.005
+    tolerance : float, default 0.0005
         With ``plant="root"``: how far (body heights) a planted foot may be from its anchor
         after the root moved before IK corrects the leg (double support, a standing clip whose
-        styled legs do not span the two footprints); the correction blends in up to twice it.
+        styled legs do not span the two footprints); the correction blends in up to twice it,
+        so a planted foot stays within 0.001 body heights. Larger values keep more of the
+        styled legs in double support and let the feet slide that much.
 
     Attributes
     ----------
@@ -209,7 +211,7 @@ class FootCleanup:
     def __init__(self, *, plant: str = "root", target: str = "styled", up: np.ndarray | list[float] | None = None,
                  height: float = 0.02, speed: float = 0.15, blend_in: float = 0.0, blend: float = 0.2,
                  min_contact: float = 0.05, max_drop: float = 0.05, soft_reach: float = 0.02,
-                 settle: float = 0.1, overlap: float = 0.15, coast: float = 0.1, tolerance: float = 0.005) -> None:
+                 settle: float = 0.1, overlap: float = 0.15, coast: float = 0.1, tolerance: float = 0.0005) -> None:
         self.plant = plant
         self.target = target
         self.up = up
@@ -422,7 +424,8 @@ class FootCleaner:
             height=cleanup.height * h, speed=cleanup.speed * h, frame_time=frame_time,
             rise=per_frame(cleanup.blend_in), fall=per_frame(cleanup.blend), settle=per_frame(cleanup.settle),
             max_drop=cleanup.max_drop * h, release=0.05 * h * frame_time,  # released at 5% of h per second
-            styled_target=cleanup.target == "styled", floor=bool(cleanup.floor_), detect_only=detect_only,
+            styled_target=cleanup.target == "styled", floor=bool(cleanup.floor_), soft_floor=0.02 * h,
+            detect_only=detect_only,
             soft_reach=float(cleanup.soft_reach), confirm=max(1, int(round(cleanup.min_contact / frame_time))),
             follow_root=cleanup.plant == "root" and pelvis is not None, overlap=per_frame(cleanup.overlap),
             coast=float(np.exp(-frame_time / cleanup.coast)) if cleanup.coast > 0 else 0.0,
@@ -434,8 +437,9 @@ class FootCleaner:
         self._columns = self._columns[self._columns >= 0]
         where = np.full(skeleton.n_channels, -1, dtype=np.int64)
         where[self._columns] = np.arange(self._columns.size)
-        self._compact = plan._replace(**{k: np.where(getattr(plan, k) >= 0, where[getattr(plan, k)], -1)
-                                         for k in _COLUMN_FIELDS})
+        compact: dict[str, Any] = {k: np.where(getattr(plan, k) >= 0, where[getattr(plan, k)], -1)
+                                   for k in _COLUMN_FIELDS}
+        self._compact = plan._replace(**compact)
         self._state = new_state(n_legs, points.shape[1])
 
     def __call__(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:

@@ -360,6 +360,9 @@ class CleanupSettings(NamedTuple):
     """How far the lowered pelvis comes back per frame."""
     styled_target: bool
     floor: bool
+    soft_floor: float
+    """Height over which a free foot nearing the floor is eased up (:func:`_smooth_ramp` of its
+    depth): it never goes under and its lift has no kink (a knee does not pop)."""
     detect_only: bool
     soft_reach: float
     confirm: int
@@ -379,7 +382,7 @@ class CleanupState(NamedTuple):
 
     on: np.ndarray
     """(L,) bool: each leg's contact."""
-    count: np.ndarray
+    touches: np.ndarray
     """(L,) frames the foot has touched while not in contact."""
     level: np.ndarray
     """(L,) the pin's blend, 0–1."""
@@ -462,7 +465,7 @@ def _detect(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cleanup
             state.last_points[leg, k] = point
             enter = enter or (above < settings.height and moved < settings.speed)
             stay = stay or (above < 2.0 * settings.height and moved < 2.0 * settings.speed)
-        on, count, level, fresh = state.on[leg], state.count[leg], state.level[leg], state.fresh[leg]
+        on, count, level, fresh = state.on[leg], state.touches[leg], state.level[leg], state.fresh[leg]
         started = False
         if on:
             if not stay:
@@ -477,7 +480,7 @@ def _detect(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cleanup
         down = state.down[leg]
         down = (1.0 if started and fresh else min(1.0, down + settings.settle)) if on else \
             max(0.0, down - settings.fall)
-        state.on[leg], state.count[leg], state.level[leg], state.fresh[leg], state.down[leg] = \
+        state.on[leg], state.touches[leg], state.level[leg], state.fresh[leg], state.down[leg] = \
             on, count, level, False, down
         contacts[f, leg] = on
         weight[leg] = level * level * (3.0 - 2.0 * level)  # smoothstep: no kink where a blend starts
@@ -527,7 +530,8 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
                  kinematics: np.ndarray, positions: np.ndarray, contacts: np.ndarray, row_out: np.ndarray,
                  weight: np.ndarray, targets: np.ndarray, facings: np.ndarray, scratch: np.ndarray) -> None:
     """Root mode: move the styled root so that each planted foot's lowest point stays where it
-    landed (horizontally) and on its ground level (vertically), the styled legs kept as they are.
+    landed (horizontally) and as high above its ground level as the input's foot stands
+    (vertically), the styled legs kept as they are.
 
     A planted leg's estimate is the root offset that keeps its pivot (its lowest foot point,
     re-anchored where it is when another point becomes the lowest) on its anchor; with both feet
@@ -540,14 +544,18 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
     ``targets`` (the ankle moved by the residual) are set for :func:`_pin_legs`, ``facings``
     the foot's own world rotation. ``scratch`` (2, 3)."""
     up, n_legs, n_points = plan.up, plan.legs.shape[0], plan.points.shape[1]
-    out_world, out_pos = kinematics[3, f], positions[1, f]
+    in_world, in_pos, out_world, out_pos = kinematics[1, f], positions[0, f], kinematics[3, f], positions[1, f]
     point, delta = scratch[0], scratch[1]
+    floors = np.zeros(n_legs)
     total, vertical = 0.0, 0.0
     horizontal = np.zeros(3)
     newest = -1
     for leg in range(n_legs):
         if contacts[f, leg] and (newest < 0 or state.age[leg] < state.age[newest]):
             newest = leg
+    for leg in range(n_legs):  # feet planted together (a clip that starts standing) count alike
+        if newest >= 0 and leg != newest and contacts[f, leg] and state.age[leg] == state.age[newest]:
+            newest = -1
     for leg in range(n_legs):
         planted = contacts[f, leg]
         if planted:
@@ -557,19 +565,26 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
                 height = _dot(point, up) - plan.ground[leg, k]
                 if height < lowest:
                     lowest, pivot = height, k
+            floor_in = 1e300  # how high the input's own foot stands (heel and toe roll off the ground)
+            for k in range(n_points):
+                _point(in_pos, in_world, plan, leg, k, point)
+                floor_in = min(floor_in, _dot(point, up) - plan.ground[leg, k])
+            floor_in = max(floor_in, 0.0)
+            floors[leg] = floor_in
             _point(out_pos, out_world, plan, leg, pivot, point)
             if state.age[leg] == 0 or pivot != state.pivot[leg]:  # lands, or rolls onto another point:
-                # it stays where it was the frame before (the styled foot's own last step is not a slide)
                 # it stays where it was the frame before (its last step is not a slide): the root takes it back
-                if state.seen[0]:
-                    state.anchor[leg] = state.last_styled[leg, pivot]
+                if state.seen[0]:  # where it was, with the IK's correction of the frame before
+                    pinned = state.ik_level[leg] if state.age[leg] > 0 else 0.0
+                    _step(state.last_styled[leg, pivot], pinned * pinned * (3.0 - 2.0 * pinned), state.residual[leg],
+                          state.anchor[leg])
                 else:
                     _step(point, 1.0, state.root_shift, state.anchor[leg])
                 state.pivot[leg] = pivot
             _difference(state.anchor[leg], point, delta)
             _level(delta, up)
             state.estimate[leg, 0], state.estimate[leg, 1], state.estimate[leg, 2] = delta[0], delta[1], delta[2]
-            _step(state.estimate[leg], -lowest, up, state.estimate[leg])  # its lowest point onto the ground
+            _step(state.estimate[leg], floor_in - lowest, up, state.estimate[leg])  # as high as the input's
             state.age[leg] += 1
             state.holding[leg] = False
         elif state.age[leg] > 0:  # lifted off: its estimate is held while a newer contact takes over
@@ -630,7 +645,8 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
             _point(out_pos, out_world, plan, leg, pivot, point)
             _difference(state.anchor[leg], point, state.residual[leg])
             _level(state.residual[leg], up)
-            _step(state.residual[leg], plan.ground[leg, pivot] - _dot(point, up), up, state.residual[leg])
+            _step(state.residual[leg], plan.ground[leg, pivot] + floors[leg] - _dot(point, up), up,
+                  state.residual[leg])
             size = _norm(state.residual[leg])
             level = min(1.0, max(0.0, size / settings.tolerance - 1.0)) if settings.tolerance > 0.0 else 1.0
             state.ik_level[leg] = level
@@ -639,6 +655,17 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
         level = state.ik_level[leg]
         weight[leg] = level * level * (3.0 - 2.0 * level)
         _step(out_pos[foot], 1.0, state.residual[leg], targets[leg])
+
+
+@njit(cache=True)
+def _smooth_ramp(x: float, width: float) -> float:
+    """``max(x, 0)`` with its corner rounded over ``-width..width`` by a parabola: at least
+    ``x`` and 0, exactly 0 below ``-width`` and ``x`` above ``width``, with no kink."""
+    if x >= width:
+        return x
+    if x <= -width:
+        return 0.0
+    return (x + width) * (x + width) / (4.0 * width)
 
 
 @njit(cache=True)
@@ -678,7 +705,12 @@ def _pin_legs(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Clean
         for k in range(n_points):
             _point(out_pos, out_world, plan, leg, k, point)
             lowest = min(lowest, _dot(point, up) - drop - plan.ground[leg, k])
-        depth[leg] = max(-lowest, 0.0) if settings.floor else 0.0
+        if not settings.floor:
+            depth[leg] = 0.0
+        elif contacts[f, leg]:  # on its pin, or settling onto it
+            depth[leg] = max(-lowest, 0.0)
+        else:
+            depth[leg] = _smooth_ramp(-lowest, settings.soft_floor)
     soft = settings.soft_reach
     for leg in range(n_legs):
         w = weight[leg]
