@@ -303,10 +303,11 @@ def test_root_tilt_from_a_style_model_equals_from_the_clip(tmp_path, neutral_wal
         ms.StyleTransfer(root="tilt").fit(still_root, no_tilt)
 
 
-def test_the_default_keeps_a_noisy_still_joint_no_jerkier_than_its_sources(tmp_path):
+@pytest.mark.parametrize("jitter", ["bound", "band"])
+def test_the_jitter_bounds_keep_a_noisy_still_joint_no_jerkier_than_its_sources(jitter, tmp_path):
     """A joint that barely moves in the input (capture noise) while the reference moves it slowly:
-    the plain map (jitter='off') scales the noise up; the default (jitter='bound') keeps its
-    acceleration within the sources', from the clip and from a saved style model alike."""
+    the plain map (jitter='off') scales the noise up; the bounds keep its acceleration within the
+    sources', from the clip and from a saved style model alike."""
     from motionstyle.spaces import JointLayout
 
     skel = chain_skeleton(3, "ZXY")
@@ -328,9 +329,10 @@ def test_the_default_keeps_a_noisy_still_joint_no_jerkier_than_its_sources(tmp_p
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
         plain = ms.StyleTransfer(joints="J2", jitter="off").fit(source, reference).transform(source)
-        default = ms.StyleTransfer(joints="J2").fit(source, reference).transform(source)
+        default = ms.StyleTransfer(joints="J2", jitter=jitter).fit(source, reference).transform(source)
         save_style_model(fit_style_model([reference]), tmp_path / "slow.style")
-        model = ms.StyleTransfer(joints="J2").fit(source, load_style_model(tmp_path / "slow.style")).transform(source)
+        model = ms.StyleTransfer(joints="J2", jitter=jitter).fit(source, load_style_model(tmp_path / "slow.style"))
+        model = model.transform(source)
     assert acceleration(plain) > 5 * sources
     assert acceleration(default) <= 1.05 * sources
     assert np.array_equal(model.channels, default.channels)

@@ -83,7 +83,8 @@ def _offset(matrix: np.ndarray, source: Gaussians, reference: Gaussians) -> np.n
 MAPS: dict[str, MapFunction] = {"paper": paper_map, "mk": mk_map, "diagonal": diagonal_map}
 
 def bound_jitter(matrix: np.ndarray, source_acceleration: Accelerations,
-                 reference_acceleration: Accelerations | None, min_variance: float = 1e-6) -> np.ndarray:
+                 reference_acceleration: Accelerations | None, min_variance: float = 1e-6,
+                 slack: float = 1.0) -> np.ndarray:
     """The map's matrices shrunk, per joint, along the output directions where the mapped
     input would be jerkier than both clips it comes from.
 
@@ -97,7 +98,8 @@ def bound_jitter(matrix: np.ndarray, source_acceleration: Accelerations,
     time and fast in bursts has a large J for its mean jitter). In B's whitened frame,
     O = V D Vᵀ; every direction with d > 1 is scaled by 1/√d, so A' = B^½ V min(1, D^-½) Vᵀ
     B^-½ A gives A' J_in A'ᵀ ≼ B: no joint gets jerkier than its sources, and directions within
-    budget keep the exact map. ``matrix`` has shape (n_joints, 3, 3).
+    budget keep the exact map. ``slack`` scales the budget's jitter (B by its square). ``matrix``
+    has shape (n_joints, 3, 3).
     """
     source = source_acceleration.cov
     budget = source
@@ -106,7 +108,7 @@ def bound_jitter(matrix: np.ndarray, source_acceleration: Accelerations,
         reference = reference_acceleration.cov * (ratio**2)[:, None, None]
         larger = reference_acceleration.mean_norm > source_acceleration.mean_norm
         budget = np.where(larger[:, None, None], reference, source)
-    values, vectors = np.linalg.eigh(budget)
+    values, vectors = np.linalg.eigh(budget * slack**2)
     values = np.maximum(values, min_variance)
     root = (vectors * np.sqrt(values)[:, None, :]) @ vectors.transpose(0, 2, 1)
     inverse_root = (vectors / np.sqrt(values)[:, None, :]) @ vectors.transpose(0, 2, 1)

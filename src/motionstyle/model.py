@@ -18,6 +18,10 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
     Second moment and mean length of the samples' second differences along time (how jerky
     each joint is): the budget of ``jitter="bound"``. Without them the budget is the input's
     own jitter.
+``euler_slow_jerk_cov``, ``euler_slow_jerk_norm``, ``euler_fast_jerk_*``, the same for the others, optional
+    The same for the samples' slow and fast bands (:mod:`motionstyle.bands`): the budgets of
+    ``jitter="band"``. Without them (models saved by earlier versions) the jitter is bounded
+    on the whole map.
 ``tilt_mean`` (1, 3), ``tilt_cov`` (1, 3, 3), ``tilt_anchor`` (1, 4), ``tilt_up`` (1, 3) optional
     The pelvis tilt (for ``--root tilt``), present when metadata ``tilt_joint`` names the
     pelvis: rotation vectors of the root rotation's swing away from the up axis ``tilt_up``.
@@ -52,6 +56,7 @@ from typing import BinaryIO
 
 import numpy as np
 
+from .bands import FastBand
 from .errors import InputError, ModelError, MotionStyleWarning, SettingsError, SkeletonError, printable
 from .fk import up_axis
 from .groups import BodyGroups
@@ -59,9 +64,12 @@ from .io import atomic_write
 from .io.bvh import MAX_ROTATION, read_bvh_from
 from .motion import Motion
 from .spaces import SPACES, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space
-from .stats import Accelerations, Gaussians
+from .stats import Accelerations, Gaussians, SampleStatistics
 
 FORMAT, VERSION = "motionstyle.style", 1
+JERK_BANDS = ("", "slow_", "fast_")
+"""Prefixes of the acceleration statistics a space may have: of its samples, of their slow and of
+their fast band (:mod:`motionstyle.bands`)."""
 _ORDERS = {a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if len({a, b, c}) == 3}
 
 __all__ = ["ModelError", "StyleModel", "fit_style_model", "load_reference", "load_style_model", "save_style_model"]
@@ -146,10 +154,26 @@ class StyleModel:
             chosen = chosen.with_up(up)
         return chosen, gaussians.subset(names)
 
-    def jerk(self, space: str, names: tuple[str, ...]) -> Accelerations | None:
-        """The named joints' accelerations in ``space``, or None if the model has none."""
-        found = self.jerks.get(space)
+    def jerk(self, space: str, names: tuple[str, ...], band: str = "") -> Accelerations | None:
+        """The named joints' accelerations in ``space`` (of its ``"slow"`` or ``"fast"`` band),
+        or None if the model has none."""
+        found = self.jerks.get(f"{space}_{band}" if band else space)
         return None if found is None else found.subset(names)
+
+    def band_jerks(self, space: str, names: tuple[str, ...]) -> tuple[Accelerations, Accelerations] | None:
+        """The named joints' accelerations in the slow and the fast band of ``space``, or None
+        (a model saved before they were kept)."""
+        slow, fast = self.jerk(space, names, "slow"), self.jerk(space, names, "fast")
+        return None if slow is None or fast is None else (slow, fast)
+
+
+class DisagreementError(ModelError):
+    """Clips to pool disagree on some joints (see :data:`DISAGREEMENT`); ``found`` says which."""
+
+    def __init__(self, found: str, remedy: str = "disagreeing='warn'") -> None:
+        self.found = found
+        super().__init__(f"{found}; pooled, they make a pose neither clip takes. Fit a model per clip, "
+                         f"or pool them all the same ({remedy})")
 
 
 DISAGREEMENT = (30.0, 4.0)
@@ -213,12 +237,10 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     orders = JointLayout.of(first, names).orders
     fitted = {name: _fit_pooled(make_space(name, orders), clips, names) for name in SPACES}
     labels = [str(sources[k]) if k < len(sources) else f"clip {k + 1}" for k in range(len(clips))]
-    found = _disagreement(fitted[RotvecSpace.name][0], clips, names, labels)
-    if found and disagreeing == "refuse":
-        raise ModelError(f"{found}; pooled, they make a pose neither clip takes. Fit a model per clip, "
-                         "or pool them all the same (--pool-anyway; disagreeing='warn')")
-    if found:
-        warnings.warn(found, MotionStyleWarning, stacklevel=2)
+    root = {first.names[j] for j in BodyGroups.from_skeleton(first).groups["root"]}
+    # the root chain's heading is where a take walks, not its style: takes that walk opposite
+    # ways agree; the pelvis is compared by its tilt below
+    found = _disagreement(fitted[RotvecSpace.name][0], clips, tuple(n for n in names if n not in root), labels)
     pelvis = {BodyGroups.from_skeleton(c.skeleton).pelvis for c in clips}
     ups = {tuple(up_axis(c)) for c in clips}
     pelvis_name = pelvis.pop() if len(pelvis) == 1 else None
@@ -226,8 +248,17 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         joint = (pelvis_name,)
         tilt_order = JointLayout.of(first, joint).orders
         fitted[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, np.array(ups.pop())), clips, joint)
-    spaces = {name: (space, gaussians) for name, (space, gaussians, _) in fitted.items()}
-    jerks = {name: jerk for name, (_, _, jerk) in fitted.items() if jerk is not None}
+        tilt = _disagreement(fitted[TiltSpace.name][0], clips, joint, labels)
+        found = "; ".join(part for part in (found, tilt.replace("joint(s) (", "joint(s) (tilt of ")) if part)
+    if found and disagreeing == "refuse":
+        raise DisagreementError(found)
+    if found:
+        warnings.warn(found, MotionStyleWarning, stacklevel=2)
+    spaces = {name: (space, stats.gaussians) for name, (space, stats) in fitted.items()}
+    jerks = {name: stats.acceleration for name, (_, stats) in fitted.items() if stats.acceleration is not None}
+    for name, (_, stats) in fitted.items():
+        if stats.bands is not None:
+            jerks[f"{name}_slow"], jerks[f"{name}_fast"] = stats.bands
     model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks)
     _check_arrays(_arrays(model), _meta(model), "the fitted style model")
     return model
@@ -270,10 +301,10 @@ def _check_rotations(clip: Motion, names: tuple[str, ...], source: str) -> None:
 
 
 def _fit_pooled(space: SampleSpace, clips: list[Motion],
-                names: tuple[str, ...]) -> tuple[SampleSpace, Gaussians, Accelerations | None]:
+                names: tuple[str, ...]) -> tuple[SampleSpace, SampleStatistics]:
     blocks = [JointLayout.of(c.skeleton, names).angle_blocks(c, space.orders) for c in clips]
     space.fit(blocks)
-    return (space, *space.statistics(blocks, names))
+    return space, space.statistics(blocks, names, [FastBand.design(c.frame_time) for c in clips])
 
 
 def _meta(model: StyleModel) -> dict:
@@ -318,8 +349,9 @@ _MAX_METADATA = 16 << 20
 _NPY_HEADER = 4096  # an .npy member's header, at most (np.savez writes 128 bytes)
 _MAX_N_FRAMES = 1 << 53
 _ARRAYS = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "euler_flips", "rotvec_mean", "rotvec_cov",
-           "rotvec_anchor", "tilt_mean", "tilt_cov", "tilt_anchor", "tilt_up", "euler_jerk_cov", "rotvec_jerk_cov",
-           "tilt_jerk_cov", "euler_jerk_norm", "rotvec_jerk_norm", "tilt_jerk_norm"}
+           "rotvec_anchor", "tilt_mean", "tilt_cov", "tilt_anchor", "tilt_up"} | {
+    f"{space}_{band}jerk_{kind}" for space in ("euler", "rotvec", "tilt") for band in JERK_BANDS
+    for kind in ("cov", "norm")}
 _MEMBERS = {f"{key}.npy" for key in _ARRAYS | {"metadata"}}
 _CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 # what any fit gives, with a wide margin (the Euler statistics of unwrapped angles can exceed a turn)
@@ -384,9 +416,10 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
     def entry(name: str, cls: type[SampleSpace], joints: tuple[str, ...], joint_orders: tuple[str, ...]):
         own = {k[len(name) + 1:]: v for k, v in arrays.items() if k.startswith(f"{name}_")}
         gaussians = Gaussians(joints, own.pop("mean"), own.pop("cov"), n_frames)
-        jerk, norm = own.pop("jerk_cov", None), own.pop("jerk_norm", None)
-        if jerk is not None and norm is not None:  # both or neither (_check_arrays)
-            jerks[name] = Accelerations(joints, jerk, norm, max(n_frames - 2, 1))
+        for band in JERK_BANDS:
+            jerk, norm = own.pop(f"{band}jerk_cov", None), own.pop(f"{band}jerk_norm", None)
+            if jerk is not None and norm is not None:  # both or neither (_check_arrays)
+                jerks[f"{name}_{band[:-1]}" if band else name] = Accelerations(joints, jerk, norm, max(n_frames - 2, 1))
         return cls.from_arrays(joint_orders, own), gaussians
 
     jerks: dict[str, Accelerations] = {}
@@ -449,11 +482,13 @@ def _shapes(n: int, meta: dict) -> dict[str, tuple[tuple[int, ...], str]]:
     """Shape and dtype kinds of every array a model of ``n`` joints may hold."""
     shapes = {"euler_mean": (n, 3), "euler_cov": (n, 3, 3), "euler_first": (n, 3), "euler_gimbal": (n,),
               "rotvec_mean": (n, 3), "rotvec_cov": (n, 3, 3), "rotvec_anchor": (n, 4), "euler_flips": (n,),
-              "tilt_up": (1, 3), "euler_jerk_cov": (n, 3, 3), "rotvec_jerk_cov": (n, 3, 3),
-              "euler_jerk_norm": (n,), "rotvec_jerk_norm": (n,)}
+              "tilt_up": (1, 3)}
+    shapes |= {f"{space}_{band}jerk_{kind}": (n, 3, 3) if kind == "cov" else (n,)
+               for space in ("euler", "rotvec") for band in JERK_BANDS for kind in ("cov", "norm")}
     if meta.get("tilt_joint") is not None:
-        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4), "tilt_jerk_cov": (1, 3, 3),
-                   "tilt_jerk_norm": (1,)}
+        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4)}
+        shapes |= {f"tilt_{band}jerk_{kind}": (1, 3, 3) if kind == "cov" else (1,)
+                   for band in JERK_BANDS for kind in ("cov", "norm")}
     return {key: (shape, "fi" if key == "euler_flips" else "f") for key, shape in shapes.items()}
 
 
@@ -492,10 +527,11 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
     for key in sorted(required - set(arrays)):
         raise ModelError(f"{where}: missing array {key!r}")
     for space in ("euler", "rotvec", "tilt"):  # the jitter statistics come as a pair or not at all
-        moment, length = f"{space}_jerk_cov", f"{space}_jerk_norm"
-        if (moment in arrays) != (length in arrays):
-            present, absent = (moment, length) if moment in arrays else (length, moment)
-            raise ModelError(f"{where}: array {present!r} comes without {absent!r}")
+        for band in JERK_BANDS:
+            moment, length = f"{space}_{band}jerk_cov", f"{space}_{band}jerk_norm"
+            if (moment in arrays) != (length in arrays):
+                present, absent = (moment, length) if moment in arrays else (length, moment)
+                raise ModelError(f"{where}: array {present!r} comes without {absent!r}")
     for key, value in arrays.items():
         shape, kinds = shapes.get(key, (None, "f"))
         if value.shape != shape or value.dtype.kind not in kinds:

@@ -22,8 +22,9 @@ SPACES = ("euler", "rotvec")
 """Sample spaces (``space=``); the pelvis tilt space is chosen by ``root="tilt"``."""
 ROOT_MODES = ("keep", "tilt", "full")
 """What happens to the root chain's rotation (``root=``)."""
-JITTER_MODES = ("bound", "off")
-"""Whether a map may make a joint jerkier than both its sources (``jitter=``)."""
+JITTER_MODES = ("band", "bound", "off")
+"""Whether a map may make a joint jerkier than both its sources (``jitter=``): bounded on the fast band
+only (:mod:`motionstyle.bands`), on the whole map, or not at all."""
 FEET_MODES = ("root", "ik", "off")
 """Whether and how feet the input plants stay planted (``feet=``, see :mod:`motionstyle.feet`): by moving
 the root under the styled legs, by IK on the legs along the input's path, or not at all."""

@@ -34,6 +34,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from .bands import FastBand
 from .errors import SettingsError, SkeletonError, StatisticsError
 from .motion import ClipSource
 from .rotations import (
@@ -47,7 +48,7 @@ from .rotations import (
     swing_twist,
 )
 from .skeleton import Skeleton
-from .stats import Accelerations, Gaussians, pooled
+from .stats import Accelerations, Gaussians, SampleStatistics, SecondDifferences, pooled
 
 Mapper = Callable[[np.ndarray, np.ndarray, np.ndarray], None]
 """``mapper(near, out, columns)``: the mapped Euler angles of ``near`` (n_frames, 3·n_joints),
@@ -163,23 +164,35 @@ class SampleSpace:
         """The Gaussians of all the clips' samples, pooled (one pass over each clip)."""
         return self.statistics(clips, names)[0]
 
-    def statistics(self, clips: Sequence[AngleBlocks],
-                   names: tuple[str, ...]) -> tuple[Gaussians, Accelerations | None]:
+    def statistics(self, clips: Sequence[AngleBlocks], names: tuple[str, ...],
+                   bands: Sequence[FastBand] | None = None) -> SampleStatistics:
         """In one pass over each clip: the Gaussians of the samples, and those of their second
-        differences along time (the samples' acceleration: how jerky each joint is), or None
-        for clips of fewer than three frames."""
-        per_clip, accelerations = [], []
-        for clip in clips:
-            parts, previous = [], None
+        differences along time (the samples' acceleration: how jerky each joint is; None for
+        clips of fewer than three frames), and with ``bands`` (one per clip, for its frame rate)
+        the accelerations of the samples' slow and fast bands."""
+        per_clip: list[Gaussians] = []
+        whole: list[Accelerations] = []
+        slow: list[Accelerations] = []
+        fast: list[Accelerations] = []
+        for k, clip in enumerate(clips):
+            parts = []
+            split = None if bands is None else bands[k].state()
+            clip_whole, clip_slow, clip_fast = (SecondDifferences(names) for _ in range(3))
             for block in clip():
                 samples = self.encode(block)
                 parts.append(Gaussians.from_samples(samples, names))
-                joined = samples if previous is None else np.concatenate([previous, samples])
-                if joined.shape[0] >= 3:
-                    accelerations.append(Accelerations.from_samples(joined, names))
-                previous = joined[-2:]
+                clip_whole.add(samples)
+                if split is not None:
+                    fast_band = split.split(samples.reshape(samples.shape[0], -1)).reshape(samples.shape)
+                    clip_slow.add(samples - fast_band)
+                    clip_fast.add(fast_band)
             per_clip.append(pooled(parts))
-        return self._pool(per_clip), pooled(accelerations) if accelerations else None
+            whole += clip_whole.parts
+            slow += clip_slow.parts
+            fast += clip_fast.parts
+        acceleration = pooled(whole) if whole else None
+        split_bands = (pooled(slow), pooled(fast)) if slow else None
+        return SampleStatistics(self._pool(per_clip), acceleration, split_bands)
 
     def _pool(self, per_clip: list[Gaussians]) -> Gaussians:
         return pooled(per_clip)

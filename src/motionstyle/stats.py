@@ -19,7 +19,7 @@ Examples
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
-from typing import TypeVar
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 
@@ -153,6 +153,38 @@ class Accelerations:
         noise, lower for motion that is still most of the time and fast in bursts."""
         rms = np.sqrt(np.trace(self.cov, axis1=1, axis2=2))
         return np.where(rms > 0, self.mean_norm / np.where(rms > 0, rms, 1.0), 1.0)
+
+
+class SecondDifferences:
+    """:class:`Accelerations` of one clip's samples that arrive in consecutive blocks (the
+    differences across block boundaries included)."""
+
+    def __init__(self, names: tuple[str, ...]) -> None:
+        self._names = names
+        self._parts: list[Accelerations] = []
+        self._previous: np.ndarray | None = None
+
+    def add(self, samples: np.ndarray) -> None:
+        """The clip's next samples (n_frames, n_joints, 3)."""
+        joined = samples if self._previous is None else np.concatenate([self._previous, samples])
+        if joined.shape[0] >= 3:
+            self._parts.append(Accelerations.from_samples(joined, self._names))
+        self._previous = joined[-2:]
+
+    @property
+    def parts(self) -> list[Accelerations]:
+        """The blocks' accelerations so far (none before the third frame)."""
+        return self._parts
+
+
+class SampleStatistics(NamedTuple):
+    """What a sample space learns from clips: the samples' Gaussians, their accelerations, and
+    those of their slow and fast bands (:mod:`motionstyle.bands`) when asked for."""
+
+    gaussians: Gaussians
+    acceleration: Accelerations | None
+    bands: tuple[Accelerations, Accelerations] | None = None
+    """Accelerations of the slow and of the fast band."""
 
 
 _Pooled = TypeVar("_Pooled", Gaussians, Accelerations)

@@ -209,9 +209,9 @@ class OnlineStyleStream:
             warnings.simplefilter("ignore", MotionStyleWarning)  # warned once, at the first fit
             for running in self._running:
                 fitted = running.fitted
-                matrix, offset = settings.fit_affine(running.gaussians(), fitted.reference,
-                                                     running.accelerations(), fitted.reference_acceleration)
-                maps.append(replace(fitted, matrix=matrix, offset=offset))
+                jerks = fitted.jerks._replace(source=running.accelerations()) if fitted.jerks else None
+                matrix, offset, fast_excess = settings.fit_affine(running.gaussians(), fitted.reference, jerks)
+                maps.append(replace(fitted, matrix=matrix, offset=offset, fast_excess=fast_excess))
         self._restyle.replace_maps(maps)  # type: ignore[union-attr]
 
 
@@ -230,7 +230,7 @@ class _RunningGaussians:
         self._mean = fitted.source.mean.copy()
         self._m2 = fitted.source.cov * self._weight
         self._last = fitted.source_space.encode(near[-2:])  # the two samples before the next frame
-        jerk = fitted.source_acceleration
+        jerk = None if fitted.jerks is None else fitted.jerks.source
         self._jerk_count = 0 if jerk is None else jerk.n_frames
         self._jerk_weight = float(self._jerk_count)
         self._jerk_m2 = np.zeros_like(self._m2) if jerk is None else jerk.cov * self._jerk_weight

@@ -31,10 +31,11 @@ import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, TypeVar
+from typing import Any, NamedTuple, TypeVar
 
 import numpy as np
 
+from .bands import SLOW_BAND_SLACK, BandState, FastBand
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
 from .feet import FootCleaner, FootCleanup
 from .fk import root_speed, up_axis
@@ -55,6 +56,16 @@ Reference = Motion | ClipSource | StyleModel
 """What ``fit`` takes as the style: a clip (in memory or a file source) or a saved style model."""
 
 
+class Jerks(NamedTuple):
+    """How jerky the input and the reference are, per joint, for the jitter bounds: their
+    samples' accelerations, and those of their slow and fast bands (None where unknown)."""
+
+    source: Accelerations | None
+    reference: Accelerations | None
+    source_bands: tuple[Accelerations, Accelerations] | None = None
+    reference_bands: tuple[Accelerations, Accelerations] | None = None
+
+
 @dataclass(frozen=True, eq=False)
 class FittedMap:
     """One fitted map over a set of joints: their spaces, Gaussians and the affine map.
@@ -70,6 +81,13 @@ class FittedMap:
     offset : ndarray of shape (n_joints, 3)
         ``x' = matrix[j] @ x + offset[j]`` on the samples.
     strength : ndarray of shape (n_joints,)
+    jerks : Jerks, optional
+        The accelerations the jitter bound was fitted with.
+    fast_excess : ndarray of shape (n_joints, 3, 3), optional
+        With ``jitter="band"``: what the jitter bound takes off the matrix, applied to the
+        samples' fast band only (``x' = matrix @ x + offset - fast_excess @ fast(x)``).
+    band : FastBand, optional
+        The split into slow and fast bands, for clips of the fitted input's frame rate.
     """
 
     layout: JointLayout
@@ -80,8 +98,9 @@ class FittedMap:
     matrix: np.ndarray
     offset: np.ndarray
     strength: np.ndarray
-    source_acceleration: Accelerations | None = None
-    reference_acceleration: Accelerations | None = None
+    jerks: Jerks | None = None
+    fast_excess: np.ndarray | None = None
+    band: FastBand | None = None
     partial: np.ndarray = field(init=False, repr=False)
     """Joints (rows) with strength below 1, blended towards the input."""
 
@@ -93,9 +112,24 @@ class FittedMap:
         branch = self.source_space.branch_
         return Unwrapper(None if branch is None else branch.ravel())
 
-    def apply(self, block: np.ndarray, layout: JointLayout, unwrap: Unwrapper) -> None:
+    def band_state(self) -> BandState | None:
+        """A fresh band split for one clip, if this map bounds the fast band only."""
+        return None if self.band is None or self.fast_excess is None else self.band.state()
+
+    def _mapped(self, angles: np.ndarray, band: BandState | None) -> np.ndarray:
+        """The mapped samples of unwrapped ``angles`` (n_frames, n_joints, 3), the fast band's
+        excess taken off with ``jitter="band"``."""
+        samples = self.source_space.encode(angles)
+        mapped = apply_affine(samples, self.matrix, self.offset)
+        if band is not None and self.fast_excess is not None:
+            fast = band.split(samples.reshape(samples.shape[0], -1)).reshape(samples.shape)
+            mapped -= apply_affine(fast, self.fast_excess, np.zeros_like(self.offset))
+        return mapped
+
+    def apply(self, block: np.ndarray, layout: JointLayout, unwrap: Unwrapper, band: BandState | None = None) -> None:
         """Style, in place, the angles at ``layout`` of ``block`` (channel rows, column-major
-        for speed), whose other columns are left alone."""
+        for speed), whose other columns are left alone; ``band`` carries the clip's band split
+        (:meth:`band_state`)."""
         n = block.shape[0]
         near = unwrap(block[:, layout.flat])  # of a column-major block: column-major, what the kernels read fastest
         styled: np.ndarray | None = None
@@ -105,13 +139,12 @@ class FittedMap:
                 styled = block[:, layout.flat].reshape(n, -1, 3)
         else:
             angles = near.reshape(n, -1, 3)
-            mapped = apply_affine(self.source_space.encode(angles), self.matrix, self.offset)
-            styled = self.reference_space.decode(mapped, angles)
+            styled = self.reference_space.decode(self._mapped(angles, band), angles)
         if styled is not None:
             block[:, layout.flat] = self._blend(styled, near.reshape(n, -1, 3)).reshape(n, -1)
 
     def apply_frame(self, frame: np.ndarray, layout: JointLayout, unwrap: Unwrapper, out: np.ndarray,
-                    work: FrameWork) -> None:
+                    work: FrameWork, band: BandState | None = None) -> None:
         """:meth:`apply` for one frame of shape (n_channels,) into ``out``, through ``work``'s
         reused buffers."""
         np.take(frame, layout.flat, out=work.raw)
@@ -121,6 +154,9 @@ class FittedMap:
             self.mapper(near, out.reshape(1, -1), layout.columns)
             if self.partial.size:
                 styled = out[layout.flat].reshape(1, -1, 3)
+        elif band is not None:
+            angles = near.reshape(1, -1, 3)
+            styled = self.reference_space.decode(self._mapped(angles, band), angles)
         else:
             angles = near.reshape(1, -1, 3)
             styled = self.reference_space.decode(work.affine(self.source_space.encode(angles)[0])[None], angles)
@@ -129,7 +165,10 @@ class FittedMap:
 
     @cached_property
     def mapper(self) -> Mapper | None:
-        """The one-pass encode, map and decode of the spaces, if they have one."""
+        """The one-pass encode, map and decode of the spaces, if they have one (not for a map
+        that treats the fast band apart)."""
+        if self.fast_excess is not None:
+            return None
         return self.source_space.mapper(self.reference_space, self.matrix, self.offset)
 
     def _blend(self, styled: np.ndarray, near: np.ndarray) -> np.ndarray:
@@ -180,6 +219,7 @@ class Restyler:
     def reset(self) -> None:
         """Start a new clip (forget the previous frames)."""
         self._unwrappers = [fitted.unwrapper() for fitted, _ in self._steps]
+        self._bands = [fitted.band_state() for fitted, _ in self._steps]
         self._work = [FrameWork(fitted) for fitted, _ in self._steps]
         self._cleaner: FootCleaner | None = None if self._feet is None else self._feet.cleaner()
 
@@ -193,8 +233,8 @@ class Restyler:
         arithmetic as a block of one frame, through reused buffers."""
         if out is not frame:
             out[...] = frame
-        for (fitted, layout), unwrap, work in zip(self._steps, self._unwrappers, self._work):
-            fitted.apply_frame(frame, layout, unwrap, out, work)
+        for (fitted, layout), unwrap, work, band in zip(self._steps, self._unwrappers, self._work, self._bands):
+            fitted.apply_frame(frame, layout, unwrap, out, work, band)
         if self._cleaner is not None:
             self._cleaner(frame[None], out[None])
         return out
@@ -218,8 +258,8 @@ class Restyler:
         if rows.shape[0] == 1:
             self.frame(rows[0], out[0])
             return out
-        for (fitted, layout), unwrap in zip(self._steps, self._unwrappers):  # disjoint joints: in turn, in place
-            fitted.apply(out, layout, unwrap)
+        for (fitted, layout), unwrap, band in zip(self._steps, self._unwrappers, self._bands):  # disjoint joints
+            fitted.apply(out, layout, unwrap, band)
         if self._cleaner is not None:
             self._cleaner(rows, out)
         return out
@@ -606,15 +646,21 @@ class StyleTransfer(_Estimator):
         names, orders = layout.names, layout.orders
         clip = layout.angle_blocks(source)
         source_space = make_space(space, orders, up).fit([clip])
-        source_stats, source_acceleration = source_space.statistics([clip], names)
-        reference_acceleration = None
+        band = FastBand.design(source.frame_time)
+        source_stats, source_acceleration, source_bands = source_space.statistics([clip], names, [band])
+        reference_acceleration, reference_bands = None, None
         if isinstance(reference, StyleModel):
             reference_space, reference_stats = reference.fitted(space, names, orders, up)
             reference_acceleration = reference.jerk(space, names)
-            if reference_acceleration is None and self.jitter == "bound":
+            reference_bands = reference.band_jerks(space, names)
+            if reference_acceleration is None and self.jitter != "off":
                 notes.append("the style model has no acceleration statistics (it was saved by an earlier version): "
                              "the jitter bound keeps each joint within the input's own jitter; fit the model again "
                              "for the reference's")
+            elif reference_bands is None and self.jitter == "band":
+                notes.append("the style model has no statistics of its fast band (it was saved by an earlier "
+                             "version): the jitter is bounded on the whole map (jitter='bound'); fit the model "
+                             "again to bound the fast band only")
         else:
             ref_layout = JointLayout.of(reference.skeleton, names)
             ref_up = None if up is None else _clip_up(reference, self.up)
@@ -623,24 +669,41 @@ class StyleTransfer(_Estimator):
                                     f"{ref_up.tolist()}; set up= (--up) to the axis both use")
             ref_clip = ref_layout.angle_blocks(reference, orders)
             reference_space = make_space(space, orders, ref_up).fit([ref_clip])
-            reference_stats, reference_acceleration = reference_space.statistics([ref_clip], names)
+            reference_stats, reference_acceleration, reference_bands = reference_space.statistics(
+                [ref_clip], names, [FastBand.design(reference.frame_time)])
         found = source_space.warnings(names, "input") + reference_space.warnings(names, "reference")
         notes += [f"joints {w}" for w in found]
         notes += _degenerate(source_stats, reference_stats, self.min_variance, source_space.dimensions)
-        matrix, offset = self.fit_affine(source_stats, reference_stats, source_acceleration, reference_acceleration)
+        jerks = Jerks(source_acceleration, reference_acceleration, source_bands, reference_bands)
+        matrix, offset, fast_excess = self.fit_affine(source_stats, reference_stats, jerks)
         return FittedMap(layout, source_space, reference_space, source_stats, reference_stats, matrix, offset,
-                         strength, source_acceleration, reference_acceleration)
+                         strength, jerks, fast_excess, band)
 
-    def fit_affine(self, source: Gaussians, reference: Gaussians, source_acceleration: Accelerations | None = None,
-                   reference_acceleration: Accelerations | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def fit_affine(self, source: Gaussians, reference: Gaussians, jerks: Jerks | None = None
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """The affine map (matrix (J, 3, 3), offset (J, 3)) of this transfer's ``method`` between
-        two Gaussians, with ``jitter="bound"`` shrunk where the mapped input would be jerkier than
-        both sources (:func:`motionstyle.maps.bound_jitter`; needs the input's acceleration)."""
+        two Gaussians, and the fast band's excess (J, 3, 3) or None.
+
+        Where the mapped input would be jerkier than both sources
+        (:func:`motionstyle.maps.bound_jitter`; needs the input's accelerations),
+        ``jitter="bound"`` shrinks the whole matrix; ``jitter="band"`` bounds each band by the
+        sources' accelerations in that band: the slow band (posture, the cycle's swings) keeps
+        the whole map unless the map would make it jerkier than both sources' slow bands (by
+        more than :data:`~motionstyle.bands.SLOW_BAND_SLACK`: a styled swing's own pace), and the
+        fast band (noise, tremor) is shrunk within the sources' fast bands. The returned matrix
+        is then the slow band's, the excess what the fast band's bound takes off it.
+        """
         matrix, offset = MAPS[self.method](source, reference, self.min_variance)
-        if self.jitter == "bound" and source_acceleration is not None:
-            matrix = bound_jitter(matrix, source_acceleration, reference_acceleration, self.min_variance)
-            offset = reference.mean - np.einsum("jab,jb->ja", matrix, source.mean)
-        return matrix, offset
+        if self.jitter == "off" or jerks is None or jerks.source is None:
+            return matrix, offset, None
+        fast_excess = None
+        if self.jitter == "band" and jerks.source_bands is not None and jerks.reference_bands is not None:
+            (slow_in, fast_in), (slow_ref, fast_ref) = jerks.source_bands, jerks.reference_bands
+            bounded = bound_jitter(matrix, slow_in, slow_ref, self.min_variance, SLOW_BAND_SLACK)
+            fast_excess = bounded - bound_jitter(matrix, fast_in, fast_ref, self.min_variance)
+        else:
+            bounded = bound_jitter(matrix, jerks.source, jerks.reference, self.min_variance)
+        return bounded, reference.mean - np.einsum("jab,jb->ja", bounded, source.mean), fast_excess
 
     def _fit_feet(self, source: ClipSource, maps: list[FittedMap]) -> FootCleanup | None:
         """The foot clean-up, fitted on the input, if feet are kept and a map moves the legs."""

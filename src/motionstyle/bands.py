@@ -1,0 +1,81 @@
+"""The fast band of a joint's samples: what ``jitter="band"`` bounds, leaving the rest mapped in full.
+
+A style lives in a joint's slow motion (its posture and swings, a walk's cycle at about 1 Hz);
+capture noise and tremor live in the fast part. :class:`FastBand` splits samples along time
+with a causal Butterworth high-pass (:func:`scipy.signal.butter`, second-order sections): the
+fast part is the high-passed samples, the slow part what is left, so the two always add up to
+the samples exactly. Being causal (each output frame depends on that frame and earlier ones
+only), the split costs a live stream no latency, and a clip split in blocks of any length, a
+frame at a time included, gives the same bits as split whole: the filter state is carried over
+by a :class:`BandState`.
+
+Examples
+--------
+>>> import numpy as np
+>>> band = FastBand.design(frame_time=1 / 30)
+>>> t = np.arange(300) / 30
+>>> slow, noise = np.sin(2 * np.pi * 0.5 * t), 0.01 * np.random.default_rng(0).normal(size=300)
+>>> fast = band.state().split((slow + noise)[:, None])[:, 0]
+>>> bool(np.std(fast[60:]) < 0.05 * np.std(slow))  # the 0.5 Hz swing stays slow
+True
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+FAST_BAND_HZ = 3.0
+"""Where the fast band starts: above a walk's or a wave's cycle and its first harmonics (0.5 to
+1.5 Hz), below most capture noise; chosen by the style benchmark (README, Quality)."""
+FAST_BAND_ORDER = 2
+SLOW_BAND_SLACK = 1.2
+"""How much jerkier than the jerkier source's slow band a mapped slow band may be before it is
+shrunk: a causal split leaves some of the fast band in the slow one, and a style's swing at the
+input's pace may be quicker than the reference's (measured in the README, Quality)."""
+
+
+@dataclass(frozen=True, eq=False)
+class FastBand:
+    """A causal high-pass filter for samples at one frame rate.
+
+    Attributes
+    ----------
+    sos : ndarray of shape (n_sections, 6)
+        The filter's second-order sections (SciPy's layout).
+    cutoff_hz : float
+    """
+
+    sos: np.ndarray
+    cutoff_hz: float
+
+    @classmethod
+    def design(cls, frame_time: float, cutoff_hz: float = FAST_BAND_HZ, order: int = FAST_BAND_ORDER) -> FastBand:
+        """The high-pass for clips of ``frame_time`` seconds per frame; a cutoff at or above the
+        Nyquist frequency is lowered to just below it (at such low frame rates every change
+        between frames is fast)."""
+        nyquist = 0.5 / frame_time
+        cutoff = min(cutoff_hz, 0.95 * nyquist)
+        return cls(signal.butter(order, cutoff, btype="highpass", fs=1.0 / frame_time, output="sos"), cutoff)
+
+    def state(self) -> BandState:
+        """A fresh split for one clip."""
+        return BandState(self.sos)
+
+
+class BandState:
+    """The carried state of one clip's split (made by :meth:`FastBand.state`): the filter starts
+    settled on the clip's first frame, so a clip that starts still has no fast band there."""
+
+    def __init__(self, sos: np.ndarray) -> None:
+        self._sos = sos
+        self._zi: np.ndarray | None = None
+
+    def split(self, samples: np.ndarray) -> np.ndarray:
+        """The fast band of the clip's next consecutive samples (n_frames, n_channels)."""
+        if self._zi is None:
+            self._zi = signal.sosfilt_zi(self._sos)[:, :, None] * samples[0][None, None, :]
+        fast, self._zi = signal.sosfilt(self._sos, samples, axis=0, zi=self._zi)
+        return fast
