@@ -2,8 +2,9 @@
 
     python benchmarks/quality.py [--data ../shared/data/bandai-namco-1]
 
-First the plain map, the foot clean-up alone and the defaults (clean-up and ``--jitter bound``), on walk normal_001 →
-every walk style and bye normal_001 → every bye style (take 001 as reference). Then, on the
+First every clean-up setting on walk normal_001 → every walk style and bye normal_001 → every
+bye style (take 001 as reference), judged first by style recognition (``style_recognition.py``:
+a classifier trained on other real takes says whether the output reads as the reference's style). Then, on the
 walks, each method x space, the root modes and the jitter modes. Measures (``motionstyle
 evaluate``): style distance (2-Wasserstein to the reference, degrees; lower is better), content
 change (mean angle to the input, degrees; lower keeps more of the content), foot sliding
@@ -31,26 +32,52 @@ STYLES = ("active", "angry", "childish", "chimpira", "feminine", "giant", "happy
 DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "bandai-namco-1"
 
 
+CLEAN_UPS = (
+    ("plain map, no clean-up", {"feet": "off", "jitter": "off"}),
+    ("--feet ik --jitter bound", {"feet": "ik"}),
+    ("--feet root --jitter off", {"feet": "root", "jitter": "off"}),
+    ("--feet root --jitter bound", {"feet": "root", "jitter": "bound"}),
+    ("--feet root --jitter band", {"feet": "root", "jitter": "band"}),
+    ("--root tilt, plain map", {"root": "tilt", "feet": "off", "jitter": "off"}),
+    ("--root tilt --feet root --jitter bound", {"root": "tilt", "feet": "root", "jitter": "bound"}),
+    ("--root tilt --feet root --jitter band", {"root": "tilt", "feet": "root", "jitter": "band"}),
+)
+"""The clean-up settings compared (``motionstyle transfer`` options); the defaults are marked."""
+
+
 def defaults_table(data: Path) -> None:
-    """Input vs the plain map, the foot clean-up alone and the defaults (clean-up and jitter bound)."""
-    print("| clips | output | style dist (deg) | content change (deg) | foot sliding (cm/s) | floor (cm) "
-          "| jitter | worst joint jitter / sources |")
-    print("|---|---|---:|---:|---:|---:|---:|---|")
+    """Every clean-up setting judged first by style recognition (benchmarks/style_recognition.py),
+    then sliding against the input's, floor, worst joint jitter, content change, the root's
+    path and W2 (a diagnostic)."""
+    from style_recognition import Benchmark
+
+    defaults = ms.StyleTransfer()
+    default = {"feet": defaults.feet, "jitter": defaults.jitter, "root": defaults.root}
+    print("| clips | output | recognised (p) | sliding / input's | floor (cm) | worst joint jitter / sources "
+          "| content change (deg) | path / input's | end shift (cm) | W2 (deg) |")
+    print("|---|---|---:|---:|---:|---|---:|---:|---:|---:|")
     for content in ("walk", "bye"):
-        source = ms.read_bvh(data / f"dataset-1_{content}_normal_001.bvh")
-        references = {s: ms.read_bvh(path) for s in STYLES
-                      if (path := data / f"dataset-1_{content}_{s}_001.bvh").exists()}
-        label = f"{content} normal_001 → {len(references)} {content} styles"
-        for name, settings in (("plain map, no clean-up (--feet off --jitter off)", {"feet": "off", "jitter": "off"}),
-                               ("--feet keep --jitter off", {"jitter": "off"}),
-                               ("default (--feet keep --jitter bound)", {})):
-            r = run(settings, source, references)
-            if settings.get("feet") == "off":  # the first row: the input itself
-                print(f"| {label} | input | {r['style_distance_before']:.2f} | 0 | {r['foot_sliding_before']:.1f} | "
-                      f"{r['floor_penetration_before']:.2f} | 1 | 1 |")
-            print(f"| {label} | {name} | {r['style_distance']:.2f} | {r['content_change']:.2f} | "
-                  f"{r['foot_sliding']:.1f} | {r['worst_floor_penetration']:.2f} | {r['jitter_ratio']:.2f} | "
-                  f"{r['worst_jitter']} |", flush=True)
+        bench = Benchmark.load(data, content)
+        label = f"{content} normal_001 → {len(bench.references)} {content} styles"
+        unchanged = bench.classifier.recognise({s: bench.source for s in bench.references})
+        print(f"| {label} | input | {unchanged.accuracy:.0%} ({unchanged.probability:.2f}) | 1 | 0 | 1 | 0 | 1 | 0 | "
+              f"- |")
+        for name, settings in CLEAN_UPS:
+            outputs = bench.outputs(lambda source, reference, settings=settings:
+                                    ms.StyleTransfer(**settings).fit(source, reference).transform(source))
+            recognition = bench.classifier.recognise(outputs)
+            rows = [evaluate(bench.source, bench.references[style], out).summary() | {"style": style}
+                    for style, out in outputs.items()]
+            worst = max(rows, key=lambda r: r["worst_jitter_vs_sources"])
+            sliding = max(r["foot_sliding"] / r["foot_sliding_before"] for r in rows)
+            path = np.mean([r["path_length"] / r["path_length_before"] for r in rows])
+            marked = f"**{name}** (default)" if {**default, **settings} == default else name
+            print(f"| {label} | {marked} | {recognition.accuracy:.0%} ({recognition.probability:.2f}) | "
+                  f"{sliding:.2f} | {max(r['floor_penetration'] for r in rows):.2f} | "
+                  f"{worst['worst_jitter_vs_sources']:.2f} ({worst['worst_jitter_joint']}, {worst['style']}) | "
+                  f"{np.mean([r['content_change'] for r in rows]):.2f} | {path:.2f} | "
+                  f"{max(r['end_shift'] for r in rows):.0f} | {np.mean([r['style_distance'] for r in rows]):.2f} |",
+                  flush=True)
 
 
 def foot_targets_table(source: ms.Motion, references: dict) -> None:
@@ -95,7 +122,7 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=DEFAULT)
     args = parser.parse_args()
     start = time.perf_counter()
-    print("defaults before and after the foot clean-up")
+    print("clean-ups, by style recognition (sliding: worst style; floor, jitter: worst; the rest: means)")
     defaults_table(args.data)
     print()
     source = ms.read_bvh(args.data / "dataset-1_walk_normal_001.bvh")
@@ -128,7 +155,7 @@ def main() -> None:
     print("jitter (mk, rotvec): worst joint's mean angular acceleration over the jerkier of input and reference")
     print("| jitter | style dist (deg) | worst style | content change (deg) | worst joint jitter / sources |")
     print("|---|---:|---:|---:|---|")
-    for jitter in ("off", "bound"):
+    for jitter in ("off", "bound", "band"):
         r = run({"jitter": jitter}, source, references)
         print(f"| {jitter} | {r['style_distance']:.2f} | {r['worst_style_distance']:.2f} | {r['content_change']:.2f} | "
               f"{r['worst_jitter']} |", flush=True)

@@ -674,11 +674,14 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
 
 def _cmd_fit(args: argparse.Namespace) -> int:
     from .io import check_output_path, read_bvh
-    from .model import fit_style_model, save_style_model
+    from .model import DisagreementError, fit_style_model, save_style_model
 
     check_output_path(args.output, args.clips, overwrite=args.force)
-    model = fit_style_model([read_bvh(p) for p in args.clips], [str(p) for p in args.clips],
-                            disagreeing="warn" if args.pool_anyway else "refuse")
+    try:
+        model = fit_style_model([read_bvh(p) for p in args.clips], [str(p) for p in args.clips],
+                                disagreeing="warn" if args.pool_anyway else "refuse")
+    except DisagreementError as exc:
+        raise DisagreementError(exc.found, "--pool-anyway") from None
     save_style_model(model, args.output, overwrite=args.force)
     print(f"wrote {_shown(args.output)}: {len(model.joints)} joints, {model.n_frames} frames from "
           f"{len(args.clips)} clip(s)", file=sys.stderr)
@@ -701,19 +704,23 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         print(f"  {row['joint']:<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
               f"{row['content_change']:8.2f} {row['jitter_ratio']:7.2f} {row['jitter_vs_sources']:10.2f}")
     print(f"\n  {'output':<24} {'style dist':>10} {'content':>8} {'jitter':>7} {'worst joint jitter':>26} "
-          f"{'sliding':>8} {'floor':>6}")
+          f"{'path':>8} {'end':>6} {'sliding':>8} {'floor':>6}")
     first = results[0].summary()
     print(f"  {'(input)':<24} {first['style_distance_before']:10.2f} {0:8.2f} {1:7.2f} {'':>26} "
+          f"{_measured(first['path_length_before'], 8)} "
+          f"{_measured(0.0 if first['end_shift'] is not None else None, 6)} "
           f"{_measured(first['foot_sliding_before'], 8)} {_measured(first['floor_penetration_before'], 6)}")
     for result, path in zip(results, args.output):
         s = result.summary()
         worst = ("-" if s["worst_jitter_joint"] is None
                  else f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})")
         print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
-              f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['foot_sliding'], 8)} "
-              f"{_measured(s['floor_penetration'], 6)}")
-    print("style dist: 2-Wasserstein to the reference (deg); content: mean angle to the input (deg); jitter: "
-          "angular acceleration / input's (vs sources: / the jerkier of input and reference); sliding: foot "
+              f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['path_length'], 8)} {_measured(s['end_shift'], 6)} "
+              f"{_measured(s['foot_sliding'], 8)} {_measured(s['floor_penetration'], 6)}")
+    print("style dist: 2-Wasserstein to the reference (deg; the root's heading left out); content: mean angle to "
+          "the input (deg); jitter: angular acceleration / input's (vs sources: / the jerkier of input and "
+          "reference); path: the root's horizontal path (units); end: how far from the input's end it ends "
+          "(units); sliding: foot "
           "speed in the input's contacts (units/s); floor: deepest foot point below the ground (units); n/a: "
           "no legs found (or, for sliding, no foot contact in the input)")
     return EXIT_OK

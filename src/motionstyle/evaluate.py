@@ -5,7 +5,9 @@ move in at least one of them):
 
 ``style_distance``
     2-Wasserstein distance between the output's and the reference's per-joint Gaussians of
-    rotation vectors about the reference's mean rotation (order- and gimbal-lock-free).
+    rotation vectors about the reference's mean rotation (order- and gimbal-lock-free); the
+    root chain's rotations without their heading (the turn about the up axis is the path, not
+    the style).
 ``style_distance_before``
     The same for the input: how far the style had to go.
 ``content_change``
@@ -21,7 +23,10 @@ input (:class:`motionstyle.feet.FootCleanup`; where the feet should be planted):
 ``foot_sliding`` (mean horizontal speed, file units per second, of each foot's lowest point
 during the input's contacts) and ``floor_penetration`` (deepest a foot point goes below the
 input's ground level, file units), for the output and the input (``*_before``); None where
-they cannot be measured (no legs found; no contact for the sliding).
+they cannot be measured (no legs found; no contact for the sliding). ``path_length`` (of the
+output) and ``path_length_before`` (of the input): the root's horizontal path, file units;
+``end_shift``: how far the output ends from where the input ends, relative to their starts
+(the root-following foot clean-up changes both: the styled stride sets the speed).
 """
 
 from __future__ import annotations
@@ -34,9 +39,10 @@ from scipy.spatial.transform import Rotation
 
 from .errors import SkeletonError
 from .feet import FootCleanup
-from .fk import up_axis
+from .fk import root_path, up_axis
+from .groups import BodyGroups
 from .motion import Motion
-from .rotations import euler_to_quat, log_map_deg, mean_rotation
+from .rotations import euler_to_quat, log_map_deg, mean_rotation, swing_twist
 from .stats import Gaussians, gaussian_w2
 
 
@@ -54,6 +60,9 @@ class Evaluation:
     foot_sliding_before: float | None
     floor_penetration: float | None
     floor_penetration_before: float | None
+    path_length: float | None = None
+    path_length_before: float | None = None
+    end_shift: float | None = None
 
     def summary(self) -> dict[str, Any]:
         """Overall figures: means over joints, foot sliding of output and input.
@@ -83,6 +92,9 @@ class Evaluation:
             "foot_sliding_before": self.foot_sliding_before,
             "floor_penetration": self.floor_penetration,
             "floor_penetration_before": self.floor_penetration_before,
+            "path_length": self.path_length,
+            "path_length_before": self.path_length_before,
+            "end_shift": self.end_shift,
         }
 
     def to_dict(self) -> dict:
@@ -128,7 +140,7 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
              and n in ref_skel and ref_skel.has_rotation(ref_skel.index(n))]
     if not names:
         raise SkeletonError("the reference shares no joint with the input")
-    q_in, q_out, q_ref = (_quats(m, names) for m in (input_motion, output, reference))
+    q_in, q_out, q_ref = (_heading_free(m, _quats(m, names), names) for m in (input_motion, output, reference))
     moving = [k for k in range(len(names))
               if max(_spread(q[:, k]) for q in (q_in, q_out, q_ref)) > 1e-6]
     names = [names[k] for k in moving]
@@ -153,8 +165,24 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     elif not contacts.any():
         measured[0] = measured[2] = None
     sliding, penetration, sliding_before, penetration_before = measured
+    up = up_axis(input_motion)
+    path_out, path_in = root_path(output, up), root_path(input_motion, up)
+    path = (None, None, None) if path_out is None or path_in is None else (
+        path_out[0], path_in[0], float(np.linalg.norm(path_out[1] - path_in[1])))
     return Evaluation(tuple(names), style, before, change, jitter, sources,
-                      sliding, sliding_before, penetration, penetration_before)
+                      sliding, sliding_before, penetration, penetration_before, *path)
+
+
+def _heading_free(motion: Motion, quats: np.ndarray, names: list[str]) -> np.ndarray:
+    """``quats`` (n_frames, n_joints, 4) with the root chain's joints turned back to no heading
+    (their twist about the clip's up axis taken off): the heading is where a clip walks, not
+    its style (takes walking opposite ways compare as the same walk)."""
+    root = {motion.skeleton.names[j] for j in BodyGroups.from_skeleton(motion.skeleton).groups["root"]}
+    rows = [k for k, name in enumerate(names) if name in root]
+    if rows:
+        quats = quats.copy()
+        quats[:, rows] = swing_twist(quats[:, rows], up_axis(motion))[1]
+    return quats
 
 
 def _quats(motion: Motion, names: list[str]) -> np.ndarray:

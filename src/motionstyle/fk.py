@@ -119,10 +119,9 @@ def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: flo
     that has them (``Hips`` under a static ``joint_Root``), chunk by chunk; None if the root
     chain has no position channels or the clip has fewer than two frames. The body height is
     the rest pose's extent along ``up`` (found from the first chunk when omitted: one pass)."""
-    placed = [j for j in BodyGroups.from_skeleton(skeleton).groups["root"] if skeleton.position_xyz(j).size]
-    if not placed:
+    columns = root_position_columns(skeleton)
+    if columns is None:
         return None
-    columns = skeleton.position_xyz(placed[-1])
     path, frames, last, axis = 0.0, 0, None, 0
     for rows in chunks:
         if last is None:
@@ -136,6 +135,24 @@ def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: flo
     if frames < 2 or not extent > 0:
         return None
     return path / ((frames - 1) * frame_time) / float(extent)
+
+
+def root_position_columns(skeleton: Skeleton) -> np.ndarray | None:
+    """The X, Y, Z channel columns of the root chain's last joint with position channels (what
+    carries a clip along its path: ``Hips`` under a static ``joint_Root``), or None."""
+    placed = [j for j in BodyGroups.from_skeleton(skeleton).groups["root"] if skeleton.position_xyz(j).size]
+    return skeleton.position_xyz(placed[-1]) if placed else None
+
+
+def root_path(motion: Motion, up: np.ndarray) -> tuple[float, np.ndarray] | None:
+    """The root's horizontal path: its length and its end point less its start (file units),
+    or None without root position channels."""
+    columns = root_position_columns(motion.skeleton)
+    if columns is None or motion.n_frames < 1:
+        return None
+    axis = int(np.argmax(np.abs(up)))
+    horizontal = np.delete(np.asarray(motion.channels)[:, columns], axis, axis=1)
+    return float(np.linalg.norm(np.diff(horizontal, axis=0), axis=1).sum()), horizontal[-1] - horizontal[0]
 
 
 def body_height(skeleton: Skeleton, up: np.ndarray) -> float:
