@@ -478,6 +478,54 @@ def test_a_height_no_unit_fits_is_guessed_unsure_and_the_unit_can_be_given(tmp_p
         "unit m guessed from the body height, 0 file units (1 to 2.5 m in no unit; m, the nearest, gives 0 m: unsure)")
 
 
+@pytest.mark.parametrize(("height", "unit", "sure"), [(30.0, "cmu", True), (24.8, "cmu", True), (40.0, "cmu", True),
+                                                      (170.0, "cm", True), (6.0, "ft", True), (10.0, "ft", False)])
+def test_a_cmu_rig_is_guessed_in_cmu_units(height, unit, sure, tmp_path):
+    motion = cmu_walk(height)
+    export = write_gltf(motion, tmp_path / "cmu.glb")
+    assert (export.unit, export.scale, export.sure) == (unit, UNITS[unit], sure)
+    assert export.note.startswith(f"unit {unit} guessed from the body height of a CMU rig")
+    if unit == "cmu":
+        assert export.height == pytest.approx(height * 0.0254 / 0.45, rel=0.05)  # a person: 1.4 to 2.3 m
+        assert "17.7 to 44.3 is 1 to 2.5 m in cmu" in export.note
+
+
+def test_only_a_cmu_rig_is_guessed_in_cmu_units(tmp_path):
+    motion = cmu_walk(30.0)
+    names = tuple(name.replace("HipJoint", "Hip").replace("LowerBack", "Waist") for name in motion.skeleton.names)
+    other = ms.Motion(dataclasses.replace(motion.skeleton, names=names), motion.channels, motion.frame_time)
+    export = write_gltf(other, tmp_path / "other.glb")
+    assert (export.unit, export.sure) == ("inch", False) and "CMU" not in export.note
+    lower = ms.Motion(dataclasses.replace(motion.skeleton, names=tuple(n.lower() for n in motion.skeleton.names)),
+                      motion.channels, motion.frame_time)
+    assert write_gltf(lower, tmp_path / "lower.glb").unit == "cmu"  # CMU's ASF names are lower case
+
+
+@pytest.mark.parametrize("unit", [0.0254 / 0.45, "0.0564444", " 5.64444E-2 "])
+def test_the_unit_can_be_a_number_of_metres_per_file_unit(unit, tmp_path):
+    motion = cmu_walk(30.0)
+    export = write_gltf(motion, tmp_path / "cmu.glb", unit=unit)
+    assert (export.scale, export.guessed, export.sure) == (pytest.approx(0.0564444), False, True)
+    assert export.unit == "0.0564444 m" and export.note.startswith("unit 0.0564444 m given")
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "cmu.glb"))
+    up_leg = motion.skeleton.index("LeftUpLeg")
+    assert gltf.nodes[up_leg + 1].translation == pytest.approx(motion.skeleton.offsets[up_leg] * 0.0564444)
+    assert export.height == pytest.approx(1.69, abs=0.02)
+
+
+@pytest.mark.parametrize("unit", ["0", "-0.01", "nan", "inf", -1.0, 0.0, "1/0.45", ""])
+def test_a_unit_number_must_be_positive_and_finite(unit, tmp_path):
+    with pytest.raises(ms.SettingsError, match="unit"):
+        write_gltf(ms.demo_walk(), tmp_path / "walk.glb", unit=unit)
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_unit_that_makes_lengths_beyond_float32_is_refused(tmp_path):
+    with pytest.raises(ms.MotionError, match="huge values"):
+        write_gltf(ms.demo_walk(), tmp_path / "walk.glb", unit=1e38)  # 171 units: 1.7e40 m
+    assert write_gltf(ms.demo_walk(), tmp_path / "walk.glb", unit=1e30).height == pytest.approx(1.713e32, rel=1e-3)
+
+
 # ---------------------------------------------------------------------------- errors
 @pytest.mark.parametrize("bad", [np.nan, np.inf, 1e39])
 def test_non_finite_values_are_refused(bad, tmp_path):
@@ -543,3 +591,60 @@ def test_cli_exports_and_transfers_to_glb(tmp_path):
 def test_cli_refuses_an_unknown_export_format_before_reading(tmp_path):
     done = run_cli("export", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "walk.fbx"))
     assert done.returncode == 2 and "cannot export to '.fbx'" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_cli_takes_a_unit_in_metres_per_file_unit_and_no_mesh(tmp_path):
+    motion = cmu_walk(30.0)
+    ms.write_bvh(motion, tmp_path / "02_01.bvh")
+    done = run_cli("export", str(tmp_path / "02_01.bvh"), "-o", str(tmp_path / "02_01.glb"), "--unit", "0.056444",
+                   "--no-mesh")
+    assert done.returncode == 0, done.stderr
+    assert "unit 0.056444 m given" in done.stderr
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "02_01.glb"))
+    assert not gltf.meshes and len(gltf.skins) == 1
+    up_leg = motion.skeleton.index("LeftUpLeg")
+    assert gltf.nodes[up_leg + 1].translation == pytest.approx(motion.skeleton.offsets[up_leg] * 0.056444)
+    done = run_cli("export", str(tmp_path / "02_01.bvh"), "-o", str(tmp_path / "guessed.glb"))
+    assert done.returncode == 0 and "unit cmu guessed from the body height of a CMU rig" in done.stderr
+
+
+def test_transfer_to_gltf_takes_the_export_options_and_writes_the_export_file(tmp_path):
+    neutral, proud = ms.demo_clips()
+    ms.write_bvh(neutral, tmp_path / "walk.bvh")
+    ms.write_bvh(proud, tmp_path / "proud.bvh")
+    for folder in ("direct", "exported"):
+        (tmp_path / folder).mkdir()
+    options = ("--unit", "0.01", "--up", "y", "--no-mesh")
+    done = run_cli("transfer", str(tmp_path / "walk.bvh"), "--style", str(tmp_path / "proud.bvh"),
+                   "-o", str(tmp_path / "direct" / "styled.glb"), *options)
+    assert done.returncode == 0 and "unit 0.01 m given; up +Y given" in done.stderr, done.stderr
+    done = run_cli("transfer", str(tmp_path / "walk.bvh"), "--style", str(tmp_path / "proud.bvh"),
+                   "-o", str(tmp_path / "exported" / "styled.bvh"), "--up", "y")
+    assert done.returncode == 0, done.stderr
+    done = run_cli("export", str(tmp_path / "exported" / "styled.bvh"), "-o", str(tmp_path / "exported" / "styled.glb"),
+                   *options)
+    assert done.returncode == 0, done.stderr
+    direct = (tmp_path / "direct" / "styled.glb").read_bytes()
+    assert direct == (tmp_path / "exported" / "styled.glb").read_bytes()
+    assert not pygltflib.GLTF2().load(str(tmp_path / "direct" / "styled.glb")).meshes
+
+
+@pytest.mark.parametrize(("command", "output", "options", "refused"), [
+    ("transfer", "out.bvh", ("--unit", "cm"), "--unit is"),
+    ("transfer", "out.bvh", ("--no-mesh",), "--no-mesh is"),
+    ("export", "out.npz", ("--unit", "cm", "--no-mesh"), "--unit and --no-mesh are"),
+    ("export", "out.npz", ("--up", "z"), "--up is"),
+])
+def test_gltf_options_are_refused_for_other_outputs(command, output, options, refused, tmp_path):
+    ms.write_bvh(ms.demo_walk(), tmp_path / "walk.bvh")
+    styles = ("--style", str(tmp_path / "walk.bvh")) if command == "transfer" else ()
+    done = run_cli(command, str(tmp_path / "walk.bvh"), *styles, "-o", str(tmp_path / output), *options)
+    assert done.returncode == 2 and f"{refused} for .glb/.gltf output" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / output).exists()
+
+
+@pytest.mark.parametrize(("unit", "message"), [("-1", "must be positive and finite"), ("nan", "must be positive"),
+                                               ("furlong", "unknown unit 'furlong'")])
+def test_cli_refuses_a_bad_unit_before_reading(unit, message, tmp_path):
+    done = run_cli("export", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "walk.glb"), "--unit", unit)
+    assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr

@@ -107,13 +107,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_convert)
 
     p = sub.add_parser("export", help="write a BVH clip as glTF/GLB (game engines, the web) or NumPy arrays (.npz)",
-                       description="By the output's suffix. .glb/.gltf: a skinless skeleton (one node per joint, "
-                       "names kept) with one animation, in metres and Y-up, for game engines, three.js and "
-                       "Blender. .npz: the clip's channels, joint names, parents, offsets, End Sites, frame time, "
-                       "local quaternions (x, y, z, w) and world positions of every joint (np.load(path) reads "
-                       "it; the layout is in motionstyle.io.npz), for learning pipelines.",
+                       description="By the output's suffix. .glb/.gltf: the skeleton (one node per joint, "
+                       "names kept) with a skin of its joints (an armature in Blender), a body bound to it (a "
+                       "capsule per bone; --no-mesh for none) and one animation, in metres and Y-up, for game "
+                       "engines, three.js and Blender. .npz: the clip's channels, joint names, parents, offsets, "
+                       "End Sites, frame time, local quaternions (x, y, z, w) and world positions of every joint "
+                       "(np.load(path) reads it; the layout is in motionstyle.io.npz), for learning pipelines.",
                        epilog="examples:\n  motionstyle export walk.bvh -o walk.glb\n"
                        "  motionstyle export walk.bvh -o walk.glb --unit cm --up z\n"
+                       "  motionstyle export 02_01.bvh -o 02_01.glb --unit 0.056444 --no-mesh\n"
                        "  motionstyle export walk.bvh -o walk.npz",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("input", type=inputs, help="BVH file (- reads standard input)")
@@ -136,6 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="BVH file to write (- writes standard output), or .glb/.gltf")
     _add_transfer_options(p)
     _add_positions_option(p)
+    _add_gltf_options(p, up=False)  # --up is the transfer's, and the glTF's too
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_transfer)
 
@@ -292,10 +295,27 @@ def _add_style_option(p: argparse.ArgumentParser) -> None:
                    "--style lower-body=tired.bvh")
 
 
-def _add_gltf_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--unit", choices=list(LENGTH_UNITS),
-                   help="the BVH's length unit, for glTF output in metres (default: guessed from the body height)")
-    p.add_argument("--up", choices=list(AXES), help="the BVH's up axis, for glTF output Y-up (default: from the data)")
+def _add_gltf_options(p: argparse.ArgumentParser, up: bool = True) -> None:
+    p.add_argument("--unit", type=_length_unit, metavar="UNIT",
+                   help="the BVH's length unit, for glTF output in metres: "
+                   f"{', '.join(LENGTH_UNITS)} (or in; cmu is CMU's 1/0.45 inch), or a number of metres per "
+                   "file unit, e.g. 0.056444 for CMU (default: guessed from the body height)")
+    if up:
+        p.add_argument("--up", choices=list(AXES),
+                       help="the BVH's up axis, for glTF output Y-up (default: from the data)")
+    p.add_argument("--no-mesh", action="store_true",
+                   help="glTF output: the skinned skeleton alone (an armature), without the body of a capsule per bone")
+
+
+def _length_unit(text: str) -> str:
+    """argparse type of ``--unit``: a unit name or a number of metres per file unit."""
+    from .options import length_unit
+
+    try:
+        length_unit(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _add_transfer_options(p: argparse.ArgumentParser) -> None:
@@ -571,6 +591,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from .io import check_output_path, read_bvh
 
     writer = _export_writer(args.output)
+    if args.output.suffix.lower() not in (".glb", ".gltf"):
+        _refuse_gltf_options(args, ("unit", "up", "no_mesh"))
     check_output_path(args.output, [args.input], overwrite=args.force)
     motion = read_bvh(args.input)
     note = writer(motion, args)
@@ -593,11 +615,20 @@ def _export_writer(path: Path) -> Callable[[Motion, argparse.Namespace], str]:
         def gltf(motion: Motion, args: argparse.Namespace) -> str:
             from .io.gltf import write_gltf
 
-            written = write_gltf(motion, args.output, unit=getattr(args, "unit", None), up=args.up,
+            written = write_gltf(motion, args.output, unit=args.unit, up=args.up, mesh=not args.no_mesh,
                                  overwrite=args.force)
             return f"; {written.note}"
         return gltf
     raise SettingsError(f"{path}: cannot export to {suffix or 'a name without a suffix'!r}; use .glb, .gltf or .npz")
+
+
+def _refuse_gltf_options(args: argparse.Namespace, options: tuple[str, ...]) -> None:
+    """Refuse those of the glTF ``options`` (destinations of :func:`_add_gltf_options`) given
+    for an output that is not glTF."""
+    given = [f"--{option.replace('_', '-')}" for option in options if getattr(args, option) not in (None, False)]
+    if given:
+        raise SettingsError(f"{_shown(args.output)}: {' and '.join(given)} {'is' if len(given) == 1 else 'are'} "
+                            "for .glb/.gltf output")
 
 
 def _cmd_transfer(args: argparse.Namespace) -> int:
@@ -609,6 +640,8 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
     gltf = args.output.suffix.lower() in (".glb", ".gltf")
     if gltf and args.positions != "all":
         raise SettingsError(f"--positions {args.positions} is for BVH output; glTF places every joint as BVH does")
+    if not gltf:
+        _refuse_gltf_options(args, ("unit", "no_mesh"))  # --up is the transfer's too
     writer = _export_writer(args.output) if gltf else None
     check_output_path(args.output, [args.input, *styles], overwrite=args.force)
     parts = _transfer_parts(args)

@@ -69,8 +69,8 @@ def length_unit(text: str) -> tuple[str, float]:
     try:
         metres = float(name)
     except ValueError:
-        metres = math.nan
-    if not 0.0 < metres < math.inf:  # also false for NaN
         raise ValueError(f"unknown unit {text!r}: choose one of {', '.join(LENGTH_UNITS)} (or in), "
-                         "or give a positive number of metres per file unit (CMU: 0.056444)")
+                         "or give a number of metres per file unit (CMU: 0.056444)") from None
+    if not 0.0 < metres < math.inf:  # also false for NaN
+        raise ValueError(f"unit {text!r}: a number of metres per file unit must be positive and finite")
     return f"{metres:g} m", metres
