@@ -20,11 +20,12 @@ from scipy.spatial.transform import Rotation
 
 import motionstyle as ms
 from motionstyle.fk import forward_kinematics
-from motionstyle.io.gltf import UNITS, write_gltf
+from motionstyle.io.gltf import UNITS, GltfExport, write_gltf
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tools" / "gltf_positions.mjs"
 VALIDATE = ROOT / "tools" / "gltf_validate.mjs"
+BLENDER = ROOT / "tools" / "gltf_blender.py"
 THREE = ROOT / "tools" / "js" / "node_modules" / "three" / "package.json"
 VALIDATOR = ROOT / "tools" / "js" / "node_modules" / "gltf-validator" / "package.json"
 INSTALL = "npm ci --prefix tools/js"
@@ -406,6 +407,17 @@ def test_three_js_skins_the_body_as_our_forward_kinematics_moves_the_joints(name
     export = write_gltf(motion, path, unit="cm")
     frames = np.linspace(0, motion.n_frames - 1, 5).round().astype(int)
     (skinned,) = three_js(path, frames * motion.frame_time)["skinned"]
+    expected = skinned_body(path, motion, export, frames)
+    error = np.abs(np.array(skinned["vertices"]) - expected).max()
+    assert error < 1e-4, f"{name}: three.js skins the body {error:.2g} m off"
+    moved = np.abs(expected - expected[:1]).max()
+    assert moved > 100 * error  # the body moves
+
+
+def skinned_body(path: Path, motion: ms.Motion, export: GltfExport, frames: np.ndarray) -> np.ndarray:
+    """The body's vertices in the world at ``frames`` (frames, vertices, 3) as glTF skinning
+    places them: each vertex follows its joint's world transform, here from our forward
+    kinematics."""
     gltf = pygltflib.GLTF2().load(str(path))
     (primitive,) = gltf.meshes[0].primitives
     vertices = accessor(gltf, primitive.attributes.POSITION).astype(float)
@@ -413,15 +425,59 @@ def test_three_js_skins_the_body_as_our_forward_kinematics_moves_the_joints(name
     n = motion.skeleton.n_joints
     inverse_bind = accessor(gltf, gltf.skins[0].inverseBindMatrices).reshape(n, 4, 4).transpose(0, 2, 1)
     local = np.einsum("vab,vb->va", inverse_bind[joints], np.column_stack([vertices, np.ones(len(vertices))]))
-    # glTF skinning: a vertex follows its joint's world transform, here from our forward kinematics
     pose = forward_kinematics(motion)
-    turned = Rotation.from_quat(pose.rotations[frames][:, joints].reshape(-1, 4)).apply(np.tile(local[:, :3], (5, 1)))
-    world = pose.positions[frames][:, joints] * export.scale + turned.reshape(5, -1, 3)
-    expected = TO_Y_UP[export.up](world)
-    error = np.abs(np.array(skinned["vertices"]) - expected).max()
-    assert error < 1e-4, f"{name}: three.js skins the body {error:.2g} m off"
-    moved = np.abs(expected - expected[:1]).max()
-    assert moved > 100 * error  # the body moves
+    turned = Rotation.from_quat(pose.rotations[frames][:, joints].reshape(-1, 4)).apply(
+        np.tile(local[:, :3], (len(frames), 1)))
+    world = pose.positions[frames][:, joints] * export.scale + turned.reshape(len(frames), -1, 3)
+    return TO_Y_UP[export.up](world)
+
+
+def blender(path: Path, times: np.ndarray, tmp_path: Path) -> dict:
+    """What Blender's glTF importer makes of ``path``: objects, armatures, meshes, the bones'
+    heads and the meshes' vertices at ``times`` (see tools/gltf_blender.py); skips without
+    Blender."""
+    program = shutil.which("blender")
+    if program is None:
+        pytest.skip("Blender not found: install it (Debian: apt-get install blender; .ci/run does)")
+    out = tmp_path / "blender.json"
+    got = subprocess.run([program, "-b", "--factory-startup", "--python-exit-code", "1", "--python",
+                          str(BLENDER), "--", str(path), ",".join(map(repr, times.tolist())), str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert got.returncode == 0 and out.exists(), got.stdout[-3000:] + got.stderr[-3000:]
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize(("name", "mesh"), [("demo", True), ("z-up", True), ("two-roots", True), ("cmu", True),
+                                            ("walk_normal_001", True), ("walk_normal_001", False)])
+def test_blender_imports_an_armature_of_the_bvh_joints_that_moves_as_the_bvh(name, mesh, tmp_path):
+    motion = clip(name)
+    path = tmp_path / "clip.glb"
+    export = write_gltf(motion, path, mesh=mesh)
+    frames = np.linspace(0, motion.n_frames - 1, 4).round().astype(int)
+    got = blender(path, frames * motion.frame_time, tmp_path)
+    skel = motion.skeleton
+    (armature,) = got["armatures"]  # one armature, its bones the BVH's joints, in its hierarchy
+    assert armature["name"] == "clip" and armature["bones"] == list(skel.names)
+    assert armature["parents"] == [skel.names[p] if p >= 0 else None for p in skel.parents]
+    objects = {name: (kind, parent, bone) for name, kind, parent, bone in got["objects"]}
+    ends = [f"{skel.names[j]}_end" for j, end in enumerate(skel.end_sites) if end is not None]
+    assert {end: objects[end] for end in ends} == {
+        end: ("EMPTY", "clip", end.removesuffix("_end")) for end in ends}  # End Sites ride on their bones
+    assert len(objects) == 1 + len(ends) + mesh
+    pose = forward_kinematics(motion)
+    expected = TO_Y_UP[export.up](pose.positions[frames][:, :skel.n_joints] * export.scale)
+    error = np.abs(np.array(got["heads"][0]) - expected).max()
+    assert error < 1e-4, f"{name}: Blender's bones are {error:.2g} m off"
+    if mesh:
+        (body,) = got["meshes"]
+        assert objects[body["name"]] == ("MESH", "clip", None) and body["armature"] == ["clip"]
+        assert sorted(body["groups"]) == sorted(skel.names)
+        expected = skinned_body(path, motion, export, frames)
+        error = np.abs(np.array(body["vertices"]) - expected).max()
+        assert error < 1e-4, f"{name}: Blender skins the body {error:.2g} m off"
+        assert np.abs(expected - expected[:1]).max() > 100 * error  # the body moves
+    else:
+        assert got["meshes"] == []
 
 
 # ---------------------------------------------------------------------------- metres and Y-up
