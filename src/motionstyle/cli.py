@@ -107,12 +107,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_convert)
 
     p = sub.add_parser("export", help="write a BVH clip as glTF/GLB (game engines, the web) or NumPy arrays (.npz)",
-                       description="By the output's suffix. .glb/.gltf: the skeleton (one node per joint, "
-                       "names kept) with a skin of its joints (an armature in Blender), a body bound to it (a "
-                       "capsule per bone; --no-mesh for none) and one animation, in metres and Y-up, for game "
-                       "engines, three.js and Blender. .npz: the clip's channels, joint names, parents, offsets, "
-                       "End Sites, frame time, local quaternions (x, y, z, w) and world positions of every joint "
-                       "(np.load(path) reads it; the layout is in motionstyle.io.npz), for learning pipelines.",
+                       description="By the output's suffix.\n"
+                       ".glb/.gltf: the skeleton (one node per joint, names kept) with a skin of its joints\n"
+                       "(an armature in Blender), a body bound to it (a capsule per bone; --no-mesh for none)\n"
+                       "and one animation, in metres and Y-up, for game engines, three.js and Blender.\n"
+                       ".npz: the clip's channels, joint names, parents, offsets, End Sites, frame time, local\n"
+                       "quaternions (x, y, z, w) and world positions of every joint (np.load(path) reads it;\n"
+                       "the layout is in motionstyle.io.npz), for learning pipelines.",
                        epilog="examples:\n  motionstyle export walk.bvh -o walk.glb\n"
                        "  motionstyle export walk.bvh -o walk.glb --unit cm --up z\n"
                        "  motionstyle export 02_01.bvh -o 02_01.glb --unit 0.056444 --no-mesh\n"
@@ -135,7 +136,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("input", type=inputs, help="BVH clip to restyle (the content; - reads standard input)")
     _add_style_option(p)
     p.add_argument("-o", "--output", required=True, type=_bvh_output,
-                   help="BVH file to write (- writes standard output), or .glb/.gltf")
+                   help="BVH file to write (- writes standard output), or .glb/.gltf as export writes it "
+                   "(--unit, --up, --no-mesh)")
     _add_transfer_options(p)
     _add_positions_option(p)
     _add_gltf_options(p, up=False)  # --up is the transfer's, and the glTF's too
