@@ -43,8 +43,9 @@ from .maps import MAPS, FrameAffine, apply_affine, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, FEET_MODES, JITTER_MODES, ROOT_MODES
-from .rig import RigAlignment
-from .roles import match_joints
+from .posture import measure_posture, posture_problems
+from .rig import STEADY_DEG, RigAlignment, RigRest
+from .roles import JointMatch, match_joints
 from .rotations import Unwrapper, order_axes
 from .skeleton import Skeleton
 from .spaces import JointLayout, Mapper, SampleSpace, TiltSpace, check_space, make_space, quote
@@ -227,6 +228,39 @@ class Restyler:
 _E = TypeVar("_E", bound="_Estimator")
 
 
+def _check_coverage(match: JointMatch, names: list[str], min_coverage: float) -> None:
+    """Refuse a match covering fewer than ``min_coverage`` of the selected joints, naming the
+    joints without a partner and every remedy."""
+    covered = match.coverage(names)
+    if covered >= min_coverage:
+        return
+    lost = {n: match.unmatched.get(n) for n in names if n not in match and n not in match.in_segments}
+    listed = ", ".join(f"{n} ({role or 'no role'})" for n, role in lost.items())
+    raise SkeletonError(
+        f"only {covered:.0%} of the selected joints have a counterpart in the reference (at least "
+        f"{min_coverage:.0%} needed); unmatched: {listed}. Name the pairs in a joint map (--map FILE, lines "
+        "\"InputJoint\" = \"ReferenceJoint\"), leave those joints out (--joints), or accept less "
+        f"(--min-coverage {max(0.0, covered - 0.005):.2f})")
+
+
+def _check_posture(reference: ClipSource, alignment: RigAlignment, max_frames: int = 300) -> None:
+    """Refuse an alignment whose reference, played on the input's rig as the transfer writes
+    it (the input's bones, the aligned rotations), does not keep the reference's world posture
+    on its own rig (segment directions, shoulders against hips, trunk lean, knees, feet)."""
+    rows = np.concatenate(list(reference.chunks()))
+    if len(rows) < 1:
+        return
+    rows = rows[::-(-len(rows) // max_frames)]
+    own = Motion(reference.skeleton, rows, reference.frame_time)
+    aligned = Motion(alignment.input_skeleton_, alignment.transform(rows), reference.frame_time)
+    up = up_axis(own)
+    problems = posture_problems(measure_posture(aligned, up), measure_posture(own, up))
+    if problems:
+        raise SkeletonError("the reference aligned onto the input's rig does not keep its posture: "
+                            + "; ".join(problems) + ". Pair the joints in a joint map (--map FILE) or use a "
+                            "reference of the input's rig")
+
+
 class AlignedClip:
     """A reference clip of another rig, read as rows of the input's skeleton (a :class:`ClipSource`):
     each block of the reference converted by a fitted :class:`~motionstyle.rig.RigAlignment`."""
@@ -340,8 +374,8 @@ class StyleTransfer(_Estimator):
         The root chain's rotation (``joint_Root``/``Hips``...): ``keep`` it; ``tilt``
         transfers only the pelvis tilt (the swing away from the up axis), keeping the heading
         and so the trajectory; ``full`` transfers the whole rotation, heading included.
-        Root positions are kept, but for the foot clean-up lowering the pelvis where a leg
-        cannot reach (``feet``).
+        Root positions are kept, but for the foot clean-up (``feet``), which moves the root
+        under the styled legs (``root``) or lowers the pelvis where a leg cannot reach (``ik``).
     up : array-like of shape (3,), optional
         World up axis for ``root="tilt"``; found from each clip's first chunk when omitted.
     min_variance : float, default 1e-6
@@ -362,10 +396,13 @@ class StyleTransfer(_Estimator):
     min_coverage : float, default 0.8
         The share of the selected input joints that must find a counterpart in a reference
         clip; below it ``fit`` refuses, listing the unmatched roles.
-    feet : {"keep", "off"}, default "keep"
-        ``keep``: where the input plants a foot, the styled foot stays planted (two-bone IK on
-        the legs during the input's ground contacts, see :mod:`motionstyle.feet`; only when the
-        transfer changes the legs or the root); ``off``: the mapped rotations as they are.
+    feet : {"root", "ik", "off"}, default "root"
+        Where the input plants a foot, the styled foot stays planted (during the input's ground
+        contacts, see :mod:`motionstyle.feet`; only when the transfer changes the legs or the
+        root). ``root``: the styled legs are kept and the root moves under them (the stride and
+        the speed become the style's; path direction and heading stay the input's); ``ik``: the
+        root keeps the input's path and two-bone IK pins the legs (a performance that must hit
+        its marks); ``off``: the mapped rotations as they are.
 
     Attributes
     ----------
@@ -418,7 +455,7 @@ class StyleTransfer(_Estimator):
         up: np.ndarray | list[float] | None = None,
         min_variance: float = 1e-6,
         jitter: str = "bound",
-        feet: str = "keep",
+        feet: str = "root",
         joint_map: Mapping[str, str] | None = None,
         min_coverage: float = 0.8,
     ) -> None:
@@ -497,7 +534,7 @@ class StyleTransfer(_Estimator):
         if isinstance(reference, StyleModel):
             available = set(reference.joints)
         else:
-            reference, available = self._aligned(skeleton, names, reference, notes)
+            reference, available = self._aligned(skeleton, names, reference, notes, source)
         missing = [n for n in names if n not in available]
         if missing:
             notes.append(f"joints left unchanged, not in the reference {quote(missing)}")
@@ -524,39 +561,43 @@ class StyleTransfer(_Estimator):
         return self
 
     def _aligned(self, skeleton: Skeleton, names: list[str], reference: ClipSource,
-                 notes: list[str]) -> tuple[ClipSource, set[str]]:
+                 notes: list[str], source: ClipSource) -> tuple[ClipSource, set[str]]:
         """``reference`` on the input's rig: its joints matched to the input's (by name, then
-        role, or ``joint_map``) and its rotations expressed in the input's rest frames (the
-        reference itself when it is the same rig with the same names), and the input joints it
-        has rotations for.
+        role, or ``joint_map``) and its rotations expressed in the input's rest frames, on the
+        bones the input's own clip holds (the reference itself when it is the same rig with
+        the same names), and the input joints it has rotations for.
 
         Raises
         ------
         SkeletonError
-            If fewer than ``min_coverage`` of the selected joints find a counterpart.
+            If fewer than ``min_coverage`` of the selected joints find a counterpart (a joint
+            inside a segment the pairs cover counts as found), or if the aligned reference,
+            played on the input's rig as the transfer writes it, does not keep the reference's
+            posture (:func:`motionstyle.posture.posture_problems`).
         """
         match = match_joints(skeleton, reference.skeleton, self.joint_map)
         self.joint_match_ = match
-        covered = match.coverage(names)
-        if covered < self.min_coverage:
-            lost = {n: match.unmatched.get(n) for n in names if n not in match}
-            listed = ", ".join(f"{n} ({role or 'no role'})" for n, role in lost.items())
-            raise SkeletonError(
-                f"only {covered:.0%} of the selected joints have a counterpart in the reference "
-                f"(at least {self.min_coverage:.0%} needed, --min-coverage); unmatched: {listed}. Name the "
-                "pairs in a joint map (--map FILE, lines \"InputJoint\" = \"ReferenceJoint\")")
+        _check_coverage(match, names, self.min_coverage)
         alignment = RigAlignment().fit(skeleton, reference.skeleton, match)
         renamed = [n for n in names if n in match and match[n] != n]
         ref = reference.skeleton
         available = {n for n in match if ref.has_rotation(ref.index(match[n]))}
-        turned = alignment.largest_turn_deg
-        if not renamed and turned == 0.0:
+        if not renamed and alignment.largest_turn_deg == 0.0 and alignment.identity_:
             return reference, available  # the same joints in the same rest pose: nothing to re-express
+        alignment.fit(skeleton, ref, match, RigRest.of_clip(source), RigRest.of_clip(reference, STEADY_DEG))
+        turned = alignment.largest_turn_deg
+        if not renamed and turned == 0.0 and alignment.identity_:
+            return reference, available
         by_role = sum(match.how.get(n) == "role" for n in names)
         if renamed or turned >= 1.0:  # (takes of one rig by other actors differ by hundredths of a degree)
             notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected "
                          f"joints matched ({len(renamed)} of other names, {by_role} by role), rotations expressed in "
                          f"the input's rest pose (rest poses up to {turned:.0f}° apart)")
+        kept = [n for n in names if n in match.in_segments]
+        if kept:
+            notes.append(f"joints without a partner that keep the input's rotations, inside segments the reference "
+                         f"covers {quote(kept)}")
+        _check_posture(reference, alignment)
         return AlignedClip(reference, alignment), available
 
     def _fit_map(self, layout: JointLayout, source: ClipSource, reference: Reference, space: str,
@@ -605,12 +646,12 @@ class StyleTransfer(_Estimator):
         """The foot clean-up, fitted on the input, if feet are kept and a map moves the legs."""
         if not self.cleans_feet(source.skeleton, [n for m in maps for n in m.layout.names]):
             return None
-        cleanup = FootCleanup(up=self.up).fit(source)
+        cleanup = FootCleanup(plant=self.feet, up=self.up).fit(source)
         return cleanup if cleanup.legs_ else None
 
     def cleans_feet(self, skeleton: Skeleton, joints: Sequence[str] | None = None) -> bool:
         """Whether this transfer fits a foot clean-up on clips of ``skeleton``: with
-        ``feet="keep"``, if it changes a leg or root joint (of ``joints``, default: those the
+        ``feet`` not ``"off"``, if it changes a leg or root joint (of ``joints``, default: those the
         settings select)."""
         if self.feet == "off":
             return False

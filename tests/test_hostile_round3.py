@@ -1,0 +1,144 @@
+"""Hostile input, round three: absurd frame times, still clips, broken standard streams, huge
+ASF/AMC files, slow TCP clients, markup in names, deep map files, absurd settings, empty clips,
+nested batch folders, the library's own boundaries, very wide skeletons, spoofing names.
+
+Tests are numbered by the case they cover (``test_r1_...`` for the first).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from conftest import bandai
+from test_bvh import MINIMAL
+from test_hostile_input import _RUN, parse, run_cli, user_error
+
+import motionstyle as ms
+
+
+def _with_frame_time(tmp_path, text: str, name: str = "t.bvh"):
+    """The shared walk with its ``Frame Time:`` replaced by ``text``."""
+    data = bandai("walk_normal_001").read_text()
+    head, _, rest = data.partition("Frame Time:")
+    path = tmp_path / name
+    path.write_text(head + "Frame Time: " + text + "\n" + rest.split("\n", 1)[1])
+    return path
+
+
+# ----------------------------------------------------------------------------- 1, 2, 11. frame times
+@pytest.mark.parametrize("text", ["1e-300", "5e-324", "1e-7", "1e300", "101"])
+def test_r1_a_frame_time_out_of_range_is_refused_naming_its_line(text):
+    with pytest.raises(ms.BvhError, match=rf"x.bvh:18: Frame Time: must be from 1e-06 to 100 seconds, got '{text}'"):
+        parse(MINIMAL.replace("0.0333333", text))
+
+
+@pytest.mark.parametrize("text", ["1e-6", "100"])
+def test_r1_the_range_of_frame_times_is_inclusive(text):
+    assert parse(MINIMAL.replace("0.0333333", text)).frame_time == float(text)
+
+
+def test_r1_a_motion_made_in_code_obeys_the_same_rule():
+    with pytest.raises(ms.MotionError, match="frame time must be from 1e-06 to 100 seconds"):
+        dataclasses.replace(ms.demo_walk(), frame_time=1e-300, frame_time_text=None)
+
+
+@pytest.mark.parametrize("command", ["transfer", "evaluate", "batch", "export"])
+def test_r1_r2_r11_commands_refuse_a_tiny_or_huge_frame_time(tmp_path, command):
+    proud = bandai("walk_proud_001")
+    tiny = _with_frame_time(tmp_path, "1e-300", "tiny.bvh")
+    huge = _with_frame_time(tmp_path, "1e300", "huge.bvh")
+    for bad in (tiny, huge):
+        if command == "transfer":
+            args = [bad, "--style", proud, "-o", tmp_path / "o.bvh"]
+        elif command == "evaluate":
+            args = [bad, proud, bad]
+        elif command == "export":
+            args = [bad, "-o", tmp_path / "o.glb"]
+        else:
+            (tmp_path / "in").mkdir(exist_ok=True)
+            (tmp_path / "in" / bad.name).write_bytes(bad.read_bytes())
+            args = [tmp_path / "in", "--style", proud, "-o", tmp_path / "out", "--workers", "1"]
+        proc = run_cli(command, *args, timeout=300)
+        if command == "batch":
+            assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
+            assert f"failed: {tmp_path / 'in' / bad.name}:134: Frame Time: must be from" in proc.stderr
+            continue
+        user_error(proc, f"{bad.name}:134: Frame Time: must be from 1e-06 to 100 seconds")
+    assert not (tmp_path / "o.bvh").exists() and not (tmp_path / "o.glb").exists()
+
+
+# ----------------------------------------------------------------------------- 3. a still clip
+def test_r3_evaluate_on_clips_where_no_joint_moves_gives_a_result(tmp_path, capsys):
+    import json
+
+    from motionstyle.cli import main
+
+    walk = ms.read_bvh(bandai("walk_normal_001"))
+    still = dataclasses.replace(walk, channels=np.repeat(walk.channels[:1], 40, axis=0), frame_time_text=None)
+    ms.write_bvh(still, tmp_path / "still.bvh")
+    path = str(tmp_path / "still.bvh")
+    assert main(["evaluate", path, path, path, "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)["summary"]
+    assert summary["style_distance"] == 0.0 and summary["content_change"] == 0.0
+    assert summary["worst_jitter_joint"] is None and summary["jitter_ratio"] == 1.0
+    assert main(["evaluate", path, path, path]) == 0
+    assert "still.bvh" in capsys.readouterr().out
+
+
+# ----------------------------------------------------------------------------- 4, 14. failing standard streams
+_SINKS = {"full": ">/dev/full", "closed": ">&-"}
+
+
+def _redirected(redirect: str, *args: object, cwd=None) -> subprocess.CompletedProcess:
+    """``motionstyle ARGS`` with a shell redirection such as ``>&-`` or ``2>/dev/full``."""
+    script = f'exec "$@" {redirect}'
+    return subprocess.run(["sh", "-c", script, "sh", sys.executable, "-m", "motionstyle", *map(str, args)],
+                          capture_output=True, text=True, timeout=300, cwd=cwd)
+
+
+def _commands(tmp_path) -> dict[str, list[object]]:
+    from test_asf import write as write_asf
+
+    walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
+    amc, asf = write_asf(tmp_path)
+    return {"transfer": ["transfer", walk, "--style", proud, "-o", "-"],
+            "convert": ["convert", amc, "--asf", asf, "-o", "-"],
+            "info": ["info", walk], "info-json": ["info", walk, "--json"],
+            "evaluate": ["evaluate", walk, proud, walk], "help": ["--help"]}
+
+
+@pytest.mark.parametrize("sink", list(_SINKS))
+@pytest.mark.parametrize("command", ["transfer", "convert", "info", "info-json", "evaluate", "help"])
+def test_r4_a_standard_output_that_fails_is_a_one_line_error(tmp_path, command, sink):
+    proc = _redirected(_SINKS[sink], *_commands(tmp_path)[command])
+    reason = "No space left on device" if sink == "full" else "standard output is closed"
+    user_error(proc, f"<stdout>: cannot write: {reason}")
+
+
+@pytest.mark.parametrize("command", ["transfer", "convert", "info-json"])
+def test_r4_standard_output_past_the_file_size_limit_is_a_one_line_error(tmp_path, command):
+    with open(tmp_path / "out", "wb") as out:
+        code = _RUN.format(limits={"RLIMIT_FSIZE": 200})
+        proc = subprocess.run([sys.executable, "-c", code, *map(str, _commands(tmp_path)[command])], stdout=out,
+                              stderr=subprocess.PIPE, text=True, timeout=300)
+    user_error(proc, "<stdout>: cannot write: File too large")
+
+
+@pytest.mark.parametrize("sink", list(_SINKS))
+def test_r4_stream_to_a_standard_output_that_fails_is_a_one_line_error(tmp_path, sink):
+    walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
+    lines = walk.read_text().splitlines()[-5:]
+    (tmp_path / "lines").write_text("\n".join(lines) + "\n")
+    proc = _redirected(f"{_SINKS[sink]} <{tmp_path / 'lines'}", "stream", "--style", proud, "--skeleton", walk)
+    user_error(proc, "<stdout>: cannot write:")
+
+
+@pytest.mark.parametrize("redirect", ["2>&-", "2>/dev/full"])
+def test_r14_a_user_error_with_a_failing_standard_error_still_exits_2(tmp_path, redirect):
+    assert _redirected(redirect, "info", tmp_path / "missing.bvh").returncode == 2
+    assert _redirected(redirect, "transfer", "--bogus").returncode == 2
+    assert _redirected(redirect, "info", bandai("walk_normal_001")).returncode == 0
