@@ -704,3 +704,93 @@ def test_gltf_options_are_refused_for_other_outputs(command, output, options, re
 def test_cli_refuses_a_bad_unit_before_reading(unit, message, tmp_path):
     done = run_cli("export", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "walk.glb"), "--unit", unit)
     assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
+
+
+# ---------------------------------------------------------------------------- every entry point
+def test_a_batch_to_gltf_writes_each_file_as_transfer_to_gltf_and_export_do(tmp_path):
+    from motionstyle.batch import run_batch
+    from motionstyle.pipeline import transfer_file, transfer_to_gltf
+
+    neutral, proud = ms.demo_clips()
+    (tmp_path / "takes" / "day1").mkdir(parents=True)
+    ms.write_bvh(neutral, tmp_path / "takes" / "day1" / "walk.bvh")
+    ms.write_bvh(neutral[:60], tmp_path / "takes" / "short.bvh")
+    settings = {"joints": "upper-body", "up": [0.0, 1.0, 0.0]}
+    report = run_batch(tmp_path / "takes", [(ms.StyleTransfer(**settings), proud)], tmp_path / "styled",
+                       suffix=".glb", unit="0.01", up="y", mesh=False)
+    assert (len(report.done), report.failed, report.return_code) == (2, [], 0)
+    assert sorted(p.relative_to(tmp_path / "styled").as_posix() for p in (tmp_path / "styled").rglob("*.*")) == [
+        "day1/walk.glb", "short.glb"]
+    (tmp_path / "direct").mkdir()
+    _, written = transfer_to_gltf(tmp_path / "takes" / "day1" / "walk.bvh", [(ms.StyleTransfer(**settings), proud)],
+                                  tmp_path / "direct" / "walk.glb", unit="0.01", up="y", mesh=False)
+    assert written.note == "unit 0.01 m given; up +Y given"
+    transfer_file(tmp_path / "takes" / "day1" / "walk.bvh", [(ms.StyleTransfer(**settings), proud)],
+                  tmp_path / "direct" / "walk.bvh")
+    (tmp_path / "exported").mkdir()
+    write_gltf(ms.read_bvh(tmp_path / "direct" / "walk.bvh"), tmp_path / "exported" / "walk.glb", unit="0.01", up="y",
+               mesh=False)
+    batch = (tmp_path / "styled" / "day1" / "walk.glb").read_bytes()
+    assert batch == (tmp_path / "direct" / "walk.glb").read_bytes() == (tmp_path / "exported" / "walk.glb").read_bytes()
+    again = run_batch(tmp_path / "takes", [(ms.StyleTransfer(**settings), proud)], tmp_path / "styled", suffix=".glb")
+    assert len(again.skipped) == 2 and not again.done  # resumable: the .glb outputs exist
+
+
+def test_a_batch_to_gltf_warns_of_an_unsure_unit_guess(tmp_path):
+    from motionstyle.batch import run_batch
+
+    neutral, proud = ms.demo_clips()
+    (tmp_path / "takes").mkdir()
+    ms.write_bvh(scaled(neutral, 0.1), tmp_path / "takes" / "tiny.bvh")  # 17 cm tall in cm
+    report = run_batch(tmp_path / "takes", [(ms.StyleTransfer(), scaled(proud, 0.1))], tmp_path / "styled",
+                       suffix=".gltf")
+    (done,) = report.done
+    assert any("unsure" in message for message in done.warnings), done.warnings
+    assert json.loads((tmp_path / "styled" / "tiny.gltf").read_text())["skins"]
+
+
+@pytest.mark.parametrize(("settings", "message"), [
+    ({"suffix": ".fbx"}, "suffix must be one of .bvh, .glb, .gltf"),
+    ({"unit": "cm"}, "unit, up and mesh are for glTF outputs"),
+    ({"mesh": False}, "unit, up and mesh are for glTF outputs"),
+    ({"suffix": ".glb", "positions": "root"}, "positions='root' is for BVH outputs"),
+    ({"suffix": ".glb", "unit": "furlong"}, "unknown unit 'furlong'"),
+    ({"suffix": ".glb", "up": "w"}, "unknown up axis 'w'"),
+])
+def test_a_batch_refuses_gltf_settings_that_cannot_apply_before_any_file(settings, message, tmp_path):
+    from motionstyle.batch import run_batch
+
+    (tmp_path / "takes").mkdir()
+    ms.write_bvh(ms.demo_walk(), tmp_path / "takes" / "walk.bvh")
+    with pytest.raises(ms.SettingsError, match=message):
+        run_batch(tmp_path / "takes", [(ms.StyleTransfer(), ms.demo_walk())], tmp_path / "styled", **settings)
+    assert not (tmp_path / "styled").exists()
+
+
+def test_cli_batch_writes_gltf_with_the_export_options(tmp_path):
+    neutral, proud = ms.demo_clips()
+    (tmp_path / "takes").mkdir()
+    ms.write_bvh(neutral, tmp_path / "takes" / "walk.bvh")
+    ms.write_bvh(proud, tmp_path / "proud.bvh")
+    done = run_cli("batch", str(tmp_path / "takes"), "--style", str(tmp_path / "proud.bvh"), "-o",
+                   str(tmp_path / "styled"), "--format", "glb", "--unit", "cm", "--no-mesh", "--workers", "1")
+    assert done.returncode == 0 and "1 restyled" in done.stderr, done.stderr
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "styled" / "walk.glb"))
+    assert len(gltf.skins) == 1 and not gltf.meshes
+    for options, refused in ((("--unit", "cm"), "--unit is"), (("--format", "gltf", "--positions", "root"),
+                                                                "--positions root is for BVH output")):
+        done = run_cli("batch", str(tmp_path / "takes"), "--style", str(tmp_path / "proud.bvh"), "-o",
+                       str(tmp_path / "other"), *options)
+        assert done.returncode == 2 and refused in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert not (tmp_path / "other").exists()
+
+
+def test_a_batch_to_gltf_refuses_two_inputs_with_one_output(tmp_path):
+    from motionstyle.batch import plan_batch
+
+    (tmp_path / "takes").mkdir()
+    ms.write_bvh(ms.demo_walk(), tmp_path / "takes" / "walk.bvh")
+    ms.write_bvh(ms.demo_walk(), tmp_path / "takes" / "walk.BVH")
+    assert len(plan_batch(tmp_path / "takes", tmp_path / "styled")) == 2  # as BVH, each keeps its name
+    with pytest.raises(ms.OutputError, match=r"walk\.glb: the output of both .*walk\.BVH and .*walk\.bvh"):
+        plan_batch(tmp_path / "takes", tmp_path / "styled", ".glb")

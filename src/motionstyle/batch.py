@@ -45,8 +45,9 @@ from pathlib import Path
 
 from .errors import InputError, MotionStyleError, OutputError, SettingsError
 from .io import files as _files
-from .options import POSITION_MODES
-from .pipeline import transfer_file
+from .io.gltf import check_gltf_settings
+from .options import OUTPUT_SUFFIXES, POSITION_MODES
+from .pipeline import transfer_file, transfer_to_gltf
 from .transfer import Reference, StyleTransfer
 
 
@@ -78,16 +79,19 @@ class BatchReport:
         return 2 if self.failed else 0
 
 
-def plan_batch(input_dir: str | os.PathLike[str], output_dir: str | os.PathLike[str]) -> list[tuple[Path, Path]]:
-    """(input, output) pairs for every ``*.bvh`` under ``input_dir``, outputs mirrored under ``output_dir``.
+def plan_batch(input_dir: str | os.PathLike[str], output_dir: str | os.PathLike[str],
+               suffix: str = ".bvh") -> list[tuple[Path, Path]]:
+    """(input, output) pairs for every ``*.bvh`` under ``input_dir``, outputs mirrored under
+    ``output_dir`` with ``suffix`` (one of :data:`~motionstyle.options.OUTPUT_SUFFIXES`).
 
     Raises
     ------
     InputError
         If ``input_dir`` is not a folder.
     OutputError
-        If ``output_dir`` is ``input_dir`` (also through a symlink), or a folder the outputs
-        need is an existing file.
+        If ``output_dir`` is ``input_dir`` (also through a symlink), a folder the outputs need
+        is an existing file, or two inputs would have one output (``walk.bvh`` and
+        ``walk.BVH`` as ``.glb``).
     """
     root, out = Path(input_dir), Path(output_dir)
     if not root.is_dir():
@@ -98,9 +102,14 @@ def plan_batch(input_dir: str | os.PathLike[str], output_dir: str | os.PathLike[
     sources = sorted(p for p in root.rglob("*") if p.suffix.lower() == ".bvh" and p.is_file())
     # an output folder inside the input folder: its files are outputs, never inputs
     pairs = [(src, out / src.relative_to(root)) for src in sources if out.resolve() not in src.resolve().parents]
+    if suffix != ".bvh":
+        pairs = [(src, dst.with_suffix(suffix)) for src, dst in pairs]
+    first: dict[Path, Path] = {}
     for src, dst in pairs:
         if dst.resolve() == src.resolve():
             raise OutputError(f"{dst}: the output folder would overwrite the inputs")
+        if first.setdefault(dst, src) != src:
+            raise OutputError(f"{dst}: the output of both {first[dst]} and {src}; rename one of them")
     _check_folders({out} | {dst.parent for _, dst in pairs})
     return pairs
 
@@ -123,10 +132,11 @@ def _check_folders(folders: set[Path]) -> None:
 
 
 def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]], *, overwrite: bool = False,
-                positions: str = "all") -> FileResult:
+                positions: str = "all", gltf: dict | None = None) -> FileResult:
     """Restyle one file (runs in a worker process) with ``(settings, reference)`` parts, as
-    :func:`~motionstyle.pipeline.transfer_file` with ``overwrite`` and ``positions``; never
-    raises for a bad input."""
+    :func:`~motionstyle.pipeline.transfer_file` with ``overwrite`` and ``positions``, or for a
+    glTF ``output`` as :func:`~motionstyle.pipeline.transfer_to_gltf` with the ``gltf``
+    keywords (an unsure unit guess is a warning); never raises for a bad input."""
     result = FileResult(source, output)
     try:
         with warnings.catch_warnings(record=True) as caught:
@@ -135,9 +145,14 @@ def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]],
                 output.parent.mkdir(parents=True, exist_ok=True)
             except OSError as exc:
                 raise OutputError(f"{output.parent}: cannot create the folder: {exc.strerror or exc}") from None
-            transfer_file(source, [(StyleTransfer(**params), ref) for params, ref in parts], output,
-                          overwrite=overwrite, positions=positions)
-        result.warnings = [str(w.message) for w in caught]
+            transfers = [(StyleTransfer(**params), ref) for params, ref in parts]
+            if output.suffix.lower() == ".bvh":
+                transfer_file(source, transfers, output, overwrite=overwrite, positions=positions)
+                note = None
+            else:
+                written = transfer_to_gltf(source, transfers, output, overwrite=overwrite, **(gltf or {}))[1]
+                note = None if written.sure else written.note
+        result.warnings = [str(w.message) for w in caught] + ([note] if note else [])
     except MotionStyleError as exc:
         result.error = str(exc)
     except Exception:  # a bug: keep the batch going, report it with its traceback
@@ -156,8 +171,12 @@ def run_batch(
     progress: Callable[[int, int], None] | None = None,
     overwrite: bool = False,
     positions: str = "all",
+    suffix: str = ".bvh",
+    unit: str | float | None = None,
+    up: str | None = None,
+    mesh: bool = True,
 ) -> BatchReport:
-    """Restyle every BVH file under ``input_dir`` into ``output_dir``.
+    """Restyle every BVH file under ``input_dir`` into ``output_dir``, as BVH or glTF.
 
     Parameters
     ----------
@@ -173,7 +192,12 @@ def run_batch(
     overwrite : bool
         Restyle the files whose output exists too, replacing it (else they are skipped).
     positions : {"all", "root"}
-        As in :func:`~motionstyle.pipeline.transfer_file`.
+        As in :func:`~motionstyle.pipeline.transfer_file` (BVH outputs only).
+    suffix : {".bvh", ".glb", ".gltf"}
+        The outputs' format: BVH, or glTF as :func:`~motionstyle.pipeline.transfer_to_gltf`
+        writes it, with ``unit``, ``up`` (the clips' up axis, by name) and ``mesh`` as
+        :func:`~motionstyle.io.gltf.write_gltf` takes them. A unit guess that is unsure is
+        reported as the file's warning.
 
     Raises
     ------
@@ -189,13 +213,21 @@ def run_batch(
     """
     if positions not in POSITION_MODES:  # before any file is read
         raise SettingsError(f"positions must be one of {', '.join(POSITION_MODES)}, got {positions!r}")
+    if suffix not in OUTPUT_SUFFIXES:
+        raise SettingsError(f"suffix must be one of {', '.join(OUTPUT_SUFFIXES)}, got {suffix!r}")
+    gltf = {"unit": unit, "up": up, "mesh": mesh}
+    if suffix == ".bvh" and gltf != {"unit": None, "up": None, "mesh": True}:
+        raise SettingsError("unit, up and mesh are for glTF outputs (suffix .glb or .gltf)")
+    if suffix != ".bvh" and positions != "all":
+        raise SettingsError(f"positions={positions!r} is for BVH outputs; glTF places every joint as BVH does")
+    check_gltf_settings(unit, up)
     if dask_address is not None:
         _import_distributed()
     task = functools.partial(restyle_one, parts=[(transfer.get_params(), reference) for transfer, reference in parts],
-                             overwrite=overwrite, positions=positions)
+                             overwrite=overwrite, positions=positions, gltf=None if suffix == ".bvh" else gltf)
     report = BatchReport()
     todo = []
-    for src, dst in plan_batch(input_dir, output_dir):
+    for src, dst in plan_batch(input_dir, output_dir, suffix):
         if dst.exists() and not overwrite:
             report.skipped.append(src)
             continue

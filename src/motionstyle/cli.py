@@ -28,6 +28,7 @@ from .options import (
     JITTER_MODES,
     LENGTH_UNITS,
     METHODS,
+    OUTPUT_SUFFIXES,
     POSITION_MODES,
     ROOT_MODES,
     SPACES,
@@ -145,11 +146,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_transfer)
 
     p = sub.add_parser("batch", help="restyle every BVH file under a folder (resumable, parallel)",
-                       description="Restyle every *.bvh under IN_DIR into OUT_DIR, mirroring the folder "
-                       "layout. Outputs that already exist are skipped (replaced with --force), so an "
-                       "interrupted batch is finished by running it again. A failing file is reported and the "
-                       "batch goes on; the exit status is non-zero if any file failed.",
-                       epilog="example: motionstyle batch takes/ --style proud.bvh -o styled/ --workers 2")
+                       description="Restyle every *.bvh under IN_DIR into OUT_DIR, mirroring the folder layout.\n"
+                       "Outputs that already exist are skipped (replaced with --force), so an interrupted\n"
+                       "batch is finished by running it again. A failing file is reported and the batch goes\n"
+                       "on; the exit status is non-zero if any file failed. --format glb or gltf writes glTF\n"
+                       "instead, each file as export writes it (--unit, --up, --no-mesh).",
+                       epilog="examples:\n  motionstyle batch takes/ --style proud.bvh -o styled/ --workers 2\n"
+                       "  motionstyle batch takes/ --style proud.bvh -o styled/ --format glb --unit cm",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("input_dir", type=Path, metavar="IN_DIR", help="folder with BVH files (searched recursively)")
     _add_style_option(p)
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR", help="output folder")
@@ -159,6 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
                    "(e.g. tcp://10.0.0.5:8786); workers must share the file system")
     _add_positions_option(p)
+    p.add_argument("--format", choices=[suffix[1:] for suffix in OUTPUT_SUFFIXES], default="bvh",
+                   help="the outputs' format: BVH, or glTF as GLB or .gltf files (default: bvh)")
+    _add_gltf_options(p, up=False)  # --up is the transfer's, and the glTF's too
     p.add_argument("--force", action="store_true", help="restyle every file again, replacing existing outputs")
     p.set_defaults(func=_cmd_batch)
 
@@ -610,8 +617,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from .io import check_output_path, read_bvh
 
     writer = _export_writer(args.output)
-    if args.output.suffix.lower() not in (".glb", ".gltf"):
-        _refuse_gltf_options(args, ("unit", "up", "no_mesh"))
+    _check_output_options(args, args.output.suffix.lower() in (".glb", ".gltf"), shared_up=False)
     check_output_path(args.output, [args.input], overwrite=args.force)
     motion = read_bvh(args.input)
     note = writer(motion, args)
@@ -634,44 +640,51 @@ def _export_writer(path: Path) -> Callable[[Motion, argparse.Namespace], str]:
         def gltf(motion: Motion, args: argparse.Namespace) -> str:
             from .io.gltf import write_gltf
 
-            written = write_gltf(motion, args.output, unit=args.unit, up=args.up, mesh=not args.no_mesh,
-                                 overwrite=args.force)
+            written = write_gltf(motion, args.output, **_gltf_keywords(args), overwrite=args.force)
             return f"; {written.note}"
         return gltf
     raise SettingsError(f"{path}: cannot export to {suffix or 'a name without a suffix'!r}; use .glb, .gltf or .npz")
 
 
-def _refuse_gltf_options(args: argparse.Namespace, options: tuple[str, ...]) -> None:
-    """Refuse those of the glTF ``options`` (destinations of :func:`_add_gltf_options`) given
-    for an output that is not glTF."""
+def _gltf_keywords(args: argparse.Namespace) -> dict:
+    """The options of :func:`_add_gltf_options` as :func:`~motionstyle.io.gltf.write_gltf`'s keywords."""
+    return {"unit": args.unit, "up": args.up, "mesh": not args.no_mesh}
+
+
+def _check_output_options(args: argparse.Namespace, gltf: bool, shared_up: bool, where: str = ".glb/.gltf output",
+                          ) -> None:
+    """``--positions`` for BVH output only; the glTF options for glTF output only (``--up``
+    too unless ``shared_up``: it is the transfer's as well)."""
+    if gltf and getattr(args, "positions", "all") != "all":
+        raise SettingsError(f"--positions {args.positions} is for BVH output; glTF places every joint as BVH does")
+    if gltf:
+        return
+    options = ("unit", "no_mesh") if shared_up else ("unit", "up", "no_mesh")
     given = [f"--{option.replace('_', '-')}" for option in options if getattr(args, option) not in (None, False)]
     if given:
         raise SettingsError(f"{_shown(args.output)}: {' and '.join(given)} {'is' if len(given) == 1 else 'are'} "
-                            "for .glb/.gltf output")
+                            f"for {where}")
 
 
 def _cmd_transfer(args: argparse.Namespace) -> int:
     from .io import check_output_path
-    from .pipeline import transfer_file, transfer_to_motion
+    from .pipeline import transfer_file, transfer_to_gltf
     from .progress import progress_bar
 
     styles = [Path(spec.partition("=")[2] if _is_part(spec) else spec) for spec in args.style]
     gltf = args.output.suffix.lower() in (".glb", ".gltf")
-    if gltf and args.positions != "all":
-        raise SettingsError(f"--positions {args.positions} is for BVH output; glTF places every joint as BVH does")
-    if not gltf:
-        _refuse_gltf_options(args, ("unit", "no_mesh"))  # --up is the transfer's too
-    writer = _export_writer(args.output) if gltf else None
+    _check_output_options(args, gltf, shared_up=True)
     check_output_path(args.output, [args.input, *styles], overwrite=args.force)
     parts = _transfer_parts(args)
     note = ""
     with progress_bar(f"restyling {args.input.name}") as progress:
-        if writer is None:
+        if gltf:
+            fitted, written = transfer_to_gltf(args.input, parts, args.output, **_gltf_keywords(args),
+                                               overwrite=args.force, progress=progress)
+            note = f"; {written.note}"
+        else:
             fitted = transfer_file(args.input, parts, args.output, overwrite=args.force, positions=args.positions,
                                    progress=progress)
-        else:
-            fitted, motion = transfer_to_motion(args.input, parts, progress=progress)
-            note = writer(motion, args)
     print(f"wrote {_shown(args.output)}: {sum(len(t.joints_) for t in fitted.parts_)} joints restyled, "
           f"{fitted.parts_[0].source_stats_.n_frames} frames{note}", file=sys.stderr)
     return EXIT_OK
@@ -775,6 +788,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from .batch import run_batch
     from .progress import progress_bar
 
+    suffix = f".{args.format}"
+    _check_output_options(args, suffix != ".bvh", shared_up=True, where="--format glb or gltf")
     parts = _transfer_parts(args)
     finished = [0]
 
@@ -786,7 +801,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         with progress_bar(f"restyling {args.input_dir}") as progress:
             report = run_batch(args.input_dir, parts, args.output, workers=args.workers,
                                dask_address=args.dask, progress=count, overwrite=args.force,
-                               positions=args.positions)
+                               positions=args.positions, suffix=suffix,
+                               **(_gltf_keywords(args) if suffix != ".bvh" else {}))
     except (KeyboardInterrupt, Terminated):  # the files not begun were cancelled, the running ones stopped
         rerun = "run the same command without --force" if args.force else "run the same command again"
         print(f"motionstyle: stopped after {finished[0]} file(s); {rerun} to finish the batch "

@@ -30,6 +30,10 @@ the root under the styled legs, by IK on the legs along the input's path, or not
 POSITION_MODES = ("all", "root")
 """Which joints' position channels a BVH file is written with (``positions=``, see
 :func:`motionstyle.io.bvh.write_bvh_chunks`)."""
+OUTPUT_SUFFIXES = (".bvh", ".glb", ".gltf")
+"""The outputs' suffixes a batch writes (``--format`` without the dot, ``suffix=`` of
+:func:`motionstyle.batch.run_batch`): BVH, or glTF as :func:`motionstyle.io.gltf.write_gltf`
+writes it."""
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
 GROUP_NAMES = (
     "all", "root", "upper-body", "lower-body", "spine", "head",

@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from .io import BvhSource, write_bvh_chunks
+from .io.gltf import GltfExport, check_gltf_settings, write_gltf
 from .model import StyleModel
 from .motion import Motion
 from .transfer import PartsTransfer, Reference, StyleTransfer
@@ -97,6 +98,33 @@ def transfer_to_motion(
     transfer, source = _fit(input_path, parts, chunk_frames, progress, extra_passes=1)
     rows = np.vstack(list(transfer.transform_chunks(source.chunks(), source.skeleton)))
     return transfer, source.header.empty_motion().with_channels(rows)
+
+
+def transfer_to_gltf(
+    input_path: str | os.PathLike[str],
+    parts: Sequence[tuple[StyleTransfer, Reference]],
+    output_path: str | os.PathLike[str],
+    *,
+    unit: str | float | None = None,
+    up: str | None = None,
+    mesh: bool = True,
+    overwrite: bool = False,
+    chunk_frames: int = 16384,
+    progress: Progress | None = None,
+) -> tuple[PartsTransfer, GltfExport]:
+    """:func:`transfer_to_motion` written as glTF (``.glb``, or ``.gltf``) by
+    :func:`~motionstyle.io.gltf.write_gltf` with ``unit``, ``up``, ``mesh`` and ``overwrite``:
+    the file that exporting the restyled BVH file writes. The settings are checked before the
+    file is read.
+
+    Returns
+    -------
+    (PartsTransfer, GltfExport)
+        The fitted transfer, and what :func:`~motionstyle.io.gltf.write_gltf` wrote.
+    """
+    check_gltf_settings(unit, up)
+    transfer, motion = transfer_to_motion(input_path, parts, chunk_frames=chunk_frames, progress=progress)
+    return transfer, write_gltf(motion, output_path, unit=unit, up=up, mesh=mesh, overwrite=overwrite)
 
 
 def _fit(input_path: str | os.PathLike[str], parts: Sequence[tuple[StyleTransfer, Reference]], chunk_frames: int,

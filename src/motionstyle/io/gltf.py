@@ -230,6 +230,18 @@ def write_gltf(motion: Motion, path: str | os.PathLike[str], *, unit: str | floa
                       f"{unit_note}; up {up.upper()} {up_note}", body)
 
 
+def check_gltf_settings(unit: str | float | None = None, up: str | None = None) -> None:
+    """Refuse a ``unit`` or ``up`` that :func:`write_gltf` would refuse, before any work.
+
+    Raises
+    ------
+    SettingsError
+        For an unknown ``unit`` or ``up``, as :func:`write_gltf`.
+    """
+    _unit(unit)
+    _up(up)
+
+
 def is_cmu_rig(skeleton: Skeleton) -> bool:
     """Whether ``skeleton`` has the joints that mark a CMU rig (:data:`CMU_JOINTS`, any case)."""
     return CMU_JOINTS <= {name.lower() for name in skeleton.names}
