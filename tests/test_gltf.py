@@ -255,7 +255,8 @@ def check_skin(gltf: pygltflib.GLTF2, motion: ms.Motion, scale: float, mesh: boo
         assert gltf.accessors[attrs.JOINTS_0].componentType == (pygltflib.UNSIGNED_BYTE if n <= 256
                                                                  else pygltflib.UNSIGNED_SHORT)
         assert gltf.accessors[attrs.WEIGHTS_0].componentType == pygltflib.FLOAT
-        assert gltf.accessors[primitive.indices].componentType == pygltflib.UNSIGNED_SHORT
+        assert gltf.accessors[primitive.indices].componentType == (pygltflib.UNSIGNED_SHORT if position.count <= 65535
+                                                                   else pygltflib.UNSIGNED_INT)
         assert accessor(gltf, primitive.indices).max() < position.count
         attribute_views = {gltf.accessors[a].bufferView for a in (attrs.POSITION, attrs.JOINTS_0, attrs.WEIGHTS_0)}
         index_views = {gltf.accessors[primitive.indices].bufferView}
@@ -306,17 +307,22 @@ def khronos_report(path: Path) -> dict:
 
 @pytest.mark.parametrize(("name", "suffix", "mesh"), [
     ("demo", ".glb", True), ("demo", ".gltf", True), ("demo", ".glb", False), ("z-up", ".glb", True),
-    ("odd-channels", ".glb", True), ("two-roots", ".glb", True), ("cmu", ".glb", True),
+    ("odd-channels", ".glb", True), ("two-roots", ".glb", True), ("cmu", ".glb", True), ("many-joints", ".glb", True),
     ("walk_normal_001", ".glb", True), ("walk_normal_001", ".glb", False)])
 def test_the_skin_and_the_body_follow_the_gltf_rules(name, suffix, mesh, tmp_path):
     from pygltflib.validator import validate
 
     motion = clip(name)
     path = tmp_path / f"clip{suffix}"
-    export = write_gltf(motion, path, unit="cm" if name in ("two-roots", "odd-channels") else None, mesh=mesh)
+    export = write_gltf(motion, path, unit="cm" if name in ("two-roots", "odd-channels", "many-joints") else None,
+                        mesh=mesh)
     assert export.mesh == mesh
     gltf = pygltflib.GLTF2().load(str(path))
     check_skin(gltf, motion, export.scale, mesh)
+    if name == "many-joints":  # the wide types are the ones checked
+        (primitive,) = gltf.meshes[0].primitives
+        assert (gltf.accessors[primitive.attributes.JOINTS_0].componentType,
+                gltf.accessors[primitive.indices].componentType) == (pygltflib.UNSIGNED_SHORT, pygltflib.UNSIGNED_INT)
     with pytest.warns(UserWarning, match="provisional"):
         assert validate(gltf) == []
     issues = khronos_report(path)["issues"]
@@ -367,6 +373,13 @@ def clip(name: str) -> ms.Motion:
         return two_roots()
     if name == "cmu":
         return cmu_walk()
+    if name == "many-joints":  # JOINTS_0 beyond bytes, indices beyond shorts: 40 arms of 50 joints
+        spec: list = [("Root", None, (0.0, 0.0, 0.0))]
+        for arm in range(40):
+            angle = 2 * np.pi * arm / 40
+            step = (2.0 * np.cos(angle), 1.0, 2.0 * np.sin(angle))
+            spec += [(f"A{arm}_{k}", "Root" if k == 0 else f"A{arm}_{k - 1}", step) for k in range(50)]
+        return random_motion(tree_skeleton(spec), 8, scale=0.5)
     return ms.read_bvh(bandai(name))
 
 
@@ -400,7 +413,8 @@ def test_a_gltf_round_trip_through_three_js_gives_the_bvh_world_positions_and_a_
 
 @pytest.mark.parametrize(("name", "suffix"), [("demo", ".glb"), ("demo", ".gltf"), ("z-up", ".glb"),
                                               ("odd-channels", ".glb"), ("two-roots", ".glb"), ("cmu", ".glb"),
-                                              ("walk_normal_001", ".glb"), ("walk-left_proud_001", ".glb")])
+                                              ("many-joints", ".glb"), ("walk_normal_001", ".glb"),
+                                              ("walk-left_proud_001", ".glb")])
 def test_three_js_skins_the_body_as_our_forward_kinematics_moves_the_joints(name, suffix, tmp_path):
     motion = clip(name)
     path = tmp_path / f"clip{suffix}"
