@@ -655,9 +655,9 @@ def _check_output_options(args: argparse.Namespace, gltf: bool, shared_up: bool,
                           ) -> None:
     """``--positions`` for BVH output only; the glTF options for glTF output only (``--up``
     too unless ``shared_up``: it is the transfer's as well)."""
-    if gltf and getattr(args, "positions", "all") != "all":
-        raise SettingsError(f"--positions {args.positions} is for BVH output; glTF places every joint as BVH does")
     if gltf:
+        if getattr(args, "positions", "all") != "all":
+            raise SettingsError(f"--positions {args.positions} is for BVH output; glTF places every joint as BVH does")
         return
     options = ("unit", "no_mesh") if shared_up else ("unit", "up", "no_mesh")
     given = [f"--{option.replace('_', '-')}" for option in options if getattr(args, option) not in (None, False)]
