@@ -1,14 +1,16 @@
 """glTF export: a valid document (pygltflib, the Khronos validator and the rules checked
 here), a skin whose joints are the BVH's with a body bound to it, the positions of our forward
-kinematics in a real loader (three.js in Node, bones and skinned vertices), metres and Y-up,
-clean errors."""
+kinematics in real loaders (three.js in Node and Blender's importer, bones and skinned
+vertices), metres and Y-up, the CMU unit, the same file from every entry point, clean errors."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -454,9 +456,11 @@ def blender(path: Path, times: np.ndarray, tmp_path: Path) -> dict:
     if program is None:
         pytest.skip("Blender not found: install it (Debian: apt-get install blender; .ci/run does)")
     out = tmp_path / "blender.json"
+    # Blender's Python takes NumPy (its importer needs it) from the first Python on PATH: ours
+    path_env = os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])
     got = subprocess.run([program, "-b", "--factory-startup", "--python-exit-code", "1", "--python",
                           str(BLENDER), "--", str(path), ",".join(map(repr, times.tolist())), str(out)],
-                         capture_output=True, text=True, timeout=300)
+                         capture_output=True, text=True, timeout=300, env={**os.environ, "PATH": path_env})
     assert got.returncode == 0 and out.exists(), got.stdout[-3000:] + got.stderr[-3000:]
     return json.loads(out.read_text())
 
@@ -638,8 +642,6 @@ def test_unknown_settings_are_refused(setting, value, tmp_path):
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
-    import sys
-
     return subprocess.run([sys.executable, "-m", "motionstyle", *args], capture_output=True, text=True)
 
 

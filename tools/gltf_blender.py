@@ -10,7 +10,8 @@ each time; "heads" has each armature's bones' world heads at each time. Position
 glTF's axes (Blender's Z-up (x, y, z) is glTF's (x, -z, y) turned back: (x, z, -y)), in metres.
 The importer puts glTF time t on frame t * fps, so time t is read at that frame and subframe.
 tests/test_gltf.py runs it to check that Blender imports the export as an armature that moves
-as the BVH does; Blender's own Python runs it (Debian: apt-get install blender).
+as the BVH does; Blender's own Python runs it (Debian: apt-get install blender), with the NumPy
+of the first Python 3 on PATH (the tests put theirs first).
 """
 
 import json
@@ -18,6 +19,10 @@ import math
 import sys
 
 import bpy
+import numpy
+
+if not hasattr(numpy, "bool"):  # Blender 3.4's importer uses numpy.bool, which NumPy 1.24 to 1.26 lack
+    numpy.bool = numpy.bool_
 
 
 def glTF_axes(point) -> list[float]:  # noqa: N802 (the format's name)
