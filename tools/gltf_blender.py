@@ -6,8 +6,8 @@ writes {"objects": [[name, type, parent, parent bone], ...], "armatures": [{"nam
 "parents"}], "meshes": [{"name", "armature", "groups", "vertices"}], "fps"} to OUT.json: every
 object Blender made, each armature's bones (names as in the file) and their parents (None for
 a root bone), and each mesh's Armature modifier target, vertex groups and world vertices at
-each time; "heads" has each armature's bones' world heads at each time. Positions are given in
-glTF's axes (Blender's Z-up (x, y, z) is glTF's (x, -z, y) turned back: (x, z, -y)), in metres.
+each time; "heads" has each armature's bones' world heads at each time. Positions are in
+metres, in glTF's Y-up axes: (x, z, -y) of Blender's Z-up (x, y, z).
 The importer puts glTF time t on frame t * fps, so time t is read at that frame and subframe.
 tests/test_gltf.py runs it to check that Blender imports the export as an armature that moves
 as the BVH does; Blender's own Python runs it (Debian: apt-get install blender), with the NumPy
@@ -25,7 +25,7 @@ if not hasattr(numpy, "bool"):  # Blender 3.4's importer uses numpy.bool, which 
     numpy.bool = numpy.bool_
 
 
-def glTF_axes(point) -> list[float]:  # noqa: N802 (the format's name)
+def gltf_axes(point) -> list[float]:
     """A point of Blender's Z-up world in glTF's Y-up axes."""
     return [point[0], point[2], -point[1]]
 
@@ -55,11 +55,11 @@ def main() -> None:
         scene.frame_set(whole, subframe=frame - whole)
         graph = bpy.context.evaluated_depsgraph_get()
         for k, armature in enumerate(armatures):
-            report["heads"][k].append([glTF_axes(armature.matrix_world @ bone.head) for bone in armature.pose.bones])
+            report["heads"][k].append([gltf_axes(armature.matrix_world @ bone.head) for bone in armature.pose.bones])
         for k, mesh in enumerate(meshes):
             evaluated = mesh.evaluated_get(graph)
             report["meshes"][k]["vertices"].append(
-                [glTF_axes(evaluated.matrix_world @ v.co) for v in evaluated.data.vertices])
+                [gltf_axes(evaluated.matrix_world @ v.co) for v in evaluated.data.vertices])
     with open(out, "w", encoding="utf-8") as handle:
         json.dump(report, handle)
 
