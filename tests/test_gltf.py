@@ -1,14 +1,16 @@
 """glTF export: a valid document (pygltflib, the Khronos validator and the rules checked
 here), a skin whose joints are the BVH's with a body bound to it, the positions of our forward
-kinematics in a real loader (three.js in Node, bones and skinned vertices), metres and Y-up,
-clean errors."""
+kinematics in real loaders (three.js in Node and Blender's importer, bones and skinned
+vertices), metres and Y-up, the CMU unit, the same file from every entry point, clean errors."""
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -20,11 +22,12 @@ from scipy.spatial.transform import Rotation
 
 import motionstyle as ms
 from motionstyle.fk import forward_kinematics
-from motionstyle.io.gltf import UNITS, write_gltf
+from motionstyle.io.gltf import UNITS, GltfExport, write_gltf
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = ROOT / "tools" / "gltf_positions.mjs"
 VALIDATE = ROOT / "tools" / "gltf_validate.mjs"
+BLENDER = ROOT / "tools" / "gltf_blender.py"
 THREE = ROOT / "tools" / "js" / "node_modules" / "three" / "package.json"
 VALIDATOR = ROOT / "tools" / "js" / "node_modules" / "gltf-validator" / "package.json"
 INSTALL = "npm ci --prefix tools/js"
@@ -254,7 +257,8 @@ def check_skin(gltf: pygltflib.GLTF2, motion: ms.Motion, scale: float, mesh: boo
         assert gltf.accessors[attrs.JOINTS_0].componentType == (pygltflib.UNSIGNED_BYTE if n <= 256
                                                                  else pygltflib.UNSIGNED_SHORT)
         assert gltf.accessors[attrs.WEIGHTS_0].componentType == pygltflib.FLOAT
-        assert gltf.accessors[primitive.indices].componentType == pygltflib.UNSIGNED_SHORT
+        assert gltf.accessors[primitive.indices].componentType == (pygltflib.UNSIGNED_SHORT if position.count <= 65535
+                                                                   else pygltflib.UNSIGNED_INT)
         assert accessor(gltf, primitive.indices).max() < position.count
         attribute_views = {gltf.accessors[a].bufferView for a in (attrs.POSITION, attrs.JOINTS_0, attrs.WEIGHTS_0)}
         index_views = {gltf.accessors[primitive.indices].bufferView}
@@ -305,17 +309,22 @@ def khronos_report(path: Path) -> dict:
 
 @pytest.mark.parametrize(("name", "suffix", "mesh"), [
     ("demo", ".glb", True), ("demo", ".gltf", True), ("demo", ".glb", False), ("z-up", ".glb", True),
-    ("odd-channels", ".glb", True), ("two-roots", ".glb", True), ("cmu", ".glb", True),
+    ("odd-channels", ".glb", True), ("two-roots", ".glb", True), ("cmu", ".glb", True), ("many-joints", ".glb", True),
     ("walk_normal_001", ".glb", True), ("walk_normal_001", ".glb", False)])
 def test_the_skin_and_the_body_follow_the_gltf_rules(name, suffix, mesh, tmp_path):
     from pygltflib.validator import validate
 
     motion = clip(name)
     path = tmp_path / f"clip{suffix}"
-    export = write_gltf(motion, path, unit="cm" if name in ("two-roots", "odd-channels") else None, mesh=mesh)
+    export = write_gltf(motion, path, unit="cm" if name in ("two-roots", "odd-channels", "many-joints") else None,
+                        mesh=mesh)
     assert export.mesh == mesh
     gltf = pygltflib.GLTF2().load(str(path))
     check_skin(gltf, motion, export.scale, mesh)
+    if name == "many-joints":  # the wide types are the ones checked
+        (primitive,) = gltf.meshes[0].primitives
+        assert (gltf.accessors[primitive.attributes.JOINTS_0].componentType,
+                gltf.accessors[primitive.indices].componentType) == (pygltflib.UNSIGNED_SHORT, pygltflib.UNSIGNED_INT)
     with pytest.warns(UserWarning, match="provisional"):
         assert validate(gltf) == []
     issues = khronos_report(path)["issues"]
@@ -366,6 +375,13 @@ def clip(name: str) -> ms.Motion:
         return two_roots()
     if name == "cmu":
         return cmu_walk()
+    if name == "many-joints":  # JOINTS_0 beyond bytes, indices beyond shorts: 40 arms of 50 joints
+        spec: list = [("Root", None, (0.0, 0.0, 0.0))]
+        for arm in range(40):
+            angle = 2 * np.pi * arm / 40
+            step = (2.0 * np.cos(angle), 1.0, 2.0 * np.sin(angle))
+            spec += [(f"A{arm}_{k}", "Root" if k == 0 else f"A{arm}_{k - 1}", step) for k in range(50)]
+        return random_motion(tree_skeleton(spec), 8, scale=0.5)
     return ms.read_bvh(bandai(name))
 
 
@@ -399,13 +415,25 @@ def test_a_gltf_round_trip_through_three_js_gives_the_bvh_world_positions_and_a_
 
 @pytest.mark.parametrize(("name", "suffix"), [("demo", ".glb"), ("demo", ".gltf"), ("z-up", ".glb"),
                                               ("odd-channels", ".glb"), ("two-roots", ".glb"), ("cmu", ".glb"),
-                                              ("walk_normal_001", ".glb"), ("walk-left_proud_001", ".glb")])
+                                              ("many-joints", ".glb"), ("walk_normal_001", ".glb"),
+                                              ("walk-left_proud_001", ".glb")])
 def test_three_js_skins_the_body_as_our_forward_kinematics_moves_the_joints(name, suffix, tmp_path):
     motion = clip(name)
     path = tmp_path / f"clip{suffix}"
     export = write_gltf(motion, path, unit="cm")
     frames = np.linspace(0, motion.n_frames - 1, 5).round().astype(int)
     (skinned,) = three_js(path, frames * motion.frame_time)["skinned"]
+    expected = skinned_body(path, motion, export, frames)
+    error = np.abs(np.array(skinned["vertices"]) - expected).max()
+    assert error < 1e-4, f"{name}: three.js skins the body {error:.2g} m off"
+    moved = np.abs(expected - expected[:1]).max()
+    assert moved > 100 * error  # the body moves
+
+
+def skinned_body(path: Path, motion: ms.Motion, export: GltfExport, frames: np.ndarray) -> np.ndarray:
+    """The body's vertices in the world at ``frames`` (frames, vertices, 3) as glTF skinning
+    places them: each vertex follows its joint's world transform, here from our forward
+    kinematics."""
     gltf = pygltflib.GLTF2().load(str(path))
     (primitive,) = gltf.meshes[0].primitives
     vertices = accessor(gltf, primitive.attributes.POSITION).astype(float)
@@ -413,15 +441,61 @@ def test_three_js_skins_the_body_as_our_forward_kinematics_moves_the_joints(name
     n = motion.skeleton.n_joints
     inverse_bind = accessor(gltf, gltf.skins[0].inverseBindMatrices).reshape(n, 4, 4).transpose(0, 2, 1)
     local = np.einsum("vab,vb->va", inverse_bind[joints], np.column_stack([vertices, np.ones(len(vertices))]))
-    # glTF skinning: a vertex follows its joint's world transform, here from our forward kinematics
     pose = forward_kinematics(motion)
-    turned = Rotation.from_quat(pose.rotations[frames][:, joints].reshape(-1, 4)).apply(np.tile(local[:, :3], (5, 1)))
-    world = pose.positions[frames][:, joints] * export.scale + turned.reshape(5, -1, 3)
-    expected = TO_Y_UP[export.up](world)
-    error = np.abs(np.array(skinned["vertices"]) - expected).max()
-    assert error < 1e-4, f"{name}: three.js skins the body {error:.2g} m off"
-    moved = np.abs(expected - expected[:1]).max()
-    assert moved > 100 * error  # the body moves
+    turned = Rotation.from_quat(pose.rotations[frames][:, joints].reshape(-1, 4)).apply(
+        np.tile(local[:, :3], (len(frames), 1)))
+    world = pose.positions[frames][:, joints] * export.scale + turned.reshape(len(frames), -1, 3)
+    return TO_Y_UP[export.up](world)
+
+
+def blender(path: Path, times: np.ndarray, tmp_path: Path) -> dict:
+    """What Blender's glTF importer makes of ``path``: objects, armatures, meshes, the bones'
+    heads and the meshes' vertices at ``times`` (see tools/gltf_blender.py); skips without
+    Blender."""
+    program = shutil.which("blender")
+    if program is None:
+        pytest.skip("Blender not found: install it (Debian: apt-get install blender; .ci/run does)")
+    out = tmp_path / "blender.json"
+    # Blender's Python takes NumPy (its importer needs it) from the first Python on PATH: ours
+    path_env = os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])
+    got = subprocess.run([program, "-b", "--factory-startup", "--python-exit-code", "1", "--python",
+                          str(BLENDER), "--", str(path), ",".join(map(repr, times.tolist())), str(out)],
+                         capture_output=True, text=True, timeout=300, env={**os.environ, "PATH": path_env})
+    assert got.returncode == 0 and out.exists(), got.stdout[-3000:] + got.stderr[-3000:]
+    return json.loads(out.read_text())
+
+
+@pytest.mark.parametrize(("name", "mesh"), [("demo", True), ("z-up", True), ("two-roots", True), ("cmu", True),
+                                            ("walk_normal_001", True), ("walk_normal_001", False)])
+def test_blender_imports_an_armature_of_the_bvh_joints_that_moves_as_the_bvh(name, mesh, tmp_path):
+    motion = clip(name)
+    path = tmp_path / "clip.glb"
+    export = write_gltf(motion, path, mesh=mesh)
+    frames = np.linspace(0, motion.n_frames - 1, 4).round().astype(int)
+    got = blender(path, frames * motion.frame_time, tmp_path)
+    skel = motion.skeleton
+    (armature,) = got["armatures"]  # one armature, its bones the BVH's joints, in its hierarchy
+    assert armature["name"] == "clip" and armature["bones"] == list(skel.names)
+    assert armature["parents"] == [skel.names[p] if p >= 0 else None for p in skel.parents]
+    objects = {name: (kind, parent, bone) for name, kind, parent, bone in got["objects"]}
+    ends = [f"{skel.names[j]}_end" for j, end in enumerate(skel.end_sites) if end is not None]
+    assert {end: objects[end] for end in ends} == {
+        end: ("EMPTY", "clip", end.removesuffix("_end")) for end in ends}  # End Sites ride on their bones
+    assert len(objects) == 1 + len(ends) + mesh
+    pose = forward_kinematics(motion)
+    expected = TO_Y_UP[export.up](pose.positions[frames][:, :skel.n_joints] * export.scale)
+    error = np.abs(np.array(got["heads"][0]) - expected).max()
+    assert error < 1e-4, f"{name}: Blender's bones are {error:.2g} m off"
+    if mesh:
+        (body,) = got["meshes"]
+        assert objects[body["name"]] == ("MESH", "clip", None) and body["armature"] == ["clip"]
+        assert sorted(body["groups"]) == sorted(skel.names)
+        expected = skinned_body(path, motion, export, frames)
+        error = np.abs(np.array(body["vertices"]) - expected).max()
+        assert error < 1e-4, f"{name}: Blender skins the body {error:.2g} m off"
+        assert np.abs(expected - expected[:1]).max() > 100 * error  # the body moves
+    else:
+        assert got["meshes"] == []
 
 
 # ---------------------------------------------------------------------------- metres and Y-up
@@ -478,6 +552,54 @@ def test_a_height_no_unit_fits_is_guessed_unsure_and_the_unit_can_be_given(tmp_p
         "unit m guessed from the body height, 0 file units (1 to 2.5 m in no unit; m, the nearest, gives 0 m: unsure)")
 
 
+@pytest.mark.parametrize(("height", "unit", "sure"), [(30.0, "cmu", True), (24.8, "cmu", True), (40.0, "cmu", True),
+                                                      (170.0, "cm", True), (6.0, "ft", True), (10.0, "ft", False)])
+def test_a_cmu_rig_is_guessed_in_cmu_units(height, unit, sure, tmp_path):
+    motion = cmu_walk(height)
+    export = write_gltf(motion, tmp_path / "cmu.glb")
+    assert (export.unit, export.scale, export.sure) == (unit, UNITS[unit], sure)
+    assert export.note.startswith(f"unit {unit} guessed from the body height of a CMU rig")
+    if unit == "cmu":
+        assert export.height == pytest.approx(height * 0.0254 / 0.45, rel=0.05)  # a person: 1.4 to 2.3 m
+        assert "17.7 to 44.3 is 1 to 2.5 m in cmu" in export.note
+
+
+def test_only_a_cmu_rig_is_guessed_in_cmu_units(tmp_path):
+    motion = cmu_walk(30.0)
+    names = tuple(name.replace("HipJoint", "Hip").replace("LowerBack", "Waist") for name in motion.skeleton.names)
+    other = ms.Motion(dataclasses.replace(motion.skeleton, names=names), motion.channels, motion.frame_time)
+    export = write_gltf(other, tmp_path / "other.glb")
+    assert (export.unit, export.sure) == ("inch", False) and "CMU" not in export.note
+    lower = ms.Motion(dataclasses.replace(motion.skeleton, names=tuple(n.lower() for n in motion.skeleton.names)),
+                      motion.channels, motion.frame_time)
+    assert write_gltf(lower, tmp_path / "lower.glb").unit == "cmu"  # CMU's ASF names are lower case
+
+
+@pytest.mark.parametrize("unit", [0.0254 / 0.45, "0.0564444", " 5.64444E-2 "])
+def test_the_unit_can_be_a_number_of_metres_per_file_unit(unit, tmp_path):
+    motion = cmu_walk(30.0)
+    export = write_gltf(motion, tmp_path / "cmu.glb", unit=unit)
+    assert (export.scale, export.guessed, export.sure) == (pytest.approx(0.0564444), False, True)
+    assert export.unit == "0.0564444 m" and export.note.startswith("unit 0.0564444 m given")
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "cmu.glb"))
+    up_leg = motion.skeleton.index("LeftUpLeg")
+    assert gltf.nodes[up_leg + 1].translation == pytest.approx(motion.skeleton.offsets[up_leg] * 0.0564444)
+    assert export.height == pytest.approx(1.69, abs=0.02)
+
+
+@pytest.mark.parametrize("unit", ["0", "-0.01", "nan", "inf", -1.0, 0.0, "1/0.45", ""])
+def test_a_unit_number_must_be_positive_and_finite(unit, tmp_path):
+    with pytest.raises(ms.SettingsError, match="unit"):
+        write_gltf(ms.demo_walk(), tmp_path / "walk.glb", unit=unit)
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_unit_that_makes_lengths_beyond_float32_is_refused(tmp_path):
+    with pytest.raises(ms.MotionError, match="huge values"):
+        write_gltf(ms.demo_walk(), tmp_path / "walk.glb", unit=1e38)  # 171 units: 1.7e40 m
+    assert write_gltf(ms.demo_walk(), tmp_path / "walk.glb", unit=1e30).height == pytest.approx(1.713e32, rel=1e-3)
+
+
 # ---------------------------------------------------------------------------- errors
 @pytest.mark.parametrize("bad", [np.nan, np.inf, 1e39])
 def test_non_finite_values_are_refused(bad, tmp_path):
@@ -520,8 +642,6 @@ def test_unknown_settings_are_refused(setting, value, tmp_path):
 
 
 def run_cli(*args: str) -> subprocess.CompletedProcess:
-    import sys
-
     return subprocess.run([sys.executable, "-m", "motionstyle", *args], capture_output=True, text=True)
 
 
@@ -543,3 +663,153 @@ def test_cli_exports_and_transfers_to_glb(tmp_path):
 def test_cli_refuses_an_unknown_export_format_before_reading(tmp_path):
     done = run_cli("export", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "walk.fbx"))
     assert done.returncode == 2 and "cannot export to '.fbx'" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_cli_takes_a_unit_in_metres_per_file_unit_and_no_mesh(tmp_path):
+    motion = cmu_walk(30.0)
+    ms.write_bvh(motion, tmp_path / "02_01.bvh")
+    done = run_cli("export", str(tmp_path / "02_01.bvh"), "-o", str(tmp_path / "02_01.glb"), "--unit", "0.056444",
+                   "--no-mesh")
+    assert done.returncode == 0, done.stderr
+    assert "unit 0.056444 m given" in done.stderr
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "02_01.glb"))
+    assert not gltf.meshes and len(gltf.skins) == 1
+    up_leg = motion.skeleton.index("LeftUpLeg")
+    assert gltf.nodes[up_leg + 1].translation == pytest.approx(motion.skeleton.offsets[up_leg] * 0.056444)
+    done = run_cli("export", str(tmp_path / "02_01.bvh"), "-o", str(tmp_path / "guessed.glb"))
+    assert done.returncode == 0 and "unit cmu guessed from the body height of a CMU rig" in done.stderr
+
+
+def test_transfer_to_gltf_takes_the_export_options_and_writes_the_export_file(tmp_path):
+    neutral, proud = ms.demo_clips()
+    ms.write_bvh(neutral, tmp_path / "walk.bvh")
+    ms.write_bvh(proud, tmp_path / "proud.bvh")
+    for folder in ("direct", "exported"):
+        (tmp_path / folder).mkdir()
+    options = ("--unit", "0.01", "--up", "y", "--no-mesh")
+    done = run_cli("transfer", str(tmp_path / "walk.bvh"), "--style", str(tmp_path / "proud.bvh"),
+                   "-o", str(tmp_path / "direct" / "styled.glb"), *options)
+    assert done.returncode == 0 and "unit 0.01 m given; up +Y given" in done.stderr, done.stderr
+    done = run_cli("transfer", str(tmp_path / "walk.bvh"), "--style", str(tmp_path / "proud.bvh"),
+                   "-o", str(tmp_path / "exported" / "styled.bvh"), "--up", "y")
+    assert done.returncode == 0, done.stderr
+    done = run_cli("export", str(tmp_path / "exported" / "styled.bvh"), "-o", str(tmp_path / "exported" / "styled.glb"),
+                   *options)
+    assert done.returncode == 0, done.stderr
+    direct = (tmp_path / "direct" / "styled.glb").read_bytes()
+    assert direct == (tmp_path / "exported" / "styled.glb").read_bytes()
+    assert not pygltflib.GLTF2().load(str(tmp_path / "direct" / "styled.glb")).meshes
+
+
+@pytest.mark.parametrize(("command", "output", "options", "refused"), [
+    ("transfer", "out.bvh", ("--unit", "cm"), "--unit is"),
+    ("transfer", "out.bvh", ("--no-mesh",), "--no-mesh is"),
+    ("export", "out.npz", ("--unit", "cm", "--no-mesh"), "--unit and --no-mesh are"),
+    ("export", "out.npz", ("--up", "z"), "--up is"),
+])
+def test_gltf_options_are_refused_for_other_outputs(command, output, options, refused, tmp_path):
+    ms.write_bvh(ms.demo_walk(), tmp_path / "walk.bvh")
+    styles = ("--style", str(tmp_path / "walk.bvh")) if command == "transfer" else ()
+    done = run_cli(command, str(tmp_path / "walk.bvh"), *styles, "-o", str(tmp_path / output), *options)
+    assert done.returncode == 2 and f"{refused} for .glb/.gltf output" in done.stderr, done.stderr
+    assert "Traceback" not in done.stderr and not (tmp_path / output).exists()
+
+
+@pytest.mark.parametrize(("unit", "message"), [("-1", "must be positive and finite"), ("nan", "must be positive"),
+                                               ("furlong", "unknown unit 'furlong'")])
+def test_cli_refuses_a_bad_unit_before_reading(unit, message, tmp_path):
+    done = run_cli("export", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "walk.glb"), "--unit", unit)
+    assert done.returncode == 2 and message in done.stderr and "Traceback" not in done.stderr
+
+
+# ---------------------------------------------------------------------------- every entry point
+def test_a_batch_to_gltf_writes_each_file_as_transfer_to_gltf_and_export_do(tmp_path):
+    from motionstyle.batch import run_batch
+    from motionstyle.pipeline import transfer_file, transfer_to_gltf
+
+    neutral, proud = ms.demo_clips()
+    (tmp_path / "takes" / "day1").mkdir(parents=True)
+    ms.write_bvh(neutral, tmp_path / "takes" / "day1" / "walk.bvh")
+    ms.write_bvh(neutral[:60], tmp_path / "takes" / "short.bvh")
+    settings = {"joints": "upper-body", "up": [0.0, 1.0, 0.0]}
+    report = run_batch(tmp_path / "takes", [(ms.StyleTransfer(**settings, timing="keep"), proud)], tmp_path / "styled",
+                       suffix=".glb", unit="0.01", up="y", mesh=False)
+    assert (len(report.done), report.failed, report.return_code) == (2, [], 0)
+    assert sorted(p.relative_to(tmp_path / "styled").as_posix() for p in (tmp_path / "styled").rglob("*.*")) == [
+        "day1/walk.glb", "short.glb"]
+    (tmp_path / "direct").mkdir()
+    kept = ms.StyleTransfer(**settings, timing="keep")
+    _, written = transfer_to_gltf(tmp_path / "takes" / "day1" / "walk.bvh", [(kept, proud)],
+                                  tmp_path / "direct" / "walk.glb", unit="0.01", up="y", mesh=False)
+    assert written.note == "unit 0.01 m given; up +Y given"
+    transfer_file(tmp_path / "takes" / "day1" / "walk.bvh", [(ms.StyleTransfer(**settings, timing="keep"), proud)],
+                  tmp_path / "direct" / "walk.bvh")
+    (tmp_path / "exported").mkdir()
+    write_gltf(ms.read_bvh(tmp_path / "direct" / "walk.bvh"), tmp_path / "exported" / "walk.glb", unit="0.01", up="y",
+               mesh=False)
+    batch = (tmp_path / "styled" / "day1" / "walk.glb").read_bytes()
+    assert batch == (tmp_path / "direct" / "walk.glb").read_bytes() == (tmp_path / "exported" / "walk.glb").read_bytes()
+    again = run_batch(tmp_path / "takes", [(ms.StyleTransfer(**settings, timing="keep"), proud)], tmp_path / "styled",
+                      suffix=".glb")
+    assert len(again.skipped) == 2 and not again.done  # resumable: the .glb outputs exist
+
+
+def test_a_batch_to_gltf_warns_of_an_unsure_unit_guess(tmp_path):
+    from motionstyle.batch import run_batch
+
+    neutral, proud = ms.demo_clips()
+    (tmp_path / "takes").mkdir()
+    ms.write_bvh(scaled(neutral, 0.1), tmp_path / "takes" / "tiny.bvh")  # 17 cm tall in cm
+    report = run_batch(tmp_path / "takes", [(ms.StyleTransfer(timing="keep"), scaled(proud, 0.1))], tmp_path / "styled",
+                       suffix=".gltf")
+    (done,) = report.done
+    assert any("unsure" in message for message in done.warnings), done.warnings
+    assert json.loads((tmp_path / "styled" / "tiny.gltf").read_text())["skins"]
+
+
+@pytest.mark.parametrize(("settings", "message"), [
+    ({"suffix": ".fbx"}, "suffix must be one of .bvh, .glb, .gltf"),
+    ({"unit": "cm"}, "unit, up and mesh are for glTF outputs"),
+    ({"mesh": False}, "unit, up and mesh are for glTF outputs"),
+    ({"suffix": ".glb", "positions": "root"}, "positions='root' is for BVH outputs"),
+    ({"suffix": ".glb", "unit": "furlong"}, "unknown unit 'furlong'"),
+    ({"suffix": ".glb", "up": "w"}, "unknown up axis 'w'"),
+])
+def test_a_batch_refuses_gltf_settings_that_cannot_apply_before_any_file(settings, message, tmp_path):
+    from motionstyle.batch import run_batch
+
+    (tmp_path / "takes").mkdir()
+    ms.write_bvh(ms.demo_walk(), tmp_path / "takes" / "walk.bvh")
+    with pytest.raises(ms.SettingsError, match=message):
+        run_batch(tmp_path / "takes", [(ms.StyleTransfer(timing="keep"), ms.demo_walk())], tmp_path / "styled",
+                  **settings)
+    assert not (tmp_path / "styled").exists()
+
+
+def test_cli_batch_writes_gltf_with_the_export_options(tmp_path):
+    neutral, proud = ms.demo_clips()
+    (tmp_path / "takes").mkdir()
+    ms.write_bvh(neutral, tmp_path / "takes" / "walk.bvh")
+    ms.write_bvh(proud, tmp_path / "proud.bvh")
+    done = run_cli("batch", str(tmp_path / "takes"), "--style", str(tmp_path / "proud.bvh"), "-o",
+                   str(tmp_path / "styled"), "--format", "glb", "--unit", "cm", "--no-mesh", "--workers", "1")
+    assert done.returncode == 0 and "1 restyled" in done.stderr, done.stderr
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "styled" / "walk.glb"))
+    assert len(gltf.skins) == 1 and not gltf.meshes
+    for options, refused in ((("--unit", "cm"), "--unit is"), (("--format", "gltf", "--positions", "root"),
+                                                                "--positions root is for BVH output")):
+        done = run_cli("batch", str(tmp_path / "takes"), "--style", str(tmp_path / "proud.bvh"), "-o",
+                       str(tmp_path / "other"), *options)
+        assert done.returncode == 2 and refused in done.stderr and "Traceback" not in done.stderr, done.stderr
+    assert not (tmp_path / "other").exists()
+
+
+def test_a_batch_to_gltf_refuses_two_inputs_with_one_output(tmp_path):
+    from motionstyle.batch import plan_batch
+
+    (tmp_path / "takes").mkdir()
+    ms.write_bvh(ms.demo_walk(), tmp_path / "takes" / "walk.bvh")
+    ms.write_bvh(ms.demo_walk(), tmp_path / "takes" / "walk.BVH")
+    assert len(plan_batch(tmp_path / "takes", tmp_path / "styled")) == 2  # as BVH, each keeps its name
+    with pytest.raises(ms.OutputError, match=r"walk\.glb: the output of both .*walk\.BVH and .*walk\.bvh"):
+        plan_batch(tmp_path / "takes", tmp_path / "styled", ".glb")

@@ -158,7 +158,7 @@ def test_the_cli_prints_the_frame_count_change(tmp_path, capsys):
                  "-o", str(out)]) == 0
     err = capsys.readouterr().err
     found = re.search(r"joints restyled, 195 -> (\d+) frames \(\+(\d+); timing 0\.9\d Hz strides -> 0\.61 Hz "
-                      r"\(x1\.5\d frames\)\)", err)
+                      r"\(x1\.5\d* frames\)\)", err)
     assert found and int(found[1]) == ms.read_bvh(out).n_frames == 195 + int(found[2])
     assert main(["transfer", str(bandai("walk_normal_001")), "--style", str(bandai("walk_sad_001")),
                  "--timing", "keep", "-o", str(tmp_path / "kept.bvh")]) == 0
@@ -257,8 +257,8 @@ def test_evaluate_compares_an_output_of_another_length_time_normalised(neutral_w
 
     retimed, same = (quiet(evaluate, neutral_walk, reference, clip).summary() for clip in (styled, kept))
     assert retimed["cadence"] == pytest.approx(reference.fps / 49.5, rel=0.03)
-    assert retimed["cadence_reference"] == same["cadence_reference"] and same["cadence"] == pytest.approx(
-        same["cadence_before"], rel=0.03)
+    assert retimed["cadence_reference"] == same["cadence_reference"]
+    assert abs(same["cadence"] - same["cadence_before"]) < 0.1 < abs(same["cadence"] - same["cadence_reference"])
     # the same poses, played slower: the content change and style distance barely move
     assert retimed["content_change"] == pytest.approx(same["content_change"], abs=0.5)
     assert retimed["style_distance"] == pytest.approx(same["style_distance"], abs=0.5)

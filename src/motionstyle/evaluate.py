@@ -5,7 +5,9 @@ move in at least one of them):
 
 ``style_distance``
     2-Wasserstein distance between the output's and the reference's per-joint Gaussians of
-    rotation vectors about the reference's mean rotation (order- and gimbal-lock-free).
+    rotation vectors about the reference's mean rotation (order- and gimbal-lock-free); the
+    root chain's rotations without their heading (the turn about the up axis is the path, not
+    the style).
 ``style_distance_before``
     The same for the input: how far the style had to go.
 ``content_change``
@@ -21,7 +23,10 @@ input (:class:`motionstyle.feet.FootCleanup`; where the feet should be planted):
 ``foot_sliding`` (mean horizontal speed, file units per second, of each foot's lowest point
 during the input's contacts) and ``floor_penetration`` (deepest a foot point goes below the
 input's ground level, file units), for the output and the input (``*_before``); None where
-they cannot be measured (no legs found; no contact for the sliding).
+they cannot be measured (no legs found; no contact for the sliding). ``path_length`` (of the
+output) and ``path_length_before`` (of the input): the root's horizontal path, file units;
+``end_shift``: how far the output ends from where the input ends, relative to their starts
+(the root-following foot clean-up changes both: the styled stride sets the speed).
 
 The tempo of input, reference and output (:func:`motionstyle.timing.gait`): ``cadence`` (cycle
 frequency, Hz), ``root_speed`` (file units per second) and ``stance`` (share of a stride a foot
@@ -41,9 +46,10 @@ from scipy.spatial.transform import Rotation
 
 from .errors import SkeletonError
 from .feet import FootCleanup
-from .fk import up_axis
+from .fk import root_path, up_axis
+from .groups import BodyGroups
 from .motion import Motion
-from .rotations import euler_to_quat, log_map_deg, mean_rotation
+from .rotations import euler_to_quat, log_map_deg, mean_rotation, swing_twist
 from .stats import Gaussians, gaussian_w2
 from .timing import gait, nearest_frames, time_normalised
 
@@ -62,6 +68,9 @@ class Evaluation:
     foot_sliding_before: float | None
     floor_penetration: float | None
     floor_penetration_before: float | None
+    path_length: float | None = None
+    path_length_before: float | None = None
+    end_shift: float | None = None
     tempo: dict[str, dict[str, float | None]] | None = None
     """``{"input": ..., "reference": ..., "output": ...}``, each ``{"cadence", "root_speed", "stance"}``."""
 
@@ -93,6 +102,9 @@ class Evaluation:
             "foot_sliding_before": self.foot_sliding_before,
             "floor_penetration": self.floor_penetration,
             "floor_penetration_before": self.floor_penetration_before,
+            "path_length": self.path_length,
+            "path_length_before": self.path_length_before,
+            "end_shift": self.end_shift,
         } | self._tempo_summary()
 
     def _tempo_summary(self) -> dict[str, float | None]:
@@ -153,12 +165,13 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
              and n in ref_skel and ref_skel.has_rotation(ref_skel.index(n))]
     if not names:
         raise SkeletonError("the reference shares no joint with the input")
-    q_in, q_out, q_ref = (_quats(m, names) for m in (input_motion, output, reference))
+    q_in, q_out, q_ref = (_heading_free(m, _quats(m, names), names) for m in (input_motion, output, reference))
     moving = [k for k in range(len(names))
               if max(_spread(q[:, k]) for q in (q_in, q_out, q_ref)) > 1e-6]
     names = [names[k] for k in moving]
     q_in, q_out, q_ref = q_in[:, moving], q_out[:, moving], q_ref[:, moving]
-    q_timed = q_out if timed is output else _quats(timed, names)  # the output as it plays, for its own measures
+    # the output as it plays, for its own measures
+    q_timed = q_out if timed is output else _heading_free(timed, _quats(timed, names), names)
     anchor = mean_rotation(q_ref)
     ref_stats, out_stats, in_stats = (
         Gaussians.from_samples(log_map_deg(anchor, q), tuple(names)) for q in (q_ref, q_timed, q_in))
@@ -180,8 +193,25 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     elif not contacts.any():
         measured[0] = measured[2] = None
     sliding, penetration, sliding_before, penetration_before = measured
+    up = up_axis(input_motion)
+    path_out, path_in = root_path(timed, up), root_path(input_motion, up)
+    path = (None, None, None) if path_out is None or path_in is None else (
+        path_out[0], path_in[0], float(np.linalg.norm(path_out[1] - path_in[1])))
     return Evaluation(tuple(names), style, before, change, jitter, sources,
-                      sliding, sliding_before, penetration, penetration_before, tempo)
+                      sliding, sliding_before, penetration, penetration_before, path_length=path[0],
+                      path_length_before=path[1], end_shift=path[2], tempo=tempo)
+
+
+def _heading_free(motion: Motion, quats: np.ndarray, names: list[str]) -> np.ndarray:
+    """``quats`` (n_frames, n_joints, 4) with the root chain's joints turned back to no heading
+    (their twist about the clip's up axis taken off): the heading is where a clip walks, not
+    its style (takes walking opposite ways compare as the same walk)."""
+    root = {motion.skeleton.names[j] for j in BodyGroups.from_skeleton(motion.skeleton).groups["root"]}
+    rows = [k for k, name in enumerate(names) if name in root]
+    if rows:
+        quats = quats.copy()
+        quats[:, rows] = swing_twist(quats[:, rows], up_axis(motion))[1]
+    return quats
 
 
 def _tempo(motion: Motion) -> dict[str, float | None]:

@@ -22,8 +22,9 @@ SPACES = ("euler", "rotvec")
 """Sample spaces (``space=``); the pelvis tilt space is chosen by ``root="tilt"``."""
 ROOT_MODES = ("keep", "tilt", "full")
 """What happens to the root chain's rotation (``root=``)."""
-JITTER_MODES = ("bound", "off")
-"""Whether a map may make a joint jerkier than both its sources (``jitter=``)."""
+JITTER_MODES = ("band", "bound", "off")
+"""Whether a map may make a joint jerkier than both its sources (``jitter=``): bounded on the fast band
+only (:mod:`motionstyle.bands`), on the whole map, or not at all."""
 FEET_MODES = ("root", "ik", "off")
 """Whether and how feet the input plants stay planted (``feet=``, see :mod:`motionstyle.feet`): by moving
 the root under the styled legs, by IK on the legs along the input's path, or not at all."""
@@ -33,6 +34,10 @@ TIMING_MODES = ("keep", "cadence", "phase")
 POSITION_MODES = ("all", "root")
 """Which joints' position channels a BVH file is written with (``positions=``, see
 :func:`motionstyle.io.bvh.write_bvh_chunks`)."""
+OUTPUT_SUFFIXES = (".bvh", ".glb", ".gltf")
+"""The outputs' suffixes a batch writes (``--format`` without the dot, ``suffix=`` of
+:func:`motionstyle.batch.run_batch`): BVH, or glTF as :func:`motionstyle.io.gltf.write_gltf`
+writes it."""
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
 DEFAULT_TIMING = "cadence"  # chosen by benchmarks/style_recognition.py (README)
 GROUP_NAMES = (
@@ -74,8 +79,8 @@ def length_unit(text: str) -> tuple[str, float]:
     try:
         metres = float(name)
     except ValueError:
-        metres = math.nan
-    if not 0.0 < metres < math.inf:  # also false for NaN
         raise ValueError(f"unknown unit {text!r}: choose one of {', '.join(LENGTH_UNITS)} (or in), "
-                         "or give a positive number of metres per file unit (CMU: 0.056444)")
+                         "or give a number of metres per file unit (CMU: 0.056444)") from None
+    if not 0.0 < metres < math.inf:  # also false for NaN
+        raise ValueError(f"unit {text!r}: a number of metres per file unit must be positive and finite")
     return f"{metres:g} m", metres
