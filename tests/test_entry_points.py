@@ -80,13 +80,25 @@ def test_cli_bad_strength_is_reported_before_reading(tmp_path, capsys):
 
 def test_two_parts_cannot_both_own_the_root(tmp_path, neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    parts = [(ms.StyleTransfer("upper-body", root="tilt"), reference),
+    parts = [(ms.StyleTransfer("upper-body", root="full"), reference),
              (ms.StyleTransfer("lower-body", root="tilt"), reference)]
     with pytest.raises(ms.SettingsError, match="only one part may own it"):
         transfer_file(bandai("walk_normal_001"), parts, tmp_path / "out.bvh")
     with pytest.raises(ms.SettingsError, match="only one part may own it"):
         ms.PartsTransfer([t for t, _ in parts]).fit(neutral_walk, [reference, reference])
     assert not (tmp_path / "out.bvh").exists()
+
+
+def test_of_parts_that_all_tilt_the_pelvis_the_one_with_the_legs_does(neutral_walk):
+    """Every part has the default root="tilt": the pelvis is tilted once, by the lower body's style."""
+    proud, tired = ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_tired_001"))
+    parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", feet="off"), ms.StyleTransfer("lower-body", feet="off")])
+    assert parts.root_owner(neutral_walk.skeleton) == 1
+    both = parts.fit(neutral_walk, [proud, tired]).transform(neutral_walk)
+    assert parts.parts_[0].tilt_ is None and parts.parts_[1].tilt_ is not None
+    upper = ms.StyleTransfer("upper-body", root="keep", feet="off").fit(neutral_walk, proud).transform(neutral_walk)
+    lower = ms.StyleTransfer("lower-body", feet="off").fit(neutral_walk, tired).transform(upper)
+    assert np.array_equal(both.channels, lower.channels)
 
 
 def test_overlapping_parts_are_refused_by_the_library(neutral_walk):
@@ -100,10 +112,10 @@ def test_parts_transfer_equals_parts_applied_one_after_another(neutral_walk):
     proud, tired = ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("walk_tired_001"))
     # the maps alone: the foot clean-up looks at the original input (tests/test_feet.py)
     parts = ms.PartsTransfer([ms.StyleTransfer("upper-body", root="tilt", feet="off"),
-                              ms.StyleTransfer("lower-body", feet="off")])
+                              ms.StyleTransfer("lower-body", root="keep", feet="off")])
     both = parts.fit(neutral_walk, [proud, tired]).transform(neutral_walk)
     upper = ms.StyleTransfer("upper-body", root="tilt", feet="off").fit(neutral_walk, proud).transform(neutral_walk)
-    lower = ms.StyleTransfer("lower-body", feet="off").fit(neutral_walk, tired).transform(upper)
+    lower = ms.StyleTransfer("lower-body", root="keep", feet="off").fit(neutral_walk, tired).transform(upper)
     assert np.array_equal(both.channels, lower.channels)
 
 

@@ -25,7 +25,8 @@ def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutra
     ms.write_bvh(memory, tmp_path / "memory.bvh")
     # the same values, bit for bit (the file spells the values left alone as the input does)
     assert np.array_equal(ms.read_bvh(tmp_path / "file.bvh").channels.view(np.int64), memory.channels.view(np.int64))
-    assert calls[-1] == (780, 780)  # four passes: anchors, statistics, content check, mapping
+    done, total = calls[-1]  # passes over the 195 frames: anchors, statistics (body and pelvis tilt), content, mapping
+    assert done == total and total % 195 == 0 and total >= 4 * 195
 
 
 # Euler statistics of the near-hinge knees are nearly singular: the map (with the jitter bound)

@@ -115,8 +115,9 @@ def test_online_converges_to_offline_map_on_a_long_stationary_clip():
         values[:, skel.rotation_index[j]] = (rng.normal(size=(n, 3)) * [2.0, 5.0, 12.0]) @ axes + 20
     source = base.with_channels(values)
     reference = random_motion(skel, n_frames=500, seed=5, scale=30)
-    offline = ms.StyleTransfer(**EULER).fit(source, reference)
-    settings = ms.StyleTransfer(**EULER)
+    plain = EULER | {"feet": "off", "root": "keep"}  # (the root-following feet carry every earlier frame's map)
+    offline = ms.StyleTransfer(**plain).fit(source, reference)
+    settings = ms.StyleTransfer(**plain)
     exact = OnlineStyleStream(reference, skel, settings, forgetting=1.0, warmup=50, refit_every=1)
     fading = OnlineStyleStream(reference, skel, settings, forgetting=0.9995, warmup=50, refit_every=50)
     for frame in source.channels:
@@ -145,8 +146,8 @@ def test_online_jitter_bound_follows_the_input_seen_so_far():
     slow = np.array(random_motion(skel, n_frames=500, seed=9).channels)
     slow[:, cols] = 25.0 * np.stack([np.sin(0.7 * t), np.cos(0.5 * t), np.sin(0.3 * t)], 1)
     reference = ms.Motion(skel, slow, 1 / 30)
-    settings = ms.StyleTransfer(space="euler")  # the default jitter bound
-    offline = ms.StyleTransfer(space="euler").fit(source, reference)
+    settings = ms.StyleTransfer(space="euler", jitter="bound")  # (online refits keep the warm-up's bands)
+    offline = ms.StyleTransfer(space="euler", jitter="bound").fit(source, reference)
     online = OnlineStyleStream(reference, skel, settings, forgetting=1.0, warmup=100, refit_every=1)
     for frame in source.channels:
         online.process(frame)

@@ -58,20 +58,19 @@ def test_root_following_keeps_the_styled_stance_legs_bit_for_bit_and_the_stance_
     assert not np.array_equal(cleaned, mapped)  # the root did move
 
 
-def test_root_following_keeps_the_planted_feet_within_1e_3_body_heights(neutral_walk):
+@pytest.mark.parametrize("style", ["masculinity", "proud", "sad"])
+def test_root_following_keeps_the_planted_feet_within_1e_3_body_heights(style, neutral_walk):
     """The default: what double support leaves beyond the tolerance goes to the IK, so a planted
-    foot's lowest point never moves more than 1e-3 body heights a frame."""
-    reference = ms.read_bvh(bandai("walk_masculinity_001"))
+    foot's lowest point moves less than 1e-3 body heights a frame (evaluate's sliding measure;
+    the input's own feet slide about 0.03 body heights per second)."""
+    reference = ms.read_bvh(bandai(f"walk_{style}_001"))
     out = quiet(lambda: ms.StyleTransfer().fit(neutral_walk, reference).transform(neutral_walk))
     cleanup = FootCleanup().fit(neutral_walk)
     contacts = cleanup.contacts(neutral_walk)
-    _, points = cleanup._points(cleanup._kinematics(), np.asarray(out.channels))
-    up, h = cleanup.up_, cleanup.body_height_
-    for k in range(len(cleanup.legs_)):
-        for f in np.flatnonzero(contacts[:, k] & np.roll(contacts[:, k], 1))[1:]:
-            lowest = int(np.argmin(points[f, k] @ up))
-            step = points[f, k, lowest] - points[f - 1, k, lowest]
-            assert np.linalg.norm(step - (step @ up) * up) < 1e-3 * h
+    sliding, floor = cleanup.measure(out, contacts)
+    sliding_in, _ = cleanup.measure(neutral_walk, contacts)
+    assert sliding * neutral_walk.frame_time < 1e-3 * cleanup.body_height_ and sliding < 0.2 * sliding_in
+    assert floor <= 1e-6
 
 
 def test_a_standing_clip_keeps_its_feet_and_its_root_where_they_are(neutral_walk):
@@ -139,7 +138,7 @@ def test_the_band_bound_keeps_more_of_a_slow_swing_than_the_whole_map_bound():
 
 def test_the_band_split_gives_the_input_back_when_both_bands_are_mapped_by_the_identity(neutral_walk):
     proud = ms.read_bvh(bandai("walk_proud_001"))
-    transfer = quiet(lambda: ms.StyleTransfer(space="euler", jitter="band", feet="off").fit(neutral_walk, proud))
+    transfer = quiet(lambda: ms.StyleTransfer(space="euler", jitter="band", feet="off", root="keep").fit(neutral_walk, proud))
     assert all(m.fast_excess is not None for m in transfer.maps_)
     identity = np.tile(np.eye(3), (len(transfer.maps_[0].layout.names), 1, 1))
     transfer.maps_ = [dataclasses.replace(m, matrix=identity, offset=np.zeros_like(m.offset),

@@ -15,7 +15,7 @@ from motionstyle.groups import BodyGroups
 from motionstyle.maps import paper_map
 from motionstyle.rotations import unwrap_deg
 
-PAPER = {"method": "paper", "space": "euler", "feet": "off", "jitter": "off"}  # the paper's map alone (the baseline)
+PAPER = {"method": "paper", "space": "euler", "feet": "off", "jitter": "off", "root": "keep"}  # the paper's map alone (the baseline)
 
 
 def fitted_columns(transfer: ms.StyleTransfer, motion: ms.Motion) -> np.ndarray:
@@ -114,7 +114,7 @@ def test_partial_body_named_joints_only(neutral_walk):
 
 def test_root_full_transfers_hips_rotation_but_never_position(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
-    transfer = fit_quietly(ms.StyleTransfer(**PAPER, root="full"), neutral_walk, reference)
+    transfer = fit_quietly(ms.StyleTransfer(**(PAPER | {"root": "full"})), neutral_walk, reference)
     styled = transfer.transform(neutral_walk)
     assert "Hips" in transfer.joints_
     skel = neutral_walk.skeleton

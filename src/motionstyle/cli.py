@@ -337,10 +337,11 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    f"vectors about each joint's mean rotation (rotvec; order- and gimbal-lock-free) "
                    f"(default: {DEFAULT_SPACE})")
     p.add_argument("--up", choices=list(AXES), help="world up axis for --root tilt (default: from the data)")
-    p.add_argument("--jitter", default="bound", choices=list(JITTER_MODES),
-                   help="bound: shrink the map where it would make a joint jerkier than both the input and the "
-                   "reference, e.g. a still head scaled up into shaking (costs some style distance); off: the "
-                   "plain map, the reference's covariance exactly (default: bound)")
+    p.add_argument("--jitter", default="band", choices=list(JITTER_MODES),
+                   help="band: split each joint's motion into a slow band (posture, swings: mapped in full) and a "
+                   "fast one (capture noise: shrunk where it would be jerkier than both the input's and the "
+                   "reference's), so a still head is not scaled up into shaking; bound: shrink the whole map "
+                   "instead (costs style); off: the plain map, the reference's covariance exactly (default: band)")
     p.add_argument("--map", type=Path, metavar="FILE",
                    help="joint map for a reference of another rig: a .toml ('InputJoint = \"RefJoint\"' lines) or "
                    ".json object; without it joints are matched by name, then spelling, then role (see info)")
@@ -349,13 +350,13 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--feet", default="root", choices=list(FEET_MODES),
                    help="where the input plants a foot, the styled foot stays planted: root moves the root "
                    "under the styled legs (the style's stride and speed; the path's direction and heading stay "
-                   "the input's); ik bends the legs onto the input's path (to hit marks); off: the mapped "
-                   "rotations as they are (default: root)")
+                   "the input's; a clip that stays in place, a wave, keeps its footprints by IK); ik bends the "
+                   "legs onto the input's path (to hit marks); off: the mapped rotations as they are (default: root)")
     p.add_argument("--strength", default="1", metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
-    p.add_argument("--root", default="keep", choices=list(ROOT_MODES),
-                   help="root rotation: keep it, transfer only the pelvis tilt (keeps the heading and "
-                   "trajectory), or transfer it in full (default: keep)")
+    p.add_argument("--root", default="tilt", choices=list(ROOT_MODES),
+                   help="root rotation: keep it, transfer only the pelvis tilt (a hunch, a lean back; keeps the "
+                   "heading and the path's direction), or transfer it in full (default: tilt)")
     p.add_argument("--include-root", dest="root", action="store_const", const="full",
                    help="same as --root full: also restyle the root's rotation (this moves the heading too)")
 
@@ -714,7 +715,7 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
     if len(specs) > 1 and args.joints != "all":
         raise SettingsError("with several --style PART=REF, the parts select the joints, not --joints")
     # the root mode belongs to the first style; later parts never touch the root
-    transfers = [_transfer_from(args, joints, root=args.root if k == 0 else "keep")
+    transfers = [_transfer_from(args, joints, root=args.root if k == 0 or args.root == "tilt" else "keep")
                  for k, (joints, _) in enumerate(specs)]
     PartsTransfer(transfers).check_params()
     return [(transfer, load_reference(path)) for transfer, (_, path) in zip(transfers, specs)]

@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SettingsError, SkeletonError
-from .fk import body_height, up_axis
+from .fk import body_height, root_position_columns, up_axis
 from .groups import BodyGroups, main_chain
 from .motion import ClipSource, Motion
 from .rotations import order_axes, quat_apply
@@ -59,6 +59,8 @@ FEET_TARGETS = ("styled", "input")
 """Where a pinned foot stays (``plant="ik"``): where the styled foot touched down, or the input's footprint."""
 PLANTINGS = ("root", "ik")
 """How a planted foot is kept in place: by moving the root under the styled legs, or by IK on the legs."""
+STANDING_SPEED = 0.05
+"""Body heights per second below which a clip's root stays in place (a gesture, not a walk)."""
 
 
 @dataclass(frozen=True)
@@ -205,6 +207,10 @@ class FootCleanup:
     floor_ : bool
         Whether the input stands on a floor (its feet touch in at least 10% of the frames);
         only then are free feet lifted out of it.
+    plant_ : {"root", "ik"}
+        How the feet are planted: ``plant``, but ``"ik"`` for an input whose root stays in place
+        (slower than :data:`STANDING_SPEED`: a wave, a bye), where a root following the styled
+        legs only sways them and the IK keeps both footprints still.
     frame_time_ : float
     """
 
@@ -251,9 +257,16 @@ class FootCleanup:
         heights, speeds, poles = [], [], np.zeros((len(self.legs_), 3))
         up = None if self.up is None else np.asarray(self.up, dtype=np.float64) / np.linalg.norm(self.up)
         whole, last, extents = _Kinematics(skeleton, range(skeleton.n_joints)), None, []
+        root, root_travel, root_last, n_frames = root_position_columns(skeleton), 0.0, None, 0
         for rows in source.chunks():
             if up is None:
                 up = up_axis(Motion(skeleton, rows, source.frame_time))
+            if root is not None:
+                track = rows[:, root] - np.outer(rows[:, root] @ up, up)  # horizontal
+                joined = track if root_last is None else np.vstack([root_last, track])
+                root_travel += float(np.linalg.norm(np.diff(joined, axis=0), axis=1).sum())
+                root_last = track[-1:]
+            n_frames += rows.shape[0]
             _, world, position = whole.world(rows)
             extents.append(np.ptp(_along(position, up), axis=1))  # the body's height, frame by frame
             if self.legs_:
@@ -268,6 +281,8 @@ class FootCleanup:
         # the rest pose's extent, unless the clip stands another way up than its rest pose
         extent = float(np.median(np.concatenate(extents))) if extents else 0.0
         self.body_height_ = max(body_height(skeleton, self.up_), extent)
+        speed_of_root = root_travel / max((n_frames - 1) * self.frame_time_, 1e-300) / max(self.body_height_, 1e-300)
+        self.plant_ = "ik" if self.plant == "root" and speed_of_root < STANDING_SPEED else self.plant
         if heights:
             height, speed = np.concatenate(heights), np.concatenate(speeds)
             self.ground_ = np.percentile(height, 5.0, axis=0)
@@ -427,7 +442,7 @@ class FootCleaner:
             styled_target=cleanup.target == "styled", floor=bool(cleanup.floor_), soft_floor=0.02 * h,
             detect_only=detect_only,
             soft_reach=float(cleanup.soft_reach), confirm=max(1, int(round(cleanup.min_contact / frame_time))),
-            follow_root=cleanup.plant == "root" and pelvis is not None, overlap=per_frame(cleanup.overlap),
+            follow_root=cleanup.plant_ == "root" and pelvis is not None, overlap=per_frame(cleanup.overlap),
             coast=float(np.exp(-frame_time / cleanup.coast)) if cleanup.coast > 0 else 0.0,
             tolerance=cleanup.tolerance * h)
         self._plan = plan

@@ -410,23 +410,29 @@ class StyleTransfer(_Estimator):
         How far to go from the input (0) to the full transfer (1), blended on the rotation
         (slerp). Per group or joint as ``"upper-body=1,lower-body=0.4"`` or a dict; joints not
         named get 1.
-    root : {"keep", "tilt", "full"}, default "keep"
+    root : {"keep", "tilt", "full"}, default "tilt"
         The root chain's rotation (``joint_Root``/``Hips``...): ``keep`` it; ``tilt``
-        transfers only the pelvis tilt (the swing away from the up axis), keeping the heading
-        and so the trajectory; ``full`` transfers the whole rotation, heading included.
+        transfers only the pelvis tilt (the swing away from the up axis: a sad walk's hunch, a
+        proud one's lean back), keeping the heading and so the direction of the path (where the
+        pelvis cannot be tilted, no rotation channels or a style model without tilt statistics,
+        it is kept, with a warning); ``full`` transfers the whole rotation, heading included.
+        The default by the style benchmark (README, Quality: walks recognised 43% with it, 14%
+        without).
         Root positions are kept, but for the foot clean-up (``feet``), which moves the root
         under the styled legs (``root``) or lowers the pelvis where a leg cannot reach (``ik``).
     up : array-like of shape (3,), optional
         World up axis for ``root="tilt"``; found from each clip's first chunk when omitted.
     min_variance : float, default 1e-6
         Floor (deg²) for the input's variances before dividing by their square root.
-    jitter : {"bound", "off"}, default "bound"
-        ``bound``: no joint gets jerkier than the jerkier of its two sources — where the input
-        barely moves, its covariance is mostly capture noise, and the map is shrunk along the
-        directions where it would scale that noise up (see :func:`motionstyle.maps.bound_jitter`;
-        a head no longer shakes at 6x its input's jitter), at a cost in style distance (measured
-        in the README); ``off``: the plain map, which matches the reference's covariance
-        exactly.
+    jitter : {"band", "bound", "off"}, default "band"
+        Where the input barely moves, its covariance is mostly capture noise, and a map that
+        scales it up scales the noise up (a head shaking at 6x its input's jitter). ``band``:
+        each joint's samples are split along time into a slow and a fast band
+        (:mod:`motionstyle.bands`), and each band's map is shrunk only where it would be jerkier
+        than the sources' same band, so the slow posture swings keep the map and the shake is
+        bounded; ``bound``: the whole map shrunk so that no joint gets jerkier than the jerkier
+        of its two sources (:func:`motionstyle.maps.bound_jitter`), at a cost in style; ``off``:
+        the plain map, which matches the reference's covariance exactly. Measured in the README.
     joint_map : dict of str to str, optional
         Input joint name to reference joint name, overriding the matching (an empty name leaves
         the input joint unmatched). Without it, joints are matched by name, then by name with
@@ -491,10 +497,10 @@ class StyleTransfer(_Estimator):
         method: str = DEFAULT_METHOD,
         space: str = DEFAULT_SPACE,
         strength: float | str | dict = 1.0,
-        root: str = "keep",
+        root: str = "tilt",
         up: np.ndarray | list[float] | None = None,
         min_variance: float = 1e-6,
-        jitter: str = "bound",
+        jitter: str = "band",
         feet: str = "root",
         joint_map: Mapping[str, str] | None = None,
         min_coverage: float = 0.8,
@@ -586,8 +592,11 @@ class StyleTransfer(_Estimator):
         maps = [body]
         self.tilt_ = None
         if self.root == "tilt":
-            self.tilt_ = self._fit_tilt(skeleton, source, reference, notes)
-            maps.append(self.tilt_)
+            try:
+                self.tilt_ = self._fit_tilt(skeleton, source, reference, notes)
+                maps.append(self.tilt_)
+            except SkeletonError as exc:  # the pelvis keeps the input's rotation: said, not refused
+                notes.append(f"the root's rotation is left as it is (root='tilt' cannot tilt it): {exc}")
         self.maps_, self.skeleton_ = maps, skeleton
         self.feet_ = self._fit_feet(source, maps)
         self.joints_, self.rotation_orders_ = body.layout.names, body.layout.orders
@@ -766,7 +775,8 @@ class StyleTransfer(_Estimator):
         with ``root="tilt"``), whether or not a reference has them."""
         self.check_params()
         names = self._selection(skeleton)[0]
-        return names + ([pelvis_joint(skeleton)] if self.root == "tilt" else [])
+        pelvis = BodyGroups.from_skeleton(skeleton).pelvis
+        return names + ([pelvis] if self.root == "tilt" and pelvis is not None else [])
 
     # ------------------------------------------------------------------ applying
     def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
@@ -793,7 +803,8 @@ class PartsTransfer(_Estimator):
     ----------
     parts : list of StyleTransfer
         Each part's ``joints`` selects its joints; the parts must not overlap. At most one
-        part may own the root (``root`` other than ``"keep"``).
+        part may set the root to ``"full"``; of several that tilt it (the default), the one
+        selecting the legs does (:meth:`root_owner`).
 
     Examples
     --------
@@ -822,14 +833,27 @@ class PartsTransfer(_Estimator):
         for part in self.parts:
             part.check_params()
         owners = [k + 1 for k, p in enumerate(self.parts) if p.root != "keep"]
-        if len(owners) > 1:
+        if len(owners) > 1 and any(self.parts[k - 1].root != "tilt" for k in owners):
             raise SettingsError(f"style parts {' and '.join(map(str, owners))} both set the root "
                                 f"(root={self.parts[owners[0] - 1].root!r}); only one part may own it")
+
+    def root_owner(self, skeleton: Skeleton) -> int | None:
+        """The part (index) whose ``root`` setting applies: the only one that sets it, or, when
+        several tilt the pelvis (the default), the first that selects a leg joint (the legs'
+        style carries the pelvis), else the first; None if no part sets the root."""
+        owners = [k for k, p in enumerate(self.parts) if p.root != "keep"]
+        if len(owners) <= 1:
+            return owners[0] if owners else None
+        legs = {skeleton.names[j] for j in BodyGroups.from_skeleton(skeleton).groups["lower-body"]}
+        return next((k for k in owners if legs.intersection(self.parts[k].select_joints(skeleton))), owners[0])
 
     def check_overlap(self, skeleton: Skeleton) -> None:
         """Raise :class:`SettingsError` if two parts select the same joint of ``skeleton``."""
         seen: dict[str, int] = {}
+        owner = self.root_owner(skeleton)
         for k, part in enumerate(self.parts):
+            if k != owner and part.root == "tilt":  # the owner tilts the pelvis, this part does not
+                part = part.clone().set_params(root="keep")
             for name in part.select_joints(skeleton):
                 if name in seen:
                     raise SettingsError(f"joint {name!r} is selected by style parts {seen[name] + 1} and {k + 1}")
@@ -848,9 +872,12 @@ class PartsTransfer(_Estimator):
         if len(references) != len(self.parts):
             raise SettingsError(f"{len(self.parts)} parts need {len(self.parts)} references, got {len(references)}")
         self.check_overlap(source.skeleton)
+        owner = self.root_owner(source.skeleton)
         self.parts_: list[StyleTransfer] = []
-        for part, ref in zip(self.parts, references):
+        for k, (part, ref) in enumerate(zip(self.parts, references)):
             fitted = part.clone()
+            if k != owner and fitted.root != "keep":
+                fitted.set_params(root="keep")  # the pelvis is tilted once, by the owner
             if any(done.feet_ is not None for done in self.parts_):
                 fitted.set_params(feet="off")  # one clean-up runs after all parts: fitted once
             self.parts_.append(fitted.fit(source, ref))
