@@ -138,7 +138,8 @@ def test_the_band_bound_keeps_more_of_a_slow_swing_than_the_whole_map_bound():
 
 def test_the_band_split_gives_the_input_back_when_both_bands_are_mapped_by_the_identity(neutral_walk):
     proud = ms.read_bvh(bandai("walk_proud_001"))
-    transfer = quiet(lambda: ms.StyleTransfer(space="euler", jitter="band", feet="off", root="keep").fit(neutral_walk, proud))
+    settings = {"space": "euler", "jitter": "band", "feet": "off", "root": "keep"}
+    transfer = quiet(lambda: ms.StyleTransfer(**settings).fit(neutral_walk, proud))
     assert all(m.fast_excess is not None for m in transfer.maps_)
     identity = np.tile(np.eye(3), (len(transfer.maps_[0].layout.names), 1, 1))
     transfer.maps_ = [dataclasses.replace(m, matrix=identity, offset=np.zeros_like(m.offset),

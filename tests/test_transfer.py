@@ -15,7 +15,7 @@ from motionstyle.groups import BodyGroups
 from motionstyle.maps import paper_map
 from motionstyle.rotations import unwrap_deg
 
-PAPER = {"method": "paper", "space": "euler", "feet": "off", "jitter": "off", "root": "keep"}  # the paper's map alone (the baseline)
+PAPER = {"method": "paper", "space": "euler", "feet": "off", "jitter": "off", "root": "keep"}  # the paper's map alone
 
 
 def fitted_columns(transfer: ms.StyleTransfer, motion: ms.Motion) -> np.ndarray:
