@@ -240,9 +240,9 @@ def test_along_the_inputs_path_the_pelvis_is_lowered_only_when_a_leg_cannot_reac
     skeleton = neutral_walk.skeleton
     pelvis = skeleton.position_index[skeleton.index("Hips")]
     along_the_path = {"feet": "ik", "root": "keep"}
-    reachable = styled(neutral_walk, ms.read_bvh(bandai("walk_old_001")), **along_the_path)  # legs reach every footprint
+    reachable = styled(neutral_walk, ms.read_bvh(bandai("walk_old_001")), **along_the_path)  # legs that reach
     assert np.array_equal(reachable.channels[:, pelvis], neutral_walk.channels[:, pelvis])
-    out = styled(neutral_walk, ms.read_bvh(bandai("walk_tired_001")), **along_the_path)  # longer stride: short late stance
+    out = styled(neutral_walk, ms.read_bvh(bandai("walk_tired_001")), **along_the_path)  # a longer stride
     drop = neutral_walk.channels[:, pelvis[1]] - out.channels[:, pelvis[1]]
     assert drop.max() > 1.0
     assert drop.max() <= 0.05 * FootCleanup().fit(neutral_walk).body_height_ + 1e-9
