@@ -33,12 +33,13 @@ DEFAULT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "band
 
 
 CLEAN_UPS = (
-    ("plain map, no clean-up", {"feet": "off", "jitter": "off"}),
-    ("--feet ik --jitter bound", {"feet": "ik"}),
-    ("--feet root --jitter off", {"feet": "root", "jitter": "off"}),
-    ("--feet root --jitter bound", {"feet": "root", "jitter": "bound"}),
-    ("--feet root --jitter band", {"feet": "root", "jitter": "band"}),
+    ("plain map, no clean-up", {"root": "keep", "feet": "off", "jitter": "off"}),
+    ("--root keep --feet ik --jitter bound (the earlier default)", {"root": "keep", "feet": "ik", "jitter": "bound"}),
+    ("--root keep --feet root --jitter off", {"root": "keep", "feet": "root", "jitter": "off"}),
+    ("--root keep --feet root --jitter bound", {"root": "keep", "feet": "root", "jitter": "bound"}),
+    ("--root keep --feet root --jitter band", {"root": "keep", "feet": "root", "jitter": "band"}),
     ("--root tilt, plain map", {"root": "tilt", "feet": "off", "jitter": "off"}),
+    ("--root tilt --feet ik --jitter band", {"root": "tilt", "feet": "ik", "jitter": "band"}),
     ("--root tilt --feet root --jitter bound", {"root": "tilt", "feet": "root", "jitter": "bound"}),
     ("--root tilt --feet root --jitter band", {"root": "tilt", "feet": "root", "jitter": "band"}),
 )
