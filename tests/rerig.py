@@ -207,11 +207,14 @@ def without_positions(motion: ms.Motion) -> ms.Motion:
     return ms.Motion(new, rows, motion.frame_time)
 
 
-def positions_apart(motion: ms.Motion, scale: float) -> ms.Motion:
-    """Every OFFSET of a joint with position channels scaled by ``scale``: the position
-    channels, which replace the OFFSETs, still hold the bones (the same world motion)."""
+def positions_apart(motion: ms.Motion, scale: float = 0.6, turn: Sequence[float] = (30.0, 30.0, 0.0)) -> ms.Motion:
+    """Every OFFSET of a joint with position channels scaled by ``scale`` and turned by ``turn``
+    (a rotation vector, degrees): the position channels, which replace the OFFSETs, still hold
+    the bones (the same world motion), the OFFSETs no longer do."""
     skel = motion.skeleton
-    offsets = np.array([o * scale if len(skel.position_axes(j)) == 3 else o for j, o in enumerate(skel.offsets)])
+    rotation = Rotation.from_rotvec(turn, degrees=True)
+    offsets = np.array([rotation.apply(o) * scale if len(skel.position_axes(j)) == 3 else o
+                        for j, o in enumerate(skel.offsets)])
     new = ms.Skeleton(skel.names, skel.parents, offsets, skel.channels, skel.end_sites)
     return ms.Motion(new, np.array(motion.channels), motion.frame_time)
 
