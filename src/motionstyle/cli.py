@@ -317,10 +317,11 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    ".json object; without it joints are matched by name, then spelling, then role (see info)")
     p.add_argument("--min-coverage", type=float, default=0.8, metavar="F",
                    help="share of the selected joints that must find a counterpart in the reference (default: 0.8)")
-    p.add_argument("--feet", default="keep", choices=list(FEET_MODES),
-                   help="keep: where the input plants a foot, the styled foot stays planted (leg IK during the "
-                   "input's ground contacts; the pelvis is lowered a little where a leg cannot reach); "
-                   "off: the mapped rotations as they are (default: keep)")
+    p.add_argument("--feet", default="root", choices=list(FEET_MODES),
+                   help="where the input plants a foot, the styled foot stays planted: root moves the root "
+                   "under the styled legs (the style's stride and speed; the path's direction and heading stay "
+                   "the input's); ik bends the legs onto the input's path (to hit marks); off: the mapped "
+                   "rotations as they are (default: root)")
     p.add_argument("--strength", default="1", metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
     p.add_argument("--root", default="keep", choices=list(ROOT_MODES),
@@ -414,6 +415,18 @@ def main(argv: list[str] | None = None) -> int:
     >>> print(err.getvalue(), end="")
     motionstyle: error: no-such-file.bvh: cannot read: No such file or directory
     """
+    from .stdio import guarded_stdio
+
+    with guarded_stdio():  # a failing or closed stdout is a user error; a failing stderr is not heard
+        try:
+            return _main(argv)
+        except MotionStyleError as exc:  # --help or --version to a standard output that fails
+            print(f"motionstyle: error: {exc}", file=sys.stderr)
+            return EXIT_USER
+
+
+def _main(argv: list[str] | None) -> int:
+    """:func:`main` once the standard streams are guarded."""
     from .progress import on_first_compile
 
     on_first_compile(_compile_notice)
@@ -426,7 +439,9 @@ def main(argv: list[str] | None = None) -> int:
         warnings.simplefilter("always")
         warnings.showwarning = _show_warning
         try:
-            return args.func(args)
+            status = args.func(args)
+            sys.stdout.flush()  # here, to hear of a full disk or a file-size limit behind it
+            return status
         except MotionStyleError as exc:
             if args.traceback:  # the full story first; the status stays a user error's
                 import traceback
@@ -555,9 +570,11 @@ def _model_info(model: StyleModel) -> dict:
 def _cmd_convert(args: argparse.Namespace) -> int:
     from .io import check_output_path, write_bvh
     from .io.asf import read_asf_amc
+    from .motion import MAX_FRAME_TIME, MIN_FRAME_TIME, frame_time_problem
 
-    if not (0.01 <= args.fps <= 1e6):
-        raise SettingsError(f"--fps must be a frame rate from 0.01 to 1e6 frames per second, got {args.fps}")
+    if not args.fps > 0 or frame_time_problem(1.0 / args.fps) is not None:
+        raise SettingsError(f"--fps must be a frame rate from {1 / MAX_FRAME_TIME:g} to {round(1 / MIN_FRAME_TIME):g} "
+                            f"frames per second, got {args.fps}")
     if args.output is not None and Path(str(args.output)).suffix.lower() in (".glb", ".gltf"):
         raise SettingsError(f"{_shown(args.output)}: convert writes BVH; export it to glTF afterwards")
     check_output_path(args.output, [args.input, args.asf], overwrite=args.force)
@@ -690,7 +707,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
           f"{_measured(first['foot_sliding_before'], 8)} {_measured(first['floor_penetration_before'], 6)}")
     for result, path in zip(results, args.output):
         s = result.summary()
-        worst = f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})"
+        worst = ("-" if s["worst_jitter_joint"] is None
+                 else f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})")
         print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
               f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['foot_sliding'], 8)} "
               f"{_measured(s['floor_penetration'], 6)}")
