@@ -213,7 +213,7 @@ def positions_apart(motion: ms.Motion, scale: float = 0.6, turn: Sequence[float]
     the bones (the same world motion), the OFFSETs no longer do."""
     skel = motion.skeleton
     rotation = Rotation.from_rotvec(turn, degrees=True)
-    offsets = np.array([rotation.apply(o) * scale if len(skel.position_axes(j)) == 3 else o
+    offsets = np.array([rotation.apply(np.array(o)) * scale if len(skel.position_axes(j)) == 3 else o
                         for j, o in enumerate(skel.offsets)])
     new = ms.Skeleton(skel.names, skel.parents, offsets, skel.channels, skel.end_sites)
     return ms.Motion(new, np.array(motion.channels), motion.frame_time)

@@ -67,6 +67,20 @@ _IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 STEADY_DEG = 2.0
 """A reference joint without a partner whose rotation stays this close to its mean (degrees,
 root mean square) holds a rest rotation (a roll) that its rig's rest directions include."""
+BENT_DEG = 20.0
+"""The bones after a bone must bend off it by this much (degrees) in a clip's mean pose to
+show which way the bone is rolled (:meth:`RigAlignment.fit`)."""
+ROLL_DEG = 20.0
+"""A bone's roll between two rigs read from the bends of their clips' mean poses is taken only
+beyond this (degrees): less is the styles' own difference, not the rigs'."""
+HINGE_DEG = 1.0
+"""The joint at the end of a bone shows the bone's roll by the bones after it only if it turns
+about one axis this closely (degrees, :attr:`RigRest.spread`) in both clips: a knee, not a
+shoulder, whose mean direction is the style's."""
+TURN_DEG = 40.0
+"""Where no bend shows it (a leaf, a straight limb), a joint's turn between two rigs read from
+their clips' mean local rotations is taken only beyond this (degrees), as the styles' own
+difference there is larger."""
 
 
 @dataclass(frozen=True)
@@ -128,12 +142,12 @@ class RigAlignment:
         """
         ours, theirs = input_skeleton, reference_skeleton
         partner = np.full(ours.n_joints, -1, dtype=np.intp)
-        for name, other in pairs.items():
+        for name, counterpart in pairs.items():
             if name not in ours:
                 raise SkeletonError(printable(f"pairs: no joint {name!r} in the input skeleton"))
-            if other not in theirs:
-                raise SkeletonError(printable(f"pairs: no joint {other!r} in the reference skeleton"))
-            partner[ours.index(name)] = theirs.index(other)
+            if counterpart not in theirs:
+                raise SkeletonError(printable(f"pairs: no joint {counterpart!r} in the reference skeleton"))
+            partner[ours.index(name)] = theirs.index(counterpart)
         above = np.full(ours.n_joints, -1, dtype=np.intp)  # nearest paired ancestor
         for j, p in enumerate(ours.parents):
             above[j] = -1 if p < 0 else p if partner[p] >= 0 else above[p]
@@ -146,15 +160,30 @@ class RigAlignment:
         paired_ref[partner[partner >= 0]] = True
         world_in, rest_in = own.pose(ours, partner >= 0)
         world_ref, rest_ref = other.pose(theirs, paired_ref)
+        postures = all(r.posed is not None and r.spread is not None for r in (own, other))  # clips show the rolls
+        mean_in, mean_ref = (own.mean_pose(ours), other.mean_pose(theirs)) if postures else (None, None)
         # a root chain joint placed by position channels (Hips under joint_Root) is where the take
         # starts, not a bone: its offset says nothing about the rest pose
         placed = {j for j in BodyGroups.from_skeleton(ours).groups["root"] if len(ours.position_axes(j)) == 3}
         g = np.tile(_IDENTITY, (ours.n_joints, 1))
         for j in range(ours.n_joints):
+            if partner[j] < 0:
+                g[j] = g[above[j]] if above[j] >= 0 else _IDENTITY
+                continue
+            directions = _directions(ours, theirs, partner, (world_in, rest_in), (world_ref, rest_ref), j, placed)
             inherited = g[above[j]] if above[j] >= 0 else _IDENTITY
-            directions = (_directions(ours, theirs, partner, (world_in, rest_in), (world_ref, rest_ref), j, placed)
-                          if partner[j] >= 0 else [])
-            g[j] = _snap(_best_rotation(directions), self.tolerance_deg) if directions else inherited
+            g[j], main = _best_rotation(directions) if directions else (inherited, None)
+            if mean_in is not None and mean_ref is not None and (not directions or main is not None):
+                # a bone's roll (a leaf's whole turn) is not in the rest pose: the clips' mean poses show it
+                x = int(partner[above[j]]) if above[j] >= 0 else -1
+                means = (_local_between(mean_ref[0], x, int(partner[j]), inherited, g[j]),
+                         _local_between(mean_in[0], int(above[j]), j, None, None))
+                bone = directions[main][1] if main is not None else None
+                c = directions[main][3] if main is not None else -1
+                hinge = c >= 0 and max(own.spread[c], other.spread[partner[c]]) <= HINGE_DEG  # type: ignore[index]
+                after = _next_bones(ours, partner, mean_in, mean_ref, j, c) if hinge else []
+                g[j] = _rolled(g[j], bone, after, means)
+            g[j] = _snap(g[j], self.tolerance_deg)
         self.G_ = g
         self.pairs_ = dict(pairs)
         self.input_skeleton_, self.reference_skeleton_ = ours, theirs
@@ -304,9 +333,9 @@ def _rotate(q: np.ndarray | None, v: np.ndarray) -> np.ndarray:
 
 def _directions(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, pose_in: tuple[np.ndarray, np.ndarray],
                 pose_ref: tuple[np.ndarray, np.ndarray], j: int,
-                placed: set[int]) -> list[tuple[np.ndarray, np.ndarray, int]]:
-    """(input direction, reference direction, branch size) from joint ``j`` to each nearest
-    paired joint below it, on both rigs, in the frames of ``j`` and its partner (``pose_*``:
+                placed: set[int]) -> list[tuple[np.ndarray, np.ndarray, int, int]]:
+    """(input direction, reference direction, branch size, input joint) from joint ``j`` to each
+    nearest paired joint below it, on both rigs, in the frames of ``j`` and its partner (``pose_*``:
     world rotations and positions of :meth:`RigRest.pose`); joints at the same place as ``j``
     are looked past, and ``placed`` joints are no bone ends."""
     k = partner[j]
@@ -325,15 +354,16 @@ def _directions(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, pose_in: 
                 a = quat_apply(to_j, rest_in[d] - rest_in[j])
                 b = quat_apply(to_k, rest_ref[partner[d]] - rest_ref[k])
                 if np.linalg.norm(a) > 1e-9 * size_in and np.linalg.norm(b) > 1e-9 * size_ref:
-                    found.append((a, b, branch))
+                    found.append((a, b, branch, d))
                     continue
             stack.extend(reversed(ours.children[d]))
     return found
 
 
-def _best_rotation(directions: list[tuple[np.ndarray, np.ndarray, int]]) -> np.ndarray:
-    """The quaternion G with ``G · a ≈ b`` for the (a, b, branch) directions: Kabsch weighted by
-    bone length, or the shortest arc of the biggest branch's first one if they are collinear."""
+def _best_rotation(directions: list[tuple[np.ndarray, np.ndarray, int, int]]) -> tuple[np.ndarray, int | None]:
+    """The quaternion G with ``G · a ≈ b`` for the (a, b, branch, joint) directions: Kabsch
+    weighted by bone length, or the shortest arc of the biggest branch's first one if they are
+    collinear, with that one's index (None for Kabsch)."""
     a = np.array([d[0] for d in directions])
     b = np.array([d[1] for d in directions])
     weights = np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1)
@@ -342,9 +372,80 @@ def _best_rotation(directions: list[tuple[np.ndarray, np.ndarray, int]]) -> np.n
     u, s, vt = np.linalg.svd((weights[:, None] * b).T @ a)
     if s[1] <= 1e-6 * s[0]:
         main = max(range(len(directions)), key=lambda i: directions[i][2])
-        return quat_between(a[main], b[main])
+        return quat_between(a[main], b[main]), main
     fix = np.diag([1.0, 1.0, np.sign(np.linalg.det(u @ vt))])
-    return quat_from_matrix(u @ fix @ vt)
+    return quat_from_matrix(u @ fix @ vt), None
+
+
+def _next_bones(ours: Skeleton, partner: np.ndarray, mean_in: tuple[np.ndarray, np.ndarray],
+                mean_ref: tuple[np.ndarray, np.ndarray], j: int, c: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """(input, reference) vectors of the bones after the one bone from paired joint ``j`` to
+    paired joint ``c``: from ``c`` to each nearest paired joint below it, else to its End Site;
+    in the frames of ``j`` and its partner in the mean poses ``mean_*``
+    (:meth:`RigRest.mean_pose`, End Sites after the joints)."""
+    (world_in, at_in), (world_ref, at_ref) = mean_in, mean_ref
+    c_ref = int(partner[c])
+    found, stack = [], list(reversed(ours.children[c]))
+    while stack:
+        d = stack.pop()
+        if partner[d] >= 0:
+            found.append((d, int(partner[d])))
+        else:
+            stack.extend(reversed(ours.children[d]))
+    to_j, to_k = quat_conjugate(world_in[j]), quat_conjugate(world_ref[partner[j]])
+    pairs = found or [(len(world_in) + c, len(world_ref) + c_ref)]  # End Sites: NaN where there is none
+    out = [(quat_apply(to_j, at_in[d] - at_in[c]), quat_apply(to_k, at_ref[e] - at_ref[c_ref])) for d, e in pairs]
+    return [(a, b) for a, b in out if np.isfinite(a).all() and np.isfinite(b).all()]
+
+
+def _local_between(world: np.ndarray, a: int, j: int, g_a: np.ndarray | None, g_j: np.ndarray | None) -> np.ndarray:
+    """The rotation from joint ``a``'s frame (the world for -1) to joint ``j``'s, of world
+    rotations ``world`` (n_joints, 4) whose frames are turned by ``g_a`` and ``g_j`` (None: not)."""
+    upper = _or_identity(_mul(world[a] if a >= 0 else None, g_a))
+    return _or_identity(_mul(quat_conjugate(upper), _mul(world[j], g_j)))
+
+
+def _rolled(g: np.ndarray, bone: np.ndarray | None, after: list[tuple[np.ndarray, np.ndarray]],
+            means: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """``g`` turned about the reference ``bone`` (the direction ``g`` aligns; None for a leaf,
+    which turns whole) by the roll the rest pose cannot show.
+
+    Where the bones ``after`` it (:func:`_next_bones`) bend off it by :data:`BENT_DEG` or
+    more, the roll turns the input's onto the reference's, seen across the bone: an elbow or
+    knee bends the same way on both rigs; unchanged under :data:`ROLL_DEG`. Otherwise (a
+    leaf, a straight limb) the turn makes the two clips' mean local rotations ``means``
+    (aligned reference, input) agree, beyond :data:`TURN_DEG` only.
+    """
+    if bone is not None:
+        u = bone / np.linalg.norm(bone)
+        dot = cross = 0.0
+        bent = np.sin(np.radians(BENT_DEG))
+        for a, b in after:
+            a = quat_apply(g, a)
+            a_across, b_across = a - (a @ u) * u, b - (b @ u) * u
+            if min(np.linalg.norm(a_across) - bent * np.linalg.norm(a),
+                   np.linalg.norm(b_across) - bent * np.linalg.norm(b)) > 0.0:
+                dot += float(a_across @ b_across)
+                cross += float(np.cross(a_across, b_across) @ u)
+        if dot or cross:
+            angle = float(np.arctan2(cross, dot))
+            if abs(np.degrees(angle)) < ROLL_DEG:
+                return g
+            return quat_multiply(np.append(np.sin(angle / 2.0) * u, np.cos(angle / 2.0)), g)
+    aligned, own = means
+    d = quat_multiply(quat_conjugate(aligned), own)  # in the input's frame: g·d takes the aligned mean onto the input's
+    if bone is not None:  # only its twist about the bone
+        d = _twist(d, quat_apply(quat_conjugate(g), bone / np.linalg.norm(bone)))
+    if 2.0 * np.degrees(np.arccos(min(1.0, abs(float(d[3]))))) < TURN_DEG:
+        return g
+    return quat_multiply(g, d)
+
+
+def _twist(q: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """The twist of ``q`` about the unit ``axis`` (swing-twist split)."""
+    t = np.append((q[:3] @ axis) * axis, q[3])
+    norm = np.linalg.norm(t)
+    return t / norm if norm > 1e-12 else _IDENTITY.copy()
 
 
 def _snap(q: np.ndarray, tolerance_deg: float) -> np.ndarray:
@@ -371,7 +472,7 @@ def _path(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, above: np.ndarr
     common = next((c for c in over_k if c in over_x), -1)
     up = tuple(reversed(over_x[:over_x.index(common)] if common >= 0 else over_x))
     down = tuple(reversed(over_k[:over_k.index(common)] if common >= 0 else over_k))
-    unpaired = []  # the input joints between a and j, top down
+    unpaired: list[int] = []  # the input joints between a and j, top down
     p = int(ours.parents[j])
     while p >= 0 and p != a:
         unpaired.insert(0, p)
@@ -417,10 +518,18 @@ class RigRest:
         Chordal mean quaternions (x, y, z, w); the identity for joints without rotations.
     translations : ndarray of shape (n_joints, 3)
         File units.
+    posed : ndarray of shape (n_joints, 4) or None
+        The mean local rotation of every joint, steady or not (None: only the rest is known);
+        its :meth:`mean_pose` shows which way the clip's elbows and knees bend.
+    spread : ndarray of shape (n_joints,) or None
+        How far (degrees, root mean square) each joint's rotations stray from turning about one
+        axis: about 0 for a hinge (a knee) or a joint that hardly moves.
     """
 
     rotations: np.ndarray
     translations: np.ndarray
+    posed: np.ndarray | None = None
+    spread: np.ndarray | None = None
 
     @classmethod
     def of_skeleton(cls, skeleton: Skeleton) -> RigRest:
@@ -455,9 +564,15 @@ class RigRest:
                 sums += rows[:, np.concatenate([skeleton.position_xyz(j) for j in placed])].reshape(
                     len(rows), len(placed), 3).sum(axis=0)
             frames += len(rows)
-        rest = cls.of_skeleton(skeleton)
+        posed, spread = np.tile(_IDENTITY, (skeleton.n_joints, 1)), np.zeros(skeleton.n_joints)
+        rest = cls(np.tile(_IDENTITY, (skeleton.n_joints, 1)), np.array(skeleton.offsets, dtype=np.float64),
+                   posed, spread)
         if frames and turning:
             means = rotation_from_scatter(scatter)
+            posed[turning] = means
+            # rotations about one axis lie on a great circle: two of the scatter's eigenvalues hold them
+            off = np.clip(np.linalg.eigvalsh(scatter / frames)[:, :2].sum(axis=1), 0.0, 1.0)
+            spread[turning] = 2.0 * np.degrees(np.arcsin(np.sqrt(off)))
             if steady_deg is not None:  # the scatter's top eigenvalue per frame is the mean cos² of half the angle off
                 near = np.einsum("ja,jab,jb->j", means, scatter, means) / frames
                 means[near < np.cos(np.radians(steady_deg) / 2.0) ** 2] = _IDENTITY
@@ -466,13 +581,26 @@ class RigRest:
             rest.translations[placed] = sums / frames
         return rest
 
-    def pose(self, skeleton: Skeleton, keep: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def mean_pose(self, skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
+        """World rotations (n_joints, 4) and positions of the joints and then their End Sites
+        (n_joints + n_joints, 3; NaN where a joint has none) with these translations and the
+        clip's mean rotations (:attr:`posed`) on every joint."""
+        everything = np.zeros(skeleton.n_joints, dtype=bool)
+        world, positions = self.pose(skeleton, everything, self.posed if self.posed is not None else self.rotations)
+        ends = np.array([np.full(3, np.nan) if e is None else positions[j] + quat_apply(world[j], np.asarray(e))
+                         for j, e in enumerate(skeleton.end_sites)]).reshape(-1, 3)
+        return world, np.concatenate([positions, ends])
+
+    def pose(self, skeleton: Skeleton, keep: np.ndarray,
+             rotations: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (n_joints, 4) and positions (n_joints, 3) with these translations,
-        these rotations on joints where ``keep`` is False and zero rotations where it is True."""
+        these rotations (or ``rotations``) on joints where ``keep`` is False and zero rotations
+        where it is True."""
+        chosen = self.rotations if rotations is None else rotations
         world = np.tile(_IDENTITY, (skeleton.n_joints, 1))
         positions = np.zeros((skeleton.n_joints, 3))
         for j, p in enumerate(skeleton.parents):
-            local = _IDENTITY if keep[j] else self.rotations[j]
+            local = _IDENTITY if keep[j] else chosen[j]
             above = world[p] if p >= 0 else _IDENTITY
             positions[j] = (positions[p] if p >= 0 else 0.0) + quat_apply(above, self.translations[j])
             world[j] = quat_multiply(above, local)
