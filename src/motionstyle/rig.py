@@ -67,13 +67,13 @@ _IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
 STEADY_DEG = 2.0
 """A reference joint without a partner whose rotation stays this close to its mean (degrees,
 root mean square) holds a rest rotation (a roll) that its rig's rest directions include."""
-BENT_DEG = 20.0
+BENT_DEG = 12.0
 """The bones after a bone must bend off it by this much (degrees) in a clip's mean pose to
 show which way the bone is rolled (:meth:`RigAlignment.fit`)."""
 ROLL_DEG = 20.0
 """A bone's roll between two rigs read from the bends of their clips' mean poses is taken only
 beyond this (degrees): less is the styles' own difference, not the rigs'."""
-HINGE_DEG = 1.0
+HINGE_DEG = 2.5
 """The joint at the end of a bone shows the bone's roll by the bones after it only if it turns
 about one axis this closely (degrees, :attr:`RigRest.spread`) in both clips: a knee, not a
 shoulder, whose mean direction is the style's."""
