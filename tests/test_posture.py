@@ -20,7 +20,8 @@ from scipy.spatial.transform import Rotation
 
 import motionstyle as ms
 from motionstyle.cli import main
-from motionstyle.fk import forward_kinematics
+from motionstyle.evaluate import evaluate
+from motionstyle.fk import forward_kinematics, up_axis
 from motionstyle.posture import measure_posture, posture_problems
 
 RIGS = ("bandai", "apart", "cmu", "aalto")
@@ -185,3 +186,21 @@ def test_knees_bend_forwards_on_an_a_pose_rig(feet, theirs, clips, outputs):
     posture = measure_posture(output)
     assert posture.knee_backwards is not None and not posture.knee_backwards.any()
     assert thigh_flips(output) < 20.0
+
+
+def test_evaluate_reports_the_posture(clips, outputs, tmp_path, capsys):
+    """The figures the self-check compares, for output, input and reference, each on its own rig."""
+    source, reference = clips["bandai"][0], clips["bandai"][1]
+    output = outputs["bandai", "bandai"]
+    summary = evaluate(source, reference, output).summary()
+    up = up_axis(source)
+    assert summary["posture"] == measure_posture(output, up).summary()
+    assert summary["posture_before"] == measure_posture(source, up).summary()
+    assert summary["posture_reference"] == measure_posture(reference).summary()
+    for name, clip in (("in.bvh", source), ("ref.bvh", reference), ("out.bvh", output)):
+        ms.write_bvh(clip, tmp_path / name)
+    assert main(["evaluate", *(str(tmp_path / n) for n in ("in.bvh", "ref.bvh", "out.bvh"))]) == 0
+    text = capsys.readouterr().out
+    assert "knees back" in text and "(reference)" in text
+    line = next(row for row in text.splitlines() if row.strip().startswith("out.bvh") and "%" in row)
+    assert f"{summary['posture']['shoulder_twist']:.2f}" in line

@@ -185,7 +185,8 @@ def test_the_real_walk_matches_by_role_and_aligns_back(real_walk, rerigged_walk)
     angles = np.degrees(2 * np.arccos(np.clip(align.G_[:, 3], -1, 1)))
     assert angles[real_walk.skeleton.index("Hips")] == 0.0
     np.testing.assert_allclose(angles[real_walk.skeleton.index("UpperArm_L")], 35.0, atol=1e-9)  # arm -45°, lean +10°
-    assert_same_world_motion(real_walk, align_reference(rerigged_walk, real_walk.skeleton, match, RigRest.of_clip(real_walk)), 1e-9)
+    back = align_reference(rerigged_walk, real_walk.skeleton, match, RigRest.of_clip(real_walk))
+    assert_same_world_motion(real_walk, back, 1e-9)
 
 
 # ---------------------------------------------------------------------------- transfers across rigs

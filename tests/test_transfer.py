@@ -129,7 +129,8 @@ def test_missing_joints_warn_and_stay_unchanged():
     reference = random_motion(chain_skeleton(5), seed=2)
     with pytest.warns(ms.MotionStyleWarning) as record:
         transfer = ms.StyleTransfer(**PAPER).fit(source, reference)
-    assert any(re.search(r"not in the reference \(1\): J", str(w.message)) for w in record)
+    assert any(re.search(r"inside segments the reference covers keep the input.s rotations \(1\): J", str(w.message))
+               for w in record)
     assert any("another rig: 4 of 5 selected joints matched" in str(w.message) for w in record)
     styled = transfer.transform(source)
     (missing,) = [n for n in source.skeleton.names[1:] if n not in transfer.joints_]
@@ -140,13 +141,16 @@ def test_missing_joints_warn_and_stay_unchanged():
 def test_too_few_joints_in_common_is_an_error_naming_them():
     source = random_motion(chain_skeleton(5), seed=1)  # four joints below the root, the reference three
     reference = random_motion(chain_skeleton(4), seed=2)
-    with pytest.raises(ms.SkeletonError, match=r"only 75% of the selected joints .* unmatched: J\d \(spine\d\).*--map"):
-        ms.StyleTransfer(**PAPER).fit(source, reference)
+    # the chains pair end to end (J4, the chest, with the reference's chest): J3 lies inside a covered segment
     with pytest.warns(ms.MotionStyleWarning) as record:
-        ms.StyleTransfer(**PAPER, min_coverage=0.7).fit(source, reference)
-    assert any("not in the reference (1)" in str(w.message) for w in record)
+        ms.StyleTransfer(**PAPER).fit(source, reference)
+    messages = [str(w.message) for w in record]
+    assert "joints without a partner inside segments the reference covers keep the input's rotations (1): J3" \
+        in messages
+    assert not [m for m in messages if "not in the reference" in m]  # one line for J3, not two
     lone = random_motion(chain_skeleton(1), seed=3)
-    with pytest.raises(ms.SkeletonError, match="only 0% of the selected joints"):
+    with pytest.raises(ms.SkeletonError, match=r"only 0% of the selected joints .* unmatched: J1 \(spine\).*--map.*"
+                                               r"--joints.*--min-coverage 0\.00"):
         ms.StyleTransfer(**PAPER).fit(source, lone)
 
 
@@ -273,3 +277,15 @@ def test_transform_refuses_a_clip_with_another_rotation_order():
     other = random_motion(chain_skeleton(3, "XYZ"))
     with pytest.raises(ms.SkeletonError, match="rotation order XYZ"):
         transfer.transform(other)
+
+
+def test_a_style_model_missing_joints_is_refused_as_a_clip_is():
+    """A model keeps joint names only: too few of the selected joints in it is the same refusal,
+    naming them and every remedy; the joints it lacks stay unchanged above the limit."""
+    source = random_motion(chain_skeleton(5), seed=1)
+    model = ms.fit_style_model([random_motion(chain_skeleton(3), seed=2)])
+    with pytest.raises(ms.SkeletonError, match=r"only 50% of the selected joints are in the style model .* "
+                                               r"not in it: J3, J4\..*--joints.*--min-coverage 0\.49"):
+        ms.StyleTransfer(**PAPER).fit(source, model)
+    with pytest.warns(ms.MotionStyleWarning, match=r"not in the reference \(2\): J3, J4"):
+        ms.StyleTransfer(**PAPER, min_coverage=0.5).fit(source, model)

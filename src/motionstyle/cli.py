@@ -712,15 +712,26 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
               f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['foot_sliding'], 8)} "
               f"{_measured(s['floor_penetration'], 6)}")
+    print(f"\n  {'posture':<24} {'shoulders':>10} {'lean':>8} {'knees back':>10} {'legs crossed':>12}")
+    for label, figures in (("(input)", first["posture_before"]), ("(reference)", first["posture_reference"]),
+                           *((_shown(path.name, 24), r.summary()["posture"]) for r, path in zip(results, args.output))):
+        print(f"  {label:<24} {_measured(figures['shoulder_twist'], 10)} {_measured(figures['trunk_lean'], 8)} "
+              f"{_share(figures['knees_backwards'], 10)} {_share(figures['crossed_legs'], 12)}")
     print("style dist: 2-Wasserstein to the reference (deg); content: mean angle to the input (deg); jitter: "
           "angular acceleration / input's (vs sources: / the jerkier of input and reference); sliding: foot "
           "speed in the input's contacts (units/s); floor: deepest foot point below the ground (units); n/a: "
-          "no legs found (or, for sliding, no foot contact in the input)")
+          "no legs found (or, for sliding, no foot contact in the input); posture, by forward kinematics: shoulders "
+          "turned against the hips and trunk lean forwards (deg), share of knees bent backwards and of frames with "
+          "the feet crossed")
     return EXIT_OK
 
 
 def _measured(value: float | None, width: int) -> str:
     return f"{'n/a':>{width}}" if value is None else f"{value:{width}.2f}"
+
+
+def _share(value: float | None, width: int) -> str:
+    return f"{'n/a':>{width}}" if value is None else f"{value:{width}.0%}"
 
 
 def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: str | None = None) -> StyleTransfer:

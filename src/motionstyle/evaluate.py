@@ -22,6 +22,11 @@ input (:class:`motionstyle.feet.FootCleanup`; where the feet should be planted):
 during the input's contacts) and ``floor_penetration`` (deepest a foot point goes below the
 input's ground level, file units), for the output and the input (``*_before``); None where
 they cannot be measured (no legs found; no contact for the sliding).
+
+And the posture (:mod:`motionstyle.posture`, the figures the transfer's self-check compares) of
+the output, the input and the reference, each on its own rig: ``shoulder_twist`` and
+``trunk_lean`` (degrees), ``knees_backwards`` (share of leg-frames), ``crossed_legs`` (share
+of frames) and ``leg_crossing`` (deepest, body heights).
 """
 
 from __future__ import annotations
@@ -36,8 +41,12 @@ from .errors import SkeletonError
 from .feet import FootCleanup
 from .fk import up_axis
 from .motion import Motion
+from .posture import measure_posture
 from .rotations import euler_to_quat, log_map_deg, mean_rotation
 from .stats import Gaussians, gaussian_w2
+
+POSTURE_FRAMES = 600
+"""The posture is measured on at most this many frames of each clip (evenly spaced)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -54,6 +63,9 @@ class Evaluation:
     foot_sliding_before: float | None
     floor_penetration: float | None
     floor_penetration_before: float | None
+    posture: dict[str, float | None]
+    posture_before: dict[str, float | None]
+    posture_reference: dict[str, float | None]
 
     def summary(self) -> dict[str, Any]:
         """Overall figures: means over joints, foot sliding of output and input.
@@ -83,6 +95,9 @@ class Evaluation:
             "foot_sliding_before": self.foot_sliding_before,
             "floor_penetration": self.floor_penetration,
             "floor_penetration_before": self.floor_penetration_before,
+            "posture": dict(self.posture),
+            "posture_before": dict(self.posture_before),
+            "posture_reference": dict(self.posture_reference),
         }
 
     def to_dict(self) -> dict:
@@ -153,8 +168,11 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     elif not contacts.any():
         measured[0] = measured[2] = None
     sliding, penetration, sliding_before, penetration_before = measured
+    up = up_axis(input_motion)
+    postures = [measure_posture(clip, up if clip is not reference else None, max_frames=POSTURE_FRAMES).summary()
+                for clip in (output, input_motion, reference)]
     return Evaluation(tuple(names), style, before, change, jitter, sources,
-                      sliding, sliding_before, penetration, penetration_before)
+                      sliding, sliding_before, penetration, penetration_before, *postures)
 
 
 def _quats(motion: Motion, names: list[str]) -> np.ndarray:

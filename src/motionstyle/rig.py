@@ -161,29 +161,15 @@ class RigAlignment:
         world_in, rest_in = own.pose(ours, partner >= 0)
         world_ref, rest_ref = other.pose(theirs, paired_ref)
         postures = all(r.posed is not None and r.spread is not None for r in (own, other))  # clips show the rolls
-        mean_in, mean_ref = (own.mean_pose(ours), other.mean_pose(theirs)) if postures else (None, None)
         # a root chain joint placed by position channels (Hips under joint_Root) is where the take
         # starts, not a bone: its offset says nothing about the rest pose
         placed = {j for j in BodyGroups.from_skeleton(ours).groups["root"] if len(ours.position_axes(j)) == 3}
-        g = np.tile(_IDENTITY, (ours.n_joints, 1))
-        for j in range(ours.n_joints):
-            if partner[j] < 0:
-                g[j] = g[above[j]] if above[j] >= 0 else _IDENTITY
-                continue
-            directions = _directions(ours, theirs, partner, (world_in, rest_in), (world_ref, rest_ref), j, placed)
-            inherited = g[above[j]] if above[j] >= 0 else _IDENTITY
-            g[j], main = _best_rotation(directions) if directions else (inherited, None)
-            if mean_in is not None and mean_ref is not None and (not directions or main is not None):
-                # a bone's roll (a leaf's whole turn) is not in the rest pose: the clips' mean poses show it
-                x = int(partner[above[j]]) if above[j] >= 0 else -1
-                means = (_local_between(mean_ref[0], x, int(partner[j]), inherited, g[j]),
-                         _local_between(mean_in[0], int(above[j]), j, None, None))
-                bone = directions[main][1] if main is not None else None
-                c = directions[main][3] if main is not None else -1
-                hinge = c >= 0 and max(own.spread[c], other.spread[partner[c]]) <= HINGE_DEG  # type: ignore[index]
-                after = _next_bones(ours, partner, mean_in, mean_ref, j, c) if hinge else []
-                g[j] = _rolled(g[j], bone, after, means)
-            g[j] = _snap(g[j], self.tolerance_deg)
+        g = self._frames(ours, theirs, partner, above, (world_in, rest_in), (world_ref, rest_ref), placed)
+        if postures and not np.array_equal(g, np.tile(_IDENTITY, (ours.n_joints, 1))):
+            # other rest poses: the rolls the rest cannot show are read from the clips' mean poses (the same
+            # bones in the same rest pose are taken as the same rig, its joint frames included)
+            g = self._frames(ours, theirs, partner, above, (world_in, rest_in), (world_ref, rest_ref), placed,
+                             (own, other))
         self.G_ = g
         self.pairs_ = dict(pairs)
         self.input_skeleton_, self.reference_skeleton_ = ours, theirs
@@ -197,6 +183,35 @@ class RigAlignment:
                           and all(p.copy for p in self._paths))
         self._rest_rows = _rest_rows(ours, own, partner < 0)
         return self
+
+    def _frames(self, ours: Skeleton, theirs: Skeleton, partner: np.ndarray, above: np.ndarray,
+                pose_in: tuple[np.ndarray, np.ndarray], pose_ref: tuple[np.ndarray, np.ndarray], placed: set[int],
+                clips: tuple[RigRest, RigRest] | None = None) -> np.ndarray:
+        """Each input joint's G (n_joints, 4) from the rest directions; with the two ``clips``'
+        rests (mean poses and spreads), also the rolls that the rest directions leave open."""
+        mean_in, mean_ref = (clips[0].mean_pose(ours), clips[1].mean_pose(theirs)) if clips else (None, None)
+        g = np.tile(_IDENTITY, (ours.n_joints, 1))
+        for j in range(ours.n_joints):
+            if partner[j] < 0:
+                g[j] = g[above[j]] if above[j] >= 0 else _IDENTITY
+                continue
+            directions = _directions(ours, theirs, partner, pose_in, pose_ref, j, placed)
+            inherited = g[above[j]] if above[j] >= 0 else _IDENTITY
+            g[j], main = _best_rotation(directions) if directions else (inherited, None)
+            if clips and mean_in is not None and mean_ref is not None and (not directions or main is not None):
+                # a bone's roll (a leaf's whole turn) is not in the rest pose: the clips' mean poses show it
+                spread_in, spread_ref = (np.zeros(r.rotations.shape[0]) if r.spread is None else r.spread
+                                         for r in clips)
+                x = int(partner[above[j]]) if above[j] >= 0 else -1
+                means = (_local_between(mean_ref[0], x, int(partner[j]), inherited, g[j]),
+                         _local_between(mean_in[0], int(above[j]), j, None, None))
+                bone = directions[main][1] if main is not None else None
+                c = directions[main][3] if main is not None else -1
+                hinge = c >= 0 and max(spread_in[c], spread_ref[partner[c]]) <= HINGE_DEG
+                after = _next_bones(ours, partner, mean_in, mean_ref, j, c) if hinge else []
+                g[j] = _rolled(g[j], bone, after, means)
+            g[j] = _snap(g[j], self.tolerance_deg)
+        return g
 
     @property
     def largest_turn_deg(self) -> float:

@@ -243,6 +243,19 @@ def _check_coverage(match: JointMatch, names: list[str], min_coverage: float) ->
         f"(--min-coverage {max(0.0, covered - 0.005):.2f})")
 
 
+def _check_model_coverage(model: StyleModel, names: list[str], min_coverage: float) -> None:
+    """Refuse a style model holding fewer than ``min_coverage`` of the selected joints (by
+    name: a model keeps no skeleton to match roles on), naming them and every remedy."""
+    lost = [n for n in names if n not in model.joints]
+    covered = 1.0 - len(lost) / len(names) if names else 1.0
+    if covered < min_coverage:
+        raise SkeletonError(
+            f"only {covered:.0%} of the selected joints are in the style model (at least {min_coverage:.0%} "
+            f"needed); not in it: {', '.join(lost)}. Fit the model from clips of the input's rig, or use such a "
+            "clip as the style (a clip of another rig is matched and aligned), leave those joints out (--joints), "
+            f"or accept less (--min-coverage {max(0.0, covered - 0.005):.2f})")
+
+
 def _check_posture(reference: ClipSource, alignment: RigAlignment, max_frames: int = 300) -> None:
     """Refuse an alignment whose reference, played on the input's rig as the transfer writes
     it (the input's bones, the aligned rotations), does not keep the reference's world posture
@@ -531,11 +544,14 @@ class StyleTransfer(_Estimator):
         skeleton = source.skeleton
         names, notes = self._selection(skeleton)
         original = reference
+        inside: set[str] = set()  # joints a covered segment takes in: noted apart
         if isinstance(reference, StyleModel):
             available = set(reference.joints)
+            _check_model_coverage(reference, names, self.min_coverage)
         else:
             reference, available = self._aligned(skeleton, names, reference, notes, source)
-        missing = [n for n in names if n not in available]
+            inside = set(self.joint_match_.in_segments)
+        missing = [n for n in names if n not in available and n not in inside]
         if missing:
             notes.append(f"joints left unchanged, not in the reference {quote(missing)}")
         names = [n for n in names if n in available]
@@ -593,10 +609,14 @@ class StyleTransfer(_Estimator):
             notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected "
                          f"joints matched ({len(renamed)} of other names, {by_role} by role), rotations expressed in "
                          f"the input's rest pose (rest poses up to {turned:.0f}° apart)")
-        kept = [n for n in names if n in match.in_segments]
+        kept = [n for n in names if match.in_segments.get(n)]
         if kept:
-            notes.append(f"joints without a partner that keep the input's rotations, inside segments the reference "
-                         f"covers {quote(kept)}")
+            notes.append(f"joints without a partner inside segments the reference covers keep the input's rotations "
+                         f"{quote(kept)}")
+        extras = [n for n in names if n in match.in_segments and not match.in_segments[n]]
+        if extras:
+            notes.append(f"{len(extras)} joints without a role and without a partner (fingers, thumbs, helpers below "
+                         "paired joints) keep the input's rotations")
         _check_posture(reference, alignment)
         return AlignedClip(reference, alignment), available
 
