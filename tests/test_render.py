@@ -16,7 +16,7 @@ import motionstyle as ms
 from motionstyle.cli import build_parser, main
 from motionstyle.fk import forward_kinematics
 from motionstyle.render.highlight import HEAT, HIGHLIGHTS, compute_highlight
-from motionstyle.render.preview import Camera, render_frames, render_preview
+from motionstyle.render.preview import CAMERAS, Camera, camera_azimuth, render_frames, render_preview
 from motionstyle.render.scene import COLOURS, FILL, FOCAL, GRID_SHADES, figure_height, prepare_scenes
 
 pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
@@ -181,6 +181,64 @@ def test_the_figure_fills_two_thirds_of_the_panel_and_the_floor_stays_below_the_
         assert grid[int(0.9 * size):].any(), f  # the floor runs to the bottom edge (clipped, not dropped)
     assert 0.60 <= np.median(fractions) <= 0.75
     assert 0.55 <= min(fractions) and max(fractions) <= 0.8
+
+
+def test_each_panel_frames_its_own_figure_unless_same_scale():
+    """A clip in metres beside one in centimetres: both fill two thirds of their panels; with
+    same_scale the one in metres is a speck, as before."""
+    walk = ms.demo_walk()
+    skel = walk.skeleton
+    channels = np.array(walk.channels)
+    for j in range(skel.n_joints):
+        channels[:, skel.position_index[j][skel.position_index[j] >= 0]] *= 0.01
+    metres = ms.Motion(ms.Skeleton(skel.names, skel.parents, skel.offsets * 0.01, skel.channels,
+                                   tuple(None if e is None else e * 0.01 for e in skel.end_sites)),
+                       channels, walk.frame_time)
+    scenes = prepare_scenes([walk, metres])
+    size = 240
+
+    def fractions(**settings) -> list[float]:
+        image = np.asarray(render_frames(scenes, ["cm", "m"], size=size, **settings)(0))
+        panels = [Image.fromarray(image[:, k * size:(k + 1) * size]) for k in range(2)]
+        return [(rows[-1] - rows[0] + 1) / size if len(rows := figure_rows(panel)) else 0.0 for panel in panels]
+
+    own = fractions()
+    assert all(0.55 <= f <= 0.8 for f in own), own
+    same = fractions(same_scale=True)
+    assert same[0] == pytest.approx(own[0], abs=0.02) and same[1] < 0.05, same
+
+
+def test_side_and_front_cameras_look_from_the_figure_s_side_and_front():
+    """The demo walk faces +Z: the front camera sees the shoulders widest, the side camera the
+    feet spread front to back; the command line offers the library's cameras."""
+    walk = ms.demo_walk()
+    scene = prepare_scenes([walk])[0]
+    assert camera_azimuth(scene, "front") == pytest.approx(0.0, abs=10.0)
+    assert abs(camera_azimuth(scene, "side")) == pytest.approx(90.0, abs=10.0)
+    skel = walk.skeleton
+    shoulders = [skel.index("LeftArm"), skel.index("RightArm")]
+    widths = {}
+    for camera in ("front", "side"):
+        view = Camera(300.0, azimuth_deg=camera_azimuth(scene, camera))
+        xy, _ = view.project(scene.positions[0, shoulders], scene.root[0], 480)
+        widths[camera] = abs(xy[0, 0] - xy[1, 0])
+    assert widths["front"] > 4 * widths["side"]
+    commands = build_parser()._subparsers._group_actions[0].choices
+    option = next(a for a in commands["render"]._actions if a.dest == "camera")
+    assert tuple(option.choices) == CAMERAS
+
+
+def test_render_takes_the_camera_and_scale_options(tmp_path, clips, capsys):
+    paths = []
+    for name, clip in zip(("a.bvh", "b.bvh"), clips[:2]):
+        ms.write_bvh(clip, tmp_path / name)
+        paths.append(str(tmp_path / name))
+    out = tmp_path / "still.png"
+    assert main(["render", *paths, "-o", str(out), "--camera", "side", "--same-scale"]) == 0
+    with Image.open(out) as image:
+        assert image.size == (960, 480)
+    assert main(["render", *paths, "-o", str(tmp_path / "x.png"), "--camera", "top"]) == 2
+    assert "invalid choice: 'top'" in capsys.readouterr().err
 
 
 def test_the_bone_that_changed_most_wears_the_top_of_the_scale(tmp_path):

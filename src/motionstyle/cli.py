@@ -230,8 +230,9 @@ def build_parser() -> argparse.ArgumentParser:
                       "input and reference, contacts = the feet's sliding where the input plants them")
     p = sub.add_parser("render", help="render clips side by side as an MP4 or GIF preview",
                        description="Draw the clips side by side as stick figures (left side blue, right "
-                       "red) on a ground grid with their shadows, one panel each, the same camera following "
-                       "each clip's pelvis, with labels and a frame counter. Shorter clips loop.",
+                       "red) on a ground grid with their shadows, one panel each, each figure framed at the "
+                       "same share of its panel (--same-scale: all as the tallest), the camera following each "
+                       "clip's pelvis, with labels and a frame counter. Shorter clips loop.",
                        epilog="examples: motionstyle render walk.bvh proud.bvh out.bvh -o preview.mp4 "
                        "--labels input,reference,styled; motionstyle render walk.bvh proud.bvh out.bvh "
                        "-o still.png --start 1.5 --highlight change")
@@ -249,6 +250,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--highlight", choices=highlights, help=highlight_help)
     p.add_argument("--trail", type=float, default=0.0, metavar="SECONDS",
                    help="draw the pelvis' path over the last SECONDS on the floor (default: 0, none)")
+    p.add_argument("--camera", choices=("follow", "side", "front"), default="follow",  # render.preview.CAMERAS
+                   help="follow: the same oblique view in every panel; side, front: from each figure's left or "
+                   "front (its mean facing); all follow the pelvis (default: follow)")
+    p.add_argument("--same-scale", action="store_true",
+                   help="frame every figure as the tallest (default: each its own, so rigs in other units or "
+                   "of other sizes fill their panels alike)")
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_render)
 
@@ -865,7 +872,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .progress import progress_bar
     from .render.preview import check_preview, render_preview
 
-    settings = dict(size=args.size, highlight=args.highlight, start=args.start, end=args.end, trail=args.trail)
+    settings = dict(size=args.size, highlight=args.highlight, start=args.start, end=args.end, trail=args.trail,
+                    camera=args.camera)
     check_preview(args.output, len(args.clips), **settings)
     if args.fps is not None and not 1.0 <= args.fps <= 1000.0:  # (NaN too) before any clip is read
         raise SettingsError(f"--fps {args.fps:g}: a preview plays at 1 to 1000 frames/s")
@@ -874,7 +882,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     motions = [read_bvh(p) for p in args.clips]
     with progress_bar(f"rendering {args.output.name}") as progress:
         frames = render_preview(motions, args.output, labels=labels, fps=args.fps, up=args.up, overwrite=args.force,
-                                progress=progress, **settings)
+                                progress=progress, same_scale=args.same_scale, **settings)
     print(f"wrote {_shown(args.output)}: {frames} frame{'s' if frames != 1 else ''}, "
           f"{args.size * len(motions)}x{args.size}", file=sys.stderr)
     return EXIT_OK

@@ -1,9 +1,10 @@
 """Side-by-side stick-figure previews, drawn with Pillow (MP4 through imageio-ffmpeg, GIF, or
 one still as PNG).
 
-Each clip gets a panel; every panel uses the same camera (direction, distance, lens), which
-frames the tallest figure at two thirds of the panel height whatever the units and up axis,
-and follows its own clip's pelvis over a ground grid (clipped at the camera's near plane and
+Each clip gets a panel; every panel's camera (direction, distance, lens) frames its own
+figure at two thirds of the panel height whatever the units and up axis (or all the tallest
+one, ``same_scale``), looks from a fixed direction or the figure's side or front, and follows
+its own clip's pelvis over a ground grid (clipped at the camera's near plane and
 fading out with distance), so the figures stay in view and comparable. Bones are thick lines
 and the head a ball, the character's left in blue and right in red; a shadow straight below
 shows how high each foot is; an optional trail shows where the pelvis went. Each panel shows
@@ -102,19 +103,49 @@ class Camera:
         return size / 2 - self.focal * size / 2 * float(np.tan(self.elevation))
 
 
+CAMERAS = ("follow", "side", "front")
+"""Preview cameras: ``follow`` looks from 35° off the world's +Z axis, the same for every panel;
+``side`` from each figure's left and ``front`` from its front (its mean facing over the clip).
+All follow their figure's pelvis."""
+
+
+def camera_azimuth(scene: ClipScene, camera: str) -> float:
+    """The azimuth (degrees about +Y, 0 looking from +Z) of ``camera`` (:data:`CAMERAS`) for
+    ``scene``: its figure's mean left (left leg and arm points against the right's) or front
+    (left × up).
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> from motionstyle.render.scene import prepare_scenes
+    >>> scene = prepare_scenes([ms.demo_walk()])[0]
+    >>> round(camera_azimuth(scene, "follow")), abs(camera_azimuth(scene, "front")) < 10  # it walks along +Z
+    (35, True)
+    """
+    if camera == "follow":
+        return 35.0
+    left = (scene.positions[:, scene.sides == LEFT].mean(axis=(0, 1))
+            - scene.positions[:, scene.sides == RIGHT].mean(axis=(0, 1)))
+    left[1] = 0.0
+    facing = left if camera == "side" else np.cross(left, [0.0, 1.0, 0.0])
+    return float(np.degrees(np.arctan2(facing[0], facing[2])))
+
+
 def render_frames(scenes: list[ClipScene], labels: list[str], size: int = 480, *,
                   highlight: Highlight | None = None, frames: Sequence[range] | None = None,
-                  trail: float = 0.0) -> Callable[[int], Image.Image]:
+                  trail: float = 0.0, same_scale: bool = False, camera: str = "follow") -> Callable[[int], Image.Image]:
     """A function drawing frame ``i`` of the side-by-side preview as a Pillow image.
 
     ``highlight`` colours the last scene (see :mod:`motionstyle.render.highlight`); ``frames``
     are the frames of each clip to show (default all; a clip shorter than the longest loops);
-    ``trail`` is how many seconds of the pelvis' path to draw on the floor (0: none).
+    ``trail`` is how many seconds of the pelvis' path to draw on the floor (0: none). Each panel
+    frames its own figure, or with ``same_scale`` all the tallest one (figures of one unit then
+    compare in size); ``camera`` is one of :data:`CAMERAS`.
 
     The geometry (projections, drawing order by depth, grid lines) is computed with NumPy for
     blocks of frames at once, so drawing a frame is only a few dozen Pillow calls.
     """
-    return _Painter(scenes, labels, size, highlight, frames, trail).draw
+    return _Painter(scenes, labels, size, highlight, frames, trail, same_scale, camera).draw
 
 
 _BLOCK = 256  # frames whose geometry is computed at once
@@ -124,9 +155,12 @@ class _Painter:
     """Draws frames of the preview; keeps one block of precomputed geometry per clip."""
 
     def __init__(self, scenes: list[ClipScene], labels: list[str], size: int, highlight: Highlight | None,
-                 frames: Sequence[range] | None, trail: float) -> None:
-        self.height = figure_height(scenes)
-        self.camera = Camera(distance=FOCAL * self.height / (2 * FILL))
+                 frames: Sequence[range] | None, trail: float, same_scale: bool = False,
+                 camera: str = "follow") -> None:
+        tallest = figure_height(scenes)
+        self.heights = [tallest if same_scale else (scene.height or tallest) for scene in scenes]
+        self.cameras = [Camera(distance=FOCAL * h / (2 * FILL), azimuth_deg=camera_azimuth(scene, camera))
+                        for scene, h in zip(scenes, self.heights)]
         self.scenes, self.size, self.trail = scenes, size, trail
         self.frames = list(frames) if frames is not None else [range(s.n_frames) for s in scenes]
         self.font, self.small_font = _font(max(12, size // 28)), _font(max(10, size // 40))
@@ -185,11 +219,11 @@ class _Painter:
         """(grid lines and shades, trail polyline, shadow ellipses, figure primitives far to near)
         for frames ``start:stop`` of clip ``k``; a primitive is (0, line, colour) for a bone,
         (1, box, colour) for a joint or the head."""
-        scene, size, camera = self.scenes[k], self.size, self.camera
+        scene, size, camera, height = self.scenes[k], self.size, self.cameras[k], self.heights[k]
         n = stop - start
         root = scene.root[start:stop]
         ground = scene.ground
-        target = np.stack([root[:, 0], np.full(n, ground + 0.5 * self.height), root[:, 2]], axis=1)
+        target = np.stack([root[:, 0], np.full(n, ground + 0.5 * height), root[:, 2]], axis=1)
         offset = np.array([k * size, 0.0])
         xy, depth = camera.project(scene.positions[start:stop], target[:, None], size)
         xy += offset
@@ -216,19 +250,19 @@ class _Painter:
         figure_colours = np.concatenate(colours, axis=1)[rows, order]
         figure_kinds = np.concatenate(kinds)[order]
 
-        shadow = self._shadows(scene, start, stop, target, offset)
-        grid = _grid_lines(camera, target, ground, self.height / 2, size, offset)
+        shadow = self._shadows(k, start, stop, target, offset)
+        grid = _grid_lines(camera, target, ground, height / 2, size, offset)
         trail = self._trail(k, start, stop, target, offset)
         return [(g, t, s, list(zip(kind, boxes, map(tuple, cols))))
                 for g, t, s, kind, boxes, cols in zip(grid, trail, shadow, figure_kinds.tolist(), figure.tolist(),
                                                       figure_colours.tolist())]
 
-    def _shadows(self, scene: ClipScene, start: int, stop: int, target: np.ndarray,
+    def _shadows(self, k: int, start: int, stop: int, target: np.ndarray,
                  offset: np.ndarray) -> list[list[tuple[list[float], tuple[int, int, int]]]]:
         """Per frame, the shadows on the floor as (ellipse box, colour), back to front: a soft
         one under the pelvis, then one under each foot, dark and small on the floor, fading and
         spreading as the foot rises (so its height can be read)."""
-        n, h = stop - start, self.height
+        scene, n, h = self.scenes[k], stop - start, self.heights[k]
         centres = [scene.root[start:stop], scene.root[start:stop]]
         radii = [np.full(n, 0.17 * h), np.full(n, 0.11 * h)]
         shades = [np.zeros(n, np.intp), np.ones(n, np.intp)]  # indices in the palette below
@@ -240,7 +274,7 @@ class _Painter:
             shades.append(2 + np.round((1.0 - rise) * (_FOOT_SHADES - 1)).astype(np.intp))
         floor = np.stack(centres, axis=1)
         floor[..., 1] = scene.ground
-        boxes = _floor_ellipses(self.camera, floor, np.stack(radii, axis=1), target, self.size) + np.tile(offset, 2)
+        boxes = _floor_ellipses(self.cameras[k], floor, np.stack(radii, axis=1), target, self.size) + np.tile(offset, 2)
         palette = [SHADOWS[0], SHADOWS[1]] + [blend(SHADOWS[2], SHADOWS[1], 1 - level / (_FOOT_SHADES - 1))
                                               for level in range(_FOOT_SHADES)]
         return [list(zip(frame, (palette[c] for c in colours)))
@@ -258,10 +292,11 @@ class _Painter:
         path[:, 1] = scene.ground
         now = np.arange(start, stop) - first  # each frame's place in path
         window = np.clip(now[:, None] - np.arange(length, -1, -1), 0, None)  # (n, length + 1), oldest first
-        cam = self.camera.view(path[window], target[:, None])
-        xy = self.camera.pixels(cam, self.size) + offset
+        camera = self.cameras[k]
+        cam = camera.view(path[window], target[:, None])
+        xy = camera.pixels(cam, self.size) + offset
         lines = []
-        for points, ahead in zip(xy.tolist(), (cam[..., 2] > self.camera.near).tolist()):
+        for points, ahead in zip(xy.tolist(), (cam[..., 2] > camera.near).tolist()):
             keep = len(ahead)  # the run of points up to now in front of the near plane
             while keep > 0 and ahead[keep - 1]:
                 keep -= 1
@@ -402,7 +437,7 @@ def clip_frames(scenes: list[ClipScene], labels: list[str], start: float = 0.0,
 
 
 def check_preview(path: str | os.PathLike[str], n_clips: int, *, size: int = 480, highlight: str | None = None,
-                  start: float = 0.0, end: float | None = None, trail: float = 0.0) -> None:
+                  start: float = 0.0, end: float | None = None, trail: float = 0.0, camera: str = "follow") -> None:
     """Raise :class:`SettingsError` for settings :func:`render_preview` refuses (before any clip
     is read): the file type, the size, the highlight, the part to render, the trail.
 
@@ -423,6 +458,8 @@ def check_preview(path: str | os.PathLike[str], n_clips: int, *, size: int = 480
     if not (np.isfinite(start) and start >= 0) or (end is not None and not end > start):
         raise SettingsError(f"the part to render must start at 0 s or later and end after it, got {start:g} "
                             f"to {'the end' if end is None else f'{end:g}'}")
+    if camera not in CAMERAS:
+        raise SettingsError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
     if highlight is not None:
         check_highlight(highlight, n_clips)
 
@@ -441,6 +478,8 @@ def render_preview(
     start: float = 0.0,
     end: float | None = None,
     trail: float = 0.0,
+    same_scale: bool = False,
+    camera: str = "follow",
 ) -> int:
     """Write an MP4 or GIF (by ``path``'s suffix) of the clips side by side, or a PNG of its
     first frame; returns the frame count.
@@ -466,8 +505,14 @@ def render_preview(
         the frame at ``start``.
     trail : float
         Seconds of the pelvis' path to draw on the floor (default 0: none).
+    same_scale : bool
+        Frame every panel's figure as the tallest one (default: each its own, so clips of
+        other units or sizes fill their panels alike).
+    camera : {"follow", "side", "front"}
+        See :data:`CAMERAS`.
     """
-    check_preview(path, len(motions), size=size, highlight=highlight, start=start, end=end, trail=trail)
+    check_preview(path, len(motions), size=size, highlight=highlight, start=start, end=end, trail=trail,
+                  camera=camera)
     suffix = Path(path).suffix.lower()
     labels = list(labels) if labels else [f"clip {k + 1}" for k in range(len(motions))]
     if len(labels) != len(motions):
@@ -475,7 +520,8 @@ def render_preview(
     scenes = prepare_scenes(motions, up)
     ranges = clip_frames(scenes, labels, start, end)
     colours = None if highlight is None else compute_highlight(highlight, motions, scenes[-1])
-    draw = render_frames(scenes, labels, size, highlight=colours, frames=ranges, trail=trail)
+    draw = render_frames(scenes, labels, size, highlight=colours, frames=ranges, trail=trail, same_scale=same_scale,
+                         camera=camera)
     n_frames = 1 if suffix == ".png" else max(len(r) for r in ranges)
     fps = scenes[0].fps if fps is None else fps  # (0 is a rate asked for, and refused below)
     if not (np.isfinite(fps) and 1.0 <= fps <= 1000.0):  # what a video player can show
