@@ -204,3 +204,16 @@ def test_evaluate_reports_the_posture(clips, outputs, tmp_path, capsys):
     assert "knees back" in text and "(reference)" in text
     line = next(row for row in text.splitlines() if row.strip().startswith("out.bvh") and "%" in row)
     assert f"{summary['posture']['shoulder_twist']:.2f}" in line
+
+
+def test_evaluate_aligns_a_reference_of_another_rig(clips, outputs):
+    """Against the proud walk of the CMU-style rig, the walk styled with it scores as the walk
+    styled on the input's own rig scores against its own proud walk (by names alone, three joints
+    in the wrong frames, it scored 8x further)."""
+    source = clips["bandai"][0]
+    across = evaluate(source, clips["cmu"][1], outputs["bandai", "cmu"]).summary()
+    same = evaluate(source, clips["bandai"][1], outputs["bandai", "bandai"]).summary()
+    assert len(evaluate(source, clips["cmu"][1], outputs["bandai", "cmu"]).joints) >= 20
+    assert across["style_distance"] < 1.5 * same["style_distance"]
+    assert across["style_distance"] < 0.5 * across["style_distance_before"]
+    assert across["posture_reference"] == measure_posture(clips["cmu"][1]).summary()

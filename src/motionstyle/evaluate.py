@@ -42,6 +42,8 @@ from .feet import FootCleanup
 from .fk import up_axis
 from .motion import Motion
 from .posture import measure_posture
+from .rig import RigAlignment, RigRest, align_reference
+from .roles import match_joints
 from .rotations import euler_to_quat, log_map_deg, mean_rotation
 from .stats import Gaussians, gaussian_w2
 
@@ -116,6 +118,9 @@ class Evaluation:
 def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluation:
     """Evaluate ``output`` (a restyled ``input_motion``) against the style ``reference``.
 
+    A reference of another rig is compared as the transfer sees it: matched and aligned onto
+    the input's rig (:func:`motionstyle.rig.align_reference`); its posture is its own rig's.
+
     The arguments come in the order used everywhere (library and CLI): input, reference, output.
 
     Raises
@@ -136,9 +141,12 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     >>> round(before), bool(after < 0.25 * before)
     (6, True)
     """
-    skel, ref_skel = input_motion.skeleton, reference.skeleton
+    skel = input_motion.skeleton
     if output.skeleton.names != skel.names or output.n_frames != input_motion.n_frames:
         raise SkeletonError("the output must have the input's skeleton and frame count")
+    own_reference = reference  # its posture is measured on its own rig
+    reference = _on_rig_of(input_motion, reference)
+    ref_skel = reference.skeleton
     names = [n for j, n in enumerate(skel.names) if skel.has_rotation(j)
              and n in ref_skel and ref_skel.has_rotation(ref_skel.index(n))]
     if not names:
@@ -169,10 +177,26 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
         measured[0] = measured[2] = None
     sliding, penetration, sliding_before, penetration_before = measured
     up = up_axis(input_motion)
-    postures = [measure_posture(clip, up if clip is not reference else None, max_frames=POSTURE_FRAMES).summary()
-                for clip in (output, input_motion, reference)]
+    postures = [measure_posture(clip, up if clip is not own_reference else None, max_frames=POSTURE_FRAMES).summary()
+                for clip in (output, input_motion, own_reference)]
     return Evaluation(tuple(names), style, before, change, jitter, sources,
                       sliding, sliding_before, penetration, penetration_before, *postures)
+
+
+def _on_rig_of(input_motion: Motion, reference: Motion) -> Motion:
+    """``reference`` on the input's rig, as the transfer aligns it (joints matched by name,
+    spelling or role; rotations in the input's rest frames), when its joints have other names
+    or its rest pose differs by 1° or more; else ``reference`` itself."""
+    skel = input_motion.skeleton
+    if reference.skeleton == skel:
+        return reference
+    match = match_joints(skel, reference.skeleton)
+    if not match:
+        return reference
+    renamed = any(match[n] != n for n in match)
+    if not renamed and RigAlignment().fit(skel, reference.skeleton, match).largest_turn_deg < 1.0:
+        return reference
+    return align_reference(reference, skel, match, RigRest.of_clip(input_motion))
 
 
 def _quats(motion: Motion, names: list[str]) -> np.ndarray:
