@@ -28,6 +28,7 @@ from .options import (
     JITTER_MODES,
     LENGTH_UNITS,
     METHODS,
+    OUTPUT_SUFFIXES,
     POSITION_MODES,
     ROOT_MODES,
     SPACES,
@@ -107,13 +108,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_cmd_convert)
 
     p = sub.add_parser("export", help="write a BVH clip as glTF/GLB (game engines, the web) or NumPy arrays (.npz)",
-                       description="By the output's suffix. .glb/.gltf: a skinless skeleton (one node per joint, "
-                       "names kept) with one animation, in metres and Y-up, for game engines, three.js and "
-                       "Blender. .npz: the clip's channels, joint names, parents, offsets, End Sites, frame time, "
-                       "local quaternions (x, y, z, w) and world positions of every joint (np.load(path) reads "
-                       "it; the layout is in motionstyle.io.npz), for learning pipelines.",
+                       description="By the output's suffix.\n"
+                       ".glb/.gltf: the skeleton (one node per joint, names kept) with a skin of its joints\n"
+                       "(an armature in Blender), a body bound to it (a capsule per bone; --no-mesh for none)\n"
+                       "and one animation, in metres and Y-up, for game engines, three.js and Blender.\n"
+                       ".npz: the clip's channels, joint names, parents, offsets, End Sites, frame time, local\n"
+                       "quaternions (x, y, z, w) and world positions of every joint (np.load(path) reads it;\n"
+                       "the layout is in motionstyle.io.npz), for learning pipelines.",
                        epilog="examples:\n  motionstyle export walk.bvh -o walk.glb\n"
                        "  motionstyle export walk.bvh -o walk.glb --unit cm --up z\n"
+                       "  motionstyle export 02_01.bvh -o 02_01.glb --unit 0.056444 --no-mesh\n"
                        "  motionstyle export walk.bvh -o walk.npz",
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("input", type=inputs, help="BVH file (- reads standard input)")
@@ -133,18 +137,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("input", type=inputs, help="BVH clip to restyle (the content; - reads standard input)")
     _add_style_option(p)
     p.add_argument("-o", "--output", required=True, type=_bvh_output,
-                   help="BVH file to write (- writes standard output), or .glb/.gltf")
+                   help="BVH file to write (- writes standard output), or .glb/.gltf as export writes it "
+                   "(--unit, --up, --no-mesh)")
     _add_transfer_options(p)
     _add_positions_option(p)
+    _add_gltf_options(p, up=False)  # --up is the transfer's, and the glTF's too
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_transfer)
 
     p = sub.add_parser("batch", help="restyle every BVH file under a folder (resumable, parallel)",
-                       description="Restyle every *.bvh under IN_DIR into OUT_DIR, mirroring the folder "
-                       "layout. Outputs that already exist are skipped (replaced with --force), so an "
-                       "interrupted batch is finished by running it again. A failing file is reported and the "
-                       "batch goes on; the exit status is non-zero if any file failed.",
-                       epilog="example: motionstyle batch takes/ --style proud.bvh -o styled/ --workers 2")
+                       description="Restyle every *.bvh under IN_DIR into OUT_DIR, mirroring the folder layout.\n"
+                       "Outputs that already exist are skipped (replaced with --force), so an interrupted\n"
+                       "batch is finished by running it again. A failing file is reported and the batch goes\n"
+                       "on; the exit status is non-zero if any file failed. --format glb or gltf writes glTF\n"
+                       "instead, each file as export writes it (--unit, --up, --no-mesh).",
+                       epilog="examples:\n  motionstyle batch takes/ --style proud.bvh -o styled/ --workers 2\n"
+                       "  motionstyle batch takes/ --style proud.bvh -o styled/ --format glb --unit cm",
+                       formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("input_dir", type=Path, metavar="IN_DIR", help="folder with BVH files (searched recursively)")
     _add_style_option(p)
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR", help="output folder")
@@ -154,6 +163,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
                    "(e.g. tcp://10.0.0.5:8786); workers must share the file system")
     _add_positions_option(p)
+    p.add_argument("--format", choices=[suffix[1:] for suffix in OUTPUT_SUFFIXES], default="bvh",
+                   help="the outputs' format: BVH, or glTF as GLB or .gltf files (default: bvh)")
+    _add_gltf_options(p, up=False)  # --up is the transfer's, and the glTF's too
     p.add_argument("--force", action="store_true", help="restyle every file again, replacing existing outputs")
     p.set_defaults(func=_cmd_batch)
 
@@ -299,10 +311,27 @@ def _add_style_option(p: argparse.ArgumentParser) -> None:
                    "--style lower-body=tired.bvh")
 
 
-def _add_gltf_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--unit", choices=list(LENGTH_UNITS),
-                   help="the BVH's length unit, for glTF output in metres (default: guessed from the body height)")
-    p.add_argument("--up", choices=list(AXES), help="the BVH's up axis, for glTF output Y-up (default: from the data)")
+def _add_gltf_options(p: argparse.ArgumentParser, up: bool = True) -> None:
+    p.add_argument("--unit", type=_length_unit, metavar="UNIT",
+                   help="the BVH's length unit, for glTF output in metres: "
+                   f"{', '.join(LENGTH_UNITS)} (or in; cmu is CMU's 1/0.45 inch), or a number of metres per "
+                   "file unit, e.g. 0.056444 for CMU (default: guessed from the body height)")
+    if up:
+        p.add_argument("--up", choices=list(AXES),
+                       help="the BVH's up axis, for glTF output Y-up (default: from the data)")
+    p.add_argument("--no-mesh", action="store_true",
+                   help="glTF output: the skinned skeleton alone (an armature), without the body of a capsule per bone")
+
+
+def _length_unit(text: str) -> str:
+    """argparse type of ``--unit``: a unit name or a number of metres per file unit."""
+    from .options import length_unit
+
+    try:
+        length_unit(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return text
 
 
 def _add_transfer_options(p: argparse.ArgumentParser) -> None:
@@ -595,6 +624,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from .io import check_output_path, read_bvh
 
     writer = _export_writer(args.output)
+    _check_output_options(args, args.output.suffix.lower() in (".glb", ".gltf"), shared_up=False)
     check_output_path(args.output, [args.input], overwrite=args.force)
     motion = read_bvh(args.input)
     note = writer(motion, args)
@@ -617,33 +647,51 @@ def _export_writer(path: Path) -> Callable[[Motion, argparse.Namespace], str]:
         def gltf(motion: Motion, args: argparse.Namespace) -> str:
             from .io.gltf import write_gltf
 
-            written = write_gltf(motion, args.output, unit=getattr(args, "unit", None), up=args.up,
-                                 overwrite=args.force)
+            written = write_gltf(motion, args.output, **_gltf_keywords(args), overwrite=args.force)
             return f"; {written.note}"
         return gltf
     raise SettingsError(f"{path}: cannot export to {suffix or 'a name without a suffix'!r}; use .glb, .gltf or .npz")
 
 
+def _gltf_keywords(args: argparse.Namespace) -> dict:
+    """The options of :func:`_add_gltf_options` as :func:`~motionstyle.io.gltf.write_gltf`'s keywords."""
+    return {"unit": args.unit, "up": args.up, "mesh": not args.no_mesh}
+
+
+def _check_output_options(args: argparse.Namespace, gltf: bool, shared_up: bool, where: str = ".glb/.gltf output",
+                          ) -> None:
+    """``--positions`` for BVH output only; the glTF options for glTF output only (``--up``
+    too unless ``shared_up``: it is the transfer's as well)."""
+    if gltf:
+        if getattr(args, "positions", "all") != "all":
+            raise SettingsError(f"--positions {args.positions} is for BVH output; glTF places every joint as BVH does")
+        return
+    options = ("unit", "no_mesh") if shared_up else ("unit", "up", "no_mesh")
+    given = [f"--{option.replace('_', '-')}" for option in options if getattr(args, option) not in (None, False)]
+    if given:
+        raise SettingsError(f"{_shown(args.output)}: {' and '.join(given)} {'is' if len(given) == 1 else 'are'} "
+                            f"for {where}")
+
+
 def _cmd_transfer(args: argparse.Namespace) -> int:
     from .io import check_output_path
-    from .pipeline import transfer_file, transfer_to_motion
+    from .pipeline import transfer_file, transfer_to_gltf
     from .progress import progress_bar
 
     styles = [Path(spec.partition("=")[2] if _is_part(spec) else spec) for spec in args.style]
     gltf = args.output.suffix.lower() in (".glb", ".gltf")
-    if gltf and args.positions != "all":
-        raise SettingsError(f"--positions {args.positions} is for BVH output; glTF places every joint as BVH does")
-    writer = _export_writer(args.output) if gltf else None
+    _check_output_options(args, gltf, shared_up=True)
     check_output_path(args.output, [args.input, *styles], overwrite=args.force)
     parts = _transfer_parts(args)
     note = ""
     with progress_bar(f"restyling {args.input.name}") as progress:
-        if writer is None:
+        if gltf:
+            fitted, written = transfer_to_gltf(args.input, parts, args.output, **_gltf_keywords(args),
+                                               overwrite=args.force, progress=progress)
+            note = f"; {written.note}"
+        else:
             fitted = transfer_file(args.input, parts, args.output, overwrite=args.force, positions=args.positions,
                                    progress=progress)
-        else:
-            fitted, motion = transfer_to_motion(args.input, parts, progress=progress)
-            note = writer(motion, args)
     print(f"wrote {_shown(args.output)}: {sum(len(t.joints_) for t in fitted.parts_)} joints restyled, "
           f"{fitted.parts_[0].source_stats_.n_frames} frames{note}", file=sys.stderr)
     return EXIT_OK
@@ -681,11 +729,14 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
 
 def _cmd_fit(args: argparse.Namespace) -> int:
     from .io import check_output_path, read_bvh
-    from .model import fit_style_model, save_style_model
+    from .model import DisagreementError, fit_style_model, save_style_model
 
     check_output_path(args.output, args.clips, overwrite=args.force)
-    model = fit_style_model([read_bvh(p) for p in args.clips], [str(p) for p in args.clips],
-                            disagreeing="warn" if args.pool_anyway else "refuse")
+    try:
+        model = fit_style_model([read_bvh(p) for p in args.clips], [str(p) for p in args.clips],
+                                disagreeing="warn" if args.pool_anyway else "refuse")
+    except DisagreementError as exc:
+        raise DisagreementError(exc.found, "--pool-anyway") from None
     save_style_model(model, args.output, overwrite=args.force)
     print(f"wrote {_shown(args.output)}: {len(model.joints)} joints, {model.n_frames} frames from "
           f"{len(args.clips)} clip(s)", file=sys.stderr)
@@ -708,24 +759,28 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         print(f"  {row['joint']:<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
               f"{row['content_change']:8.2f} {row['jitter_ratio']:7.2f} {row['jitter_vs_sources']:10.2f}")
     print(f"\n  {'output':<24} {'style dist':>10} {'content':>8} {'jitter':>7} {'worst joint jitter':>26} "
-          f"{'sliding':>8} {'floor':>6}")
+          f"{'path':>8} {'end':>6} {'sliding':>8} {'floor':>6}")
     first = results[0].summary()
     print(f"  {'(input)':<24} {first['style_distance_before']:10.2f} {0:8.2f} {1:7.2f} {'':>26} "
+          f"{_measured(first['path_length_before'], 8)} "
+          f"{_measured(0.0 if first['end_shift'] is not None else None, 6)} "
           f"{_measured(first['foot_sliding_before'], 8)} {_measured(first['floor_penetration_before'], 6)}")
     for result, path in zip(results, args.output):
         s = result.summary()
         worst = ("-" if s["worst_jitter_joint"] is None
                  else f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})")
         print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
-              f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['foot_sliding'], 8)} "
-              f"{_measured(s['floor_penetration'], 6)}")
+              f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['path_length'], 8)} {_measured(s['end_shift'], 6)} "
+              f"{_measured(s['foot_sliding'], 8)} {_measured(s['floor_penetration'], 6)}")
     print(f"\n  {'posture':<24} {'shoulders':>10} {'lean':>8} {'knees back':>10} {'legs crossed':>12}")
     for label, figures in (("(input)", first["posture_before"]), ("(reference)", first["posture_reference"]),
                            *((_shown(path.name, 24), r.summary()["posture"]) for r, path in zip(results, args.output))):
         print(f"  {label:<24} {_measured(figures['shoulder_twist'], 10)} {_measured(figures['trunk_lean'], 8)} "
               f"{_share(figures['knees_backwards'], 10)} {_share(figures['crossed_legs'], 12)}")
-    print("style dist: 2-Wasserstein to the reference (deg); content: mean angle to the input (deg); jitter: "
-          "angular acceleration / input's (vs sources: / the jerkier of input and reference); sliding: foot "
+    print("style dist: 2-Wasserstein to the reference (deg; the root's heading left out); content: mean angle to "
+          "the input (deg); jitter: angular acceleration / input's (vs sources: / the jerkier of input and "
+          "reference); path: the root's horizontal path (units); end: how far from the input's end it ends "
+          "(units); sliding: foot "
           "speed in the input's contacts (units/s); floor: deepest foot point below the ground (units); n/a: "
           "no legs found (or, for sliding, no foot contact in the input); posture, by forward kinematics: shoulders "
           "turned against the hips and trunk lean forwards (deg), share of knees bent backwards and of frames with "
@@ -758,6 +813,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
     from .batch import run_batch
     from .progress import progress_bar
 
+    suffix = f".{args.format}"
+    _check_output_options(args, suffix != ".bvh", shared_up=True, where="--format glb or gltf")
     parts = _transfer_parts(args)
     finished = [0]
 
@@ -769,7 +826,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         with progress_bar(f"restyling {args.input_dir}") as progress:
             report = run_batch(args.input_dir, parts, args.output, workers=args.workers,
                                dask_address=args.dask, progress=count, overwrite=args.force,
-                               positions=args.positions)
+                               positions=args.positions, suffix=suffix,
+                               **(_gltf_keywords(args) if suffix != ".bvh" else {}))
     except (KeyboardInterrupt, Terminated):  # the files not begun were cancelled, the running ones stopped
         rerun = "run the same command without --force" if args.force else "run the same command again"
         print(f"motionstyle: stopped after {finished[0]} file(s); {rerun} to finish the batch "

@@ -5,7 +5,9 @@ move in at least one of them):
 
 ``style_distance``
     2-Wasserstein distance between the output's and the reference's per-joint Gaussians of
-    rotation vectors about the reference's mean rotation (order- and gimbal-lock-free).
+    rotation vectors about the reference's mean rotation (order- and gimbal-lock-free); the
+    root chain's rotations without their heading (the turn about the up axis is the path, not
+    the style).
 ``style_distance_before``
     The same for the input: how far the style had to go.
 ``content_change``
@@ -21,7 +23,10 @@ input (:class:`motionstyle.feet.FootCleanup`; where the feet should be planted):
 ``foot_sliding`` (mean horizontal speed, file units per second, of each foot's lowest point
 during the input's contacts) and ``floor_penetration`` (deepest a foot point goes below the
 input's ground level, file units), for the output and the input (``*_before``); None where
-they cannot be measured (no legs found; no contact for the sliding).
+they cannot be measured (no legs found; no contact for the sliding). ``path_length`` (of the
+output) and ``path_length_before`` (of the input): the root's horizontal path, file units;
+``end_shift``: how far the output ends from where the input ends, relative to their starts
+(the root-following foot clean-up changes both: the styled stride sets the speed).
 
 And the posture (:mod:`motionstyle.posture`, the figures the transfer's self-check compares) of
 the output, the input and the reference, each on its own rig: ``shoulder_twist`` and
@@ -31,7 +36,7 @@ of frames) and ``leg_crossing`` (deepest, body heights).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -39,12 +44,13 @@ from scipy.spatial.transform import Rotation
 
 from .errors import SkeletonError
 from .feet import FootCleanup
-from .fk import up_axis
+from .fk import root_path, up_axis
+from .groups import BodyGroups
 from .motion import Motion
 from .posture import measure_posture
 from .rig import RigAlignment, RigRest, align_reference
 from .roles import match_joints
-from .rotations import euler_to_quat, log_map_deg, mean_rotation
+from .rotations import euler_to_quat, log_map_deg, mean_rotation, swing_twist
 from .stats import Gaussians, gaussian_w2
 
 POSTURE_FRAMES = 600
@@ -65,9 +71,12 @@ class Evaluation:
     foot_sliding_before: float | None
     floor_penetration: float | None
     floor_penetration_before: float | None
-    posture: dict[str, float | None]
-    posture_before: dict[str, float | None]
-    posture_reference: dict[str, float | None]
+    path_length: float | None = None
+    path_length_before: float | None = None
+    end_shift: float | None = None
+    posture: dict[str, float | None] = field(default_factory=dict)
+    posture_before: dict[str, float | None] = field(default_factory=dict)
+    posture_reference: dict[str, float | None] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
         """Overall figures: means over joints, foot sliding of output and input.
@@ -97,6 +106,9 @@ class Evaluation:
             "foot_sliding_before": self.foot_sliding_before,
             "floor_penetration": self.floor_penetration,
             "floor_penetration_before": self.floor_penetration_before,
+            "path_length": self.path_length,
+            "path_length_before": self.path_length_before,
+            "end_shift": self.end_shift,
             "posture": dict(self.posture),
             "posture_before": dict(self.posture_before),
             "posture_reference": dict(self.posture_reference),
@@ -151,7 +163,7 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
              and n in ref_skel and ref_skel.has_rotation(ref_skel.index(n))]
     if not names:
         raise SkeletonError("the reference shares no joint with the input")
-    q_in, q_out, q_ref = (_quats(m, names) for m in (input_motion, output, reference))
+    q_in, q_out, q_ref = (_heading_free(m, _quats(m, names), names) for m in (input_motion, output, reference))
     moving = [k for k in range(len(names))
               if max(_spread(q[:, k]) for q in (q_in, q_out, q_ref)) > 1e-6]
     names = [names[k] for k in moving]
@@ -177,10 +189,25 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
         measured[0] = measured[2] = None
     sliding, penetration, sliding_before, penetration_before = measured
     up = up_axis(input_motion)
+    path_out, path_in = root_path(output, up), root_path(input_motion, up)
+    path = (None, None, None) if path_out is None or path_in is None else (
+        path_out[0], path_in[0], float(np.linalg.norm(path_out[1] - path_in[1])))
     postures = [measure_posture(clip, up if clip is not own_reference else None, max_frames=POSTURE_FRAMES).summary()
                 for clip in (output, input_motion, own_reference)]
     return Evaluation(tuple(names), style, before, change, jitter, sources,
-                      sliding, sliding_before, penetration, penetration_before, *postures)
+                      sliding, sliding_before, penetration, penetration_before, *path, *postures)
+
+
+def _heading_free(motion: Motion, quats: np.ndarray, names: list[str]) -> np.ndarray:
+    """``quats`` (n_frames, n_joints, 4) with the root chain's joints turned back to no heading
+    (their twist about the clip's up axis taken off): the heading is where a clip walks, not
+    its style (takes walking opposite ways compare as the same walk)."""
+    root = {motion.skeleton.names[j] for j in BodyGroups.from_skeleton(motion.skeleton).groups["root"]}
+    rows = [k for k, name in enumerate(names) if name in root]
+    if rows:
+        quats = quats.copy()
+        quats[:, rows] = swing_twist(quats[:, rows], up_axis(motion))[1]
+    return quats
 
 
 def _on_rig_of(input_motion: Motion, reference: Motion) -> Motion:
