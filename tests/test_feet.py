@@ -308,7 +308,8 @@ def test_a_skeleton_without_legs_has_no_contacts_and_is_left_alone(tmp_path, cap
     ms.write_bvh(clip, paths[0])
     ms.write_bvh(reference, paths[1])
     assert main(["evaluate", *map(str, paths)]) == 0
-    rows = [line for line in capsys.readouterr().out.splitlines() if line.strip().startswith(("(input)", "styled"))]
+    table = capsys.readouterr().out.split("  posture ")[0]  # the posture table after it has its own n/a
+    rows = [line for line in table.splitlines() if line.strip().startswith(("(input)", "styled"))]
     assert len(rows) == 2 and all(line.split()[-2:] == ["n/a", "n/a"] for line in rows)
 
 
