@@ -232,3 +232,21 @@ def test_takes_of_one_rig_by_other_actors_raise_no_rig_warning():
         warnings.simplefilter("always")
         ms.StyleTransfer().fit(source, reference)
     assert not [w for w in caught if "another rig" in str(w.message)]
+
+
+def test_the_rolls_no_rest_pose_shows_are_read_from_the_clips(real_walk):
+    """The proud walk on a CMU-style rig whose joint frames are its first pose's (turned about
+    the bones by up to 179° against Bandai-Namco's): aligned back with both clips' rests, the
+    spine, thighs, shins, feet and upper arms turn in the world as the Bandai-Namco take's do."""
+    from rerig import cmu_style
+
+    proud = ms.read_bvh(bandai("walk_proud_001"))
+    other = cmu_style(proud, real_walk)
+    match = match_joints(real_walk.skeleton, other.skeleton)
+    back = align_reference(other, real_walk.skeleton, match, RigRest.of_clip(real_walk)).resample(30)
+    n = min(back.n_frames, proud.n_frames)
+    ours, theirs = world_rotations(back)[:n], world_rotations(proud)[:n]
+    for name in ("Spine", "Chest", "UpperLeg_L", "LowerLeg_R", "Foot_L", "UpperArm_R"):
+        j = real_walk.skeleton.index(name)
+        angle = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(ours[:, j] * theirs[:, j], axis=-1)), 0, 1)))
+        assert np.median(angle) < 5.0, (name, np.median(angle))
