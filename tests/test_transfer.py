@@ -202,6 +202,21 @@ def test_wrapped_input_gives_the_same_rotations_as_unwrapped():
     np.testing.assert_allclose(wrap_deg(folded.channels[:, cols] - plain.channels[:, cols]), 0, atol=1e-8)
 
 
+def test_a_joint_still_in_both_clips_is_one_note():
+    """A finger that never moves in either clip: one line naming it, not one list per clip."""
+    skel = chain_skeleton(3)
+    clips = []
+    for seed in (10, 11):
+        values = np.array(random_motion(skel, seed=seed).channels)
+        values[:, skel.rotation_index[2]] = [10.0, 20.0, 30.0]
+        clips.append(ms.Motion(skel, values, 1 / 30))
+    with pytest.warns(ms.MotionStyleWarning) as record:
+        ms.StyleTransfer(**PAPER).fit(*clips)
+    still = [str(w.message) for w in record if "barely move" in str(w.message)]
+    assert still == ["joints barely move along some axis in the input and the reference (variance < 1e-06 deg²); "
+                     "the output holds the reference's mean there (1): J2"]
+
+
 def test_still_joint_in_input_takes_reference_mean_with_warning():
     skel = chain_skeleton(3)
     source = random_motion(skel, seed=10)

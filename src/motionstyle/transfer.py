@@ -992,9 +992,12 @@ def _degenerate(source: Gaussians, reference: Gaussians, min_variance: float, di
     lam_in, _ = source.eigen()
     lam_ref, _ = reference.eigen()
     names = np.array(source.names)
-    still_in = names[lam_in[:, dimensions - 1] < min_variance]
-    still_ref = names[lam_ref[:, dimensions - 1] < min_variance]
+    low_in, low_ref = lam_in[:, dimensions - 1] < min_variance, lam_ref[:, dimensions - 1] < min_variance
+    both, still_in, still_ref = names[low_in & low_ref], names[low_in & ~low_ref], names[low_ref & ~low_in]
     notes = []
+    if both.size:  # (fingers and helpers that never move: one note, not two lists)
+        notes.append(f"joints barely move along some axis in the input and the reference (variance < "
+                     f"{min_variance:g} deg²); the output holds the reference's mean there {quote(both)}")
     if still_in.size:
         notes.append(f"joints barely move along some axis in the input (variance < {min_variance:g} deg²);"
                      f" along it they take the reference's mean {quote(still_in)}")
