@@ -23,9 +23,14 @@ joints take zero rotations and their OFFSET as position, so forward kinematics d
 input's rest bones there.
 
 Twist about a bone cannot be seen in offsets; the shortest arc (no twist) is the default BVH's
-world-aligned convention calls for. G within ``tolerance_deg`` of the identity is taken as
-exactly the identity, so joints that agree on both rigs are copied bit for bit, and the same
-rig costs nothing.
+world-aligned convention calls for. Capture rigs whose rest poses differ often differ by such a
+roll too (another axis convention, a rest taken from a first pose), so with both clips' rests
+(:meth:`RigRest.of_clip`) the roll is read from their mean poses: from the bend of the joint
+after the bone when that joint is a hinge (a knee: the way it bends is anatomy, not style;
+rolls over :data:`ROLL_DEG`), else from the clips' mean local rotations (over
+:data:`TURN_DEG`). Rigs whose rest directions agree are taken as one rig, frames included.
+G within ``tolerance_deg`` of the identity is taken as exactly the identity, so joints that
+agree on both rigs are copied bit for bit, and the same rig costs nothing.
 
 Examples
 --------
