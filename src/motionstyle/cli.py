@@ -242,8 +242,9 @@ def build_parser() -> argparse.ArgumentParser:
                       "input and reference, contacts = the feet's sliding where the input plants them")
     p = sub.add_parser("render", help="render clips side by side as an MP4 or GIF preview",
                        description="Draw the clips side by side as stick figures (left side blue, right "
-                       "red) on a ground grid with their shadows, one panel each, the same camera following "
-                       "each clip's pelvis, with labels and a frame counter. Shorter clips loop.",
+                       "red) on a ground grid with their shadows, one panel each, each figure framed at the "
+                       "same share of its panel (--same-scale: all as the tallest), the camera following each "
+                       "clip's pelvis, with labels and a frame counter. Shorter clips loop.",
                        epilog="examples: motionstyle render walk.bvh proud.bvh out.bvh -o preview.mp4 "
                        "--labels input,reference,styled; motionstyle render walk.bvh proud.bvh out.bvh "
                        "-o still.png --start 1.5 --highlight change")
@@ -261,6 +262,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--highlight", choices=highlights, help=highlight_help)
     p.add_argument("--trail", type=float, default=0.0, metavar="SECONDS",
                    help="draw the pelvis' path over the last SECONDS on the floor (default: 0, none)")
+    p.add_argument("--camera", choices=("follow", "side", "front"), default="follow",  # render.preview.CAMERAS
+                   help="follow: the same oblique view in every panel; side, front: from each figure's left or "
+                   "front (its mean facing); all follow the pelvis (default: follow)")
+    p.add_argument("--same-scale", action="store_true",
+                   help="frame every figure as the tallest (default: each its own, so rigs in other units or "
+                   "of other sizes fill their panels alike)")
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_render)
 
@@ -766,17 +773,28 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
               f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['path_length'], 8)} {_measured(s['end_shift'], 6)} "
               f"{_measured(s['foot_sliding'], 8)} {_measured(s['floor_penetration'], 6)}")
+    print(f"\n  {'posture':<24} {'shoulders':>10} {'lean':>8} {'knees back':>10} {'legs crossed':>12}")
+    for label, figures in (("(input)", first["posture_before"]), ("(reference)", first["posture_reference"]),
+                           *((_shown(path.name, 24), r.summary()["posture"]) for r, path in zip(results, args.output))):
+        print(f"  {label:<24} {_measured(figures['shoulder_twist'], 10)} {_measured(figures['trunk_lean'], 8)} "
+              f"{_share(figures['knees_backwards'], 10)} {_share(figures['crossed_legs'], 12)}")
     print("style dist: 2-Wasserstein to the reference (deg; the root's heading left out); content: mean angle to "
           "the input (deg); jitter: angular acceleration / input's (vs sources: / the jerkier of input and "
           "reference); path: the root's horizontal path (units); end: how far from the input's end it ends "
           "(units); sliding: foot "
           "speed in the input's contacts (units/s); floor: deepest foot point below the ground (units); n/a: "
-          "no legs found (or, for sliding, no foot contact in the input)")
+          "no legs found (or, for sliding, no foot contact in the input); posture, by forward kinematics: shoulders "
+          "turned against the hips and trunk lean forwards (deg), share of knees bent backwards and of frames with "
+          "the feet crossed")
     return EXIT_OK
 
 
 def _measured(value: float | None, width: int) -> str:
     return f"{'n/a':>{width}}" if value is None else f"{value:{width}.2f}"
+
+
+def _share(value: float | None, width: int) -> str:
+    return f"{'n/a':>{width}}" if value is None else f"{value:{width}.0%}"
 
 
 def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: str | None = None) -> StyleTransfer:
@@ -913,7 +931,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .progress import progress_bar
     from .render.preview import check_preview, render_preview
 
-    settings = dict(size=args.size, highlight=args.highlight, start=args.start, end=args.end, trail=args.trail)
+    settings = dict(size=args.size, highlight=args.highlight, start=args.start, end=args.end, trail=args.trail,
+                    camera=args.camera)
     check_preview(args.output, len(args.clips), **settings)
     if args.fps is not None and not 1.0 <= args.fps <= 1000.0:  # (NaN too) before any clip is read
         raise SettingsError(f"--fps {args.fps:g}: a preview plays at 1 to 1000 frames/s")
@@ -922,7 +941,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     motions = [read_bvh(p) for p in args.clips]
     with progress_bar(f"rendering {args.output.name}") as progress:
         frames = render_preview(motions, args.output, labels=labels, fps=args.fps, up=args.up, overwrite=args.force,
-                                progress=progress, **settings)
+                                progress=progress, same_scale=args.same_scale, **settings)
     print(f"wrote {_shown(args.output)}: {frames} frame{'s' if frames != 1 else ''}, "
           f"{args.size * len(motions)}x{args.size}", file=sys.stderr)
     return EXIT_OK

@@ -27,11 +27,16 @@ they cannot be measured (no legs found; no contact for the sliding). ``path_leng
 output) and ``path_length_before`` (of the input): the root's horizontal path, file units;
 ``end_shift``: how far the output ends from where the input ends, relative to their starts
 (the root-following foot clean-up changes both: the styled stride sets the speed).
+
+And the posture (:mod:`motionstyle.posture`, the figures the transfer's self-check compares) of
+the output, the input and the reference, each on its own rig: ``shoulder_twist`` and
+``trunk_lean`` (degrees), ``knees_backwards`` (share of leg-frames), ``crossed_legs`` (share
+of frames) and ``leg_crossing`` (deepest, body heights).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -42,8 +47,14 @@ from .feet import FootCleanup
 from .fk import root_path, up_axis
 from .groups import BodyGroups
 from .motion import Motion
+from .posture import measure_posture
+from .rig import RigAlignment, RigRest, align_reference
+from .roles import match_joints
 from .rotations import euler_to_quat, log_map_deg, mean_rotation, swing_twist
 from .stats import Gaussians, gaussian_w2
+
+POSTURE_FRAMES = 600
+"""The posture is measured on at most this many frames of each clip (evenly spaced)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -63,6 +74,9 @@ class Evaluation:
     path_length: float | None = None
     path_length_before: float | None = None
     end_shift: float | None = None
+    posture: dict[str, float | None] = field(default_factory=dict)
+    posture_before: dict[str, float | None] = field(default_factory=dict)
+    posture_reference: dict[str, float | None] = field(default_factory=dict)
 
     def summary(self) -> dict[str, Any]:
         """Overall figures: means over joints, foot sliding of output and input.
@@ -95,6 +109,9 @@ class Evaluation:
             "path_length": self.path_length,
             "path_length_before": self.path_length_before,
             "end_shift": self.end_shift,
+            "posture": dict(self.posture),
+            "posture_before": dict(self.posture_before),
+            "posture_reference": dict(self.posture_reference),
         }
 
     def to_dict(self) -> dict:
@@ -112,6 +129,9 @@ class Evaluation:
 
 def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluation:
     """Evaluate ``output`` (a restyled ``input_motion``) against the style ``reference``.
+
+    A reference of another rig is compared as the transfer sees it: matched and aligned onto
+    the input's rig (:func:`motionstyle.rig.align_reference`); its posture is its own rig's.
 
     The arguments come in the order used everywhere (library and CLI): input, reference, output.
 
@@ -133,9 +153,12 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     >>> round(before), bool(after < 0.25 * before)
     (6, True)
     """
-    skel, ref_skel = input_motion.skeleton, reference.skeleton
+    skel = input_motion.skeleton
     if output.skeleton.names != skel.names or output.n_frames != input_motion.n_frames:
         raise SkeletonError("the output must have the input's skeleton and frame count")
+    own_reference = reference  # its posture is measured on its own rig
+    reference = _on_rig_of(input_motion, reference)
+    ref_skel = reference.skeleton
     names = [n for j, n in enumerate(skel.names) if skel.has_rotation(j)
              and n in ref_skel and ref_skel.has_rotation(ref_skel.index(n))]
     if not names:
@@ -169,8 +192,10 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     path_out, path_in = root_path(output, up), root_path(input_motion, up)
     path = (None, None, None) if path_out is None or path_in is None else (
         path_out[0], path_in[0], float(np.linalg.norm(path_out[1] - path_in[1])))
+    postures = [measure_posture(clip, up if clip is not own_reference else None, max_frames=POSTURE_FRAMES).summary()
+                for clip in (output, input_motion, own_reference)]
     return Evaluation(tuple(names), style, before, change, jitter, sources,
-                      sliding, sliding_before, penetration, penetration_before, *path)
+                      sliding, sliding_before, penetration, penetration_before, *path, *postures)
 
 
 def _heading_free(motion: Motion, quats: np.ndarray, names: list[str]) -> np.ndarray:
@@ -183,6 +208,22 @@ def _heading_free(motion: Motion, quats: np.ndarray, names: list[str]) -> np.nda
         quats = quats.copy()
         quats[:, rows] = swing_twist(quats[:, rows], up_axis(motion))[1]
     return quats
+
+
+def _on_rig_of(input_motion: Motion, reference: Motion) -> Motion:
+    """``reference`` on the input's rig, as the transfer aligns it (joints matched by name,
+    spelling or role; rotations in the input's rest frames), when its joints have other names
+    or its rest pose differs by 1° or more; else ``reference`` itself."""
+    skel = input_motion.skeleton
+    if reference.skeleton == skel:
+        return reference
+    match = match_joints(skel, reference.skeleton)
+    if not match:
+        return reference
+    renamed = any(match[n] != n for n in match)
+    if not renamed and RigAlignment().fit(skel, reference.skeleton, match).largest_turn_deg < 1.0:
+        return reference
+    return align_reference(reference, skel, match, RigRest.of_clip(input_motion))
 
 
 def _quats(motion: Motion, names: list[str]) -> np.ndarray:
