@@ -361,9 +361,10 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    "legs onto the input's path (to hit marks); off: the mapped rotations as they are (default: root)")
     p.add_argument("--strength", default="1", metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
-    p.add_argument("--root", default="tilt", choices=list(ROOT_MODES),
+    p.add_argument("--root", choices=list(ROOT_MODES),
                    help="root rotation: keep it, transfer only the pelvis tilt (a hunch, a lean back; keeps the "
-                   "heading and the path's direction), or transfer it in full (default: tilt)")
+                   "heading and the path's direction), or transfer it in full (default: tilt when the selected "
+                   "joints include the legs, else keep)")
     p.add_argument("--include-root", dest="root", action="store_const", const="full",
                    help="same as --root full: also restyle the root's rotation (this moves the heading too)")
 
@@ -722,7 +723,7 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
     if len(specs) > 1 and args.joints != "all":
         raise SettingsError("with several --style PART=REF, the parts select the joints, not --joints")
     # the root mode belongs to the first style; later parts never touch the root
-    transfers = [_transfer_from(args, joints, root=args.root if k == 0 or args.root == "tilt" else "keep")
+    transfers = [_transfer_from(args, joints, root=args.root if k == 0 or args.root in (None, "tilt") else "keep")
                  for k, (joints, _) in enumerate(specs)]
     PartsTransfer(transfers).check_params()
     return [(transfer, load_reference(path)) for transfer, (_, path) in zip(transfers, specs)]

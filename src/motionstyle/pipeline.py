@@ -136,7 +136,7 @@ def _fit(input_path: str | os.PathLike[str], parts: Sequence[tuple[StyleTransfer
     # per part: anchors and statistics (and the tilt's up axis, anchors, statistics), the foot
     # clean-up's ground, the content check against a reference clip; then the passes that write
     source.passes = extra_passes + any(settings.cleans_feet(source.skeleton) for settings, _ in parts) + sum(
-        (5 if settings.root == "tilt" else 2) + (not isinstance(reference, StyleModel))
+        (5 if settings.root_mode(source.skeleton) == "tilt" else 2) + (not isinstance(reference, StyleModel))
         for settings, reference in parts)
     transfer.fit(source, [reference for _, reference in parts])
     return transfer, source

@@ -423,14 +423,15 @@ class StyleTransfer(_Estimator):
         How far to go from the input (0) to the full transfer (1), blended on the rotation
         (slerp). Per group or joint as ``"upper-body=1,lower-body=0.4"`` or a dict; joints not
         named get 1.
-    root : {"keep", "tilt", "full"}, default "tilt"
-        The root chain's rotation (``joint_Root``/``Hips``...): ``keep`` it; ``tilt``
+    root : {"keep", "tilt", "full"}, optional
+        The root chain's rotation (``joint_Root``/``Hips``...); without it, ``tilt`` when the
+        selected joints include the legs, else ``keep`` (:meth:`root_mode`). ``keep`` it; ``tilt``
         transfers only the pelvis tilt (the swing away from the up axis: a sad walk's hunch, a
         proud one's lean back), keeping the heading and so the direction of the path (where the
         pelvis cannot be tilted, no rotation channels or a style model without tilt statistics,
         it is kept, with a warning); ``full`` transfers the whole rotation, heading included.
-        The default by the style benchmark (README, Quality: walks recognised 43% with it, 14%
-        without).
+        The default by the style benchmark (README, Quality: walks recognised 43% with the tilt,
+        14% without).
         Root positions are kept, but for the foot clean-up (``feet``), which moves the root
         under the styled legs (``root``) or lowers the pelvis where a leg cannot reach (``ik``).
     up : array-like of shape (3,), optional
@@ -478,6 +479,8 @@ class StyleTransfer(_Estimator):
         The fitted map ``x' = matrix_[j] @ x + offset_[j]`` on the samples.
     strength_ : ndarray of shape (n_joints,)
         Strength of each fitted joint.
+    root_ : str
+        What the fit did with the root's rotation (:meth:`root_mode`).
     tilt_ : FittedMap or None
         The pelvis map in the tilt space when ``root="tilt"``.
     maps_ : list of FittedMap
@@ -510,7 +513,7 @@ class StyleTransfer(_Estimator):
         method: str = DEFAULT_METHOD,
         space: str = DEFAULT_SPACE,
         strength: float | str | dict = 1.0,
-        root: str = "tilt",
+        root: str | None = None,
         up: np.ndarray | list[float] | None = None,
         min_variance: float = 1e-6,
         jitter: str = "band",
@@ -546,7 +549,7 @@ class StyleTransfer(_Estimator):
             raise SettingsError(f"unknown jitter mode {self.jitter!r}; choose from {', '.join(JITTER_MODES)}")
         if self.feet not in FEET_MODES:
             raise SettingsError(f"unknown feet mode {self.feet!r}; choose from {', '.join(FEET_MODES)}")
-        if self.root not in ROOT_MODES:
+        if self.root is not None and self.root not in ROOT_MODES:
             raise SettingsError(f"unknown root mode {self.root!r}; choose from {', '.join(ROOT_MODES)}")
         if not (isinstance(self.min_variance, (int, float)) and np.isfinite(self.min_variance)
                 and self.min_variance > 0):
@@ -607,7 +610,8 @@ class StyleTransfer(_Estimator):
         body = self._fit_map(JointLayout.of(skeleton, names), source, reference, self.space, strength, notes)
         maps = [body]
         self.tilt_ = None
-        if self.root == "tilt":
+        self.root_ = self.root_mode(skeleton)
+        if self.root_ == "tilt":
             try:
                 self.tilt_ = self._fit_tilt(skeleton, source, reference, notes)
                 maps.append(self.tilt_)
@@ -796,7 +800,18 @@ class StyleTransfer(_Estimator):
         self.check_params()
         names = self._selection(skeleton)[0]
         pelvis = BodyGroups.from_skeleton(skeleton).pelvis
-        return names + ([pelvis] if self.root == "tilt" and pelvis is not None else [])
+        return names + ([pelvis] if self.root_mode(skeleton) == "tilt" and pelvis is not None else [])
+
+    def root_mode(self, skeleton: Skeleton) -> str:
+        """What happens to the root's rotation on clips of ``skeleton``: ``root``, or without it
+        (the default) ``"tilt"`` when the selected joints include the legs (the pelvis carries
+        the legs' style: a sad walk's hunch) and ``"keep"`` otherwise (an upper-body style
+        leaves the legs as they are)."""
+        if self.root is not None:
+            return self.root
+        groups = BodyGroups.from_skeleton(skeleton)
+        legs = set(groups.groups["lower-body"]).intersection(groups.select(self.joints))
+        return "tilt" if legs and groups.pelvis is not None else "keep"
 
     # ------------------------------------------------------------------ applying
     def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
@@ -852,7 +867,7 @@ class PartsTransfer(_Estimator):
             raise SettingsError("parts must be a non-empty list of StyleTransfer")
         for part in self.parts:
             part.check_params()
-        owners = [k + 1 for k, p in enumerate(self.parts) if p.root != "keep"]
+        owners = [k + 1 for k, p in enumerate(self.parts) if p.root not in (None, "keep")]
         if len(owners) > 1 and any(self.parts[k - 1].root != "tilt" for k in owners):
             raise SettingsError(f"style parts {' and '.join(map(str, owners))} both set the root "
                                 f"(root={self.parts[owners[0] - 1].root!r}); only one part may own it")
@@ -861,7 +876,7 @@ class PartsTransfer(_Estimator):
         """The part (index) whose ``root`` setting applies: the only one that sets it, or, when
         several tilt the pelvis (the default), the first that selects a leg joint (the legs'
         style carries the pelvis), else the first; None if no part sets the root."""
-        owners = [k for k, p in enumerate(self.parts) if p.root != "keep"]
+        owners = [k for k, p in enumerate(self.parts) if p.root_mode(skeleton) != "keep"]
         if len(owners) <= 1:
             return owners[0] if owners else None
         legs = {skeleton.names[j] for j in BodyGroups.from_skeleton(skeleton).groups["lower-body"]}
@@ -872,7 +887,7 @@ class PartsTransfer(_Estimator):
         seen: dict[str, int] = {}
         owner = self.root_owner(skeleton)
         for k, part in enumerate(self.parts):
-            if k != owner and part.root == "tilt":  # the owner tilts the pelvis, this part does not
+            if k != owner and part.root_mode(skeleton) == "tilt":  # the owner tilts the pelvis, this part not
                 part = part.clone().set_params(root="keep")
             for name in part.select_joints(skeleton):
                 if name in seen:
@@ -896,7 +911,7 @@ class PartsTransfer(_Estimator):
         self.parts_: list[StyleTransfer] = []
         for k, (part, ref) in enumerate(zip(self.parts, references)):
             fitted = part.clone()
-            if k != owner and fitted.root != "keep":
+            if k != owner and fitted.root_mode(source.skeleton) != "keep":
                 fitted.set_params(root="keep")  # the pelvis is tilted once, by the owner
             if any(done.feet_ is not None for done in self.parts_):
                 fitted.set_params(feet="off")  # one clean-up runs after all parts: fitted once
