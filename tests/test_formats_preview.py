@@ -23,7 +23,7 @@ def no_previews(monkeypatch):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["demo", "-o", "{out}/demo"], "cannot write the demo's preview.mp4 and stats.png without Pillow, matplotlib "
+    (["demo", "-o", "{out}/demo", "--preview", "mp4"], "cannot write the demo's preview.mp4 and stats.png without Pillow, matplotlib "
      "and imageio-ffmpeg (not installed): pip install 'motionstyle[preview]' (or run the demo with --preview none)"),
     (["demo", "-o", "{out}/demo", "--preview", "gif"], "without Pillow and matplotlib (not installed)"),
     (["render", "{out}/walk.bvh", "-o", "{out}/walk.mp4"],
@@ -43,6 +43,16 @@ def test_the_demo_runs_without_previews(no_previews, tmp_path, capsys):
     assert main(["demo", "-o", str(tmp_path), "--preview", "none"]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["neutral_walk.bvh", "neutral_walk_proud.bvh",
                                                           "proud_walk.bvh"]
+    assert capsys.readouterr().err == ""
+
+
+def test_the_demo_of_a_base_install_writes_its_clips_and_says_how_to_get_the_pictures(no_previews, tmp_path, capsys):
+    assert main(["demo", "-o", str(tmp_path)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["neutral_walk.bvh", "neutral_walk_proud.bvh",
+                                                          "proud_walk.bvh"]
+    assert capsys.readouterr().err == ("motionstyle: note: no preview.mp4 and stats.png, which need Pillow, "
+                                       "matplotlib and imageio-ffmpeg (not installed): pip install "
+                                       "'motionstyle[preview]'\n")
 
 
 def test_the_preview_packages_are_an_extra_that_the_tests_install():

@@ -142,3 +142,112 @@ def test_r14_a_user_error_with_a_failing_standard_error_still_exits_2(tmp_path, 
     assert _redirected(redirect, "info", tmp_path / "missing.bvh").returncode == 2
     assert _redirected(redirect, "transfer", "--bogus").returncode == 2
     assert _redirected(redirect, "info", bandai("walk_normal_001")).returncode == 0
+
+
+# ----------------------------------------------------------------------------- 7. markup in names
+def test_r7_names_and_labels_cannot_close_or_comment_out_the_viewers_script(tmp_path):
+    import json
+    import re
+
+    from motionstyle.render.viewer import write_viewer
+
+    neutral, proud = ms.demo_clips()
+    labels = ["<!--<script>", "</script><b>&amp;"]
+    write_viewer([neutral, proud], tmp_path / "v.html", labels=labels)
+    page = (tmp_path / "v.html").read_text()
+    payload = re.search(r'<script id="data" type="application/json">(.*?)</script>', page, re.S).group(1)
+    assert not set("<>&") & set(payload)
+    assert [clip["label"] for clip in json.loads(payload)["clips"]] == labels
+
+
+def test_r7_view_of_a_file_named_like_markup_escapes_it(tmp_path):
+    walk = tmp_path / "<!--<script>.bvh"
+    ms.write_bvh(ms.demo_walk(), walk)
+    proc = run_cli("view", walk, "-o", tmp_path / "v.html")
+    assert proc.returncode == 0, proc.stderr
+    page = (tmp_path / "v.html").read_text()
+    assert page.count("<script") == 2 and "<!--" not in page and "\\u003c!--\\u003cscript\\u003e" in page
+
+
+# ----------------------------------------------------------------------------- 8. deep map files
+@pytest.mark.parametrize("suffix, text", [(".json", "[" * 100_000 + "]" * 100_000),
+                                          (".toml", "a = " + "[" * 100_000 + "]" * 100_000),
+                                          (".toml", "a = " + "{b = " * 100_000 + "}" * 100_000)])
+def test_r8_a_map_nested_100k_levels_deep_is_not_valid(tmp_path, suffix, text):
+    from motionstyle.roles import read_joint_map
+
+    path = tmp_path / f"deep{suffix}"
+    path.write_text(text)
+    with pytest.raises(ms.InputError, match=rf"deep{suffix}: not valid {suffix[1:].upper()}: nested too deeply"):
+        read_joint_map(path)
+
+
+def test_r8_transfer_with_a_deep_map_exits_2(tmp_path):
+    path = tmp_path / "deep.json"
+    path.write_text("[" * 100_000 + "]" * 100_000)
+    walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
+    user_error(run_cli("transfer", walk, "--style", proud, "--map", path, "-o", tmp_path / "o.bvh"),
+               "deep.json: not valid JSON: nested too deeply")
+
+
+# ----------------------------------------------------------------------------- 9. absurd settings
+def test_r9_a_huge_warmup_is_refused_before_any_allocation(tmp_path):
+    walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
+    proc = run_cli("stream", "--online", "--warmup", "1000000000", "--style", proud, "--skeleton", walk,
+                   input="", limits={"RLIMIT_AS": 3 << 30})
+    user_error(proc, "warmup must be from 2 to 100,000 frames")
+    with pytest.raises(ms.StreamError, match="warmup must be from 2 to 100,000 frames"):
+        ms.OnlineStyleStream(ms.demo_walk(), ms.demo_walk().skeleton, warmup=100_001)
+    assert ms.OnlineStyleStream(ms.demo_walk(), ms.demo_walk().skeleton, warmup=100_000).warmup == 100_000
+
+
+def test_r9_a_huge_trail_is_refused(tmp_path):
+    from motionstyle.render.preview import check_preview
+
+    ms.write_bvh(ms.demo_walk(), tmp_path / "w.bvh")
+    user_error(run_cli("render", tmp_path / "w.bvh", "--trail", "1e9", "-o", tmp_path / "r.gif"),
+               "the trail must be a number of seconds from 0 to 60, got 1e+09")
+    check_preview(tmp_path / "r.gif", 1, trail=60.0)
+    assert not (tmp_path / "r.gif").exists()
+
+
+def test_r9_a_trail_longer_than_the_clip_draws_its_whole_path(tmp_path):
+    pytest.importorskip("PIL")
+    from motionstyle.render.preview import render_preview
+
+    walk = ms.demo_walk()  # 4 s
+    render_preview([walk], tmp_path / "long.png", trail=60.0, start=3.9)
+    render_preview([walk], tmp_path / "clip.png", trail=4.0, start=3.9)
+    assert (tmp_path / "long.png").read_bytes() == (tmp_path / "clip.png").read_bytes()
+
+
+# ----------------------------------------------------------------------------- 10. demo into a file
+def test_r10_the_demo_into_an_existing_file_is_refused(tmp_path):
+    (tmp_path / "walk.bvh").write_text("mine")
+    user_error(run_cli("demo", "-o", tmp_path / "walk.bvh", "--preview", "none"),
+               "walk.bvh: exists and is not a folder (the demo writes a folder of files)")
+    assert (tmp_path / "walk.bvh").read_text() == "mine"
+
+
+# ----------------------------------------------------------------------------- 15. the library's boundaries
+@pytest.mark.parametrize("online", [False, True], ids=["fitted", "online"])
+def test_r15_streams_refuse_what_the_line_protocol_refuses(online):
+    neutral, proud = ms.demo_clips()
+    stream = (ms.OnlineStyleStream(proud, neutral.skeleton) if online
+              else ms.StyleStream(ms.StyleTransfer().fit(neutral, proud)))
+    n = neutral.skeleton.n_channels
+    with pytest.raises(ms.StreamError, match="a frame must be an array of numbers, got str"):
+        stream.process("1 2 3")
+    for bad, shown in ((np.nan, "nan"), (1e300, "1e\\+300"), (-np.inf, "-inf")):
+        frame = neutral.channels[0].copy()
+        frame[4] = bad
+        with pytest.raises(ms.StreamError, match=rf"frame 1: value {shown} is not finite or out of range "
+                                                 r"\(Xrotation of joint 'Hips', beyond ±1,000,000 degrees\)"):
+            stream.process(frame)
+        rows = np.repeat(neutral.channels[:1], 3, axis=0)
+        rows[2, 4] = bad
+        with pytest.raises(ms.StreamError, match=rf"frame 3: value {shown}"):
+            stream.process_block(rows)
+    with pytest.raises(ms.StreamError, match="a block of frames must be an array of numbers"):
+        stream.process_block([["a"] * n])
+    assert stream.process_block(neutral.channels[:3]).shape == (3, n)  # nothing refused was taken in

@@ -76,8 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="demo", type=Path, help="output folder (default: demo/)")
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
     p.add_argument("--force", action="store_true", help="overwrite existing demo files")
-    p.add_argument("--preview", choices=["mp4", "gif", "none"], default="mp4",
-                   help="also write preview.mp4 / preview.gif and stats.png (default: mp4)")
+    p.add_argument("--preview", choices=["mp4", "gif", "none"],
+                   help="also write preview.mp4 / preview.gif and stats.png (default: mp4 if the preview "
+                   "extra is installed, else none)")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("info", help="print a BVH file's skeleton, channels, timing and joint groups",
@@ -382,12 +383,36 @@ _PREVIEW_PACKAGES = {"PIL": "Pillow", "imageio_ffmpeg": "imageio-ffmpeg", "matpl
 
 def _need_previews(what: str, modules: tuple[str, ...], hint: str = "") -> None:
     """Refuse, before any work, pictures whose ``modules`` (of the ``preview`` extra) are not installed."""
+    missing = _missing_previews(modules)
+    if missing:
+        raise InputError(f"cannot {what} without {missing} (not installed): pip install 'motionstyle[preview]'{hint}")
+
+
+def _missing_previews(modules: tuple[str, ...]) -> str:
+    """The packages of ``modules`` not installed, by name (``"Pillow and matplotlib"``); empty if none."""
     from importlib.util import find_spec
 
     missing = [_PREVIEW_PACKAGES[m] for m in modules if find_spec(m) is None]
-    if missing:
-        names = " and ".join([", ".join(missing[:-1]), missing[-1]] if len(missing) > 1 else missing)
-        raise InputError(f"cannot {what} without {names} (not installed): pip install 'motionstyle[preview]'{hint}")
+    return " and ".join([", ".join(missing[:-1]), missing[-1]] if len(missing) > 1 else missing)
+
+
+_DEMO_PREVIEW = {"mp4": ("PIL", "matplotlib", "imageio_ffmpeg"), "gif": ("PIL", "matplotlib")}
+
+
+def _demo_preview(choice: str | None) -> str | None:
+    """The demo's preview: the one chosen (its packages checked first), else mp4 if the preview
+    extra is installed, else none, saying on stderr how to get the pictures."""
+    if choice is None:
+        missing = _missing_previews(_DEMO_PREVIEW["mp4"])
+        if missing:
+            print(f"motionstyle: note: no preview.mp4 and stats.png, which need {missing} (not installed): "
+                  "pip install 'motionstyle[preview]'", file=sys.stderr)
+            return None
+        return "mp4"
+    if choice != "none":
+        _need_previews(f"write the demo's preview.{choice} and stats.png", _DEMO_PREVIEW[choice],
+                       " (or run the demo with --preview none)")
+    return None if choice == "none" else choice
 
 
 def _compile_notice() -> None:
@@ -487,16 +512,13 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    if args.preview != "none":
-        _need_previews(f"write the demo's preview.{args.preview} and stats.png",
-                       ("PIL", "matplotlib") + (("imageio_ffmpeg",) if args.preview == "mp4" else ()),
-                       " (or run the demo with --preview none)")
+    preview = _demo_preview(args.preview)
     from .demo import run_demo
     from .progress import progress_bar
 
     with progress_bar("rendering the demo preview") as progress:
         report = run_demo(args.output, overwrite=args.force, joints=args.joints,
-                          preview=None if args.preview == "none" else args.preview, progress=progress)
+                          preview=preview, progress=progress)
     print("Distance of each joint's distribution to the reference's (2-Wasserstein, degrees):")
     print(f"  {'joint':<14} {'before':>8} {'after':>8}")
     for name, before, after in zip(report.joints, report.before, report.after):

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import InputError, printable
 from .evaluate import evaluate
 from .io import check_output_path, write_bvh
 from .motion import Motion
@@ -137,6 +138,13 @@ def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all
     """Generate the demo clips, transfer the proud style, write three BVH files into ``out_dir``,
     and, unless ``preview`` is None, ``preview.mp4`` (or ``.gif``) and ``stats.png``.
 
+    Raises
+    ------
+    InputError
+        If ``out_dir`` is not a folder and cannot be made one.
+    OutputError
+        If a file to write exists and ``overwrite`` is False.
+
     Examples
     --------
     >>> import tempfile
@@ -150,7 +158,12 @@ def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all
     transfer = StyleTransfer(joints=joints).fit(neutral, proud)
     styled = transfer.transform(neutral)
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{printable(str(out))}: exists and is not a folder (the demo writes a folder of files)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{printable(str(out))}: cannot make the folder: {exc.strerror or exc}") from None
     files: tuple[Path, ...] = (out / "neutral_walk.bvh", out / "proud_walk.bvh", out / "neutral_walk_proud.bvh")
     pictures: tuple[Path, ...] = (out / f"preview.{preview}", out / "stats.png") if preview else ()
     for path in files + pictures:

@@ -429,6 +429,9 @@ def read_joint_map(path: str | PathLike[str], input_skeleton: Skeleton | None = 
             data = tomllib.loads(text)
     except ValueError as exc:  # json.JSONDecodeError and tomllib.TOMLDecodeError are ValueErrors
         raise InputError(printable(f"{where}: not valid {suffix[1:].upper()}: {exc}")) from None
+    except RecursionError:  # both parsers recurse per nesting level; a map is one flat table
+        raise InputError(f"{where}: not valid {suffix[1:].upper()}: nested too deeply "
+                         "(a joint map is one flat table)") from None
     if not isinstance(data, dict):
         raise InputError(f"{where}: a joint map is a table of input joint names to reference joint names")
     bad = next((k for k, v in data.items() if not isinstance(v, str)), None)

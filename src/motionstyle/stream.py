@@ -28,7 +28,7 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, StreamError
-from .io.bvh import max_line_bytes
+from .io.bvh import _channel_name, channel_bounds, max_line_bytes
 from .io.lines import format_block, format_line, parse_line, parse_lines
 from .motion import Motion
 from .skeleton import Skeleton
@@ -61,6 +61,7 @@ class StyleStream:
         self.transfer = transfer
         self._restyle = transfer.restyler(skeleton)
         self.skeleton = self._restyle.skeleton
+        self._bounds = channel_bounds(self.skeleton)
 
     def reset(self) -> None:
         """Forget the previous frames (start a new take)."""
@@ -72,10 +73,11 @@ class StyleStream:
         Raises
         ------
         StreamError
-            For a frame of the wrong shape.
+            For a frame that is not numbers, of the wrong shape, or with a value that is not
+            finite or beyond what a BVH file holds (as the line protocol refuses them).
         """
-        frame = _check_frame(frame, self.skeleton.n_channels)
-        return self._restyle.frame(frame, np.empty_like(frame) if out is None else out)
+        frame = _check_frame(frame, self.skeleton, self._bounds)
+        return self._frame(frame, np.empty_like(frame) if out is None else out)
 
     def process_block(self, rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Styled copy of consecutive frames of shape (n_frames, n_channels) (written into
@@ -84,7 +86,7 @@ class StyleStream:
         Raises
         ------
         StreamError
-            For rows of the wrong shape.
+            For rows as :meth:`process` refuses a frame.
 
         Examples
         --------
@@ -96,9 +98,20 @@ class StyleStream:
         >>> np.array_equal(block, [stream.process(frame) for frame in neutral.channels[:10]])
         True
         """
-        rows = _check_rows(rows, self.skeleton.n_channels)
-        out = np.empty_like(rows) if out is None else out
+        rows = _check_rows(rows, self.skeleton, self._bounds)
+        return self._block(rows, np.empty_like(rows) if out is None else out)
+
+    def _frame(self, frame: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`process` of a frame already checked (the line protocol's)."""
+        return self._restyle.frame(frame, out)
+
+    def _block(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`process_block` of rows already checked."""
         return self._restyle(rows, out) if rows.shape[0] else out
+
+
+MAX_WARMUP = 100_000
+"""Most warm-up frames of an :class:`OnlineStyleStream` (they are kept until it is fitted)."""
 
 
 class OnlineStyleStream:
@@ -125,6 +138,7 @@ class OnlineStyleStream:
         The settings (joints, method, space, root, strength...); it is cloned, never fitted
         in place. Default ``StyleTransfer()``.
     warmup : int, default 60
+        From 2 to :data:`MAX_WARMUP`.
     forgetting : float, default 0.999
     refit_every : int, default 10
 
@@ -140,12 +154,14 @@ class OnlineStyleStream:
                  warmup: int = 60, forgetting: float = 0.999, refit_every: int = 10) -> None:
         if not 0.0 < forgetting <= 1.0:
             raise StreamError(f"forgetting must be in (0, 1], got {forgetting!r}")
-        if warmup < 2 or refit_every < 1:
-            raise StreamError("warmup must be at least 2 frames and refit_every at least 1")
+        if not 2 <= warmup <= MAX_WARMUP or refit_every < 1:
+            raise StreamError(f"warmup must be from 2 to {MAX_WARMUP:,} frames and refit_every at least 1, "
+                              f"got {warmup} and {refit_every}")
         self.transfer = transfer or StyleTransfer()
         self.transfer.check_params()
         self.reference = reference
         self.skeleton = skeleton
+        self._bounds = channel_bounds(skeleton)
         self.warmup, self.forgetting, self.refit_every = warmup, forgetting, refit_every
         self.reset()
 
@@ -171,8 +187,11 @@ class OnlineStyleStream:
 
     def process(self, frame: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Update the statistics with one frame and return it styled (unchanged in warm-up)."""
-        frame = _check_frame(frame, self.skeleton.n_channels)
-        out = np.empty_like(frame) if out is None else out
+        frame = _check_frame(frame, self.skeleton, self._bounds)
+        return self._frame(frame, np.empty_like(frame) if out is None else out)
+
+    def _frame(self, frame: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`process` of a frame already checked (the line protocol's)."""
         if self._restyle is None:
             self._buffer[self.n_seen_] = frame
             self.n_seen_ += 1
@@ -189,10 +208,13 @@ class OnlineStyleStream:
 
     def process_block(self, rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """:meth:`process` for each of consecutive frames of shape (n_frames, n_channels)."""
-        rows = _check_rows(rows, self.skeleton.n_channels)
-        out = np.empty_like(rows) if out is None else out
+        rows = _check_rows(rows, self.skeleton, self._bounds)
+        return self._block(rows, np.empty_like(rows) if out is None else out)
+
+    def _block(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`process_block` of rows already checked."""
         for frame, styled in zip(rows, out):
-            self.process(frame, styled)
+            self._frame(frame, styled)
         return out
 
     def _start(self) -> None:
@@ -265,17 +287,38 @@ class _RunningGaussians:
                              self._jerk_norm / self._jerk_weight, self._jerk_count)
 
 
-def _check_frame(frame: np.ndarray, n_channels: int) -> np.ndarray:
-    frame = np.asarray(frame, dtype=np.float64)
-    if frame.shape != (n_channels,):
-        raise StreamError(f"a frame needs {n_channels} values, got shape {frame.shape}")
-    return frame
+def _check_frame(frame: np.ndarray, skeleton: Skeleton, bounds: np.ndarray) -> np.ndarray:
+    frame = _as_numbers(frame, "a frame")
+    if frame.shape != (skeleton.n_channels,):
+        raise StreamError(f"a frame needs {skeleton.n_channels} values, got shape {frame.shape}")
+    return _check_values(frame[None], skeleton, bounds)[0]
 
 
-def _check_rows(rows: np.ndarray, n_channels: int) -> np.ndarray:
-    rows = np.asarray(rows, dtype=np.float64)
-    if rows.ndim != 2 or rows.shape[1] != n_channels:
-        raise StreamError(f"a block of frames needs shape (n_frames, {n_channels}), got {rows.shape}")
+def _check_rows(rows: np.ndarray, skeleton: Skeleton, bounds: np.ndarray) -> np.ndarray:
+    rows = _as_numbers(rows, "a block of frames")
+    if rows.ndim != 2 or rows.shape[1] != skeleton.n_channels:
+        raise StreamError(f"a block of frames needs shape (n_frames, {skeleton.n_channels}), got {rows.shape}")
+    return _check_values(rows, skeleton, bounds)
+
+
+def _as_numbers(values: Any, what: str) -> np.ndarray:
+    if isinstance(values, (str, bytes)):  # NumPy would read "1 2 3" as one string, or fail on it
+        raise StreamError(f"{what} must be an array of numbers, got {type(values).__name__}")
+    try:
+        return np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise StreamError(f"{what} must be an array of numbers, got {type(values).__name__}") from None
+
+
+def _check_values(rows: np.ndarray, skeleton: Skeleton, bounds: np.ndarray) -> np.ndarray:
+    """``rows`` if every value is finite and within its channel's bound (``bounds``, the
+    skeleton's :func:`~motionstyle.io.bvh.channel_bounds`), as the line protocol and the BVH
+    reader take them."""
+    within = np.abs(rows) <= bounds  # false for NaN
+    if not within.all():
+        frame, column = (int(k) for k in np.argwhere(~within)[0])
+        raise StreamError(f"frame {frame + 1}: value {float(rows[frame, column]):g} is not finite or out of range"
+                          f"{_channel_name(skeleton, column)}")
     return rows
 
 
@@ -416,7 +459,7 @@ class _LineSession:
             except BvhError:  # found and reported line by line below, after the good lines before it
                 pass
             else:
-                styled = self.stream.process_block(rows)
+                styled = self.stream._block(rows, np.empty_like(rows))  # checked by parse_lines
                 self.frames += rows.shape[0]
                 self.line += n_lines
                 yield format_block(styled)
@@ -453,7 +496,7 @@ class _LineSession:
             return
         if frame is None:
             return
-        self.stream.process(frame, self._out)
+        self.stream._frame(frame, self._out)  # checked by parse_line
         self.frames += 1
         yield format_line(self._out)
 

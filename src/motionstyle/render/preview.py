@@ -118,6 +118,8 @@ def render_frames(scenes: list[ClipScene], labels: list[str], size: int = 480, *
 
 
 _BLOCK = 256  # frames whose geometry is computed at once
+MAX_TRAIL = 60.0
+"""Longest pelvis trail drawn, in seconds (``trail=``, ``--trail``)."""
 
 
 class _Painter:
@@ -250,7 +252,7 @@ class _Painter:
         """Per frame, the pelvis' path over the last ``trail`` seconds on the floor as a flat
         polyline, from where it is in front of the near plane."""
         scene, n = self.scenes[k], stop - start
-        length = int(round(self.trail * scene.fps))
+        length = min(int(round(self.trail * scene.fps)), scene.n_frames)  # longer: the same path
         if length < 1:
             return [[] for _ in range(n)]
         first = max(0, start - length)
@@ -418,8 +420,8 @@ def check_preview(path: str | os.PathLike[str], n_clips: int, *, size: int = 480
         raise SettingsError(f"{path}: the preview must be .mp4, .gif or .png (one frame)")
     if size < 64 or size > 4096 or size % 2:
         raise SettingsError(f"size must be an even number of pixels from 64 to 4096, got {size}")
-    if not (np.isfinite(trail) and trail >= 0):
-        raise SettingsError(f"the trail must be a number of seconds, 0 or more, got {trail:g}")
+    if not (np.isfinite(trail) and 0 <= trail <= MAX_TRAIL):
+        raise SettingsError(f"the trail must be a number of seconds from 0 to {MAX_TRAIL:g}, got {trail:g}")
     if not (np.isfinite(start) and start >= 0) or (end is not None and not end > start):
         raise SettingsError(f"the part to render must start at 0 s or later and end after it, got {start:g} "
                             f"to {'the end' if end is None else f'{end:g}'}")

@@ -103,10 +103,19 @@ def write_viewer(motions: list[Motion], path: str | os.PathLike[str], *, labels:
                     "text": TEXT, "shadows": SHADOWS, "neutral": NEUTRAL},
         "highlight": None if highlight is None else _highlight(compute_highlight(highlight, motions, scenes[-1])),
     }
-    payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    payload = _script_json(data)
     template = files("motionstyle.render").joinpath("viewer.html").read_text(encoding="utf-8")
     with atomic_write(path, overwrite=overwrite) as handle:
         handle.write(template.replace("__MOTIONSTYLE_DATA__", payload).encode("utf-8"))
+
+
+def _script_json(data: dict) -> str:
+    """``data`` as JSON that is safe inside a ``<script>`` element whatever its strings hold:
+    every ``<``, ``>`` and ``&`` (``</script>``, ``<!--``) is written as a ``\\u`` escape, as
+    is every non-ASCII character (the line ends U+2028 and U+2029); JSON reads them back as the
+    same characters."""
+    text = json.dumps(data, separators=(",", ":"), allow_nan=False)  # ensure_ascii: \\u escapes
+    return text.replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
 
 
 def _numbers(array: np.ndarray, decimals: int) -> list[float]:
