@@ -251,3 +251,52 @@ def test_r15_streams_refuse_what_the_line_protocol_refuses(online):
     with pytest.raises(ms.StreamError, match="a block of frames must be an array of numbers"):
         stream.process_block([["a"] * n])
     assert stream.process_block(neutral.channels[:3]).shape == (3, n)  # nothing refused was taken in
+
+
+# ----------------------------------------------------------------------------- 5. huge ASF/AMC files
+@pytest.mark.parametrize("which", ["amc", "asf"])
+@pytest.mark.parametrize("source", ["/dev/zero", "sparse"])
+def test_r5_an_endless_or_sparse_asf_amc_is_refused_in_bounded_memory(tmp_path, which, source):
+    from test_asf import write as write_asf
+
+    amc, asf = write_asf(tmp_path)
+    bad = source
+    if source == "sparse":
+        bad = tmp_path / f"sparse.{which}"
+        with open(bad, "wb") as handle:
+            handle.truncate(1 << 30)  # 1 GiB of NUL bytes, none on disk
+    args = [bad, "--asf", asf] if which == "amc" else [amc, "--asf", bad]
+    proc = run_cli("convert", *args, "-o", tmp_path / "z.bvh", limits={"RLIMIT_AS": 2 << 30}, timeout=60)
+    user_error(proc, f"{bad}:1: a NUL byte: this is binary data, not an ASF or AMC text file")
+    assert not (tmp_path / "z.bvh").exists()
+
+
+def test_r5_long_lines_large_files_and_huge_frame_numbers_are_refused(tmp_path):
+    from test_asf import write as write_asf
+
+    from motionstyle.io.asf import MAX_ASF_BYTES, read_amc, read_asf
+
+    amc, asf = write_asf(tmp_path)
+    skeleton = read_asf(asf)
+    (tmp_path / "long.amc").write_text(":FULLY-SPECIFIED\n1\nroot " + "0 " * 40_000 + "\n")
+    with pytest.raises(ms.BvhError, match=r"long.amc:3: a line longer than 64 KiB"):
+        read_amc(tmp_path / "long.amc", skeleton)
+    (tmp_path / "number.amc").write_text(":FULLY-SPECIFIED\n" + "1" * 5000 + "\n")
+    with pytest.raises(ms.BvhError, match=r"number.amc:2: frame number '1111.*' is too large"):
+        read_amc(tmp_path / "number.amc", skeleton)
+    (tmp_path / "big.asf").write_bytes(b"#\n" * (MAX_ASF_BYTES // 2 + 1))
+    with pytest.raises(ms.BvhError, match=r"big.asf: larger than 16 MiB, more than this reader takes"):
+        read_asf(tmp_path / "big.asf")
+    (tmp_path / "cr.asf").write_bytes(b"# a\r# b\r\n# c\r\x00")
+    with pytest.raises(ms.BvhError, match=r"cr.asf:4: a NUL byte"):
+        read_asf(tmp_path / "cr.asf")
+
+
+@pytest.mark.parametrize("path", ["a\0b", None, 3.5])
+def test_r15_a_path_that_is_not_one_is_a_read_error(path):
+    from motionstyle.io.asf import read_asf
+
+    with pytest.raises(ms.BvhError, match="cannot read: "):
+        ms.read_bvh(path)
+    with pytest.raises(ms.BvhError, match="cannot read: "):
+        read_asf(path)

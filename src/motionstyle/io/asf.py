@@ -182,7 +182,7 @@ def read_amc(path: str | os.PathLike[str], asf: AsfSkeleton, *, frame_time: floa
         unknown or without dofs, the wrong number of values, a value that is not a finite
         number, a frame number out of sequence, or no frame at all; naming the file and line.
     """
-    lines = _read_lines(path)
+    lines = _read_lines(path, MAX_AMC_BYTES)
     angle, start = _amc_header(lines, asf.angle, path)
     values = _regular_values(lines[start:], asf)
     if values is None:
@@ -206,7 +206,7 @@ class _AsfParser:
 
     def __init__(self, path: str | os.PathLike[str]) -> None:
         self.path = path
-        self.lines = _read_lines(path)
+        self.lines = _read_lines(path, MAX_ASF_BYTES)
         self.lineno = 0
         self.angle, self.length = "deg", 1.0
         self.root = _Bone(_ROOT, 0, np.zeros(3), np.zeros(3), "XYZ", ())
@@ -504,6 +504,8 @@ def _line_values(lines: list[str], start: int, asf: AsfSkeleton, path: str | os.
             if len(tokens) > 1:
                 raise BvhError(f"a frame number stands alone on its line, got {len(tokens) - 1} more values",
                                path, lineno)
+            if len(head) > 18:
+                raise BvhError(f"frame number '{_shown(head)}' is too large", path, lineno)
             if frames:
                 _check_frame(count, len(wanted), stamp, frames, asf, number, frame_line, path)
                 if int(head) != number + 1:
@@ -637,18 +639,72 @@ def _continuous_euler(quats: np.ndarray, orders: tuple[str, ...]) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------- text
-def _read_lines(path: str | os.PathLike[str]) -> list[str]:
-    """The file's lines (UTF-8, else Latin-1), line ends LF, CRLF or CR."""
+MAX_LINE_BYTES = 64 << 10
+"""Longest ASF or AMC line read, in bytes (a real one holds a bone and a few numbers)."""
+MAX_ASF_BYTES = 16 << 20
+"""Largest ASF file read (a real skeleton is a few kilobytes)."""
+MAX_AMC_BYTES = 256 << 20
+"""Largest AMC file read (about 20 minutes of a CMU clip at 120 fps; a CMU take is a few MiB)."""
+_READ_BLOCK = 1 << 20
+
+
+def _read_lines(path: str | os.PathLike[str], limit: int) -> list[str]:
+    """The file's lines (UTF-8, else Latin-1), line ends LF, CRLF or CR, read a block at a
+    time: a NUL byte, a line longer than :data:`MAX_LINE_BYTES` or a file larger than ``limit``
+    bytes is refused as soon as it is read (memory stays bounded whatever the file is)."""
+    blocks: list[bytes] = []
+    size, lines_before, carry = 0, 0, b""  # bytes read, line ends before ``carry``, the unfinished line
     try:
         with open(path, "rb") as handle:
-            data = handle.read()
+            while block := handle.read(_READ_BLOCK):
+                size += len(block)
+                if size > limit:
+                    raise BvhError(f"larger than {limit >> 20} MiB, more than this reader takes", path)
+                nul = block.find(b"\0")
+                if nul >= 0:
+                    raise BvhError("a NUL byte: this is binary data, not an ASF or AMC text file", path,
+                                   lines_before + _line_ends(carry + block[:nul]) + 1)
+                text = carry + block
+                rest = _longest_line(text, path, lines_before)
+                lines_before += _line_ends(text[:rest])
+                carry = text[rest:]
+                blocks.append(block)
+    except BvhError:
+        raise
     except OSError as exc:
         raise BvhError(f"cannot read: {exc.strerror or type(exc).__name__}", path) from None
+    except (TypeError, ValueError) as exc:  # not a path, or a NUL in it
+        raise BvhError(f"cannot read: {exc}", printable(repr(path))) from None
+    data = b"".join(blocks)
+    del blocks
     try:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError:
         text = data.decode("latin-1")
-    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+    del data
+    if "\r" in text:
+        text = text.replace("\r\n", "\n").replace("\r", "\n")
+    return text.split("\n")
+
+
+def _longest_line(data: bytes, path: str | os.PathLike[str], lines_before: int) -> int:
+    """Where the last line of ``data`` (beginning a line) starts; raises if a line is longer
+    than :data:`MAX_LINE_BYTES` (looking a window at a time, not at every line)."""
+    pos = 0
+    while len(data) - pos > MAX_LINE_BYTES:
+        window = pos + MAX_LINE_BYTES + 1
+        end = max(data.rfind(b"\n", pos, window), data.rfind(b"\r", pos, window))
+        if end < 0:
+            raise BvhError(f"a line longer than {MAX_LINE_BYTES >> 10} KiB", path,
+                           lines_before + _line_ends(data[:pos]) + 1)
+        pos = end + 1
+    return max(data.rfind(b"\n", pos), data.rfind(b"\r", pos), pos - 1) + 1
+
+
+def _line_ends(data: bytes) -> int:
+    """Line ends in ``data`` (LF, CRLF or CR; a CRLF cut between blocks counts twice, which
+    only an error message's line number can show)."""
+    return data.count(b"\n") + data.count(b"\r") - data.count(b"\r\n")
 
 
 def _is_number(token: str) -> bool:

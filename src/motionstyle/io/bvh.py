@@ -314,6 +314,8 @@ def _open(path: str | os.PathLike[str]) -> BinaryIO:
         return open(path, "rb")
     except OSError as exc:
         raise BvhError(f"cannot read: {_reason(exc)}", path) from None
+    except (TypeError, ValueError) as exc:  # not a path, or a NUL in it
+        raise BvhError(f"cannot read: {exc}", printable(repr(path))) from None
 
 
 def _fstat(handle: BinaryIO, path: str | os.PathLike[str] | None) -> os.stat_result:
