@@ -300,3 +300,17 @@ def test_r15_a_path_that_is_not_one_is_a_read_error(path):
         ms.read_bvh(path)
     with pytest.raises(ms.BvhError, match="cannot read: "):
         read_asf(path)
+
+
+# ----------------------------------------------------------------------------- 12. empty clips
+def test_r12_a_clip_of_no_frames_is_refused_by_the_bvh_writer_and_round_trips_through_npz(tmp_path):
+    from motionstyle.io.npz import read_npz, write_npz
+
+    walk = ms.demo_walk()
+    empty = walk.with_channels(np.zeros((0, walk.skeleton.n_channels)))
+    with pytest.raises(ms.MotionError, match=r"z.bvh: refusing to write a clip of 0 frames"):
+        ms.write_bvh(empty, tmp_path / "z.bvh")
+    assert not (tmp_path / "z.bvh").exists()
+    write_npz(empty, tmp_path / "z.npz")
+    back = read_npz(tmp_path / "z.npz")
+    assert back.n_frames == 0 and back.skeleton == walk.skeleton and back.frame_time == walk.frame_time

@@ -1005,8 +1005,9 @@ def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool =
     OutputError
         If ``path`` exists and ``overwrite`` is false, or cannot be written.
     MotionError
-        If a value is NaN, infinite or beyond what :func:`read_bvh` reads (it would make an
-        unreadable file), or, with ``positions="root"``, a joint's position channels move.
+        If the clip has no frame, a value is NaN, infinite or beyond what :func:`read_bvh`
+        reads (it would make an unreadable file), or, with ``positions="root"``, a joint's
+        position channels move.
     """
     write_bvh_chunks(motion, motion.n_frames, [motion.channels], path, overwrite=overwrite, positions=positions)
 
@@ -1072,6 +1073,8 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
         raise MotionError(f"{path}: the source {source.path} has {source.n_frames} frames of "
                           f"{source.skeleton.n_channels} channels, the rows {n_frames} of "
                           f"{template.skeleton.n_channels}")
+    if n_frames < 1:  # "Frames: 0" is refused on reading: what is written must read back
+        raise MotionError(f"{path}: refusing to write a clip of {n_frames} frames (a BVH file holds one at least)")
     chunks = iter(chunks)
     first = next(chunks, None)  # the portable layout's OFFSETs come from the first frame
     portable = _Portable(template.skeleton, first, path) if positions == "root" else None
