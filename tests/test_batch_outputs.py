@@ -51,6 +51,21 @@ def test_output_folder_equal_to_the_input_folder_is_refused(takes, capsys, spell
     assert _tree(takes / "in") == before
 
 
+@pytest.mark.parametrize("output, reason", [
+    ("in/styled", "the output folder is inside the input folder"),
+    ("in/day1/styled", "the output folder is inside the input folder"),
+    (".", "the output folder holds the input folder"),
+    ("in/..", "the output folder holds the input folder"),
+])
+def test_an_output_folder_inside_or_around_the_input_folder_is_refused(takes, capsys, output, reason):
+    (takes / "in" / "in").mkdir()  # in/in/walk.bvh mirrors onto the input in/walk.bvh from '.'
+    ms.write_bvh(random_motion(chain_skeleton(5), 60, seed=4), takes / "in" / "in" / "walk.bvh")
+    before = {p: p.read_bytes() for p in takes.rglob("*.bvh")}
+    assert _batch(takes, f"{takes}/{output}") == 2
+    assert reason in _one_error_line(capsys)
+    assert {p: p.read_bytes() for p in takes.rglob("*.bvh")} == before
+
+
 def test_output_folder_that_is_a_file_is_refused(takes, capsys):
     (takes / "styled").write_text("not a folder")
     assert _batch(takes, takes / "styled") == 2

@@ -86,18 +86,24 @@ def plan_batch(input_dir: str | os.PathLike[str], output_dir: str | os.PathLike[
     InputError
         If ``input_dir`` is not a folder.
     OutputError
-        If ``output_dir`` is ``input_dir`` (also through a symlink), or a folder the outputs
-        need is an existing file.
+        If ``output_dir`` is ``input_dir`` (also through a symlink), one is inside the other,
+        or a folder the outputs need is an existing file.
     """
     root, out = Path(input_dir), Path(output_dir)
     if not root.is_dir():
         raise InputError(f"{root}: not a folder")
-    if out.resolve() == root.resolve():
+    real_root, real_out = root.resolve(), out.resolve()
+    if real_out == real_root:
         raise OutputError(f"{out}: the output folder is the input folder {root}; choose another one "
                           "(the inputs are never overwritten)")
+    if real_root in real_out.parents:
+        raise OutputError(f"{out}: the output folder is inside the input folder {root} (a later run would "
+                          "take the outputs for inputs); choose a folder outside it")
+    if real_out in real_root.parents:
+        raise OutputError(f"{out}: the output folder holds the input folder {root} (the mirrored outputs "
+                          "could land on inputs); choose a folder outside it")
     sources = sorted(p for p in root.rglob("*") if p.suffix.lower() == ".bvh" and p.is_file())
-    # an output folder inside the input folder: its files are outputs, never inputs
-    pairs = [(src, out / src.relative_to(root)) for src in sources if out.resolve() not in src.resolve().parents]
+    pairs = [(src, out / src.relative_to(root)) for src in sources]
     for src, dst in pairs:
         if dst.resolve() == src.resolve():
             raise OutputError(f"{dst}: the output folder would overwrite the inputs")
