@@ -314,3 +314,16 @@ def test_r12_a_clip_of_no_frames_is_refused_by_the_bvh_writer_and_round_trips_th
     write_npz(empty, tmp_path / "z.npz")
     back = read_npz(tmp_path / "z.npz")
     assert back.n_frames == 0 and back.skeleton == walk.skeleton and back.frame_time == walk.frame_time
+
+
+# ----------------------------------------------------------------------------- 17. huge numbers in the hierarchy
+@pytest.mark.parametrize("token", ["1" * 1_000_000, "0." + "0" * 1_000_000 + "1", "1" * 65])
+def test_r17_a_long_number_token_in_an_offset_is_refused_at_once(token):
+    with pytest.raises(ms.BvhError, match=r"x.bvh:8:14: number '[0-9.]{40}\.\.\. \(\d+ characters\)' is longer "
+                                          r"than 64 characters"):
+        parse(MINIMAL.replace("OFFSET 0 -10 0", f"OFFSET 0 {token} 0"))
+
+
+def test_r17_a_number_of_64_characters_is_read():
+    token = "1." + "0" * 62
+    assert parse(MINIMAL.replace("OFFSET 0 -10 0", f"OFFSET 0 {token} 0")).skeleton.offsets[1, 1] == 1.0

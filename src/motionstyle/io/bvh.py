@@ -56,6 +56,9 @@ _BLOCK_MIN, _BLOCK_MAX = 1 << 20, 16 << 20  # bytes of motion lines parsed at a 
 _HEADER_BLOCK = 1 << 20
 
 
+_NUMBER_CHARS = 64  # longest number token read in the hierarchy, as a motion line allows a value
+
+
 def max_line_bytes(n_channels: int) -> int:
     """Longest motion line read for ``n_channels`` values: 64 bytes a value, plus 4 KiB.
 
@@ -599,6 +602,8 @@ class _Tokens:
     def number(self) -> tuple[float, _Token]:
         """The next token's value as a number (an offset), and the token."""
         token = self.next("a number")
+        if len(token[0]) > _NUMBER_CHARS:  # as a motion line's 64 bytes a value
+            raise self.error(f"number '{_shown(token[0])}' is longer than {_NUMBER_CHARS} characters", token)
         if not _NUMBER.fullmatch(token[0]):
             raise self.error(f"expected a number, got '{_shown(token[0])}'", token)
         value = float(token[0])
