@@ -23,8 +23,9 @@ def no_previews(monkeypatch):
 
 
 @pytest.mark.parametrize("argv, message", [
-    (["demo", "-o", "{out}/demo", "--preview", "mp4"], "cannot write the demo's preview.mp4 and stats.png without Pillow, matplotlib "
-     "and imageio-ffmpeg (not installed): pip install 'motionstyle[preview]' (or run the demo with --preview none)"),
+    (["demo", "-o", "{out}/demo", "--preview", "mp4"], "cannot write the demo's preview.mp4 and stats.png without "
+     "Pillow, matplotlib and imageio-ffmpeg (not installed): pip install 'motionstyle[preview]' "
+     "(or run the demo with --preview none)"),
     (["demo", "-o", "{out}/demo", "--preview", "gif"], "without Pillow and matplotlib (not installed)"),
     (["render", "{out}/walk.bvh", "-o", "{out}/walk.mp4"],
      "cannot write walk.mp4 without Pillow and imageio-ffmpeg (not installed): pip install 'motionstyle[preview]'"),

@@ -327,3 +327,75 @@ def test_r17_a_long_number_token_in_an_offset_is_refused_at_once(token):
 def test_r17_a_number_of_64_characters_is_read():
     token = "1." + "0" * 62
     assert parse(MINIMAL.replace("OFFSET 0 -10 0", f"OFFSET 0 {token} 0")).skeleton.offsets[1, 1] == 1.0
+
+
+# ----------------------------------------------------------------------------- 18. absurd arguments, spoofing names
+@pytest.mark.parametrize("value, reason", [("0", "needs 1 or more, got 0"), ("-3", "needs 1 or more, got -3"),
+                                           ("two", "needs a whole number, got 'two'")])
+def test_r18_a_worker_count_below_one_is_refused(tmp_path, capsys, value, reason):
+    from motionstyle.cli import main
+
+    (tmp_path / "in").mkdir()
+    ms.write_bvh(ms.demo_walk(), tmp_path / "in" / "w.bvh")
+    assert main(["batch", str(tmp_path / "in"), "--style", str(tmp_path / "in" / "w.bvh"), "-o",
+                 str(tmp_path / "out"), f"--workers={value}"]) == 2
+    assert f"argument --workers: {reason}" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("spec", ["=ref.bvh", "upper-body=", " =ref.bvh"])
+def test_r18_a_style_part_without_a_name_or_a_file_is_refused(tmp_path, capsys, spec):
+    from motionstyle.cli import main
+
+    ms.write_bvh(ms.demo_walk(), tmp_path / "ref.bvh")
+    ms.write_bvh(ms.demo_walk(), tmp_path / "w.bvh")
+    spec = spec.replace("ref.bvh", str(tmp_path / "ref.bvh"))
+    assert main(["transfer", str(tmp_path / "w.bvh"), "--style", spec, "-o", str(tmp_path / "o.bvh")]) == 2
+    assert "PART=REF needs a body part and a reference on either side of '='" in capsys.readouterr().err
+    assert not (tmp_path / "o.bvh").exists()
+
+
+def test_r18_a_strength_naming_a_part_twice_is_refused(tmp_path, capsys):
+    from motionstyle.cli import main
+
+    ms.write_bvh(ms.demo_walk(), tmp_path / "w.bvh")
+    args = ["transfer", str(tmp_path / "w.bvh"), "--style", str(tmp_path / "w.bvh"), "-o", str(tmp_path / "o.bvh")]
+    assert main([*args, "--strength", "upper-body=0.5, upper-body =1"]) == 2
+    assert "argument --strength: 'upper-body' is given twice in" in capsys.readouterr().err
+    assert not (tmp_path / "o.bvh").exists()
+
+
+def test_r18_motion_on_the_frames_line_is_refused_with_the_reason():
+    with pytest.raises(ms.BvhError, match=r"x.bvh:16:1: MOTION must stand alone on its line"):
+        parse(MINIMAL.replace("MOTION\nFrames:", "MOTION Frames:"))
+
+
+@pytest.mark.parametrize("char", ["\u202e", "\u200b", "\u200d", "\u2066", "\ufeff", "\u061c"])
+def test_r18_joint_names_with_invisible_formatting_characters_are_refused(char):
+    code = f"U\\+{ord(char):04X}"
+    with pytest.raises(ms.BvhError, match=rf"x.bvh:6:9: joint name 'Le.*g' contains the invisible formatting "
+                                          rf"character {code}"):
+        parse(MINIMAL.replace("JOINT Leg", f"JOINT Le{char}g"))
+
+
+def test_r18_asf_bone_names_with_invisible_formatting_characters_are_refused(tmp_path):
+    from test_asf import ASF
+
+    from motionstyle.io.asf import read_asf
+
+    (tmp_path / "s.asf").write_text(ASF.replace("name upper", "name up\u202eper"))
+    with pytest.raises(ms.BvhError, match=r"s.asf:\d+: bone name 'up\\u202eper' contains the invisible formatting "
+                                          r"character U\+202E"):
+        read_asf(tmp_path / "s.asf")
+
+
+def test_r18_info_escapes_the_names_it_prints(tmp_path, capsys):
+    from motionstyle.cli import main
+
+    take = tmp_path / "take\u202e1\u200b.bvh"
+    ms.write_bvh(ms.demo_walk(), take)
+    assert main(["fit", str(take), "-o", str(tmp_path / "m.style")]) == 0
+    capsys.readouterr()
+    assert main(["info", str(tmp_path / "m.style")]) == 0
+    out = capsys.readouterr().out
+    assert "take\\u202e1\\u200b.bvh" in out and "\u202e" not in out and "\u200b" not in out

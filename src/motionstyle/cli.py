@@ -150,7 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_style_option(p)
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR", help="output folder")
     _add_transfer_options(p)
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+    p.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1, metavar="N",
                    help="worker processes (default: one per core)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
                    "(e.g. tcp://10.0.0.5:8786); workers must share the file system")
@@ -181,7 +181,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a bad line: stop (stdin: exit 2; --listen: send the client an error line and close "
                    "its connection), or skip it (report it with its line number on stderr, or to the client, "
                    "and go on; stdin then exits 2 at the end) (default: stop)")
-    p.add_argument("--max-clients", type=int, default=64, metavar="N",
+    p.add_argument("--max-clients", type=_positive_int, default=64, metavar="N",
                    help="--listen: clients served at once; one more gets an error line (default 64)")
     p.add_argument("--idle-timeout", type=float, default=300.0, metavar="SECONDS",
                    help="--listen: close a client that sends nothing, or reads nothing, for this long (default 300)")
@@ -323,7 +323,7 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    "under the styled legs (the style's stride and speed; the path's direction and heading stay "
                    "the input's); ik bends the legs onto the input's path (to hit marks); off: the mapped "
                    "rotations as they are (default: root)")
-    p.add_argument("--strength", default="1", metavar="S",
+    p.add_argument("--strength", default="1", type=_strength, metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
     p.add_argument("--root", default="keep", choices=list(ROOT_MODES),
                    help="root rotation: keep it, transfer only the pelvis tilt (keeps the heading and "
@@ -368,6 +368,26 @@ def _bvh_output(text: str) -> Path | os.PathLike[str]:
     from .io.files import STDOUT
 
     return STDOUT
+
+
+def _positive_int(text: str) -> int:
+    """argparse type of a count: a whole number, 1 or more."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"needs a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"needs 1 or more, got {value}")
+    return value
+
+
+def _strength(text: str) -> str:
+    """argparse type of ``--strength``: a group or joint named twice is refused (which would win?)."""
+    parts = [item.partition("=")[0].strip() for item in text.split(",") if "=" in item]
+    twice = next((part for k, part in enumerate(parts) if part in parts[:k]), None)
+    if twice is not None:
+        raise argparse.ArgumentTypeError(f"{_shown(twice)!r} is given twice in {_shown(text)!r}")
+    return text
 
 
 def _file_output(text: str) -> Path:
@@ -522,7 +542,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     print("Distance of each joint's distribution to the reference's (2-Wasserstein, degrees):")
     print(f"  {'joint':<14} {'before':>8} {'after':>8}")
     for name, before, after in zip(report.joints, report.before, report.after):
-        print(f"  {name:<14} {before:8.2f} {after:8.2f}")
+        print(f"  {_shown(name):<14} {before:8.2f} {after:8.2f}")
     print(f"  {'mean':<14} {report.before.mean():8.2f} {report.after.mean():8.2f}")
     for path in report.files:
         print(f"wrote {_shown(path)}")
@@ -538,12 +558,12 @@ def _cmd_info(args: argparse.Namespace) -> int:
         print(json.dumps({"file": str(args.input), **info}, indent=2))
     elif isinstance(clip, StyleModel):
         print(f"{_shown(args.input)}: style model, {len(info['clips'])} clip(s), {info['frames']} frames")
-        print("  clips: " + (", ".join(info["clips"]) or "-"))
+        print("  clips: " + (", ".join(map(_shown, info["clips"])) or "-"))
         pelvis = f" (pelvis tilt: {info['pelvis']})" if info["pelvis"] else ""
         print(f"  spaces: {', '.join(info['spaces'])}{pelvis}")
         print(f"{len(info['joints'])} joints:")
         for joint in info["joints"]:
-            print(f"  {joint['name']}  order {joint['rotation_order']}")
+            print(f"  {_shown(joint['name'])}  order {joint['rotation_order']}")
     else:
         print(f"{_shown(args.input)}")
         print(f"  {info['frames']} frames, frame time {info['frame_time_text']} s ({info['fps']:.2f} fps), "
@@ -554,10 +574,10 @@ def _cmd_info(args: argparse.Namespace) -> int:
             depth[joint["name"]] = depth[joint["parent"]] + 1
             order = f"  order {joint['rotation_order']}" if joint["rotation_order"] else ""
             role = f"  ({joint['role']})" if joint["role"] else ""
-            print(f"  {'  ' * depth[joint['name']]}{joint['name']}{role}  [{' '.join(joint['channels'])}]{order}")
+            print(f"  {'  ' * depth[joint['name']]}{_shown(joint['name'])}{role}  [{' '.join(joint['channels'])}]{order}")
         print("groups:")
         for group, names in info["groups"].items():
-            print(f"  {group:<11} " + (", ".join(names) or "-"))
+            print(f"  {group:<11} " + (", ".join(map(_shown, names)) or "-"))
     return EXIT_OK
 
 
@@ -683,6 +703,10 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
     from .transfer import PartsTransfer
 
     specs = [spec.partition("=")[::2] if _is_part(spec) else (args.joints, spec) for spec in args.style]
+    empty = next((spec for spec, (part, path) in zip(args.style, specs) if not part.strip() or not path), None)
+    if empty is not None:
+        raise SettingsError(f"--style {_shown(empty)!r}: PART=REF needs a body part and a reference on either "
+                            "side of '=' (no such file either)")
     if any(path == "-" for _, path in specs):
         raise SettingsError("--style cannot read standard input ('-'): a style is read more than once; give a file")
     if len(specs) > 1 and args.joints != "all":
@@ -720,7 +744,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"{_shown(args.output[0])}:")
     print(f"  {'joint':<16} {'style dist':>10} {'before':>8} {'content':>8} {'jitter':>7} {'vs sources':>10}")
     for row in results[0].to_dict()["joints"]:
-        print(f"  {row['joint']:<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
+        print(f"  {_shown(row['joint']):<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
               f"{row['content_change']:8.2f} {row['jitter_ratio']:7.2f} {row['jitter_vs_sources']:10.2f}")
     print(f"\n  {'output':<24} {'style dist':>10} {'content':>8} {'jitter':>7} {'worst joint jitter':>26} "
           f"{'sliding':>8} {'floor':>6}")
@@ -730,7 +754,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     for result, path in zip(results, args.output):
         s = result.summary()
         worst = ("-" if s["worst_jitter_joint"] is None
-                 else f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})")
+                 else f"{s['worst_jitter_vs_sources']:.2f} ({_shown(s['worst_jitter_joint'])})")
         print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
               f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['foot_sliding'], 8)} "
               f"{_measured(s['floor_penetration'], 6)}")

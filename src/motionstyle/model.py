@@ -40,7 +40,6 @@ import io
 import json
 import math
 import os
-import re
 import stat
 import struct
 import warnings
@@ -58,6 +57,7 @@ from .groups import BodyGroups
 from .io import atomic_write
 from .io.bvh import MAX_ROTATION, read_bvh_from
 from .motion import Motion
+from .skeleton import name_problem
 from .spaces import SPACES, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space
 from .stats import Accelerations, Gaussians
 
@@ -321,7 +321,6 @@ _ARRAYS = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "euler_flip
            "rotvec_anchor", "tilt_mean", "tilt_cov", "tilt_anchor", "tilt_up", "euler_jerk_cov", "rotvec_jerk_cov",
            "tilt_jerk_cov", "euler_jerk_norm", "rotvec_jerk_norm", "tilt_jerk_norm"}
 _MEMBERS = {f"{key}.npy" for key in _ARRAYS | {"metadata"}}
-_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 # what any fit gives, with a wide margin (the Euler statistics of unwrapped angles can exceed a turn)
 _MAX_MEAN, _MAX_COV = 1e9, 1e18
 
@@ -549,8 +548,9 @@ def _metadata(raw: np.ndarray, path) -> dict:
     if (not isinstance(names, list) or not names or not all(isinstance(x, str) and x for x in names)
             or len(set(names)) != len(names)):
         raise ModelError(f"{path}: joint names must be a non-empty list of unique strings")
-    if any(_CONTROL.search(name) for name in names):
-        raise ModelError(f"{path}: a joint name contains a control character")
+    problem = next(filter(None, map(name_problem, names)), None)
+    if problem:
+        raise ModelError(f"{path}: a joint name {problem}")
     if (not isinstance(orders, list) or len(orders) != len(names)
             or not all(isinstance(o, str) and o in _ORDERS for o in orders)):
         raise ModelError(f"{path}: one rotation order (like 'ZXY') per joint is required")
@@ -561,7 +561,7 @@ def _metadata(raw: np.ndarray, path) -> dict:
         raise ModelError(f"{path}: sources must be a list of strings")
     meta["sources"] = sources
     tilt_joint, tilt_order = meta.get("tilt_joint"), meta.get("tilt_order")
-    if tilt_joint is not None and (not isinstance(tilt_joint, str) or not tilt_joint or _CONTROL.search(tilt_joint)
+    if tilt_joint is not None and (not isinstance(tilt_joint, str) or not tilt_joint or name_problem(tilt_joint)
                                    or not isinstance(tilt_order, str) or tilt_order not in _ORDERS):
         raise ModelError(f"{path}: tilt_joint must be a joint name with a tilt_order")
     return meta

@@ -248,5 +248,26 @@ class Skeleton:
         return newline.join(lines) + newline
 
 
+def name_problem(name: str) -> str | None:
+    """Why a joint name read from a file is refused, or None: a control character (ESC, BEL,
+    the C1 codes), or an invisible formatting character (bidirectional overrides such as
+    U+202E, zero-width spaces and joiners, U+FEFF), which would make the name print as another.
+
+    >>> name_problem("Hips"), name_problem("Le\x1bg"), name_problem("Hi\u202eps")
+    (None, 'contains a control character', 'contains the invisible formatting character U+202E')
+    """
+    if name.isprintable():
+        return None
+    import unicodedata
+
+    for c in name:
+        category = unicodedata.category(c)
+        if category == "Cc":
+            return "contains a control character"
+        if category == "Cf":
+            return f"contains the invisible formatting character U+{ord(c):04X}"
+    return None
+
+
 def _fmt3(values: np.ndarray) -> str:
     return " ".join(repr(float(v)).removesuffix(".0") for v in values)

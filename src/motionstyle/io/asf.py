@@ -83,7 +83,7 @@ import numpy as np
 from ..errors import BvhError, printable
 from ..motion import Motion
 from ..rotations import euler_to_quat, quat_conjugate, quat_multiply, quat_to_euler_near, unwrap_deg
-from ..skeleton import Skeleton
+from ..skeleton import Skeleton, name_problem
 from .bvh import MAX_POSITION, parse_motion_lines
 
 CMU_FRAME_TIME = 1.0 / 120.0
@@ -309,6 +309,9 @@ class _AsfParser:
                 raise self.error(f"the name '{_ROOT}' is the root's")
             if tokens[1] in self.bones:
                 raise self.error(f"a bone named '{_shown(tokens[1])}' is defined at line {self.bones[tokens[1]].line}")
+            problem = name_problem(tokens[1])
+            if problem:
+                raise self.error(f"bone name '{_shown(tokens[1])}' {problem}")
             bone["name"], bone["name_line"] = tokens[1], self.lineno
         elif key == "direction":
             self._count(tokens, 3)

@@ -37,7 +37,7 @@ from ..fk import forward_kinematics
 from ..motion import Motion, frame_time_problem
 from ..options import POSITION_MODES
 from ..rotations import euler_to_quat, quat_apply
-from ..skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, VALID_CHANNELS, Skeleton, _fmt3
+from ..skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, VALID_CHANNELS, Skeleton, _fmt3, name_problem
 from .files import atomic_write
 
 _BOM = b"\xef\xbb\xbf"
@@ -538,7 +538,6 @@ _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NUMBER_BYTES = re.compile(_NUMBER.pattern.encode())
 _NON_FINITE = re.compile(rb"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
 _TOKEN = re.compile(r"\r\n?|\n|[{}]|[^ \t\v\f\r\n{}]+")
-_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 
 
 _Token = tuple[str, int, int, int]
@@ -647,8 +646,9 @@ def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | Non
         if not name_tokens:
             raise tokens.error(f"{_shown(keyword[0])} needs a joint name", keyword)
         name = " ".join(t[0] for t in name_tokens)
-        if _CONTROL.search(name):
-            raise tokens.error(f"joint name '{_shown(name)}' contains a control character", name_tokens[0])
+        problem = name_problem(name)
+        if problem:
+            raise tokens.error(f"joint name '{_shown(name)}' {problem}", name_tokens[0])
         if name in seen:
             raise tokens.error(f"duplicate joint name '{_shown(name)}' (first at line {seen[name]})", name_tokens[0])
         seen[name] = keyword[1]
@@ -675,6 +675,9 @@ def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | Non
             if token is None:
                 break
             tokens.advance()
+            if token[0] == "MOTION":  # the hierarchy ends at a line of MOTION alone: here more follows it
+                raise tokens.error("MOTION must stand alone on its line ('Frames:' and 'Frame Time:' on the "
+                                   "lines after it)", token)
             if token[0].upper() != "ROOT":
                 raise tokens.error(f"expected 'ROOT' or 'MOTION', got '{_shown(token[0])}'", token)
             begin(token, -1)
