@@ -667,10 +667,10 @@ def _read_lines(path: str | os.PathLike[str], limit: int) -> list[str]:
                 if nul >= 0:
                     raise BvhError("a NUL byte: this is binary data, not an ASF or AMC text file", path,
                                    lines_before + _line_ends(carry + block[:nul]) + 1)
-                text = carry + block
-                rest = _longest_line(text, path, lines_before)
-                lines_before += _line_ends(text[:rest])
-                carry = text[rest:]
+                tail = carry + block
+                rest = _longest_line(tail, path, lines_before)
+                lines_before += _line_ends(tail[:rest])
+                carry = tail[rest:]
                 blocks.append(block)
     except BvhError:
         raise
