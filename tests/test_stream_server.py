@@ -210,7 +210,8 @@ def test_an_endless_line_is_refused_and_the_client_closed():
 
 
 def test_server_settings_are_checked():
-    for bad in ({"max_clients": 0}, {"idle_timeout": 0}, {"on_error": "ignore"}):
+    for bad in ({"max_clients": 0}, {"idle_timeout": 0}, {"line_timeout": 0}, {"line_timeout": float("nan")},
+                {"idle_timeout": float("inf")}, {"on_error": "ignore"}):
         with pytest.raises(ms.StreamError):
             LineServer("127.0.0.1", 0, **bad)
 
@@ -313,3 +314,50 @@ def test_busy_port_unknown_host_and_bad_address_exit_2_with_one_line(clip_files,
     for bad in ("9000", "127.0.0.1:http", "127.0.0.1:65536", ":9000", "127.0.0.1:٩"):
         assert main(stream_args(clip_files, "--listen", bad)) == 2
         assert capsys.readouterr().err == f"motionstyle: error: --listen needs HOST:PORT, got {bad!r}\n"
+
+
+def test_slow_clients_sending_a_byte_now_and_then_are_closed_by_the_line_deadline():
+    """Slow-loris: each byte comes before the idle timeout, so only a deadline per line frees the places."""
+    with running_server(max_clients=2, idle_timeout=3.0, line_timeout=1.0) as (server, log):
+        slow = [connect(server.address) for _ in range(2)]
+        stop = threading.Event()
+
+        def dribble(conn: socket.socket) -> None:
+            try:
+                for byte in lines_of(CLIPS[0].channels[:1])[0][:-1]:  # one line, never ended
+                    if stop.wait(0.4):
+                        return
+                    conn.sendall(bytes([byte]))
+            except OSError:  # closed under the sender: expected
+                pass
+
+        threads = [threading.Thread(target=dribble, args=(conn,)) for conn in slow]
+        for thread in threads:
+            thread.start()
+        try:
+            for conn in slow:
+                assert read_lines(conn) == [b"error: a line unfinished after 1 s\n"]
+            log.wait_for(r": closed, a line unfinished after 1 s after 0 frames$", count=2)
+            with connect(server.address) as good:  # the places are free again
+                line = lines_of(CLIPS[0].channels[:1])[0]
+                assert round_trip(good, line)[0] == styled(CLIPS[0])[0]
+        finally:
+            stop.set()
+            for thread in threads:
+                thread.join(WAIT)
+            for conn in slow:
+                conn.close()
+
+
+def test_a_line_sent_in_pieces_within_its_deadline_is_served():
+    with running_server(line_timeout=5.0) as (server, log), connect(server.address) as conn:
+        lines = lines_of(CLIPS[0].channels[:3])
+        expected = styled(CLIPS[0])[:3]
+        for line, want in zip(lines, expected):
+            half = len(line) // 2
+            conn.sendall(line[:half])
+            conn.sendall(line[half:])
+            reply = b""
+            while not reply.endswith(b"\n"):
+                reply += conn.recv(1 << 16)
+            assert reply == want

@@ -183,6 +183,8 @@ def build_parser() -> argparse.ArgumentParser:
                    "and go on; stdin then exits 2 at the end) (default: stop)")
     p.add_argument("--max-clients", type=_positive_int, default=64, metavar="N",
                    help="--listen: clients served at once; one more gets an error line (default 64)")
+    p.add_argument("--line-timeout", type=float, default=10.0, metavar="SECONDS",
+                   help="--listen: close a client that takes longer to finish a line it began (default 10)")
     p.add_argument("--idle-timeout", type=float, default=300.0, metavar="SECONDS",
                    help="--listen: close a client that sends nothing, or reads nothing, for this long (default 300)")
     p.add_argument("--online", action="store_true", help="estimate the input statistics on the fly")
@@ -832,7 +834,8 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     server = None
     if args.listen:  # bound first: a busy port or unknown host fails before any fitting
         server = LineServer(*_listen_address(args.listen), max_clients=args.max_clients,
-                            idle_timeout=args.idle_timeout, on_error=args.on_error, log=log)
+                            idle_timeout=args.idle_timeout, line_timeout=args.line_timeout,
+                            on_error=args.on_error, log=log)
     with server or contextlib.nullcontext():
         parts = _transfer_parts(args)
         skeleton_clip = read_bvh(args.skeleton)

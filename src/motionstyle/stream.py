@@ -13,6 +13,7 @@ first frames and then follows the input's statistics as frames arrive.
 from __future__ import annotations
 
 import gc
+import math
 import os
 import select
 import selectors
@@ -605,7 +606,9 @@ class LineServer:
     line (one the file reader would refuse, or too long) gets that client one ``error: ...`` line and
     its connection closed (with ``on_error="skip"`` the error line is sent and the client
     goes on); a client that sends nothing for ``idle_timeout`` seconds, or reads nothing of
-    what it is sent for as long, is closed; one that hangs up is logged. None of it reaches
+    what it is sent for as long, is closed, as is one that takes more than ``line_timeout``
+    seconds to finish a line it began (a byte now and then keeps no place); one that hangs up
+    is logged. None of it reaches
     the other clients or stops the server. Memory per client is bounded whatever it sends
     (the line limit plus a block of at most 1 MiB of input and its styled lines).
 
@@ -619,6 +622,8 @@ class LineServer:
         Clients served at once; one more is sent an error line and closed.
     idle_timeout : float, default 300
         Seconds a client may send nothing (or read nothing) before it is closed.
+    line_timeout : float, default 10
+        Seconds from a line's first byte to its end (a live sender sends a frame at once).
     on_error : {"stop", "skip"}
         What a bad line does to its client's connection: close it, or only report it.
     log : callable, optional
@@ -649,15 +654,16 @@ class LineServer:
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, *, max_clients: int | None = 64,
-                 idle_timeout: float = 300.0, on_error: str = "stop",
+                 idle_timeout: float = 300.0, line_timeout: float = 10.0, on_error: str = "stop",
                  log: Callable[[str], None] | None = None) -> None:
         if on_error not in ON_ERROR:
             raise StreamError(f"on_error must be one of {', '.join(ON_ERROR)}, got {on_error!r}")
         if max_clients is not None and max_clients < 1:
             raise StreamError(f"max_clients must be at least 1, got {max_clients!r}")
-        if not idle_timeout > 0:
-            raise StreamError(f"idle_timeout must be positive, got {idle_timeout!r}")
-        self.max_clients, self.idle_timeout = max_clients, idle_timeout
+        for name, value in (("idle_timeout", idle_timeout), ("line_timeout", line_timeout)):
+            if not 0 < value < math.inf:
+                raise StreamError(f"{name} must be a positive number of seconds, got {value!r}")
+        self.max_clients, self.idle_timeout, self.line_timeout = max_clients, idle_timeout, line_timeout
         self.on_error = on_error
         self._log = log if log is not None else (lambda message: None)
         self._sock = _listen(host, port)
@@ -747,29 +753,46 @@ class LineServer:
         def frames() -> str:
             return f"after {session.frames if session is not None else 0} frames"
 
-        sending = False
+        sending = line_due = False
+        line_began: float | None = None  # when the line not yet ended began to arrive
         farewell = ""  # logged once the client's place is free
         try:
-            conn.settimeout(self.idle_timeout)
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             session = _LineSession(make_stream(), name, self.on_error, report)
             gc.freeze()  # the fitted state is long-lived: collections between frames need not scan it
             reader = _Reader(conn.recv, conn.fileno())
             while True:
                 sending = False
+                wait = self.idle_timeout
+                if line_began is not None:  # the rest of the line is due by the line's deadline
+                    wait = min(wait, line_began + self.line_timeout - time.monotonic())
+                line_due = wait < self.idle_timeout
+                if wait <= 0:
+                    raise TimeoutError
+                conn.settimeout(wait)
                 data = reader.read()
                 if self._closed.is_set():
                     return
                 sending = True
+                conn.settimeout(self.idle_timeout)
                 for line in session.feed(data):
                     conn.sendall(line)
                 if not data:
                     farewell = f"{name}: done, {session.frames} frames"
                     return
+                if data.endswith(b"\n"):
+                    line_began = None
+                elif line_began is None or b"\n" in data:
+                    line_began = time.monotonic()
         except TimeoutError:
-            what = "not reading" if sending else "idle"
-            farewell = f"{name}: closed, {what} for {self.idle_timeout:g} s {frames()}"
-            _goodbye(conn, f"{what} for {self.idle_timeout:g} s")
+            if sending:
+                what = f"not reading for {self.idle_timeout:g} s"
+            elif line_due:
+                what = f"a line unfinished after {self.line_timeout:g} s"
+            else:
+                what = f"idle for {self.idle_timeout:g} s"
+            farewell = f"{name}: closed, {what} {frames()}"
+            _goodbye(conn, what)
         except MotionStyleError as exc:
             farewell = f"{name}: closed: {exc}"
             _goodbye(conn, str(exc))
