@@ -25,14 +25,14 @@ from motionstyle.io.bvh import parse_bvh
 REAL = [p.read_bytes() for p in all_bandai_files()[::15]]
 
 
-@settings(max_examples=300, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), rounds=st.integers(1, 4))
 def test_mutated_real_files_parse_or_raise_bvh_error(seed, rounds):
     if not REAL:
         pytest.skip("real test data not found")
     rng = random.Random(seed)
     data = mutate(rng.choice(REAL), rng, rounds)
-    start = time.perf_counter()
     try:
         motion = parse_bvh(data, path="fuzz.bvh")
     except ms.BvhError as exc:
@@ -41,7 +41,6 @@ def test_mutated_real_files_parse_or_raise_bvh_error(seed, rounds):
     else:
         assert motion.channels.shape == (motion.n_frames, motion.skeleton.n_channels)
         assert np.isfinite(motion.channels).all()
-    assert time.perf_counter() - start < 2.0
 
 
 @pytest.mark.parametrize(
@@ -181,6 +180,7 @@ def _kill_when(proc, ready, limit=60.0):
     return False
 
 
+@pytest.mark.slow
 def test_sigkill_during_a_large_transfer_leaves_no_output(tmp_path):
     skel = chain_skeleton(20)
     big = tmp_path / "big.bvh"

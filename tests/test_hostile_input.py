@@ -67,6 +67,7 @@ def _wide_file(path, n_joints: int, frames: int = 2) -> None:
 
 
 # ----------------------------------------------------------------------------- 1. long lines
+@pytest.mark.slow
 def test_1_a_long_line_is_refused_in_bounded_memory(tmp_path):
     path = tmp_path / "long.bvh"
     path.write_bytes(MINIMAL.replace("1 2 3 4 5 6 7 8 9", "1 " * (16 << 20)).encode())  # a 32 MB line

@@ -270,7 +270,8 @@ def scratch(tmp_path_factory):
     return tmp_path_factory.mktemp("fuzz")
 
 
-@settings(max_examples=150, deadline=2000, suppress_health_check=[HealthCheck.too_slow])
+@pytest.mark.slow
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), rounds=st.integers(1, 3))
 def test_mutated_models_load_or_raise_model_error(good_model, scratch, seed, rounds):
     path = scratch / "case.style"

@@ -46,6 +46,7 @@ def test_r1_a_motion_made_in_code_obeys_the_same_rule():
         dataclasses.replace(ms.demo_walk(), frame_time=1e-300, frame_time_text=None)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["transfer", "evaluate", "batch", "export"])
 def test_r1_r2_r11_commands_refuse_a_tiny_or_huge_frame_time(tmp_path, command):
     proud = bandai("walk_proud_001")
@@ -111,6 +112,7 @@ def _commands(tmp_path) -> dict[str, list[object]]:
             "evaluate": ["evaluate", walk, proud, walk], "help": ["--help"]}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sink", list(_SINKS))
 @pytest.mark.parametrize("command", ["transfer", "convert", "info", "info-json", "evaluate", "help"])
 def test_r4_a_standard_output_that_fails_is_a_one_line_error(tmp_path, command, sink):
@@ -119,6 +121,7 @@ def test_r4_a_standard_output_that_fails_is_a_one_line_error(tmp_path, command, 
     user_error(proc, f"<stdout>: cannot write: {reason}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("command", ["transfer", "convert", "info-json"])
 def test_r4_standard_output_past_the_file_size_limit_is_a_one_line_error(tmp_path, command):
     with open(tmp_path / "out", "wb") as out:
@@ -128,6 +131,7 @@ def test_r4_standard_output_past_the_file_size_limit_is_a_one_line_error(tmp_pat
     user_error(proc, "<stdout>: cannot write: File too large")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sink", list(_SINKS))
 def test_r4_stream_to_a_standard_output_that_fails_is_a_one_line_error(tmp_path, sink):
     walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")

@@ -20,6 +20,8 @@ import pytest
 
 import motionstyle
 
+pytestmark = pytest.mark.slow  # builds the sdist and the wheel
+
 ROOT = Path(__file__).resolve().parents[1]
 # what a fresh clone has not: caches, virtual environments, build output (see .gitignore)
 _LEFT_OUT = {".git", ".mypy_cache", ".ruff_cache", ".pytest_cache", ".hypothesis", "__pycache__", ".venv",

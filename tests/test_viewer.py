@@ -21,9 +21,15 @@ from motionstyle.render.scene import COLOURS, LEFT, RIGHT
 from motionstyle.render.viewer import NARROW, write_viewer
 
 pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-needs_chromium = pytest.mark.skipif(CHROMIUM is None,
-                                    reason="Chromium not installed (apt-get install chromium); .ci/run installs it")
+_BROWSERS = ("chromium", "chromium-browser", "/usr/bin/chromium", "/usr/bin/chromium-browser", "/snap/bin/chromium")
+CHROMIUM = next(filter(None, map(shutil.which, _BROWSERS)), None)  # PATH first, then the system's own
+_NO_CHROMIUM = pytest.mark.skipif(CHROMIUM is None, reason=f"no Chromium found (looked for {', '.join(_BROWSERS)}): "
+                                  "apt-get install chromium; .ci/run installs it")
+
+
+def needs_chromium(test):
+    """A test in headless Chromium: slow, and skipped (saying so) without one."""
+    return pytest.mark.slow(_NO_CHROMIUM(test))
 BACKGROUND = np.array([247, 247, 244])
 BAR = 60  # pixels at the bottom the control bar may take
 
