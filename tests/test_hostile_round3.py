@@ -403,3 +403,16 @@ def test_r18_info_escapes_the_names_it_prints(tmp_path, capsys):
     assert main(["info", str(tmp_path / "m.style")]) == 0
     out = capsys.readouterr().out
     assert "take\\u202e1\\u200b.bvh" in out and "\u202e" not in out and "\u200b" not in out
+
+
+# ----------------------------------------------------------------------------- 16. very wide skeletons
+@pytest.mark.slow
+def test_r16_a_flat_skeleton_of_20000_joints_is_restyled_in_bounded_memory(tmp_path):
+    from test_hostile_input import _wide_file
+
+    _wide_file(tmp_path / "wide.bvh", 20_000, frames=5)
+    _wide_file(tmp_path / "ref.bvh", 25, frames=40)
+    proc = run_cli("transfer", tmp_path / "wide.bvh", "--style", tmp_path / "ref.bvh", "-o", tmp_path / "o.bvh",
+                   limits={"RLIMIT_AS": 3 << 30}, timeout=300)
+    assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    assert ms.read_bvh(tmp_path / "o.bvh").skeleton.n_joints == 20_000

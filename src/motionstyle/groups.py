@@ -200,7 +200,7 @@ def _rest_axes(skeleton: Skeleton, rest: np.ndarray, pelvis: int, chest: int,
     forward = flat @ np.sum(tips, axis=0)
     if len(legs) > 1:  # spread legs add a sideways part: the line between the legs carries it
         between = (np.asarray(centres) - np.mean(centres, axis=0)) @ flat
-        lateral = np.linalg.svd(between)[2][0]
+        lateral = np.linalg.svd(between, full_matrices=False)[2][0]  # (legs, 3): no (legs, legs) U
         forward -= (forward @ lateral) * lateral
     if not np.linalg.norm(forward) > 1e-3 * size:
         return up, None
