@@ -43,6 +43,64 @@ def test_mutated_real_files_parse_or_raise_bvh_error(seed, rounds):
         assert np.isfinite(motion.channels).all()
 
 
+def _asf_amc_pair() -> tuple[bytes, bytes]:
+    from test_asf import AMC, ASF
+
+    return ASF.encode(), AMC.encode()
+
+
+_MAP = {"json": b'{"LeftArm": "UpperArm_L", "RightArm": "UpperArm_R", "Spine": ""}\n',
+        "toml": b'LeftArm = "UpperArm_L"\n"RightArm" = "UpperArm_R"\nSpine = ""\n'}
+_MAP_JUNK = [b"[" * 5000, b"{" * 5000, b"a = " + b"[" * 5000, b"\"\\u0000\"", b"\"\\ud800\"", b"= =", b"[[a]]",
+             b"1e999"]
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), rounds=st.integers(1, 4), which=st.sampled_from(["asf", "amc", "both"]))
+def test_mutated_asf_amc_files_read_or_raise_bvh_error(tmp_path_factory, seed, rounds, which):
+    from motionstyle.io.asf import read_asf_amc
+
+    rng = random.Random(seed)
+    asf, amc = _asf_amc_pair()
+    if which in ("asf", "both"):
+        asf = mutate(asf, rng, rounds)
+    if which in ("amc", "both"):
+        amc = mutate(amc, rng, rounds)
+    folder = tmp_path_factory.mktemp("fuzz")
+    (folder / "f.asf").write_bytes(asf)
+    (folder / "f.amc").write_bytes(amc)
+    try:
+        motion = read_asf_amc(folder / "f.amc", folder / "f.asf")
+    except ms.BvhError as exc:
+        assert str(exc).startswith(str(folder)) and "\n" not in str(exc), str(exc)
+    else:
+        assert motion.channels.shape == (motion.n_frames, motion.skeleton.n_channels) and motion.n_frames
+        assert np.isfinite(motion.channels).all()
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**32 - 1), rounds=st.integers(1, 4), suffix=st.sampled_from(["json", "toml"]),
+       junk=st.sampled_from([b""] + _MAP_JUNK))
+def test_mutated_joint_maps_read_or_raise_one_line(tmp_path_factory, seed, rounds, suffix, junk):
+    from motionstyle.roles import read_joint_map
+
+    rng = random.Random(seed)
+    data = mutate(_MAP[suffix], rng, rounds)
+    if junk:
+        cut = rng.randrange(len(data) + 1)
+        data = data[:cut] + junk + data[cut:]
+    path = tmp_path_factory.mktemp("fuzz") / f"map.{suffix}"
+    path.write_bytes(data)
+    try:
+        joint_map = read_joint_map(path)
+    except ms.MotionStyleError as exc:
+        assert str(exc).startswith(str(path)) and "\n" not in str(exc), str(exc)
+    else:
+        assert all(isinstance(k, str) and isinstance(v, str) for k, v in joint_map.items())
+
+
 @pytest.mark.parametrize(
     "data, message",
     [

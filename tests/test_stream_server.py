@@ -18,6 +18,8 @@ from contextlib import ExitStack, contextmanager
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from make_fixtures import chain_skeleton, random_motion
 
 import motionstyle as ms
@@ -354,3 +356,33 @@ def test_a_line_sent_in_pieces_within_its_deadline_is_served():
             while not reply.endswith(b"\n"):
                 reply += conn.recv(1 << 16)
             assert reply == want
+
+
+@pytest.mark.slow
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cuts=st.lists(st.integers(0, 40 * 80), max_size=25), pauses=st.lists(st.sampled_from([0.0, 0.001, 0.02, 0.15]),
+                                                                              min_size=1, max_size=25),
+       line_timeout=st.sampled_from([0.5, 5.0]))
+def test_any_timing_of_the_pieces_gives_the_styled_lines_or_the_line_deadline(cuts, pauses, line_timeout):
+    """TCP timing fuzz: the input cut anywhere, with pauses between the pieces; the frames come back
+    styled, all of them, or up to a line that took longer than its deadline, which closes the
+    client with that reason."""
+    data = b"".join(lines_of(CLIPS[1].channels[:40]))
+    bounds = sorted({0, len(data), *(c for c in cuts if c < len(data))})
+    pieces = [data[a:b] for a, b in zip(bounds, bounds[1:])]
+    with running_server(line_timeout=line_timeout) as (server, log), connect(server.address) as conn:
+        try:
+            for k, piece in enumerate(pieces):
+                conn.sendall(piece)
+                time.sleep(pauses[k % len(pauses)])
+            conn.shutdown(socket.SHUT_WR)
+        except OSError:  # closed under the sender, for a late line: its error line says so below
+            pass
+        got = read_lines(conn)
+    expected = styled(CLIPS[1])[:40]
+    if got and got[-1].startswith(b"error: "):
+        assert got[-1] == f"error: a line unfinished after {line_timeout:g} s\n".encode(), got[-1]
+        got.pop()
+    assert got == expected[:len(got)]
+    if len(got) < len(expected):  # only a late line cuts the client short, and the log says why
+        log.wait_for(rf": closed, a line unfinished after {line_timeout:g} s after {len(got)} frames$")
