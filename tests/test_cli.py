@@ -178,7 +178,8 @@ def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at
 def test_an_argument_error_names_the_program_once(capsys):
     assert main(["transfer", "walk.bvh", "--style", "proud.bvh", "--space", "eular", "-o", "out.bvh"]) == 2
     assert capsys.readouterr().err == ("motionstyle: error: transfer: argument --space: invalid choice: 'eular' "
-                                       "(choose from 'euler', 'rotvec') (see motionstyle transfer --help)\n")
+                                       "(choose from 'euler', 'rotvec') (did you mean 'euler'?) (see motionstyle "
+                                       "transfer --help)\n")
     assert main(["tranfser"]) == 2
     assert capsys.readouterr().err.startswith("motionstyle: error: argument COMMAND: invalid choice: 'tranfser'")
 

@@ -416,3 +416,84 @@ def test_r16_a_flat_skeleton_of_20000_joints_is_restyled_in_bounded_memory(tmp_p
                    limits={"RLIMIT_AS": 3 << 30}, timeout=300)
     assert proc.returncode == 0 and "Traceback" not in proc.stderr, proc.stderr[-3000:]
     assert ms.read_bvh(tmp_path / "o.bvh").skeleton.n_joints == 20_000
+
+
+# ----------------------------------------------------------------------------- polish
+def test_evaluate_says_why_a_style_model_cannot_be_its_reference(tmp_path, capsys):
+    from motionstyle.cli import main
+
+    walk = tmp_path / "w.bvh"
+    ms.write_bvh(ms.demo_walk(), walk)
+    assert main(["fit", str(walk), "-o", str(tmp_path / "w.style")]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", str(walk), str(tmp_path / "w.style"), str(walk)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("motionstyle: error: ") and err.count("\n") == 1
+    assert "w.style: evaluate needs the reference clip (a BVH file), not a style model" in err
+
+
+def _online_warnings(input_clip: ms.Motion, reference: ms.Motion) -> list[str]:
+    import warnings
+
+    stream = ms.OnlineStyleStream(reference, input_clip.skeleton, frame_time=input_clip.frame_time, warmup=60)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        stream.process_block(input_clip.channels[:60])
+    return [str(w.message) for w in caught if "different content" in str(w.message)]
+
+
+def test_an_online_walk_against_a_walk_is_not_called_standing():
+    walk, proud = (ms.read_bvh(bandai(name)) for name in ("walk_normal_001", "walk_proud_001"))
+    assert _online_warnings(walk, proud) == []
+    stream = ms.OnlineStyleStream(proud, walk.skeleton)
+    assert stream.frame_time == proud.frame_time  # the default: the reference's
+
+
+def test_an_online_gesture_against_a_walk_is_still_called_standing():
+    bye, proud = (ms.read_bvh(bandai(name)) for name in ("bye_normal_001", "walk_proud_001"))
+    (note,) = _online_warnings(bye, proud)
+    assert "(a locomotion against a standing clip)" in note
+
+
+@pytest.mark.parametrize("frame_time", [0.0, 1e-300, float("nan"), "fast"])
+def test_an_online_stream_refuses_a_frame_time_no_clip_can_have(frame_time):
+    walk = ms.demo_walk()
+    with pytest.raises(ms.StreamError, match="frame_time must be"):
+        ms.OnlineStyleStream(walk, walk.skeleton, frame_time=frame_time)
+
+
+@pytest.mark.parametrize("argv, suggestion", [
+    (["transfr"], "(did you mean 'transfer'?)"),
+    (["transfer", "{w}", "--style", "{w}", "-o", "{o}", "--method", "MK"], "(did you mean 'mk'?)"),
+    (["transfer", "{w}", "--style", "{w}", "-o", "{o}", "--joints", "upperbody"], "(did you mean 'upper-body'?)"),
+    (["transfer", "{w}", "--style", "{w}", "-o", "{o}", "--joints", "leftforearm"], "(did you mean 'LeftForeArm'?)"),
+])
+def test_a_mistyped_command_setting_group_or_joint_gets_the_closest_name(tmp_path, capsys, argv, suggestion):
+    from motionstyle.cli import main
+
+    ms.write_bvh(ms.demo_walk(), tmp_path / "w.bvh")
+    assert main([a.format(w=tmp_path / "w.bvh", o=tmp_path / "o.bvh") for a in argv]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and suggestion in err, err
+
+
+def test_nothing_close_suggests_nothing():
+    from motionstyle.groups import BodyGroups
+
+    with pytest.raises(ms.SkeletonError) as caught:
+        BodyGroups.from_skeleton(ms.demo_walk().skeleton).select("zzz")
+    assert "did you mean" not in str(caught.value)
+    with pytest.raises(ms.SkeletonError, match=r"no joint named 'Hipz' \(did you mean 'Hips'\?\)"):
+        ms.demo_walk().skeleton.index("Hipz")
+
+
+@pytest.mark.parametrize("command", ["export", "evaluate", "transfer", "render", "stream"])
+def test_help_is_wrapped_to_the_terminal(command):
+    import os
+
+    proc = subprocess.run([sys.executable, "-m", "motionstyle", command, "--help"], capture_output=True, text=True,
+                          env={**os.environ, "COLUMNS": "80"})
+    assert proc.returncode == 0
+    long = [line for line in proc.stdout.splitlines() if len(line) > 80 and not line.startswith("  motionstyle ")]
+    assert long == []
+    assert "examples:\n  motionstyle" in proc.stdout or command not in ("export", "evaluate")

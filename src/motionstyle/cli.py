@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import signal
 import sys
 import threading
@@ -18,7 +19,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
-from .errors import InputError, MotionStyleError, SettingsError
+from .errors import InputError, MotionStyleError, SettingsError, did_you_mean
 from .options import (
     AXES,
     DEFAULT_METHOD,
@@ -54,7 +55,18 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         command = self.prog.removeprefix("motionstyle").strip()  # a subcommand's, once: "transfer: "
         where = f"{command}: " if command else ""
+        choice = re.match(r"argument .*: invalid choice: '(.*)' \(choose from (.*)\)$", message)
+        if choice:  # a close match to a mistyped command or setting
+            message += did_you_mean(choice[1], re.findall(r"'([^']*)'", choice[2]))
         self.exit(EXIT_USER, f"motionstyle: error: {where}{message} (see {self.prog} --help)\n")
+
+
+class _ExamplesFormatter(argparse.HelpFormatter):
+    """Help wrapped to the terminal, but for the epilog's example lines (indented), kept as written."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        return "\n".join(indent + line if line.startswith(" ") else super(_ExamplesFormatter, self)._fill_text(
+            line, width, indent) for line in text.splitlines())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -116,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="examples:\n  motionstyle export walk.bvh -o walk.glb\n"
                        "  motionstyle export walk.bvh -o walk.glb --unit cm --up z\n"
                        "  motionstyle export walk.bvh -o walk.npz",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                       formatter_class=_ExamplesFormatter)
     p.add_argument("input", type=inputs, help="BVH file (- reads standard input)")
     p.add_argument("-o", "--output", required=True, type=_file_output, help=".glb, .gltf or .npz file to write")
     _add_gltf_options(p)
@@ -219,7 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "INPUT's ground, file units). Arguments: " + _ORDER_HELP + ".",
                        epilog="examples:\n  motionstyle evaluate walk.bvh proud.bvh walk_proud.bvh\n"
                        "  motionstyle evaluate walk.bvh proud.bvh clean.bvh raw.bvh   # --feet keep vs off",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                       formatter_class=_ExamplesFormatter)
     p.add_argument("input", type=inputs, help="the clip before the transfer")
     p.add_argument("reference", type=inputs, help="the style clip")
     p.add_argument("output", type=inputs, nargs="+",
@@ -576,7 +588,8 @@ def _cmd_info(args: argparse.Namespace) -> int:
             depth[joint["name"]] = depth[joint["parent"]] + 1
             order = f"  order {joint['rotation_order']}" if joint["rotation_order"] else ""
             role = f"  ({joint['role']})" if joint["role"] else ""
-            print(f"  {'  ' * depth[joint['name']]}{_shown(joint['name'])}{role}  [{' '.join(joint['channels'])}]{order}")
+            channels = " ".join(joint["channels"])
+            print(f"  {'  ' * depth[joint['name']]}{_shown(joint['name'])}{role}  [{channels}]{order}")
         print("groups:")
         for group, names in info["groups"].items():
             print(f"  {group:<11} " + (", ".join(map(_shown, names)) or "-"))
@@ -736,8 +749,13 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .evaluate import evaluate
     from .io import read_bvh
+    from .model import StyleModel, load_reference
 
-    source, reference = read_bvh(args.input), read_bvh(args.reference)
+    source, reference = read_bvh(args.input), load_reference(args.reference)
+    if isinstance(reference, StyleModel):  # the measures compare the reference's own frames
+        raise InputError(f"{_shown(args.reference)}: evaluate needs the reference clip (a BVH file), not a style "
+                         "model: its jitter and mean rotations come from the clip's frames, which a model does not "
+                         "keep; give one of the clips it was fitted on")
     results = [evaluate(source, reference, read_bvh(path)) for path in args.output]
     if args.json:
         dicts = [r.to_dict() | {"output": str(path)} for r, path in zip(results, args.output)]
@@ -847,7 +865,8 @@ def _cmd_stream(args: argparse.Namespace) -> int:
 
             def make_stream():
                 return OnlineStyleStream(reference, skeleton, settings, warmup=args.warmup,
-                                         forgetting=args.forgetting, refit_every=args.refit_every)
+                                         forgetting=args.forgetting, refit_every=args.refit_every,
+                                         frame_time=skeleton_clip.frame_time)
         else:
             fitted = PartsTransfer([t for t, _ in parts]).fit(skeleton_clip, [r for _, r in parts])
 

@@ -17,6 +17,7 @@ SkeletonError - no joint named 'Tail'
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from os import PathLike
 
 
@@ -37,6 +38,24 @@ def printable(text: str, limit: int | None = None) -> str:
     if text.isprintable():
         return text
     return "".join(c if c.isprintable() else c.encode("unicode_escape").decode("ascii") for c in text)
+
+
+def did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """``" (did you mean 'upper-body'?)"`` for the closest of ``choices`` to a mistyped ``word``
+    (:func:`difflib.get_close_matches`, ignoring case, ``-`` and ``_``), else ``""``.
+
+    >>> did_you_mean("upperbody", ["all", "upper-body", "lower-body"]), did_you_mean("zzz", ["all"])
+    (" (did you mean 'upper-body'?)", '')
+    """
+    from difflib import get_close_matches
+
+    def key(text: str) -> str:
+        return text.lower().replace("-", "").replace("_", "")
+
+    choices = list(choices)
+    by_key = {key(c): c for c in reversed(choices)}  # the first choice wins a tie of keys
+    match = get_close_matches(key(word), list(by_key), n=1, cutoff=0.75)
+    return f" (did you mean {printable(by_key[match[0]])!r}?)" if match else ""
 
 
 class MotionStyleError(Exception):

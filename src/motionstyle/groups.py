@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import SkeletonError
+from .errors import SkeletonError, did_you_mean, printable
 from .options import GROUP_NAMES
 from .skeleton import Skeleton
 
@@ -138,8 +138,8 @@ class BodyGroups:
                 chosen.add(self.skeleton.index(item))
             else:
                 raise SkeletonError(
-                    f"{item!r} is neither a joint of this skeleton nor a group "
-                    f"({', '.join(GROUP_NAMES)})"
+                    f"{printable(repr(item))} is neither a joint of this skeleton nor a group "
+                    f"({', '.join(GROUP_NAMES)}){did_you_mean(item, [*GROUP_NAMES, *self.skeleton.names])}"
                 )
         if not chosen:
             raise SkeletonError("no joints selected")

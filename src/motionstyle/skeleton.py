@@ -16,7 +16,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .errors import SkeletonError
+from .errors import SkeletonError, did_you_mean, printable
 
 POSITION_CHANNELS = ("xposition", "yposition", "zposition")
 ROTATION_CHANNELS = ("xrotation", "yrotation", "zrotation")
@@ -159,7 +159,7 @@ class Skeleton:
         try:
             return self._index[name]
         except KeyError:
-            raise SkeletonError(f"no joint named {name!r}") from None
+            raise SkeletonError(f"no joint named {printable(repr(name))}{did_you_mean(name, self.names)}") from None
 
     def __contains__(self, name: object) -> bool:
         return name in self._index

@@ -4,6 +4,14 @@ standard output, or a descriptor closed before the program started (``>&-``, ``2
 A failed write to standard output becomes an :class:`~motionstyle.errors.OutputError` naming
 ``<stdout>`` (the CLI's one-line error and exit status 2); one to standard error is dropped,
 as there is nowhere left to say it. A broken pipe is not an error: the reader left.
+
+Examples
+--------
+What works is untouched:
+
+>>> with guarded_stdio():
+...     print("wrote walk_proud.bvh")
+wrote walk_proud.bvh
 """
 
 from __future__ import annotations

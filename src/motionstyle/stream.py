@@ -31,7 +31,7 @@ import numpy as np
 from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, StreamError
 from .io.bvh import _channel_name, channel_bounds, max_line_bytes
 from .io.lines import format_block, format_line, parse_line, parse_lines
-from .motion import Motion
+from .motion import Motion, frame_time_problem
 from .skeleton import Skeleton
 from .stats import Accelerations, Gaussians
 from .transfer import FittedMap, PartsTransfer, Reference, Restyler, StyleTransfer
@@ -142,6 +142,10 @@ class OnlineStyleStream:
         From 2 to :data:`MAX_WARMUP`.
     forgetting : float, default 0.999
     refit_every : int, default 10
+    frame_time : float, optional
+        Seconds per incoming frame, for what is measured per second (the feet's contacts, the
+        root's speed against the reference's); default the reference's frame time (1/30 s for
+        a style model).
 
     Attributes
     ----------
@@ -152,7 +156,8 @@ class OnlineStyleStream:
     """
 
     def __init__(self, reference: Reference, skeleton: Skeleton, transfer: StyleTransfer | None = None, *,
-                 warmup: int = 60, forgetting: float = 0.999, refit_every: int = 10) -> None:
+                 warmup: int = 60, forgetting: float = 0.999, refit_every: int = 10,
+                 frame_time: float | None = None) -> None:
         if not 0.0 < forgetting <= 1.0:
             raise StreamError(f"forgetting must be in (0, 1], got {forgetting!r}")
         if not 2 <= warmup <= MAX_WARMUP or refit_every < 1:
@@ -164,6 +169,12 @@ class OnlineStyleStream:
         self.skeleton = skeleton
         self._bounds = channel_bounds(skeleton)
         self.warmup, self.forgetting, self.refit_every = warmup, forgetting, refit_every
+        if frame_time is None:
+            frame_time = getattr(reference, "frame_time", None) or 1 / 30
+        problem = frame_time_problem(frame_time) if isinstance(frame_time, (int, float)) else "must be a number"
+        if problem:
+            raise StreamError(f"frame_time {problem}, got {frame_time!r}")
+        self.frame_time = float(frame_time)
         self.reset()
 
     def reset(self) -> None:
@@ -219,7 +230,7 @@ class OnlineStyleStream:
         return out
 
     def _start(self) -> None:
-        warm = Motion(self.skeleton, self._buffer, frame_time=1.0)  # timing plays no part in fitting
+        warm = Motion(self.skeleton, self._buffer, self.frame_time)  # the root's and the feet's speeds need it
         self.transfer_ = self.transfer.clone().fit(warm, self.reference)
         self._running = [_RunningGaussians(m, warm, self.forgetting) for m in self.transfer_.maps_]
         self._restyle = self.transfer_.restyler(self.skeleton)
