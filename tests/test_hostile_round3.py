@@ -497,3 +497,34 @@ def test_help_is_wrapped_to_the_terminal(command):
     long = [line for line in proc.stdout.splitlines() if len(line) > 80 and not line.startswith("  motionstyle ")]
     assert long == []
     assert "examples:\n  motionstyle" in proc.stdout or command not in ("export", "evaluate")
+
+
+def test_a_highlighted_output_keeps_its_sides_colours_on_the_joints(tmp_path):
+    pytest.importorskip("PIL")
+    from PIL import Image
+
+    from motionstyle.render.preview import render_preview
+    from motionstyle.render.scene import COLOURS, LEFT, RIGHT
+
+    neutral, proud = ms.demo_clips()
+    styled = ms.StyleTransfer().fit(neutral, proud).transform(neutral)
+    for kind in ("jitter", "change"):
+        render_preview([neutral, proud, styled], tmp_path / f"{kind}.png", highlight=kind, start=2.0, size=480)
+        panel = np.asarray(Image.open(tmp_path / f"{kind}.png").convert("RGB"))[:, 960:]  # the output's
+        for side in (LEFT, RIGHT):
+            assert (panel == COLOURS[side]).all(axis=-1).sum() > 20, (kind, side)
+
+
+def test_legend_numbers_that_would_overlap_are_left_out():
+    pytest.importorskip("PIL")
+    from motionstyle.render.highlight import HEAT, Highlight
+    from motionstyle.render.preview import _font, _tick_labels
+
+    font = _font(12)
+    for high, shown in ((40.0, ["", "1", "40"]), (2.0, ["0", "1", "2"])):
+        scale = Highlight("jitter", np.zeros((1, 1)), 0.0, high, ((0.0, "0"), (1.0, "1"), (high, f"{high:g}")), HEAT,
+                          "", "")
+        placed = _tick_labels(scale, 4, 188, font.getlength)
+        assert [text for _, text, _ in placed] == shown
+        boxes = sorted((x - font.getlength(t) / 2, x + font.getlength(t) / 2) for x, t, _ in placed if t)
+        assert all(a[1] <= b[0] for a, b in zip(boxes, boxes[1:]))

@@ -134,13 +134,14 @@ class _Painter:
         self.font, self.small_font = _font(max(12, size // 28)), _font(max(10, size // 40))
         self.width = max(2, round(size / 48))
         self.label_stamps = [_stamp(label, self.font, "mt", (size / 2, size * 0.03), size) for label in labels]
-        self.paints = [_side_paint(s) for s in scenes]
+        self.paints = [(*_side_paint(s), _side_paint(s)[1]) for s in scenes]  # bones, joints, head
         self.shapes = [figure_shapes(s) for s in scenes]
         self.legend: tuple[Image.Image, tuple[int, int]] | None = None
         if highlight is not None:
             scene = scenes[-1]
             colours = highlight.colours(highlight.values)
-            self.paints[-1] = (colours[:, scene.bones[:, 0]], colours)
+            # bones and the head show the values; the joints keep their sides' colours (left, right)
+            self.paints[-1] = (colours[:, scene.bones[:, 0]], self.paints[-1][1], colours)
             self.legend = _legend(highlight, self.small_font, size)
         self.blocks: dict[int, tuple[int, list]] = {}  # clip -> (first frame, per-frame geometry)
 
@@ -197,7 +198,7 @@ class _Painter:
         xy += offset
         rows = np.arange(n)[:, None]
         bones, drawn, shown = self.shapes[k]
-        bone_colours, point_colours = (c[np.arange(start, stop) % len(c)] for c in self.paints[k])
+        bone_colours, point_colours, head_colours = (c[np.arange(start, stop) % len(c)] for c in self.paints[k])
         bone_colours = bone_colours[:, shown]
         radius = 0.5 * self.width + max(1.0, 0.1 * self.width)
         boxes = np.concatenate([xy[:, drawn] - radius, xy[:, drawn] + radius], axis=2)
@@ -211,7 +212,7 @@ class _Painter:
             centre += offset
             parts.append(np.concatenate([centre - head_radius, centre + head_radius], axis=1)[:, None])
             depths.append(head_depth[:, None])
-            colours.append(point_colours[:, scene.head_joint][:, None])
+            colours.append(head_colours[:, scene.head_joint][:, None])
             kinds.append(np.ones(1, np.intp))
         order = np.argsort(-np.concatenate(depths, axis=1), axis=1, kind="stable")  # far first
         figure = np.concatenate(parts, axis=1)[rows, order]
@@ -314,15 +315,40 @@ def _legend(highlight: Highlight, font, size: int) -> tuple[Image.Image, tuple[i
     scale = np.linspace(highlight.low, highlight.high, right - left)
     strip = highlight.colours(scale)
     image.paste(Image.fromarray(np.repeat(strip[None], bar, axis=0)), (left, top))
-    span = max(highlight.high - highlight.low, 1e-300)
-    for value, text in highlight.ticks:
-        x = left + (right - left - 1) * (value - highlight.low) / span
+    for x, text, anchor in _tick_labels(highlight, left, right, font.getlength):
         pen.line([(x, top + bar), (x, top + bar + 3)], fill=TEXT, width=1)
-        anchor = "la" if x < left + 8 else "ra" if x > right - 8 else "ma"
-        pen.text((x, top + bar + 3), text, fill=TEXT, font=font, anchor=anchor)
+        if text:
+            pen.text((x, top + bar + 3), text, fill=TEXT, font=font, anchor=anchor)
     if highlight.note:
         pen.text((width, top + bar + 3 + line), highlight.note, fill=TEXT, font=font, anchor="ra")
     return image, (int(size * 0.97) - width, int(size * 0.985) - height)
+
+
+def _tick_labels(highlight: Highlight, left: float, right: float,
+                 length: Callable[[str], float]) -> list[tuple[float, str, str]]:
+    """Where each tick of the scale from ``left`` to ``right`` goes, its number and the
+    number's anchor; the scale's end is placed first and a number that would overlap one
+    placed is left out (empty), its tick kept (a jitter scale to 40: 0 and 1 would touch).
+
+    >>> from motionstyle.render.highlight import HEAT
+    >>> scale = Highlight("jitter", np.zeros((1, 1)), 0.0, 40.0, ((0.0, "0"), (1.0, "1"), (40.0, "40")), HEAT, "", "")
+    >>> [text for _, text, _ in _tick_labels(scale, 0, 200, lambda text: 7.0 * len(text))]
+    ['', '1', '40']
+    """
+    span = max(highlight.high - highlight.low, 1e-300)
+    placed: list[tuple[float, str, str]] = []
+    taken: list[tuple[float, float]] = []  # the numbers' extents placed so far
+    for value, text in reversed(highlight.ticks):
+        x = left + (right - left - 1) * (value - highlight.low) / span
+        anchor = "la" if x < left + 8 else "ra" if x > right - 8 else "ma"
+        size = length(text)
+        start = x if anchor == "la" else x - size if anchor == "ra" else x - size / 2
+        if any(start < end + 4 and begin < start + size + 4 for begin, end in taken):
+            text = ""
+        else:
+            taken.append((start, start + size))
+        placed.append((x, text, anchor))
+    return placed[::-1]
 
 
 def _grid_lines(camera: Camera, target: np.ndarray, ground: float, spacing: float, size: int,
