@@ -72,6 +72,18 @@ def test_r1_r2_r11_commands_refuse_a_tiny_or_huge_frame_time(tmp_path, command):
     assert not (tmp_path / "o.bvh").exists() and not (tmp_path / "o.glb").exists()
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("where", ["--skeleton", "--style"])
+def test_r1_stream_refuses_a_tiny_frame_time_in_either_clip(tmp_path, where):
+    walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
+    tiny = _with_frame_time(tmp_path, "5e-324", "tiny.bvh")
+    clips = {"--skeleton": tiny, "--style": proud} if where == "--skeleton" else {"--skeleton": walk, "--style": tiny}
+    lines = "\n".join(walk.read_text().splitlines()[-3:]) + "\n"
+    proc = run_cli("stream", "--style", clips["--style"], "--skeleton", clips["--skeleton"], input=lines, timeout=300)
+    user_error(proc, "tiny.bvh:134: Frame Time: must be from 1e-06 to 100 seconds, got '5e-324'")
+    assert proc.stdout == ""
+
+
 # ----------------------------------------------------------------------------- 3. a still clip
 def test_r3_evaluate_on_clips_where_no_joint_moves_gives_a_result(tmp_path, capsys):
     import json
