@@ -125,6 +125,7 @@ def test_12_a_signal_while_writing_removes_the_temporary(tmp_path, signum):
         assert proc.returncode == -signum
 
 
+@pytest.mark.slow
 def test_12_a_signal_during_a_cli_transfer_removes_the_temporary(tmp_path):
     skel = chain_skeleton(20)
     big = tmp_path / "big.bvh"
