@@ -386,3 +386,14 @@ def test_any_timing_of_the_pieces_gives_the_styled_lines_or_the_line_deadline(cu
     assert got == expected[:len(got)]
     if len(got) < len(expected):  # only a late line cuts the client short, and the log says why
         log.wait_for(rf": closed, a line unfinished after {line_timeout:g} s after {len(got)} frames$")
+
+
+def test_a_client_ending_its_lines_with_cr_only_is_not_taken_for_a_slow_one():
+    lines = [line.replace(b"\n", b"\r") for line in lines_of(CLIPS[0].channels[:4])]
+    with running_server(line_timeout=0.5) as (server, log), connect(server.address) as conn:
+        for line in lines[:3]:
+            conn.sendall(line)
+            time.sleep(0.6)  # longer than the line deadline, between complete lines
+        conn.sendall(lines[3])
+        conn.shutdown(socket.SHUT_WR)
+        assert read_lines(conn) == styled(CLIPS[0])[:4]

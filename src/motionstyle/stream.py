@@ -791,9 +791,9 @@ class LineServer:
                 if not data:
                     farewell = f"{name}: done, {session.frames} frames"
                     return
-                if data.endswith(b"\n"):
+                if data.endswith((b"\n", b"\r")):  # lines end at LF, CRLF or CR, as in a file
                     line_began = None
-                elif line_began is None or b"\n" in data:
+                elif line_began is None or b"\n" in data or b"\r" in data:
                     line_began = time.monotonic()
         except TimeoutError:
             if sending:
