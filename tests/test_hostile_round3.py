@@ -540,3 +540,16 @@ def test_legend_numbers_that_would_overlap_are_left_out():
         assert [text for _, text, _ in placed] == shown
         boxes = sorted((x - font.getlength(t) / 2, x + font.getlength(t) / 2) for x, t, _ in placed if t)
         assert all(a[1] <= b[0] for a, b in zip(boxes, boxes[1:]))
+
+
+def test_a_joint_map_naming_a_missing_joint_gets_the_closest_name(tmp_path):
+    from motionstyle.roles import read_joint_map
+
+    skeleton = ms.demo_walk().skeleton
+    (tmp_path / "map.json").write_text('{"LeftForarm": "LeftForeArm"}')
+    with pytest.raises(ms.SkeletonError, match=r"no joint 'LeftForarm' in the input skeleton \(did you mean "
+                                               r"'LeftForeArm'\?\)"):
+        read_joint_map(tmp_path / "map.json", skeleton, skeleton)
+    (tmp_path / "map.json").write_text('{"LeftForeArm": "leftforearm_"}')
+    with pytest.raises(ms.SkeletonError, match=r"in the reference skeleton \(did you mean 'LeftForeArm'\?\)"):
+        read_joint_map(tmp_path / "map.json", skeleton, skeleton)

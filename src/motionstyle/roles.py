@@ -59,7 +59,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError, SkeletonError, printable
+from .errors import InputError, SkeletonError, did_you_mean, printable
 from .groups import BodyGroups, main_chain, rest_positions
 from .skeleton import Skeleton
 
@@ -377,9 +377,11 @@ def _checked_map(joint_map: Mapping[str, str], input_skeleton: Skeleton | None,
     seen: dict[str, str] = {}
     for name, partner in joint_map.items():
         if input_skeleton is not None and name not in input_skeleton:
-            raise SkeletonError(printable(f"{where}: no joint {name!r} in the input skeleton"))
+            raise SkeletonError(printable(f"{where}: no joint {name!r} in the input skeleton"
+                                          f"{did_you_mean(name, input_skeleton.names)}"))
         if reference_skeleton is not None and partner and partner not in reference_skeleton:
-            raise SkeletonError(printable(f"{where}: no joint {partner!r} in the reference skeleton"))
+            raise SkeletonError(printable(f"{where}: no joint {partner!r} in the reference skeleton"
+                                          f"{did_you_mean(partner, reference_skeleton.names)}"))
         if partner and partner in seen:
             raise SkeletonError(printable(f"{where}: {seen[partner]!r} and {name!r} both map to {partner!r}"))
         if partner:
