@@ -201,7 +201,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--listen: close a client that sends nothing, or reads nothing, for this long (default 300)")
     p.add_argument("--online", action="store_true", help="estimate the input statistics on the fly")
     p.add_argument("--warmup", type=int, default=60, metavar="N",
-                   help="--online: frames passed through unchanged while statistics gather (default 60)")
+                   help="--online: frames passed through unchanged while statistics gather, 2 to 100000 (default 60)")
     p.add_argument("--forgetting", type=float, default=0.999, metavar="F",
                    help="--online: weight decay per frame, 1 = remember everything (default 0.999)")
     p.add_argument("--refit-every", type=int, default=10, metavar="N",
@@ -263,7 +263,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--end", type=float, metavar="SECONDS", help="render up to this time, in seconds (default: the end)")
     p.add_argument("--highlight", choices=highlights, help=highlight_help)
     p.add_argument("--trail", type=float, default=0.0, metavar="SECONDS",
-                   help="draw the pelvis' path over the last SECONDS on the floor (default: 0, none)")
+                   help="draw the pelvis' path over the last SECONDS (at most 60) on the floor (default: 0, none)")
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_render)
 
