@@ -100,10 +100,9 @@ def test_cli_batch_exit_status(tmp_path, capsys):
     assert "0 restyled, 3 skipped (output exists), 1 failed" in err and "junk.bvh:1:1: not a BVH file" in err
 
 
-def test_batch_output_folder_inside_the_input_folder_is_not_read_as_input(tmp_path):
+def test_batch_output_folder_inside_the_input_folder_is_refused(tmp_path):
     make_takes(tmp_path / "in")
     parts = [(ms.StyleTransfer(), ms.read_bvh(bandai("walk_proud_001")))]
-    first = run_batch(tmp_path / "in", parts, tmp_path / "in" / "styled")
-    second = run_batch(tmp_path / "in", parts, tmp_path / "in" / "styled")
-    assert len(first.done) == 3 and not second.done and len(second.skipped) == 3
-    assert not (tmp_path / "in" / "styled" / "styled").exists()
+    with pytest.raises(ms.OutputError, match="the output folder is inside the input folder"):
+        run_batch(tmp_path / "in", parts, tmp_path / "in" / "styled")
+    assert not (tmp_path / "in" / "styled").exists()
