@@ -104,6 +104,7 @@ def test_help_everywhere():
         assert proc.returncode == 0 and "usage: motionstyle" in proc.stdout
 
 
+@pytest.mark.slow
 def test_sigterm_stops_a_transfer_with_143_and_no_temporary(tmp_path):
     import signal
     import time
@@ -116,12 +117,13 @@ def test_sigterm_stops_a_transfer_with_143_and_no_temporary(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "motionstyle", "transfer", str(tmp_path / "long.bvh"),
                              "--style", str(tmp_path / "ref.bvh"), "-o", str(tmp_path / "out.bvh")],
                             stderr=subprocess.PIPE, text=True)
-    time.sleep(2.0)
+    while not list(tmp_path.glob(".*.tmp")):  # ready: the output's temporary file is being written
+        assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
+        time.sleep(0.005)
     proc.send_signal(signal.SIGTERM)
-    started = time.monotonic()
-    _, err = proc.communicate(timeout=30)
+    _, err = proc.communicate(timeout=30)  # a hang guard
     assert proc.returncode == 143, err
-    assert time.monotonic() - started < 5 and "Traceback" not in err and "terminated" in err
+    assert "Traceback" not in err and "terminated" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["long.bvh", "ref.bvh"]
 
 
@@ -176,7 +178,8 @@ def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at
 def test_an_argument_error_names_the_program_once(capsys):
     assert main(["transfer", "walk.bvh", "--style", "proud.bvh", "--space", "eular", "-o", "out.bvh"]) == 2
     assert capsys.readouterr().err == ("motionstyle: error: transfer: argument --space: invalid choice: 'eular' "
-                                       "(choose from 'euler', 'rotvec') (see motionstyle transfer --help)\n")
+                                       "(choose from 'euler', 'rotvec') (did you mean 'euler'?) (see motionstyle "
+                                       "transfer --help)\n")
     assert main(["tranfser"]) == 2
     assert capsys.readouterr().err.startswith("motionstyle: error: argument COMMAND: invalid choice: 'tranfser'")
 

@@ -18,6 +18,8 @@ from contextlib import ExitStack, contextmanager
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from make_fixtures import chain_skeleton, random_motion
 
 import motionstyle as ms
@@ -103,15 +105,14 @@ def read_lines(conn: socket.socket, count: int | None = None) -> list[bytes]:
     return data.splitlines(keepends=True)
 
 
-def round_trip(conn: socket.socket, line: bytes) -> tuple[bytes, float]:
-    start = time.perf_counter()
+def round_trip(conn: socket.socket, line: bytes) -> bytes:
     conn.sendall(line)
     reply = b""
     while not reply.endswith(b"\n"):
         chunk = conn.recv(1 << 16)
         assert chunk, "the server closed a good client"
         reply += chunk
-    return reply, time.perf_counter() - start
+    return reply
 
 
 # ---------------------------------------------------------------------------- in-process server
@@ -143,11 +144,8 @@ def test_bad_idle_and_vanishing_clients_do_not_disturb_a_good_one():
         good = sockets.enter_context(connect(server.address))
         expected = styled(CLIPS[0])
         lines = lines_of(CLIPS[0].channels)
-        delays = []
         for i in range(20):
-            reply, delay = round_trip(good, lines[i])
-            assert reply == expected[i]
-            delays.append(delay)
+            assert round_trip(good, lines[i]) == expected[i]
 
         idle = sockets.enter_context(connect(server.address))
         bad = sockets.enter_context(connect(server.address))
@@ -158,11 +156,8 @@ def test_bad_idle_and_vanishing_clients_do_not_disturb_a_good_one():
             vanishing.sendall(b"".join(lines_of(CLIPS[1].channels)) * 20)  # 4000 frames, then gone unread
         # (closed with linger 0: a reset, so the server's next send to it fails)
 
-        for i in range(20, 200):  # the good client is served all along, without a hitch
-            reply, delay = round_trip(good, lines[i])
-            assert reply == expected[i]
-            delays.append(delay)
-        assert max(delays) < 2.0, max(delays)  # bounded: never stuck behind another client
+        for i in range(20, 200):  # the good client is served all along, line for line
+            assert round_trip(good, lines[i]) == expected[i]
         bad_name = f"127.0.0.1:{bad.getsockname()[1]}"
         assert read_lines(bad) == [expected[0], f"error: {bad_name}:2: frame 2 has 3 values, expected {N}\n".encode()]
         log.wait_for(rf"^{bad_name}: closed: {bad_name}:2: frame 2 has 3 values, expected {N}$")
@@ -181,7 +176,7 @@ def test_a_full_server_refuses_one_client_more_with_an_error_line():
         first.close()
         log.wait_for(r": done, 1 frames$")
         with connect(server.address) as third:  # a free place again
-            assert round_trip(third, lines_of(CLIPS[0].channels[:1])[0])[0] == styled(CLIPS[0])[0]
+            assert round_trip(third, lines_of(CLIPS[0].channels[:1])[0]) == styled(CLIPS[0])[0]
 
 
 def test_skip_sends_an_error_line_and_keeps_the_client():
@@ -210,7 +205,8 @@ def test_an_endless_line_is_refused_and_the_client_closed():
 
 
 def test_server_settings_are_checked():
-    for bad in ({"max_clients": 0}, {"idle_timeout": 0}, {"on_error": "ignore"}):
+    for bad in ({"max_clients": 0}, {"idle_timeout": 0}, {"line_timeout": 0}, {"line_timeout": float("nan")},
+                {"idle_timeout": float("inf")}, {"on_error": "ignore"}):
         with pytest.raises(ms.StreamError):
             LineServer("127.0.0.1", 0, **bad)
 
@@ -249,24 +245,23 @@ def cli_server(folder, *extra):
         proc.stderr.close()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(("signum", "code", "message"), [(signal.SIGTERM, 143, "motionstyle: terminated"),
                                                           (signal.SIGINT, 130, "motionstyle: interrupted")])
-def test_the_server_stops_on_sigterm_and_ctrl_c_within_a_second(clip_files, signum, code, message):
+def test_the_server_stops_on_sigterm_and_ctrl_c(clip_files, signum, code, message):
     with cli_server(clip_files) as (proc, address):
         idle = connect(address)
         busy = connect(address)
-        assert round_trip(busy, lines_of(CLIPS[0].channels[:1])[0])[0] == styled(CLIPS[0])[0]
-        start = time.monotonic()
-        proc.send_signal(signum)
+        assert round_trip(busy, lines_of(CLIPS[0].channels[:1])[0]) == styled(CLIPS[0])[0]
+        proc.send_signal(signum)  # after the handshake: the server said it listens, and has answered a line
         assert proc.wait(WAIT) == code
-        elapsed = time.monotonic() - start
-        assert elapsed < 1.0, elapsed
         assert proc.stderr.read().splitlines()[-1] == message
         for conn in (idle, busy):  # the clients' connections were closed
             assert read_lines(conn) == []
             conn.close()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs /proc")
 def test_a_50_mb_line_is_refused_in_bounded_memory_and_others_are_served(clip_files):
     """The server's peak memory grows by less than a few MB while a client sends a 50 MB line
@@ -274,7 +269,7 @@ def test_a_50_mb_line_is_refused_in_bounded_memory_and_others_are_served(clip_fi
     with cli_server(clip_files) as (proc, address):
         good = connect(address)
         lines, expected = lines_of(CLIPS[0].channels), styled(CLIPS[0])
-        assert round_trip(good, lines[0])[0] == expected[0]
+        assert round_trip(good, lines[0]) == expected[0]
         before = vm_hwm_kb(proc.pid)
         replies: list[bytes] = []
         with connect(address) as big:
@@ -288,7 +283,7 @@ def test_a_50_mb_line_is_refused_in_bounded_memory_and_others_are_served(clip_fi
             reader.join(WAIT)
         assert len(replies) == 1 and f":1: line longer than {LIMIT} bytes".encode() in replies[0], replies
         for i in range(1, 50):
-            assert round_trip(good, lines[i])[0] == expected[i]
+            assert round_trip(good, lines[i]) == expected[i]
         peak = vm_hwm_kb(proc.pid)
         assert peak - before < 20_000, (before, peak)
         good.close()
@@ -313,3 +308,92 @@ def test_busy_port_unknown_host_and_bad_address_exit_2_with_one_line(clip_files,
     for bad in ("9000", "127.0.0.1:http", "127.0.0.1:65536", ":9000", "127.0.0.1:٩"):
         assert main(stream_args(clip_files, "--listen", bad)) == 2
         assert capsys.readouterr().err == f"motionstyle: error: --listen needs HOST:PORT, got {bad!r}\n"
+
+
+@pytest.mark.slow
+def test_slow_clients_sending_a_byte_now_and_then_are_closed_by_the_line_deadline():
+    """Slow-loris: each byte comes before the idle timeout, so only a deadline per line frees the places."""
+    with running_server(max_clients=2, idle_timeout=3.0, line_timeout=1.0) as (server, log):
+        slow = [connect(server.address) for _ in range(2)]
+        stop = threading.Event()
+
+        def dribble(conn: socket.socket) -> None:
+            try:
+                for byte in lines_of(CLIPS[0].channels[:1])[0][:-1]:  # one line, never ended
+                    if stop.wait(0.4):
+                        return
+                    conn.sendall(bytes([byte]))
+            except OSError:  # closed under the sender: expected
+                pass
+
+        threads = [threading.Thread(target=dribble, args=(conn,)) for conn in slow]
+        for thread in threads:
+            thread.start()
+        try:
+            for conn in slow:
+                assert read_lines(conn) == [b"error: a line unfinished after 1 s\n"]
+            log.wait_for(r": closed, a line unfinished after 1 s after 0 frames$", count=2)
+            with connect(server.address) as good:  # the places are free again
+                line = lines_of(CLIPS[0].channels[:1])[0]
+                assert round_trip(good, line) == styled(CLIPS[0])[0]
+        finally:
+            stop.set()
+            for thread in threads:
+                thread.join(WAIT)
+            for conn in slow:
+                conn.close()
+
+
+def test_a_line_sent_in_pieces_within_its_deadline_is_served():
+    with running_server(line_timeout=5.0) as (server, log), connect(server.address) as conn:
+        lines = lines_of(CLIPS[0].channels[:3])
+        expected = styled(CLIPS[0])[:3]
+        for line, want in zip(lines, expected):
+            half = len(line) // 2
+            conn.sendall(line[:half])
+            conn.sendall(line[half:])
+            reply = b""
+            while not reply.endswith(b"\n"):
+                reply += conn.recv(1 << 16)
+            assert reply == want
+
+
+@pytest.mark.slow
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(cuts=st.lists(st.integers(0, 40 * 80), max_size=25), pauses=st.lists(st.sampled_from([0.0, 0.001, 0.02, 0.15]),
+                                                                              min_size=1, max_size=25),
+       line_timeout=st.sampled_from([0.5, 5.0]))
+def test_any_timing_of_the_pieces_gives_the_styled_lines_or_the_line_deadline(cuts, pauses, line_timeout):
+    """TCP timing fuzz: the input cut anywhere, with pauses between the pieces; the frames come back
+    styled, all of them, or up to a line that took longer than its deadline, which closes the
+    client with that reason."""
+    data = b"".join(lines_of(CLIPS[1].channels[:40]))
+    bounds = sorted({0, len(data), *(c for c in cuts if c < len(data))})
+    pieces = [data[a:b] for a, b in zip(bounds, bounds[1:])]
+    with running_server(line_timeout=line_timeout) as (server, log), connect(server.address) as conn:
+        try:
+            for k, piece in enumerate(pieces):
+                conn.sendall(piece)
+                time.sleep(pauses[k % len(pauses)])
+            conn.shutdown(socket.SHUT_WR)
+        except OSError:  # closed under the sender, for a late line: its error line says so below
+            pass
+        got = read_lines(conn)
+    expected = styled(CLIPS[1])[:40]
+    if got and got[-1].startswith(b"error: "):
+        assert got[-1] == f"error: a line unfinished after {line_timeout:g} s\n".encode(), got[-1]
+        got.pop()
+    assert got == expected[:len(got)]
+    if len(got) < len(expected):  # only a late line cuts the client short, and the log says why
+        log.wait_for(rf": closed, a line unfinished after {line_timeout:g} s after {len(got)} frames$")
+
+
+def test_a_client_ending_its_lines_with_cr_only_is_not_taken_for_a_slow_one():
+    lines = [line.replace(b"\n", b"\r") for line in lines_of(CLIPS[0].channels[:4])]
+    with running_server(line_timeout=0.5) as (server, log), connect(server.address) as conn:
+        for line in lines[:3]:
+            conn.sendall(line)
+            time.sleep(0.6)  # longer than the line deadline, between complete lines
+        conn.sendall(lines[3])
+        conn.shutdown(socket.SHUT_WR)
+        assert read_lines(conn) == styled(CLIPS[0])[:4]

@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import signal
 import sys
 import threading
@@ -18,7 +19,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
-from .errors import InputError, MotionStyleError, SettingsError
+from .errors import InputError, MotionStyleError, SettingsError, did_you_mean
 from .options import (
     AXES,
     DEFAULT_METHOD,
@@ -55,7 +56,18 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         command = self.prog.removeprefix("motionstyle").strip()  # a subcommand's, once: "transfer: "
         where = f"{command}: " if command else ""
+        choice = re.match(r"argument .*: invalid choice: '(.*)' \(choose from (.*)\)$", message)
+        if choice:  # a close match to a mistyped command or setting
+            message += did_you_mean(choice[1], re.findall(r"'([^']*)'", choice[2]))
         self.exit(EXIT_USER, f"motionstyle: error: {where}{message} (see {self.prog} --help)\n")
+
+
+class _ExamplesFormatter(argparse.HelpFormatter):
+    """Help wrapped to the terminal, but for the epilog's example lines (indented), kept as written."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        return "\n".join(indent + line if line.startswith(" ") else super(_ExamplesFormatter, self)._fill_text(
+            line, width, indent) for line in text.splitlines())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -77,8 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="demo", type=Path, help="output folder (default: demo/)")
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
     p.add_argument("--force", action="store_true", help="overwrite existing demo files")
-    p.add_argument("--preview", choices=["mp4", "gif", "none"], default="mp4",
-                   help="also write preview.mp4 / preview.gif and stats.png (default: mp4)")
+    p.add_argument("--preview", choices=["mp4", "gif", "none"],
+                   help="also write preview.mp4 / preview.gif and stats.png (default: mp4 if the preview "
+                   "extra is installed, else none)")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("info", help="print a BVH file's skeleton, channels, timing and joint groups",
@@ -119,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "  motionstyle export walk.bvh -o walk.glb --unit cm --up z\n"
                        "  motionstyle export 02_01.bvh -o 02_01.glb --unit 0.056444 --no-mesh\n"
                        "  motionstyle export walk.bvh -o walk.npz",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                       formatter_class=_ExamplesFormatter)
     p.add_argument("input", type=inputs, help="BVH file (- reads standard input)")
     p.add_argument("-o", "--output", required=True, type=_file_output, help=".glb, .gltf or .npz file to write")
     _add_gltf_options(p)
@@ -158,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_style_option(p)
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR", help="output folder")
     _add_transfer_options(p)
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+    p.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1, metavar="N",
                    help="worker processes (default: one per core)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
                    "(e.g. tcp://10.0.0.5:8786); workers must share the file system")
@@ -192,13 +205,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a bad line: stop (stdin: exit 2; --listen: send the client an error line and close "
                    "its connection), or skip it (report it with its line number on stderr, or to the client, "
                    "and go on; stdin then exits 2 at the end) (default: stop)")
-    p.add_argument("--max-clients", type=int, default=64, metavar="N",
+    p.add_argument("--max-clients", type=_positive_int, default=64, metavar="N",
                    help="--listen: clients served at once; one more gets an error line (default 64)")
+    p.add_argument("--line-timeout", type=float, default=10.0, metavar="SECONDS",
+                   help="--listen: close a client that takes longer to finish a line it began (default 10)")
     p.add_argument("--idle-timeout", type=float, default=300.0, metavar="SECONDS",
                    help="--listen: close a client that sends nothing, or reads nothing, for this long (default 300)")
     p.add_argument("--online", action="store_true", help="estimate the input statistics on the fly")
     p.add_argument("--warmup", type=int, default=60, metavar="N",
-                   help="--online: frames passed through unchanged while statistics gather (default 60)")
+                   help="--online: frames passed through unchanged while statistics gather, 2 to 100000 (default 60)")
     p.add_argument("--forgetting", type=float, default=0.999, metavar="F",
                    help="--online: weight decay per frame, 1 = remember everything (default 0.999)")
     p.add_argument("--refit-every", type=int, default=10, metavar="N",
@@ -228,7 +243,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "INPUT's ground, file units). Arguments: " + _ORDER_HELP + ".",
                        epilog="examples:\n  motionstyle evaluate walk.bvh proud.bvh walk_proud.bvh\n"
                        "  motionstyle evaluate walk.bvh proud.bvh clean.bvh raw.bvh   # --feet keep vs off",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                       formatter_class=_ExamplesFormatter)
     p.add_argument("input", type=inputs, help="the clip before the transfer")
     p.add_argument("reference", type=inputs, help="the style clip")
     p.add_argument("output", type=inputs, nargs="+",
@@ -261,7 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--end", type=float, metavar="SECONDS", help="render up to this time, in seconds (default: the end)")
     p.add_argument("--highlight", choices=highlights, help=highlight_help)
     p.add_argument("--trail", type=float, default=0.0, metavar="SECONDS",
-                   help="draw the pelvis' path over the last SECONDS on the floor (default: 0, none)")
+                   help="draw the pelvis' path over the last SECONDS (at most 60) on the floor (default: 0, none)")
     p.add_argument("--camera", choices=("follow", "side", "front"), default="follow",  # render.preview.CAMERAS
                    help="follow: the same oblique view in every panel; side, front: from each figure's left or "
                    "front (its mean facing); all follow the pelvis (default: follow)")
@@ -359,7 +374,7 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    "under the styled legs (the style's stride and speed; the path's direction and heading stay "
                    "the input's; a clip that stays in place, a wave, keeps its footprints by IK); ik bends the "
                    "legs onto the input's path (to hit marks); off: the mapped rotations as they are (default: root)")
-    p.add_argument("--strength", default="1", metavar="S",
+    p.add_argument("--strength", default="1", type=_strength, metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
     p.add_argument("--root", choices=list(ROOT_MODES),
                    help="root rotation: keep it, transfer only the pelvis tilt (a hunch, a lean back; keeps the "
@@ -407,6 +422,26 @@ def _bvh_output(text: str) -> Path | os.PathLike[str]:
     return STDOUT
 
 
+def _positive_int(text: str) -> int:
+    """argparse type of a count: a whole number, 1 or more."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"needs a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"needs 1 or more, got {value}")
+    return value
+
+
+def _strength(text: str) -> str:
+    """argparse type of ``--strength``: a group or joint named twice is refused (which would win?)."""
+    parts = [item.partition("=")[0].strip() for item in text.split(",") if "=" in item]
+    twice = next((part for k, part in enumerate(parts) if part in parts[:k]), None)
+    if twice is not None:
+        raise argparse.ArgumentTypeError(f"{_shown(twice)!r} is given twice in {_shown(text)!r}")
+    return text
+
+
 def _file_output(text: str) -> Path:
     """argparse type of an output that is not BVH text: a file (``-`` is refused)."""
     if text == "-":
@@ -420,12 +455,36 @@ _PREVIEW_PACKAGES = {"PIL": "Pillow", "imageio_ffmpeg": "imageio-ffmpeg", "matpl
 
 def _need_previews(what: str, modules: tuple[str, ...], hint: str = "") -> None:
     """Refuse, before any work, pictures whose ``modules`` (of the ``preview`` extra) are not installed."""
+    missing = _missing_previews(modules)
+    if missing:
+        raise InputError(f"cannot {what} without {missing} (not installed): pip install 'motionstyle[preview]'{hint}")
+
+
+def _missing_previews(modules: tuple[str, ...]) -> str:
+    """The packages of ``modules`` not installed, by name (``"Pillow and matplotlib"``); empty if none."""
     from importlib.util import find_spec
 
     missing = [_PREVIEW_PACKAGES[m] for m in modules if find_spec(m) is None]
-    if missing:
-        names = " and ".join([", ".join(missing[:-1]), missing[-1]] if len(missing) > 1 else missing)
-        raise InputError(f"cannot {what} without {names} (not installed): pip install 'motionstyle[preview]'{hint}")
+    return " and ".join([", ".join(missing[:-1]), missing[-1]] if len(missing) > 1 else missing)
+
+
+_DEMO_PREVIEW = {"mp4": ("PIL", "matplotlib", "imageio_ffmpeg"), "gif": ("PIL", "matplotlib")}
+
+
+def _demo_preview(choice: str | None) -> str | None:
+    """The demo's preview: the one chosen (its packages checked first), else mp4 if the preview
+    extra is installed, else none, saying on stderr how to get the pictures."""
+    if choice is None:
+        missing = _missing_previews(_DEMO_PREVIEW["mp4"])
+        if missing:
+            print(f"motionstyle: note: no preview.mp4 and stats.png, which need {missing} (not installed): "
+                  "pip install 'motionstyle[preview]'", file=sys.stderr)
+            return None
+        return "mp4"
+    if choice != "none":
+        _need_previews(f"write the demo's preview.{choice} and stats.png", _DEMO_PREVIEW[choice],
+                       " (or run the demo with --preview none)")
+    return None if choice == "none" else choice
 
 
 def _compile_notice() -> None:
@@ -525,20 +584,17 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    if args.preview != "none":
-        _need_previews(f"write the demo's preview.{args.preview} and stats.png",
-                       ("PIL", "matplotlib") + (("imageio_ffmpeg",) if args.preview == "mp4" else ()),
-                       " (or run the demo with --preview none)")
+    preview = _demo_preview(args.preview)
     from .demo import run_demo
     from .progress import progress_bar
 
     with progress_bar("rendering the demo preview") as progress:
         report = run_demo(args.output, overwrite=args.force, joints=args.joints,
-                          preview=None if args.preview == "none" else args.preview, progress=progress)
+                          preview=preview, progress=progress)
     print("Distance of each joint's distribution to the reference's (2-Wasserstein, degrees):")
     print(f"  {'joint':<14} {'before':>8} {'after':>8}")
     for name, before, after in zip(report.joints, report.before, report.after):
-        print(f"  {name:<14} {before:8.2f} {after:8.2f}")
+        print(f"  {_shown(name):<14} {before:8.2f} {after:8.2f}")
     print(f"  {'mean':<14} {report.before.mean():8.2f} {report.after.mean():8.2f}")
     for path in report.files:
         print(f"wrote {_shown(path)}")
@@ -554,12 +610,12 @@ def _cmd_info(args: argparse.Namespace) -> int:
         print(json.dumps({"file": str(args.input), **info}, indent=2))
     elif isinstance(clip, StyleModel):
         print(f"{_shown(args.input)}: style model, {len(info['clips'])} clip(s), {info['frames']} frames")
-        print("  clips: " + (", ".join(info["clips"]) or "-"))
+        print("  clips: " + (", ".join(map(_shown, info["clips"])) or "-"))
         pelvis = f" (pelvis tilt: {info['pelvis']})" if info["pelvis"] else ""
         print(f"  spaces: {', '.join(info['spaces'])}{pelvis}")
         print(f"{len(info['joints'])} joints:")
         for joint in info["joints"]:
-            print(f"  {joint['name']}  order {joint['rotation_order']}")
+            print(f"  {_shown(joint['name'])}  order {joint['rotation_order']}")
     else:
         print(f"{_shown(args.input)}")
         print(f"  {info['frames']} frames, frame time {info['frame_time_text']} s ({info['fps']:.2f} fps), "
@@ -570,10 +626,11 @@ def _cmd_info(args: argparse.Namespace) -> int:
             depth[joint["name"]] = depth[joint["parent"]] + 1
             order = f"  order {joint['rotation_order']}" if joint["rotation_order"] else ""
             role = f"  ({joint['role']})" if joint["role"] else ""
-            print(f"  {'  ' * depth[joint['name']]}{joint['name']}{role}  [{' '.join(joint['channels'])}]{order}")
+            channels = " ".join(joint["channels"])
+            print(f"  {'  ' * depth[joint['name']]}{_shown(joint['name'])}{role}  [{channels}]{order}")
         print("groups:")
         for group, names in info["groups"].items():
-            print(f"  {group:<11} " + (", ".join(names) or "-"))
+            print(f"  {group:<11} " + (", ".join(map(_shown, names)) or "-"))
     return EXIT_OK
 
 
@@ -718,6 +775,10 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
     from .transfer import PartsTransfer
 
     specs = [spec.partition("=")[::2] if _is_part(spec) else (args.joints, spec) for spec in args.style]
+    empty = next((spec for spec, (part, path) in zip(args.style, specs) if not part.strip() or not path), None)
+    if empty is not None:
+        raise SettingsError(f"--style {_shown(empty)!r}: PART=REF needs a body part and a reference on either "
+                            "side of '=' (no such file either)")
     if any(path == "-" for _, path in specs):
         raise SettingsError("--style cannot read standard input ('-'): a style is read more than once; give a file")
     if len(specs) > 1 and args.joints != "all":
@@ -748,8 +809,13 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .evaluate import evaluate
     from .io import read_bvh
+    from .model import StyleModel, load_reference
 
-    source, reference = read_bvh(args.input), read_bvh(args.reference)
+    source, reference = read_bvh(args.input), load_reference(args.reference)
+    if isinstance(reference, StyleModel):  # the measures compare the reference's own frames
+        raise InputError(f"{_shown(args.reference)}: evaluate needs the reference clip (a BVH file), not a style "
+                         "model: its jitter and mean rotations come from the clip's frames, which a model does not "
+                         "keep; give one of the clips it was fitted on")
     results = [evaluate(source, reference, read_bvh(path)) for path in args.output]
     if args.json:
         dicts = [r.to_dict() | {"output": str(path)} for r, path in zip(results, args.output)]
@@ -758,7 +824,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"{_shown(args.output[0])}:")
     print(f"  {'joint':<16} {'style dist':>10} {'before':>8} {'content':>8} {'jitter':>7} {'vs sources':>10}")
     for row in results[0].to_dict()["joints"]:
-        print(f"  {row['joint']:<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
+        print(f"  {_shown(row['joint']):<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
               f"{row['content_change']:8.2f} {row['jitter_ratio']:7.2f} {row['jitter_vs_sources']:10.2f}")
     print(f"\n  {'output':<24} {'style dist':>10} {'content':>8} {'jitter':>7} {'worst joint jitter':>26} "
           f"{'path':>8} {'end':>6} {'sliding':>8} {'floor':>6}")
@@ -770,7 +836,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     for result, path in zip(results, args.output):
         s = result.summary()
         worst = ("-" if s["worst_jitter_joint"] is None
-                 else f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})")
+                 else f"{s['worst_jitter_vs_sources']:.2f} ({_shown(s['worst_jitter_joint'])})")
         print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
               f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['path_length'], 8)} {_measured(s['end_shift'], 6)} "
               f"{_measured(s['foot_sliding'], 8)} {_measured(s['floor_penetration'], 6)}")
@@ -864,7 +930,8 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     server = None
     if args.listen:  # bound first: a busy port or unknown host fails before any fitting
         server = LineServer(*_listen_address(args.listen), max_clients=args.max_clients,
-                            idle_timeout=args.idle_timeout, on_error=args.on_error, log=log)
+                            idle_timeout=args.idle_timeout, line_timeout=args.line_timeout,
+                            on_error=args.on_error, log=log)
     with server or contextlib.nullcontext():
         parts = _transfer_parts(args)
         skeleton_clip = read_bvh(args.skeleton)
@@ -876,7 +943,8 @@ def _cmd_stream(args: argparse.Namespace) -> int:
 
             def make_stream():
                 return OnlineStyleStream(reference, skeleton, settings, warmup=args.warmup,
-                                         forgetting=args.forgetting, refit_every=args.refit_every)
+                                         forgetting=args.forgetting, refit_every=args.refit_every,
+                                         frame_time=skeleton_clip.frame_time)
         else:
             fitted = PartsTransfer([t for t, _ in parts]).fit(skeleton_clip, [r for _, r in parts])
 

@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import SkeletonError
+from .errors import SkeletonError, did_you_mean, printable
 from .options import GROUP_NAMES
 from .skeleton import Skeleton
 
@@ -138,8 +138,8 @@ class BodyGroups:
                 chosen.add(self.skeleton.index(item))
             else:
                 raise SkeletonError(
-                    f"{item!r} is neither a joint of this skeleton nor a group "
-                    f"({', '.join(GROUP_NAMES)})"
+                    f"{printable(repr(item))} is neither a joint of this skeleton nor a group "
+                    f"({', '.join(GROUP_NAMES)}){did_you_mean(item, [*GROUP_NAMES, *self.skeleton.names])}"
                 )
         if not chosen:
             raise SkeletonError("no joints selected")
@@ -200,7 +200,7 @@ def _rest_axes(skeleton: Skeleton, rest: np.ndarray, pelvis: int, chest: int,
     forward = flat @ np.sum(tips, axis=0)
     if len(legs) > 1:  # spread legs add a sideways part: the line between the legs carries it
         between = (np.asarray(centres) - np.mean(centres, axis=0)) @ flat
-        lateral = np.linalg.svd(between)[2][0]
+        lateral = np.linalg.svd(between, full_matrices=False)[2][0]  # (legs, 3): no (legs, legs) U
         forward -= (forward @ lateral) * lateral
     if not np.linalg.norm(forward) > 1e-3 * size:
         return up, None
