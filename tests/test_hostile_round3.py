@@ -553,3 +553,20 @@ def test_a_joint_map_naming_a_missing_joint_gets_the_closest_name(tmp_path):
     (tmp_path / "map.json").write_text('{"LeftForeArm": "leftforearm_"}')
     with pytest.raises(ms.SkeletonError, match=r"in the reference skeleton \(did you mean 'LeftForeArm'\?\)"):
         read_joint_map(tmp_path / "map.json", skeleton, skeleton)
+
+
+def test_r15_estimators_name_the_argument_that_is_not_a_clip():
+    import warnings
+
+    neutral, proud = ms.demo_clips()
+    with pytest.raises(ms.SettingsError, match=r"up must be a non-zero 3-vector, got 'q'"):
+        ms.StyleTransfer(up="q").fit(neutral, proud)
+    with pytest.raises(ms.SettingsError, match="source must be a Motion or a ClipSource .*got NoneType"):
+        ms.StyleTransfer().fit(None, proud)
+    with pytest.raises(ms.SettingsError, match="reference must be a Motion, a ClipSource or a StyleModel"):
+        ms.StyleTransfer().fit(neutral, "proud.bvh")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        fitted = ms.StyleTransfer().fit(neutral, proud)
+    with pytest.raises(ms.SettingsError, match="motion must be a Motion or a ClipSource .*got ndarray"):
+        fitted.transform(np.zeros((3, 4)))

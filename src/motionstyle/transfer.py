@@ -268,6 +268,15 @@ class Restyler:
 _E = TypeVar("_E", bound="_Estimator")
 
 
+def _check_clip(value: object, name: str, model: bool = False) -> None:
+    """Refuse an argument that is not a clip (or, with ``model``, a style model), naming it."""
+    if (hasattr(value, "skeleton") and hasattr(value, "chunks")) or (model and isinstance(value, StyleModel)):
+        return  # a Motion, a BvhSource or any other ClipSource
+    kinds = "a Motion, a ClipSource or a StyleModel" if model else "a Motion or a ClipSource"
+    raise SettingsError(f"{name} must be {kinds} (read_bvh, BvhSource{', load_style_model' if model else ''}), "
+                        f"got {type(value).__name__}")
+
+
 def _check_coverage(match: JointMatch, names: list[str], min_coverage: float) -> None:
     """Refuse a match covering fewer than ``min_coverage`` of the selected joints, naming the
     joints without a partner and every remedy."""
@@ -378,6 +387,7 @@ class _Estimator:
         SkeletonError
             If ``motion`` lacks a fitted joint or has another rotation order for it.
         """
+        _check_clip(motion, "motion")
         restyle = self.restyler(motion.skeleton)
         out = np.empty(motion.channels.shape, order="F")  # each block copied in by the restyler
         start = 0
@@ -555,7 +565,10 @@ class StyleTransfer(_Estimator):
                 and self.min_variance > 0):
             raise SettingsError(f"min_variance must be a positive number, got {self.min_variance!r}")
         if self.up is not None:
-            up = np.asarray(self.up, dtype=np.float64)
+            try:
+                up = np.asarray(self.up, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise SettingsError(f"up must be a non-zero 3-vector, got {self.up!r}") from None
             if up.shape != (3,) or not np.isfinite(up).all() or not np.any(up):
                 raise SettingsError(f"up must be a non-zero 3-vector, got {self.up!r}")
         if not (isinstance(self.min_coverage, (int, float)) and 0.0 <= self.min_coverage <= 1.0):
@@ -590,6 +603,8 @@ class StyleTransfer(_Estimator):
             A clip without frames.
         """
         self.check_params()
+        _check_clip(source, "source")
+        _check_clip(reference, "reference", model=True)
         skeleton = source.skeleton
         names, notes = self._selection(skeleton)
         original = reference
