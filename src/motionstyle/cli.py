@@ -10,6 +10,7 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import signal
 import sys
 import threading
@@ -18,7 +19,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
-from .errors import InputError, MotionStyleError, SettingsError
+from .errors import InputError, MotionStyleError, SettingsError, did_you_mean
 from .options import (
     AXES,
     DEFAULT_METHOD,
@@ -57,7 +58,18 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         command = self.prog.removeprefix("motionstyle").strip()  # a subcommand's, once: "transfer: "
         where = f"{command}: " if command else ""
+        choice = re.match(r"argument .*: invalid choice: '(.*)' \(choose from (.*)\)$", message)
+        if choice:  # a close match to a mistyped command or setting
+            message += did_you_mean(choice[1], re.findall(r"'([^']*)'", choice[2]))
         self.exit(EXIT_USER, f"motionstyle: error: {where}{message} (see {self.prog} --help)\n")
+
+
+class _ExamplesFormatter(argparse.HelpFormatter):
+    """Help wrapped to the terminal, but for the epilog's example lines (indented), kept as written."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        return "\n".join(indent + line if line.startswith(" ") else super(_ExamplesFormatter, self)._fill_text(
+            line, width, indent) for line in text.splitlines())
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -79,8 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="demo", type=Path, help="output folder (default: demo/)")
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
     p.add_argument("--force", action="store_true", help="overwrite existing demo files")
-    p.add_argument("--preview", choices=["mp4", "gif", "none"], default="mp4",
-                   help="also write preview.mp4 / preview.gif and stats.png (default: mp4)")
+    p.add_argument("--preview", choices=["mp4", "gif", "none"],
+                   help="also write preview.mp4 / preview.gif and stats.png (default: mp4 if the preview "
+                   "extra is installed, else none)")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("info", help="print a BVH file's skeleton, channels, timing and joint groups",
@@ -121,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "  motionstyle export walk.bvh -o walk.glb --unit cm --up z\n"
                        "  motionstyle export 02_01.bvh -o 02_01.glb --unit 0.056444 --no-mesh\n"
                        "  motionstyle export walk.bvh -o walk.npz",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                       formatter_class=_ExamplesFormatter)
     p.add_argument("input", type=inputs, help="BVH file (- reads standard input)")
     p.add_argument("-o", "--output", required=True, type=_file_output, help=".glb, .gltf or .npz file to write")
     _add_gltf_options(p)
@@ -162,7 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_style_option(p)
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR", help="output folder")
     _add_transfer_options(p)
-    p.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+    p.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1, metavar="N",
                    help="worker processes (default: one per core)")
     p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
                    "(e.g. tcp://10.0.0.5:8786); workers must share the file system")
@@ -196,13 +209,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a bad line: stop (stdin: exit 2; --listen: send the client an error line and close "
                    "its connection), or skip it (report it with its line number on stderr, or to the client, "
                    "and go on; stdin then exits 2 at the end) (default: stop)")
-    p.add_argument("--max-clients", type=int, default=64, metavar="N",
+    p.add_argument("--max-clients", type=_positive_int, default=64, metavar="N",
                    help="--listen: clients served at once; one more gets an error line (default 64)")
+    p.add_argument("--line-timeout", type=float, default=10.0, metavar="SECONDS",
+                   help="--listen: close a client that takes longer to finish a line it began (default 10)")
     p.add_argument("--idle-timeout", type=float, default=300.0, metavar="SECONDS",
                    help="--listen: close a client that sends nothing, or reads nothing, for this long (default 300)")
     p.add_argument("--online", action="store_true", help="estimate the input statistics on the fly")
     p.add_argument("--warmup", type=int, default=60, metavar="N",
-                   help="--online: frames passed through unchanged while statistics gather (default 60)")
+                   help="--online: frames passed through unchanged while statistics gather, 2 to 100000 (default 60)")
     p.add_argument("--forgetting", type=float, default=0.999, metavar="F",
                    help="--online: weight decay per frame, 1 = remember everything (default 0.999)")
     p.add_argument("--refit-every", type=int, default=10, metavar="N",
@@ -234,7 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "compared time-normalised. Arguments: " + _ORDER_HELP + ".",
                        epilog="examples:\n  motionstyle evaluate walk.bvh proud.bvh walk_proud.bvh\n"
                        "  motionstyle evaluate walk.bvh proud.bvh clean.bvh raw.bvh   # --feet keep vs off",
-                       formatter_class=argparse.RawDescriptionHelpFormatter)
+                       formatter_class=_ExamplesFormatter)
     p.add_argument("input", type=inputs, help="the clip before the transfer")
     p.add_argument("reference", type=inputs, help="the style clip")
     p.add_argument("output", type=inputs, nargs="+",
@@ -248,8 +263,9 @@ def build_parser() -> argparse.ArgumentParser:
                       "input and reference, contacts = the feet's sliding where the input plants them")
     p = sub.add_parser("render", help="render clips side by side as an MP4 or GIF preview",
                        description="Draw the clips side by side as stick figures (left side blue, right "
-                       "red) on a ground grid with their shadows, one panel each, the same camera following "
-                       "each clip's pelvis, with labels and a frame counter. Shorter clips loop.",
+                       "red) on a ground grid with their shadows, one panel each, each figure framed at the "
+                       "same share of its panel (--same-scale: all as the tallest), the camera following each "
+                       "clip's pelvis, with labels and a frame counter. Shorter clips loop.",
                        epilog="examples: motionstyle render walk.bvh proud.bvh out.bvh -o preview.mp4 "
                        "--labels input,reference,styled; motionstyle render walk.bvh proud.bvh out.bvh "
                        "-o still.png --start 1.5 --highlight change")
@@ -266,7 +282,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--end", type=float, metavar="SECONDS", help="render up to this time, in seconds (default: the end)")
     p.add_argument("--highlight", choices=highlights, help=highlight_help)
     p.add_argument("--trail", type=float, default=0.0, metavar="SECONDS",
-                   help="draw the pelvis' path over the last SECONDS on the floor (default: 0, none)")
+                   help="draw the pelvis' path over the last SECONDS (at most 60) on the floor (default: 0, none)")
+    p.add_argument("--camera", choices=("follow", "side", "front"), default="follow",  # render.preview.CAMERAS
+                   help="follow: the same oblique view in every panel; side, front: from each figure's left or "
+                   "front (its mean facing); all follow the pelvis (default: follow)")
+    p.add_argument("--same-scale", action="store_true",
+                   help="frame every figure as the tallest (default: each its own, so rigs in other units or "
+                   "of other sizes fill their panels alike)")
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_render)
 
@@ -358,11 +380,12 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    "under the styled legs (the style's stride and speed; the path's direction and heading stay "
                    "the input's; a clip that stays in place, a wave, keeps its footprints by IK); ik bends the "
                    "legs onto the input's path (to hit marks); off: the mapped rotations as they are (default: root)")
-    p.add_argument("--strength", default="1", metavar="S",
+    p.add_argument("--strength", default="1", type=_strength, metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
-    p.add_argument("--root", default="tilt", choices=list(ROOT_MODES),
+    p.add_argument("--root", choices=list(ROOT_MODES),
                    help="root rotation: keep it, transfer only the pelvis tilt (a hunch, a lean back; keeps the "
-                   "heading and the path's direction), or transfer it in full (default: tilt)")
+                   "heading and the path's direction), or transfer it in full (default: tilt when the selected "
+                   "joints include the legs, else keep)")
     p.add_argument("--include-root", dest="root", action="store_const", const="full",
                    help="same as --root full: also restyle the root's rotation (this moves the heading too)")
     _add_timing_options(p)
@@ -417,6 +440,26 @@ def _bvh_output(text: str) -> Path | os.PathLike[str]:
     return STDOUT
 
 
+def _positive_int(text: str) -> int:
+    """argparse type of a count: a whole number, 1 or more."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"needs a whole number, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"needs 1 or more, got {value}")
+    return value
+
+
+def _strength(text: str) -> str:
+    """argparse type of ``--strength``: a group or joint named twice is refused (which would win?)."""
+    parts = [item.partition("=")[0].strip() for item in text.split(",") if "=" in item]
+    twice = next((part for k, part in enumerate(parts) if part in parts[:k]), None)
+    if twice is not None:
+        raise argparse.ArgumentTypeError(f"{_shown(twice)!r} is given twice in {_shown(text)!r}")
+    return text
+
+
 def _file_output(text: str) -> Path:
     """argparse type of an output that is not BVH text: a file (``-`` is refused)."""
     if text == "-":
@@ -430,12 +473,36 @@ _PREVIEW_PACKAGES = {"PIL": "Pillow", "imageio_ffmpeg": "imageio-ffmpeg", "matpl
 
 def _need_previews(what: str, modules: tuple[str, ...], hint: str = "") -> None:
     """Refuse, before any work, pictures whose ``modules`` (of the ``preview`` extra) are not installed."""
+    missing = _missing_previews(modules)
+    if missing:
+        raise InputError(f"cannot {what} without {missing} (not installed): pip install 'motionstyle[preview]'{hint}")
+
+
+def _missing_previews(modules: tuple[str, ...]) -> str:
+    """The packages of ``modules`` not installed, by name (``"Pillow and matplotlib"``); empty if none."""
     from importlib.util import find_spec
 
     missing = [_PREVIEW_PACKAGES[m] for m in modules if find_spec(m) is None]
-    if missing:
-        names = " and ".join([", ".join(missing[:-1]), missing[-1]] if len(missing) > 1 else missing)
-        raise InputError(f"cannot {what} without {names} (not installed): pip install 'motionstyle[preview]'{hint}")
+    return " and ".join([", ".join(missing[:-1]), missing[-1]] if len(missing) > 1 else missing)
+
+
+_DEMO_PREVIEW = {"mp4": ("PIL", "matplotlib", "imageio_ffmpeg"), "gif": ("PIL", "matplotlib")}
+
+
+def _demo_preview(choice: str | None) -> str | None:
+    """The demo's preview: the one chosen (its packages checked first), else mp4 if the preview
+    extra is installed, else none, saying on stderr how to get the pictures."""
+    if choice is None:
+        missing = _missing_previews(_DEMO_PREVIEW["mp4"])
+        if missing:
+            print(f"motionstyle: note: no preview.mp4 and stats.png, which need {missing} (not installed): "
+                  "pip install 'motionstyle[preview]'", file=sys.stderr)
+            return None
+        return "mp4"
+    if choice != "none":
+        _need_previews(f"write the demo's preview.{choice} and stats.png", _DEMO_PREVIEW[choice],
+                       " (or run the demo with --preview none)")
+    return None if choice == "none" else choice
 
 
 def _compile_notice() -> None:
@@ -535,20 +602,17 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    if args.preview != "none":
-        _need_previews(f"write the demo's preview.{args.preview} and stats.png",
-                       ("PIL", "matplotlib") + (("imageio_ffmpeg",) if args.preview == "mp4" else ()),
-                       " (or run the demo with --preview none)")
+    preview = _demo_preview(args.preview)
     from .demo import run_demo
     from .progress import progress_bar
 
     with progress_bar("rendering the demo preview") as progress:
         report = run_demo(args.output, overwrite=args.force, joints=args.joints,
-                          preview=None if args.preview == "none" else args.preview, progress=progress)
+                          preview=preview, progress=progress)
     print("Distance of each joint's distribution to the reference's (2-Wasserstein, degrees):")
     print(f"  {'joint':<14} {'before':>8} {'after':>8}")
     for name, before, after in zip(report.joints, report.before, report.after):
-        print(f"  {name:<14} {before:8.2f} {after:8.2f}")
+        print(f"  {_shown(name):<14} {before:8.2f} {after:8.2f}")
     print(f"  {'mean':<14} {report.before.mean():8.2f} {report.after.mean():8.2f}")
     for path in report.files:
         print(f"wrote {_shown(path)}")
@@ -564,7 +628,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
         print(json.dumps({"file": str(args.input), **info}, indent=2))
     elif isinstance(clip, StyleModel):
         print(f"{_shown(args.input)}: style model, {len(info['clips'])} clip(s), {info['frames']} frames")
-        print("  clips: " + (", ".join(info["clips"]) or "-"))
+        print("  clips: " + (", ".join(map(_shown, info["clips"])) or "-"))
         pelvis = f" (pelvis tilt: {info['pelvis']})" if info["pelvis"] else ""
         print(f"  spaces: {', '.join(info['spaces'])}{pelvis}")
         tempo = info["cycles"]
@@ -572,7 +636,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
               if tempo["kind"] else f"  tempo: none ({tempo['reason']})")
         print(f"{len(info['joints'])} joints:")
         for joint in info["joints"]:
-            print(f"  {joint['name']}  order {joint['rotation_order']}")
+            print(f"  {_shown(joint['name'])}  order {joint['rotation_order']}")
     else:
         print(f"{_shown(args.input)}")
         print(f"  {info['frames']} frames, frame time {info['frame_time_text']} s ({info['fps']:.2f} fps), "
@@ -583,10 +647,11 @@ def _cmd_info(args: argparse.Namespace) -> int:
             depth[joint["name"]] = depth[joint["parent"]] + 1
             order = f"  order {joint['rotation_order']}" if joint["rotation_order"] else ""
             role = f"  ({joint['role']})" if joint["role"] else ""
-            print(f"  {'  ' * depth[joint['name']]}{joint['name']}{role}  [{' '.join(joint['channels'])}]{order}")
+            channels = " ".join(joint["channels"])
+            print(f"  {'  ' * depth[joint['name']]}{_shown(joint['name'])}{role}  [{channels}]{order}")
         print("groups:")
         for group, names in info["groups"].items():
-            print(f"  {group:<11} " + (", ".join(names) or "-"))
+            print(f"  {group:<11} " + (", ".join(map(_shown, names)) or "-"))
     return EXIT_OK
 
 
@@ -746,12 +811,16 @@ def _transfer_parts(args: argparse.Namespace) -> list[tuple[StyleTransfer, Refer
     from .transfer import PartsTransfer
 
     specs = [spec.partition("=")[::2] if _is_part(spec) else (args.joints, spec) for spec in args.style]
+    empty = next((spec for spec, (part, path) in zip(args.style, specs) if not part.strip() or not path), None)
+    if empty is not None:
+        raise SettingsError(f"--style {_shown(empty)!r}: PART=REF needs a body part and a reference on either "
+                            "side of '=' (no such file either)")
     if any(path == "-" for _, path in specs):
         raise SettingsError("--style cannot read standard input ('-'): a style is read more than once; give a file")
     if len(specs) > 1 and args.joints != "all":
         raise SettingsError("with several --style PART=REF, the parts select the joints, not --joints")
     # the root mode belongs to the first style; later parts never touch the root
-    transfers = [_transfer_from(args, joints, root=args.root if k == 0 or args.root == "tilt" else "keep")
+    transfers = [_transfer_from(args, joints, root=args.root if k == 0 or args.root in (None, "tilt") else "keep")
                  for k, (joints, _) in enumerate(specs)]
     args.timing_part = _timing_part(args, specs)  # for the command's PartsTransfer
     PartsTransfer(transfers, timing_from=args.timing_part).check_params()
@@ -789,8 +858,13 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .evaluate import evaluate
     from .io import read_bvh
+    from .model import StyleModel, load_reference
 
-    source, reference = read_bvh(args.input), read_bvh(args.reference)
+    source, reference = read_bvh(args.input), load_reference(args.reference)
+    if isinstance(reference, StyleModel):  # the measures compare the reference's own frames
+        raise InputError(f"{_shown(args.reference)}: evaluate needs the reference clip (a BVH file), not a style "
+                         "model: its jitter and mean rotations come from the clip's frames, which a model does not "
+                         "keep; give one of the clips it was fitted on")
     outputs = [read_bvh(path) for path in args.output]
     results = [evaluate(source, reference, output) for output in outputs]
     if args.json:
@@ -800,7 +874,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     print(f"{_shown(args.output[0])}:")
     print(f"  {'joint':<16} {'style dist':>10} {'before':>8} {'content':>8} {'jitter':>7} {'vs sources':>10}")
     for row in results[0].to_dict()["joints"]:
-        print(f"  {row['joint']:<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
+        print(f"  {_shown(row['joint']):<16} {row['style_distance']:10.2f} {row['style_distance_before']:8.2f} "
               f"{row['content_change']:8.2f} {row['jitter_ratio']:7.2f} {row['jitter_vs_sources']:10.2f}")
     print(f"\n  {'output':<24} {'style dist':>10} {'content':>8} {'jitter':>7} {'worst joint jitter':>26} "
           f"{'path':>8} {'end':>6} {'sliding':>8} {'floor':>6}")
@@ -812,16 +886,23 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     for result, path in zip(results, args.output):
         s = result.summary()
         worst = ("-" if s["worst_jitter_joint"] is None
-                 else f"{s['worst_jitter_vs_sources']:.2f} ({s['worst_jitter_joint']})")
+                 else f"{s['worst_jitter_vs_sources']:.2f} ({_shown(s['worst_jitter_joint'])})")
         print(f"  {_shown(path.name, 24):<24} {s['style_distance']:10.2f} {s['content_change']:8.2f} "
               f"{s['jitter_ratio']:7.2f} {worst:>26} {_measured(s['path_length'], 8)} {_measured(s['end_shift'], 6)} "
               f"{_measured(s['foot_sliding'], 8)} {_measured(s['floor_penetration'], 6)}")
+    print(f"\n  {'posture':<24} {'shoulders':>10} {'lean':>8} {'knees back':>10} {'legs crossed':>12}")
+    for label, figures in (("(input)", first["posture_before"]), ("(reference)", first["posture_reference"]),
+                           *((_shown(path.name, 24), r.summary()["posture"]) for r, path in zip(results, args.output))):
+        print(f"  {label:<24} {_measured(figures['shoulder_twist'], 10)} {_measured(figures['trunk_lean'], 8)} "
+              f"{_share(figures['knees_backwards'], 10)} {_share(figures['crossed_legs'], 12)}")
     print("style dist: 2-Wasserstein to the reference (deg; the root's heading left out); content: mean angle to "
           "the input (deg); jitter: angular acceleration / input's (vs sources: / the jerkier of input and "
           "reference); path: the root's horizontal path (units); end: how far from the input's end it ends "
           "(units); sliding: foot "
           "speed in the input's contacts (units/s); floor: deepest foot point below the ground (units); n/a: "
-          "no legs found (or, for sliding, no foot contact in the input)")
+          "no legs found (or, for sliding, no foot contact in the input); posture, by forward kinematics: shoulders "
+          "turned against the hips and trunk lean forwards (deg), share of knees bent backwards and of frames with "
+          "the feet crossed")
     _print_tempo([source, reference, *outputs], results, args.output)
     return EXIT_OK
 
@@ -842,6 +923,10 @@ def _print_tempo(clips: list[Motion], results: list, paths: list) -> None:
 
 def _measured(value: float | None, width: int) -> str:
     return f"{'n/a':>{width}}" if value is None else f"{value:{width}.2f}"
+
+
+def _share(value: float | None, width: int) -> str:
+    return f"{'n/a':>{width}}" if value is None else f"{value:{width}.0%}"
 
 
 def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: str | None = None) -> StyleTransfer:
@@ -916,7 +1001,8 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     server = None
     if args.listen:  # bound first: a busy port or unknown host fails before any fitting
         server = LineServer(*_listen_address(args.listen), max_clients=args.max_clients,
-                            idle_timeout=args.idle_timeout, on_error=args.on_error, log=log)
+                            idle_timeout=args.idle_timeout, line_timeout=args.line_timeout,
+                            on_error=args.on_error, log=log)
     with server or contextlib.nullcontext():
         parts = _transfer_parts(args)
         skeleton_clip = read_bvh(args.skeleton)
@@ -928,7 +1014,8 @@ def _cmd_stream(args: argparse.Namespace) -> int:
 
             def make_stream():
                 return OnlineStyleStream(reference, skeleton, settings, warmup=args.warmup,
-                                         forgetting=args.forgetting, refit_every=args.refit_every)
+                                         forgetting=args.forgetting, refit_every=args.refit_every,
+                                         frame_time=skeleton_clip.frame_time)
         else:
             fitted = PartsTransfer([t for t, _ in parts]).fit(skeleton_clip, [r for _, r in parts])
 
@@ -984,7 +1071,8 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from .progress import progress_bar
     from .render.preview import check_preview, render_preview
 
-    settings = dict(size=args.size, highlight=args.highlight, start=args.start, end=args.end, trail=args.trail)
+    settings = dict(size=args.size, highlight=args.highlight, start=args.start, end=args.end, trail=args.trail,
+                    camera=args.camera)
     check_preview(args.output, len(args.clips), **settings)
     if args.fps is not None and not 1.0 <= args.fps <= 1000.0:  # (NaN too) before any clip is read
         raise SettingsError(f"--fps {args.fps:g}: a preview plays at 1 to 1000 frames/s")
@@ -993,7 +1081,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     motions = [read_bvh(p) for p in args.clips]
     with progress_bar(f"rendering {args.output.name}") as progress:
         frames = render_preview(motions, args.output, labels=labels, fps=args.fps, up=args.up, overwrite=args.force,
-                                progress=progress, **settings)
+                                progress=progress, same_scale=args.same_scale, **settings)
     print(f"wrote {_shown(args.output)}: {frames} frame{'s' if frames != 1 else ''}, "
           f"{args.size * len(motions)}x{args.size}", file=sys.stderr)
     return EXIT_OK

@@ -28,6 +28,11 @@ output) and ``path_length_before`` (of the input): the root's horizontal path, f
 ``end_shift``: how far the output ends from where the input ends, relative to their starts
 (the root-following foot clean-up changes both: the styled stride sets the speed).
 
+And the posture (:mod:`motionstyle.posture`, the figures the transfer's self-check compares) of
+the output, the input and the reference, each on its own rig: ``shoulder_twist`` and
+``trunk_lean`` (degrees), ``knees_backwards`` (share of leg-frames), ``crossed_legs`` (share
+of frames) and ``leg_crossing`` (deepest, body heights).
+
 The tempo of input, reference and output (:func:`motionstyle.timing.gait`): ``cadence`` (cycle
 frequency, Hz), ``root_speed`` (file units per second) and ``stance`` (share of a stride a foot
 is planted), None where not measurable. An output of another length than the input (retimed,
@@ -38,7 +43,7 @@ second²).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -49,9 +54,15 @@ from .feet import FootCleanup
 from .fk import root_path, up_axis
 from .groups import BodyGroups
 from .motion import Motion
+from .posture import measure_posture
+from .rig import RigAlignment, RigRest, align_reference
+from .roles import match_joints
 from .rotations import euler_to_quat, log_map_deg, mean_rotation, swing_twist
 from .stats import Gaussians, gaussian_w2
 from .timing import gait, nearest_frames, time_normalised
+
+POSTURE_FRAMES = 600
+"""The posture is measured on at most this many frames of each clip (evenly spaced)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,6 +82,9 @@ class Evaluation:
     path_length: float | None = None
     path_length_before: float | None = None
     end_shift: float | None = None
+    posture: dict[str, float | None] = field(default_factory=dict)
+    posture_before: dict[str, float | None] = field(default_factory=dict)
+    posture_reference: dict[str, float | None] = field(default_factory=dict)
     tempo: dict[str, dict[str, float | None]] | None = None
     """``{"input": ..., "reference": ..., "output": ...}``, each ``{"cadence", "root_speed", "stance"}``."""
 
@@ -105,6 +119,9 @@ class Evaluation:
             "path_length": self.path_length,
             "path_length_before": self.path_length_before,
             "end_shift": self.end_shift,
+            "posture": dict(self.posture),
+            "posture_before": dict(self.posture_before),
+            "posture_reference": dict(self.posture_reference),
         } | self._tempo_summary()
 
     def _tempo_summary(self) -> dict[str, float | None]:
@@ -132,6 +149,9 @@ class Evaluation:
 def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluation:
     """Evaluate ``output`` (a restyled ``input_motion``) against the style ``reference``.
 
+    A reference of another rig is compared as the transfer sees it: matched and aligned onto
+    the input's rig (:func:`motionstyle.rig.align_reference`); its posture is its own rig's.
+
     The arguments come in the order used everywhere (library and CLI): input, reference, output.
 
     Raises
@@ -153,12 +173,15 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     >>> round(before), bool(after < 0.25 * before)
     (6, True)
     """
-    skel, ref_skel = input_motion.skeleton, reference.skeleton
+    skel = input_motion.skeleton
     if output.skeleton.names != skel.names:
         raise SkeletonError("the output must have the input's skeleton")
     if output.n_frames < 2 <= input_motion.n_frames:
         raise SkeletonError(f"the output has {output.n_frames} frame(s); a restyled clip has at least two")
-    tempo = {name: _tempo(clip) for name, clip in (("input", input_motion), ("reference", reference),
+    own_reference = reference  # its posture is measured on its own rig
+    reference = _on_rig_of(input_motion, reference)
+    ref_skel = reference.skeleton
+    tempo = {name: _tempo(clip) for name, clip in (("input", input_motion), ("reference", own_reference),
                                                      ("output", output))}
     timed, output = output, time_normalised(output, input_motion.n_frames)  # phase for phase
     names = [n for j, n in enumerate(skel.names) if skel.has_rotation(j)
@@ -197,9 +220,12 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     path_out, path_in = root_path(timed, up), root_path(input_motion, up)
     path = (None, None, None) if path_out is None or path_in is None else (
         path_out[0], path_in[0], float(np.linalg.norm(path_out[1] - path_in[1])))
+    postures = [measure_posture(clip, up if clip is not own_reference else None, max_frames=POSTURE_FRAMES).summary()
+                for clip in (timed, input_motion, own_reference)]
     return Evaluation(tuple(names), style, before, change, jitter, sources,
                       sliding, sliding_before, penetration, penetration_before, path_length=path[0],
-                      path_length_before=path[1], end_shift=path[2], tempo=tempo)
+                      path_length_before=path[1], end_shift=path[2], posture=postures[0], posture_before=postures[1],
+                      posture_reference=postures[2], tempo=tempo)
 
 
 def _heading_free(motion: Motion, quats: np.ndarray, names: list[str]) -> np.ndarray:
@@ -217,6 +243,22 @@ def _heading_free(motion: Motion, quats: np.ndarray, names: list[str]) -> np.nda
 def _tempo(motion: Motion) -> dict[str, float | None]:
     measured = gait(motion)
     return {"cadence": measured["cadence"], "root_speed": measured["speed"], "stance": measured["stance"]}
+
+
+def _on_rig_of(input_motion: Motion, reference: Motion) -> Motion:
+    """``reference`` on the input's rig, as the transfer aligns it (joints matched by name,
+    spelling or role; rotations in the input's rest frames), when its joints have other names
+    or its rest pose differs by 1° or more; else ``reference`` itself."""
+    skel = input_motion.skeleton
+    if reference.skeleton == skel:
+        return reference
+    match = match_joints(skel, reference.skeleton)
+    if not match:
+        return reference
+    renamed = any(match[n] != n for n in match)
+    if not renamed and RigAlignment().fit(skel, reference.skeleton, match).largest_turn_deg < 1.0:
+        return reference
+    return align_reference(reference, skel, match, RigRest.of_clip(input_motion))
 
 
 def _quats(motion: Motion, names: list[str]) -> np.ndarray:

@@ -154,7 +154,7 @@ def _fit(input_path: str | os.PathLike[str], parts: Sequence[tuple[StyleTransfer
     timing, tempo = parts[transfer.timed_part(source.skeleton)]
     retimes = timing.timing != "keep" and not (isinstance(tempo, StyleModel) and tempo.cycles is None)
     source.passes = extra_passes + any(settings.cleans_feet(source.skeleton) for settings, _ in parts) + sum(
-        (5 if settings.root == "tilt" else 2) + (not isinstance(reference, StyleModel))
+        (5 if settings.root_mode(source.skeleton) == "tilt" else 2) + (not isinstance(reference, StyleModel))
         for settings, reference in parts) + 2 * retimes
     transfer.fit(source, [reference for _, reference in parts])
     return transfer, source

@@ -16,7 +16,7 @@ from functools import cached_property
 
 import numpy as np
 
-from .errors import SkeletonError
+from .errors import SkeletonError, did_you_mean, printable
 
 POSITION_CHANNELS = ("xposition", "yposition", "zposition")
 ROTATION_CHANNELS = ("xrotation", "yrotation", "zrotation")
@@ -159,7 +159,7 @@ class Skeleton:
         try:
             return self._index[name]
         except KeyError:
-            raise SkeletonError(f"no joint named {name!r}") from None
+            raise SkeletonError(f"no joint named {printable(repr(name))}{did_you_mean(name, self.names)}") from None
 
     def __contains__(self, name: object) -> bool:
         return name in self._index
@@ -246,6 +246,27 @@ class Skeleton:
         for root in np.flatnonzero(self.parents < 0):
             emit(int(root), 0)
         return newline.join(lines) + newline
+
+
+def name_problem(name: str) -> str | None:
+    """Why a joint name read from a file is refused, or None: a control character (ESC, BEL,
+    the C1 codes), or an invisible formatting character (bidirectional overrides such as
+    U+202E, zero-width spaces and joiners, U+FEFF), which would make the name print as another.
+
+    >>> name_problem("Hips"), name_problem("Le\x1bg"), name_problem("Hi\u202eps")
+    (None, 'contains a control character', 'contains the invisible formatting character U+202E')
+    """
+    if name.isprintable():
+        return None
+    import unicodedata
+
+    for c in name:
+        category = unicodedata.category(c)
+        if category == "Cc":
+            return "contains a control character"
+        if category == "Cf":
+            return f"contains the invisible formatting character U+{ord(c):04X}"
+    return None
 
 
 def _fmt3(values: np.ndarray) -> str:

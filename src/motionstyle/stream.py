@@ -13,6 +13,7 @@ first frames and then follows the input's statistics as frames arrive.
 from __future__ import annotations
 
 import gc
+import math
 import os
 import select
 import selectors
@@ -28,9 +29,9 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, SettingsError, StreamError
-from .io.bvh import max_line_bytes
+from .io.bvh import _channel_name, channel_bounds, max_line_bytes
 from .io.lines import format_block, format_line, parse_line, parse_lines
-from .motion import Motion
+from .motion import Motion, frame_time_problem
 from .skeleton import Skeleton
 from .stats import Accelerations, Gaussians
 from .transfer import FittedMap, PartsTransfer, Reference, Restyler, StyleTransfer
@@ -69,6 +70,7 @@ class StyleStream:
         self.transfer = transfer
         self._restyle = transfer.restyler(skeleton)
         self.skeleton = self._restyle.skeleton
+        self._bounds = channel_bounds(self.skeleton)
 
     def reset(self) -> None:
         """Forget the previous frames (start a new take)."""
@@ -80,10 +82,11 @@ class StyleStream:
         Raises
         ------
         StreamError
-            For a frame of the wrong shape.
+            For a frame that is not numbers, of the wrong shape, or with a value that is not
+            finite or beyond what a BVH file holds (as the line protocol refuses them).
         """
-        frame = _check_frame(frame, self.skeleton.n_channels)
-        return self._restyle.frame(frame, np.empty_like(frame) if out is None else out)
+        frame = _check_frame(frame, self.skeleton, self._bounds)
+        return self._frame(frame, np.empty_like(frame) if out is None else out)
 
     def process_block(self, rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Styled copy of consecutive frames of shape (n_frames, n_channels) (written into
@@ -92,7 +95,7 @@ class StyleStream:
         Raises
         ------
         StreamError
-            For rows of the wrong shape.
+            For rows as :meth:`process` refuses a frame.
 
         Examples
         --------
@@ -104,9 +107,20 @@ class StyleStream:
         >>> np.array_equal(block, [stream.process(frame) for frame in neutral.channels[:10]])
         True
         """
-        rows = _check_rows(rows, self.skeleton.n_channels)
-        out = np.empty_like(rows) if out is None else out
+        rows = _check_rows(rows, self.skeleton, self._bounds)
+        return self._block(rows, np.empty_like(rows) if out is None else out)
+
+    def _frame(self, frame: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`process` of a frame already checked (the line protocol's)."""
+        return self._restyle.frame(frame, out)
+
+    def _block(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`process_block` of rows already checked."""
         return self._restyle(rows, out) if rows.shape[0] else out
+
+
+MAX_WARMUP = 100_000
+"""Most warm-up frames of an :class:`OnlineStyleStream` (they are kept until it is fitted)."""
 
 
 class OnlineStyleStream:
@@ -134,8 +148,13 @@ class OnlineStyleStream:
         in place, and must keep the input's timing (``timing="keep"``, as for
         :class:`StyleStream`). Default ``StyleTransfer(timing="keep")``.
     warmup : int, default 60
+        From 2 to :data:`MAX_WARMUP`.
     forgetting : float, default 0.999
     refit_every : int, default 10
+    frame_time : float, optional
+        Seconds per incoming frame, for what is measured per second (the feet's contacts, the
+        root's speed against the reference's); default the reference's frame time (1/30 s for
+        a style model).
 
     Attributes
     ----------
@@ -146,18 +165,27 @@ class OnlineStyleStream:
     """
 
     def __init__(self, reference: Reference, skeleton: Skeleton, transfer: StyleTransfer | None = None, *,
-                 warmup: int = 60, forgetting: float = 0.999, refit_every: int = 10) -> None:
+                 warmup: int = 60, forgetting: float = 0.999, refit_every: int = 10,
+                 frame_time: float | None = None) -> None:
         if not 0.0 < forgetting <= 1.0:
             raise StreamError(f"forgetting must be in (0, 1], got {forgetting!r}")
-        if warmup < 2 or refit_every < 1:
-            raise StreamError("warmup must be at least 2 frames and refit_every at least 1")
+        if not 2 <= warmup <= MAX_WARMUP or refit_every < 1:
+            raise StreamError(f"warmup must be from 2 to {MAX_WARMUP:,} frames and refit_every at least 1, "
+                              f"got {warmup} and {refit_every}")
         self.transfer = transfer or StyleTransfer(timing="keep")
         self.transfer.check_params()
         if self.transfer.timing != "keep":
             raise SettingsError(_RETIMED)
         self.reference = reference
         self.skeleton = skeleton
+        self._bounds = channel_bounds(skeleton)
         self.warmup, self.forgetting, self.refit_every = warmup, forgetting, refit_every
+        if frame_time is None:
+            frame_time = getattr(reference, "frame_time", None) or 1 / 30
+        problem = frame_time_problem(frame_time) if isinstance(frame_time, (int, float)) else "must be a number"
+        if problem:
+            raise StreamError(f"frame_time {problem}, got {frame_time!r}")
+        self.frame_time = float(frame_time)
         self.reset()
 
     def reset(self) -> None:
@@ -182,8 +210,11 @@ class OnlineStyleStream:
 
     def process(self, frame: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """Update the statistics with one frame and return it styled (unchanged in warm-up)."""
-        frame = _check_frame(frame, self.skeleton.n_channels)
-        out = np.empty_like(frame) if out is None else out
+        frame = _check_frame(frame, self.skeleton, self._bounds)
+        return self._frame(frame, np.empty_like(frame) if out is None else out)
+
+    def _frame(self, frame: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`process` of a frame already checked (the line protocol's)."""
         if self._restyle is None:
             self._buffer[self.n_seen_] = frame
             self.n_seen_ += 1
@@ -200,14 +231,17 @@ class OnlineStyleStream:
 
     def process_block(self, rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """:meth:`process` for each of consecutive frames of shape (n_frames, n_channels)."""
-        rows = _check_rows(rows, self.skeleton.n_channels)
-        out = np.empty_like(rows) if out is None else out
+        rows = _check_rows(rows, self.skeleton, self._bounds)
+        return self._block(rows, np.empty_like(rows) if out is None else out)
+
+    def _block(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
+        """:meth:`process_block` of rows already checked."""
         for frame, styled in zip(rows, out):
-            self.process(frame, styled)
+            self._frame(frame, styled)
         return out
 
     def _start(self) -> None:
-        warm = Motion(self.skeleton, self._buffer, frame_time=1.0)  # timing plays no part in fitting
+        warm = Motion(self.skeleton, self._buffer, self.frame_time)  # the root's and the feet's speeds need it
         self.transfer_ = self.transfer.clone().fit(warm, self.reference)
         self._running = [_RunningGaussians(m, warm, self.forgetting) for m in self.transfer_.maps_]
         self._restyle = self.transfer_.restyler(self.skeleton)
@@ -276,17 +310,38 @@ class _RunningGaussians:
                              self._jerk_norm / self._jerk_weight, self._jerk_count)
 
 
-def _check_frame(frame: np.ndarray, n_channels: int) -> np.ndarray:
-    frame = np.asarray(frame, dtype=np.float64)
-    if frame.shape != (n_channels,):
-        raise StreamError(f"a frame needs {n_channels} values, got shape {frame.shape}")
-    return frame
+def _check_frame(frame: np.ndarray, skeleton: Skeleton, bounds: np.ndarray) -> np.ndarray:
+    frame = _as_numbers(frame, "a frame")
+    if frame.shape != (skeleton.n_channels,):
+        raise StreamError(f"a frame needs {skeleton.n_channels} values, got shape {frame.shape}")
+    return _check_values(frame[None], skeleton, bounds)[0]
 
 
-def _check_rows(rows: np.ndarray, n_channels: int) -> np.ndarray:
-    rows = np.asarray(rows, dtype=np.float64)
-    if rows.ndim != 2 or rows.shape[1] != n_channels:
-        raise StreamError(f"a block of frames needs shape (n_frames, {n_channels}), got {rows.shape}")
+def _check_rows(rows: np.ndarray, skeleton: Skeleton, bounds: np.ndarray) -> np.ndarray:
+    rows = _as_numbers(rows, "a block of frames")
+    if rows.ndim != 2 or rows.shape[1] != skeleton.n_channels:
+        raise StreamError(f"a block of frames needs shape (n_frames, {skeleton.n_channels}), got {rows.shape}")
+    return _check_values(rows, skeleton, bounds)
+
+
+def _as_numbers(values: Any, what: str) -> np.ndarray:
+    if isinstance(values, (str, bytes)):  # NumPy would read "1 2 3" as one string, or fail on it
+        raise StreamError(f"{what} must be an array of numbers, got {type(values).__name__}")
+    try:
+        return np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise StreamError(f"{what} must be an array of numbers, got {type(values).__name__}") from None
+
+
+def _check_values(rows: np.ndarray, skeleton: Skeleton, bounds: np.ndarray) -> np.ndarray:
+    """``rows`` if every value is finite and within its channel's bound (``bounds``, the
+    skeleton's :func:`~motionstyle.io.bvh.channel_bounds`), as the line protocol and the BVH
+    reader take them."""
+    within = np.abs(rows) <= bounds  # false for NaN
+    if not within.all():
+        frame, column = (int(k) for k in np.argwhere(~within)[0])
+        raise StreamError(f"frame {frame + 1}: value {float(rows[frame, column]):g} is not finite or out of range"
+                          f"{_channel_name(skeleton, column)}")
     return rows
 
 
@@ -427,7 +482,7 @@ class _LineSession:
             except BvhError:  # found and reported line by line below, after the good lines before it
                 pass
             else:
-                styled = self.stream.process_block(rows)
+                styled = self.stream._block(rows, np.empty_like(rows))  # checked by parse_lines
                 self.frames += rows.shape[0]
                 self.line += n_lines
                 yield format_block(styled)
@@ -464,7 +519,7 @@ class _LineSession:
             return
         if frame is None:
             return
-        self.stream.process(frame, self._out)
+        self.stream._frame(frame, self._out)  # checked by parse_line
         self.frames += 1
         yield format_line(self._out)
 
@@ -573,7 +628,9 @@ class LineServer:
     line (one the file reader would refuse, or too long) gets that client one ``error: ...`` line and
     its connection closed (with ``on_error="skip"`` the error line is sent and the client
     goes on); a client that sends nothing for ``idle_timeout`` seconds, or reads nothing of
-    what it is sent for as long, is closed; one that hangs up is logged. None of it reaches
+    what it is sent for as long, is closed, as is one that takes more than ``line_timeout``
+    seconds to finish a line it began (a byte now and then keeps no place); one that hangs up
+    is logged. None of it reaches
     the other clients or stops the server. Memory per client is bounded whatever it sends
     (the line limit plus a block of at most 1 MiB of input and its styled lines).
 
@@ -587,6 +644,8 @@ class LineServer:
         Clients served at once; one more is sent an error line and closed.
     idle_timeout : float, default 300
         Seconds a client may send nothing (or read nothing) before it is closed.
+    line_timeout : float, default 10
+        Seconds from a line's first byte to its end (a live sender sends a frame at once).
     on_error : {"stop", "skip"}
         What a bad line does to its client's connection: close it, or only report it.
     log : callable, optional
@@ -617,15 +676,16 @@ class LineServer:
     """
 
     def __init__(self, host: str = "127.0.0.1", port: int = 0, *, max_clients: int | None = 64,
-                 idle_timeout: float = 300.0, on_error: str = "stop",
+                 idle_timeout: float = 300.0, line_timeout: float = 10.0, on_error: str = "stop",
                  log: Callable[[str], None] | None = None) -> None:
         if on_error not in ON_ERROR:
             raise StreamError(f"on_error must be one of {', '.join(ON_ERROR)}, got {on_error!r}")
         if max_clients is not None and max_clients < 1:
             raise StreamError(f"max_clients must be at least 1, got {max_clients!r}")
-        if not idle_timeout > 0:
-            raise StreamError(f"idle_timeout must be positive, got {idle_timeout!r}")
-        self.max_clients, self.idle_timeout = max_clients, idle_timeout
+        for name, value in (("idle_timeout", idle_timeout), ("line_timeout", line_timeout)):
+            if not 0 < value < math.inf:
+                raise StreamError(f"{name} must be a positive number of seconds, got {value!r}")
+        self.max_clients, self.idle_timeout, self.line_timeout = max_clients, idle_timeout, line_timeout
         self.on_error = on_error
         self._log = log if log is not None else (lambda message: None)
         self._sock = _listen(host, port)
@@ -715,29 +775,46 @@ class LineServer:
         def frames() -> str:
             return f"after {session.frames if session is not None else 0} frames"
 
-        sending = False
+        sending = line_due = False
+        line_began: float | None = None  # when the line not yet ended began to arrive
         farewell = ""  # logged once the client's place is free
         try:
-            conn.settimeout(self.idle_timeout)
             conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
             session = _LineSession(make_stream(), name, self.on_error, report)
             gc.freeze()  # the fitted state is long-lived: collections between frames need not scan it
             reader = _Reader(conn.recv, conn.fileno())
             while True:
                 sending = False
+                wait = self.idle_timeout
+                if line_began is not None:  # the rest of the line is due by the line's deadline
+                    wait = min(wait, line_began + self.line_timeout - time.monotonic())
+                line_due = wait < self.idle_timeout
+                if wait <= 0:
+                    raise TimeoutError
+                conn.settimeout(wait)
                 data = reader.read()
                 if self._closed.is_set():
                     return
                 sending = True
+                conn.settimeout(self.idle_timeout)
                 for line in session.feed(data):
                     conn.sendall(line)
                 if not data:
                     farewell = f"{name}: done, {session.frames} frames"
                     return
+                if data.endswith((b"\n", b"\r")):  # lines end at LF, CRLF or CR, as in a file
+                    line_began = None
+                elif line_began is None or b"\n" in data or b"\r" in data:
+                    line_began = time.monotonic()
         except TimeoutError:
-            what = "not reading" if sending else "idle"
-            farewell = f"{name}: closed, {what} for {self.idle_timeout:g} s {frames()}"
-            _goodbye(conn, f"{what} for {self.idle_timeout:g} s")
+            if sending:
+                what = f"not reading for {self.idle_timeout:g} s"
+            elif line_due:
+                what = f"a line unfinished after {self.line_timeout:g} s"
+            else:
+                what = f"idle for {self.idle_timeout:g} s"
+            farewell = f"{name}: closed, {what} {frames()}"
+            _goodbye(conn, what)
         except MotionStyleError as exc:
             farewell = f"{name}: closed: {exc}"
             _goodbye(conn, str(exc))

@@ -269,6 +269,15 @@ class Restyler:
 _E = TypeVar("_E", bound="_Estimator")
 
 
+def _check_clip(value: object, name: str, model: bool = False) -> None:
+    """Refuse an argument that is not a clip (or, with ``model``, a style model), naming it."""
+    if (hasattr(value, "skeleton") and hasattr(value, "chunks")) or (model and isinstance(value, StyleModel)):
+        return  # a Motion, a BvhSource or any other ClipSource
+    kinds = "a Motion, a ClipSource or a StyleModel" if model else "a Motion or a ClipSource"
+    raise SettingsError(f"{name} must be {kinds} (read_bvh, BvhSource{', load_style_model' if model else ''}), "
+                        f"got {type(value).__name__}")
+
+
 def _check_coverage(match: JointMatch, names: list[str], min_coverage: float) -> None:
     """Refuse a match covering fewer than ``min_coverage`` of the selected joints, naming the
     joints without a partner and every remedy."""
@@ -282,6 +291,19 @@ def _check_coverage(match: JointMatch, names: list[str], min_coverage: float) ->
         f"{min_coverage:.0%} needed); unmatched: {listed}. Name the pairs in a joint map (--map FILE, lines "
         "\"InputJoint\" = \"ReferenceJoint\"), leave those joints out (--joints), or accept less "
         f"(--min-coverage {max(0.0, covered - 0.005):.2f})")
+
+
+def _check_model_coverage(model: StyleModel, names: list[str], min_coverage: float) -> None:
+    """Refuse a style model holding fewer than ``min_coverage`` of the selected joints (by
+    name: a model keeps no skeleton to match roles on), naming them and every remedy."""
+    lost = [n for n in names if n not in model.joints]
+    covered = 1.0 - len(lost) / len(names) if names else 1.0
+    if covered < min_coverage:
+        raise SkeletonError(
+            f"only {covered:.0%} of the selected joints are in the style model (at least {min_coverage:.0%} "
+            f"needed); not in it: {', '.join(lost)}. Fit the model from clips of the input's rig, or use such a "
+            "clip as the style (a clip of another rig is matched and aligned), leave those joints out (--joints), "
+            f"or accept less (--min-coverage {max(0.0, covered - 0.005):.2f})")
 
 
 def _check_posture(reference: ClipSource, alignment: RigAlignment, max_frames: int = 300) -> None:
@@ -424,6 +446,7 @@ class _Estimator:
         SkeletonError
             If ``motion`` lacks a fitted joint or has another rotation order for it.
         """
+        _check_clip(motion, "motion")
         restyle = self.restyler(motion.skeleton)
         out = np.empty(motion.channels.shape, order="F")  # each block copied in by the restyler
         start = 0
@@ -475,14 +498,15 @@ class StyleTransfer(_Estimator):
         How far to go from the input (0) to the full transfer (1), blended on the rotation
         (slerp). Per group or joint as ``"upper-body=1,lower-body=0.4"`` or a dict; joints not
         named get 1.
-    root : {"keep", "tilt", "full"}, default "tilt"
-        The root chain's rotation (``joint_Root``/``Hips``...): ``keep`` it; ``tilt``
+    root : {"keep", "tilt", "full"}, optional
+        The root chain's rotation (``joint_Root``/``Hips``...); without it, ``tilt`` when the
+        selected joints include the legs, else ``keep`` (:meth:`root_mode`). ``keep`` it; ``tilt``
         transfers only the pelvis tilt (the swing away from the up axis: a sad walk's hunch, a
         proud one's lean back), keeping the heading and so the direction of the path (where the
         pelvis cannot be tilted, no rotation channels or a style model without tilt statistics,
         it is kept, with a warning); ``full`` transfers the whole rotation, heading included.
-        The default by the style benchmark (README, Quality: walks recognised 43% with it, 14%
-        without).
+        The default by the style benchmark (README, Quality: walks recognised 43% with the tilt,
+        14% without).
         Root positions are kept, but for the foot clean-up (``feet``), which moves the root
         under the styled legs (``root``) or lowers the pelvis where a leg cannot reach (``ik``).
     up : array-like of shape (3,), optional
@@ -537,6 +561,8 @@ class StyleTransfer(_Estimator):
         The fitted map ``x' = matrix_[j] @ x + offset_[j]`` on the samples.
     strength_ : ndarray of shape (n_joints,)
         Strength of each fitted joint.
+    root_ : str
+        What the fit did with the root's rotation (:meth:`root_mode`).
     tilt_ : FittedMap or None
         The pelvis map in the tilt space when ``root="tilt"``.
     maps_ : list of FittedMap
@@ -574,7 +600,7 @@ class StyleTransfer(_Estimator):
         method: str = DEFAULT_METHOD,
         space: str = DEFAULT_SPACE,
         strength: float | str | dict = 1.0,
-        root: str = "tilt",
+        root: str | None = None,
         up: np.ndarray | list[float] | None = None,
         min_variance: float = 1e-6,
         jitter: str = "band",
@@ -612,13 +638,16 @@ class StyleTransfer(_Estimator):
             raise SettingsError(f"unknown jitter mode {self.jitter!r}; choose from {', '.join(JITTER_MODES)}")
         if self.feet not in FEET_MODES:
             raise SettingsError(f"unknown feet mode {self.feet!r}; choose from {', '.join(FEET_MODES)}")
-        if self.root not in ROOT_MODES:
+        if self.root is not None and self.root not in ROOT_MODES:
             raise SettingsError(f"unknown root mode {self.root!r}; choose from {', '.join(ROOT_MODES)}")
         if not (isinstance(self.min_variance, (int, float)) and np.isfinite(self.min_variance)
                 and self.min_variance > 0):
             raise SettingsError(f"min_variance must be a positive number, got {self.min_variance!r}")
         if self.up is not None:
-            up = np.asarray(self.up, dtype=np.float64)
+            try:
+                up = np.asarray(self.up, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise SettingsError(f"up must be a non-zero 3-vector, got {self.up!r}") from None
             if up.shape != (3,) or not np.isfinite(up).all() or not np.any(up):
                 raise SettingsError(f"up must be a non-zero 3-vector, got {self.up!r}")
         if not (isinstance(self.min_coverage, (int, float)) and 0.0 <= self.min_coverage <= 1.0):
@@ -654,14 +683,19 @@ class StyleTransfer(_Estimator):
             A clip without frames.
         """
         self.check_params()
+        _check_clip(source, "source")
+        _check_clip(reference, "reference", model=True)
         skeleton = source.skeleton
         names, notes = self._selection(skeleton)
         original = reference
+        inside: set[str] = set()  # joints a covered segment takes in: noted apart
         if isinstance(reference, StyleModel):
             available = set(reference.joints)
+            _check_model_coverage(reference, names, self.min_coverage)
         else:
             reference, available = self._aligned(skeleton, names, reference, notes, source)
-        missing = [n for n in names if n not in available]
+            inside = set(self.joint_match_.in_segments)
+        missing = [n for n in names if n not in available and n not in inside]
         if missing:
             notes.append(f"joints left unchanged, not in the reference {quote(missing)}")
         names = [n for n in names if n in available]
@@ -671,7 +705,8 @@ class StyleTransfer(_Estimator):
         body = self._fit_map(JointLayout.of(skeleton, names), source, reference, self.space, strength, notes)
         maps = [body]
         self.tilt_ = None
-        if self.root == "tilt":
+        self.root_ = self.root_mode(skeleton)
+        if self.root_ == "tilt":
             try:
                 self.tilt_ = self._fit_tilt(skeleton, source, reference, notes)
                 maps.append(self.tilt_)
@@ -728,10 +763,14 @@ class StyleTransfer(_Estimator):
             notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected "
                          f"joints matched ({len(renamed)} of other names, {by_role} by role), rotations expressed in "
                          f"the input's rest pose (rest poses up to {turned:.0f}° apart)")
-        kept = [n for n in names if n in match.in_segments]
+        kept = [n for n in names if match.in_segments.get(n)]
         if kept:
-            notes.append(f"joints without a partner that keep the input's rotations, inside segments the reference "
-                         f"covers {quote(kept)}")
+            notes.append(f"joints without a partner inside segments the reference covers keep the input's rotations "
+                         f"{quote(kept)}")
+        extras = [n for n in names if n in match.in_segments and not match.in_segments[n]]
+        if extras:
+            notes.append(f"{len(extras)} joints without a role and without a partner (fingers, thumbs, helpers below "
+                         "paired joints) keep the input's rotations")
         _check_posture(reference, alignment)
         return AlignedClip(reference, alignment), available
 
@@ -862,7 +901,18 @@ class StyleTransfer(_Estimator):
         self.check_params()
         names = self._selection(skeleton)[0]
         pelvis = BodyGroups.from_skeleton(skeleton).pelvis
-        return names + ([pelvis] if self.root == "tilt" and pelvis is not None else [])
+        return names + ([pelvis] if self.root_mode(skeleton) == "tilt" and pelvis is not None else [])
+
+    def root_mode(self, skeleton: Skeleton) -> str:
+        """What happens to the root's rotation on clips of ``skeleton``: ``root``, or without it
+        (the default) ``"tilt"`` when the selected joints include the legs (the pelvis carries
+        the legs' style: a sad walk's hunch) and ``"keep"`` otherwise (an upper-body style
+        leaves the legs as they are)."""
+        if self.root is not None:
+            return self.root
+        groups = BodyGroups.from_skeleton(skeleton)
+        legs = set(groups.groups["lower-body"]).intersection(groups.select(self.joints))
+        return "tilt" if legs and groups.pelvis is not None else "keep"
 
     # ------------------------------------------------------------------ applying
     def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
@@ -932,7 +982,7 @@ class PartsTransfer(_Estimator):
             raise SettingsError("parts must be a non-empty list of StyleTransfer")
         for part in self.parts:
             part.check_params()
-        owners = [k + 1 for k, p in enumerate(self.parts) if p.root != "keep"]
+        owners = [k + 1 for k, p in enumerate(self.parts) if p.root not in (None, "keep")]
         if len(owners) > 1 and any(self.parts[k - 1].root != "tilt" for k in owners):
             raise SettingsError(f"style parts {' and '.join(map(str, owners))} both set the root "
                                 f"(root={self.parts[owners[0] - 1].root!r}); only one part may own it")
@@ -953,7 +1003,7 @@ class PartsTransfer(_Estimator):
         """The part (index) whose ``root`` setting applies: the only one that sets it, or, when
         several tilt the pelvis (the default), the first that selects a leg joint (the legs'
         style carries the pelvis), else the first; None if no part sets the root."""
-        owners = [k for k, p in enumerate(self.parts) if p.root != "keep"]
+        owners = [k for k, p in enumerate(self.parts) if p.root_mode(skeleton) != "keep"]
         if len(owners) <= 1:
             return owners[0] if owners else None
         legs = {skeleton.names[j] for j in BodyGroups.from_skeleton(skeleton).groups["lower-body"]}
@@ -964,7 +1014,7 @@ class PartsTransfer(_Estimator):
         seen: dict[str, int] = {}
         owner = self.root_owner(skeleton)
         for k, part in enumerate(self.parts):
-            if k != owner and part.root == "tilt":  # the owner tilts the pelvis, this part does not
+            if k != owner and part.root_mode(skeleton) == "tilt":  # the owner tilts the pelvis, this part not
                 part = part.clone().set_params(root="keep")
             for name in part.select_joints(skeleton):
                 if name in seen:
@@ -989,7 +1039,7 @@ class PartsTransfer(_Estimator):
         self.parts_: list[StyleTransfer] = []
         for k, (part, ref) in enumerate(zip(self.parts, references)):
             fitted = part.clone().set_params(timing="keep")  # one timing for the whole body, below
-            if k != owner and fitted.root != "keep":
+            if k != owner and fitted.root_mode(source.skeleton) != "keep":
                 fitted.set_params(root="keep")  # the pelvis is tilted once, by the owner
             if any(done.feet_ is not None for done in self.parts_):
                 fitted.set_params(feet="off")  # one clean-up runs after all parts: fitted once
@@ -1123,9 +1173,12 @@ def _degenerate(source: Gaussians, reference: Gaussians, min_variance: float, di
     lam_in, _ = source.eigen()
     lam_ref, _ = reference.eigen()
     names = np.array(source.names)
-    still_in = names[lam_in[:, dimensions - 1] < min_variance]
-    still_ref = names[lam_ref[:, dimensions - 1] < min_variance]
+    low_in, low_ref = lam_in[:, dimensions - 1] < min_variance, lam_ref[:, dimensions - 1] < min_variance
+    both, still_in, still_ref = names[low_in & low_ref], names[low_in & ~low_ref], names[low_ref & ~low_in]
     notes = []
+    if both.size:  # (fingers and helpers that never move: one note, not two lists)
+        notes.append(f"joints barely move along some axis in the input and the reference (variance < "
+                     f"{min_variance:g} deg²); the output holds the reference's mean there {quote(both)}")
     if still_in.size:
         notes.append(f"joints barely move along some axis in the input (variance < {min_variance:g} deg²);"
                      f" along it they take the reference's mean {quote(still_in)}")

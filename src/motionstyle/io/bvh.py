@@ -37,7 +37,7 @@ from ..fk import forward_kinematics
 from ..motion import Motion, frame_time_problem
 from ..options import POSITION_MODES
 from ..rotations import euler_to_quat, quat_apply
-from ..skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, VALID_CHANNELS, Skeleton, _fmt3
+from ..skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, VALID_CHANNELS, Skeleton, _fmt3, name_problem
 from .files import atomic_write
 
 _BOM = b"\xef\xbb\xbf"
@@ -54,6 +54,9 @@ MAX_POSITION = 1e9
 """Largest position or offset value read, in file units (either sign)."""
 _BLOCK_MIN, _BLOCK_MAX = 1 << 20, 16 << 20  # bytes of motion lines parsed at a time
 _HEADER_BLOCK = 1 << 20
+
+
+_NUMBER_CHARS = 64  # longest number token read in the hierarchy, as a motion line allows a value
 
 
 def max_line_bytes(n_channels: int) -> int:
@@ -314,6 +317,8 @@ def _open(path: str | os.PathLike[str]) -> BinaryIO:
         return open(path, "rb")
     except OSError as exc:
         raise BvhError(f"cannot read: {_reason(exc)}", path) from None
+    except (TypeError, ValueError) as exc:  # not a path, or a NUL in it
+        raise BvhError(f"cannot read: {exc}", printable(repr(path))) from None
 
 
 def _fstat(handle: BinaryIO, path: str | os.PathLike[str] | None) -> os.stat_result:
@@ -533,7 +538,6 @@ _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
 _NUMBER_BYTES = re.compile(_NUMBER.pattern.encode())
 _NON_FINITE = re.compile(rb"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
 _TOKEN = re.compile(r"\r\n?|\n|[{}]|[^ \t\v\f\r\n{}]+")
-_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
 
 
 _Token = tuple[str, int, int, int]
@@ -597,6 +601,8 @@ class _Tokens:
     def number(self) -> tuple[float, _Token]:
         """The next token's value as a number (an offset), and the token."""
         token = self.next("a number")
+        if len(token[0]) > _NUMBER_CHARS:  # as a motion line's 64 bytes a value
+            raise self.error(f"number '{_shown(token[0])}' is longer than {_NUMBER_CHARS} characters", token)
         if not _NUMBER.fullmatch(token[0]):
             raise self.error(f"expected a number, got '{_shown(token[0])}'", token)
         value = float(token[0])
@@ -640,8 +646,9 @@ def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | Non
         if not name_tokens:
             raise tokens.error(f"{_shown(keyword[0])} needs a joint name", keyword)
         name = " ".join(t[0] for t in name_tokens)
-        if _CONTROL.search(name):
-            raise tokens.error(f"joint name '{_shown(name)}' contains a control character", name_tokens[0])
+        problem = name_problem(name)
+        if problem:
+            raise tokens.error(f"joint name '{_shown(name)}' {problem}", name_tokens[0])
         if name in seen:
             raise tokens.error(f"duplicate joint name '{_shown(name)}' (first at line {seen[name]})", name_tokens[0])
         seen[name] = keyword[1]
@@ -668,6 +675,9 @@ def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | Non
             if token is None:
                 break
             tokens.advance()
+            if token[0] == "MOTION":  # the hierarchy ends at a line of MOTION alone: here more follows it
+                raise tokens.error("MOTION must stand alone on its line ('Frames:' and 'Frame Time:' on the "
+                                   "lines after it)", token)
             if token[0].upper() != "ROOT":
                 raise tokens.error(f"expected 'ROOT' or 'MOTION', got '{_shown(token[0])}'", token)
             begin(token, -1)
@@ -1003,8 +1013,9 @@ def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool =
     OutputError
         If ``path`` exists and ``overwrite`` is false, or cannot be written.
     MotionError
-        If a value is NaN, infinite or beyond what :func:`read_bvh` reads (it would make an
-        unreadable file), or, with ``positions="root"``, a joint's position channels move.
+        If the clip has no frame, a value is NaN, infinite or beyond what :func:`read_bvh`
+        reads (it would make an unreadable file), or, with ``positions="root"``, a joint's
+        position channels move.
     """
     write_bvh_chunks(motion, motion.n_frames, [motion.channels], path, overwrite=overwrite, positions=positions)
 
@@ -1070,6 +1081,8 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
         raise MotionError(f"{path}: the source {source.path} has {source.n_frames} frames of "
                           f"{source.skeleton.n_channels} channels, the rows {n_frames} of "
                           f"{template.skeleton.n_channels}")
+    if n_frames < 1:  # "Frames: 0" is refused on reading: what is written must read back
+        raise MotionError(f"{path}: refusing to write a clip of {n_frames} frames (a BVH file holds one at least)")
     chunks = iter(chunks)
     first = next(chunks, None)  # the portable layout's OFFSETs come from the first frame
     portable = _Portable(template.skeleton, first, path) if positions == "root" else None
