@@ -26,7 +26,7 @@ def _temporaries(folder):
 
 
 def _transfer(*extra):
-    return ("transfer", bandai("walk_normal_001"), "--style", bandai("walk_proud_001"), *extra)
+    return ("transfer", bandai("walk_normal_001"), "--style", bandai("walk_proud_001"), "--timing", "keep", *extra)
 
 
 # ----------------------------------------------------------------------------- 10. special files
