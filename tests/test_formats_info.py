@@ -55,7 +55,7 @@ def test_a_style_model_as_text_and_json(tmp_path, capsys):
     assert text[0] == f"{tmp_path / 'proud.style'}: style model, 2 clip(s), 120 frames"
     assert text[1] == "  clips: proud_1.bvh, proud_2.bvh"
     assert text[2].startswith("  spaces: euler, rotvec")
-    assert text[3] == "29 joints:" and text[4] == "  Hips  order ZXY"
+    assert text[3].startswith("  tempo: ") and text[4] == "29 joints:" and text[5] == "  Hips  order ZXY"
     info = info_json(capsys, tmp_path / "proud.style")
     assert info["format"] == "style model" and info["clips"] == ["proud_1.bvh", "proud_2.bvh"]
     assert info["frames"] == 120 and info["spaces"][:2] == ["euler", "rotvec"] and info["pelvis"] == model.pelvis

@@ -148,7 +148,7 @@ def test_a_moving_joint_is_a_one_line_error_from_the_command_line(tmp_path):
     ms.write_bvh(clip.with_channels(rows), tmp_path / "stretchy.bvh")
     ms.write_bvh(clip, tmp_path / "ref.bvh")
     proc = subprocess.run([sys.executable, "-m", "motionstyle", "transfer", str(tmp_path / "stretchy.bvh"), "--style",
-                           str(tmp_path / "ref.bvh"), "--positions", "root", "--feet", "off", "-o",
+                           str(tmp_path / "ref.bvh"), "--positions", "root", "--feet", "off", "--timing", "keep", "-o",
                            str(tmp_path / "out.bvh")], capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert proc.stderr.startswith("motionstyle: error: ") and proc.stderr.count("\n") == 1, proc.stderr

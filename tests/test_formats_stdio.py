@@ -59,7 +59,7 @@ def test_a_failed_transfer_sends_nothing_down_the_pipe(clips):
     rows = moving.channels.copy()
     rows[:, 9] = np.linspace(0, 5, 60)  # the leg's X position moves: not foldable
     ms.write_bvh(moving.with_channels(rows), clips / "moving.bvh")
-    proc = run("transfer", "-", "--style", clips / "moving.bvh", "--positions", "root", "-o", "-",
+    proc = run("transfer", "-", "--style", clips / "moving.bvh", "--positions", "root", "--timing", "keep", "-o", "-",
                stdin=(clips / "moving.bvh").read_bytes())
     assert "<stdout>: --positions root cannot fold the position channels of joint 'Leg'" in one_error_line(proc)
     assert proc.stdout == b""
