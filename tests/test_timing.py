@@ -84,7 +84,7 @@ def test_a_still_clip_and_a_clip_without_a_period_are_left_as_they_are_with_the_
         assert plan is None and why.startswith("the timing is kept: the input has no clear cycle")
         assert re.search(reason, why)
         assert retimer.transform(clip) is clip
-        fitted, messages = warned(ms.StyleTransfer().fit, clip, periodic_clip(60.0))
+        fitted, messages = warned(ms.StyleTransfer(timing="cadence").fit, clip, periodic_clip(60.0))
         assert any(m.startswith("the timing is kept: the input has no clear cycle") for m in messages)
         assert fitted.time_map_ is None and fitted.transform(clip).n_frames == clip.n_frames
 
@@ -251,9 +251,20 @@ def test_a_forged_cycle_entry_is_refused(tmp_path):
         load_style_model(tmp_path / "bad.style")
 
 
+def test_an_upper_body_style_keeps_the_clips_timing_unless_asked(neutral_walk):
+    """The tempo is the whole body's: a style for the upper body alone leaves the legs, and so the
+    timing, as they are, unless timing= asks for it."""
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    upper = quiet(ms.StyleTransfer(joints="upper-body").fit, neutral_walk, sad)
+    assert upper.timing_mode(neutral_walk.skeleton) == "keep" and upper.transform(neutral_walk).n_frames == 195
+    asked = quiet(ms.StyleTransfer(joints="upper-body", timing="cadence").fit, neutral_walk, sad)
+    assert asked.transform(neutral_walk).n_frames > 250
+    assert ms.StyleTransfer().timing_mode(neutral_walk.skeleton) == "cadence"
+
+
 def test_the_stream_refuses_a_retiming_with_its_reason(tmp_path, capsys):
     clip, reference = random_motion(chain_skeleton(4), seed=1), random_motion(chain_skeleton(4), seed=2)
-    fitted = quiet(ms.StyleTransfer().fit, clip, reference)
+    fitted = quiet(ms.StyleTransfer(timing="cadence").fit, clip, reference)  # (a chain has no legs: keep by default)
     with pytest.raises(ms.SettingsError, match="a live stream keeps the input's timing"):
         ms.StyleStream(fitted)
     with pytest.raises(ms.SettingsError, match="timing='keep'"):

@@ -396,7 +396,8 @@ def _add_timing_options(p: argparse.ArgumentParser) -> None:
                    help="the style's tempo: cadence resamples the styled clip in time to the reference's cycle "
                    "frequency (strides from the feet's contacts, or a gesture's period), phase also gives each "
                    "stride the reference's stance and swing proportions, keep keeps the input's timing; the frame "
-                   f"time stays the input's, the frame count changes (default: {DEFAULT_TIMING}; stream: keep)")
+                   f"time stays the input's, the frame count changes (default: {DEFAULT_TIMING} when the selected "
+                   "joints include the legs, else keep; stream: keep)")
     p.add_argument("--timing-from", metavar="PART",
                    help="with several --style PART=REF: the part whose reference sets the tempo of the whole body "
                    "(default: the part with the legs)")
@@ -939,7 +940,7 @@ def _transfer_from(args: argparse.Namespace, joints: str | None = None, root: st
     return StyleTransfer(joints=joints or args.joints, method=args.method, space=args.space,
                          strength=args.strength, root=root or args.root, up=list(AXES[args.up]) if args.up else None,
                          jitter=args.jitter, feet=args.feet, joint_map=getattr(args, "joint_map", None),
-                         min_coverage=args.min_coverage, timing=args.timing or DEFAULT_TIMING)
+                         min_coverage=args.min_coverage, timing=args.timing)
 
 
 def _cmd_batch(args: argparse.Namespace) -> int:

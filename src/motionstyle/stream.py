@@ -174,7 +174,7 @@ class OnlineStyleStream:
                               f"got {warmup} and {refit_every}")
         self.transfer = transfer or StyleTransfer(timing="keep")
         self.transfer.check_params()
-        if self.transfer.timing != "keep":
+        if self.transfer.timing_mode(skeleton) != "keep":
             raise SettingsError(_RETIMED)
         self.reference = reference
         self.skeleton = skeleton

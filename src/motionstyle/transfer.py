@@ -538,8 +538,9 @@ class StyleTransfer(_Estimator):
         the speed become the style's; path direction and heading stay the input's); ``ik``: the
         root keeps the input's path and two-bone IK pins the legs (a performance that must hit
         its marks); ``off``: the mapped rotations as they are.
-    timing : {"cadence", "phase", "keep"}, default "cadence"
-        The style's tempo (:mod:`motionstyle.timing`): ``cadence`` resamples the styled clip in
+    timing : {"cadence", "phase", "keep"}, optional
+        The style's tempo (:mod:`motionstyle.timing`); without it, ``cadence`` when the selected
+        joints include the legs, else ``keep`` (:meth:`timing_mode`). ``cadence`` resamples the styled clip in
         time so that its cycles (strides from the feet's contacts, or the dominant period of a
         gesture) take the reference's frequency; ``phase`` also warps each stride so that its
         stance and swing take the reference's proportions; ``keep`` keeps the input's timing.
@@ -607,7 +608,7 @@ class StyleTransfer(_Estimator):
         feet: str = "root",
         joint_map: Mapping[str, str] | None = None,
         min_coverage: float = 0.8,
-        timing: str = DEFAULT_TIMING,
+        timing: str | None = None,
     ) -> None:
         self.joints = joints
         self.method = method
@@ -659,7 +660,8 @@ class StyleTransfer(_Estimator):
         if not isinstance(self.joints, (str, list, tuple)) or not self.joints:
             raise SettingsError(f"joints must be a name, group or list of them, got {self.joints!r}")
         parse_strength(self.strength)
-        Retimer(self.timing).check_params()
+        if self.timing is not None:
+            Retimer(self.timing).check_params()
 
     # ------------------------------------------------------------------ fitting
     def fit(self, source: Motion | ClipSource, reference: Reference) -> StyleTransfer:
@@ -720,7 +722,8 @@ class StyleTransfer(_Estimator):
         self.matrix_, self.offset_, self.strength_ = body.matrix, body.offset, body.strength
         if not isinstance(original, StyleModel):
             notes += _content_mismatch(source, original, self.up)
-        self.retimer_, self.time_map_ = _fit_timing(self.timing, self.up, StyledClip(source, self), original, notes)
+        self.retimer_, self.time_map_ = _fit_timing(self.timing_mode(skeleton), self.up, StyledClip(source, self),
+                                                    original, notes)
         for note in notes:
             warnings.warn(note, MotionStyleWarning, stacklevel=2)
         return self
@@ -903,6 +906,16 @@ class StyleTransfer(_Estimator):
         pelvis = BodyGroups.from_skeleton(skeleton).pelvis
         return names + ([pelvis] if self.root_mode(skeleton) == "tilt" and pelvis is not None else [])
 
+    def timing_mode(self, skeleton: Skeleton) -> str:
+        """How clips of ``skeleton`` are retimed: ``timing``, or without it (the default)
+        :data:`~motionstyle.options.DEFAULT_TIMING` when the selected joints include the legs
+        (the whole body takes the style's tempo) and ``"keep"`` otherwise (an upper-body style
+        leaves the legs, and so the clip's timing, as they are)."""
+        if self.timing is not None:
+            return self.timing
+        groups = BodyGroups.from_skeleton(skeleton)
+        return DEFAULT_TIMING if set(groups.groups["lower-body"]).intersection(groups.select(self.joints)) else "keep"
+
     def root_mode(self, skeleton: Skeleton) -> str:
         """What happens to the root's rotation on clips of ``skeleton``: ``root``, or without it
         (the default) ``"tilt"`` when the selected joints include the legs (the pelvis carries
@@ -1046,7 +1059,7 @@ class PartsTransfer(_Estimator):
             self.parts_.append(fitted.fit(source, ref))
         timed = self.parts[self.timing_part_]
         notes: list[str] = []
-        self.retimer_, self.time_map_ = _fit_timing(timed.timing, timed.up, StyledClip(source, self),
+        self.retimer_, self.time_map_ = _fit_timing(timed.timing or DEFAULT_TIMING, timed.up, StyledClip(source, self),
                                                     references[self.timing_part_], notes)
         for note in notes:
             warnings.warn(note, MotionStyleWarning, stacklevel=2)
