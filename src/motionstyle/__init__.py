@@ -9,7 +9,7 @@ Quick start on the embedded demo walks (a BVH file works the same, through :func
 
 >>> import motionstyle as ms
 >>> neutral, proud = ms.demo_clips()
->>> styled = ms.StyleTransfer(joints="upper-body").fit(neutral, proud).transform(neutral)
+>>> styled = ms.StyleTransfer().fit(neutral, proud).transform(neutral)
 >>> neutral.n_frames, styled.n_frames  # at the proud walk's tempo (timing="cadence"; "keep" keeps 120)
 (120, 136)
 """

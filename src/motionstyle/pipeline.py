@@ -75,8 +75,8 @@ def transfer_file(
     >>> ms.write_bvh(neutral, folder / "walk.bvh")
     >>> fitted = transfer_file(folder / "walk.bvh", [(ms.StyleTransfer(joints="upper-body"), proud)],
     ...                        folder / "walk_proud.bvh")
-    >>> len(fitted.parts_[0].joints_), ms.read_bvh(folder / "walk_proud.bvh").n_frames  # retimed: 120 frames in
-    (12, 136)
+    >>> len(fitted.parts_[0].joints_), ms.read_bvh(folder / "walk_proud.bvh").n_frames  # the upper body: its timing
+    (12, 120)
     >>> in_memory = ms.StyleTransfer(joints="upper-body").fit(neutral, proud).transform(neutral)
     >>> ms.write_bvh(in_memory, folder / "in_memory.bvh")
     >>> (folder / "walk_proud.bvh").read_bytes() == (folder / "in_memory.bvh").read_bytes()

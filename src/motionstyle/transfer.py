@@ -1059,7 +1059,9 @@ class PartsTransfer(_Estimator):
             self.parts_.append(fitted.fit(source, ref))
         timed = self.parts[self.timing_part_]
         notes: list[str] = []
-        self.retimer_, self.time_map_ = _fit_timing(timed.timing or DEFAULT_TIMING, timed.up, StyledClip(source, self),
+        # the part named by timing_from sets the tempo as asked; otherwise as it would alone
+        mode = (timed.timing or DEFAULT_TIMING) if self.timing_from is not None else timed.timing_mode(source.skeleton)
+        self.retimer_, self.time_map_ = _fit_timing(mode, timed.up, StyledClip(source, self),
                                                     references[self.timing_part_], notes)
         for note in notes:
             warnings.warn(note, MotionStyleWarning, stacklevel=2)
