@@ -175,3 +175,23 @@ def test_stream_needs_fitted_transfer_and_right_frame_size():
     stream = StyleStream(ms.StyleTransfer(**EULER, timing="keep").fit(clip, clip), skel)
     with pytest.raises(ms.MotionStyleError, match="needs 12 values"):
         stream.process(np.zeros(5))
+
+
+@pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")  # degenerate joints of generated data
+def test_the_online_statistics_take_in_every_frame_of_a_block():
+    """A block of frames updates the running Gaussians and jitter as its frames one by one would
+    (it took in the block's first frame only, counting all of them)."""
+    from motionstyle.stream import _RunningGaussians
+
+    skel = chain_skeleton(3)
+    clip, reference = random_motion(skel, n_frames=200, seed=3), random_motion(skel, n_frames=200, seed=4, scale=30)
+    warm = clip.with_channels(np.asarray(clip.channels)[:50])
+    fitted = ms.StyleTransfer(**EULER).fit(warm, reference).maps_[0]
+    rows = np.asarray(clip.channels)[50:]
+    block, frames = _RunningGaussians(fitted, warm, 0.999), _RunningGaussians(fitted, warm, 0.999)
+    block.update(rows)
+    for row in rows:
+        frames.update(row[None])
+    np.testing.assert_array_equal(block.gaussians().mean, frames.gaussians().mean)
+    np.testing.assert_array_equal(block.gaussians().cov, frames.gaussians().cov)
+    np.testing.assert_array_equal(block.accelerations().cov, frames.accelerations().cov)

@@ -282,9 +282,13 @@ class _RunningGaussians:
         self._jerk_norm = np.zeros(self._mean.shape[0]) if jerk is None else jerk.mean_norm * self._jerk_weight
 
     def update(self, rows: np.ndarray) -> None:
+        """Take in consecutive frames (n_frames, n_channels), one after another."""
         near = self._unwrap(rows[:, self._columns]).reshape(-1, len(self.fitted.layout.names), 3)
-        u = self.fitted.source_space.encode(near)[0]
-        self._count += rows.shape[0]
+        for u in self.fitted.source_space.encode(near):  # exponential forgetting: frame after frame
+            self._add(u)
+
+    def _add(self, u: np.ndarray) -> None:
+        self._count += 1
         self._weight = self.forgetting * self._weight + 1.0
         delta = u - self._mean
         self._mean += delta / self._weight
