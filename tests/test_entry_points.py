@@ -184,6 +184,27 @@ def test_one_argument_order_everywhere():
         assert "INPUT REFERENCE OUTPUT" in " ".join(commands[name].format_help().split()), name
 
 
+def test_deep_params_reach_the_parts_and_a_clone_shares_nothing():
+    """get_params(deep=True) lists the parts' settings as parts__0__joints (scikit-learn's
+    nesting; deep was ignored) and set_params takes them; a clone's joint map and parts are its
+    own (they were the original's objects)."""
+    joint_map = {"Chest": "Spine2"}
+    transfer = ms.StyleTransfer("upper-body", joint_map=joint_map)
+    twin = transfer.clone()
+    assert twin.joint_map == joint_map and twin.joint_map is not joint_map
+    parts = ms.PartsTransfer([ms.StyleTransfer("upper-body"), ms.StyleTransfer("lower-body", strength=0.5)])
+    deep = parts.get_params(deep=True)
+    assert deep["parts__1__strength"] == 0.5 and deep["parts__0__joints"] == "upper-body"
+    assert "parts__0__joints" not in parts.get_params(deep=False)
+    assert parts.set_params(parts__1__strength=0.25) is parts and parts.parts[1].strength == 0.25
+    with pytest.raises(ms.SettingsError, match="unknown setting 'parts__2__strength'"):
+        parts.set_params(parts__2__strength=1.0)
+    copy = parts.clone()
+    settings = {key: value for key, value in parts.get_params(deep=True).items() if key != "parts"}
+    assert copy.parts[0] is not parts.parts[0]
+    assert {key: value for key, value in copy.get_params(deep=True).items() if key != "parts"} == settings
+
+
 def test_scikit_learn_clone_and_params():
     sklearn_base = pytest.importorskip("sklearn.base")
     transfer = ms.StyleTransfer("upper-body", method="paper", strength=0.5, timing="keep")

@@ -27,6 +27,7 @@ Conventions where the paper is silent
 
 from __future__ import annotations
 
+import copy
 import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -392,25 +393,51 @@ class _Estimator:
     _params: tuple[str, ...] = ()
 
     def get_params(self, deep: bool = True) -> dict[str, Any]:
-        """The settings, as keyword arguments of the constructor."""
-        return {name: getattr(self, name) for name in self._params}
+        """The settings, as keyword arguments of the constructor; with ``deep``, also those of
+        the estimators they hold, as ``parts__0__joints`` (scikit-learn's nesting)."""
+        params = {name: getattr(self, name) for name in self._params}
+        if deep:
+            for name, value in list(params.items()):
+                for k, inner in enumerate(value if isinstance(value, (list, tuple)) else ()):
+                    if isinstance(inner, _Estimator):
+                        params |= {f"{name}__{k}__{key}": v for key, v in inner.get_params(deep=True).items()}
+        return params
 
     def set_params(self: _E, **params: Any) -> _E:
-        """Change settings; returns ``self``. Takes effect at the next ``fit``."""
-        unknown = sorted(set(params) - set(self._params))
+        """Change settings (nested ones as ``parts__0__joints``); returns ``self``. Takes effect
+        at the next ``fit``."""
+        nested = {key: value for key, value in params.items() if "__" in key}
+        unknown = sorted(set(params) - set(nested) - set(self._params))
         if unknown:
             raise SettingsError(f"unknown setting {unknown[0]!r} for {type(self).__name__}; "
                                 f"choose from {', '.join(self._params)}")
         for name, value in params.items():
-            setattr(self, name, value)
+            if name not in nested:
+                setattr(self, name, value)
+        for key, value in nested.items():
+            name, index, inner = key.split("__", 2) if key.count("__") >= 2 else (key, "", "")
+            held = getattr(self, name, None) if name in self._params else None
+            if not (isinstance(held, (list, tuple)) and index.isdigit() and int(index) < len(held)
+                    and isinstance(held[int(index)], _Estimator)):
+                raise SettingsError(f"unknown setting {key!r} for {type(self).__name__}")
+            held[int(index)].set_params(**{inner: value})
         return self
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({', '.join(f'{k}={v!r}' for k, v in self.get_params(deep=False).items())})"
 
     def clone(self: _E) -> _E:
-        """An unfitted copy with the same settings."""
-        return type(self)(**self.get_params(deep=False))
+        """An unfitted copy with the same settings, sharing nothing with this one (held
+        estimators cloned, other settings such as a joint map copied), as scikit-learn's
+        ``clone``."""
+        def copied(value: Any) -> Any:
+            if isinstance(value, _Estimator):
+                return value.clone()
+            if isinstance(value, (list, tuple)) and any(isinstance(v, _Estimator) for v in value):
+                return type(value)(copied(v) for v in value)
+            return copy.deepcopy(value)
+
+        return type(self)(**{name: copied(value) for name, value in self.get_params(deep=False).items()})
 
     def fit(self: _E, source: Motion | ClipSource, reference: Any) -> _E:
         """Learn the map; see :meth:`StyleTransfer.fit`."""
