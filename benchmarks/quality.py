@@ -55,12 +55,12 @@ def defaults_table(data: Path) -> None:
     from style_recognition import Benchmark
 
     defaults = ms.StyleTransfer()
-    default = {"feet": defaults.feet, "jitter": defaults.jitter, "root": defaults.root}
     print("| clips | output | recognised (p) | sliding / input's | floor (cm) | worst joint jitter / sources "
           "| content change (deg) | path / input's | end shift (cm) | W2 (deg) |")
     print("|---|---|---:|---:|---:|---|---:|---:|---:|---:|")
     for content in ("walk", "bye"):
         bench = Benchmark.load(data, content)
+        default = {"feet": defaults.feet, "jitter": defaults.jitter, "root": defaults.root_mode(bench.source.skeleton)}
         label = f"{content} normal_001 → {len(bench.references)} {content} styles"
         unchanged = bench.classifier.recognise({s: bench.source for s in bench.references})
         print(f"| {label} | input | {unchanged.accuracy:.0%} ({unchanged.probability:.2f}) | 1 | 0 | 1 | 0 | 1 | 0 | "

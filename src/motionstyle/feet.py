@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from .errors import SettingsError, SkeletonError
-from .fk import body_height, root_position_columns, up_axis
+from .fk import RootPath, body_height, up_axis
 from .groups import BodyGroups, main_chain
 from .motion import ClipSource, Motion
 from .rotations import order_axes, quat_apply
@@ -257,16 +257,12 @@ class FootCleanup:
         heights, speeds, poles = [], [], np.zeros((len(self.legs_), 3))
         up = None if self.up is None else np.asarray(self.up, dtype=np.float64) / np.linalg.norm(self.up)
         whole, last, extents = _Kinematics(skeleton, range(skeleton.n_joints)), None, []
-        root, root_travel, root_last, n_frames = root_position_columns(skeleton), 0.0, None, 0
+        root: RootPath | None = None
         for rows in source.chunks():
             if up is None:
                 up = up_axis(Motion(skeleton, rows, source.frame_time))
-            if root is not None:
-                track = rows[:, root] - np.outer(rows[:, root] @ up, up)  # horizontal
-                joined = track if root_last is None else np.vstack([root_last, track])
-                root_travel += float(np.linalg.norm(np.diff(joined, axis=0), axis=1).sum())
-                root_last = track[-1:]
-            n_frames += rows.shape[0]
+            root = root or RootPath(skeleton, up)
+            root.add(rows)
             _, world, position = whole.world(rows)
             extents.append(np.ptp(_along(position, up), axis=1))  # the body's height, frame by frame
             if self.legs_:
@@ -281,7 +277,8 @@ class FootCleanup:
         # the rest pose's extent, unless the clip stands another way up than its rest pose
         extent = float(np.median(np.concatenate(extents))) if extents else 0.0
         self.body_height_ = max(body_height(skeleton, self.up_), extent)
-        speed_of_root = root_travel / max((n_frames - 1) * self.frame_time_, 1e-300) / max(self.body_height_, 1e-300)
+        duration = max(((root.n_frames if root else 0) - 1) * self.frame_time_, 1e-300)
+        speed_of_root = (root.length if root else 0.0) / duration / max(self.body_height_, 1e-300)
         self.plant_ = "ik" if self.plant == "root" and speed_of_root < STANDING_SPEED else self.plant
         if heights:
             height, speed = np.concatenate(heights), np.concatenate(speeds)

@@ -112,29 +112,48 @@ def up_axis(motion: Motion) -> np.ndarray:
     return up
 
 
+class RootPath:
+    """The root's horizontal path, taken in block by block: its length, start and end (file
+    units), from the position channels of the root chain's last joint that has them (``Hips``
+    under a static ``joint_Root``; :func:`root_position_columns`). ``up`` is a unit vector."""
+
+    def __init__(self, skeleton: Skeleton, up: np.ndarray) -> None:
+        self.columns = root_position_columns(skeleton)
+        self.up = np.asarray(up, dtype=np.float64)
+        self.length, self.n_frames = 0.0, 0
+        self.start: np.ndarray | None = None
+        self.end: np.ndarray | None = None
+
+    def add(self, rows: np.ndarray) -> None:
+        """The clip's next block of channel rows."""
+        self.n_frames += rows.shape[0]
+        if self.columns is None or not rows.shape[0]:
+            return
+        track = rows[:, self.columns]
+        track = track - np.outer(track @ self.up, self.up)
+        joined = track if self.end is None else np.vstack([self.end, track])
+        self.length += float(np.linalg.norm(np.diff(joined, axis=0), axis=1).sum())
+        self.start = track[0] if self.start is None else self.start
+        self.end = track[-1:]
+
+
 def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: float,
                up: np.ndarray | None = None) -> float | None:
     """The root's mean horizontal speed in body heights per second (a walk: about 0.2–0.8; a
-    standing gesture: below 0.05), from the position channels of the root chain's last joint
-    that has them (``Hips`` under a static ``joint_Root``), chunk by chunk; None if the root
-    chain has no position channels or the clip has fewer than two frames. The body height is
-    the rest pose's extent along ``up`` (found from the first chunk when omitted: one pass)."""
-    columns = root_position_columns(skeleton)
-    if columns is None:
+    standing gesture: below 0.05), chunk by chunk (:class:`RootPath`); None if the root chain
+    has no position channels or the clip has fewer than two frames. The body height is the rest
+    pose's extent along ``up`` (found from the first chunk when omitted: one pass)."""
+    if root_position_columns(skeleton) is None:
         return None
-    path, frames, last, axis = 0.0, 0, None, 0
+    path: RootPath | None = None
     for rows in chunks:
-        if last is None:
-            axis = int(np.argmax(np.abs(up if up is not None else up_axis(Motion(skeleton, rows, frame_time)))))
-        horizontal = np.delete(rows[:, columns], axis, axis=1)
-        joined = horizontal if last is None else np.vstack([last, horizontal])
-        path += float(np.linalg.norm(np.diff(joined, axis=0), axis=1).sum())
-        frames += rows.shape[0]
-        last = horizontal[-1:]
-    extent = body_height(skeleton, np.eye(3)[axis])
-    if frames < 2 or not extent > 0:
+        if path is None:
+            axis = np.abs(up if up is not None else up_axis(Motion(skeleton, rows, frame_time)))
+            path = RootPath(skeleton, np.eye(3)[int(np.argmax(axis))])
+        path.add(rows)
+    if path is None or path.n_frames < 2 or not (extent := body_height(skeleton, path.up)) > 0:
         return None
-    return path / ((frames - 1) * frame_time) / float(extent)
+    return path.length / ((path.n_frames - 1) * frame_time) / float(extent)
 
 
 def root_position_columns(skeleton: Skeleton) -> np.ndarray | None:
@@ -147,12 +166,11 @@ def root_position_columns(skeleton: Skeleton) -> np.ndarray | None:
 def root_path(motion: Motion, up: np.ndarray) -> tuple[float, np.ndarray] | None:
     """The root's horizontal path: its length and its end point less its start (file units),
     or None without root position channels."""
-    columns = root_position_columns(motion.skeleton)
-    if columns is None or motion.n_frames < 1:
+    path = RootPath(motion.skeleton, up)
+    path.add(np.asarray(motion.channels))
+    if path.start is None or path.end is None:
         return None
-    axis = int(np.argmax(np.abs(up)))
-    horizontal = np.delete(np.asarray(motion.channels)[:, columns], axis, axis=1)
-    return float(np.linalg.norm(np.diff(horizontal, axis=0), axis=1).sum()), horizontal[-1] - horizontal[0]
+    return path.length, path.end[0] - path.start
 
 
 def body_height(skeleton: Skeleton, up: np.ndarray) -> float:

@@ -264,8 +264,8 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         joint = (pelvis_name,)
         tilt_order = JointLayout.of(first, joint).orders
         fitted[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, np.array(ups.pop())), clips, joint)
-        tilt = _disagreement(fitted[TiltSpace.name][0], clips, joint, labels)
-        found = "; ".join(part for part in (found, tilt.replace("joint(s) (", "joint(s) (tilt of ")) if part)
+        tilt = _disagreement(fitted[TiltSpace.name][0], clips, joint, labels, "tilt of ")
+        found = "; ".join(part for part in (found, tilt) if part)
     if found and disagreeing == "refuse":
         raise DisagreementError(found)
     if found:
@@ -298,9 +298,11 @@ def pool_cycles(clips: list[Motion]) -> tuple[CycleStats | None, str]:
     return CycleStats(kind, float(np.median([s.frequency for s in same])), stance, phases), ""
 
 
-def _disagreement(space: SampleSpace, clips: list[Motion], names: tuple[str, ...], labels: list[str]) -> str:
+def _disagreement(space: SampleSpace, clips: list[Motion], names: tuple[str, ...], labels: list[str],
+                  what: str = "") -> str:
     """What the clips disagree on (see :data:`DISAGREEMENT`), or "" if nothing: per joint, the
-    largest distance between two clips' mean rotation vectors about the pooled mean rotation."""
+    largest distance between two clips' mean rotation vectors about the pooled mean rotation;
+    ``what`` names the quantity before each joint ("tilt of ")."""
     if len(clips) < 2:
         return ""
     per_clip = [space.gaussians([JointLayout.of(c.skeleton, names).angle_blocks(c, space.orders)], names)
@@ -316,7 +318,7 @@ def _disagreement(space: SampleSpace, clips: list[Motion], names: tuple[str, ...
     worst = bad[np.argsort(widest[bad])[::-1]]
     pairs = [np.unravel_index(int(np.argmax(gaps[..., j])), gaps.shape[:2]) for j in worst[:1]]
     a, b = pairs[0]
-    listed = ", ".join(f"{names[j]} {widest[j]:.0f}°" for j in worst[:6]) + (", ..." if bad.size > 6 else "")
+    listed = ", ".join(f"{what}{names[j]} {widest[j]:.0f}°" for j in worst[:6]) + (", ..." if bad.size > 6 else "")
     return (f"the clips disagree on {bad.size} joint(s) ({listed} apart, against a spread of "
             f"{spread[worst[0]]:.0f}°; most between {labels[a]} and {labels[b]})")
 

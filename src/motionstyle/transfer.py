@@ -940,8 +940,13 @@ class StyleTransfer(_Estimator):
         leaves the legs, and so the clip's timing, as they are)."""
         if self.timing is not None:
             return self.timing
+        return DEFAULT_TIMING if self.selects_legs(skeleton) else "keep"
+
+    def selects_legs(self, skeleton: Skeleton) -> bool:
+        """Whether the selected joints include a leg joint of ``skeleton`` (what sets the
+        default root and timing modes, and which part owns them)."""
         groups = BodyGroups.from_skeleton(skeleton)
-        return DEFAULT_TIMING if set(groups.groups["lower-body"]).intersection(groups.select(self.joints)) else "keep"
+        return bool(set(groups.groups["lower-body"]).intersection(groups.select(self.joints)))
 
     def root_mode(self, skeleton: Skeleton) -> str:
         """What happens to the root's rotation on clips of ``skeleton``: ``root``, or without it
@@ -950,9 +955,7 @@ class StyleTransfer(_Estimator):
         leaves the legs as they are)."""
         if self.root is not None:
             return self.root
-        groups = BodyGroups.from_skeleton(skeleton)
-        legs = set(groups.groups["lower-body"]).intersection(groups.select(self.joints))
-        return "tilt" if legs and groups.pelvis is not None else "keep"
+        return "tilt" if self.selects_legs(skeleton) and BodyGroups.from_skeleton(skeleton).pelvis else "keep"
 
     # ------------------------------------------------------------------ applying
     def restyler(self, skeleton: Skeleton | None = None) -> Restyler:
@@ -1035,9 +1038,7 @@ class PartsTransfer(_Estimator):
         """The index of the part whose timing retimes the whole body (see ``timing_from``)."""
         if self.timing_from is not None:
             return self.timing_from
-        groups = BodyGroups.from_skeleton(skeleton).groups
-        legs = {skeleton.names[j] for j in groups["lower-body"]}
-        return next((k for k, p in enumerate(self.parts) if legs.intersection(p.select_joints(skeleton))), 0)
+        return next((k for k, p in enumerate(self.parts) if p.selects_legs(skeleton)), 0)
 
     def root_owner(self, skeleton: Skeleton) -> int | None:
         """The part (index) whose ``root`` setting applies: the only one that sets it, or, when
@@ -1046,8 +1047,7 @@ class PartsTransfer(_Estimator):
         owners = [k for k, p in enumerate(self.parts) if p.root_mode(skeleton) != "keep"]
         if len(owners) <= 1:
             return owners[0] if owners else None
-        legs = {skeleton.names[j] for j in BodyGroups.from_skeleton(skeleton).groups["lower-body"]}
-        return next((k for k in owners if legs.intersection(self.parts[k].select_joints(skeleton))), owners[0])
+        return next((k for k in owners if self.parts[k].selects_legs(skeleton)), owners[0])
 
     def check_overlap(self, skeleton: Skeleton) -> None:
         """Raise :class:`SettingsError` if two parts select the same joint of ``skeleton``."""
