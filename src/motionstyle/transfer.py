@@ -811,7 +811,9 @@ class StyleTransfer(_Estimator):
         clip = layout.angle_blocks(source)
         source_space = make_space(space, orders, up).fit([clip])
         band = FastBand.design(source.frame_time)
-        source_stats, source_acceleration, source_bands = source_space.statistics([clip], names, [band])
+        banded = self.jitter == "band"  # the bands' statistics only where they are used
+        source_stats, source_acceleration, source_bands = source_space.statistics([clip], names,
+                                                                                  [band] if banded else None)
         reference_acceleration, reference_bands = None, None
         if isinstance(reference, StyleModel):
             reference_space, reference_stats = reference.fitted(space, names, orders, up)
@@ -834,7 +836,7 @@ class StyleTransfer(_Estimator):
             ref_clip = ref_layout.angle_blocks(reference, orders)
             reference_space = make_space(space, orders, ref_up).fit([ref_clip])
             reference_stats, reference_acceleration, reference_bands = reference_space.statistics(
-                [ref_clip], names, [FastBand.design(reference.frame_time)])
+                [ref_clip], names, [FastBand.design(reference.frame_time)] if banded else None)
         found = source_space.warnings(names, "input") + reference_space.warnings(names, "reference")
         notes += [f"joints {w}" for w in found]
         notes += _degenerate(source_stats, reference_stats, self.min_variance, source_space.dimensions)
