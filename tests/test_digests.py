@@ -21,11 +21,11 @@ from motionstyle.pipeline import transfer_file
 
 CASES: dict[str, tuple[str, dict[str, Any], str]] = {
     # style, settings, digest of the output channels (float64, column-major bytes)
-    "proud-default": ("proud", {}, "a3bf7675284c9754"),
-    "sad-default": ("sad", {}, "90cce89f5b633f30"),
-    "angry-paper-euler": ("angry", {"space": "euler", "method": "paper", "timing": "keep"}, "821aac5e703f1ab2"),
-    "old-ik-bound": ("old", {"feet": "ik", "jitter": "bound"}, "aa90682789b6b9f7"),
-    "happy-upper-body": ("happy", {"joints": "upper-body"}, "0d44ebf774f86711"),
+    "proud-default": ("proud", {}, "05b6fa39229f1a99"),
+    "sad-default": ("sad", {}, "f974e6ebf31ba53e"),
+    "angry-paper-euler": ("angry", {"space": "euler", "method": "paper", "timing": "keep"}, "dcacfbffb80702de"),
+    "old-ik-bound": ("old", {"feet": "ik", "jitter": "bound"}, "dc314c28a3844c84"),
+    "happy-upper-body": ("happy", {"joints": "upper-body"}, "c158e138388db1e4"),
 }
 
 
@@ -49,8 +49,8 @@ def test_model_file_and_stream_outputs_are_pinned(tmp_path: Path, neutral_walk: 
     assert digest(from_model.channels) == CASES["proud-default"][2]
     out = tmp_path / "out.bvh"
     transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], out)
-    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "398608c81f4c6264"
+    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "e398e97e84f0fcae"
     transfer = ms.StyleTransfer(space="euler", timing="keep", feet="off", jitter="off").fit(neutral_walk, reference)
     stream = ms.StyleStream(transfer)
     rows = np.stack([stream.process(frame).copy() for frame in neutral_walk.channels])
-    assert digest(rows) == "3e2bf8aac64662be"
+    assert digest(rows) == "3a51ca07c53382a6"

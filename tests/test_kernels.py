@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy import signal
 from scipy.spatial.transform import Rotation
 
-from motionstyle.kernels import rotvec_decode, rotvec_encode, slerp_euler
+from motionstyle.kernels import headings, rotvec_decode, rotvec_encode, slerp_euler, sos_filter, turn_about
 from motionstyle.rotations import (
     euler_to_quat,
     exp_map_deg,
@@ -194,3 +195,31 @@ def test_the_one_pass_map_equals_encode_affine_decode_bit_for_bit(order):
                    columns)
         assert np.array_equal(rows[:, columns.ravel()].reshape(n, 2, 3), expected[:n])
     same_rotation(expected[:, 1], angles[:, 1], (order,))
+
+
+@pytest.mark.parametrize("order", ORDERS)
+def test_headings_and_turns_about_up_equal_the_numpy_swing_twist(order):
+    angles, up = clip(order, middle=60.0)[:, 0], np.array([0.0, 0.6, 0.8])
+    axes = order_axes((order,))[0]
+    quats = euler_to_quat(angles[:, None], (order,))[:, 0]
+    twist = swing_twist(quats, up)[0]
+    expected = np.degrees(2.0 * np.arctan2(twist[:, :3] @ up, twist[:, 3]))
+    np.testing.assert_allclose(headings(angles, axes, up), expected, atol=1e-9)
+    turn = np.random.default_rng(1).uniform(-40.0, 40.0, size=len(angles))
+    half = np.radians(turn)[:, None] / 2.0
+    about = np.concatenate([np.sin(half) * up, np.cos(half)], axis=1)
+    turned = turn_about(angles, axes, up, turn)
+    same_rotation(turned[:, None], quat_to_euler_near(quat_multiply(about, quats)[:, None], (order,),
+                                                        angles[:, None]), (order,))
+    assert np.abs(turned - angles).max() < 180.0  # written near the input's angles
+
+
+def test_the_sections_filter_equals_scipys_and_a_frame_at_a_time_the_whole():
+    sos = signal.butter(4, 3.0, btype="highpass", fs=30.0, output="sos")
+    x = np.cumsum(np.random.default_rng(2).normal(size=(400, 6)), axis=0)
+    start = signal.sosfilt_zi(sos)[:, :, None] * x[0][None, None, :]
+    expected, _ = signal.sosfilt(sos, x, axis=0, zi=start)
+    whole = sos_filter(sos, x, start.copy())
+    np.testing.assert_allclose(whole, expected, rtol=0, atol=1e-10)
+    state = start.copy()
+    assert np.array_equal(np.vstack([sos_filter(sos, x[f:f + 1], state) for f in range(len(x))]), whole)

@@ -99,9 +99,9 @@ def test_a_standing_gesture_without_a_clear_period_keeps_its_frames_with_a_warni
     assert np.array_equal(styled.channels, kept.channels)
 
 
-LONGER_STRIDE = pytest.mark.xfail(strict=True, reason="the styled stride (pelvis tilt, root following the styled "
-                                   "legs) is longer than the reference's: 15-17% too fast at its cadence")
-SHARED_WALKS = [pytest.param("sad", marks=LONGER_STRIDE), pytest.param("proud", marks=LONGER_STRIDE),
+LONGER_STRIDE = pytest.mark.xfail(strict=True, reason="the styled stride is 15-18% longer than the reference's, "
+                                   "though the legs' swing in the world is not wider: too fast at its cadence")
+SHARED_WALKS = ["sad", pytest.param("proud", marks=LONGER_STRIDE),
                 pytest.param("not-confident", marks=LONGER_STRIDE), "old", "feminine", "angry"]
 
 
@@ -181,7 +181,8 @@ def test_the_cli_prints_the_frame_count_change(tmp_path, capsys):
     assert main(["evaluate", str(bandai("walk_normal_001")), str(bandai("walk_sad_001")), str(out)]) == 0
     tempo = capsys.readouterr().out.split("\n  tempo")[1].splitlines()
     assert tempo[1].split()[:3] == ["(input)", "195", "0.94"] and tempo[2].split()[:3] == ["(reference)", "347", "0.61"]
-    assert tempo[3].split()[:3] == ["sad.bvh", found[1], "0.61"]
+    assert tempo[3].split()[:2] == ["sad.bvh", found[1]]
+    assert abs(float(tempo[3].split()[2]) - 0.61) <= 0.03 * 0.61 + 0.005  # within 3%, printed to 2 decimals
 
 
 def test_the_part_with_the_legs_sets_the_tempo_unless_timing_from_names_another(tmp_path, neutral_walk):

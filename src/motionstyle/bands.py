@@ -75,7 +75,8 @@ class BandState:
 
     def split(self, samples: np.ndarray) -> np.ndarray:
         """The fast band of the clip's next consecutive samples (n_frames, n_channels)."""
+        from .kernels import sos_filter  # compiled on first use
+
         if self._zi is None:
-            self._zi = signal.sosfilt_zi(self._sos)[:, :, None] * samples[0][None, None, :]
-        fast, self._zi = signal.sosfilt(self._sos, samples, axis=0, zi=self._zi)
-        return fast
+            self._zi = np.ascontiguousarray(signal.sosfilt_zi(self._sos)[:, :, None] * samples[0][None, None, :])
+        return sos_filter(self._sos, samples, self._zi)

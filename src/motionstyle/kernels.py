@@ -563,3 +563,67 @@ def euler_near(quats: np.ndarray, axes: np.ndarray, near_deg: np.ndarray) -> np.
     out = np.empty_like(near)
     _euler_near_all(np.ascontiguousarray(quats, dtype=np.float64), axes, near, out)
     return out
+
+
+# ---------------------------------------------------------------------------- filters
+@njit(cache=True)
+def _sos_filter(sos: np.ndarray, x: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
+    for channel in range(x.shape[1]):
+        for frame in range(x.shape[0]):
+            value = x[frame, channel]
+            for section in range(sos.shape[0]):
+                y = sos[section, 0] * value + state[section, 0, channel]
+                state[section, 0, channel] = sos[section, 1] * value - sos[section, 4] * y + state[section, 1, channel]
+                state[section, 1, channel] = sos[section, 2] * value - sos[section, 5] * y
+                value = y
+            out[frame, channel] = value
+
+
+def sos_filter(sos: np.ndarray, samples: np.ndarray, state: np.ndarray) -> np.ndarray:
+    """``samples`` (n_frames, n_channels) through the second-order sections ``sos`` (SciPy's
+    layout, a0 = 1; transposed direct form II, as :func:`scipy.signal.sosfilt`), carrying
+    ``state`` (n_sections, 2, n_channels, updated in place). Each value's arithmetic is the same
+    for any number of frames, so a clip filtered frame by frame gives the bits of the whole
+    clip filtered at once; a single live frame costs a few microseconds, not SciPy's 40."""
+    x = np.asarray(samples, dtype=np.float64)
+    out = np.empty(x.shape)
+    _sos_filter(sos, x, state, out)
+    return out
+
+
+# ---------------------------------------------------------------------------- headings
+@njit(cache=True)
+def _headings(angles: np.ndarray, i: int, j: int, k: int, up: np.ndarray, out: np.ndarray) -> None:
+    for f in range(angles.shape[0]):
+        x, y, z, w = _quat_of_euler(angles[f, 0], angles[f, 1], angles[f, 2], i, j, k)
+        out[f] = 2.0 * _atan2(x * up[0] + y * up[1] + z * up[2], w) * _DEG
+
+
+def headings(angles_deg: np.ndarray, axes: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """The heading (degrees, ±180°: the twist about the unit ``up`` axis) of one joint's Euler
+    angles (n_frames, 3) in the order of ``axes`` (3,)."""
+    angles = np.ascontiguousarray(angles_deg, dtype=np.float64)
+    out = np.empty(angles.shape[0])
+    _headings(angles, axes[0], axes[1], axes[2], _unit(up), out)
+    return out
+
+
+@njit(cache=True)
+def _turn_about(angles: np.ndarray, i: int, j: int, k: int, up: np.ndarray, turn: np.ndarray,
+                out: np.ndarray) -> None:
+    q, near = np.empty(4), np.empty(3)
+    for f in range(angles.shape[0]):
+        x, y, z, w = _quat_of_euler(angles[f, 0], angles[f, 1], angles[f, 2], i, j, k)
+        s, c = _sincos_deg(0.5 * turn[f])
+        q[0], q[1], q[2], q[3] = _product(s * up[0], s * up[1], s * up[2], c, x, y, z, w)
+        near[0], near[1], near[2] = angles[f, 0], angles[f, 1], angles[f, 2]
+        _quat_euler_near(q, i, j, k, near, out[f])
+
+
+def turn_about(angles_deg: np.ndarray, axes: np.ndarray, up: np.ndarray, turn_deg: np.ndarray) -> np.ndarray:
+    """One joint's Euler angles (n_frames, 3) turned by ``turn_deg`` (n_frames,) about the unit
+    ``up`` axis of its parent's frame (applied last), each written nearest the angles given."""
+    angles = np.ascontiguousarray(angles_deg, dtype=np.float64)
+    out = np.empty(angles.shape)
+    _turn_about(angles, axes[0], axes[1], axes[2], _unit(up), np.ascontiguousarray(turn_deg, dtype=np.float64), out)
+    return out

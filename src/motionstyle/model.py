@@ -72,6 +72,7 @@ from .motion import Motion
 from .skeleton import name_problem
 from .spaces import SPACES, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space
 from .stats import Accelerations, Gaussians, SampleStatistics
+from .sway import sway_spread
 from .timing import CycleStats, find_cycles
 
 FORMAT, VERSION = "motionstyle.style", 1
@@ -106,6 +107,9 @@ class StyleModel:
     cycles : CycleStats or None
         The style's tempo (the clips' cycles pooled), if known; ``cycles_reason`` says why not.
     cycles_reason : str
+    sway : float or None
+        The pelvis's sway about the up axis within each stride (standard deviation in degrees,
+        :mod:`motionstyle.sway`), with the tilt; None when unknown.
     """
 
     joints: tuple[str, ...]
@@ -115,6 +119,7 @@ class StyleModel:
     jerks: dict[str, Accelerations] = field(default_factory=dict)
     cycles: CycleStats | None = None
     cycles_reason: str = OLD_CYCLES
+    sway: float | None = None
 
     @property
     def n_frames(self) -> int:
@@ -260,12 +265,16 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     pelvis = {BodyGroups.from_skeleton(c.skeleton).pelvis for c in clips}
     ups = {tuple(up_axis(c)) for c in clips}
     pelvis_name = pelvis.pop() if len(pelvis) == 1 else None
+    sway = None
     if pelvis_name is not None and len(ups) == 1:
         joint = (pelvis_name,)
         tilt_order = JointLayout.of(first, joint).orders
-        fitted[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, np.array(ups.pop())), clips, joint)
+        up = np.array(ups.pop())
+        fitted[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, up), clips, joint)
         tilt = _disagreement(fitted[TiltSpace.name][0], clips, joint, labels, "tilt of ")
         found = "; ".join(part for part in (found, tilt) if part)
+        variances = [sway_spread(c, pelvis_name, up) ** 2 * c.n_frames for c in clips]
+        sway = float(np.sqrt(sum(variances) / sum(c.n_frames for c in clips)))
     if found and disagreeing == "refuse":
         raise DisagreementError(found)
     if found:
@@ -276,7 +285,7 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         if stats.bands is not None:
             jerks[f"{name}_slow"], jerks[f"{name}_fast"] = stats.bands
     cycles, reason = pool_cycles(clips)
-    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks, cycles, reason)
+    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks, cycles, reason, sway)
     _check_arrays(_arrays(model), _meta(model), "the fitted style model")
     return model
 
@@ -349,6 +358,7 @@ def _meta(model: StyleModel) -> dict:
             "n_frames": model.n_frames, "sources": list(model.sources),
             "tilt_joint": None if tilt is None else tilt[1].names[0],
             "tilt_order": None if tilt is None else tilt[0].orders[0],
+            "tilt_sway": model.sway,
             "cycles": ({"reason": model.cycles_reason} if model.cycles is None else
                        {"kind": model.cycles.kind, "frequency": model.cycles.frequency,
                         "legs": int(model.cycles.stance.size)})}
@@ -468,7 +478,7 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
     if meta.get("tilt_joint") is not None:
         spaces["tilt"] = entry("tilt", TiltSpace, (meta["tilt_joint"],), (meta["tilt_order"],))
     cycles, reason = _cycles_of(meta, arrays)
-    return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks, cycles, reason)
+    return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks, cycles, reason, meta.get("tilt_sway"))
 
 
 def _cycles_of(meta: dict, arrays: dict[str, np.ndarray]) -> tuple[CycleStats | None, str]:
@@ -675,6 +685,10 @@ def _metadata(raw: np.ndarray, path) -> dict:
     if tilt_joint is not None and (not isinstance(tilt_joint, str) or not tilt_joint or name_problem(tilt_joint)
                                    or not isinstance(tilt_order, str) or tilt_order not in _ORDERS):
         raise ModelError(f"{path}: tilt_joint must be a joint name with a tilt_order")
+    sway = meta.get("tilt_sway")
+    if sway is not None and (tilt_joint is None or isinstance(sway, bool) or not isinstance(sway, (int, float))
+                             or not 0.0 <= sway < 360.0):
+        raise ModelError(f"{path}: tilt_sway must be the pelvis sway in degrees (0 to 360), with a tilt_joint")
     return meta
 
 

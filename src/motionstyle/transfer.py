@@ -52,6 +52,7 @@ from .rotations import Unwrapper, order_axes
 from .skeleton import Skeleton
 from .spaces import JointLayout, Mapper, SampleSpace, TiltSpace, check_space, make_space, quote
 from .stats import Accelerations, Gaussians
+from .sway import PelvisSway, sway_spread
 from .timing import Retimer, TimeMap
 
 Reference = Motion | ClipSource | StyleModel
@@ -210,10 +211,11 @@ class Restyler:
     """
 
     def __init__(self, steps: list[tuple[FittedMap, JointLayout]], skeleton: Skeleton,
-                 feet: FootCleanup | None = None) -> None:
+                 feet: FootCleanup | None = None, sway: PelvisSway | None = None) -> None:
         self.skeleton = skeleton
         self._steps = steps
         self._feet = feet
+        self._sway = None if sway is None or sway.scale == 1.0 else sway.on(skeleton)
         self._compiled = feet is not None or any(fitted.mapper is not None for fitted, _ in steps)
         """Whether compiled kernels do the work (then they copy the blocks too)."""
         self.reset()
@@ -224,6 +226,7 @@ class Restyler:
         self._bands = [fitted.band_state() for fitted, _ in self._steps]
         self._work = [FrameWork(fitted) for fitted, _ in self._steps]
         self._cleaner: FootCleaner | None = None if self._feet is None else self._feet.cleaner()
+        self._swaying = None if self._sway is None else self._sway.state()
 
     @property
     def maps(self) -> list[FittedMap]:
@@ -237,6 +240,8 @@ class Restyler:
             out[...] = frame
         for (fitted, layout), unwrap, work, band in zip(self._steps, self._unwrappers, self._work, self._bands):
             fitted.apply_frame(frame, layout, unwrap, out, work, band)
+        if self._sway is not None and self._swaying is not None:
+            self._sway.apply(out[None], self._swaying)
         if self._cleaner is not None:
             self._cleaner(frame[None], out[None])
         return out
@@ -262,6 +267,8 @@ class Restyler:
             return out
         for (fitted, layout), unwrap, band in zip(self._steps, self._unwrappers, self._bands):  # disjoint joints
             fitted.apply(out, layout, unwrap, band)
+        if self._sway is not None and self._swaying is not None:
+            self._sway.apply(out, self._swaying)
         if self._cleaner is not None:
             self._cleaner(rows, out)
         return out
@@ -593,6 +600,9 @@ class StyleTransfer(_Estimator):
         What the fit did with the root's rotation (:meth:`root_mode`).
     tilt_ : FittedMap or None
         The pelvis map in the tilt space when ``root="tilt"``.
+    sway_ : PelvisSway or None
+        With the tilt, the pelvis's turn within each stride scaled to the reference's
+        (:mod:`motionstyle.sway`; None for a style model saved without it).
     maps_ : list of FittedMap
         Every fitted map, applied in order (body, then pelvis tilt).
     joint_match_ : JointMatch
@@ -733,12 +743,13 @@ class StyleTransfer(_Estimator):
         strength = resolve_strength(self.strength, tuple(names), skeleton)
         body = self._fit_map(JointLayout.of(skeleton, names), source, reference, self.space, strength, notes)
         maps = [body]
-        self.tilt_ = None
+        self.tilt_, self.sway_ = None, None
         self.root_ = self.root_mode(skeleton)
         if self.root_ == "tilt":
             try:
                 self.tilt_ = self._fit_tilt(skeleton, source, reference, notes)
                 maps.append(self.tilt_)
+                self.sway_ = self._fit_sway(source, reference, notes)
             except SkeletonError as exc:  # the pelvis keeps the input's rotation: said, not refused
                 notes.append(f"the root's rotation is left as it is (root='tilt' cannot tilt it): {exc}")
         self.maps_, self.skeleton_ = maps, skeleton
@@ -905,6 +916,19 @@ class StyleTransfer(_Estimator):
         return self._fit_map(JointLayout.of(skeleton, [pelvis]), source, reference, TiltSpace.name, strength,
                              notes, up)
 
+    def _fit_sway(self, source: ClipSource, reference: Reference, notes: list[str]) -> PelvisSway | None:
+        """The pelvis's sway scaled to the reference's (with the tilt: :mod:`motionstyle.sway`)."""
+        pelvis = pelvis_joint(source.skeleton)
+        if isinstance(reference, StyleModel):
+            if reference.sway is None:
+                notes.append("the style model has no pelvis sway (it was saved by an earlier version): the pelvis "
+                             "keeps the input's turn within each stride; fit the model again for the reference's")
+                return None
+            spread = reference.sway
+        else:
+            spread = sway_spread(reference, pelvis, self.up_)
+        return PelvisSway.fit(source, pelvis, self.up_, spread)
+
     def _selection(self, skeleton: Skeleton) -> tuple[list[str], list[str]]:
         """The joints the settings select in ``skeleton`` (root chain only with ``root="full"``,
         joints without rotation channels or with strength 0 dropped), and notes for warnings."""
@@ -974,7 +998,7 @@ class StyleTransfer(_Estimator):
         if not hasattr(self, "maps_"):
             raise NotFittedError(f"call fit(source, reference) before using this {type(self).__name__}")
         skeleton = skeleton or self.skeleton_
-        return Restyler([(m, _layout_for(m, skeleton)) for m in self.maps_], skeleton, self.feet_)
+        return Restyler([(m, _layout_for(m, skeleton)) for m in self.maps_], skeleton, self.feet_, self.sway_)
 
 
 class PartsTransfer(_Estimator):
@@ -1108,7 +1132,8 @@ class PartsTransfer(_Estimator):
         skeleton = skeleton or self.parts_[0].skeleton_
         steps = [(m, _layout_for(m, skeleton)) for part in self.parts_ for m in part.maps_]
         feet = next((part.feet_ for part in self.parts_ if part.feet_ is not None), None)
-        return Restyler(steps, skeleton, feet)
+        sway = next((part.sway_ for part in self.parts_ if part.sway_ is not None), None)
+        return Restyler(steps, skeleton, feet, sway)
 
 
 def pelvis_joint(skeleton: Skeleton) -> str:

@@ -1,0 +1,158 @@
+"""The pelvis's turn within each stride, scaled to the reference's.
+
+Walking, the pelvis turns about the vertical with every step (the pelvic rotation, about 16°
+peak to peak in a brisk walk, half that in a proud or a hesitant one), and that turn lengthens
+the stride. ``root="tilt"`` maps the pelvis's tilt and keeps its heading, so without this the
+styled walk keeps the input's pelvic rotation and strides longer than the reference: a proud
+walk 17% too fast at the reference's cadence.
+
+The heading angle about the up axis is split by a causal high-pass (:class:`~motionstyle.bands.FastBand`
+at :data:`SWAY_HZ`, below any stride frequency, above a path's turning) into the path's heading
+and the sway around it; the sway is scaled by one factor per transfer, chosen so that the
+styled input's sway, measured the same way, has the reference's spread (Eq. 2 of the method in
+one dimension, on the sway). The path's heading is untouched, and a factor of 1 changes
+nothing. Causal, carried from block to block, so files, memory and a live stream agree. The
+causal split leads the sway by about 28° at a 0.9 Hz stride, so a reference swaying less than
+about half as much as the input is approached, not reached (the nearest spread is taken).
+
+Examples
+--------
+>>> import numpy as np
+>>> yaw_first = np.array([[30.0, 0.0, 0.0]])  # Yrotation Xrotation Zrotation, Y up
+>>> round(float(heading_deg(yaw_first, "YXZ", np.array([0.0, 1.0, 0.0]))[0]), 6)
+30.0
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from .bands import BandState, FastBand
+from .motion import ClipSource
+from .rotations import order_axes
+from .skeleton import Skeleton
+from .spaces import JointLayout
+
+SWAY_HZ = 0.3
+"""Where the sway starts: below the slowest stride frequency of the shared walks (0.6 Hz), above a
+path's turning."""
+MAX_SCALE = 3.0
+"""The largest factor the sway is scaled by (a reference swaying much more than a nearly rigid
+input would otherwise amplify the input's noise)."""
+
+
+def heading_deg(angles_deg: np.ndarray, order: str, up: np.ndarray) -> np.ndarray:
+    """The heading (twist about ``up``, degrees, wrapped to ±180°) of one joint's Euler angles
+    (n_frames, 3)."""
+    from . import kernels  # compiled on first use
+
+    return kernels.headings(angles_deg, order_axes((order,))[0], up)
+
+
+class SwayState:
+    """One clip's carried state: the unwrapped heading and the high-pass (made by
+    :meth:`PelvisSway.state`)."""
+
+    def __init__(self, band: BandState) -> None:
+        self._band = band
+        self._last: tuple[float, float] | None = None  # the last heading, as read and unwrapped
+
+    def sway(self, heading: np.ndarray) -> np.ndarray:
+        """The sway (degrees) of the clip's next consecutive headings (wrapped)."""
+        read, unwrapped = (heading[0], heading[0]) if self._last is None else self._last
+        steps = (np.diff(heading, prepend=read) + 180.0) % 360.0 - 180.0
+        unwrapped = np.cumsum(np.concatenate([[unwrapped], steps]))[1:]  # frame after frame, as a stream adds
+        self._last = (float(heading[-1]), float(unwrapped[-1]))
+        return self._band.split(unwrapped[:, None])[:, 0]
+
+
+@dataclass(frozen=True, eq=False)
+class PelvisSway:
+    """The fitted sway scaling of one pelvis joint.
+
+    Attributes
+    ----------
+    joint : str
+    columns : ndarray of shape (3,)
+        The pelvis's rotation channels in the rows.
+    order : str
+        Their rotation order.
+    up : ndarray of shape (3,)
+    band : FastBand
+        The high-pass for the clips' frame rate.
+    scale : float
+        What the sway is multiplied by.
+    source_spread, reference_spread : float
+        The input's and the reference's sway, standard deviation in degrees.
+    """
+
+    joint: str
+    columns: np.ndarray
+    order: str
+    up: np.ndarray
+    band: FastBand
+    scale: float
+    source_spread: float
+    reference_spread: float
+
+    @classmethod
+    def fit(cls, source: ClipSource, joint: str, up: np.ndarray, reference_spread: float) -> PelvisSway:
+        """The scaling that gives ``source`` (the pelvis's heading is the same after the tilt map)
+        a sway of ``reference_spread`` degrees, or the nearest spread a causal split reaches."""
+        layout = JointLayout.of(source.skeleton, [joint])
+        up = np.asarray(up, dtype=np.float64)
+        band = FastBand.design(source.frame_time, SWAY_HZ)
+        sway = _sway_of(source, layout, up, band)
+        # the output's sway is HP(h - (1 - s) HP(h)) = a - (1 - s) b: solve its spread for s
+        again = SwayState(band.state()).sway(sway)
+        scale = _scale_for(sway, again, reference_spread)
+        return cls(joint, layout.flat, layout.orders[0], up, band, scale, float(np.std(sway)), reference_spread)
+
+    def on(self, skeleton: Skeleton) -> PelvisSway:
+        """This scaling for rows of ``skeleton`` (the same joint, its columns there)."""
+        return replace(self, columns=JointLayout.of(skeleton, [self.joint]).flat)
+
+    def state(self) -> SwayState:
+        """A fresh state for one clip."""
+        return SwayState(self.band.state())
+
+    def apply(self, out: np.ndarray, state: SwayState) -> None:
+        """Scale the sway of the pelvis in the rows ``out`` (in place)."""
+        from . import kernels  # compiled on first use
+
+        angles = out[:, self.columns]
+        axes = order_axes((self.order,))[0]
+        sway = state.sway(kernels.headings(angles, axes, self.up))
+        out[:, self.columns] = kernels.turn_about(angles, axes, self.up, -(1.0 - self.scale) * sway)
+
+
+def sway_spread(clip: ClipSource, joint: str, up: np.ndarray) -> float:
+    """The standard deviation (degrees) of the sway of ``joint`` in ``clip``."""
+    band = FastBand.design(clip.frame_time, SWAY_HZ)
+    return float(np.std(_sway_of(clip, JointLayout.of(clip.skeleton, [joint]), np.asarray(up, float), band)))
+
+
+def _sway_of(clip: ClipSource, layout: JointLayout, up: np.ndarray, band: FastBand) -> np.ndarray:
+    """The sway (degrees, every frame) of the one joint of ``layout`` in ``clip``."""
+    headings = [heading_deg(rows[:, layout.flat], layout.orders[0], up) for rows in clip.chunks()]
+    return SwayState(band.state()).sway(np.concatenate(headings))
+
+
+def _scale_for(a: np.ndarray, b: np.ndarray, spread: float) -> float:
+    """The s in [0, MAX_SCALE] whose ``a - (1 - s) b`` has standard deviation closest to ``spread``."""
+    a, b = a - a.mean(), b - b.mean()
+    # var(a - t b) = aa - 2 t ab + t² bb with t = 1 - s
+    aa, ab, bb = float(a @ a) / a.size, float(a @ b) / a.size, float(b @ b) / a.size
+    if bb <= 0.0:
+        return 1.0
+    disc = ab * ab - bb * (aa - spread * spread)
+    t_min = ab / bb
+    if disc < 0.0:
+        t = t_min
+    else:
+        roots = [(ab - math.sqrt(disc)) / bb, (ab + math.sqrt(disc)) / bb]
+        t = min(roots, key=lambda r: abs(r))  # the smaller change
+    return float(np.clip(1.0 - t, 0.0, MAX_SCALE))
