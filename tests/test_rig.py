@@ -11,8 +11,9 @@ from conftest import bandai
 from rerig import insert_joint, rerig, world_rotations
 
 import motionstyle as ms
+from motionstyle.evaluate import evaluate
 from motionstyle.fk import forward_kinematics
-from motionstyle.rig import RigAlignment, RigRest, align_reference
+from motionstyle.rig import RigAlignment, RigRest, align_reference, same_rig
 from motionstyle.roles import JointRoles, match_joints
 
 # Bandai-Namco names to CMU-style ones (the Bandai rest pose has every bone along ±X)
@@ -251,3 +252,19 @@ def test_the_rolls_no_rest_pose_shows_are_read_from_the_clips(real_walk):
         j = real_walk.skeleton.index(name)
         angle = np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(ours[:, j] * theirs[:, j], axis=-1)), 0, 1)))
         assert np.median(angle) < 5.0, (name, np.median(angle))
+
+
+def test_takes_of_one_rig_by_other_actors_are_used_as_they_are():
+    """The bye takes' offsets differ by up to 3 cm (another actor's calibration): the same rig. Its
+    hands, held turned through the whole wave, are the style, not a roll of the rig's rest."""
+    source, reference = ms.read_bvh(bandai("bye_normal_001")), ms.read_bvh(bandai("bye_proud_001"))
+    assert np.abs(source.skeleton.offsets - reference.skeleton.offsets).max() > 1.0
+    assert same_rig(source.skeleton, reference.skeleton, match_joints(source.skeleton, reference.skeleton))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ms.MotionStyleWarning)
+        out = ms.StyleTransfer(root="keep", feet="off", jitter="off", timing="keep").fit(source, reference
+                                                                                        ).transform(source)
+    assert not [w for w in caught if "another rig" in str(w.message)]
+    result = evaluate(source, reference, out)
+    hands = [k for k, name in enumerate(result.joints) if name.startswith("Hand")]
+    assert result.style_distance[hands].max() < 3.0  # was 42° (the style's turn read as the rig's)

@@ -55,7 +55,7 @@ from .fk import root_path, up_axis
 from .groups import BodyGroups
 from .motion import Motion
 from .posture import measure_posture
-from .rig import RigAlignment, RigRest, align_reference
+from .rig import RigRest, align_reference, same_rig
 from .roles import match_joints
 from .rotations import euler_to_quat, log_map_deg, mean_rotation, swing_twist
 from .stats import Gaussians, gaussian_w2
@@ -255,8 +255,7 @@ def _on_rig_of(input_motion: Motion, reference: Motion) -> Motion:
     match = match_joints(skel, reference.skeleton)
     if not match:
         return reference
-    renamed = any(match[n] != n for n in match)
-    if not renamed and RigAlignment().fit(skel, reference.skeleton, match).largest_turn_deg < 1.0:
+    if same_rig(skel, reference.skeleton, match):
         return reference
     return align_reference(reference, skel, match, RigRest.of_clip(input_motion))
 

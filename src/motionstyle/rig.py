@@ -82,6 +82,11 @@ HINGE_DEG = 2.5
 """The joint at the end of a bone shows the bone's roll by the bones after it only if it turns
 about one axis this closely (degrees, :attr:`RigRest.spread`) in both clips: a knee, not a
 shoulder, whose mean direction is the style's."""
+SAME_REST_DEG = 1.0
+"""Rigs whose paired joints have the same names and rest directions this close (degrees) are one
+rig: takes of one rig by other actors differ by hundredths of a degree. Such a reference is used
+as it is; reading rolls from its clips would take a style's constant turn (hands held turned
+through a whole wave) for the rig's rest and undo it."""
 TURN_DEG = 40.0
 """Where no bend shows it (a leaf, a straight limb), a joint's turn between two rigs read from
 their clips' mean local rotations is taken only beyond this (degrees), as the styles' own
@@ -281,6 +286,14 @@ class RigAlignment:
 
             out[:, columns] = euler_near(quats, order_axes(tuple(ours.rotation_order(j) for j in joints)), start)
         return out
+
+
+def same_rig(input_skeleton: Skeleton, reference_skeleton: Skeleton, pairs: Mapping[str, str]) -> bool:
+    """Whether the reference's rig is the input's: every pair of joints by one name, rest
+    directions within :data:`SAME_REST_DEG` (their offsets' lengths may differ)."""
+    if any(pairs[name] != name for name in pairs):
+        return False
+    return RigAlignment().fit(input_skeleton, reference_skeleton, pairs).largest_turn_deg < SAME_REST_DEG
 
 
 def align_reference(reference: Motion, input_skeleton: Skeleton, pairs: Mapping[str, str],

@@ -46,7 +46,7 @@ from .model import StyleModel
 from .motion import ClipSource, Motion
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, FEET_MODES, JITTER_MODES, ROOT_MODES
 from .posture import measure_posture, posture_problems
-from .rig import STEADY_DEG, RigAlignment, RigRest
+from .rig import SAME_REST_DEG, STEADY_DEG, RigAlignment, RigRest, same_rig
 from .roles import JointMatch, match_joints
 from .rotations import Unwrapper, order_axes
 from .skeleton import Skeleton
@@ -789,18 +789,18 @@ class StyleTransfer(_Estimator):
         match = match_joints(skeleton, reference.skeleton, self.joint_map)
         self.joint_match_ = match
         _check_coverage(match, names, self.min_coverage)
-        alignment = RigAlignment().fit(skeleton, reference.skeleton, match)
-        renamed = [n for n in names if n in match and match[n] != n]
         ref = reference.skeleton
         available = {n for n in match if ref.has_rotation(ref.index(match[n]))}
-        if not renamed and alignment.largest_turn_deg == 0.0 and alignment.identity_:
+        if same_rig(skeleton, ref, match):
             return reference, available  # the same joints in the same rest pose: nothing to re-express
-        alignment.fit(skeleton, ref, match, RigRest.of_clip(source), RigRest.of_clip(reference, STEADY_DEG))
+        renamed = [n for n in names if n in match and match[n] != n]
+        alignment = RigAlignment().fit(skeleton, ref, match, RigRest.of_clip(source),
+                                       RigRest.of_clip(reference, STEADY_DEG))
         turned = alignment.largest_turn_deg
         if not renamed and turned == 0.0 and alignment.identity_:
             return reference, available
         by_role = sum(match.how.get(n) == "role" for n in names)
-        if renamed or turned >= 1.0:  # (takes of one rig by other actors differ by hundredths of a degree)
+        if renamed or turned >= SAME_REST_DEG:
             notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected "
                          f"joints matched ({len(renamed)} of other names, {by_role} by role), rotations expressed in "
                          f"the input's rest pose (rest poses up to {turned:.0f}° apart)")
