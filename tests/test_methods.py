@@ -144,7 +144,7 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
         ms.StyleTransfer(strength=1.5, timing="keep").fit(neutral_walk, reference)
 
 
-def test_root_tilt_keeps_the_heading_and_moves_the_tilt(neutral_walk):
+def test_root_tilt_keeps_the_paths_heading_and_moves_the_tilt(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
     transfer = ms.StyleTransfer(root="tilt", feet="off", timing="keep").fit(neutral_walk, reference)
     styled = transfer.transform(neutral_walk)
@@ -153,7 +153,11 @@ def test_root_tilt_keeps_the_heading_and_moves_the_tilt(neutral_walk):
     q_in, q_out = (joint_quats(m, ["Hips"])[:, 0] for m in (neutral_walk, styled))
     heading_in, tilt_in = swing_twist(q_in, up)
     heading_out, tilt_out = swing_twist(q_out, up)
-    np.testing.assert_allclose(np.abs(np.sum(heading_in * heading_out, -1)), 1.0, atol=1e-9)
+    turn = np.degrees(2 * np.arctan2(heading_out[:, :3] @ up, heading_out[:, 3])
+                      - 2 * np.arctan2(heading_in[:, :3] @ up, heading_in[:, 3]))
+    turn = (turn + 180.0) % 360.0 - 180.0
+    assert abs(turn.mean()) < 0.5 and np.abs(turn).max() < 10.0  # only the sway within each stride changed
+    assert transfer.sway_ is not None and transfer.sway_.scale < 0.9
     assert np.degrees(2 * np.arccos(np.clip(np.abs(np.sum(tilt_in * tilt_out, -1)), 0, 1))).mean() > 1.0
     positions = neutral_walk.skeleton.position_index[1]
     assert np.array_equal(styled.channels[:, positions], neutral_walk.channels[:, positions])
