@@ -59,7 +59,7 @@ MODULES = sorted(SRC.rglob("*.py"))
 
 
 def test_the_layer_table_is_read():
-    assert LAYERS[0] == ["errors", "options", "stdio"] and "transfer" in LEVEL and "__init__" in LEVEL
+    assert LAYERS[0] == ["errors", "options", "stdio", "signals"] and "transfer" in LEVEL and "__init__" in LEVEL
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: module_name(p))

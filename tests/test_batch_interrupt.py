@@ -126,7 +126,7 @@ def test_a_signal_to_one_worker_stops_the_whole_batch(tmp_path, takes):
 
 _CALLBACK = """
 import ctypes, os, signal, sys, threading, time
-from motionstyle import batch
+from motionstyle import batch, signals
 
 def busy(seconds):
     start = time.monotonic()
@@ -143,11 +143,13 @@ def restyle():
 """
 
 
+_WORKER = "signals.install(batch._on_signal, [signal.SIGINT])\nbatch._Worker.busy = True\n"
+
+
 @pytest.mark.parametrize("where, setup, stopped", [
-    ("in-process", "with batch._signals_never_lost():\n    restyle()", "KeyboardInterrupt"),
-    ("worker", "signal.signal(signal.SIGINT, batch._on_signal)\n"
-               "sys.unraisablehook = batch._unraisable_in_worker(sys.unraisablehook)\n"
-               "batch._Worker.busy = True\nrestyle()", "_Stopped"),
+    ("in-process", "with signals.never_lost():\n    restyle()", "KeyboardInterrupt"),
+    ("worker", "sys.unraisablehook = batch._unraisable_in_worker(sys.unraisablehook)\n" + _WORKER + "restyle()",
+     "_Stopped"),
 ])
 def test_a_signal_raised_inside_a_c_callback_is_delivered_again(where, setup, stopped):
     """An exception raised inside a C callback is only reported ("Exception ignored") and lost:
@@ -158,38 +160,34 @@ def test_a_signal_raised_inside_a_c_callback_is_delivered_again(where, setup, st
     assert "Exception ignored" not in proc.stderr
 
 
-_INSIDE_SAFE_OUTPUT_CODE = """
-import os, pathlib, signal, sys, tempfile, time
-from motionstyle import batch
-from motionstyle.io.files import check_output_path
+_UNINTERRUPTED = """
+import os, signal, time
+from motionstyle import batch, signals
 
 def busy(seconds):
     start = time.monotonic()
     while time.monotonic() - start < seconds:
         pass
 
-def inputs():  # iterated by check_output_path: this runs inside io.files, as its temporaries' code does
-    os.kill(os.getpid(), signal.SIGINT)
-    busy(0.3)
-    print("io.files done", flush=True)
-    yield from ()
-
 def restyle():
-    check_output_path(pathlib.Path(tempfile.mkdtemp()) / "out.bvh", inputs())
-    print("left io.files", flush=True)
+    with signals.uninterrupted():  # as io.files creates, commits and removes its temporaries
+        os.kill(os.getpid(), signal.SIGINT)
+        busy(0.3)
+        print("uninterrupted done", flush=True)
+    print("never reached")
     busy(2.0)
     print("never stopped")
 """
 
 
 @pytest.mark.parametrize("where, setup, stopped", [
-    ("in-process", "with batch._signals_never_lost():\n    restyle()", "KeyboardInterrupt"),
-    ("worker", "signal.signal(signal.SIGINT, batch._on_signal)\nbatch._Worker.busy = True\nrestyle()", "_Stopped"),
+    ("in-process", "with signals.never_lost():\n    restyle()", "KeyboardInterrupt"),
+    ("worker", _WORKER + "restyle()", "_Stopped"),
 ])
-def test_a_signal_waits_while_the_safe_output_code_runs(where, setup, stopped):
+def test_a_signal_waits_while_uninterrupted_code_runs(where, setup, stopped):
     """An exception raised between creating a temporary and the code that removes it on the way
-    out would strand it: a signal arriving while io.files runs takes effect once it returns."""
-    proc = subprocess.run([sys.executable, "-c", _INSIDE_SAFE_OUTPUT_CODE + setup], capture_output=True, text=True,
+    out would strand it: a signal arriving in io.files' uninterrupted code takes effect as it ends."""
+    proc = subprocess.run([sys.executable, "-c", _UNINTERRUPTED + setup], capture_output=True, text=True,
                           timeout=60)
-    assert proc.stdout.splitlines() == ["io.files done", "left io.files"], proc.stdout + proc.stderr
+    assert proc.stdout.splitlines() == ["uninterrupted done"], proc.stdout + proc.stderr
     assert proc.returncode != 0 and stopped in proc.stderr.splitlines()[-1], proc.stderr

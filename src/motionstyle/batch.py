@@ -43,8 +43,8 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from . import signals
 from .errors import InputError, MotionStyleError, OutputError, SettingsError
-from .io import files as _files
 from .io.gltf import check_gltf_settings
 from .options import OUTPUT_SUFFIXES, POSITION_MODES
 from .pipeline import transfer_file, transfer_to_gltf
@@ -281,7 +281,7 @@ def _results(todo, task: Task, workers: int, dask_address: str | None) -> Iterat
         with _dask_results(todo, task, dask_address) as results:
             yield results
     elif workers <= 1 or len(todo) <= 1:  # here: Ctrl-C and SIGTERM interrupt the file being written
-        with _signals_never_lost():
+        with signals.never_lost():
             yield (task(src, dst) for src, dst in todo)
     else:
         with _pool_results(todo, task, workers) as results:
@@ -306,9 +306,6 @@ def _dask_results(todo, task: Task, address: str) -> Iterator[Iterator[FileResul
             raise
 
 
-_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-
-
 @contextlib.contextmanager
 def _pool_results(todo, task: Task, workers: int) -> Iterator[Iterator[FileResult]]:
     """Results from a pool of spawned processes that stop cleanly on Ctrl-C and SIGTERM, sent
@@ -317,13 +314,13 @@ def _pool_results(todo, task: Task, workers: int) -> Iterator[Iterator[FileResul
     # spawn, not fork: polars' thread pool does not survive a fork
     context = multiprocessing.get_context("spawn")
     stop = context.Event()  # before the workers: it starts multiprocessing's resource tracker
-    handled = [signal.getsignal(s) is not signal.SIG_IGN for s in _STOP_SIGNALS]
+    handled = [signal.getsignal(s) is not signal.SIG_IGN for s in signals.STOP_SIGNALS]
     # one polars thread per worker process, since the processes already use every core
     with _environment(POLARS_MAX_THREADS="1"):
         pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context,
                                    initializer=_start_worker, initargs=(stop, os.getpid(), handled))
         try:
-            with _signals_held():  # the workers start with these signals ignored, until their handlers are in place
+            with signals.ignored_by_children():  # the workers start ignoring them, until their handlers are set
                 futures = [pool.submit(_pool_task, task, src, dst) for src, dst in todo[:workers]]
             futures += [pool.submit(_pool_task, task, src, dst) for src, dst in todo[workers:]]
             yield _pool_outcomes(futures)
@@ -345,87 +342,6 @@ def _pool_outcomes(futures) -> Iterator[FileResult]:
             raise KeyboardInterrupt from None
 
 
-@contextlib.contextmanager
-def _signals_held() -> Iterator[None]:
-    """Ignore SIGINT and SIGTERM in processes started inside the block, which inherit the
-    disposition; in this process they are held (blocked) meanwhile and delivered on leaving."""
-    handlers = [signal.getsignal(s) for s in _STOP_SIGNALS]
-    if (threading.current_thread() is not threading.main_thread() or not hasattr(signal, "pthread_sigmask")
-            or None in handlers):  # (None: a handler set outside Python, which could not be put back)
-        yield
-        return
-    mask = signal.pthread_sigmask(signal.SIG_BLOCK, _STOP_SIGNALS)
-    for sig in _STOP_SIGNALS:
-        signal.signal(sig, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        for sig, handler in zip(_STOP_SIGNALS, handlers):
-            signal.signal(sig, handler)
-        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
-
-
-_REDELIVERY = 0.02  # seconds before a signal not acted on (see below) is delivered again
-
-
-def _redeliver(signum: int) -> None:
-    threading.Timer(_REDELIVERY, _thread.interrupt_main, (signum,)).start()
-
-
-def _in_safe_output_code(frame) -> bool:
-    """Whether the code a signal interrupted is io.files' own (creating, committing or removing
-    a temporary file), where an exception could strand the temporary: the signal waits."""
-    while frame is not None:
-        if frame.f_code.co_filename == _files.__file__:
-            return True
-        frame = frame.f_back
-    return False
-
-
-@contextlib.contextmanager
-def _signals_never_lost() -> Iterator[None]:
-    """In this process's main thread: the exception a SIGINT or SIGTERM handler raises can land
-    where it cannot propagate (a C callback such as Numba's cache loader, a ``__del__``), which
-    only prints "Exception ignored" and carries on; such a signal is delivered again instead."""
-    handlers: dict[signal.Signals, Callable] = {}
-    for number in _STOP_SIGNALS:
-        handler = signal.getsignal(number)
-        if callable(handler):
-            handlers[number] = handler
-    if threading.current_thread() is not threading.main_thread() or not handlers:
-        yield
-        return
-    raised: dict[type, int] = {}  # exception type -> the signal whose handler raised it
-
-    def deliver(signum: int, frame) -> None:
-        if _in_safe_output_code(frame):
-            _redeliver(signum)
-            return
-        try:
-            handlers[signal.Signals(signum)](signum, frame)
-        except BaseException as exc:
-            raised[type(exc)] = signum
-            raise
-
-    def unraisable(report) -> None:
-        signum = raised.get(type(report.exc_value))
-        if signum is None:
-            previous_hook(report)
-        else:
-            _redeliver(signum)
-
-    previous_hook = sys.unraisablehook
-    for number in handlers:
-        signal.signal(number, deliver)
-    sys.unraisablehook = unraisable
-    try:
-        yield
-    finally:
-        sys.unraisablehook = previous_hook
-        for number, handler in handlers.items():
-            signal.signal(number, handler)
-
-
 class _Stopped(BaseException):
     """A worker's file was stopped by a signal (its temporary file removed)."""
 
@@ -445,21 +361,16 @@ class _Worker:
 def _start_worker(stop, parent: int, handled: list[bool]) -> None:
     """Pool initializer: SIGINT and SIGTERM (unless the batch ignores them) stop the file
     being restyled and every later one; so does ``stop`` being set, or the batch process dying."""
-    signals = [s for s, on in zip(_STOP_SIGNALS, handled) if on]
-    for sig in signals:
-        signal.signal(sig, _on_signal)
+    stopping = [s for s, on in zip(signals.STOP_SIGNALS, handled) if on]
+    signals.install(_on_signal, stopping, over_ignored=True)  # ignored while the worker started
     sys.unraisablehook = _unraisable_in_worker(sys.unraisablehook)
-    threading.Thread(target=_watch, args=(stop, parent, signals), daemon=True).start()
-    if hasattr(signal, "pthread_sigmask"):  # started while the batch held them (see _signals_held)
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, _STOP_SIGNALS)
+    threading.Thread(target=_watch, args=(stop, parent, stopping), daemon=True).start()
+    signals.unblock_stop_signals()  # started while the batch held them (see signals.ignored_by_children)
 
 
 def _on_signal(signum: int, frame: object) -> None:
     _Worker.stopping = _Worker.stopping or signum
     if _Worker.busy:  # raised once: the file unwinds (atomic_write removes its temporary file)
-        if _in_safe_output_code(frame):
-            _redeliver(signum)
-            return
         _Worker.busy = False
         raise _Stopped(signum)
 
@@ -468,21 +379,21 @@ def _unraisable_in_worker(previous: Callable) -> Callable:
     def hook(report) -> None:
         if isinstance(report.exc_value, _Stopped):  # raised where it could not propagate: raise it again soon
             _Worker.busy = True
-            _redeliver(report.exc_value.signum)
+            signals.redeliver(report.exc_value.signum)
         else:
             previous(report)
 
     return hook
 
 
-def _watch(stop, parent: int, signals: list[signal.Signals]) -> None:
+def _watch(stop, parent: int, stopping: list[signal.Signals]) -> None:
     while not stop.wait(0.5):
         if os.getppid() != parent:  # the batch was killed (SIGKILL): do not outlive it
             _Worker.orphaned = True
             break
     _Worker.stopping = _Worker.stopping or signal.SIGTERM
-    if _Worker.busy and signals:
-        _thread.interrupt_main(signals[-1])  # runs _on_signal in the main thread
+    if _Worker.busy and stopping:
+        _thread.interrupt_main(stopping[-1])  # runs _on_signal in the main thread
     elif _Worker.orphaned and not _Worker.busy:
         os._exit(1)
 

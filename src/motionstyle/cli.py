@@ -11,11 +11,10 @@ import contextlib
 import json
 import os
 import re
-import signal
 import sys
 import threading
 import warnings
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
@@ -37,6 +36,7 @@ from .options import (
     TIMING_MODES,
     __version__,
 )
+from .signals import Terminated, terminating
 
 if TYPE_CHECKING:  # the commands import what they use when they run: `--help` loads no NumPy
     from .model import StyleModel
@@ -551,7 +551,7 @@ def _main(argv: list[str] | None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse: --help/--version exit 0, bad arguments exit 2
         return int(exc.code or 0)
-    with warnings.catch_warnings(), _terminate_on_sigterm():
+    with warnings.catch_warnings(), terminating():
         warnings.simplefilter("always")
         warnings.showwarning = _show_warning
         try:
@@ -575,27 +575,6 @@ def _main(argv: list[str] | None) -> int:
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
             return EXIT_OK
-
-
-class Terminated(BaseException):
-    """SIGTERM arrived: unwinds like Ctrl-C (temporary files are removed on the way), exit 143."""
-
-
-@contextlib.contextmanager
-def _terminate_on_sigterm() -> Iterator[None]:
-    """Turn SIGTERM into :class:`Terminated` while a command runs (main thread only)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-
-    def terminate(signum: int, frame: object) -> None:
-        raise Terminated
-
-    previous = signal.signal(signal.SIGTERM, terminate)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:

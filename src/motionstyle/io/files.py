@@ -25,7 +25,6 @@ import os
 import re
 import secrets
 import shutil
-import signal
 import socket
 import stat
 import sys
@@ -35,6 +34,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
 
+from .. import signals
 from ..errors import OutputError
 
 # write errors that are about the output whoever raised them (the body of atomic_write included)
@@ -188,8 +188,8 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
     tmp: str | None = None
     done = False
     try:
-        # created inside the try: an interrupt right after creation still removes it
-        tmp, handle = _create_temporary(folder, target)
+        with signals.uninterrupted():  # created inside the try: an interrupt right after still removes it
+            tmp, handle = _create_temporary(folder, target)
         try:
             yield handle
             done = True
@@ -201,18 +201,20 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
             else:
                 with contextlib.suppress(OSError):
                     handle.close()
-        _adopt_mode(tmp, existing)
-        _commit(tmp, target, overwrite)
+        with signals.uninterrupted():
+            _adopt_mode(tmp, existing)
+            _commit(tmp, target, overwrite)
     except BaseException as exc:
         if tmp is not None:
-            with contextlib.suppress(OSError):
+            with signals.uninterrupted(), contextlib.suppress(OSError):
                 os.unlink(tmp)
         if isinstance(exc, OSError) and (done or _errno(exc) in _FULL):
             raise OutputError(f"{target}: cannot write: {_reason(exc)}") from None
         raise
     finally:
         if tmp is not None:
-            _release(tmp)
+            with signals.uninterrupted():
+                _release(tmp)
 
 
 @contextlib.contextmanager
@@ -296,8 +298,7 @@ def _check_name(target: Path) -> None:
 _LIVE: set[str] = set()  # temporaries this process is writing
 _CLEANED: set[str] = set()  # folders whose stale temporaries were removed by this process
 _LOCK = threading.RLock()
-_SAVED: dict[int, Any] = {}  # signal -> the handler ours replaced
-_SIGNALS = tuple(getattr(signal, name) for name in ("SIGTERM", "SIGHUP", "SIGINT") if hasattr(signal, name))
+_handlers: signals.Installed | None = None  # ours while temporaries are live (main thread only)
 
 
 def _create_temporary(folder: Path, target: Path) -> tuple[str, BinaryIO]:
@@ -389,29 +390,20 @@ def _release(tmp: str) -> None:
 def _install_handlers() -> None:
     """While temporaries are live, SIGTERM, SIGHUP and SIGINT remove them first (main thread
     only: elsewhere Python cannot set handlers, and the next write cleans up instead)."""
-    if threading.current_thread() is not threading.main_thread():
-        return
-    for signum in _SIGNALS:
-        if signum in _SAVED:
-            continue
-        previous = signal.getsignal(signum)
-        if previous is signal.SIG_IGN or previous is None:
-            continue  # ignored (nohup) or set outside Python: left alone
-        _SAVED[signum] = previous
-        signal.signal(signum, _on_signal)
+    global _handlers
+    if _handlers is None and threading.current_thread() is threading.main_thread():
+        _handlers = signals.install(_on_signal, signals.CLEANUP_SIGNALS)
 
 
 def _restore_handlers() -> None:
-    if threading.current_thread() is not threading.main_thread():
-        return
-    for signum, previous in list(_SAVED.items()):
-        if signal.getsignal(signum) is _on_signal:
-            signal.signal(signum, previous)
-        del _SAVED[signum]
+    global _handlers
+    if _handlers is not None and threading.current_thread() is threading.main_thread():
+        _handlers.restore()
+        _handlers = None
 
 
 def _on_signal(signum: int, frame: Any) -> None:
-    previous = _SAVED.get(signum, signal.SIG_DFL)
+    previous = _handlers.previous.get(signum) if _handlers is not None else None
     if callable(previous):  # e.g. KeyboardInterrupt for SIGINT: atomic_write removes the temporary as it unwinds
         previous(signum, frame)
         return
@@ -420,9 +412,7 @@ def _on_signal(signum: int, frame: Any) -> None:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
         _LIVE.clear()
-    signal.signal(signum, signal.SIG_DFL)  # and die of the signal, as without us: sent to this
-    signal.pthread_kill(threading.get_ident(), signum)  # thread, it takes effect before the call returns
-    raise SystemExit(128 + signum)  # pragma: no cover  (only if the signal is blocked)
+    signals.die_of(signum)  # as without us
 
 
 def _remove_stale(folder: Path) -> None:
