@@ -15,8 +15,9 @@ from scipy.spatial.transform import Rotation
 import motionstyle as ms
 from motionstyle.cli import build_parser, main
 from motionstyle.fk import forward_kinematics
-from motionstyle.render.highlight import HEAT, HIGHLIGHTS, compute_highlight
-from motionstyle.render.preview import CAMERAS, Camera, camera_azimuth, render_frames, render_preview
+from motionstyle.options import CAMERAS, HIGHLIGHTS
+from motionstyle.render.highlight import HEAT, compute_highlight
+from motionstyle.render.preview import Camera, camera_azimuth, render_frames, render_preview
 from motionstyle.render.scene import COLOURS, FILL, FOCAL, GRID_SHADES, figure_height, prepare_scenes
 
 pytestmark = pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")

@@ -46,7 +46,7 @@ from pathlib import Path
 from . import signals
 from .errors import InputError, MotionStyleError, OutputError, SettingsError
 from .io.gltf import check_gltf_settings
-from .options import OUTPUT_SUFFIXES, POSITION_MODES
+from .options import check_choices
 from .pipeline import transfer_file, transfer_to_gltf
 from .transfer import Reference, StyleTransfer
 
@@ -222,10 +222,7 @@ def run_batch(
         exception is raised once every worker has stopped. Outputs written before are complete,
         so running the batch again finishes it.
     """
-    if positions not in POSITION_MODES:  # before any file is read
-        raise SettingsError(f"positions must be one of {', '.join(POSITION_MODES)}, got {positions!r}")
-    if suffix not in OUTPUT_SUFFIXES:
-        raise SettingsError(f"suffix must be one of {', '.join(OUTPUT_SUFFIXES)}, got {suffix!r}")
+    check_choices({"positions": positions, "suffix": suffix})  # before any file is read
     gltf = {"unit": unit, "up": up, "mesh": mesh}
     if suffix == ".bvh" and gltf != {"unit": None, "up": None, "mesh": True}:
         raise SettingsError("unit, up and mesh are for glTF outputs (suffix .glb or .gltf)")

@@ -16,7 +16,7 @@ import threading
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from .errors import InputError, MotionStyleError, SettingsError, did_you_mean
 from .options import (
@@ -24,16 +24,9 @@ from .options import (
     DEFAULT_METHOD,
     DEFAULT_SPACE,
     DEFAULT_TIMING,
-    FEET_MODES,
     GROUP_NAMES,
-    JITTER_MODES,
     LENGTH_UNITS,
-    METHODS,
-    OUTPUT_SUFFIXES,
-    POSITION_MODES,
-    ROOT_MODES,
-    SPACES,
-    TIMING_MODES,
+    PARAMETERS,
     __version__,
 )
 from .signals import Terminated, terminating
@@ -180,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
                    "(e.g. tcp://10.0.0.5:8786); workers must share the file system")
     _add_positions_option(p)
-    p.add_argument("--format", choices=[suffix[1:] for suffix in OUTPUT_SUFFIXES], default="bvh",
+    _add_choice(p, "--format", default="bvh",
                    help="the outputs' format: BVH, or glTF as GLB or .gltf files (default: bvh)")
     _add_gltf_options(p, up=False)  # --up is the transfer's, and the glTF's too
     p.add_argument("--force", action="store_true", help="restyle every file again, replacing existing outputs")
@@ -205,7 +198,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_transfer_options(p)
     p.add_argument("--listen", metavar="HOST:PORT", help="serve TCP clients instead of stdin/stdout "
                    "(port 0: any free port; the address is printed on stderr)")
-    p.add_argument("--on-error", choices=["stop", "skip"], default="stop",
+    _add_choice(p, "--on-error", default="stop",
                    help="a bad line: stop (stdin: exit 2; --listen: send the client an error line and close "
                    "its connection), or skip it (report it with its line number on stderr, or to the client, "
                    "and go on; stdin then exits 2 at the end) (default: stop)")
@@ -257,7 +250,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_evaluate)
 
-    highlights = ("change", "jitter", "contacts")  # motionstyle.render.highlight.HIGHLIGHTS (checked by the tests)
     highlight_help = ("colour the last clip (the OUTPUT of INPUT REFERENCE OUTPUT), with a legend, by: change = each "
                       "joint's rotation change from the input (degrees), jitter = its jitter over the jerkier of "
                       "input and reference, contacts = the feet's sliding where the input plants them")
@@ -276,14 +268,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--labels", help="comma-separated panel titles (default: file names)")
     p.add_argument("--fps", type=float, help="frame rate of the preview (default: the first clip's)")
     p.add_argument("--size", type=int, default=480, help="panel size in pixels (default: 480)")
-    p.add_argument("--up", choices=["x", "y", "z", "-x", "-y", "-z"], help="up axis (default: from the data)")
+    p.add_argument("--up", choices=list(AXES), help="up axis (default: from the data)")
     p.add_argument("--start", type=float, default=0.0, metavar="SECONDS",
                    help="render from this time, in seconds from each clip's start (default: 0)")
     p.add_argument("--end", type=float, metavar="SECONDS", help="render up to this time, in seconds (default: the end)")
-    p.add_argument("--highlight", choices=highlights, help=highlight_help)
+    _add_choice(p, "--highlight", help=highlight_help)
     p.add_argument("--trail", type=float, default=0.0, metavar="SECONDS",
                    help="draw the pelvis' path over the last SECONDS (at most 60) on the floor (default: 0, none)")
-    p.add_argument("--camera", choices=("follow", "side", "front"), default="follow",  # render.preview.CAMERAS
+    _add_choice(p, "--camera", default="follow",
                    help="follow: the same oblique view in every panel; side, front: from each figure's left or "
                    "front (its mean facing); all follow the pelvis (default: follow)")
     p.add_argument("--same-scale", action="store_true",
@@ -302,7 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("reference", type=inputs, help="the style clip")
     p.add_argument("output", type=inputs, help="the restyled clip")
     p.add_argument("--joint", required=True, help="joint to plot, e.g. UpperArm_L")
-    p.add_argument("--space", default=DEFAULT_SPACE, choices=list(SPACES),
+    _add_choice(p, "--space", default=DEFAULT_SPACE,
                    help=f"samples to plot: Euler angles in the input's order, or rotation vectors about the "
                    f"reference's mean rotation (what the default transfer matches) (default: {DEFAULT_SPACE})")
     p.add_argument("-o", "--png", required=True, type=_file_output, dest="png_path", help="PNG file to write")
@@ -318,11 +310,17 @@ def build_parser() -> argparse.ArgumentParser:
                    help="BVH files; for a transfer: " + _ORDER_HELP)
     p.add_argument("-o", "--output", required=True, type=_file_output, help="HTML file to write")
     p.add_argument("--labels", help="comma-separated clip titles (default: file names)")
-    p.add_argument("--up", choices=["x", "y", "z", "-x", "-y", "-z"], help="up axis (default: from the data)")
-    p.add_argument("--highlight", choices=highlights, help=highlight_help)
+    p.add_argument("--up", choices=list(AXES), help="up axis (default: from the data)")
+    _add_choice(p, "--highlight", help=highlight_help)
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_view)
     return parser
+
+
+def _add_choice(p: argparse.ArgumentParser, flag: str, **kwargs: Any) -> None:
+    """An option taking the names :data:`~motionstyle.options.PARAMETERS` lists for its setting
+    (``--on-error``: ``on_error``)."""
+    p.add_argument(flag, choices=PARAMETERS[flag.removeprefix("--").replace("-", "_")].values, **kwargs)
 
 
 def _add_style_option(p: argparse.ArgumentParser) -> None:
@@ -357,15 +355,15 @@ def _length_unit(text: str) -> str:
 
 def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
-    p.add_argument("--method", default=DEFAULT_METHOD, choices=list(METHODS),
+    _add_choice(p, "--method", default=DEFAULT_METHOD,
                    help=f"map between the distributions: paper = Kilias & Mousas Eq. 2, mk = minimum-"
                    f"displacement Monge-Kantorovich map, diagonal = per-channel mean/std (default: {DEFAULT_METHOD})")
-    p.add_argument("--space", default=DEFAULT_SPACE, choices=list(SPACES),
+    _add_choice(p, "--space", default=DEFAULT_SPACE,
                    help=f"statistics on the file's Euler angles (euler, as the paper) or on rotation "
                    f"vectors about each joint's mean rotation (rotvec; order- and gimbal-lock-free) "
                    f"(default: {DEFAULT_SPACE})")
     p.add_argument("--up", choices=list(AXES), help="world up axis for --root tilt (default: from the data)")
-    p.add_argument("--jitter", default="band", choices=list(JITTER_MODES),
+    _add_choice(p, "--jitter", default="band",
                    help="band: split each joint's motion into a slow band (posture, swings: mapped in full) and a "
                    "fast one (capture noise: shrunk where it would be jerkier than both the input's and the "
                    "reference's), so a still head is not scaled up into shaking; bound: shrink the whole map "
@@ -375,14 +373,14 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    ".json object; without it joints are matched by name, then spelling, then role (see info)")
     p.add_argument("--min-coverage", type=float, default=0.8, metavar="F",
                    help="share of the selected joints that must find a counterpart in the reference (default: 0.8)")
-    p.add_argument("--feet", default="root", choices=list(FEET_MODES),
+    _add_choice(p, "--feet", default="root",
                    help="where the input plants a foot, the styled foot stays planted: root moves the root "
                    "under the styled legs (the style's stride and speed; the path's direction and heading stay "
                    "the input's; a clip that stays in place, a wave, keeps its footprints by IK); ik bends the "
                    "legs onto the input's path (to hit marks); off: the mapped rotations as they are (default: root)")
     p.add_argument("--strength", default="1", type=_strength, metavar="S",
                    help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
-    p.add_argument("--root", choices=list(ROOT_MODES),
+    _add_choice(p, "--root",
                    help="root rotation: keep it, transfer only the pelvis tilt (a hunch, a lean back; keeps the "
                    "heading and the path's direction), or transfer it in full (default: tilt when the selected "
                    "joints include the legs, else keep)")
@@ -392,7 +390,7 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_timing_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--timing", choices=list(TIMING_MODES),
+    _add_choice(p, "--timing",
                    help="the style's tempo: cadence resamples the styled clip in time to the reference's cycle "
                    "frequency (strides from the feet's contacts, or a gesture's period), phase also gives each "
                    "stride the reference's stance and swing proportions, keep keeps the input's timing; the frame "
@@ -404,7 +402,7 @@ def _add_timing_options(p: argparse.ArgumentParser) -> None:
 
 
 def _add_positions_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--positions", default="all", choices=list(POSITION_MODES),
+    _add_choice(p, "--positions", default="all",
                    help="all: every joint's position channels as read; root: the root's only, for three.js, "
                    "fairmotion, PyMO and pybvh, which misread or refuse them on other joints (a root's only child, "
                    "such as Bandai-Namco's Hips, passes its movement to the root; other joints' positions must be "

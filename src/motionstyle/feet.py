@@ -52,13 +52,10 @@ from .errors import SettingsError, SkeletonError
 from .fk import RootPath, body_height, up_axis
 from .groups import BodyGroups, main_chain
 from .motion import ClipSource, Motion
+from .options import check_choices
 from .rotations import order_axes, quat_apply
 from .skeleton import Skeleton
 
-FEET_TARGETS = ("styled", "input")
-"""Where a pinned foot stays (``plant="ik"``): where the styled foot touched down, or the input's footprint."""
-PLANTINGS = ("root", "ik")
-"""How a planted foot is kept in place: by moving the root under the styled legs, or by IK on the legs."""
 STANDING_SPEED = 0.05
 """Body heights per second below which a clip's root stays in place (a gesture, not a walk)."""
 
@@ -235,10 +232,7 @@ class FootCleanup:
 
     def check_params(self) -> None:
         """Raise :class:`SettingsError` for a bad setting."""
-        if self.plant not in PLANTINGS:
-            raise SettingsError(f"unknown way to plant the feet {self.plant!r}; choose from {', '.join(PLANTINGS)}")
-        if self.target not in FEET_TARGETS:
-            raise SettingsError(f"unknown foot target {self.target!r}; choose from {', '.join(FEET_TARGETS)}")
+        check_choices({"plant": self.plant, "target": self.target})
         for name in ("height", "speed", "blend_in", "blend", "min_contact", "max_drop", "soft_reach", "settle",
                      "overlap", "coast", "tolerance"):
             value = getattr(self, name)

@@ -1,18 +1,29 @@
 """The names every entry point offers, and the defaults: plain data, importable in no time.
 
-The command line builds its ``--help`` from these without loading NumPy; the registries that
-implement them (:data:`motionstyle.maps.MAPS`, :data:`motionstyle.spaces.SPACES`, the body
-groups of :mod:`motionstyle.groups`) are checked against them by the tests.
+:data:`PARAMETERS` lists each setting that takes one of a few names, once (as scikit-learn's
+``_parameter_constraints``): the command line's ``choices`` and the estimators', the feet's and
+the stream's checks (:func:`check_choices`) all read it. The command line builds its ``--help``
+from these without loading NumPy; the registries that implement them
+(:data:`motionstyle.maps.MAPS`, :data:`motionstyle.spaces.SPACES`, the body groups of
+:mod:`motionstyle.groups`) are checked against them by the tests.
 
 Examples
 --------
 >>> DEFAULT_METHOD in METHODS and DEFAULT_SPACE in SPACES
 True
+>>> check_choices({"method": "MK"})
+Traceback (most recent call last):
+    ...
+motionstyle.errors.SettingsError: method must be one of paper, mk, diagonal, got 'MK' (did you mean 'mk'?)
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from .errors import SettingsError, did_you_mean
 
 __version__ = "0.1.0"
 
@@ -34,10 +45,25 @@ TIMING_MODES = ("keep", "cadence", "phase")
 POSITION_MODES = ("all", "root")
 """Which joints' position channels a BVH file is written with (``positions=``, see
 :func:`motionstyle.io.bvh.write_bvh_chunks`)."""
-OUTPUT_SUFFIXES = (".bvh", ".glb", ".gltf")
-"""The outputs' suffixes a batch writes (``--format`` without the dot, ``suffix=`` of
-:func:`motionstyle.batch.run_batch`): BVH, or glTF as :func:`motionstyle.io.gltf.write_gltf`
-writes it."""
+OUTPUT_FORMATS = ("bvh", "glb", "gltf")
+"""The outputs' formats a batch writes (``--format``): BVH, or glTF as
+:func:`motionstyle.io.gltf.write_gltf` writes it."""
+OUTPUT_SUFFIXES = tuple(f".{name}" for name in OUTPUT_FORMATS)
+"""Their suffixes (``suffix=`` of :func:`motionstyle.batch.run_batch`)."""
+PLANTINGS = ("root", "ik")
+"""How a planted foot is kept in place (``plant=`` of :class:`motionstyle.feet.FootCleanup`): by
+moving the root under the styled legs, or by IK on the legs."""
+FEET_TARGETS = ("styled", "input")
+"""Where a pinned foot stays (``target=``, with ``plant="ik"``): where the styled foot touched
+down, or the input's footprint."""
+ON_ERROR = ("stop", "skip")
+"""What a live stream does with a bad line (``on_error=``): stop, or skip it and go on."""
+CAMERAS = ("follow", "side", "front")
+"""Preview cameras (``camera=``): ``follow`` looks from 35° off the world's +Z axis, the same for
+every panel; ``side`` from each figure's left and ``front`` from its front (its mean facing over
+the clip). All follow their figure's pelvis."""
+HIGHLIGHTS = ("change", "jitter", "contacts")
+"""What a preview's or viewer's ``highlight=`` can colour by."""
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
 DEFAULT_TIMING = "cadence"  # chosen by benchmarks/style_recognition.py (README)
 GROUP_NAMES = (
@@ -84,3 +110,51 @@ def length_unit(text: str) -> tuple[str, float]:
     if not 0.0 < metres < math.inf:  # also false for NaN
         raise ValueError(f"unit {text!r}: a number of metres per file unit must be positive and finite")
     return f"{metres:g} m", metres
+
+
+@dataclass(frozen=True)
+class Choice:
+    """The names a setting takes (scikit-learn's ``StrOptions``); ``optional``: None too (then
+    decided from the data)."""
+
+    values: tuple[str, ...]
+    optional: bool = False
+
+
+PARAMETERS: dict[str, Choice] = {
+    "method": Choice(METHODS),
+    "space": Choice(SPACES),
+    "root": Choice(ROOT_MODES, optional=True),
+    "jitter": Choice(JITTER_MODES),
+    "feet": Choice(FEET_MODES),
+    "timing": Choice(TIMING_MODES, optional=True),
+    "plant": Choice(PLANTINGS),
+    "target": Choice(FEET_TARGETS),
+    "positions": Choice(POSITION_MODES),
+    "suffix": Choice(OUTPUT_SUFFIXES),
+    "format": Choice(OUTPUT_FORMATS),
+    "on_error": Choice(ON_ERROR),
+    "camera": Choice(CAMERAS),
+    "highlight": Choice(HIGHLIGHTS, optional=True),
+}
+"""Every setting that takes one of a few names, by its keyword (``--`` and ``-`` for ``_`` on
+the command line)."""
+
+
+def check_choices(settings: Mapping[str, object], *, decided: bool = False) -> None:
+    """Check each of ``settings`` (keyword -> value) that :data:`PARAMETERS` lists; others are
+    the caller's to check. ``decided``: None is refused too (the default was decided already).
+
+    Raises
+    ------
+    SettingsError
+        Naming the setting, the value, the allowed names and the closest of them.
+    """
+    for name, value in settings.items():
+        choice = PARAMETERS.get(name)
+        optional = choice is not None and choice.optional and not decided
+        if choice is None or (value is None and optional) or (isinstance(value, str) and value in choice.values):
+            continue
+        close = did_you_mean(value, choice.values) if isinstance(value, str) else ""
+        allowed = ", ".join(choice.values) + (" (or None)" if optional else "")
+        raise SettingsError(f"{name} must be one of {allowed}, got {value!r}{close}")

@@ -37,6 +37,7 @@ import numpy as np
 from .bands import FastBand
 from .errors import SettingsError, SkeletonError, StatisticsError
 from .motion import ClipSource
+from .options import check_choices
 from .rotations import (
     Unwrapper,
     euler_flip_frames,
@@ -464,14 +465,8 @@ def make_space(name: str, orders: tuple[str, ...], up: np.ndarray | None = None)
     """
     if name == TiltSpace.name:
         return TiltSpace(orders, up)
-    check_space(name)
+    check_choices({"space": name})
     return SPACES[name](orders)
-
-
-def check_space(name: str) -> None:
-    """Raise :class:`SettingsError` unless ``name`` is a space in :data:`SPACES`."""
-    if name not in SPACES:
-        raise SettingsError(f"unknown space {name!r}; choose from {', '.join(SPACES)}")
 
 
 def quote(names: Iterable[str]) -> str:

@@ -32,6 +32,7 @@ from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedErr
 from .io.bvh import _channel_name, channel_bounds, max_line_bytes
 from .io.lines import format_block, format_line, parse_line, parse_lines
 from .motion import Motion, frame_time_problem
+from .options import check_choices
 from .skeleton import Skeleton
 from .stats import Accelerations, Gaussians
 from .transfer import FittedMap, PartsTransfer, Reference, Restyler, StyleTransfer
@@ -357,7 +358,6 @@ READ_BYTES = 1 << 16  # one read from a pipe or socket
 BLOCK_BYTES = 1 << 20  # most input gathered into one block while more is already waiting
 BULK_WAIT_MS = 2  # how long a read that filled its buffer waits for more
 BLOCK_LINES = 32  # from this many complete lines on, they are parsed, styled and formatted as one block
-ON_ERROR = ("stop", "skip")
 
 
 class _Reader:
@@ -421,8 +421,7 @@ class _LineSession:
 
     def __init__(self, stream: AnyStream, name: str, on_error: str,
                  report: Callable[[MotionStyleError], None] | None) -> None:
-        if on_error not in ON_ERROR:
-            raise StreamError(f"on_error must be one of {', '.join(ON_ERROR)}, got {on_error!r}")
+        check_choices({"on_error": on_error})
         self.stream = stream
         self.n_channels = stream.skeleton.n_channels
         self.skeleton = stream.skeleton
@@ -682,8 +681,7 @@ class LineServer:
     def __init__(self, host: str = "127.0.0.1", port: int = 0, *, max_clients: int | None = 64,
                  idle_timeout: float = 300.0, line_timeout: float = 10.0, on_error: str = "stop",
                  log: Callable[[str], None] | None = None) -> None:
-        if on_error not in ON_ERROR:
-            raise StreamError(f"on_error must be one of {', '.join(ON_ERROR)}, got {on_error!r}")
+        check_choices({"on_error": on_error})
         if max_clients is not None and max_clients < 1:
             raise StreamError(f"max_clients must be at least 1, got {max_clients!r}")
         for name, value in (("idle_timeout", idle_timeout), ("line_timeout", line_timeout)):

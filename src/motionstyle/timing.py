@@ -51,7 +51,7 @@ from .errors import NotFittedError, SettingsError
 from .feet import FootCleaner, FootCleanup
 from .fk import body_height, root_speed, up_axis
 from .motion import ClipSource, Motion, frame_weights, interpolate_rows
-from .options import TIMING_MODES
+from .options import check_choices
 from .rotations import euler_to_quat
 from .skeleton import Skeleton
 
@@ -287,8 +287,7 @@ class Retimer:
 
     def check_params(self) -> None:
         """Raise :class:`SettingsError` for a bad setting."""
-        if self.mode not in TIMING_MODES:
-            raise SettingsError(f"unknown timing {self.mode!r}; choose from {', '.join(TIMING_MODES)}")
+        check_choices({"timing": self.mode}, decided=True)
         if not (isinstance(self.min_correlation, (int, float)) and 0.0 < self.min_correlation < 1.0):
             raise SettingsError(f"min_correlation must be a number between 0 and 1, got {self.min_correlation!r}")
 

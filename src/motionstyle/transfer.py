@@ -44,13 +44,13 @@ from .groups import BodyGroups
 from .maps import MAPS, FrameAffine, apply_affine, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
-from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, FEET_MODES, JITTER_MODES, ROOT_MODES
+from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, check_choices
 from .posture import measure_posture, posture_problems
 from .rig import STEADY_DEG, RigAlignment, RigRest
 from .roles import JointMatch, match_joints
 from .rotations import Unwrapper, order_axes
 from .skeleton import Skeleton
-from .spaces import JointLayout, Mapper, SampleSpace, TiltSpace, check_space, make_space, quote
+from .spaces import JointLayout, Mapper, SampleSpace, TiltSpace, make_space, quote
 from .stats import Accelerations, Gaussians
 from .timing import Retimer, TimeMap
 
@@ -659,15 +659,7 @@ class StyleTransfer(_Estimator):
             For an unknown method, space or root mode, a strength out of [0, 1], a bad up
             axis or ``min_variance``.
         """
-        if self.method not in MAPS:
-            raise SettingsError(f"unknown method {self.method!r}; choose from {', '.join(MAPS)}")
-        check_space(self.space)
-        if self.jitter not in JITTER_MODES:
-            raise SettingsError(f"unknown jitter mode {self.jitter!r}; choose from {', '.join(JITTER_MODES)}")
-        if self.feet not in FEET_MODES:
-            raise SettingsError(f"unknown feet mode {self.feet!r}; choose from {', '.join(FEET_MODES)}")
-        if self.root is not None and self.root not in ROOT_MODES:
-            raise SettingsError(f"unknown root mode {self.root!r}; choose from {', '.join(ROOT_MODES)}")
+        check_choices(self.get_params(deep=False))
         if not (isinstance(self.min_variance, (int, float)) and np.isfinite(self.min_variance)
                 and self.min_variance > 0):
             raise SettingsError(f"min_variance must be a positive number, got {self.min_variance!r}")
@@ -687,8 +679,6 @@ class StyleTransfer(_Estimator):
         if not isinstance(self.joints, (str, list, tuple)) or not self.joints:
             raise SettingsError(f"joints must be a name, group or list of them, got {self.joints!r}")
         parse_strength(self.strength)
-        if self.timing is not None:
-            Retimer(self.timing).check_params()
 
     # ------------------------------------------------------------------ fitting
     def fit(self, source: Motion | ClipSource, reference: Reference) -> StyleTransfer:

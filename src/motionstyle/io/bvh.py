@@ -32,10 +32,10 @@ from typing import Any, BinaryIO
 import numpy as np
 import polars as pl
 
-from ..errors import BvhError, MotionError, OutputError, SettingsError, printable
+from ..errors import BvhError, MotionError, OutputError, printable
 from ..fk import forward_kinematics
 from ..motion import Motion, frame_time_problem
-from ..options import POSITION_MODES
+from ..options import check_choices
 from ..rotations import euler_to_quat, quat_apply
 from ..skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, VALID_CHANNELS, Skeleton, _fmt3, name_problem
 from .files import atomic_write
@@ -1075,8 +1075,7 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
     1.0 89.0 2.0 0.0 0.0 0.0 10.0 0.0 0.0 0.0 0.0 0.0
     2.0 90.0 2.0 0.0 0.0 0.0 20.0 0.0 0.0 0.0 0.0 0.0
     """
-    if positions not in POSITION_MODES:
-        raise SettingsError(f"positions must be one of {', '.join(POSITION_MODES)}, got {positions!r}")
+    check_choices({"positions": positions})
     if source is not None and (source.n_frames, source.skeleton.n_channels) != (n_frames, template.skeleton.n_channels):
         raise MotionError(f"{path}: the source {source.path} has {source.n_frames} frames of "
                           f"{source.skeleton.n_channels} channels, the rows {n_frames} of "

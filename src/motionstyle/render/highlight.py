@@ -24,10 +24,9 @@ import numpy as np
 
 from ..errors import SettingsError, SkeletonError
 from ..motion import Motion
+from ..options import check_choices
 from .scene import ClipScene, Colour
 
-HIGHLIGHTS = ("change", "jitter", "contacts")
-"""What ``highlight=`` can colour by."""
 HEAT: tuple[tuple[float, Colour], ...] = (
     (0.0, (172, 172, 166)), (0.35, (246, 178, 38)), (0.7, (226, 78, 42)), (1.0, (146, 22, 108)))
 """Grey (nothing happened) to amber, red and purple (the most)."""
@@ -44,7 +43,7 @@ class Highlight:
     Attributes
     ----------
     kind : str
-        One of :data:`HIGHLIGHTS`.
+        One of :data:`~motionstyle.options.HIGHLIGHTS`.
     values : ndarray of shape (1 or n_frames, n_points)
         Per point of the clip's :class:`~motionstyle.render.scene.ClipScene`, one row for the
         whole clip or one per frame: what the point's dot and the bones starting from it show.
@@ -91,8 +90,7 @@ class Highlight:
 
 def check_highlight(kind: str, n_clips: int) -> None:
     """Raise :class:`SettingsError` for an unknown ``kind`` or fewer than three clips."""
-    if kind not in HIGHLIGHTS:
-        raise SettingsError(f"unknown highlight {kind!r}; choose from {', '.join(HIGHLIGHTS)}")
+    check_choices({"highlight": kind})
     if n_clips < 3:
         raise SettingsError("a highlight compares clips in the order INPUT REFERENCE OUTPUT: give at least three")
 

@@ -24,6 +24,7 @@ from PIL import Image, ImageDraw, ImageFont
 from ..errors import MotionError, SettingsError
 from ..io import atomic_write
 from ..motion import Motion
+from ..options import check_choices
 from .highlight import HEAT, NEUTRAL, TRAFFIC, Highlight, check_highlight, compute_highlight
 from .scene import (
     BACKGROUND,
@@ -103,14 +104,10 @@ class Camera:
         return size / 2 - self.focal * size / 2 * float(np.tan(self.elevation))
 
 
-CAMERAS = ("follow", "side", "front")
-"""Preview cameras: ``follow`` looks from 35° off the world's +Z axis, the same for every panel;
-``side`` from each figure's left and ``front`` from its front (its mean facing over the clip).
-All follow their figure's pelvis."""
 
 
 def camera_azimuth(scene: ClipScene, camera: str) -> float:
-    """The azimuth (degrees about +Y, 0 looking from +Z) of ``camera`` (:data:`CAMERAS`) for
+    """The azimuth (degrees about +Y, 0 looking from +Z) of ``camera`` (:data:`~motionstyle.options.CAMERAS`) for
     ``scene``: its figure's mean left (left leg and arm points against the right's) or front
     (left × up).
 
@@ -140,7 +137,7 @@ def render_frames(scenes: list[ClipScene], labels: list[str], size: int = 480, *
     are the frames of each clip to show (default all; a clip shorter than the longest loops);
     ``trail`` is how many seconds of the pelvis' path to draw on the floor (0: none). Each panel
     frames its own figure, or with ``same_scale`` all the tallest one (figures of one unit then
-    compare in size); ``camera`` is one of :data:`CAMERAS`.
+    compare in size); ``camera`` is one of :data:`~motionstyle.options.CAMERAS`.
 
     The geometry (projections, drawing order by depth, grid lines) is computed with NumPy for
     blocks of frames at once, so drawing a frame is only a few dozen Pillow calls.
@@ -486,8 +483,7 @@ def check_preview(path: str | os.PathLike[str], n_clips: int, *, size: int = 480
     if not (np.isfinite(start) and start >= 0) or (end is not None and not end > start):
         raise SettingsError(f"the part to render must start at 0 s or later and end after it, got {start:g} "
                             f"to {'the end' if end is None else f'{end:g}'}")
-    if camera not in CAMERAS:
-        raise SettingsError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
+    check_choices({"camera": camera})
     if highlight is not None:
         check_highlight(highlight, n_clips)
 
@@ -537,7 +533,7 @@ def render_preview(
         Frame every panel's figure as the tallest one (default: each its own, so clips of
         other units or sizes fill their panels alike).
     camera : {"follow", "side", "front"}
-        See :data:`CAMERAS`.
+        See :data:`~motionstyle.options.CAMERAS`.
     """
     check_preview(path, len(motions), size=size, highlight=highlight, start=start, end=end, trail=trail,
                   camera=camera)
