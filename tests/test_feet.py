@@ -288,9 +288,9 @@ def test_stream_file_and_memory_give_the_same_clean_up_with_no_latency(neutral_w
 
 
 def test_bad_clean_up_settings_are_refused_before_reading():
-    with pytest.raises(ms.SettingsError, match="feet mode"):
+    with pytest.raises(ms.SettingsError, match="feet must be one of root, ik, off, got 'pin'"):
         ms.StyleTransfer(feet="pin", timing="keep").check_params()
-    with pytest.raises(ms.SettingsError, match="foot target"):
+    with pytest.raises(ms.SettingsError, match="target must be one of styled, input, got 'mean'"):
         FootCleanup(target="mean").check_params()
 
 

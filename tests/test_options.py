@@ -59,7 +59,7 @@ def test_every_check_reads_the_table(make, setting):
     and the closest; every name it lists is accepted by the same check."""
     values = PARAMETERS[setting].values
     typo = values[-1].upper()
-    with pytest.raises(ms.SettingsError) as caught:
+    with pytest.raises(ms.StreamError if setting == "on_error" else ms.SettingsError) as caught:
         make(setting, typo)
     assert str(caught.value).startswith(f"{setting} must be one of {', '.join(values)}")
     assert f"got {typo!r} (did you mean {values[-1]!r}?)" in str(caught.value)

@@ -23,7 +23,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from .errors import SettingsError, did_you_mean
+from .errors import MotionStyleError, SettingsError, did_you_mean
 
 __version__ = "0.1.0"
 
@@ -141,14 +141,16 @@ PARAMETERS: dict[str, Choice] = {
 the command line)."""
 
 
-def check_choices(settings: Mapping[str, object], *, decided: bool = False) -> None:
+def check_choices(settings: Mapping[str, object], *, decided: bool = False,
+                  error: type[MotionStyleError] = SettingsError) -> None:
     """Check each of ``settings`` (keyword -> value) that :data:`PARAMETERS` lists; others are
     the caller's to check. ``decided``: None is refused too (the default was decided already).
 
     Raises
     ------
     SettingsError
-        Naming the setting, the value, the allowed names and the closest of them.
+        Naming the setting, the value, the allowed names and the closest of them (``error``
+        instead: the stream's :class:`~motionstyle.errors.StreamError`).
     """
     for name, value in settings.items():
         choice = PARAMETERS.get(name)
@@ -157,4 +159,4 @@ def check_choices(settings: Mapping[str, object], *, decided: bool = False) -> N
             continue
         close = did_you_mean(value, choice.values) if isinstance(value, str) else ""
         allowed = ", ".join(choice.values) + (" (or None)" if optional else "")
-        raise SettingsError(f"{name} must be one of {allowed}, got {value!r}{close}")
+        raise error(f"{name} must be one of {allowed}, got {value!r}{close}")

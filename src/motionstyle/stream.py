@@ -421,7 +421,7 @@ class _LineSession:
 
     def __init__(self, stream: AnyStream, name: str, on_error: str,
                  report: Callable[[MotionStyleError], None] | None) -> None:
-        check_choices({"on_error": on_error})
+        check_choices({"on_error": on_error}, error=StreamError)
         self.stream = stream
         self.n_channels = stream.skeleton.n_channels
         self.skeleton = stream.skeleton
@@ -681,7 +681,7 @@ class LineServer:
     def __init__(self, host: str = "127.0.0.1", port: int = 0, *, max_clients: int | None = 64,
                  idle_timeout: float = 300.0, line_timeout: float = 10.0, on_error: str = "stop",
                  log: Callable[[str], None] | None = None) -> None:
-        check_choices({"on_error": on_error})
+        check_choices({"on_error": on_error}, error=StreamError)
         if max_clients is not None and max_clients < 1:
             raise StreamError(f"max_clients must be at least 1, got {max_clients!r}")
         for name, value in (("idle_timeout", idle_timeout), ("line_timeout", line_timeout)):
