@@ -24,7 +24,7 @@ import numpy as np
 
 import motionstyle as ms
 import motionstyle.batch
-from motionstyle.maps import affine_into
+from motionstyle.maps import apply_affine
 from motionstyle.rotations import euler_to_quat
 from motionstyle.spaces import JointLayout
 from motionstyle.stream import StyleStream
@@ -103,14 +103,12 @@ def bench_kernel() -> None:
     n = source.n_frames
     copy = median_time(lambda: source.channels.copy(order="K"))
     cols = JointLayout.of(source.skeleton, transfer.joints_).columns
-    angles = np.asfortranarray(source.channels[:, cols.ravel()])
-    out = np.array(source.channels, order="K")
-    kernel = median_time(lambda: affine_into(angles, transfer.matrix_, transfer.offset_, out, cols))
+    x3 = np.asfortranarray(source.channels[:, cols.ravel()]).reshape(n, -1, 3)
+    kernel = median_time(lambda: apply_affine(x3, transfer.matrix_, transfer.offset_))
     full = median_time(lambda: transfer.transform(source))
-    x3 = angles.reshape(n, -1, 3)
     einsum = median_time(lambda: np.einsum("jab,fjb->fja", transfer.matrix_, x3) + transfer.offset_, repeat=5)
     row("memory copy of the channel array", f"{n / copy / 1e6:.2f} M frames/s", "", "", "(reference)")
-    row("map kernel (affine_into)", f"{n / kernel / 1e6:.2f} M frames/s", f"copy {n / copy / 1e6:.2f} M/s",
+    row("map kernel (apply_affine)", f"{n / kernel / 1e6:.2f} M frames/s", f"copy {n / copy / 1e6:.2f} M/s",
         f"{copy / kernel:.2f}x", ">= 1 M frames/s, ~1/4 of a copy")
     row("einsum of the same map", f"{n / einsum / 1e6:.2f} M frames/s", "", f"{einsum / kernel:.1f}x slower", "")
     row("full transform, euler (unwrap+map)", f"{n / full / 1e6:.2f} M frames/s", "", "", "")
@@ -178,7 +176,7 @@ def bench_stream(tmp: Path) -> None:
     clock = time.perf_counter_ns
     copy = np.percentile([_time_ns(lambda: frames[0].copy()) for _ in range(2000)], 50) / 1e3
     for space, root, strength in STREAM_SETTINGS:
-        settings = ms.StyleTransfer(space=space, root=root, strength=strength, up=[0, 1, 0])
+        settings = ms.StyleTransfer(space=space, root=root, strength=strength, up=[0, 1, 0], timing="keep")
         transfer = quiet_fit(settings, source, reference)
         stream = StyleStream(transfer, source.skeleton)
         latencies = np.empty(5_000)

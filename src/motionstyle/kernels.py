@@ -3,9 +3,10 @@
 The NumPy functions of :mod:`motionstyle.rotations` are the reference; these fuse the same
 steps per joint and frame — Euler angles to quaternion, relative to an anchor, log map (and
 back: exp map, Euler angles nearest the input's; :func:`rotvec_map` does all of it and the
-affine map in one pass) — so the default rotation-vector path runs at kernel speed instead of
-through a dozen array temporaries. Their sine, cosine and arc tangent are branch-free
-polynomials (a few ulps from libm's), so each joint's loop over frames is vectorised.
+affine map in one pass; :func:`affine` is the affine step of every space alone) — so the
+default rotation-vector path runs at kernel speed instead of through a dozen array
+temporaries. Their sine, cosine and arc tangent are branch-free polynomials (a few ulps from
+libm's), so each joint's loop over frames is vectorised.
 ``tests/test_kernels.py`` checks each against the NumPy reference and SciPy in all six
 rotation orders.
 
@@ -319,6 +320,43 @@ def _decode_tiles(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up:
 
 
 @njit(cache=True, inline="always")
+def _affine(v0: float, v1: float, v2: float, m: tuple[float, float, float, float, float, float, float, float, float],
+            b: tuple[float, float, float]) -> tuple[float, float, float]:
+    """``m · v + b`` of one sample (``m`` row by row) as ``((v0·m_a0 + b_a) + v1·m_a1) + v2·m_a2``
+    per output axis a: the one order in which every map is applied, alone (:func:`affine`)
+    or fused with the rotations (:func:`rotvec_map`), so both give the same bits."""
+    return (((v0 * m[0] + b[0]) + v1 * m[1]) + v2 * m[2], ((v0 * m[3] + b[1]) + v1 * m[4]) + v2 * m[5],
+            ((v0 * m[6] + b[2]) + v1 * m[7]) + v2 * m[8])
+
+
+@njit(cache=True, inline="always")
+def _joint_affine(matrix: np.ndarray, offset: np.ndarray, joint: int) -> tuple[
+        tuple[float, float, float, float, float, float, float, float, float], tuple[float, float, float]]:
+    """Joint ``joint``'s matrix (row by row) and offset as the numbers :func:`_affine` takes."""
+    mj = matrix[joint]
+    return ((mj[0, 0], mj[0, 1], mj[0, 2], mj[1, 0], mj[1, 1], mj[1, 2], mj[2, 0], mj[2, 1], mj[2, 2]),
+            (offset[joint, 0], offset[joint, 1], offset[joint, 2]))
+
+
+@njit(cache=True)
+def _affine_rows(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, start: int,
+                 stop: int) -> None:
+    """Frames ``start:stop`` of :func:`affine`."""
+    for joint in range(samples.shape[1]):
+        m, b = _joint_affine(matrix, offset, joint)
+        for f in range(start, stop):
+            out[f, joint, 0], out[f, joint, 1], out[f, joint, 2] = _affine(
+                samples[f, joint, 0], samples[f, joint, 1], samples[f, joint, 2], m, b)
+
+
+@njit(cache=True, parallel=True)
+def _affine_tiles(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.ndarray) -> None:
+    n = samples.shape[0]
+    for t in prange((n + TILE - 1) // TILE):
+        _affine_rows(samples, matrix, offset, out, t * TILE, min(n, (t + 1) * TILE))
+
+
+@njit(cache=True, inline="always")
 def _mapped(a: float, b: float, c: float, i: int, j: int, k: int, inverse: tuple[float, float, float, float],
             m: tuple[float, float, float, float, float, float, float, float, float], offset: tuple[float, float, float],
             anchor: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
@@ -326,10 +364,7 @@ def _mapped(a: float, b: float, c: float, i: int, j: int, k: int, inverse: tuple
     x, y, z, w = _quat_of_euler(a, b, c, i, j, k)
     rx, ry, rz, rw = _product(inverse[0], inverse[1], inverse[2], inverse[3], x, y, z, w)
     v0, v1, v2 = _log_of(rx, ry, rz, rw)
-    # the order of maps.apply_affine: ((x0 m0 + b) + x1 m1) + x2 m2
-    u0 = ((v0 * m[0] + offset[0]) + v1 * m[1]) + v2 * m[2]
-    u1 = ((v0 * m[3] + offset[1]) + v1 * m[4]) + v2 * m[5]
-    u2 = ((v0 * m[6] + offset[2]) + v1 * m[7]) + v2 * m[8]
+    u0, u1, u2 = _affine(v0, v1, v2, m, offset)
     ex, ey, ez, ew = _exp_of(u0, u1, u2)
     return _product(anchor[0], anchor[1], anchor[2], anchor[3], ex, ey, ez, ew)
 
@@ -347,9 +382,7 @@ def _map(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, referenc
         inverse = (-s[0], -s[1], -s[2], s[3])
         r = reference_anchor[joint]
         anchor = (r[0], r[1], r[2], r[3])
-        mj = matrix[joint]
-        m = (mj[0, 0], mj[0, 1], mj[0, 2], mj[1, 0], mj[1, 1], mj[1, 2], mj[2, 0], mj[2, 1], mj[2, 2])
-        b = (offset[joint, 0], offset[joint, 1], offset[joint, 2])
+        m, b = _joint_affine(matrix, offset, joint)
         near_a, near_b = near[start:stop, 3 * joint], near[start:stop, 3 * joint + 1]
         near_c = near[start:stop, 3 * joint + 2]
         out_a, out_b, out_c = buffer[0], buffer[1], buffer[2]
@@ -507,11 +540,19 @@ def rotvec_map(near_deg: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray
     """Encode, map and decode in one pass: for each joint j, write into ``out[:, columns[j]]``
     the Euler angles, nearest ``near_deg``'s, of ``reference_anchor · exp(matrix[j] · v +
     offset[j])`` with ``v = log(source_anchor⁻¹ · q)`` the sample of ``near_deg``'s rotation
-    (what :func:`rotvec_encode`, :func:`motionstyle.maps.apply_affine` and :func:`rotvec_decode`
-    do in three). ``near_deg`` has shape (n_frames, 3·n_joints), ``out`` (n_frames, n_channels);
-    column-major arrays (each channel contiguous) are read and written fastest."""
+    (what :func:`rotvec_encode`, :func:`affine` and :func:`rotvec_decode` do in three).
+    ``near_deg`` has shape (n_frames, 3·n_joints), ``out`` (n_frames, n_channels); column-major
+    arrays (each channel contiguous) are read and written fastest."""
     run_frames(_map, _map_tiles, near_deg.shape[0], near_deg, axes, source_anchor, reference_anchor, matrix, offset,
                out, columns)
+
+
+def affine(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """``out[f, j] = matrix[j] @ samples[f, j] + offset[j]`` (see :func:`_affine`); samples and
+    ``out`` of shape (n_frames, n_joints, 3), any memory layout; matrix (n_joints, 3, 3) and
+    offset (n_joints, 3) C-contiguous. Returns ``out``."""
+    run_frames(_affine_rows, _affine_tiles, samples.shape[0], samples, matrix, offset, out)
+    return out
 
 
 def euler_quats(angles_deg: np.ndarray, axes: np.ndarray) -> np.ndarray:

@@ -18,7 +18,7 @@ input has variance along every axis), but they differ in how much they move each
 Input eigenvalues (variances) below ``min_variance`` are raised to it before any inverse square
 root, so joints that do not move give finite maps.
 
-:func:`apply_affine` applies a fitted map to samples: the per-frame hot path of every transfer.
+:func:`apply_affine` applies a fitted map to samples (every transfer's affine step).
 
 Examples
 --------
@@ -118,69 +118,15 @@ def bound_jitter(matrix: np.ndarray, source_acceleration: Accelerations,
     return root @ (directions * shrink[:, None, :]) @ directions.transpose(0, 2, 1) @ inverse_root @ matrix
 
 
-_SMALL_BLOCK = 16  # frames: below this the per-frame (broadcast) layout is faster
-
-
 def apply_affine(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray) -> np.ndarray:
     """``matrix[j] @ x[f, j] + offset[j]`` for every frame and joint, shape (n_frames, n_joints, 3).
 
-    Evaluated as ``((x0·m0 + b) + x1·m1) + x2·m2`` per joint and output axis whatever the
-    number of frames: long blocks column by column (:func:`affine_into`), short ones (a live
-    frame) by broadcasting over joints. Both layouts do the same floating-point operations in
-    the same order, so a clip mapped frame by frame gives the same bits as mapped whole.
+    The compiled :func:`motionstyle.kernels.affine` (the operations in the order the one-pass
+    rotation-vector map uses), the same per frame whatever the number of frames: a clip mapped
+    frame by frame gives the same bits as mapped whole. The result has the samples' layout.
     """
-    n_frames, n_joints, _ = samples.shape
-    if n_frames < _SMALL_BLOCK:
-        out = np.multiply(samples[..., 0, None], matrix[:, :, 0])
-        out += offset
-        out += samples[..., 1, None] * matrix[:, :, 1]
-        out += samples[..., 2, None] * matrix[:, :, 2]
-        return out
-    flat = np.asfortranarray(samples.reshape(n_frames, 3 * n_joints))
-    result = np.empty_like(flat, order="F")
-    affine_into(flat, matrix, offset, result, np.arange(3 * n_joints).reshape(n_joints, 3))
-    return result.reshape(n_frames, n_joints, 3)
+    from .kernels import affine  # compiled on first use
 
-
-class FrameAffine:
-    """:func:`apply_affine` for one frame of shape (n_joints, 3), into a reused buffer: the same
-    operations in the same order (so the same bits), with no allocation per frame."""
-
-    def __init__(self, matrix: np.ndarray, offset: np.ndarray) -> None:
-        self._columns = [np.ascontiguousarray(matrix[:, :, k]) for k in range(3)]
-        self._offset = np.ascontiguousarray(offset)
-        self._out = np.empty_like(self._offset)
-        self._tmp = np.empty_like(self._offset)
-
-    def __call__(self, samples: np.ndarray) -> np.ndarray:
-        """The mapped frame (a buffer reused by the next call)."""
-        (m0, m1, m2), y, t = self._columns, self._out, self._tmp
-        np.multiply(samples[:, 0:1], m0, out=y)
-        y += self._offset
-        np.multiply(samples[:, 1:2], m1, out=t)
-        y += t
-        np.multiply(samples[:, 2:3], m2, out=t)
-        y += t
-        return y
-
-
-def affine_into(
-    samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, out_columns: np.ndarray
-) -> None:
-    """Write ``matrix[j] @ samples[:, 3j:3j+3] + offset[j]`` into ``out[:, out_columns[j]]``.
-
-    Per joint and output axis, three scaled column additions over all frames; on
-    column-major arrays every operand is a contiguous column (about 4x faster than the
-    equivalent ``einsum``; ``benchmarks/run.py``).
-    """
-    tmp = np.empty(samples.shape[0])
-    for j in range(matrix.shape[0]):
-        x0, x1, x2 = samples[:, 3 * j], samples[:, 3 * j + 1], samples[:, 3 * j + 2]
-        for a in range(3):
-            dst = out[:, out_columns[j, a]]
-            np.multiply(x0, matrix[j, a, 0], out=dst)
-            dst += offset[j, a]
-            np.multiply(x1, matrix[j, a, 1], out=tmp)
-            dst += tmp
-            np.multiply(x2, matrix[j, a, 2], out=tmp)
-            dst += tmp
+    x = np.asarray(samples, dtype=np.float64)
+    return affine(x, np.ascontiguousarray(matrix, dtype=np.float64), np.ascontiguousarray(offset, dtype=np.float64),
+                  np.empty_like(x))

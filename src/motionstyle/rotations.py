@@ -75,6 +75,8 @@ class Unwrapper:
     def __init__(self, start_deg: np.ndarray | None = None) -> None:
         self.start_deg = start_deg
         self._turns: np.ndarray | None = None
+        self._shift: np.ndarray | None = None
+        """``360 * turns``, kept with them (a live frame's block of one row is mostly overhead)."""
         self._last_raw: np.ndarray | None = None
 
     def __call__(self, angles_deg: np.ndarray) -> np.ndarray:
@@ -83,40 +85,26 @@ class Unwrapper:
         if x.shape[0] == 0:
             return x.copy()
         steps = np.empty_like(x)
-        if self._turns is None or self._last_raw is None:
-            turns = first_turns(x[0], self.start_deg)
+        if self._turns is None or self._shift is None or self._last_raw is None:
+            self._turns = np.array(first_turns(x[0], self.start_deg), dtype=np.float64)
+            self._shift = 360.0 * self._turns
             steps[0] = 0.0
         else:
-            turns = self._turns
             np.subtract(x[:1], self._last_raw, out=steps[:1])
-        np.subtract(x[1:], x[:-1], out=steps[1:])
+        if x.shape[0] > 1:
+            np.subtract(x[1:], x[:-1], out=steps[1:])
         self._last_raw = x[-1].copy()
         if steps.max() < 179.0 and steps.min() > -179.0:  # no step of half a turn: every count stays ``turns``
-            self._turns = np.array(turns, dtype=np.float64)
-            return np.subtract(x, 360.0 * turns, out=steps)
+            return np.subtract(x, self._shift, out=steps)
         steps /= 360.0
         steps += 0.5
         np.floor(steps, out=steps)
-        steps[0] += turns
+        steps[0] += self._turns
         np.cumsum(steps, axis=0, out=steps)
         self._turns = steps[-1].copy()
+        self._shift = 360.0 * self._turns
         steps *= 360.0
         return np.subtract(x, steps, out=steps)
-
-    def next_frame(self, frame_deg: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """The next single frame (shape (...)) unwrapped into ``out``, allocating nothing once
-        started: the same operations as a block of one frame, so the same bits."""
-        if self._turns is None or self._last_raw is None:
-            out[...] = self(frame_deg[None])[0]
-            return out
-        np.subtract(frame_deg, self._last_raw, out=out)
-        out /= 360.0
-        out += 0.5
-        np.floor(out, out=out)
-        self._turns += out
-        self._last_raw[...] = frame_deg
-        np.multiply(self._turns, 360.0, out=out)
-        return np.subtract(frame_deg, out, out=out)
 
 
 def first_turns(first_deg: np.ndarray, start_deg: np.ndarray | None) -> np.ndarray:

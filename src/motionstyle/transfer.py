@@ -41,7 +41,7 @@ from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonE
 from .feet import FootCleaner, FootCleanup
 from .fk import root_speed, up_axis
 from .groups import BodyGroups
-from .maps import MAPS, FrameAffine, apply_affine, bound_jitter
+from .maps import MAPS, apply_affine, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, FEET_MODES, JITTER_MODES, ROOT_MODES
@@ -133,7 +133,9 @@ class FittedMap:
         for speed), whose other columns are left alone; ``band`` carries the clip's band split
         (:meth:`band_state`)."""
         n = block.shape[0]
-        near = unwrap(block[:, layout.flat])  # of a column-major block: column-major, what the kernels read fastest
+        # of a column-major block: column-major, what the kernels read fastest (a row has no
+        # layout to keep, and ``take`` copies it in a fraction of the time)
+        near = unwrap(block.take(layout.flat, axis=1) if n == 1 else block[:, layout.flat])
         styled: np.ndarray | None = None
         if self.mapper is not None:
             self.mapper(near, block, layout.columns)
@@ -144,26 +146,6 @@ class FittedMap:
             styled = self.reference_space.decode(self._mapped(angles, band), angles)
         if styled is not None:
             block[:, layout.flat] = self._blend(styled, near.reshape(n, -1, 3)).reshape(n, -1)
-
-    def apply_frame(self, frame: np.ndarray, layout: JointLayout, unwrap: Unwrapper, out: np.ndarray,
-                    work: FrameWork, band: BandState | None = None) -> None:
-        """:meth:`apply` for one frame of shape (n_channels,) into ``out``, through ``work``'s
-        reused buffers."""
-        np.take(frame, layout.flat, out=work.raw)
-        near = unwrap.next_frame(work.raw, work.near).reshape(1, -1)
-        styled: np.ndarray | None = None
-        if self.mapper is not None:
-            self.mapper(near, out.reshape(1, -1), layout.columns)
-            if self.partial.size:
-                styled = out[layout.flat].reshape(1, -1, 3)
-        elif band is not None:
-            angles = near.reshape(1, -1, 3)
-            styled = self.reference_space.decode(self._mapped(angles, band), angles)
-        else:
-            angles = near.reshape(1, -1, 3)
-            styled = self.reference_space.decode(work.affine(self.source_space.encode(angles)[0])[None], angles)
-        if styled is not None:
-            out[layout.flat] = self._blend(styled, near.reshape(1, -1, 3)).ravel()
 
     @cached_property
     def mapper(self) -> Mapper | None:
@@ -192,15 +174,6 @@ class FittedMap:
         return order_axes(tuple(self.layout.orders[k] for k in self.partial))
 
 
-class FrameWork:
-    """Buffers a :class:`FittedMap` reuses for one frame at a time (a live stream)."""
-
-    def __init__(self, fitted: FittedMap) -> None:
-        size = fitted.layout.flat.size
-        self.raw, self.near = np.empty(size), np.empty(size)
-        self.affine = FrameAffine(fitted.matrix, fitted.offset)
-
-
 class Restyler:
     """A fitted transfer applied to one clip's consecutive blocks of rows (of any length, a
     single frame included), carrying the unwrapping state from block to block.
@@ -222,7 +195,6 @@ class Restyler:
         """Start a new clip (forget the previous frames)."""
         self._unwrappers = [fitted.unwrapper() for fitted, _ in self._steps]
         self._bands = [fitted.band_state() for fitted, _ in self._steps]
-        self._work = [FrameWork(fitted) for fitted, _ in self._steps]
         self._cleaner: FootCleaner | None = None if self._feet is None else self._feet.cleaner()
 
     @property
@@ -231,14 +203,9 @@ class Restyler:
         return [fitted for fitted, _ in self._steps]
 
     def frame(self, frame: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """One frame of shape (n_channels,) styled into ``out`` (a live stream's path): the same
-        arithmetic as a block of one frame, through reused buffers."""
-        if out is not frame:
-            out[...] = frame
-        for (fitted, layout), unwrap, work, band in zip(self._steps, self._unwrappers, self._work, self._bands):
-            fitted.apply_frame(frame, layout, unwrap, out, work, band)
-        if self._cleaner is not None:
-            self._cleaner(frame[None], out[None])
+        """One frame of shape (n_channels,) styled into ``out`` (a live stream's path): a block
+        of one row."""
+        self(frame[None], out[None])
         return out
 
     def replace_maps(self, maps: list[FittedMap]) -> None:
@@ -247,7 +214,6 @@ class Restyler:
         if [m.layout.names for m in maps] != [m.layout.names for m, _ in self._steps]:
             raise SkeletonError("the refitted maps are for other joints")
         self._steps = [(m, layout) for m, (_, layout) in zip(maps, self._steps)]
-        self._work = [FrameWork(fitted) for fitted, _ in self._steps]
 
     def __call__(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Write the styled block into ``out``: a copy of ``rows`` with the fitted joints mapped."""
@@ -257,9 +223,6 @@ class Restyler:
             gather_columns(rows, np.arange(rows.shape[1]), out)
         elif out is not rows:
             out[...] = rows
-        if rows.shape[0] == 1:
-            self.frame(rows[0], out[0])
-            return out
         for (fitted, layout), unwrap, band in zip(self._steps, self._unwrappers, self._bands):  # disjoint joints
             fitted.apply(out, layout, unwrap, band)
         if self._cleaner is not None:
