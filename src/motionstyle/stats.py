@@ -74,17 +74,22 @@ class Gaussians:
             raise StatisticsError(f"values too large for statistics (they overflow) in joints {joints}")
         return cls(tuple(names), mean, 0.5 * (cov + cov.transpose(0, 2, 1)), x.shape[0])
 
-    def combine(self, later: Gaussians) -> Gaussians:
+    def combine(self, later: Gaussians, weights: tuple[float, float] | None = None) -> Gaussians:
         """The Gaussians of these samples and ``later``'s together (Chan et al.'s pairwise
-        update), so long clips are summarised chunk by chunk and clips are pooled exactly."""
+        update), so long clips are summarised chunk by chunk and clips are pooled exactly.
+
+        ``weights`` weigh the two sides (default: their frame counts); a running estimate
+        that forgets passes its decayed weight and the new samples' (exponential forgetting).
+        ``n_frames`` counts the frames either way.
+        """
         if later.names != self.names:
             raise StatisticsError("cannot combine statistics of different joints")
-        n_a, n_b = self.n_frames, later.n_frames
-        n = n_a + n_b
+        w_a, w_b = (self.n_frames, later.n_frames) if weights is None else weights
+        w = w_a + w_b
         delta = later.mean - self.mean
-        mean = self.mean + delta * (n_b / n)
-        cov = (self.cov * n_a + later.cov * n_b) / n + np.einsum("ja,jb->jab", delta, delta) * (n_a * n_b / n**2)
-        return replace(self, mean=mean, cov=cov, n_frames=n)
+        mean = self.mean + delta * (w_b / w)
+        cov = (self.cov * w_a + later.cov * w_b) / w + np.einsum("ja,jb->jab", delta, delta) * (w_a * w_b / w**2)
+        return replace(self, mean=mean, cov=cov, n_frames=self.n_frames + later.n_frames)
 
     def shifted(self, delta: np.ndarray) -> Gaussians:
         """The same Gaussians with every sample moved by ``delta`` (n_joints, 3)."""
@@ -135,12 +140,13 @@ class Accelerations:
         cov = outer_sums(second) / second.shape[0]
         return cls(tuple(names), cov, np.linalg.norm(second, axis=-1).mean(axis=0), second.shape[0])
 
-    def combine(self, later: Accelerations) -> Accelerations:
-        """These accelerations and ``later``'s together."""
-        n = self.n_frames + later.n_frames
-        a, b = self.n_frames / n, later.n_frames / n
+    def combine(self, later: Accelerations, weights: tuple[float, float] | None = None) -> Accelerations:
+        """These accelerations and ``later``'s together, weighed as :meth:`Gaussians.combine`."""
+        w_a, w_b = (self.n_frames, later.n_frames) if weights is None else weights
+        w = w_a + w_b
+        a, b = w_a / w, w_b / w
         return replace(self, cov=a * self.cov + b * later.cov, mean_norm=a * self.mean_norm + b * later.mean_norm,
-                       n_frames=n)
+                       n_frames=self.n_frames + later.n_frames)
 
     def subset(self, names: list[str] | tuple[str, ...]) -> Accelerations:
         """The accelerations of the named joints only, in that order."""

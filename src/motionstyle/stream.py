@@ -261,57 +261,44 @@ class OnlineStyleStream:
 
 
 class _RunningGaussians:
-    """Exponentially forgetting running mean and covariance of one map's input samples, and the
-    second moment and mean length of their second differences (the jitter bound's input side),
-    one frame at a time (``n_frames`` counts the frames, not their weights)."""
+    """One map's input statistics followed frame by frame with exponential forgetting: the
+    samples' Gaussians and the accelerations of their second differences (the jitter bound's
+    input side). Each frame is combined in with weight 1 after the earlier frames' weight is
+    multiplied by ``forgetting`` (:meth:`Gaussians.combine`, the pooling of every fit);
+    ``n_frames`` counts the frames, not their weights."""
 
     def __init__(self, fitted: FittedMap, warm: Motion, forgetting: float) -> None:
         self.fitted, self.forgetting = fitted, forgetting
         self._columns = fitted.layout.flat
         self._unwrap = fitted.unwrapper()
         near = self._unwrap(warm.channels[:, self._columns]).reshape(warm.n_frames, -1, 3)
-        self._count = fitted.source.n_frames
-        self._weight = float(self._count)
-        self._mean = fitted.source.mean.copy()
-        self._m2 = fitted.source.cov * self._weight
+        self._gaussians, self._weight = fitted.source, float(fitted.source.n_frames)
+        self._jerk = None if fitted.jerks is None else fitted.jerks.source
+        self._jerk_weight = 0.0 if self._jerk is None else float(self._jerk.n_frames)
         self._last = fitted.source_space.encode(near[-2:])  # the two samples before the next frame
-        jerk = None if fitted.jerks is None else fitted.jerks.source
-        self._jerk_count = 0 if jerk is None else jerk.n_frames
-        self._jerk_weight = float(self._jerk_count)
-        self._jerk_m2 = np.zeros_like(self._m2) if jerk is None else jerk.cov * self._jerk_weight
-        self._jerk_norm = np.zeros(self._mean.shape[0]) if jerk is None else jerk.mean_norm * self._jerk_weight
+        self._still = np.zeros_like(fitted.source.cov)  # the covariance of one sample
 
     def update(self, rows: np.ndarray) -> None:
         """Take in consecutive frames (n_frames, n_channels), one after another."""
-        near = self._unwrap(rows[:, self._columns]).reshape(-1, len(self.fitted.layout.names), 3)
+        names = self.fitted.source.names
+        near = self._unwrap(rows[:, self._columns]).reshape(-1, len(names), 3)
         for u in self.fitted.source_space.encode(near):  # exponential forgetting: frame after frame
-            self._add(u)
-
-    def _add(self, u: np.ndarray) -> None:
-        self._count += 1
-        self._weight = self.forgetting * self._weight + 1.0
-        delta = u - self._mean
-        self._mean += delta / self._weight
-        self._m2 *= self.forgetting
-        self._m2 += delta[:, :, None] * (u - self._mean)[:, None, :]
-        if self._last.shape[0] == 2:
-            second = u - 2.0 * self._last[1] + self._last[0]
-            self._jerk_count += 1
-            self._jerk_weight = self.forgetting * self._jerk_weight + 1.0
-            self._jerk_m2 *= self.forgetting
-            self._jerk_m2 += second[:, :, None] * second[:, None, :]
-            self._jerk_norm *= self.forgetting
-            self._jerk_norm += np.linalg.norm(second, axis=-1)
-        self._last = np.concatenate([self._last[-1:], u[None]])
+            sample = Gaussians(names, u, self._still, 1)
+            self._gaussians = self._gaussians.combine(sample, (self.forgetting * self._weight, 1.0))
+            self._weight = self.forgetting * self._weight + 1.0
+            if self._last.shape[0] == 2:
+                second = u - 2.0 * self._last[1] + self._last[0]
+                step = Accelerations(names, second[:, :, None] * second[:, None, :], np.linalg.norm(second, axis=-1), 1)
+                self._jerk = step if self._jerk is None else self._jerk.combine(
+                    step, (self.forgetting * self._jerk_weight, 1.0))
+                self._jerk_weight = self.forgetting * self._jerk_weight + 1.0
+            self._last = np.concatenate([self._last[-1:], u[None]])
 
     def gaussians(self) -> Gaussians:
-        return Gaussians(self.fitted.source.names, self._mean.copy(), self._m2 / self._weight, self._count)
+        return self._gaussians
 
     def accelerations(self) -> Accelerations | None:
-        if self._jerk_count == 0:
-            return None
-        return Accelerations(self.fitted.source.names, self._jerk_m2 / self._jerk_weight,
-                             self._jerk_norm / self._jerk_weight, self._jerk_count)
+        return self._jerk
 
 
 def _check_frame(frame: np.ndarray, skeleton: Skeleton, bounds: np.ndarray) -> np.ndarray:
