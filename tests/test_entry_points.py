@@ -286,7 +286,7 @@ def test_no_clip_of_the_shared_data_is_taken_for_the_other_content():
     from conftest import all_bandai_files
 
     from motionstyle.fk import root_speed, up_axis
-    from motionstyle.transfer import LOCOMOTION, STANDING
+    from motionstyle.posture import LOCOMOTION, STANDING
 
     files = all_bandai_files()
     if not files:

@@ -21,7 +21,9 @@ positions, so a rig's rest pose, joint frames, rotation orders and units do not 
     (the median extent of the posed body along the up axis; 0 when the feet are not crossed).
 
 :func:`posture_problems` compares two postures of the same motion (a reference on its own rig
-and the same reference aligned onto another) and names what differs beyond a tolerance.
+and the same reference aligned onto another) and names what differs beyond a tolerance;
+:func:`content_mismatch` notes an input and a reference that show different content (one
+travels, the other stands).
 """
 
 from __future__ import annotations
@@ -31,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from .fk import forward_kinematics, up_axis
-from .motion import Motion
+from .fk import forward_kinematics, root_speed, up_axis
+from .motion import ClipSource, Motion
 from .roles import SIDES, JointRoles
 
 SEGMENTS: tuple[tuple[str, str, str], ...] = (
@@ -189,3 +191,21 @@ def posture_problems(aligned: Posture, reference: Posture, tolerances: dict[str,
             problems.append(f"legs crossed in {a.mean():.0%} of frames (reference {b.mean():.0%}), "
                             f"by up to {aligned.leg_crossing.max():.0%} of the body height")
     return problems
+
+
+LOCOMOTION, STANDING = 0.3, 0.05  # root speed, body heights per second (walks: 0.2–1.9; gestures: 0.01–0.19)
+
+
+def content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> list[str]:
+    """A note when one clip travels (root speed ≥ LOCOMOTION) and the other stands (≤ STANDING):
+    a walking style on a standing gesture, or the reverse, makes no sense joint by joint."""
+    axis = None if up is None else np.asarray(up, dtype=np.float64)
+    a, b = (root_speed(clip.skeleton, clip.chunks(), clip.frame_time, axis) for clip in (source, reference))
+    if a is None or b is None:
+        return []
+    if max(a, b) >= LOCOMOTION and min(a, b) <= STANDING:
+        moving, still = ("input", "reference") if a > b else ("reference", "input")
+        return [f"the input and the reference show different content: the {moving}'s root travels at "
+                f"{max(a, b):.2f} body heights/s, the {still}'s at {min(a, b):.2f} (a locomotion against a "
+                f"standing clip); its style will not fit, joint by joint"]
+    return []

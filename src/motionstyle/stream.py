@@ -2,7 +2,7 @@
 
 :class:`StyleStream` applies a fitted :class:`~motionstyle.transfer.StyleTransfer` or
 :class:`~motionstyle.transfer.PartsTransfer` to single frames through the same
-:class:`~motionstyle.transfer.Restyler` as the whole-clip ``transform``, so every setting that
+:class:`~motionstyle.restyle.Restyler` as the whole-clip ``transform``, so every setting that
 works on files works live, and a clip streamed frame by frame gives identical bits.
 :class:`OnlineStyleStream` needs no input clip in advance (a live performer): it fits on its
 first frames and then follows the input's statistics as frames arrive.
@@ -32,9 +32,10 @@ from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedErr
 from .io.bvh import _channel_name, channel_bounds, max_line_bytes
 from .io.lines import format_block, format_line, parse_line, parse_lines
 from .motion import Motion, frame_time_problem
+from .restyle import FittedMap, Restyler
 from .skeleton import Skeleton
 from .stats import Accelerations, Gaussians
-from .transfer import FittedMap, PartsTransfer, Reference, Restyler, StyleTransfer
+from .transfer import PartsTransfer, Reference, StyleTransfer
 
 _RETIMED = ("a live stream keeps the input's timing: it writes one styled frame per frame received, and a "
             "retimed one would fall ever further behind or ahead of its input; set timing='keep' (--timing keep), "

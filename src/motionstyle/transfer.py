@@ -11,6 +11,8 @@ There is one fitting path: :meth:`StyleTransfer.fit` takes a :class:`~motionstyl
 or any re-readable :class:`~motionstyle.motion.ClipSource` (a BVH file read in bounded memory
 is :class:`~motionstyle.io.BvhSource`), so clips in memory, long files and the live stream's
 offline fit all run the same code, with the same checks and warnings.
+The fitted maps are applied by the engine of :mod:`motionstyle.restyle` (``restyler``); the
+``strength`` setting is read by :mod:`motionstyle.strength`.
 
 Conventions where the paper is silent
 -------------------------------------
@@ -30,204 +32,31 @@ from __future__ import annotations
 import copy
 import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
-from functools import cached_property
-from typing import Any, NamedTuple, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
-from .bands import SLOW_BAND_SLACK, BandState, FastBand
+from .bands import SLOW_BAND_SLACK, FastBand
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
-from .feet import FootCleaner, FootCleanup
-from .fk import root_speed, up_axis
+from .feet import FootCleanup
+from .fk import up_axis
 from .groups import BodyGroups
-from .maps import MAPS, apply_affine, bound_jitter
+from .maps import MAPS, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, FEET_MODES, JITTER_MODES, ROOT_MODES
-from .posture import measure_posture, posture_problems
+from .posture import content_mismatch, measure_posture, posture_problems
+from .restyle import FittedMap, Jerks, Restyler, layout_for
 from .rig import STEADY_DEG, RigAlignment, RigRest
 from .roles import JointMatch, match_joints
-from .rotations import Unwrapper, order_axes
 from .skeleton import Skeleton
-from .spaces import JointLayout, Mapper, SampleSpace, TiltSpace, check_space, make_space, quote
-from .stats import Accelerations, Gaussians
+from .spaces import JointLayout, TiltSpace, check_space, make_space, quote
+from .stats import Gaussians
+from .strength import parse_strength, resolve_strength
 from .timing import Retimer, TimeMap
 
 Reference = Motion | ClipSource | StyleModel
 """What ``fit`` takes as the style: a clip (in memory or a file source) or a saved style model."""
-
-
-class Jerks(NamedTuple):
-    """How jerky the input and the reference are, per joint, for the jitter bounds: their
-    samples' accelerations, and those of their slow and fast bands (None where unknown)."""
-
-    source: Accelerations | None
-    reference: Accelerations | None
-    source_bands: tuple[Accelerations, Accelerations] | None = None
-    reference_bands: tuple[Accelerations, Accelerations] | None = None
-
-
-@dataclass(frozen=True, eq=False)
-class FittedMap:
-    """One fitted map over a set of joints: their spaces, Gaussians and the affine map.
-
-    Attributes
-    ----------
-    layout : JointLayout
-        The joints in the fitted input's skeleton.
-    source_space, reference_space : SampleSpace
-        Fitted on the input and on the reference (decoding uses the reference's anchors).
-    source, reference : Gaussians
-    matrix : ndarray of shape (n_joints, 3, 3)
-    offset : ndarray of shape (n_joints, 3)
-        ``x' = matrix[j] @ x + offset[j]`` on the samples.
-    strength : ndarray of shape (n_joints,)
-    jerks : Jerks, optional
-        The accelerations the jitter bound was fitted with.
-    fast_excess : ndarray of shape (n_joints, 3, 3), optional
-        With ``jitter="band"``: what the jitter bound takes off the matrix, applied to the
-        samples' fast band only (``x' = matrix @ x + offset - fast_excess @ fast(x)``).
-    band : FastBand, optional
-        The split into slow and fast bands, for clips of the fitted input's frame rate.
-    """
-
-    layout: JointLayout
-    source_space: SampleSpace
-    reference_space: SampleSpace
-    source: Gaussians
-    reference: Gaussians
-    matrix: np.ndarray
-    offset: np.ndarray
-    strength: np.ndarray
-    jerks: Jerks | None = None
-    fast_excess: np.ndarray | None = None
-    band: FastBand | None = None
-    partial: np.ndarray = field(init=False, repr=False)
-    """Joints (rows) with strength below 1, blended towards the input."""
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "partial", np.flatnonzero(self.strength < 1.0))
-
-    def unwrapper(self) -> Unwrapper:
-        """A fresh unwrapping state for one clip, starting on the fitted branch."""
-        branch = self.source_space.branch_
-        return Unwrapper(None if branch is None else branch.ravel())
-
-    def band_state(self) -> BandState | None:
-        """A fresh band split for one clip, if this map bounds the fast band only."""
-        return None if self.band is None or self.fast_excess is None else self.band.state()
-
-    def _mapped(self, angles: np.ndarray, band: BandState | None) -> np.ndarray:
-        """The mapped samples of unwrapped ``angles`` (n_frames, n_joints, 3), the fast band's
-        excess taken off with ``jitter="band"``."""
-        samples = self.source_space.encode(angles)
-        mapped = apply_affine(samples, self.matrix, self.offset)
-        if band is not None and self.fast_excess is not None:
-            fast = band.split(samples.reshape(samples.shape[0], -1)).reshape(samples.shape)
-            mapped -= apply_affine(fast, self.fast_excess, np.zeros_like(self.offset))
-        return mapped
-
-    def apply(self, block: np.ndarray, layout: JointLayout, unwrap: Unwrapper, band: BandState | None = None) -> None:
-        """Style, in place, the angles at ``layout`` of ``block`` (channel rows, column-major
-        for speed), whose other columns are left alone; ``band`` carries the clip's band split
-        (:meth:`band_state`)."""
-        n = block.shape[0]
-        # of a column-major block: column-major, what the kernels read fastest (a row has no
-        # layout to keep, and ``take`` copies it in a fraction of the time)
-        near = unwrap(block.take(layout.flat, axis=1) if n == 1 else block[:, layout.flat])
-        styled: np.ndarray | None = None
-        if self.mapper is not None:
-            self.mapper(near, block, layout.columns)
-            if self.partial.size:
-                styled = block[:, layout.flat].reshape(n, -1, 3)
-        else:
-            angles = near.reshape(n, -1, 3)
-            styled = self.reference_space.decode(self._mapped(angles, band), angles)
-        if styled is not None:
-            block[:, layout.flat] = self._blend(styled, near.reshape(n, -1, 3)).reshape(n, -1)
-
-    @cached_property
-    def mapper(self) -> Mapper | None:
-        """The one-pass encode, map and decode of the spaces, if they have one (not for a map
-        that treats the fast band apart)."""
-        if self.fast_excess is not None:
-            return None
-        return self.source_space.mapper(self.reference_space, self.matrix, self.offset)
-
-    def _blend(self, styled: np.ndarray, near: np.ndarray) -> np.ndarray:
-        """Styled Euler angles (n_frames, n_joints, 3) blended towards the input's by strength."""
-        if not self.partial.size:
-            return styled
-        from .kernels import slerp_euler  # compiled on first use
-
-        partial = self.partial
-        styled = styled.copy()
-        styled[:, partial] = slerp_euler(near[:, partial], styled[:, partial], self.partial_axes,
-                                         self.strength[partial])
-        return styled
-
-    @cached_property
-    def partial_axes(self) -> np.ndarray:
-        """Axis indices (n_partial, 3) of the partial joints' rotation orders (a clip transformed
-        has the fitted orders), found once rather than every frame."""
-        return order_axes(tuple(self.layout.orders[k] for k in self.partial))
-
-
-class Restyler:
-    """A fitted transfer applied to one clip's consecutive blocks of rows (of any length, a
-    single frame included), carrying the unwrapping state from block to block.
-
-    Made by :meth:`StyleTransfer.restyler`; :meth:`StyleTransfer.transform`, the file pipeline
-    and :class:`~motionstyle.stream.StyleStream` all apply a transfer through one.
-    """
-
-    def __init__(self, steps: list[tuple[FittedMap, JointLayout]], skeleton: Skeleton,
-                 feet: FootCleanup | None = None) -> None:
-        self.skeleton = skeleton
-        self._steps = steps
-        self._feet = feet
-        self._compiled = feet is not None or any(fitted.mapper is not None for fitted, _ in steps)
-        """Whether compiled kernels do the work (then they copy the blocks too)."""
-        self.reset()
-
-    def reset(self) -> None:
-        """Start a new clip (forget the previous frames)."""
-        self._unwrappers = [fitted.unwrapper() for fitted, _ in self._steps]
-        self._bands = [fitted.band_state() for fitted, _ in self._steps]
-        self._cleaner: FootCleaner | None = None if self._feet is None else self._feet.cleaner()
-
-    @property
-    def maps(self) -> list[FittedMap]:
-        """The fitted maps, in the order they are applied."""
-        return [fitted for fitted, _ in self._steps]
-
-    def frame(self, frame: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """One frame of shape (n_channels,) styled into ``out`` (a live stream's path): a block
-        of one row."""
-        self(frame[None], out[None])
-        return out
-
-    def replace_maps(self, maps: list[FittedMap]) -> None:
-        """Apply refitted maps (same joints, in the same order) from the next block on,
-        keeping the unwrapping state (what a live stream that refits needs)."""
-        if [m.layout.names for m in maps] != [m.layout.names for m, _ in self._steps]:
-            raise SkeletonError("the refitted maps are for other joints")
-        self._steps = [(m, layout) for m, (_, layout) in zip(maps, self._steps)]
-
-    def __call__(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
-        """Write the styled block into ``out``: a copy of ``rows`` with the fitted joints mapped."""
-        if out is not rows and self._compiled and rows.shape[0] > 1:
-            from .kernels import gather_columns  # loaded already
-
-            gather_columns(rows, np.arange(rows.shape[1]), out)
-        elif out is not rows:
-            out[...] = rows
-        for (fitted, layout), unwrap, band in zip(self._steps, self._unwrappers, self._bands):  # disjoint joints
-            fitted.apply(out, layout, unwrap, band)
-        if self._cleaner is not None:
-            self._cleaner(rows, out)
-        return out
 
 
 _E = TypeVar("_E", bound="_Estimator")
@@ -711,7 +540,7 @@ class StyleTransfer(_Estimator):
         self.source_stats_, self.reference_stats_ = body.source, body.reference
         self.matrix_, self.offset_, self.strength_ = body.matrix, body.offset, body.strength
         if not isinstance(original, StyleModel):
-            notes += _content_mismatch(source, original, self.up)
+            notes += content_mismatch(source, original, self.up)
         self.retimer_, self.time_map_ = _fit_timing(self.timing_mode(skeleton), self.up, StyledClip(source, self),
                                                     original, notes)
         for note in notes:
@@ -937,7 +766,7 @@ class StyleTransfer(_Estimator):
         if not hasattr(self, "maps_"):
             raise NotFittedError(f"call fit(source, reference) before using this {type(self).__name__}")
         skeleton = skeleton or self.skeleton_
-        return Restyler([(m, _layout_for(m, skeleton)) for m in self.maps_], skeleton, self.feet_)
+        return Restyler([(m, layout_for(m, skeleton)) for m in self.maps_], skeleton, self.feet_)
 
 
 class PartsTransfer(_Estimator):
@@ -1069,7 +898,7 @@ class PartsTransfer(_Estimator):
         if not hasattr(self, "parts_"):
             raise NotFittedError("call fit(source, references) before using this PartsTransfer")
         skeleton = skeleton or self.parts_[0].skeleton_
-        steps = [(m, _layout_for(m, skeleton)) for part in self.parts_ for m in part.maps_]
+        steps = [(m, layout_for(m, skeleton)) for part in self.parts_ for m in part.maps_]
         feet = next((part.feet_ for part in self.parts_ if part.feet_ is not None), None)
         return Restyler(steps, skeleton, feet)
 
@@ -1088,56 +917,6 @@ def pelvis_joint(skeleton: Skeleton) -> str:
     return pelvis
 
 
-def parse_strength(strength: float | str | dict) -> float | list[tuple[str, float]]:
-    """A strength setting as a number or ``[(group or joint, value), ...]``, values in [0, 1].
-
-    Raises
-    ------
-    SettingsError
-        For a value that is not a number in [0, 1] or an item without ``=``.
-    """
-    if isinstance(strength, str) and "=" not in strength:
-        strength = _number(strength)
-    if isinstance(strength, (int, float)) and not isinstance(strength, bool):
-        return _number(strength)
-    if isinstance(strength, dict):
-        items = [(str(k), _number(v)) for k, v in strength.items()]
-    elif isinstance(strength, str):
-        items = []
-        for item in (i for i in strength.split(",") if i.strip()):
-            spec, sep, value = item.partition("=")
-            if not sep or not spec.strip():
-                raise SettingsError(f"strength item {item!r} must be GROUP=VALUE")
-            items.append((spec.strip(), _number(value)))
-    else:
-        raise SettingsError(f"strength must be a number, 'group=value,...' or a dict, got {strength!r}")
-    return items
-
-
-def resolve_strength(strength: float | str | dict, names: tuple[str, ...], skeleton: Skeleton) -> np.ndarray:
-    """Per-joint strength in [0, 1] of the named joints from a number, ``"group=value,..."``
-    or a dict (joints not named get 1)."""
-    parsed = parse_strength(strength)
-    if isinstance(parsed, float):
-        return np.full(len(names), parsed)
-    values = np.ones(len(names))
-    groups = BodyGroups.from_skeleton(skeleton)
-    for spec, value in parsed:
-        chosen = {skeleton.names[j] for j in groups.select(spec)}
-        values[[k for k, n in enumerate(names) if n in chosen]] = value
-    return values
-
-
-def _number(text: Any) -> float:
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise SettingsError(f"strength must be a number between 0 and 1, got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise SettingsError(f"strength must be between 0 and 1, got {text!r}")
-    return value
-
-
 def _clip_up(clip: ClipSource, up: Any) -> np.ndarray:
     """``up`` if set, else the up axis found from the clip's first chunk."""
     if up is not None:
@@ -1147,32 +926,6 @@ def _clip_up(clip: ClipSource, up: Any) -> np.ndarray:
     if first is None or first.shape[0] == 0:
         return np.array([0.0, 1.0, 0.0])
     return up_axis(Motion(clip.skeleton, first, clip.frame_time))
-
-
-def _layout_for(fitted: FittedMap, skeleton: Skeleton) -> JointLayout:
-    layout = fitted.layout if skeleton is None else JointLayout.of(skeleton, fitted.layout.names)
-    for name, have, want in zip(layout.names, layout.orders, fitted.layout.orders):
-        if have != want:
-            raise SkeletonError(f"joint {name!r} has rotation order {have}, the map was fitted on {want}")
-    return layout
-
-
-LOCOMOTION, STANDING = 0.3, 0.05  # root speed, body heights per second (walks: 0.2–1.9; gestures: 0.01–0.19)
-
-
-def _content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> list[str]:
-    """A note when one clip travels (root speed ≥ LOCOMOTION) and the other stands (≤ STANDING):
-    a walking style on a standing gesture, or the reverse, makes no sense joint by joint."""
-    axis = None if up is None else np.asarray(up, dtype=np.float64)
-    a, b = (root_speed(clip.skeleton, clip.chunks(), clip.frame_time, axis) for clip in (source, reference))
-    if a is None or b is None:
-        return []
-    if max(a, b) >= LOCOMOTION and min(a, b) <= STANDING:
-        moving, still = ("input", "reference") if a > b else ("reference", "input")
-        return [f"the input and the reference show different content: the {moving}'s root travels at "
-                f"{max(a, b):.2f} body heights/s, the {still}'s at {min(a, b):.2f} (a locomotion against a "
-                f"standing clip); its style will not fit, joint by joint"]
-    return []
 
 
 def _degenerate(source: Gaussians, reference: Gaussians, min_variance: float, dimensions: int) -> list[str]:
