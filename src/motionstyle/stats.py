@@ -88,8 +88,8 @@ class Gaussians:
         w = w_a + w_b
         delta = later.mean - self.mean
         mean = self.mean + delta * (w_b / w)
-        cov = (self.cov * w_a + later.cov * w_b) / w + np.einsum("ja,jb->jab", delta, delta) * (w_a * w_b / w**2)
-        return replace(self, mean=mean, cov=cov, n_frames=self.n_frames + later.n_frames)
+        cov = (self.cov * w_a + later.cov * w_b) / w + (delta[:, :, None] * delta[:, None, :]) * (w_a * w_b / w**2)
+        return Gaussians(self.names, mean, cov, self.n_frames + later.n_frames)  # (not replace: a live frame's cost)
 
     def shifted(self, delta: np.ndarray) -> Gaussians:
         """The same Gaussians with every sample moved by ``delta`` (n_joints, 3)."""
