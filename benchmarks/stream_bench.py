@@ -78,7 +78,7 @@ def median_runs(runs: list[tuple[float, float]]) -> str:
 def quiet_fit(source: ms.Motion, reference: ms.Motion, **settings: Any) -> ms.StyleTransfer:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        return ms.StyleTransfer(**settings).fit(source, reference)
+        return ms.StyleTransfer(timing="keep", **settings).fit(source, reference)  # a stream keeps the timing
 
 
 def stream_cmd(tmp: Path, options: list[str]) -> list[str]:
