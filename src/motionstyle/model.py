@@ -33,6 +33,11 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
     ``{"reason": ...}`` when the clips have no clear cycle; a model without the key was saved by
     an earlier version (it keeps the input's timing, with a note).
 
+Metadata ``tilt_sway`` is the pelvis's sway (standard deviation in degrees, :mod:`motionstyle.sway`)
+and ``hierarchy`` the first clip's BVH hierarchy (its rig: a transfer refuses a model of another
+rig than the input's, since only clips can be aligned); either may be missing in a model saved
+by an earlier version.
+
 Each space's arrays are what its :meth:`~motionstyle.spaces.SampleSpace.arrays` gives, prefixed
 with the space's name, beside its Gaussians' ``mean`` and ``cov``.
 
@@ -51,6 +56,7 @@ import io
 import json
 import math
 import os
+import re
 import stat
 import struct
 import warnings
@@ -63,13 +69,13 @@ from typing import BinaryIO
 import numpy as np
 
 from .bands import FastBand
-from .errors import InputError, ModelError, MotionStyleWarning, SettingsError, SkeletonError, printable
+from .errors import BvhError, InputError, ModelError, MotionStyleWarning, SettingsError, SkeletonError, printable
 from .fk import up_axis
 from .groups import BodyGroups
 from .io import atomic_write
-from .io.bvh import MAX_ROTATION, read_bvh_from
+from .io.bvh import MAX_ROTATION, parse_bvh, read_bvh_from
 from .motion import Motion
-from .skeleton import name_problem
+from .skeleton import Skeleton, name_problem
 from .spaces import SPACES, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space
 from .stats import Accelerations, Gaussians, SampleStatistics
 from .sway import sway_spread
@@ -110,6 +116,9 @@ class StyleModel:
     sway : float or None
         The pelvis's sway about the up axis within each stride (standard deviation in degrees,
         :mod:`motionstyle.sway`), with the tilt; None when unknown.
+    skeleton : Skeleton or None
+        The rig of the first clip (its hierarchy is saved), so a transfer can tell whether the
+        input is of the same rig; None for a model saved by an earlier version.
     """
 
     joints: tuple[str, ...]
@@ -120,6 +129,7 @@ class StyleModel:
     cycles: CycleStats | None = None
     cycles_reason: str = OLD_CYCLES
     sway: float | None = None
+    skeleton: Skeleton | None = None
 
     @property
     def n_frames(self) -> int:
@@ -285,7 +295,7 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         if stats.bands is not None:
             jerks[f"{name}_slow"], jerks[f"{name}_fast"] = stats.bands
     cycles, reason = pool_cycles(clips)
-    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks, cycles, reason, sway)
+    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks, cycles, reason, sway, first)
     _check_arrays(_arrays(model), _meta(model), "the fitted style model")
     return model
 
@@ -359,6 +369,7 @@ def _meta(model: StyleModel) -> dict:
             "tilt_joint": None if tilt is None else tilt[1].names[0],
             "tilt_order": None if tilt is None else tilt[0].orders[0],
             "tilt_sway": model.sway,
+            "hierarchy": None if model.skeleton is None else model.skeleton.to_hierarchy_text(),
             "cycles": ({"reason": model.cycles_reason} if model.cycles is None else
                        {"kind": model.cycles.kind, "frequency": model.cycles.frequency,
                         "legs": int(model.cycles.stance.size)})}
@@ -400,6 +411,7 @@ MAX_MODEL_BYTES = 256 << 20
 _MAX_METADATA = 16 << 20
 _NPY_HEADER = 4096  # an .npy member's header, at most (np.savez writes 128 bytes)
 _MAX_N_FRAMES = 1 << 53
+_MAX_HIERARCHY = 1 << 20  # characters: 10,000 joints
 _ARRAYS = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "euler_flips", "rotvec_mean", "rotvec_cov",
            "rotvec_anchor", "tilt_mean", "tilt_cov", "tilt_anchor", "tilt_up", "cycles_stance", "cycles_phases"} | {
     f"{space}_{band}jerk_{kind}" for space in ("euler", "rotvec", "tilt") for band in JERK_BANDS
@@ -478,7 +490,8 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
     if meta.get("tilt_joint") is not None:
         spaces["tilt"] = entry("tilt", TiltSpace, (meta["tilt_joint"],), (meta["tilt_order"],))
     cycles, reason = _cycles_of(meta, arrays)
-    return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks, cycles, reason, meta.get("tilt_sway"))
+    return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks, cycles, reason, meta.get("tilt_sway"),
+                      meta.get("rig"))
 
 
 def _cycles_of(meta: dict, arrays: dict[str, np.ndarray]) -> tuple[CycleStats | None, str]:
@@ -689,7 +702,26 @@ def _metadata(raw: np.ndarray, path) -> dict:
     if sway is not None and (tilt_joint is None or isinstance(sway, bool) or not isinstance(sway, (int, float))
                              or not 0.0 <= sway < 360.0):
         raise ModelError(f"{path}: tilt_sway must be the pelvis sway in degrees (0 to 360), with a tilt_joint")
+    meta["rig"] = _rig(meta.get("hierarchy"), names, path)
     return meta
+
+
+def _rig(hierarchy: object, names: list[str], path) -> Skeleton | None:
+    """The rig a model's metadata saves (its BVH hierarchy), checked as a BVH file's is."""
+    if hierarchy is None:
+        return None
+    if not isinstance(hierarchy, str) or len(hierarchy) > _MAX_HIERARCHY:
+        raise ModelError(f"{path}: hierarchy must be a BVH hierarchy text (at most {_MAX_HIERARCHY} characters)")
+    channels = sum(int(n) for n in re.findall(r"CHANNELS\s+(\d{1,3})", hierarchy))
+    text = f"{hierarchy}MOTION\nFrames: 1\nFrame Time: 1\n{' '.join(['0'] * channels)}\n"
+    try:  # read as a one-frame BVH file: the reader's every check
+        skeleton = parse_bvh(text.encode("utf-8"), f"{path} (its rig)").skeleton
+    except BvhError as exc:
+        raise ModelError(str(exc)) from None
+    missing = [n for n in names if n not in skeleton]
+    if missing:
+        raise ModelError(f"{path}: its rig has no joint {printable(missing[0], 60)!r} of the model")
+    return skeleton
 
 
 def _cycle_legs(meta: dict) -> int | None:

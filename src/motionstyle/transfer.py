@@ -87,6 +87,20 @@ def _check_coverage(match: JointMatch, names: list[str], min_coverage: float) ->
         f"(--min-coverage {max(0.0, covered - 0.005):.2f})")
 
 
+def _check_model_rig(model: StyleModel, skeleton: Skeleton, joint_map: Mapping[str, str] | None,
+                     notes: list[str]) -> None:
+    """Refuse a style model of another rig than the input's (a model keeps its clips'
+    statistics in their rig's rest frames: only clips can be aligned), naming the remedies."""
+    if model.skeleton is None:
+        notes.append("the style model keeps no rig (it was saved by an earlier version): it is taken to be of the "
+                     "input's rig; fit it again to have that checked")
+        return
+    if not same_rig(skeleton, model.skeleton, match_joints(skeleton, model.skeleton, joint_map)):
+        raise SkeletonError("the style model was fitted on clips of another rig (other joint names or rest pose): "
+                            "use those clips as the style (a clip of another rig is matched and aligned onto the "
+                            "input's), or fit the model from clips of the input's rig")
+
+
 def _check_model_coverage(model: StyleModel, names: list[str], min_coverage: float) -> None:
     """Refuse a style model holding fewer than ``min_coverage`` of the selected joints (by
     name: a model keeps no skeleton to match roles on), naming them and every remedy."""
@@ -506,6 +520,7 @@ class StyleTransfer(_Estimator):
         inside: set[str] = set()  # joints a covered segment takes in: noted apart
         if isinstance(reference, StyleModel):
             available = set(reference.joints)
+            _check_model_rig(reference, skeleton, self.joint_map, notes)
             _check_model_coverage(reference, names, self.min_coverage)
         else:
             reference, available = self._aligned(skeleton, names, reference, notes, source)
