@@ -132,7 +132,7 @@ def bench_kernel() -> None:
     x = short.channels[:, cols.ravel()].reshape(short.n_frames, -1, 3)
     ours = median_time(lambda: euler_to_quat(x, orders), repeat=5)
     scipy = median_time(lambda: _scipy_quats(x, orders), repeat=5)
-    row("euler_to_quat (NumPy)", f"{short.n_frames / ours / 1e6:.2f} M frames/s",
+    row("euler_to_quat (compiled, libm)", f"{short.n_frames / ours / 1e6:.2f} M frames/s",
         f"SciPy {short.n_frames / scipy / 1e6:.2f} M frames/s", f"{scipy / ours:.1f}x", "faster than SciPy")
 
 

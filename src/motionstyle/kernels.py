@@ -1,13 +1,13 @@
-"""Compiled per-rotation kernels of the rotation-vector and tilt spaces (Numba).
+"""The compiled backend of :mod:`motionstyle.rotations` (Numba): per-rotation kernels.
 
-The NumPy functions of :mod:`motionstyle.rotations` are the reference; these fuse the same
-steps per joint and frame — Euler angles to quaternion, relative to an anchor, log map (and
-back: exp map, Euler angles nearest the input's; :func:`rotvec_map` does all of it and the
-affine map in one pass) — so the default rotation-vector path runs at kernel speed instead of
-through a dozen array temporaries. Their sine, cosine and arc tangent are branch-free
-polynomials (a few ulps from libm's), so each joint's loop over frames is vectorised.
-``tests/test_kernels.py`` checks each against the NumPy reference and SciPy in all six
-rotation orders.
+:mod:`motionstyle.rotations` is the API; these fuse its steps per joint and frame — Euler
+angles to quaternion, relative to an anchor, log map (and back: exp map, Euler angles nearest
+the input's; :func:`rotvec_map` does all of it and the affine map in one pass) — so the default
+rotation-vector path runs at kernel speed instead of through a dozen array temporaries. Their
+sine, cosine and arc tangent are branch-free polynomials (a few ulps from libm's), so each
+joint's loop over frames is vectorised; :func:`euler_quats` also runs on libm's sines, the
+bits of :func:`motionstyle.rotations.euler_to_quat`. ``tests/test_kernels.py`` checks each
+against the NumPy functions and SciPy in all six rotation orders.
 
 Conventions as in :mod:`motionstyle.rotations`: intrinsic orders given as axis indices
 ``(i, j, k)`` (``"ZXY"`` → ``(2, 0, 1)``), angles in degrees in channel order, quaternions
@@ -108,12 +108,37 @@ def _pick(axis: int, p_i: float, p_j: float, p_k: float, i: int, j: int) -> floa
 
 @njit(cache=True, inline="always")
 def _quat_of_euler(a: float, b: float, c: float, i: int, j: int, k: int) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees (the closed form of
-    rotations.euler_to_quat)."""
-    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    """(x, y, z, w) of q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees, with the polynomial sines."""
     sa, ca = _sincos_deg(0.5 * a)
     sb, cb = _sincos_deg(0.5 * b)
     sc, cc = _sincos_deg(0.5 * c)
+    return _quat_of_halves(sa, ca, sb, cb, sc, cc, i, j, k)
+
+
+@njit(cache=True, inline="always")
+def _sincos_half_libm(d: float) -> tuple[float, float]:
+    """(sin, cos) of half of ``d`` degrees by libm, in NumPy's steps (``np.sin(np.radians(d) / 2)``)."""
+    half = (d * (math.pi / 180.0)) / 2.0
+    return math.sin(half), math.cos(half)
+
+
+@njit(cache=True, inline="always")
+def _quat_of_euler_libm(a: float, b: float, c: float, i: int, j: int, k: int) -> tuple[float, float, float, float]:
+    """:func:`_quat_of_euler` with libm's sines (not vectorised; the bits NumPy gives)."""
+    sa, ca = _sincos_half_libm(a)
+    sb, cb = _sincos_half_libm(b)
+    sc, cc = _sincos_half_libm(c)
+    return _quat_of_halves(sa, ca, sb, cb, sc, cc, i, j, k)
+
+
+@njit(cache=True, inline="always")
+def _quat_of_halves(sa: float, ca: float, sb: float, cb: float, sc: float, cc: float, i: int, j: int,
+                    k: int) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of q_i(a) ⊗ q_j(b) ⊗ q_k(c) from the sines and cosines of the half angles.
+
+    With s = +1 for an even permutation (i, j, k) of x, y, z (−1 for odd): q_i = sa·cb·cc +
+    s·ca·sb·sc, q_j = ca·sb·cc − s·sa·cb·sc, q_k = ca·cb·sc + s·sa·sb·cc, w = ca·cb·cc − s·sa·sb·sc."""
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
     cbcc, sbsc, cbsc, sbcc = cb * cc, sb * sc, cb * sc, sb * cc
     p_i = sa * cbcc + sign * (ca * sbsc)
     p_j = ca * sbcc - sign * (sa * cbsc)
@@ -383,7 +408,7 @@ def _map_tiles(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, re
 
 
 @njit(cache=True, error_model="numpy")
-def _quats(angles: np.ndarray, axes: np.ndarray, out: np.ndarray, start: int, stop: int) -> None:
+def _quats(angles: np.ndarray, axes: np.ndarray, libm: bool, out: np.ndarray, start: int, stop: int) -> None:
     """Frames ``start:stop`` of :func:`euler_quats` (buffered as :func:`_encode`)."""
     n = stop - start
     buffer = np.empty((7, n))
@@ -391,18 +416,22 @@ def _quats(angles: np.ndarray, axes: np.ndarray, out: np.ndarray, start: int, st
         i, j, k = axes[joint, 0], axes[joint, 1], axes[joint, 2]
         a, b, c, qx, qy, qz, qw = buffer[0], buffer[1], buffer[2], buffer[3], buffer[4], buffer[5], buffer[6]
         _load_joint(angles, joint, start, a, b, c)
-        for f in range(n):
-            qx[f], qy[f], qz[f], qw[f] = _quat_of_euler(a[f], b[f], c[f], i, j, k)
+        if libm:
+            for f in range(n):
+                qx[f], qy[f], qz[f], qw[f] = _quat_of_euler_libm(a[f], b[f], c[f], i, j, k)
+        else:
+            for f in range(n):
+                qx[f], qy[f], qz[f], qw[f] = _quat_of_euler(a[f], b[f], c[f], i, j, k)
         for f in range(n):
             out[start + f, joint, 0], out[start + f, joint, 1] = qx[f], qy[f]
             out[start + f, joint, 2], out[start + f, joint, 3] = qz[f], qw[f]
 
 
 @njit(cache=True, parallel=True)
-def _quats_tiles(angles: np.ndarray, axes: np.ndarray, out: np.ndarray) -> None:
+def _quats_tiles(angles: np.ndarray, axes: np.ndarray, libm: bool, out: np.ndarray) -> None:
     n = angles.shape[0]
     for t in prange((n + TILE - 1) // TILE):
-        _quats(angles, axes, out, t * TILE, min(n, (t + 1) * TILE))
+        _quats(angles, axes, libm, out, t * TILE, min(n, (t + 1) * TILE))
 
 
 def run_frames(serial: Any, tiles: Any, n_frames: int, *args: Any) -> None:
@@ -514,13 +543,14 @@ def rotvec_map(near_deg: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray
                out, columns)
 
 
-def euler_quats(angles_deg: np.ndarray, axes: np.ndarray) -> np.ndarray:
-    """Quaternions (n_frames, n_joints, 4) of Euler angles (n_frames, n_joints, 3): the compiled
-    :func:`motionstyle.rotations.euler_to_quat` (the same closed form, to an ulp or two); any
-    memory layout, read in place."""
+def euler_quats(angles_deg: np.ndarray, axes: np.ndarray, libm: bool = False) -> np.ndarray:
+    """Quaternions (n_frames, n_joints, 4) of Euler angles (n_frames, n_joints, 3), any memory
+    layout, read in place: with the polynomial sines (vectorised, as every kernel here), or
+    with ``libm`` libm's (:func:`motionstyle.rotations.euler_to_quat`'s bits); the two agree
+    to an ulp or two."""
     angles = np.asarray(angles_deg, dtype=np.float64)
     out = np.empty(angles.shape[:2] + (4,))
-    run_frames(_quats, _quats_tiles, angles.shape[0], angles, axes, out)
+    run_frames(_quats, _quats_tiles, angles.shape[0], angles, axes, libm, out)
     return out
 
 

@@ -162,30 +162,18 @@ def order_axes(orders: tuple[str, ...]) -> np.ndarray:
 
 
 def euler_to_quat(angles_deg: np.ndarray, orders: tuple[str, ...]) -> np.ndarray:
-    """Quaternions (x, y, z, w) of per-joint Euler angles: (n_frames, n_joints, 3) -> (n_frames, n_joints, 4).
+    """Quaternions (x, y, z, w) of per-joint Euler angles: (..., n_joints, 3) -> (..., n_joints, 4);
+    one order alone is every triple's, (..., 3) -> (..., 4).
 
     Intrinsic order ``"ZXY"`` gives q = q_z(a) ⊗ q_x(b) ⊗ q_y(c), as SciPy's ``from_euler``;
-    computed in closed form on the whole array (``benchmarks/run.py`` measures it against SciPy).
-    With axes i, j, k and s = +1 for an even permutation of x, y, z (−1 for odd), half angles
-    a, b, c: q_i = sa·cb·cc + s·ca·sb·sc, q_j = ca·sb·cc − s·sa·cb·sc,
-    q_k = ca·cb·sc + s·sa·sb·cc, w = ca·cb·cc − s·sa·sb·sc.
+    computed in closed form by the compiled :func:`motionstyle.kernels.euler_quats`, with
+    libm's sines (``benchmarks/run.py`` measures it against SciPy).
     """
-    half = np.radians(np.asarray(angles_deg, dtype=np.float64)) / 2.0
-    out = np.empty(half.shape[:-1] + (4,))
-    sin, cos = np.sin(half), np.cos(half)
-    for order, joints in _by_order(orders):
-        i, j, k = order_axes((order,))[0]
-        sign = 1.0 if (j - i) % 3 == 1 else -1.0
-        sa, sb, sc = sin[..., joints, 0], sin[..., joints, 1], sin[..., joints, 2]
-        ca, cb, cc = cos[..., joints, 0], cos[..., joints, 1], cos[..., joints, 2]
-        cbcc, sbsc, cbsc, sbcc = cb * cc, sb * sc, cb * sc, sb * cc
-        q = np.empty(sa.shape + (4,))
-        q[..., i] = sa * cbcc + sign * (ca * sbsc)
-        q[..., j] = ca * sbcc - sign * (sa * cbsc)
-        q[..., k] = ca * cbsc + sign * (sa * sbcc)
-        q[..., 3] = ca * cbcc - sign * (sa * sbsc)
-        out[..., joints, :] = q
-    return out
+    from .kernels import euler_quats  # compiled on first use
+
+    angles = np.asarray(angles_deg, dtype=np.float64)
+    joints = angles.reshape(-1, 1 if len(orders) == 1 else angles.shape[-2], 3)
+    return euler_quats(joints, order_axes(orders), libm=True).reshape(angles.shape[:-1] + (4,))
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
