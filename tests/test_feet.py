@@ -367,15 +367,3 @@ def test_feet_stay_planted_at_120_frames_per_second(neutral_walk):
     for style in ("proud", "old"):
         sliding = cleanup.measure(styled(fast, ms.read_bvh(bandai(f"walk_{style}_001"))), contacts)[0]
         assert sliding <= 1.2 * sliding_in, style
-
-
-def test_kinematics_of_a_block_run_on_all_cores_give_the_bits_of_short_blocks(neutral_walk):
-    from motionstyle.feet import _Kinematics
-    from motionstyle.kernels import PARALLEL_FRAMES
-
-    rows = np.tile(np.asarray(neutral_walk.channels), (2 * PARALLEL_FRAMES // neutral_walk.n_frames + 1, 1))
-    kinematics = _Kinematics(neutral_walk.skeleton, range(neutral_walk.skeleton.n_joints))
-    whole = kinematics.world(rows)
-    pieces = [kinematics.world(rows[s:s + 50]) for s in range(0, rows.shape[0], 50)]
-    for block, parts in zip(whole, zip(*pieces)):
-        assert np.array_equal(block, np.concatenate(parts))

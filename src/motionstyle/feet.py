@@ -42,14 +42,13 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from .errors import SettingsError, SkeletonError
-from .fk import RootPath, body_height, up_axis
+from .fk import Chain, RootPath, body_height, up_axis
 from .groups import BodyGroups, main_chain
 from .motion import ClipSource, Motion
 from .rotations import order_axes, quat_apply
@@ -89,36 +88,6 @@ def find_legs(skeleton: Skeleton) -> list[Leg]:
         if all(skeleton.has_rotation(j) for j in (leg.thigh, leg.shin, leg.foot)):
             legs.append(leg)
     return legs
-
-
-class _Kinematics:
-    """World rotations and positions of the joints on the paths from the root to some joints,
-    for a block of channel rows (vectorised over frames)."""
-
-    def __init__(self, skeleton: Skeleton, joints: Iterable[int]) -> None:
-        needed: set[int] = set()
-        for j in joints:
-            while j >= 0 and j not in needed:
-                needed.add(j)
-                j = int(skeleton.parents[j])
-        self.skeleton = skeleton
-        self.path = sorted(needed)  # BVH file order lists parents first
-        self.slot = {j: k for k, j in enumerate(self.path)}
-        none = np.full(3, -1, dtype=np.int64)
-        self._rotation_columns = np.array([skeleton.rotation_index[j] if skeleton.has_rotation(j) else none
-                                           for j in self.path], dtype=np.int64).reshape(-1, 3)
-        self._axes = order_axes(tuple(skeleton.rotation_order(j) or "XYZ" for j in self.path)).reshape(-1, 3)
-        self._translation_columns = np.array([skeleton.position_xyz(j) if skeleton.position_xyz(j).size else none
-                                              for j in self.path], dtype=np.int64).reshape(-1, 3)
-        self._offsets = np.ascontiguousarray(skeleton.offsets[self.path], dtype=np.float64).reshape(-1, 3)
-        self._parents = np.array([self.slot.get(int(skeleton.parents[j]), -1) for j in self.path], dtype=np.int64)
-
-    def world(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(local, world) quaternions (n, P, 4) and world positions (n, P, 3) of ``self.path``."""
-        from .feet_kernels import chain_world  # compiled on first use
-
-        return chain_world(rows, self._rotation_columns, self._axes, self._translation_columns, self._offsets,
-                           self._parents)
 
 
 def _along(vectors: np.ndarray, axis: np.ndarray) -> np.ndarray:
@@ -256,7 +225,7 @@ class FootCleanup:
         self.legs_ = find_legs(skeleton)
         heights, speeds, poles = [], [], np.zeros((len(self.legs_), 3))
         up = None if self.up is None else np.asarray(self.up, dtype=np.float64) / np.linalg.norm(self.up)
-        whole, last, extents = _Kinematics(skeleton, range(skeleton.n_joints)), None, []
+        whole, last, extents = Chain.to(skeleton, range(skeleton.n_joints)), None, []
         root: RootPath | None = None
         for rows in source.chunks():
             if up is None:
@@ -290,16 +259,16 @@ class FootCleanup:
             self.ground_, self.floor_ = np.zeros((len(self.legs_), 0)), False
         return self
 
-    def _kinematics(self) -> _Kinematics:
+    def _kinematics(self) -> Chain:
         joints = [j for leg in self.legs_ for j in (leg.thigh, leg.shin, leg.foot, *leg.toes)]
-        return _Kinematics(self.skeleton_, joints)
+        return Chain.to(self.skeleton_, joints)
 
-    def _points(self, kinematics: _Kinematics, rows: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
+    def _points(self, kinematics: Chain, rows: np.ndarray) -> tuple[tuple[np.ndarray, ...], np.ndarray]:
         """The kinematics of ``rows`` and each leg's foot points' world positions (n, legs, points, 3)."""
         local, world, position = kinematics.world(rows)
         return (local, world, position), self._foot_points(kinematics, world, position)
 
-    def _knee_sides(self, kinematics: _Kinematics, world: np.ndarray, position: np.ndarray) -> np.ndarray:
+    def _knee_sides(self, kinematics: Chain, world: np.ndarray, position: np.ndarray) -> np.ndarray:
         """Each leg's knee offset across the hip–ankle line, in the thigh's frame, summed over
         the frames (n_legs, 3): the way the knees bend, weighted by how much they bend."""
         sides = []
@@ -312,7 +281,7 @@ class FootCleanup:
             sides.append(quat_apply(inverse, across).sum(axis=0))
         return np.array(sides).reshape(-1, 3)
 
-    def _foot_points(self, kinematics: _Kinematics, world: np.ndarray, position: np.ndarray) -> np.ndarray:
+    def _foot_points(self, kinematics: Chain, world: np.ndarray, position: np.ndarray) -> np.ndarray:
         """Each leg's foot, toes and toe End Site, (n, legs, points, 3), from world kinematics
         (the points of :meth:`_point_plan`, which the compiled clean-up reads)."""
         points, tips, is_tip = self._point_plan(kinematics)
@@ -323,7 +292,7 @@ class FootCleanup:
         tracker = FootCleaner(self, detect_only=True)
         return np.concatenate([tracker(rows, np.array(rows)) for rows in source.chunks()])
 
-    def _point_plan(self, kinematics: _Kinematics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _point_plan(self, kinematics: Chain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each leg's foot points as kinematics slots, End Site offsets and End Site flags,
         padded to one count with the last point."""
         per_leg = []
@@ -352,7 +321,7 @@ class FootCleanup:
         if motion.skeleton.channels != self.skeleton_.channels:  # the same joints, other channels (--positions root)
             if motion.skeleton.names != self.skeleton_.names:
                 raise SkeletonError("the clip to measure must have the clean-up's joints")
-            kinematics = _Kinematics(motion.skeleton, kinematics.path)
+            kinematics = Chain(motion.skeleton, kinematics.path)
         points = self._points(kinematics, np.asarray(motion.channels))[1]
         heights = _along(points, self.up_) - self.ground_
         speed = _horizontal_speed(points, points[:1], self.up_, motion.frame_time)[1:]  # (n - 1, legs, points)
@@ -422,7 +391,7 @@ class FootCleaner:
                 toe_axes[k, t] = order_axes((skeleton.rotation_order(toe),))[0]
         points, tips, is_tip = cleanup._point_plan(kin)
         moved = np.array([_descends(skeleton, j, pelvis) for j in kin.path], dtype=np.bool_)
-        plan = CleanupPlan(kin._rotation_columns, kin._axes, kin._translation_columns, kin._offsets, kin._parents,
+        plan = CleanupPlan(kin.rotation_columns, kin.axes, kin.translation_columns, kin.offsets, kin.parents,
                            legs, leg_columns, leg_axes, toes, toe_columns, toe_axes, points, tips, is_tip,
                            np.ascontiguousarray(cleanup.ground_, dtype=np.float64).reshape(n_legs, -1),
                            np.ascontiguousarray(cleanup.up_, dtype=np.float64), cleanup.knee_poles_,

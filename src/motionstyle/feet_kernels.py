@@ -26,84 +26,19 @@ import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from .kernels import (
-    TILE,
+    _chain_world,
+    _chain_world_tiles,
     _exp,
     _log,
     _multiply,
-    _product,
     _quat_euler_near,
-    _quat_of_euler,
     _turn,
-    _turned,
     _twist,
     run_frames,
 )
-
-
-@njit(cache=True, error_model="numpy")
-def _chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
-                 offsets: np.ndarray, parents: np.ndarray, local: np.ndarray, world: np.ndarray,
-                 position: np.ndarray, start: int, stop: int) -> None:
-    """Frames ``start:stop`` of :func:`chain_world`, joint by joint: the local rotations in a loop
-    over frames that LLVM vectorises (fastest on column-major rows), then the world rotations
-    and positions, parent first."""
-    local_rotations = np.empty((4, stop - start))
-    for k in range(parents.shape[0]):
-        p = parents[k]
-        c0, c1, c2 = rotation_columns[k, 0], rotation_columns[k, 1], rotation_columns[k, 2]
-        t0, t1, t2 = translation_columns[k, 0], translation_columns[k, 1], translation_columns[k, 2]
-        if c0 >= 0:
-            i, j, m = axes[k, 0], axes[k, 1], axes[k, 2]
-            a, b, c = rows[start:stop, c0], rows[start:stop, c1], rows[start:stop, c2]
-            qx, qy, qz, qw = local_rotations[0], local_rotations[1], local_rotations[2], local_rotations[3]
-            for g in range(a.shape[0]):
-                qx[g], qy[g], qz[g], qw[g] = _quat_of_euler(a[g], b[g], c[g], i, j, m)
-        else:
-            local_rotations[:3] = 0.0
-            local_rotations[3] = 1.0
-        o0, o1, o2 = offsets[k, 0], offsets[k, 1], offsets[k, 2]
-        for g in range(stop - start):
-            f = start + g
-            x, y, z, w = local_rotations[0, g], local_rotations[1, g], local_rotations[2, g], local_rotations[3, g]
-            v0, v1, v2 = (rows[f, t0], rows[f, t1], rows[f, t2]) if t0 >= 0 else (o0, o1, o2)
-            local[f, k, 0], local[f, k, 1], local[f, k, 2], local[f, k, 3] = x, y, z, w
-            if p < 0:
-                world[f, k, 0], world[f, k, 1], world[f, k, 2], world[f, k, 3] = x, y, z, w
-                position[f, k, 0], position[f, k, 1], position[f, k, 2] = v0, v1, v2
-            else:
-                px, py, pz, pw = world[f, p, 0], world[f, p, 1], world[f, p, 2], world[f, p, 3]
-                world[f, k, 0], world[f, k, 1], world[f, k, 2], world[f, k, 3] = _product(px, py, pz, pw, x, y, z, w)
-                d0, d1, d2 = _turned(px, py, pz, pw, v0, v1, v2)
-                position[f, k, 0] = position[f, p, 0] + d0
-                position[f, k, 1] = position[f, p, 1] + d1
-                position[f, k, 2] = position[f, p, 2] + d2
-
-
-@njit(cache=True, parallel=True)
-def _chain_world_tiles(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray,
-                       translation_columns: np.ndarray, offsets: np.ndarray, parents: np.ndarray, local: np.ndarray,
-                       world: np.ndarray, position: np.ndarray) -> None:
-    n = rows.shape[0]
-    for t in prange((n + TILE - 1) // TILE):
-        _chain_world(rows, rotation_columns, axes, translation_columns, offsets, parents, local, world, position,
-                     t * TILE, min(n, (t + 1) * TILE))
-
-
-def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
-                offsets: np.ndarray, parents: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Forward kinematics of a path of joints (each joint's parent earlier in the path) for a
-    block of channel rows: local and world quaternions (n, P, 4) and world positions (n, P, 3).
-    Per joint: ``rotation_columns`` (P, 3) of its Euler channels (-1: none) in order ``axes``;
-    ``translation_columns`` (P, 3) of its X, Y, Z position channels (-1: its ``offsets`` row);
-    ``parents`` (P,) its parent's place in the path (-1: a root). A long block runs on all cores."""
-    n, size = rows.shape[0], parents.shape[0]
-    local, world, position = np.empty((n, size, 4)), np.empty((n, size, 4)), np.empty((n, size, 3))
-    run_frames(_chain_world, _chain_world_tiles, n, np.asfortranarray(rows, dtype=np.float64), rotation_columns,
-               axes, translation_columns, offsets, parents, local, world, position)
-    return local, world, position
 
 
 @njit(cache=True)
@@ -819,8 +754,8 @@ def clean(rows_in: np.ndarray, rows_out: np.ndarray, plan: CleanupPlan, settings
     kinematics, positions = np.empty((4, n, size, 4)), np.empty((2, n, size, 3))
     for k, rows in enumerate((rows_in, rows_out)):
         run_frames(_chain_world, _chain_world_tiles, n, rows, plan.rotation_columns, plan.axes,
-                   plan.translation_columns, plan.offsets, plan.parents, kinematics[2 * k], kinematics[2 * k + 1],
-                   positions[k])
+                   plan.translation_columns, plan.offsets, plan.parents, False, kinematics[2 * k],
+                   kinematics[2 * k + 1], positions[k])
     run: Any = _clean  # a compiled function: its arguments are checked when it is compiled, not by mypy
     run(rows_out, plan, settings, state, contacts, kinematics, positions)  # any memory order
     return contacts

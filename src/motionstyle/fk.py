@@ -1,10 +1,13 @@
 """Forward kinematics with BVH semantics: world positions of joints and End Sites.
 
 Each joint's local rotation is its Euler channels read as the intrinsic sequence of the
-channel order (SciPy's upper-case ``from_euler`` sequence; computed in closed form by
-:func:`motionstyle.rotations.euler_to_quat`); its local translation is its position channels when it
-has them (they replace the OFFSET, as MotionBuilder-style files that write positions on every
-joint expect), else its OFFSET. World rotation and position follow parent first.
+channel order (SciPy's upper-case ``from_euler`` sequence; computed in closed form as
+:func:`motionstyle.rotations.euler_to_quat` does); its local translation is its position channels
+when it has them (they replace the OFFSET, as MotionBuilder-style files that write positions on
+every joint expect), else its OFFSET. World rotation and position follow parent first.
+:class:`Chain` runs it on any path of joints, in the compiled core
+:func:`motionstyle.kernels.chain_world`: :func:`forward_kinematics` on a whole clip, the foot
+clean-up on its legs, the rig alignment on the bones between paired joints.
 """
 
 from __future__ import annotations
@@ -16,7 +19,7 @@ import numpy as np
 
 from .groups import BodyGroups, rest_positions
 from .motion import Motion
-from .rotations import euler_to_quat, quat_apply, quat_multiply
+from .rotations import order_axes
 from .skeleton import Skeleton
 
 
@@ -57,35 +60,66 @@ def forward_kinematics(motion: Motion) -> Pose:
     ('RightToeBase_end', 'RightToeBase')
     """
     skel = motion.skeleton
-    n_frames, n_joints = motion.n_frames, skel.n_joints
-    ends = [j for j in range(n_joints) if skel.end_sites[j] is not None]
-    positions = np.zeros((n_frames, n_joints + len(ends), 3))
-    turning = [j for j in range(n_joints) if skel.rotation_order(j)]
-    local = np.zeros((n_frames, n_joints, 4))
-    local[..., 3] = 1.0
-    if turning:
-        angles = motion.channels[:, skel.rotation_index[np.asarray(turning, dtype=np.intp)]]
-        local[:, turning] = euler_to_quat(angles, tuple(skel.rotation_order(j) for j in turning))
-    world = np.empty_like(local)
-    for j in range(n_joints):
-        translation = _translation(motion, j)
-        parent = skel.parents[j]
-        if parent < 0:
-            world[:, j] = local[:, j]
-            positions[:, j] = translation
-        else:
-            world[:, j] = quat_multiply(world[:, parent], local[:, j])
-            positions[:, j] = positions[:, parent] + quat_apply(world[:, parent], translation)
-    for k, j in enumerate(ends):
-        positions[:, n_joints + k] = positions[:, j] + quat_apply(world[:, j], np.asarray(skel.end_sites[j]))
+    chain = Chain(skel, range(skel.n_joints), end_sites=True)
+    _, world, positions = chain.world(motion.channels, libm=True)
+    ends = chain.path_ends
     parents = np.concatenate([skel.parents, np.array(ends, dtype=np.intp)])
     names = skel.names + tuple(f"{skel.names[j]}_end" for j in ends)
-    return Pose(positions, parents, names, world)
+    return Pose(positions, parents, names, np.ascontiguousarray(world[:, :skel.n_joints]))
 
 
-def _translation(motion: Motion, j: int) -> np.ndarray:
-    columns = motion.skeleton.position_xyz(j)
-    return motion.channels[:, columns] if columns.size else np.tile(motion.skeleton.offsets[j], (motion.n_frames, 1))
+class Chain:
+    """Forward kinematics of a path of joints, parents before children: each joint's world
+    rotation and position in the frame of the joint above the path (the world for a path from
+    the root), for blocks of channel rows.
+
+    Parameters
+    ----------
+    skeleton : Skeleton
+    path : iterable of int
+        The joints, each one's parent earlier in the path or outside it (then it starts a chain).
+    end_sites : bool, default False
+        Also the End Sites of the path's joints, as points after the joints (``path_ends``:
+        their joints).
+    """
+
+    def __init__(self, skeleton: Skeleton, path: Iterable[int], end_sites: bool = False) -> None:
+        self.skeleton, self.path = skeleton, [int(j) for j in path]
+        self.slot = {j: k for k, j in enumerate(self.path)}
+        self.path_ends = [j for j in self.path if skeleton.end_sites[j] is not None] if end_sites else []
+        none = np.full(3, -1, dtype=np.int64)
+        joints, ends = self.path, self.path_ends
+        self.rotation_columns = np.array([skeleton.rotation_index[j] if skeleton.has_rotation(j) else none
+                                          for j in joints] + [none] * len(ends), dtype=np.int64).reshape(-1, 3)
+        self.axes = order_axes(tuple(skeleton.rotation_order(j) or "XYZ" for j in joints)
+                               + ("XYZ",) * len(ends)).reshape(-1, 3)
+        self.translation_columns = np.array([skeleton.position_xyz(j) if skeleton.position_xyz(j).size else none
+                                             for j in joints] + [none] * len(ends), dtype=np.int64).reshape(-1, 3)
+        self.offsets = np.ascontiguousarray(np.array([skeleton.offsets[j] for j in joints]
+                                                     + [skeleton.end_sites[j] for j in ends], dtype=np.float64)
+                                            .reshape(-1, 3))
+        self.parents = np.array([self.slot.get(int(skeleton.parents[j]), -1) for j in joints]
+                                + [self.slot[j] for j in ends], dtype=np.int64)
+
+    @classmethod
+    def to(cls, skeleton: Skeleton, joints: Iterable[int]) -> Chain:
+        """The paths from the root to ``joints``, in file order (parents first)."""
+        needed: set[int] = set()
+        for j in joints:
+            while j >= 0 and j not in needed:
+                needed.add(j)
+                j = int(skeleton.parents[j])
+        return cls(skeleton, sorted(needed))
+
+    def world(self, rows: np.ndarray, libm: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Local and world quaternions (n, P, 4) and world positions (n, P, 3) of the path's
+        points for channel rows (n, n_channels); the local rotations with the polynomial sines
+        of the kernels, or with ``libm`` libm's (those of
+        :func:`motionstyle.rotations.euler_to_quat`)."""
+        from .kernels import chain_world  # compiled on first use
+
+        return chain_world(rows, self.rotation_columns, self.axes, self.translation_columns, self.offsets,
+                           self.parents, libm)
 
 
 def up_axis(motion: Motion) -> np.ndarray:
