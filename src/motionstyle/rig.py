@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import MotionError, NotFittedError, SkeletonError, printable
+from .fk import Chain
 from .groups import BodyGroups
 from .motion import ClipSource, Motion
 from .rotations import (
@@ -251,7 +252,6 @@ class RigAlignment:
         n = rows.shape[0]
         out = np.empty((n, ours.n_channels), order="F")  # column by column, as Motion stores them
         out[:] = self._rest_rows
-        local = _Locals(theirs, rows)
         turned, joints = [], []
         for path in self._paths:
             j, k = path.joint, path.down[-1]
@@ -261,9 +261,9 @@ class RigAlignment:
                 out[:, ours.rotation_index[j]] = rows[:, theirs.rotation_index[k]]
             if not (rotates or placed):
                 continue
-            q, d = local.along(path.down, rotates, placed)
+            q, d = _along(theirs, rows, path.down, rotates)
             if path.up:
-                q_up, d_up = local.along(path.up, True, placed)
+                q_up, d_up = _along(theirs, rows, path.up, True)
                 inverse = quat_conjugate(q_up) if q_up is not None else None
                 q = _mul(inverse, q)
                 d = _rotate(inverse, d - d_up) if placed else d
@@ -302,39 +302,13 @@ def align_reference(reference: Motion, input_skeleton: Skeleton, pairs: Mapping[
     return Motion(input_skeleton, rows, reference.frame_time, reference.frame_time_text, reference.newline)
 
 
-class _Locals:
-    """The reference's local rotations (quaternions) and translations of one block, each
-    computed once when first needed."""
-
-    def __init__(self, skeleton: Skeleton, rows: np.ndarray) -> None:
-        self.skeleton, self.rows = skeleton, rows
-        self._quats: dict[int, np.ndarray] = {}
-
-    def rotation(self, k: int) -> np.ndarray | None:
-        if not self.skeleton.has_rotation(k):
-            return None
-        if k not in self._quats:  # one joint at a time: its three columns are contiguous rows
-            angles = self.rows[:, self.skeleton.rotation_index[k]][:, None]
-            self._quats[k] = euler_to_quat(angles, (self.skeleton.rotation_order(k),))[:, 0]
-        return self._quats[k]
-
-    def translation(self, k: int) -> np.ndarray:
-        """Position channels as X, Y, Z, else the OFFSET."""
-        if len(self.skeleton.position_axes(k)) == 3:
-            return self.rows[:, self.skeleton.position_xyz(k)]
-        return self.skeleton.offsets[k]
-
-    def along(self, path: tuple[int, ...], rotation: bool, position: bool) -> tuple[np.ndarray | None, np.ndarray]:
-        """Rotation (None: identity; only if ``rotation``) and position (only if ``position``)
-        of the path's last joint in the frame of the joint above its first."""
-        q: np.ndarray | None = None
-        d = np.zeros(3)
-        for step, k in enumerate(path):
-            if position:
-                d = d + _rotate(q, self.translation(k))
-            if rotation or step < len(path) - 1:
-                q = _mul(q, self.rotation(k))
-        return q, d
+def _along(skeleton: Skeleton, rows: np.ndarray, path: tuple[int, ...],
+           rotation: bool) -> tuple[np.ndarray | None, np.ndarray]:
+    """Rotation (None: identity; with the last joint's own only if ``rotation``) and position
+    of the path's last joint in the frame of the joint above its first (:class:`~motionstyle.fk.Chain`)."""
+    _, world, position = Chain(skeleton, path).world(rows, libm=True)
+    q = world[:, -1] if rotation else world[:, -2] if len(path) > 1 else None
+    return q, position[:, -1]
 
 
 def _or_identity(q: np.ndarray | None) -> np.ndarray:
