@@ -713,3 +713,10 @@ def test_outer_sums_give_the_bits_of_the_three_operand_einsum():
         x = rng.normal(size=shape) * 10.0 ** rng.integers(-3, 4, size=shape)
         for layout in (x, np.asfortranarray(x.reshape(shape[0], -1)).reshape(shape), x[::2]):
             assert np.array_equal(outer_sums(layout), np.einsum("fja,fjb->jab", layout, layout))
+
+
+def test_euler_to_quat_takes_empty_arrays_and_single_orders():
+    assert euler_to_quat(np.zeros((3, 0, 3)), ()).shape == (3, 0, 4)
+    assert euler_to_quat(np.zeros((0, 2, 3)), ("ZXY", "XYZ")).shape == (0, 2, 4)
+    angles = np.array([[10.0, 20.0, 30.0], [-40.0, 50.0, 60.0]])
+    np.testing.assert_array_equal(euler_to_quat(angles, ("ZXY",)), euler_to_quat(angles[:, None], ("ZXY",))[:, 0])

@@ -91,8 +91,7 @@ class Chain:
         joints, ends = self.path, self.path_ends
         self.rotation_columns = np.array([skeleton.rotation_index[j] if skeleton.has_rotation(j) else none
                                           for j in joints] + [none] * len(ends), dtype=np.int64).reshape(-1, 3)
-        self.axes = order_axes(tuple(skeleton.rotation_order(j) or "XYZ" for j in joints)
-                               + ("XYZ",) * len(ends)).reshape(-1, 3)
+        self.axes = order_axes(tuple(skeleton.rotation_order(j) or "XYZ" for j in joints) + ("XYZ",) * len(ends))
         self.translation_columns = np.array([skeleton.position_xyz(j) if skeleton.position_xyz(j).size else none
                                              for j in joints] + [none] * len(ends), dtype=np.int64).reshape(-1, 3)
         self.offsets = np.ascontiguousarray(np.array([skeleton.offsets[j] for j in joints]

@@ -20,6 +20,7 @@ anchor : ndarray of shape (n_joints, 4)
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -158,7 +159,7 @@ def gimbal_lock_fraction(angles_deg: np.ndarray, margin_deg: float = 10.0) -> np
 # ---------------------------------------------------------------------------- rotations
 def order_axes(orders: tuple[str, ...]) -> np.ndarray:
     """Axis indices (n_joints, 3) of intrinsic orders such as ``"ZXY"`` → ``(2, 0, 1)``."""
-    return np.array([["XYZ".index(axis) for axis in order] for order in orders], dtype=np.int64)
+    return np.array([["XYZ".index(axis) for axis in order] for order in orders], dtype=np.int64).reshape(-1, 3)
 
 
 def euler_to_quat(angles_deg: np.ndarray, orders: tuple[str, ...]) -> np.ndarray:
@@ -172,7 +173,8 @@ def euler_to_quat(angles_deg: np.ndarray, orders: tuple[str, ...]) -> np.ndarray
     from .kernels import euler_quats  # compiled on first use
 
     angles = np.asarray(angles_deg, dtype=np.float64)
-    joints = angles.reshape(-1, 1 if len(orders) == 1 else angles.shape[-2], 3)
+    shape = (-1, 1, 3) if len(orders) == 1 else (math.prod(angles.shape[:-2]), angles.shape[-2], 3)
+    joints = angles.reshape(shape)
     return euler_quats(joints, order_axes(orders), libm=True).reshape(angles.shape[:-1] + (4,))
 
 
