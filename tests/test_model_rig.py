@@ -54,20 +54,24 @@ def test_a_model_keeps_its_rig_and_gives_the_clips_bits(neutral_walk, tmp_path):
     assert np.array_equal(from_model.channels, from_clip.channels)
 
 
-@pytest.mark.parametrize("rig", ["A-pose, same names", "Aalto-style names"])
-def test_a_model_of_another_rig_is_refused(neutral_walk, tmp_path, rig):
-    """The same joint names pass a check by name (every joint restyled in the wrong frames, exit
-    0): the saved rest pose tells the rigs apart."""
+def test_a_model_of_another_rig_is_refused(neutral_walk, tmp_path):
+    """An A-pose rig with the same joint names passes a check by name (every joint restyled in
+    the wrong frames, exit 0): the saved rest pose tells the rigs apart."""
     sad = ms.read_bvh(bandai("walk_sad_001"))
-    other = rerig(sad, bend={"UpperArm_L": (0, 0, -45), "UpperArm_R": (0, 0, 45)}) if rig.startswith("A") else (
-        aalto_style(sad))
-    model = _fitted([other], tmp_path / "sad-aalto.style")
+    model = _fitted([rerig(sad, bend={"UpperArm_L": (0, 0, -45), "UpperArm_R": (0, 0, 45)})],
+                    tmp_path / "sad-aalto.style")
     with pytest.raises(ms.SkeletonError, match="another rig.*use those clips as the style"):
-        ms.StyleTransfer(timing="keep", min_coverage=0.0).fit(neutral_walk, model)
+        ms.StyleTransfer(timing="keep").fit(neutral_walk, model)
     out = tmp_path / "out.bvh"
     assert main(["transfer", str(bandai("walk_normal_001")), "--style", str(tmp_path / "sad-aalto.style"),
                  "-o", str(out)]) == 2
     assert not out.exists()
+
+
+def test_a_model_of_a_rig_with_other_names_is_refused_by_its_coverage(neutral_walk, tmp_path):
+    model = _fitted([aalto_style(ms.read_bvh(bandai("walk_sad_001")))], tmp_path / "sad-aalto.style")
+    with pytest.raises(ms.SkeletonError, match="are in the style model.*use such a clip as the style"):
+        ms.StyleTransfer(timing="keep").fit(neutral_walk, model)
 
 
 def test_a_model_saved_without_its_rig_is_used_with_a_note(neutral_walk, tmp_path):

@@ -1,14 +1,13 @@
-"""Compiled per-rotation kernels of the rotation-vector and tilt spaces (Numba).
+"""The compiled backend of :mod:`motionstyle.rotations` (Numba): per-rotation kernels.
 
-The NumPy functions of :mod:`motionstyle.rotations` are the reference; these fuse the same
-steps per joint and frame — Euler angles to quaternion, relative to an anchor, log map (and
-back: exp map, Euler angles nearest the input's; :func:`rotvec_map` does all of it and the
-affine map in one pass; :func:`affine` is the affine step of every space alone) — so the
-default rotation-vector path runs at kernel speed instead of through a dozen array
-temporaries. Their sine, cosine and arc tangent are branch-free polynomials (a few ulps from
-libm's), so each joint's loop over frames is vectorised.
-``tests/test_kernels.py`` checks each against the NumPy reference and SciPy in all six
-rotation orders.
+:mod:`motionstyle.rotations` is the API; these fuse its steps per joint and frame — Euler
+angles to quaternion, relative to an anchor, log map (and back: exp map, Euler angles nearest
+the input's; :func:`rotvec_map` does all of it and the affine map in one pass; :func:`affine` is
+the affine step of every space alone) — so the default rotation-vector path runs at kernel
+speed instead of through a dozen array temporaries. Their sine, cosine and arc tangent are
+branch-free polynomials (a few ulps from libm's), so each joint's loop over frames is
+vectorised; :func:`euler_quats` also runs on libm's sines, the bits of :func:`motionstyle.rotations.euler_to_quat`. ``tests/test_kernels.py`` checks each
+against the NumPy functions and SciPy in all six rotation orders.
 
 Conventions as in :mod:`motionstyle.rotations`: intrinsic orders given as axis indices
 ``(i, j, k)`` (``"ZXY"`` → ``(2, 0, 1)``), angles in degrees in channel order, quaternions
@@ -109,12 +108,37 @@ def _pick(axis: int, p_i: float, p_j: float, p_k: float, i: int, j: int) -> floa
 
 @njit(cache=True, inline="always")
 def _quat_of_euler(a: float, b: float, c: float, i: int, j: int, k: int) -> tuple[float, float, float, float]:
-    """(x, y, z, w) of q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees (the closed form of
-    rotations.euler_to_quat)."""
-    sign = 1.0 if (j - i) % 3 == 1 else -1.0
+    """(x, y, z, w) of q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees, with the polynomial sines."""
     sa, ca = _sincos_deg(0.5 * a)
     sb, cb = _sincos_deg(0.5 * b)
     sc, cc = _sincos_deg(0.5 * c)
+    return _quat_of_halves(sa, ca, sb, cb, sc, cc, i, j, k)
+
+
+@njit(cache=True, inline="always")
+def _sincos_half_libm(d: float) -> tuple[float, float]:
+    """(sin, cos) of half of ``d`` degrees by libm, in NumPy's steps (``np.sin(np.radians(d) / 2)``)."""
+    half = (d * (math.pi / 180.0)) / 2.0
+    return math.sin(half), math.cos(half)
+
+
+@njit(cache=True, inline="always")
+def _quat_of_euler_libm(a: float, b: float, c: float, i: int, j: int, k: int) -> tuple[float, float, float, float]:
+    """:func:`_quat_of_euler` with libm's sines (not vectorised; the bits NumPy gives)."""
+    sa, ca = _sincos_half_libm(a)
+    sb, cb = _sincos_half_libm(b)
+    sc, cc = _sincos_half_libm(c)
+    return _quat_of_halves(sa, ca, sb, cb, sc, cc, i, j, k)
+
+
+@njit(cache=True, inline="always")
+def _quat_of_halves(sa: float, ca: float, sb: float, cb: float, sc: float, cc: float, i: int, j: int,
+                    k: int) -> tuple[float, float, float, float]:
+    """(x, y, z, w) of q_i(a) ⊗ q_j(b) ⊗ q_k(c) from the sines and cosines of the half angles.
+
+    With s = +1 for an even permutation (i, j, k) of x, y, z (−1 for odd): q_i = sa·cb·cc +
+    s·ca·sb·sc, q_j = ca·sb·cc − s·sa·cb·sc, q_k = ca·cb·sc + s·sa·sb·cc, w = ca·cb·cc − s·sa·sb·sc."""
+    sign = 1.0 if (j - i) % 3 == 1 else -1.0
     cbcc, sbsc, cbsc, sbcc = cb * cc, sb * sc, cb * sc, sb * cc
     p_i = sa * cbcc + sign * (ca * sbsc)
     p_j = ca * sbcc - sign * (sa * cbsc)
@@ -416,7 +440,7 @@ def _map_tiles(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, re
 
 
 @njit(cache=True, error_model="numpy")
-def _quats(angles: np.ndarray, axes: np.ndarray, out: np.ndarray, start: int, stop: int) -> None:
+def _quats(angles: np.ndarray, axes: np.ndarray, libm: bool, out: np.ndarray, start: int, stop: int) -> None:
     """Frames ``start:stop`` of :func:`euler_quats` (buffered as :func:`_encode`)."""
     n = stop - start
     buffer = np.empty((7, n))
@@ -424,18 +448,22 @@ def _quats(angles: np.ndarray, axes: np.ndarray, out: np.ndarray, start: int, st
         i, j, k = axes[joint, 0], axes[joint, 1], axes[joint, 2]
         a, b, c, qx, qy, qz, qw = buffer[0], buffer[1], buffer[2], buffer[3], buffer[4], buffer[5], buffer[6]
         _load_joint(angles, joint, start, a, b, c)
-        for f in range(n):
-            qx[f], qy[f], qz[f], qw[f] = _quat_of_euler(a[f], b[f], c[f], i, j, k)
+        if libm:
+            for f in range(n):
+                qx[f], qy[f], qz[f], qw[f] = _quat_of_euler_libm(a[f], b[f], c[f], i, j, k)
+        else:
+            for f in range(n):
+                qx[f], qy[f], qz[f], qw[f] = _quat_of_euler(a[f], b[f], c[f], i, j, k)
         for f in range(n):
             out[start + f, joint, 0], out[start + f, joint, 1] = qx[f], qy[f]
             out[start + f, joint, 2], out[start + f, joint, 3] = qz[f], qw[f]
 
 
 @njit(cache=True, parallel=True)
-def _quats_tiles(angles: np.ndarray, axes: np.ndarray, out: np.ndarray) -> None:
+def _quats_tiles(angles: np.ndarray, axes: np.ndarray, libm: bool, out: np.ndarray) -> None:
     n = angles.shape[0]
     for t in prange((n + TILE - 1) // TILE):
-        _quats(angles, axes, out, t * TILE, min(n, (t + 1) * TILE))
+        _quats(angles, axes, libm, out, t * TILE, min(n, (t + 1) * TILE))
 
 
 def run_frames(serial: Any, tiles: Any, n_frames: int, *args: Any) -> None:
@@ -505,6 +533,77 @@ def slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, axes: np.ndarray, fr
     return out
 
 
+# ---------------------------------------------------------------------------- forward kinematics
+@njit(cache=True, error_model="numpy")
+def _chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
+                 offsets: np.ndarray, parents: np.ndarray, libm: bool, local: np.ndarray, world: np.ndarray,
+                 position: np.ndarray, start: int, stop: int) -> None:
+    """Frames ``start:stop`` of :func:`chain_world`, joint by joint: the local rotations in a loop
+    over frames (with the polynomial sines, one LLVM vectorises: fastest on column-major rows),
+    then the world rotations and positions, parent first."""
+    local_rotations = np.empty((4, stop - start))
+    for k in range(parents.shape[0]):
+        p = parents[k]
+        c0, c1, c2 = rotation_columns[k, 0], rotation_columns[k, 1], rotation_columns[k, 2]
+        t0, t1, t2 = translation_columns[k, 0], translation_columns[k, 1], translation_columns[k, 2]
+        if c0 >= 0:
+            i, j, m = axes[k, 0], axes[k, 1], axes[k, 2]
+            a, b, c = rows[start:stop, c0], rows[start:stop, c1], rows[start:stop, c2]
+            qx, qy, qz, qw = local_rotations[0], local_rotations[1], local_rotations[2], local_rotations[3]
+            if libm:
+                for g in range(a.shape[0]):
+                    qx[g], qy[g], qz[g], qw[g] = _quat_of_euler_libm(a[g], b[g], c[g], i, j, m)
+            else:
+                for g in range(a.shape[0]):
+                    qx[g], qy[g], qz[g], qw[g] = _quat_of_euler(a[g], b[g], c[g], i, j, m)
+        else:
+            local_rotations[:3] = 0.0
+            local_rotations[3] = 1.0
+        o0, o1, o2 = offsets[k, 0], offsets[k, 1], offsets[k, 2]
+        for g in range(stop - start):
+            f = start + g
+            x, y, z, w = local_rotations[0, g], local_rotations[1, g], local_rotations[2, g], local_rotations[3, g]
+            v0, v1, v2 = (rows[f, t0], rows[f, t1], rows[f, t2]) if t0 >= 0 else (o0, o1, o2)
+            local[f, k, 0], local[f, k, 1], local[f, k, 2], local[f, k, 3] = x, y, z, w
+            if p < 0:
+                world[f, k, 0], world[f, k, 1], world[f, k, 2], world[f, k, 3] = x, y, z, w
+                position[f, k, 0], position[f, k, 1], position[f, k, 2] = v0, v1, v2
+            else:
+                px, py, pz, pw = world[f, p, 0], world[f, p, 1], world[f, p, 2], world[f, p, 3]
+                world[f, k, 0], world[f, k, 1], world[f, k, 2], world[f, k, 3] = _product(px, py, pz, pw, x, y, z, w)
+                d0, d1, d2 = _turned(px, py, pz, pw, v0, v1, v2)
+                position[f, k, 0] = position[f, p, 0] + d0
+                position[f, k, 1] = position[f, p, 1] + d1
+                position[f, k, 2] = position[f, p, 2] + d2
+
+
+@njit(cache=True, parallel=True)
+def _chain_world_tiles(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray,
+                       translation_columns: np.ndarray, offsets: np.ndarray, parents: np.ndarray, libm: bool,
+                       local: np.ndarray, world: np.ndarray, position: np.ndarray) -> None:
+    n = rows.shape[0]
+    for t in prange((n + TILE - 1) // TILE):
+        _chain_world(rows, rotation_columns, axes, translation_columns, offsets, parents, libm, local, world,
+                     position, t * TILE, min(n, (t + 1) * TILE))
+
+
+def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
+                offsets: np.ndarray, parents: np.ndarray,
+                libm: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Forward kinematics of a path of joints (each joint's parent earlier in the path) for a
+    block of channel rows: local and world quaternions (n, P, 4) and world positions (n, P, 3).
+    Per joint: ``rotation_columns`` (P, 3) of its Euler channels (-1: none) in order ``axes``;
+    ``translation_columns`` (P, 3) of its X, Y, Z position channels (-1: its ``offsets`` row);
+    ``parents`` (P,) its parent's place in the path (-1: a root). The local rotations as
+    :func:`euler_quats` (``libm``: libm's sines). A long block runs on all cores; the compiled
+    core of :class:`motionstyle.fk.Chain`."""
+    n, size = rows.shape[0], parents.shape[0]
+    local, world, position = np.empty((n, size, 4)), np.empty((n, size, 4)), np.empty((n, size, 3))
+    run_frames(_chain_world, _chain_world_tiles, n, np.asfortranarray(rows, dtype=np.float64), rotation_columns,
+               axes, translation_columns, offsets, parents, libm, local, world, position)
+    return local, world, position
+
+
 _NO_UP = np.zeros(3)
 
 
@@ -555,13 +654,14 @@ def affine(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.
     return out
 
 
-def euler_quats(angles_deg: np.ndarray, axes: np.ndarray) -> np.ndarray:
-    """Quaternions (n_frames, n_joints, 4) of Euler angles (n_frames, n_joints, 3): the compiled
-    :func:`motionstyle.rotations.euler_to_quat` (the same closed form, to an ulp or two); any
-    memory layout, read in place."""
+def euler_quats(angles_deg: np.ndarray, axes: np.ndarray, libm: bool = False) -> np.ndarray:
+    """Quaternions (n_frames, n_joints, 4) of Euler angles (n_frames, n_joints, 3), any memory
+    layout, read in place: with the polynomial sines (vectorised, as every kernel here), or
+    with ``libm`` libm's (:func:`motionstyle.rotations.euler_to_quat`'s bits); the two agree
+    to an ulp or two."""
     angles = np.asarray(angles_deg, dtype=np.float64)
     out = np.empty(angles.shape[:2] + (4,))
-    run_frames(_quats, _quats_tiles, angles.shape[0], angles, axes, out)
+    run_frames(_quats, _quats_tiles, angles.shape[0], angles, axes, libm, out)
     return out
 
 
