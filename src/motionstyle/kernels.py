@@ -6,8 +6,9 @@ the input's; :func:`rotvec_map` does all of it and the affine map in one pass; :
 the affine step of every space alone) — so the default rotation-vector path runs at kernel
 speed instead of through a dozen array temporaries. Their sine, cosine and arc tangent are
 branch-free polynomials (a few ulps from libm's), so each joint's loop over frames is
-vectorised; :func:`euler_quats` also runs on libm's sines, the bits of :func:`motionstyle.rotations.euler_to_quat`. ``tests/test_kernels.py`` checks each
-against the NumPy functions and SciPy in all six rotation orders.
+vectorised; :func:`euler_quats` also runs on libm's sines, the bits of
+:func:`motionstyle.rotations.euler_to_quat`. ``tests/test_kernels.py`` checks each against the
+NumPy functions and SciPy in all six rotation orders.
 
 Conventions as in :mod:`motionstyle.rotations`: intrinsic orders given as axis indices
 ``(i, j, k)`` (``"ZXY"`` → ``(2, 0, 1)``), angles in degrees in channel order, quaternions
