@@ -10,7 +10,7 @@ A 31-joint generated CMU-layout clip (96 channels, benchmarks/run.py's ``cmu_mot
 here depends on downloaded data. The CLI runs in a subprocess as a user runs it; round trips are
 one frame sent, its styled line read back, then the next. Baselines: the same transport with
 ``cat`` (pipe) or a Python echo server (TCP) in place of motionstyle, the paths lines took before
-(a single line split and read by ``float``, a block by io.bvh's parse_motion_lines; write_frames),
+(a single line or a block split and read by ``float``; a frame joined from ``repr``),
 one client alone against four.
 """
 
@@ -36,8 +36,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from run import cmu_motion  # noqa: E402  (the 31-joint generated clip of the main benchmarks)
 
 import motionstyle as ms  # noqa: E402
-from motionstyle.io.bvh import MAX_POSITION, parse_motion_lines, write_frames  # noqa: E402
-from motionstyle.io.lines import format_line, format_lines, parse_line, parse_lines  # noqa: E402
+from motionstyle.io.lines import MAX_POSITION, format_line, format_lines, parse_line, parse_lines  # noqa: E402
 from motionstyle.stream import StyleStream  # noqa: E402
 
 ROUND_TRIPS = 5_000
@@ -259,15 +258,14 @@ def stages(transfer: ms.StyleTransfer, source: ms.Motion, lines: list[bytes], ca
     if case == "euler":  # the parse and format stages do not depend on the space
         assert all(np.array_equal(parse_line(line, n), frame) for line, frame in zip(lines, frames))
         row("parse one line (io.lines.parse_line)", f"{p50(lambda i: parse_line(lines[i], n)):.1f} us",
-            f"split + float {p50(lambda i: split_and_float(lines[i], n)):.1f} us, "
-            f"polars {p50(lambda i: parse_motion_lines(lines[i], n), 300):.0f} us")
+            f"split + float {p50(lambda i: split_and_float(lines[i], n)):.1f} us")
         block = b"".join(lines)
         per_frame = 1e3 / len(lines)  # µs a call, in ns: per frame
         new = median_us(lambda i: parse_lines(block, n), 30) * per_frame
-        old = median_us(lambda i: parse_motion_lines(block, n), 30) * per_frame
-        row(f"parse a block of {len(lines)} lines, a frame", f"{new:.0f} ns", f"parse_motion_lines {old:.0f} ns")
+        old = median_us(lambda i: [split_and_float(line, n) for line in lines], 30) * per_frame
+        row(f"parse a block of {len(lines)} lines, a frame", f"{new:.0f} ns", f"split + float {old:.0f} ns")
         row("format one frame (io.lines.format_line)", f"{p50(lambda i: format_line(frames[i])):.1f} us",
-            f"polars write_frames {p50(lambda i: write_frames(frames[i][None], io.BytesIO()), 300):.0f} us")
+            f"repr join {p50(lambda i: (' '.join(map(repr, frames[i].tolist())) + chr(10)).encode()):.1f} us")
     row(f"style one frame {case} (StyleStream.process)", f"{p50(lambda i: stream.process(frames[i], out)):.1f} us",
         f"frame copy {p50(lambda i: frames[i].copy()):.2f} us")
 

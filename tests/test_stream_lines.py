@@ -207,7 +207,7 @@ def test_the_compiled_conversion_rounds_as_float_does_over_the_whole_double_rang
     taken = []
     for token in tokens:
         out = np.empty(1)
-        if _parse_rows(token, np.array([np.inf]), 100, out) == 1:
+        if _parse_rows(token, 0, np.array([np.inf]), 100, out, np.zeros(1, np.int64)) == (1, len(token)):
             taken.append(token)
             assert out.view(np.uint64)[0] == np.float64(float(token)).view(np.uint64), token
     assert {b"9007199254740993", b"9223372036854775807", b"1.7976931348623157e308"} <= set(taken)
@@ -248,41 +248,36 @@ def test_lines_at_the_length_limit_are_read_and_longer_ones_refused_as_in_a_file
             assert isinstance(expected, list) == (pad == 0)
 
 
-def no_csv_reader(*args, **kwargs):
-    raise AssertionError("the CSV reader was called")
+def no_line_by_line_parser(*args, **kwargs):
+    raise AssertionError("the line-by-line parser was called")
 
 
-def test_a_single_line_good_or_bad_never_goes_through_the_csv_reader(monkeypatch):
-    """(A line holding a CR still does: the CSV reader reads it its own way. The stream splits
-    lines at CR before they get here.)"""
-    skel = chain_skeleton(1)
-    lines = [line + b" 0 0 0" for line in ODD_LINES if b"\r" not in line]
-    lines += [b"1 2 3 4 5 " + b"7" * 30, b" ".join(str(v).encode() for v in CLIP.channels[0, :6])]
-    sent = [line if i % 3 else b"1 x 2\n" for i, line in enumerate(file_lines(CLIP.channels[:30]))]
-
-    def outcome(line):
-        try:
-            values = parse_line(line, 6, 3, "<x>", frame=2, skeleton=skel)
-        except ms.BvhError as exc:
-            return str(exc)
-        return None if values is None else values.view(np.uint64).tolist()
-
-    def streamed():
-        errors: list[ms.MotionStyleError] = []
-        return stream_bytes(sent, on_error="skip", report=errors.append), [str(e) for e in errors]
-
-    expected = [outcome(line) for line in lines], streamed()
-    monkeypatch.setattr(ms.io.bvh, "_read_table", no_csv_reader)
-    monkeypatch.setattr(ms.io.bvh, "_read_wide", no_csv_reader)
-    assert ([outcome(line) for line in lines], streamed()) == expected
-
-
-def test_a_regular_block_is_not_read_by_the_csv_reader(monkeypatch):
+def test_good_lines_and_blocks_never_go_through_the_line_by_line_parser(monkeypatch):
     lines = file_lines(CLIP.channels)
     expected = stream_bytes([b"".join(lines)])
-    monkeypatch.setattr(ms.io.bvh, "_read_table", no_csv_reader)
+    monkeypatch.setattr(ms.io.lines, "_diagnose_rows", no_line_by_line_parser)
     assert stream_bytes([b"".join(lines)]) == expected
     assert stream_bytes([b"".join(lines).replace(b"\n", b"\r\n")]) == expected
+    assert stream_bytes(lines) == expected
+    assert parse_lines(b"1 2\r3 4\r\n\n5 6", 2).tolist() == [[1, 2], [3, 4], [5, 6]]  # CR, CRLF, LF line ends
+
+
+def test_a_line_the_compiled_parser_leaves_is_read_alone_and_the_rest_compiled(monkeypatch):
+    """A value of 21 digits is read by float, its line only; the lines around it stay compiled."""
+    lines = file_lines(CLIP.channels[:20])
+    long = b"1." + b"1" * 20
+    odd = long + lines[7][lines[7].index(b" "):]
+    taken = []
+
+    def one_line(data, *args, **kwargs):
+        taken.append(data)
+        return diagnose(data, *args, **kwargs)
+
+    diagnose = ms.io.lines._diagnose_rows
+    monkeypatch.setattr(ms.io.lines, "_diagnose_rows", one_line)
+    rows = parse_motion_lines(b"".join(lines[:7] + [odd] + lines[8:]), N)
+    assert taken == [odd]
+    assert rows[7, 0] == float(long) and np.array_equal(np.delete(rows, 7, 0), np.delete(CLIP.channels[:20], 7, 0))
 
 
 # ---------------------------------------------------------------------------- process_block
@@ -467,7 +462,7 @@ def vm_hwm_kb(pid: int) -> int:
 @pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs /proc")
 def test_cli_skips_a_50_mb_line_in_bounded_memory(clip_files):
     """The process's peak memory grows by less than a few MB while a 50 MB line goes through
-    (the old reader kept the line whole, and polars took 11 GB for it); the frames after it
+    (the old reader kept the line whole, taking 11 GB for it); the frames after it
     are styled."""
     euler = ms.StyleTransfer(space="euler", timing="keep")
     expected = file_lines(quiet(lambda: euler.fit(CLIP, REFERENCE)).transform(CLIP).channels)

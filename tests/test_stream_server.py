@@ -265,7 +265,7 @@ def test_the_server_stops_on_sigterm_and_ctrl_c(clip_files, signum, code, messag
 @pytest.mark.skipif(not os.path.exists("/proc/self/status"), reason="needs /proc")
 def test_a_50_mb_line_is_refused_in_bounded_memory_and_others_are_served(clip_files):
     """The server's peak memory grows by less than a few MB while a client sends a 50 MB line
-    (the old server kept the line whole, and polars took 11 GB for it)."""
+    (the old server kept the line whole, taking 11 GB for it)."""
     with cli_server(clip_files) as (proc, address):
         good = connect(address)
         lines, expected = lines_of(CLIPS[0].channels), styled(CLIPS[0])

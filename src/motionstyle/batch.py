@@ -314,25 +314,23 @@ def _pool_results(todo, task: Task, workers: int) -> Iterator[Iterator[FileResul
     """Results from a pool of spawned processes that stop cleanly on Ctrl-C and SIGTERM, sent
     to this process only (the workers are told through ``stop``) or to the whole process
     group (each worker stops its file itself)."""
-    # spawn, not fork: polars' thread pool does not survive a fork
+    # spawn, not fork: forking a process that runs threads (the progress display's, numba's) can deadlock
     context = multiprocessing.get_context("spawn")
     stop = context.Event()  # before the workers: it starts multiprocessing's resource tracker
     handled = [signal.getsignal(s) is not signal.SIG_IGN for s in _STOP_SIGNALS]
-    # one polars thread per worker process, since the processes already use every core
-    with _environment(POLARS_MAX_THREADS="1"):
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context,
-                                   initializer=_start_worker, initargs=(stop, os.getpid(), handled))
-        try:
-            with _signals_held():  # the workers start with these signals ignored, until their handlers are in place
-                futures = [pool.submit(_pool_task, task, src, dst) for src, dst in todo[:workers]]
-            futures += [pool.submit(_pool_task, task, src, dst) for src, dst in todo[workers:]]
-            yield _pool_outcomes(futures)
-        except BaseException:
-            stop.set()
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        finally:
-            pool.shutdown(wait=True)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context,
+                               initializer=_start_worker, initargs=(stop, os.getpid(), handled))
+    try:
+        with _signals_held():  # the workers start with these signals ignored, until their handlers are in place
+            futures = [pool.submit(_pool_task, task, src, dst) for src, dst in todo[:workers]]
+        futures += [pool.submit(_pool_task, task, src, dst) for src, dst in todo[workers:]]
+        yield _pool_outcomes(futures)
+    except BaseException:
+        stop.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    finally:
+        pool.shutdown(wait=True)
 
 
 def _pool_outcomes(futures) -> Iterator[FileResult]:
@@ -497,18 +495,3 @@ def _pool_task(task: Task, source: Path, output: Path) -> FileResult:
         _Worker.busy = False
         if _Worker.orphaned:
             os._exit(1)
-
-
-@contextlib.contextmanager
-def _environment(**values: str):
-    """Set environment variables for processes started inside the block."""
-    saved = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value

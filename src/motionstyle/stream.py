@@ -29,8 +29,7 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, SettingsError, StreamError
-from .io.bvh import _channel_name, channel_bounds, max_line_bytes
-from .io.lines import format_block, format_line, parse_line, parse_lines
+from .io.lines import _channel_name, channel_bounds, format_block, format_line, max_line_bytes, parse_line, parse_lines
 from .motion import Motion, frame_time_problem
 from .skeleton import Skeleton
 from .stats import Accelerations, Gaussians

@@ -2,8 +2,8 @@
 
 Reading keeps the hierarchy text verbatim (its bytes, whatever the encoding), every channel
 in file order and spelling, the literal ``Frame Time`` and the line ending; the motion
-section goes through polars' CSV parser (C speed, correctly rounded) a block of up to
-16 MiB at a time. Every input is read once, front to back, so pipes work, and memory is
+section goes through the compiled line codec (:mod:`motionstyle.io.lines`, correctly rounded)
+a block of up to 16 MiB at a time. Every input is read once, front to back, so pipes work, and memory is
 bounded whatever the file holds (:data:`MAX_HEADER_BYTES`, :func:`max_line_bytes`,
 :data:`MAX_DEPTH`). Writing reproduces the hierarchy bytes and prints each value as the
 shortest decimal that reads back to the same float64, so read → write → read is exact; given
@@ -15,8 +15,6 @@ Malformed input raises :class:`BvhError` naming file, line and (where it applies
 
 from __future__ import annotations
 
-import array
-import functools
 import io
 import itertools
 import math
@@ -30,15 +28,27 @@ from dataclasses import dataclass
 from typing import Any, BinaryIO
 
 import numpy as np
-import polars as pl
 
 from ..errors import BvhError, MotionError, OutputError, SettingsError, printable
 from ..fk import forward_kinematics
 from ..motion import Motion, frame_time_problem
 from ..options import POSITION_MODES
 from ..rotations import euler_to_quat, quat_apply
-from ..skeleton import POSITION_CHANNELS, ROTATION_CHANNELS, VALID_CHANNELS, Skeleton, _fmt3, name_problem
+from ..skeleton import POSITION_CHANNELS, VALID_CHANNELS, Skeleton, _fmt3, name_problem
 from .files import atomic_write
+from .lines import (
+    MAX_POSITION,
+    MAX_ROTATION,
+    _count_line_ends,
+    _long_line,
+    _shown,
+    _within,
+    channel_bounds,
+    format_values,
+    max_line_bytes,
+    parse_motion_lines,
+    write_frames,
+)
 
 _BOM = b"\xef\xbb\xbf"
 
@@ -48,26 +58,11 @@ MAX_DEPTH = 256
 """Deepest joint nesting read (a real skeleton has 10 to 30 levels)."""
 MAX_HEADER_BYTES = 64 << 20
 """Longest header (hierarchy, ``MOTION``, ``Frames:``, ``Frame Time:``) read, in bytes."""
-MAX_ROTATION = 1e6
-"""Largest rotation value read, in degrees (either sign)."""
-MAX_POSITION = 1e9
-"""Largest position or offset value read, in file units (either sign)."""
 _BLOCK_MIN, _BLOCK_MAX = 1 << 20, 16 << 20  # bytes of motion lines parsed at a time
 _HEADER_BLOCK = 1 << 20
 
 
 _NUMBER_CHARS = 64  # longest number token read in the hierarchy, as a motion line allows a value
-
-
-def max_line_bytes(n_channels: int) -> int:
-    """Longest motion line read for ``n_channels`` values: 64 bytes a value, plus 4 KiB.
-
-    A longer line is refused before it is parsed, so memory stays bounded whatever a line holds.
-
-    >>> max_line_bytes(96)
-    10240
-    """
-    return 64 * n_channels + 4096
 
 
 def _block_bytes(chunk_frames: int, n_channels: int) -> int:
@@ -497,15 +492,6 @@ def _check_frame_count(count: int, header: BvhHeader, last_line: int, path) -> N
         raise BvhError(f"'Frames: {header.frames}' declared but the file has {count} frames", path, last_line)
 
 
-def _count_line_ends(data: bytes | bytearray, start: int = 0, end: int | None = None) -> int:
-    """Line ends in ``data[start:end]``: LF, CRLF and a lone CR each count once (nothing else)."""
-    end = len(data) if end is None else end
-    count = data.count(b"\n", start, end)
-    if data.find(b"\r", start, end) >= 0:
-        count += data.count(b"\r", start, end) - data.count(b"\r\n", start, end)
-    return count
-
-
 def _last_line_end(data: bytes) -> int:
     """Offset just after the last complete line (0 if none); a CR at the very end is not a line
     end yet, since an LF may follow in the next block."""
@@ -524,19 +510,7 @@ def _decode(raw: bytes) -> tuple[str, str]:
     return text, text
 
 
-def _shown(token: str, limit: int = 40) -> str:
-    """A token as it appears in a message: cut to ``limit`` characters."""
-    return token if len(token) <= limit else f"{token[:limit]}... ({len(token)} characters)"
-
-
-def _shown_bytes(token: bytes, limit: int = 40) -> str:
-    text = token[: limit + 1].decode("utf-8", "backslashreplace")
-    return text if len(token) <= limit else f"{text[:limit]}... ({len(token)} bytes)"
-
-
 _NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
-_NUMBER_BYTES = re.compile(_NUMBER.pattern.encode())
-_NON_FINITE = re.compile(rb"[+-]?(?:nan|inf|infinity)", re.IGNORECASE)
 _TOKEN = re.compile(r"\r\n?|\n|[{}]|[^ \t\v\f\r\n{}]+")
 
 
@@ -821,183 +795,6 @@ def _line_blocks(handle: Any, head: bytes, path: str | os.PathLike[str] | None, 
         yield complete(b"".join(parts))
 
 
-@functools.lru_cache(maxsize=4)
-def channel_bounds(skeleton: Skeleton) -> np.ndarray:
-    """Largest magnitude read for each channel: :data:`MAX_ROTATION` degrees for rotations,
-    :data:`MAX_POSITION` file units for positions (read-only)."""
-    bounds = np.full(skeleton.n_channels, MAX_POSITION)
-    rotations = skeleton.rotation_index
-    bounds[rotations[rotations >= 0]] = MAX_ROTATION
-    bounds.flags.writeable = False
-    return bounds
-
-
-def _channel_name(skeleton: Skeleton | None, column: int) -> str:
-    """``" (Xrotation of joint 'Hips', beyond ±1,000,000 degrees)"``, for a message."""
-    if skeleton is None:
-        return f" (beyond ±{MAX_POSITION:,.0f})"
-    joint = int(np.searchsorted(skeleton.channel_starts, column, side="right")) - 1
-    channel = skeleton.channels[joint][column - skeleton.channel_starts[joint]]
-    rotation = channel.lower() in ROTATION_CHANNELS
-    bound = f"±{MAX_ROTATION:,.0f} degrees" if rotation else f"±{MAX_POSITION:,.0f} units"
-    return f" ({channel} of joint '{_shown(skeleton.names[joint])}', beyond {bound})"
-
-
-def _long_line(line: int, n_channels: int, limit: int, path) -> BvhError:
-    return BvhError(f"line longer than {limit} bytes, more than {n_channels} values can need", path, line)
-
-
-def parse_motion_lines(
-    data: bytes, n_channels: int, first_line: int = 1, path: str | os.PathLike[str] | None = None,
-    limit: int | None = None, first_frame: int = 0, *, skeleton: Skeleton | None = None,
-) -> np.ndarray:
-    """Motion lines (complete lines of ``n_channels`` numbers) as a float64 array.
-
-    The fast path is one polars CSV call; anything irregular is normalised or diagnosed.
-    ``first_line`` and ``first_frame`` number the lines and frames in error messages. Numbers
-    are plain decimals (``-1.5``, ``2e-3``; not ``1_0``, ``0x1`` or ``nan``), each within
-    its channel's bound (:func:`channel_bounds` of ``skeleton``; without one, :data:`MAX_POSITION`).
-
-    Raises
-    ------
-    BvhError
-        For a line with the wrong count, a non-numeric, non-finite or out-of-range value, a
-        line longer than :func:`max_line_bytes`, or more than ``limit`` rows.
-    """
-    most = math.inf if limit is None else limit
-    _check_line_lengths(data, n_channels, first_line, path)
-    bounds = np.full(n_channels, MAX_POSITION) if skeleton is None else channel_bounds(skeleton)
-    values = _read_table(data, n_channels) if n_channels <= _WIDE else _read_wide(data, n_channels)
-    if values is None and (normalised := _normalise_whitespace(data)) is not data:
-        values = _read_table(normalised, n_channels)
-    if values is None or values.shape[0] > most or not _within(values, bounds):
-        values = _diagnose_rows(data, n_channels, first_line, path, most, first_frame, bounds, skeleton)
-    return values
-
-
-def _check_line_lengths(data: bytes, n_channels: int, first_line: int, path) -> None:
-    """Refuse a line longer than :func:`max_line_bytes` (jumping a window at a time)."""
-    limit = max_line_bytes(n_channels)
-    pos, end = 0, len(data)
-    while end - pos > limit:
-        stop = pos + limit + 1
-        found = data.rfind(b"\n", pos, stop)
-        if found < 0:
-            found = data.rfind(b"\r", pos, stop)
-            if found < 0:
-                raise _long_line(first_line + _count_line_ends(data, 0, pos), n_channels, limit, path)
-        pos = found + 1
-
-
-def _within(values: np.ndarray, bounds: np.ndarray) -> bool:
-    """Whether every value is finite and within its channel's bound (NaN fails both tests)."""
-    if values.shape[0] == 0:
-        return True
-    return bool((values.max(axis=0) <= bounds).all() and (values.min(axis=0) >= -bounds).all())
-
-
-@functools.lru_cache(maxsize=8)
-def _schema(n_channels: int, trailing: bool) -> dict[str, type[pl.DataType]]:
-    schema: dict[str, type[pl.DataType]] = {f"c{i}": pl.Float64 for i in range(n_channels)}
-    if trailing:  # "1 2 3 \n": polars sees one more, empty, field
-        schema["trailing"] = pl.String
-    return schema
-
-
-def _read_table(data: bytes, n_channels: int) -> np.ndarray | None:
-    """Rows of exactly ``n_channels`` single-space separated numbers (a trailing space on the
-    lines is allowed), or None if the data does not have that shape."""
-    if n_channels == 0 or not data or data.isspace():
-        return None
-    end = data.find(b"\n")
-    trailing = data[: end if end >= 0 else len(data)].rstrip(b"\r").endswith(b" ")
-    try:
-        table = pl.read_csv(data, separator=" ", has_header=False, schema=_schema(n_channels, trailing),
-                            quote_char=None)
-    except (pl.exceptions.PolarsError, ValueError):
-        return None
-    if trailing:
-        if table["trailing"].null_count() != table.height:
-            return None
-        table = table.drop("trailing")
-    if any(count for count in table.null_count().row(0)):
-        return None
-    return table.to_numpy()
-
-
-_WIDE = 16384  # more channels than this: polars' cost per column outweighs NumPy's per value
-_PLAIN = b"0123456789.eE+- \t\r\n"
-
-
-def _read_wide(data: bytes, n_channels: int) -> np.ndarray | None:
-    """Very wide rows (tens of thousands of joints): split and converted by NumPy, or None.
-    With only digits, ``.eE+-`` and blanks, what ``float`` accepts is a plain decimal."""
-    if data.translate(None, _PLAIN):
-        return None
-    rows = [tokens for line in data.splitlines() if (tokens := line.split())]
-    if not rows or any(len(tokens) != n_channels for tokens in rows):
-        return None
-    try:
-        return np.array(rows, dtype=np.float64)
-    except ValueError:
-        return None
-
-
-def _normalise_whitespace(data: bytes) -> bytes:
-    """Tabs, runs of blanks, CR line ends and blank lines reduced to single spaces and LF."""
-    if not re.search(rb"[\t\r]|  |^ |\n\n", data, re.MULTILINE):
-        return data
-    data = re.sub(rb"[ \t]+", b" ", data.replace(b"\r\n", b"\n").replace(b"\r", b"\n"))
-    return re.sub(rb"\n[ \n]*", b"\n", data).lstrip(b" \n")
-
-
-_DATA_LINE = re.compile(rb"\r\n?|\n|[^\r\n]+")
-
-
-def _diagnose_rows(
-    data: bytes, n_channels: int, first_line: int, path: str | os.PathLike[str] | None, limit: float,
-    first_frame: int, bounds: np.ndarray, skeleton: Skeleton | None = None,
-) -> np.ndarray:
-    """Slow line-by-line parse: return the rows, or raise naming the first bad line (lines are
-    scanned lazily and values kept as float64, so memory stays a small multiple of ``data``)."""
-    values = array.array("d")
-    most = bounds.tolist()
-    count = 0
-    lineno = first_line
-    for match in _DATA_LINE.finditer(data):
-        line = match.group()
-        if line[0] in b"\r\n":
-            lineno += 1
-            continue
-        tokens = line.split()
-        if not tokens:
-            continue
-        frame = first_frame + count + 1
-        if count == limit:
-            raise BvhError(f"more data than 'Frames: {first_frame + int(limit)}' declares", path, lineno)
-        if len(tokens) != n_channels:
-            raise BvhError(f"frame {frame} has {len(tokens)} values, expected {n_channels}", path, lineno)
-        column = 0
-        for index, token in enumerate(tokens):
-            column = line.index(token, column) + 1
-            if _NON_FINITE.fullmatch(token):
-                raise BvhError(f"frame {frame}: non-finite value '{_shown_bytes(token)}'", path, lineno, column)
-            if not _NUMBER_BYTES.fullmatch(token):
-                raise BvhError(f"frame {frame}: '{_shown_bytes(token)}' is not a number", path, lineno, column)
-            value = float(token)
-            if not math.isfinite(value):
-                raise BvhError(f"frame {frame}: non-finite value '{_shown_bytes(token)}'", path, lineno, column)
-            if abs(value) > most[index]:
-                raise BvhError(f"frame {frame}: value '{_shown_bytes(token)}' is out of range"
-                               f"{_channel_name(skeleton, index)}", path, lineno, column)
-            values.append(value)
-            column += len(token) - 1
-        count += 1
-    if count == 0:
-        return np.zeros((0, n_channels))
-    return np.frombuffer(values, dtype=np.float64).reshape(count, n_channels).copy()
-
-
 # ---------------------------------------------------------------------------- writing
 def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool = False,
               positions: str = "all") -> None:
@@ -1261,10 +1058,10 @@ class _Spelling:
             cut_to[:, 0] = starts[:, self.lead]
         # the edits in the order of the text: row by row, column by column
         start, end, inserted = cut_from[cut], cut_to[cut], edited[cut]
-        values = pl.Series(rows[edited[:, self.columns]], dtype=pl.Float64).cast(pl.String)
-        spelled = values.str.join("").item().encode()
+        changed = rows[edited[:, self.columns]]
+        spelled, written = format_values(changed, np.full(changed.size, -1))
         lengths = np.zeros(start.size, dtype=np.intp)
-        lengths[inserted] = values.str.len_bytes().to_numpy()
+        lengths[inserted] = written
         # the output: text before the first edit, its new text, text up to the next edit, ...
         kept_from = np.concatenate(([0], end))
         kept_len = np.concatenate((start, [len(text)])) - kept_from
@@ -1347,13 +1144,3 @@ def _check_writable(skeleton: Skeleton, path) -> None:
         depth[j] = 1 if parent < 0 else depth[parent] + 1
     if skeleton.n_joints and depth.max() > MAX_DEPTH:
         raise MotionError(f"{path}: joints nested {depth.max()} levels deep; BVH files are read to {MAX_DEPTH}")
-
-
-def write_frames(values: np.ndarray, handle, newline: str = "\n") -> None:
-    """Write rows of ``values`` as BVH motion lines (shortest round-trip decimals) to a binary handle."""
-    if values.shape[0] == 0 or values.shape[1] == 0:
-        handle.write(newline.encode() * values.shape[0])
-        return
-    table = pl.DataFrame({f"c{i}": values[:, i] for i in range(values.shape[1])})
-    table.write_csv(handle, separator=" ", include_header=False, quote_style="never",
-                    line_terminator=newline)

@@ -40,7 +40,6 @@ from ..errors import OutputError
 # write errors that are about the output whoever raised them (the body of atomic_write included)
 _FULL = {errno.ENOSPC, errno.EFBIG, errno.EDQUOT, errno.EROFS}
 _TEMPORARY = re.compile(r"\..*\.(?P<pid>[0-9]+)-(?P<host>[0-9a-f]{6})-[0-9a-z]{8}\.tmp")
-_OS_ERROR = re.compile(r"\(os error ([0-9]+)\)$")
 _HOST = hashlib.sha1(socket.gethostname().encode("utf-8", "replace")).hexdigest()[:6]
 
 
@@ -174,7 +173,7 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
             with _to_stdout() as handle:
                 yield handle
         except OSError as exc:  # the spool filled the disk or passed the file-size limit
-            if _errno(exc) in _FULL:
+            if exc.errno in _FULL:
                 raise OutputError(f"{path}: cannot write: {_reason(exc)}") from None
             raise
         return
@@ -207,7 +206,7 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
         if tmp is not None:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
-        if isinstance(exc, OSError) and (done or _errno(exc) in _FULL):
+        if isinstance(exc, OSError) and (done or exc.errno in _FULL):
             raise OutputError(f"{target}: cannot write: {_reason(exc)}") from None
         raise
     finally:
@@ -227,19 +226,10 @@ def _to_stdout() -> Iterator[BinaryIO]:
         sys.stdout.buffer.flush()
 
 
-def _errno(exc: OSError) -> int | None:
-    """The error number, also of an error raised by Rust code (polars: ``... (os error 28)``)."""
-    if exc.errno is not None:
-        return exc.errno
-    match = _OS_ERROR.search(str(exc))
-    return int(match[1]) if match else None
-
-
 def _reason(exc: OSError) -> str:
     if exc.strerror:
         return exc.strerror
-    code = _errno(exc)
-    return os.strerror(code) if code is not None else str(exc) or type(exc).__name__
+    return os.strerror(exc.errno) if exc.errno is not None else str(exc) or type(exc).__name__
 
 
 def _resolve(out: Path) -> Path:
