@@ -84,7 +84,7 @@ from ..errors import BvhError, printable
 from ..motion import Motion
 from ..rotations import euler_to_quat, quat_conjugate, quat_multiply, quat_to_euler_near, unwrap_deg
 from ..skeleton import Skeleton, name_problem
-from .bvh import MAX_POSITION, parse_motion_lines
+from .lines import MAX_POSITION, parse_motion_lines
 
 CMU_FRAME_TIME = 1.0 / 120.0
 """Seconds per frame of the CMU database's clips, the default: AMC files store no rate."""
