@@ -48,7 +48,10 @@ def test_model_file_and_stream_outputs_are_pinned(tmp_path: Path, neutral_walk: 
     from_model = ms.StyleTransfer().fit(neutral_walk, ms.fit_style_model([reference])).transform(neutral_walk)
     assert digest(from_model.channels) == CASES["proud-default"][2]
     out = tmp_path / "out.bvh"
-    transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], out)
+    transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], out)  # in the input's decimals
+    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "a473158908584aaf"
+    transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], out, precision="shortest",
+                  overwrite=True)  # every value written as the shortest decimal that reads back exactly
     assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "398608c81f4c6264"
     transfer = ms.StyleTransfer(space="euler", timing="keep", feet="off", jitter="off").fit(neutral_walk, reference)
     stream = ms.StyleStream(transfer)

@@ -20,7 +20,7 @@ def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutra
     reference = ms.read_bvh(bandai("walk_proud_001"))
     calls = []
     transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(joints="upper-body", timing="keep"), reference)],
-                  tmp_path / "file.bvh", progress=lambda d, t: calls.append((d, t)))
+                  tmp_path / "file.bvh", progress=lambda d, t: calls.append((d, t)), precision="shortest")
     memory = ms.StyleTransfer(joints="upper-body", timing="keep").fit(neutral_walk, reference).transform(neutral_walk)
     ms.write_bvh(memory, tmp_path / "memory.bvh")
     # the same values, bit for bit (the file spells the values left alone as the input does)
@@ -35,7 +35,7 @@ def test_transfer_file_equals_in_memory_transform_byte_for_byte(tmp_path, neutra
 def test_small_chunks_give_the_same_result(tmp_path, neutral_walk, space, tolerance):
     reference = ms.read_bvh(bandai("walk_sad_001"))
     (fitted,) = transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(space=space, timing="keep"), reference)],
-                              tmp_path / "c.bvh", chunk_frames=7).parts_
+                              tmp_path / "c.bvh", chunk_frames=7, precision="shortest").parts_
     whole = ms.StyleTransfer(space=space, timing="keep").fit(neutral_walk, reference)
     np.testing.assert_allclose(fitted.source_stats_.cov, whole.source_stats_.cov, rtol=1e-10, atol=1e-10)
     np.testing.assert_array_equal(fitted.source_space_.branch_, whole.source_space_.branch_)

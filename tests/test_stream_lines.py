@@ -17,7 +17,15 @@ from make_fixtures import chain_skeleton, random_motion
 
 import motionstyle as ms
 from motionstyle.io.bvh import parse_motion_lines, write_frames
-from motionstyle.io.lines import _parse_rows, format_block, format_line, format_lines, parse_line, parse_lines
+from motionstyle.io.lines import (
+    _parse_rows,
+    format_block,
+    format_line,
+    format_lines,
+    format_values,
+    parse_line,
+    parse_lines,
+)
 from motionstyle.stream import BLOCK_LINES, OnlineStyleStream, StyleStream, run_line_stream
 
 SKEL = chain_skeleton(4)  # 15 channels
@@ -91,6 +99,37 @@ def test_formatting_equals_the_file_writer_for_any_float():
     readable = np.where(np.abs(rows) <= ms.io.bvh.MAX_POSITION, rows, 1.0)  # what a file may hold
     back = np.array([parse_line(line, 96) for line in format_lines(readable)])
     assert np.array_equal(back.view(np.uint64), readable.view(np.uint64))  # read back bit for bit, -0.0 included
+
+
+def test_fixed_decimals_are_rounded_as_python_formats_them():
+    rng = np.random.default_rng(3)
+    bits = rng.integers(0, 2**64, size=20_000, dtype=np.uint64).view(np.float64)
+    values = np.concatenate([bits[np.isfinite(bits) & (np.abs(bits) < 2.0**63)], np.arange(-400, 400) / 8,
+                             rng.normal(size=20_000) * 10.0 ** rng.integers(-9, 9, 20_000), [0.0, -0.0, 5e-324]])
+    for places in range(ms.options.MAX_DECIMALS + 1):
+        text, lengths = format_values(values, np.full(values.size, places))
+        ends = np.cumsum(lengths)
+        assert [text[e - n : e].decode() for e, n in zip(ends, lengths)] == [f"{v:.{places}f}" for v in values.tolist()]
+    rows = values[:600].reshape(-1, 3)
+    expected = [f"{a:.2f} ".encode() + format_line(np.array([b]))[:-1] + f" {c:.0f}\r\n".encode()
+                for a, b, c in rows.tolist()]
+    assert format_block(rows, "\r\n", np.array([2, -1, 0])) == b"".join(expected)
+
+
+def test_the_decimals_of_each_column_are_counted_alike_by_both_parsers():
+    rng = np.random.default_rng(8)
+    values = rng.normal(size=12 * 400) * 10.0 ** rng.integers(-8, 6, 12 * 400)
+    tokens = spellings(values, rng)
+    lines = [b" ".join(tokens[i : i + 12]) + b"\n" for i in range(0, len(tokens), 12)]
+    expected = np.zeros(12, np.int64)
+    for k, token in enumerate(tokens):
+        expected[k % 12] = max(expected[k % 12], ms.io.lines._decimals_of(token))
+    compiled, by_float = np.zeros(12, np.int64), np.zeros(12, np.int64)
+    parse_motion_lines(b"".join(lines), 12, decimals=compiled)
+    ms.io.lines._diagnose_rows(b"".join(lines), 12, 1, None, np.inf, 0, np.full(12, np.inf), None, by_float)
+    assert compiled.tolist() == by_float.tolist() == expected.tolist()
+    assert [ms.io.lines._decimals_of(t) for t in (b"12.50", b"5.1e-06", b"3e2", b"-0", b".5", b"1.5E+1")] == [
+        2, 7, 0, 0, 1, 0]
 
 
 ODD_LINES = [b"1 2 3", b"+1 .5 5.", b"1e5 1E-5 -0", b"1 2 3\r\n", b"\t1  2\t 3  ", b"1_0 2 3", b"nan 2 3",

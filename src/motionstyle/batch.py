@@ -45,6 +45,7 @@ from pathlib import Path
 
 from .errors import InputError, MotionStyleError, OutputError, SettingsError
 from .io import files as _files
+from .io.bvh import check_precision
 from .io.gltf import check_gltf_settings
 from .options import OUTPUT_SUFFIXES, POSITION_MODES
 from .pipeline import transfer_file, transfer_to_gltf
@@ -138,10 +139,11 @@ def _check_folders(folders: set[Path]) -> None:
 
 
 def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]], *, overwrite: bool = False,
-                positions: str = "all", gltf: dict | None = None, timing_from: int | None = None) -> FileResult:
+                positions: str = "all", precision: int | str = "input", gltf: dict | None = None,
+                timing_from: int | None = None) -> FileResult:
     """Restyle one file (runs in a worker process) with ``(settings, reference)`` parts, as
-    :func:`~motionstyle.pipeline.transfer_file` with ``overwrite``, ``positions`` and
-    ``timing_from``, or for a glTF ``output`` as :func:`~motionstyle.pipeline.transfer_to_gltf`
+    :func:`~motionstyle.pipeline.transfer_file` with ``overwrite``, ``positions``, ``precision``
+    and ``timing_from``, or for a glTF ``output`` as :func:`~motionstyle.pipeline.transfer_to_gltf`
     with the ``gltf`` keywords (an unsure unit guess is a warning); never raises for a bad input."""
     result = FileResult(source, output)
     try:
@@ -154,7 +156,7 @@ def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]],
             transfers = [(StyleTransfer(**params), ref) for params, ref in parts]
             if output.suffix.lower() == ".bvh":
                 transfer_file(source, transfers, output, overwrite=overwrite, positions=positions,
-                              timing_from=timing_from)
+                              precision=precision, timing_from=timing_from)
                 note = None
             else:
                 written = transfer_to_gltf(source, transfers, output, overwrite=overwrite, timing_from=timing_from,
@@ -179,6 +181,7 @@ def run_batch(
     progress: Callable[[int, int], None] | None = None,
     overwrite: bool = False,
     positions: str = "all",
+    precision: int | str = "input",
     suffix: str = ".bvh",
     unit: str | float | None = None,
     up: str | None = None,
@@ -201,6 +204,8 @@ def run_batch(
     overwrite : bool
         Restyle the files whose output exists too, replacing it (else they are skipped).
     positions : {"all", "root"}
+        As in :func:`~motionstyle.pipeline.transfer_file` (BVH outputs only).
+    precision : "input", "shortest" or int
         As in :func:`~motionstyle.pipeline.transfer_file` (BVH outputs only).
     suffix : {".bvh", ".glb", ".gltf"}
         The outputs' format: BVH, or glTF as :func:`~motionstyle.pipeline.transfer_to_gltf`
@@ -231,11 +236,15 @@ def run_batch(
         raise SettingsError("unit, up and mesh are for glTF outputs (suffix .glb or .gltf)")
     if suffix != ".bvh" and positions != "all":
         raise SettingsError(f"positions={positions!r} is for BVH outputs; glTF places every joint as BVH does")
+    check_precision(precision)
+    if suffix != ".bvh" and precision != "input":
+        raise SettingsError(f"precision={precision!r} is for BVH outputs; glTF stores 32-bit floats")
     check_gltf_settings(unit, up)
     if dask_address is not None:
         _import_distributed()
     task = functools.partial(restyle_one, parts=[(transfer.get_params(), reference) for transfer, reference in parts],
-                             overwrite=overwrite, positions=positions, gltf=None if suffix == ".bvh" else gltf,
+                             overwrite=overwrite, positions=positions, precision=precision,
+                             gltf=None if suffix == ".bvh" else gltf,
                              timing_from=timing_from)
     report = BatchReport()
     todo = []

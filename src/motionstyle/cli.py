@@ -29,9 +29,11 @@ from .options import (
     GROUP_NAMES,
     JITTER_MODES,
     LENGTH_UNITS,
+    MAX_DECIMALS,
     METHODS,
     OUTPUT_SUFFIXES,
     POSITION_MODES,
+    PRECISIONS,
     ROOT_MODES,
     SPACES,
     TIMING_MODES,
@@ -94,6 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--preview", choices=["mp4", "gif", "none"],
                    help="also write preview.mp4 / preview.gif and stats.png (default: mp4 if the preview "
                    "extra is installed, else none)")
+    _add_precision_option(p, "shortest")
     p.set_defaults(func=_cmd_demo)
 
     p = sub.add_parser("info", help="print a BVH file's skeleton, channels, timing and joint groups",
@@ -119,6 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="BVH file to write (- writes standard output)")
     p.add_argument("--fps", type=float, default=120.0, help="frames per second of the AMC (default: 120)")
     _add_positions_option(p)
+    _add_precision_option(p, "shortest")
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_convert)
 
@@ -158,6 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "(--unit, --up, --no-mesh)")
     _add_transfer_options(p)
     _add_positions_option(p)
+    _add_precision_option(p, "input")
     _add_gltf_options(p, up=False)  # --up is the transfer's, and the glTF's too
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_transfer)
@@ -180,6 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
                    "(e.g. tcp://10.0.0.5:8786); workers must share the file system")
     _add_positions_option(p)
+    _add_precision_option(p, "input")
     p.add_argument("--format", choices=[suffix[1:] for suffix in OUTPUT_SUFFIXES], default="bvh",
                    help="the outputs' format: BVH, or glTF as GLB or .gltf files (default: bvh)")
     _add_gltf_options(p, up=False)  # --up is the transfer's, and the glTF's too
@@ -411,6 +417,24 @@ def _add_positions_option(p: argparse.ArgumentParser) -> None:
                    "constant and become their OFFSETs) (default: all)")
 
 
+def _add_precision_option(p: argparse.ArgumentParser, default: str) -> None:
+    p.add_argument("--precision", default=default, type=_precision, metavar="N",
+                   help=f"the decimals of the values written: a number from 0 to {MAX_DECIMALS}; input: as many as "
+                   "the value's channel has in the input file (values the transfer leaves keep their text either "
+                   "way; a channel of whole numbers only, or of more than 17 decimals, as shortest); shortest: the "
+                   f"shortest decimal that reads back to the same 64-bit float (default: {default})")
+
+
+def _precision(text: str) -> int | str:
+    """argparse type of ``--precision``: a number of decimals, or one of PRECISIONS."""
+    if text in PRECISIONS:
+        return text
+    if text.isdecimal() and int(text) <= MAX_DECIMALS:
+        return int(text)
+    raise argparse.ArgumentTypeError(f"needs a number of decimals from 0 to {MAX_DECIMALS}, "
+                                     f"{' or '.join(PRECISIONS)}, got {text!r}")
+
+
 class _Inputs:
     """argparse type of the files a command reads: ``-`` is standard input, once per command line."""
 
@@ -609,7 +633,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     with progress_bar("rendering the demo preview") as progress:
         report = run_demo(args.output, overwrite=args.force, joints=args.joints,
-                          preview=preview, progress=progress)
+                          preview=preview, progress=progress, precision=args.precision)
     print("Distance of each joint's distribution to the reference's (2-Wasserstein, degrees):")
     print(f"  {'joint':<14} {'before':>8} {'after':>8}")
     for name, before, after in zip(report.joints, report.before, report.after):
@@ -700,7 +724,7 @@ def _cmd_convert(args: argparse.Namespace) -> int:
         raise SettingsError(f"{_shown(args.output)}: convert writes BVH; export it to glTF afterwards")
     check_output_path(args.output, [args.input, args.asf], overwrite=args.force)
     motion = read_asf_amc(args.input, args.asf, frame_time=1.0 / args.fps)
-    write_bvh(motion, args.output, overwrite=args.force, positions=args.positions)
+    write_bvh(motion, args.output, overwrite=args.force, positions=args.positions, precision=args.precision)
     print(f"wrote {_shown(args.output)}: {motion.n_frames} frames, {motion.skeleton.n_joints} joints", file=sys.stderr)
     return EXIT_OK
 
@@ -745,11 +769,13 @@ def _gltf_keywords(args: argparse.Namespace) -> dict:
 
 def _check_output_options(args: argparse.Namespace, gltf: bool, shared_up: bool, where: str = ".glb/.gltf output",
                           ) -> None:
-    """``--positions`` for BVH output only; the glTF options for glTF output only (``--up``
+    """``--positions`` and ``--precision`` for BVH output only; the glTF options for glTF output only (``--up``
     too unless ``shared_up``: it is the transfer's as well)."""
     if gltf:
         if getattr(args, "positions", "all") != "all":
             raise SettingsError(f"--positions {args.positions} is for BVH output; glTF places every joint as BVH does")
+        if getattr(args, "precision", "input") != "input":
+            raise SettingsError(f"--precision {args.precision} is for BVH output; glTF stores 32-bit floats")
         return
     options = ("unit", "no_mesh") if shared_up else ("unit", "up", "no_mesh")
     given = [f"--{option.replace('_', '-')}" for option in options if getattr(args, option) not in (None, False)]
@@ -776,7 +802,7 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
             note = f"; {written.note}"
         else:
             fitted = transfer_file(args.input, parts, args.output, overwrite=args.force, positions=args.positions,
-                                   progress=progress, timing_from=args.timing_part)
+                                   precision=args.precision, progress=progress, timing_from=args.timing_part)
     print(f"wrote {_shown(args.output)}: {sum(len(t.joints_) for t in fitted.parts_)} joints restyled, "
           f"{_frames_note(fitted)}{note}", file=sys.stderr)
     return EXIT_OK
@@ -960,7 +986,8 @@ def _cmd_batch(args: argparse.Namespace) -> int:
         with progress_bar(f"restyling {args.input_dir}") as progress:
             report = run_batch(args.input_dir, parts, args.output, workers=args.workers,
                                dask_address=args.dask, progress=count, overwrite=args.force,
-                               positions=args.positions, suffix=suffix, timing_from=args.timing_part,
+                               positions=args.positions, precision=args.precision, suffix=suffix,
+                               timing_from=args.timing_part,
                                **(_gltf_keywords(args) if suffix != ".bvh" else {}))
     except (KeyboardInterrupt, Terminated):  # the files not begun were cancelled, the running ones stopped
         rerun = "run the same command without --force" if args.force else "run the same command again"

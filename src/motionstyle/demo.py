@@ -17,6 +17,7 @@ import numpy as np
 from .errors import InputError, printable
 from .evaluate import evaluate
 from .io import check_output_path, write_bvh
+from .io.bvh import check_precision
 from .motion import Motion
 from .skeleton import Skeleton
 from .transfer import StyleTransfer
@@ -134,9 +135,10 @@ class DemoReport:
 
 
 def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all",
-             preview: str | None = "mp4", progress=None) -> DemoReport:
-    """Generate the demo clips, transfer the proud style, write three BVH files into ``out_dir``,
-    and, unless ``preview`` is None, ``preview.mp4`` (or ``.gif``) and ``stats.png``.
+             preview: str | None = "mp4", progress=None, precision: int | str = "shortest") -> DemoReport:
+    """Generate the demo clips, transfer the proud style, write three BVH files into ``out_dir``
+    (values with ``precision`` decimals, or the shortest that read back exactly), and, unless
+    ``preview`` is None, ``preview.mp4`` (or ``.gif``) and ``stats.png``.
 
     Raises
     ------
@@ -154,6 +156,7 @@ def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all
     >>> bool(report.after.mean() < report.before.mean())  # closer to the proud walk than before
     True
     """
+    check_precision(precision)
     neutral, proud = demo_clips()
     transfer = StyleTransfer(joints=joints).fit(neutral, proud)
     styled = transfer.transform(neutral)
@@ -169,7 +172,7 @@ def run_demo(out_dir: str | Path, *, overwrite: bool = False, joints: str = "all
     for path in files + pictures:
         check_output_path(path, overwrite=overwrite)
     for motion, path in zip((neutral, proud, styled), files):
-        write_bvh(motion, path, overwrite=overwrite)
+        write_bvh(motion, path, overwrite=overwrite, precision=precision)
     if preview:
         from .render.plot import plot_joint_stats
         from .render.preview import render_preview

@@ -34,6 +34,12 @@ TIMING_MODES = ("keep", "cadence", "phase")
 POSITION_MODES = ("all", "root")
 """Which joints' position channels a BVH file is written with (``positions=``, see
 :func:`motionstyle.io.bvh.write_bvh_chunks`)."""
+MAX_DECIMALS = 17
+"""Most decimals a value is written with (a float64 has at most 17 significant digits)."""
+PRECISIONS = ("input", "shortest")
+"""How a BVH writer spells the values it writes, besides a number of decimals (``precision=``,
+see :func:`motionstyle.io.bvh.write_bvh_chunks`): as the input file's channel, or the shortest
+decimal that reads back to the same float64."""
 OUTPUT_SUFFIXES = (".bvh", ".glb", ".gltf")
 """The outputs' suffixes a batch writes (``--format`` without the dot, ``suffix=`` of
 :func:`motionstyle.batch.run_batch`): BVH, or glTF as :func:`motionstyle.io.gltf.write_gltf`

@@ -4,7 +4,8 @@
 :class:`~motionstyle.transfer.PartsTransfer` on a :class:`~motionstyle.io.BvhSource` (a file
 that fits comfortably in memory is read once; a larger one is read in chunks on each pass, so
 an hour of 120 fps capture needs memory for one chunk) and writes ``transform_chunks`` of it.
-The result is identical to ``write_bvh(transfer.fit(motion, ...).transform(motion))``.
+With ``precision="shortest"`` the file is identical to
+``write_bvh(transfer.fit(motion, ...).transform(motion))``.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from .io import BvhSource, write_bvh_chunks
+from .io.bvh import check_precision
 from .io.gltf import GltfExport, check_gltf_settings, write_gltf
 from .model import StyleModel
 from .motion import Motion
@@ -31,6 +33,7 @@ def transfer_file(
     *,
     overwrite: bool = False,
     positions: str = "all",
+    precision: int | str = "input",
     chunk_frames: int = 16384,
     progress: Progress | None = None,
     timing_from: int | None = None,
@@ -38,7 +41,8 @@ def transfer_file(
     """Restyle the BVH file ``input_path`` and write ``output_path`` (atomically).
 
     Values not changed keep the input's text, so a diff of the two files shows only what the
-    transfer changed (see :func:`~motionstyle.io.bvh.write_bvh_chunks`'s ``source``).
+    transfer changed (see :func:`~motionstyle.io.bvh.write_bvh_chunks`'s ``source``); the
+    others are written with the decimals their channel has in the input.
 
     Parameters
     ----------
@@ -48,6 +52,10 @@ def transfer_file(
     positions : {"all", "root"}
         Position channels on every joint that has them, or on the roots only (see
         :func:`~motionstyle.io.bvh.write_bvh_chunks`).
+    precision : "input", "shortest" or int
+        How the values the transfer changed (all of them, when it retimes) are written: with
+        the decimals their channel has in the input, the shortest decimal that reads back to
+        the same float64, or that many decimals (see :func:`~motionstyle.io.bvh.write_bvh_chunks`).
     chunk_frames : int
         Frames per chunk: memory is proportional to it for files too large to keep.
     progress : callable, optional
@@ -63,18 +71,18 @@ def transfer_file(
     Raises
     ------
     SettingsError
-        For a bad setting or overlapping parts, before any frame is read.
+        For a bad setting (``precision`` too) or overlapping parts, before any frame is read.
 
     Examples
     --------
-    The file written is byte for byte what the in-memory transfer writes:
+    With ``precision="shortest"``, the file written is byte for byte what the in-memory transfer writes:
 
     >>> import motionstyle as ms, tempfile, pathlib
     >>> folder = pathlib.Path(tempfile.mkdtemp())
     >>> neutral, proud = ms.demo_clips()
     >>> ms.write_bvh(neutral, folder / "walk.bvh")
     >>> fitted = transfer_file(folder / "walk.bvh", [(ms.StyleTransfer(joints="upper-body"), proud)],
-    ...                        folder / "walk_proud.bvh")
+    ...                        folder / "walk_proud.bvh", precision="shortest")
     >>> len(fitted.parts_[0].joints_), ms.read_bvh(folder / "walk_proud.bvh").n_frames  # the upper body: its timing
     (12, 120)
     >>> in_memory = ms.StyleTransfer(joints="upper-body").fit(neutral, proud).transform(neutral)
@@ -82,11 +90,15 @@ def transfer_file(
     >>> (folder / "walk_proud.bvh").read_bytes() == (folder / "in_memory.bvh").read_bytes()
     True
     """
+    check_precision(precision)
     transfer, source = _fit(input_path, parts, chunk_frames, progress, extra_passes=1, timing_from=timing_from)
     rows = transfer.transform_chunks(source.chunks(), source.skeleton)
     retimed = output_frames(transfer, source.n_frames) != source.n_frames
+    # retimed, no line of the input is kept: every value goes in its channel's decimals
+    written = source.precision() if retimed and precision == "input" else precision
     write_bvh_chunks(source.header.empty_motion(), output_frames(transfer, source.n_frames), rows, output_path,
-                     overwrite=overwrite, positions=positions, source=None if retimed else source)
+                     overwrite=overwrite, positions=positions, source=None if retimed else source,
+                     precision=written)
     return transfer
 
 

@@ -45,6 +45,7 @@ import numpy as np
 from numba import njit
 
 from ..errors import BvhError
+from ..options import MAX_DECIMALS
 from ..progress import watch_compiles
 from ..skeleton import ROTATION_CHANNELS, Skeleton
 
@@ -54,8 +55,6 @@ MAX_ROTATION = 1e6
 """Largest rotation value read, in degrees (either sign)."""
 MAX_POSITION = 1e9
 """Largest position or offset value read, in file units (either sign)."""
-MAX_DECIMALS = 17
-"""Most decimals a value is written with (a float64 has at most 17 significant digits)."""
 
 
 def max_line_bytes(n_channels: int) -> int:
@@ -370,7 +369,7 @@ def format_block(rows: np.ndarray, newline: str = "\n", decimals: np.ndarray | N
         The line end.
     decimals : ndarray of shape (n_channels,), optional
         Each column's decimals (``f"{value:.{n}f}"``, correctly rounded; at most
-        :data:`MAX_DECIMALS`), or -1 for the shortest decimal that reads back to the same
+        :data:`~motionstyle.options.MAX_DECIMALS`), or -1 for the shortest decimal that reads back to the same
         float64; without it, the shortest everywhere. NaN and infinity are ``NaN``, ``inf``
         and ``-inf``.
     """

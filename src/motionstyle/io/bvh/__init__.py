@@ -13,7 +13,7 @@ Examples
 from ..lines import MAX_POSITION, MAX_ROTATION, channel_bounds, max_line_bytes, parse_motion_lines, write_frames
 from .header import MAX_DEPTH, MAX_HEADER_BYTES, BvhHeader
 from .source import BvhSource, iter_bvh_frames, parse_bvh, read_bvh, read_bvh_from, read_bvh_header
-from .writer import write_bvh, write_bvh_chunks
+from .writer import check_precision, write_bvh, write_bvh_chunks
 
 __all__ = [
     "MAX_DEPTH",
@@ -23,6 +23,7 @@ __all__ = [
     "BvhHeader",
     "BvhSource",
     "channel_bounds",
+    "check_precision",
     "iter_bvh_frames",
     "max_line_bytes",
     "parse_bvh",

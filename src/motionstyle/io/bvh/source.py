@@ -21,6 +21,7 @@ import numpy as np
 
 from ...errors import BvhError, printable
 from ...motion import Motion
+from ...options import MAX_DECIMALS
 from ...skeleton import Skeleton
 from ..lines import _count_line_ends, _long_line, max_line_bytes, parse_motion_lines
 from .header import _HEADER_BLOCK, BvhHeader, _read, _read_header_from, _reason
@@ -141,6 +142,7 @@ class BvhSource:
         self._spool: BinaryIO | None = None
         self._passes_begun = 0
         self._done = 0
+        self._precision: np.ndarray | None = None
 
     @property
     def header(self) -> BvhHeader:
@@ -175,6 +177,31 @@ class BvhSource:
                 self.progress(self._done, total)
             yield rows
 
+    def precision(self) -> np.ndarray:
+        """Each channel's precision in the file: the most decimals its values are written with
+        (digits after the point, less the exponent), or -1 where they are whole numbers only
+        or have more than :data:`~motionstyle.options.MAX_DECIMALS` (then the shortest
+        round-trip decimal stands in). Noted on the first complete read; if none was made,
+        the file is read once for it. Shape (n_channels,), int64.
+
+        >>> import motionstyle as ms, tempfile, pathlib
+        >>> path = pathlib.Path(tempfile.mkdtemp()) / "two.bvh"
+        >>> _ = path.write_bytes(b"HIERARCHY\\nROOT Hips\\n{ OFFSET 0 0 0 CHANNELS 3 Zrotation Xrotation Yrotation\\n"
+        ...                      b"End Site { OFFSET 0 1 0 } }\\nMOTION\\nFrames: 2\\nFrame Time: 0.04\\n"
+        ...                      b"0 1.5 2.000\\n3 4.25 5.1e-2\\n")
+        >>> BvhSource(path).precision()
+        array([-1,  2,  3])
+        """
+        if self._precision is None:
+            for _ in self._rows():
+                pass
+        assert self._precision is not None
+        return self._precision.copy()
+
+    def _note_precision(self, decimals: np.ndarray) -> None:
+        if self._precision is None:
+            self._precision = np.where((decimals > 0) & (decimals <= MAX_DECIMALS), decimals, -1)
+
     def _load(self) -> None:
         with _open(self.path) as handle:
             status = _fstat(handle, self.path)
@@ -183,7 +210,7 @@ class BvhSource:
                 return
             self._identity = _identity(status)
             if status.st_size <= self.cache_bytes:
-                self._header, self._motion = _read_all(handle, self.path)
+                self._header, self._motion = _read_all(handle, self.path, self._note_precision)
             else:
                 self._header = _read_header_from(handle, self.path)[0]
             self._check_unchanged(handle)
@@ -212,7 +239,7 @@ class BvhSource:
         header, head = _read_header_from(tee, self.path)
         kept: list[np.ndarray] | None = []
         block = _block_bytes(self.chunk_frames, header.skeleton.n_channels)
-        for rows in _iter_rows(tee, header, head, self.path, block):
+        for rows in _iter_rows(tee, header, head, self.path, block, self._note_precision):
             if kept is not None:
                 kept.append(rows)
                 if tee.written > self.cache_bytes:
@@ -227,14 +254,15 @@ class BvhSource:
             return self._motion.chunks(self.chunk_frames)
         block = _block_bytes(self.chunk_frames, header.skeleton.n_channels)
         if self._spool is not None:
-            return _iter_rows(_PRead(self._spool.fileno(), header.data_start), header, b"", self.path, block)
+            return _iter_rows(_PRead(self._spool.fileno(), header.data_start), header, b"", self.path, block,
+                              self._note_precision)
         return self._read_pass(block)
 
     def _read_pass(self, block: int) -> Iterator[np.ndarray]:
         with _open(self.path) as handle:
             self._check_unchanged(handle)
             handle.seek(self.header.data_start)
-            yield from _iter_rows(handle, self.header, b"", self.path, block)
+            yield from _iter_rows(handle, self.header, b"", self.path, block, self._note_precision)
             self._check_unchanged(handle)
 
     def _check_unchanged(self, handle: BinaryIO) -> None:
@@ -306,9 +334,10 @@ class _PRead:
         return data
 
 
-def _read_all(handle: Any, path: str | os.PathLike[str] | None) -> tuple[BvhHeader, Motion]:
+def _read_all(handle: Any, path: str | os.PathLike[str] | None,
+              noted: Callable[[np.ndarray], None] | None = None) -> tuple[BvhHeader, Motion]:
     header, head = _read_header_from(handle, path)
-    return header, _motion(header, list(_iter_rows(handle, header, head, path, _BLOCK_MAX)))
+    return header, _motion(header, list(_iter_rows(handle, header, head, path, _BLOCK_MAX, noted)))
 
 
 def _motion(header: BvhHeader, blocks: list[np.ndarray]) -> Motion:
@@ -338,19 +367,22 @@ def _last_line_end(data: bytes) -> int:
 
 
 def _iter_rows(handle: Any, header: BvhHeader, head: bytes, path: str | os.PathLike[str] | None,
-               block: int) -> Iterator[np.ndarray]:
+               block: int, noted: Callable[[np.ndarray], None] | None = None) -> Iterator[np.ndarray]:
     """The motion rows of ``head`` and the rest of ``handle``, a block of text at a time, checked
-    against ``Frames:``."""
+    against ``Frames:``; at the end, ``noted`` gets the most decimals of each column."""
     n_channels = header.skeleton.n_channels
     line, done = header.data_line, 0
+    decimals = np.zeros(n_channels, np.int64)
     for chunk, line in _line_blocks(handle, head, path, block, n_channels, header.data_line):
         if not chunk.isspace():
             rows = parse_motion_lines(chunk, n_channels, line, path, header.frames - done, done,
-                                      skeleton=header.skeleton)
+                                      skeleton=header.skeleton, decimals=decimals)
             done += rows.shape[0]
             yield rows
         line += _count_line_ends(chunk)
     _check_frame_count(done, header, line, path)
+    if noted is not None:
+        noted(decimals)
 
 
 def _line_blocks(handle: Any, head: bytes, path: str | os.PathLike[str] | None, block: int, n_channels: int,

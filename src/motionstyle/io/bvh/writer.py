@@ -14,7 +14,7 @@ from __future__ import annotations
 import itertools
 import os
 import re
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import replace
 from typing import BinaryIO
 
@@ -22,7 +22,7 @@ import numpy as np
 
 from ...errors import BvhError, MotionError, OutputError, SettingsError, printable
 from ...motion import Motion
-from ...options import POSITION_MODES
+from ...options import MAX_DECIMALS, POSITION_MODES, PRECISIONS
 from ...portable import PortableLayout
 from ...skeleton import Skeleton
 from ..files import atomic_write
@@ -30,16 +30,20 @@ from ..lines import MAX_POSITION, MAX_ROTATION, _within, channel_bounds, format_
 from .header import _EOL, _NUMBER, MAX_DEPTH, edit_hierarchy
 from .source import BvhSource
 
+Precision = int | str | Sequence[int] | np.ndarray
+"""``precision=`` of :func:`write_bvh_chunks`: ``"input"``, ``"shortest"``, decimals, or decimals per channel."""
+
 
 # ---------------------------------------------------------------------------- writing
 def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool = False,
-              positions: str = "all") -> None:
+              positions: str = "all", precision: int | str = "shortest") -> None:
     """Write ``motion`` to ``path`` atomically (temporary file in the same folder, then rename).
 
     The hierarchy is written verbatim if it was read from a file, the ``Frame Time`` literally,
-    and each value as the shortest decimal that reads back to the same float64.
-    ``positions="root"`` writes position channels on the roots only, for readers that misread
-    them on other joints (see :func:`write_bvh_chunks`).
+    and each value as the shortest decimal that reads back to the same float64 (so read →
+    write → read is exact), or with ``precision`` decimals. ``positions="root"`` writes
+    position channels on the roots only, for readers that misread them on other joints (see
+    :func:`write_bvh_chunks`).
 
     Raises
     ------
@@ -50,12 +54,13 @@ def write_bvh(motion: Motion, path: str | os.PathLike[str], *, overwrite: bool =
         reads (it would make an unreadable file), or, with ``positions="root"``, a joint's
         position channels move.
     """
-    write_bvh_chunks(motion, motion.n_frames, [motion.channels], path, overwrite=overwrite, positions=positions)
+    write_bvh_chunks(motion, motion.n_frames, [motion.channels], path, overwrite=overwrite, positions=positions,
+                     precision=precision)
 
 
 def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarray],
                      path: str | os.PathLike[str], *, overwrite: bool = False, positions: str = "all",
-                     source: BvhSource | None = None) -> None:
+                     source: BvhSource | None = None, precision: Precision = "input") -> None:
     """Write a BVH file whose motion rows arrive in chunks (skeleton and timing of ``template``).
 
     Like :func:`write_bvh`, atomic: if the chunks stop early, raise, or do not add up to
@@ -79,6 +84,14 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
         the source's (the same float64) is written as the source spells it, with the source's
         spacing and line ends and its ``MOTION`` lines, so a diff of the two files shows only
         what changed.
+    precision : "input", "shortest", int or sequence of int, default "input"
+        How the values written (all of them, or without ``source`` those that changed) are
+        spelled. ``"input"``: with the decimals their channel has in ``source``
+        (:meth:`BvhSource.precision`), so a changed value looks like the capture's; without a
+        source, as ``"shortest"``. ``"shortest"``: the shortest decimal that reads back to the
+        same float64 (exact). A number from 0 to :data:`~motionstyle.options.MAX_DECIMALS`:
+        that many decimals, correctly rounded (``f"{value:.{n}f}"``). A sequence: one count
+        per channel of ``template`` (-1: shortest).
 
     Examples
     --------
@@ -111,6 +124,7 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
     """
     if positions not in POSITION_MODES:
         raise SettingsError(f"positions must be one of {', '.join(POSITION_MODES)}, got {positions!r}")
+    places = _channel_places(precision, template.skeleton.n_channels, source)
     if source is not None and (source.n_frames, source.skeleton.n_channels) != (n_frames, template.skeleton.n_channels):
         raise MotionError(f"{path}: the source {source.path} has {source.n_frames} frames of "
                           f"{source.skeleton.n_channels} channels, the rows {n_frames} of "
@@ -133,11 +147,13 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
     motion_lines = f"MOTION{nl}Frames: {n_frames}{nl}Frame Time: {frame_time}{nl}".encode()
     spelling = None
     if source is not None and skeleton.n_channels:
-        spelling = _Spelling(source, np.arange(skeleton.n_channels) if portable is None else portable.columns)
+        spelling = _Spelling(source, np.arange(skeleton.n_channels) if portable is None else portable.columns, places)
         own = source.header
         if (own.frame_time_text, own.newline) == (frame_time, nl) and own.motion_text.endswith((b"\n", b"\r")):
             motion_lines = own.motion_text
     bounds = channel_bounds(skeleton)
+    if portable is not None:
+        places = places[portable.columns]
     with atomic_write(path, overwrite=overwrite) as handle:
         handle.write(hierarchy.encode("utf-8", "surrogateescape"))  # bytes not UTF-8 as they were read
         handle.write(motion_lines)
@@ -150,7 +166,7 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
                 raise MotionError(f"{path}: refusing to write values beyond ±{MAX_ROTATION:g} degrees or "
                                   f"±{MAX_POSITION:g} units (they could not be read back)")
             if spelling is None:
-                write_frames(out, handle, nl)
+                write_frames(out, handle, nl, places)
             else:
                 spelling.write(out, handle)
             written += rows.shape[0]
@@ -158,6 +174,35 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
             raise OutputError(f"{path}: {written} frames written, {n_frames} announced")
         if spelling is not None:
             spelling.finish(handle)
+
+
+def check_precision(precision: Precision, n_channels: int | None = None) -> None:
+    """Raise :class:`SettingsError` unless ``precision`` is a ``precision=`` of
+    :func:`write_bvh_chunks` (a sequence: of ``n_channels`` counts, if given).
+
+    >>> check_precision(18)
+    Traceback (most recent call last):
+    ...
+    motionstyle.errors.SettingsError: precision must be one of input, shortest or a number of decimals ... got 18
+    """
+    if isinstance(precision, str) and precision in PRECISIONS:
+        return
+    places = np.array(precision, dtype=object)
+    counts = places.reshape(-1).tolist()
+    if (isinstance(precision, str) or places.ndim > 1 or (places.ndim == 1 and n_channels not in (None, places.size))
+            or not all(isinstance(p, (int, np.integer)) and not isinstance(p, bool)
+                       and (0 if places.ndim == 0 else -1) <= p <= MAX_DECIMALS for p in counts)):
+        each = "" if places.ndim == 0 else f" (one for each of {n_channels or 'the'} channels, -1: shortest)"
+        raise SettingsError(f"precision must be one of {', '.join(PRECISIONS)} or a number of decimals from 0 to "
+                            f"{MAX_DECIMALS}{each}, got {printable(repr(precision), 80)}")
+
+
+def _channel_places(precision: Precision, n_channels: int, source: BvhSource | None) -> np.ndarray:
+    """Each channel's decimals for ``precision`` (see :func:`write_bvh_chunks`), -1 for shortest."""
+    check_precision(precision, n_channels)
+    if isinstance(precision, str):
+        return source.precision() if precision == "input" and source is not None else np.full(n_channels, -1)
+    return np.broadcast_to(np.asarray(precision, dtype=np.int64), (n_channels,)).copy()
 
 
 def _portable_skeleton(original: Skeleton, portable: Skeleton) -> Skeleton:
@@ -174,8 +219,9 @@ class _Spelling:
     """The source's motion lines, taken in step with the rows written: each line as it was,
     with the values that differ (and the columns not written) replaced (see ``source=``)."""
 
-    def __init__(self, source: BvhSource, columns: np.ndarray) -> None:
+    def __init__(self, source: BvhSource, columns: np.ndarray, places: np.ndarray) -> None:
         self.source = source
+        self.places = places[columns]  # the written columns' decimals
         self.n_channels = n = source.skeleton.n_channels
         self.blocks = source.motion_text()
         self.old = _Rows(source._rows())  # the source's values, to tell which ones changed
@@ -213,8 +259,8 @@ class _Spelling:
             cut_to[:, 0] = starts[:, self.lead]
         # the edits in the order of the text: row by row, column by column
         start, end, inserted = cut_from[cut], cut_to[cut], edited[cut]
-        changed = rows[edited[:, self.columns]]
-        spelled, written = format_values(changed, np.full(changed.size, -1))
+        changes = edited[:, self.columns]
+        spelled, written = format_values(rows[changes], np.broadcast_to(self.places, changes.shape)[changes])
         lengths = np.zeros(start.size, dtype=np.intp)
         lengths[inserted] = written
         # the output: text before the first edit, its new text, text up to the next edit, ...
