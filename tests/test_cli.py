@@ -47,7 +47,7 @@ def test_info_prints_tree_and_groups(capsys):
 def test_transfer_upper_body_and_named_joints(tmp_path, capsys):
     src, ref = bandai("walk_normal_001"), bandai("walk_proud_001")
     out = tmp_path / "out.bvh"
-    assert main(["transfer", "--timing", "keep",
+    assert main(["transfer", "--timing", "keep", "--precision", "shortest",
                  str(src), "--style", str(ref), "--joints", "upper-body", "-o", str(out)]) == 0
     assert "12 joints restyled" in capsys.readouterr().err
     styled, source = ms.read_bvh(out), ms.read_bvh(src)

@@ -241,7 +241,7 @@ def test_stream_equals_transform_bit_for_bit_in_every_setting(neutral_walk, sett
 def test_cli_stream_lines_equal_cli_transfer(tmp_path, settings):
     src, ref = bandai("walk_normal_001"), bandai("walk_proud_001")
     options = ["--space", settings["space"], "--root", settings["root"], "--strength", str(settings["strength"])]
-    assert main(["transfer", "--timing", "keep",
+    assert main(["transfer", "--timing", "keep", "--precision", "shortest",
                  str(src), "--style", str(ref), "-o", str(tmp_path / "out.bvh"), *options]) == 0
     lines = src.read_bytes().split(b"Frame Time:")[1].split(b"\n", 1)[1]
     proc = subprocess.run([sys.executable, "-m", "motionstyle", "stream", "--style", str(ref), "--skeleton", str(src),

@@ -691,7 +691,7 @@ def test_transfer_to_gltf_takes_the_export_options_and_writes_the_export_file(tm
                    "-o", str(tmp_path / "direct" / "styled.glb"), *options)
     assert done.returncode == 0 and "unit 0.01 m given; up +Y given" in done.stderr, done.stderr
     done = run_cli("transfer", str(tmp_path / "walk.bvh"), "--style", str(tmp_path / "proud.bvh"),
-                   "-o", str(tmp_path / "exported" / "styled.bvh"), "--up", "y")
+                   "-o", str(tmp_path / "exported" / "styled.bvh"), "--up", "y", "--precision", "shortest")
     assert done.returncode == 0, done.stderr
     done = run_cli("export", str(tmp_path / "exported" / "styled.bvh"), "-o", str(tmp_path / "exported" / "styled.glb"),
                    *options)
@@ -743,7 +743,7 @@ def test_a_batch_to_gltf_writes_each_file_as_transfer_to_gltf_and_export_do(tmp_
                                   tmp_path / "direct" / "walk.glb", unit="0.01", up="y", mesh=False)
     assert written.note == "unit 0.01 m given; up +Y given"
     transfer_file(tmp_path / "takes" / "day1" / "walk.bvh", [(ms.StyleTransfer(**settings, timing="keep"), proud)],
-                  tmp_path / "direct" / "walk.bvh")
+                  tmp_path / "direct" / "walk.bvh", precision="shortest")
     (tmp_path / "exported").mkdir()
     write_gltf(ms.read_bvh(tmp_path / "direct" / "walk.bvh"), tmp_path / "exported" / "walk.glb", unit="0.01", up="y",
                mesh=False)

@@ -254,7 +254,7 @@ def test_cli_fit_parts_and_evaluate(tmp_path):
     assert main(["fit", *takes, "-o", str(tmp_path / "proud.style")]) == 0
     out = tmp_path / "out.bvh"
     assert main(["transfer", str(walk), "--style", f"upper-body={tmp_path / 'proud.style'}",
-                 "--style", f"lower-body={tired}", "--timing", "keep", "-o", str(out)]) == 0
+                 "--style", f"lower-body={tired}", "--timing", "keep", "--precision", "shortest", "-o", str(out)]) == 0
     source, styled = ms.read_bvh(walk), ms.read_bvh(out)
     upper = (ms.StyleTransfer(joints="upper-body", root="keep",
                               timing="keep")  # the part with the legs tilts the pelvis

@@ -167,7 +167,8 @@ def test_the_band_bound_gives_the_same_bits_in_memory_on_files_frame_by_frame_an
     ms.write_bvh(neutral_walk, tmp_path / "walk.bvh")
     ms.write_bvh(proud, tmp_path / "proud.bvh")
     parts = [(ms.StyleTransfer(**settings, timing="keep"), ms.read_bvh(tmp_path / "proud.bvh"))]
-    quiet(lambda: transfer_file(tmp_path / "walk.bvh", parts, tmp_path / "out.bvh", chunk_frames=7))
+    quiet(lambda: transfer_file(tmp_path / "walk.bvh", parts, tmp_path / "out.bvh", chunk_frames=7,
+                                precision="shortest"))
     assert np.allclose(ms.read_bvh(tmp_path / "out.bvh").channels, whole.channels, atol=1e-5)
     save_style_model(fit_style_model([proud]), tmp_path / "proud.style")
     model = load_style_model(tmp_path / "proud.style")

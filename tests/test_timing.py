@@ -150,7 +150,8 @@ def test_the_file_path_and_the_memory_path_give_the_same_bits(tmp_path, neutral_
     ms.write_bvh(in_memory, tmp_path / "memory.bvh")
     calls, kept = [], []
     fitted = quiet(transfer_file, bandai("walk_normal_001"), [(ms.StyleTransfer(timing=timing), reference)],
-                   tmp_path / "file.bvh", progress=lambda done, total: calls.append((done, total)))
+                   tmp_path / "file.bvh", progress=lambda done, total: calls.append((done, total)),
+                   precision="shortest")
     assert fitted.retiming()[1].n_out == in_memory.n_frames
     quiet(transfer_file, bandai("walk_normal_001"), [(ms.StyleTransfer(timing="keep"), reference)],
           tmp_path / "kept.bvh", progress=lambda done, total: kept.append((done, total)))
@@ -313,7 +314,8 @@ def test_a_batch_retimes_each_take_as_a_transfer_does(tmp_path, neutral_walk):
     sad = ms.read_bvh(bandai("walk_sad_001"))
     (tmp_path / "in").mkdir()
     ms.write_bvh(neutral_walk, tmp_path / "in" / "walk.bvh")
-    report = run_batch(tmp_path / "in", [(ms.StyleTransfer(timing="phase"), sad)], tmp_path / "out")
+    report = run_batch(tmp_path / "in", [(ms.StyleTransfer(timing="phase"), sad)], tmp_path / "out",
+                       precision="shortest")
     assert len(report.done) == 1 and not report.failed
     ms.write_bvh(quiet(ms.StyleTransfer(timing="phase").fit, neutral_walk, sad).transform(neutral_walk),
                  tmp_path / "memory.bvh")
