@@ -45,6 +45,7 @@ from pathlib import Path
 
 from . import signals
 from .errors import InputError, MotionStyleError, OutputError, SettingsError
+from .io.bvh import check_precision
 from .io.gltf import check_gltf_settings
 from .options import check_choices
 from .pipeline import transfer_file, transfer_to_gltf
@@ -138,10 +139,11 @@ def _check_folders(folders: set[Path]) -> None:
 
 
 def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]], *, overwrite: bool = False,
-                positions: str = "all", gltf: dict | None = None, timing_from: int | None = None) -> FileResult:
+                positions: str = "all", precision: int | str = "input", gltf: dict | None = None,
+                timing_from: int | None = None) -> FileResult:
     """Restyle one file (runs in a worker process) with ``(settings, reference)`` parts, as
-    :func:`~motionstyle.pipeline.transfer_file` with ``overwrite``, ``positions`` and
-    ``timing_from``, or for a glTF ``output`` as :func:`~motionstyle.pipeline.transfer_to_gltf`
+    :func:`~motionstyle.pipeline.transfer_file` with ``overwrite``, ``positions``, ``precision``
+    and ``timing_from``, or for a glTF ``output`` as :func:`~motionstyle.pipeline.transfer_to_gltf`
     with the ``gltf`` keywords (an unsure unit guess is a warning); never raises for a bad input."""
     result = FileResult(source, output)
     try:
@@ -154,7 +156,7 @@ def restyle_one(source: Path, output: Path, parts: list[tuple[dict, Reference]],
             transfers = [(StyleTransfer(**params), ref) for params, ref in parts]
             if output.suffix.lower() == ".bvh":
                 transfer_file(source, transfers, output, overwrite=overwrite, positions=positions,
-                              timing_from=timing_from)
+                              precision=precision, timing_from=timing_from)
                 note = None
             else:
                 written = transfer_to_gltf(source, transfers, output, overwrite=overwrite, timing_from=timing_from,
@@ -179,6 +181,7 @@ def run_batch(
     progress: Callable[[int, int], None] | None = None,
     overwrite: bool = False,
     positions: str = "all",
+    precision: int | str = "input",
     suffix: str = ".bvh",
     unit: str | float | None = None,
     up: str | None = None,
@@ -201,6 +204,8 @@ def run_batch(
     overwrite : bool
         Restyle the files whose output exists too, replacing it (else they are skipped).
     positions : {"all", "root"}
+        As in :func:`~motionstyle.pipeline.transfer_file` (BVH outputs only).
+    precision : "input", "shortest" or int
         As in :func:`~motionstyle.pipeline.transfer_file` (BVH outputs only).
     suffix : {".bvh", ".glb", ".gltf"}
         The outputs' format: BVH, or glTF as :func:`~motionstyle.pipeline.transfer_to_gltf`
@@ -228,11 +233,15 @@ def run_batch(
         raise SettingsError("unit, up and mesh are for glTF outputs (suffix .glb or .gltf)")
     if suffix != ".bvh" and positions != "all":
         raise SettingsError(f"positions={positions!r} is for BVH outputs; glTF places every joint as BVH does")
+    check_precision(precision)
+    if suffix != ".bvh" and precision != "input":
+        raise SettingsError(f"precision={precision!r} is for BVH outputs; glTF stores 32-bit floats")
     check_gltf_settings(unit, up)
     if dask_address is not None:
         _import_distributed()
     task = functools.partial(restyle_one, parts=[(transfer.get_params(), reference) for transfer, reference in parts],
-                             overwrite=overwrite, positions=positions, gltf=None if suffix == ".bvh" else gltf,
+                             overwrite=overwrite, positions=positions, precision=precision,
+                             gltf=None if suffix == ".bvh" else gltf,
                              timing_from=timing_from)
     report = BatchReport()
     todo = []
@@ -308,25 +317,23 @@ def _pool_results(todo, task: Task, workers: int) -> Iterator[Iterator[FileResul
     """Results from a pool of spawned processes that stop cleanly on Ctrl-C and SIGTERM, sent
     to this process only (the workers are told through ``stop``) or to the whole process
     group (each worker stops its file itself)."""
-    # spawn, not fork: polars' thread pool does not survive a fork
+    # spawn, not fork: forking a process that runs threads (the progress display's, numba's) can deadlock
     context = multiprocessing.get_context("spawn")
     stop = context.Event()  # before the workers: it starts multiprocessing's resource tracker
     handled = [signal.getsignal(s) is not signal.SIG_IGN for s in signals.STOP_SIGNALS]
-    # one polars thread per worker process, since the processes already use every core
-    with _environment(POLARS_MAX_THREADS="1"):
-        pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context,
-                                   initializer=_start_worker, initargs=(stop, os.getpid(), handled))
-        try:
-            with signals.ignored_by_children():  # the workers start ignoring them, until their handlers are set
-                futures = [pool.submit(_pool_task, task, src, dst) for src, dst in todo[:workers]]
-            futures += [pool.submit(_pool_task, task, src, dst) for src, dst in todo[workers:]]
-            yield _pool_outcomes(futures)
-        except BaseException:
-            stop.set()
-            pool.shutdown(wait=True, cancel_futures=True)
-            raise
-        finally:
-            pool.shutdown(wait=True)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), mp_context=context,
+                               initializer=_start_worker, initargs=(stop, os.getpid(), handled))
+    try:
+        with signals.ignored_by_children():  # the workers start ignoring them, until their handlers are set
+            futures = [pool.submit(_pool_task, task, src, dst) for src, dst in todo[:workers]]
+        futures += [pool.submit(_pool_task, task, src, dst) for src, dst in todo[workers:]]
+        yield _pool_outcomes(futures)
+    except BaseException:
+        stop.set()
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    finally:
+        pool.shutdown(wait=True)
 
 
 def _pool_outcomes(futures) -> Iterator[FileResult]:
@@ -405,18 +412,3 @@ def _pool_task(task: Task, source: Path, output: Path) -> FileResult:
         _Worker.busy = False
         if _Worker.orphaned:
             os._exit(1)
-
-
-@contextlib.contextmanager
-def _environment(**values: str):
-    """Set environment variables for processes started inside the block."""
-    saved = {k: os.environ.get(k) for k in values}
-    os.environ.update(values)
-    try:
-        yield
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value

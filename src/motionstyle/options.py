@@ -64,6 +64,16 @@ every panel; ``side`` from each figure's left and ``front`` from its front (its 
 the clip). All follow their figure's pelvis."""
 HIGHLIGHTS = ("change", "jitter", "contacts")
 """What a preview's or viewer's ``highlight=`` can colour by."""
+MAX_DECIMALS = 17
+"""Most decimals a value is written with (a float64 has at most 17 significant digits)."""
+PRECISIONS = ("input", "shortest")
+"""How a BVH writer spells the values it writes, besides a number of decimals (``precision=``,
+see :func:`motionstyle.io.bvh.write_bvh_chunks`): as the input file's channel, or the shortest
+decimal that reads back to the same float64."""
+OUTPUT_SUFFIXES = (".bvh", ".glb", ".gltf")
+"""The outputs' suffixes a batch writes (``--format`` without the dot, ``suffix=`` of
+:func:`motionstyle.batch.run_batch`): BVH, or glTF as :func:`motionstyle.io.gltf.write_gltf`
+writes it."""
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
 DEFAULT_TIMING = "cadence"  # chosen by benchmarks/style_recognition.py (README)
 GROUP_NAMES = (
