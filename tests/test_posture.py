@@ -22,7 +22,7 @@ import motionstyle as ms
 from motionstyle.cli import main
 from motionstyle.evaluate import evaluate
 from motionstyle.fk import forward_kinematics, up_axis
-from motionstyle.posture import measure_posture, posture_problems
+from motionstyle.posture import broken_body, measure_posture, posture_problems
 
 RIGS = ("bandai", "apart", "cmu", "aalto")
 LEGS_AND_TRUNK = ("spine", "neck", "left thigh", "left shin", "left foot", "right thigh", "right shin", "right foot")
@@ -217,3 +217,31 @@ def test_evaluate_aligns_a_reference_of_another_rig(clips, outputs):
     assert across["style_distance"] < 1.5 * same["style_distance"]
     assert across["style_distance"] < 0.5 * across["style_distance_before"]
     assert across["posture_reference"] == measure_posture(clips["cmu"][1]).summary()
+
+
+def _bent_backwards(walk: ms.Motion, knee: str) -> ms.Motion:
+    """``walk`` with ``knee``'s rotation mirrored across the leg's plane: it folds the other way."""
+    values = np.array(walk.channels)
+    start = walk.skeleton.channel_starts[walk.skeleton.index(knee)]
+    columns = [start + k for k, c in enumerate(walk.skeleton.channels[walk.skeleton.index(knee)])
+               if c.endswith("rotation")]
+    values[:, columns] = -values[:, columns]
+    return walk.with_channels(values)
+
+
+def test_a_styled_body_that_breaks_where_its_sources_do_not_is_named(neutral_walk):
+    ours = measure_posture(neutral_walk)
+    broken = measure_posture(_bent_backwards(neutral_walk, "LowerLeg_L"))
+    assert broken_body(ours, [ours]) == []
+    found = broken_body(broken, [ours])
+    assert len(found) == 1 and found[0].startswith("the left knee bent backwards in")
+    assert broken_body(broken, [ours, broken]) == []  # a source that folds so: its style
+
+
+@pytest.mark.parametrize("content", ["walk", "bye", "walk-left"])
+def test_every_shared_style_gives_an_unbroken_body_by_default(content):
+    source = ms.read_bvh(bandai(f"{content}_normal_001"))
+    for style in ("angry", "proud", "sad", "giant", "chimpira"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", ms.MotionStyleWarning)
+            ms.StyleTransfer().fit(source, ms.read_bvh(bandai(f"{content}_{style}_001")))  # raises if broken

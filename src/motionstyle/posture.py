@@ -49,6 +49,10 @@ KNEE_BENT_DEG = 15.0
 """A knee bent less than this has no bending side to speak of."""
 CROSSED = 0.02
 """Feet crossed by more than this fraction of the body height count as crossed legs."""
+CROSSED_OVER = 0.1
+"""Feet crossed by more than this fraction of the body height are legs crossed over, not a narrow
+step (a proud walk's feet cross by up to 4%): what a styled body must not show unless its
+sources do (:func:`broken_body`)."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -190,6 +194,38 @@ def posture_problems(aligned: Posture, reference: Posture, tolerances: dict[str,
         if a.mean() > b.mean() + limits["crossed"]:
             problems.append(f"legs crossed in {a.mean():.0%} of frames (reference {b.mean():.0%}), "
                             f"by up to {aligned.leg_crossing.max():.0%} of the body height")
+    return problems
+
+
+def broken_body(styled: Posture, sources: list[Posture], tolerance: float = TOLERANCES["knees"]) -> list[str]:
+    """What a styled body shows that none of its ``sources`` (the input, the reference) does, one
+    phrase each: knees bent backwards or legs crossed in a share of frames more than
+    ``tolerance`` above the larger of the sources' shares. A style changes how a body moves; a
+    knee that folds the wrong way or legs crossed over (beyond :data:`CROSSED_OVER`) are a broken
+    body, not a style.
+
+    Examples
+    --------
+    >>> import motionstyle as ms
+    >>> walk = measure_posture(ms.demo_walk())
+    >>> broken_body(walk, [walk])
+    []
+    """
+    problems = []
+    if styled.knee_backwards is not None:
+        known = [p.knee_backwards for p in sources if p.knee_backwards is not None]
+        for k, side in enumerate(SIDES):
+            share, most = float(styled.knee_backwards[:, k].mean()), max((float(b[:, k].mean()) for b in known),
+                                                                          default=0.0)
+            if share > most + tolerance:
+                problems.append(f"the {side} knee bent backwards in {share:.0%} of frames (sources up to {most:.0%})")
+    if styled.leg_crossing is not None:
+        share = float((styled.leg_crossing > CROSSED_OVER).mean())
+        most = max((float((p.leg_crossing > CROSSED_OVER).mean()) for p in sources if p.leg_crossing is not None),
+                   default=0.0)
+        if share > most + tolerance:
+            problems.append(f"legs crossed in {share:.0%} of frames (sources up to {most:.0%}), by up to "
+                            f"{styled.leg_crossing.max():.0%} of the body height")
     return problems
 
 

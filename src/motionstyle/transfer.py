@@ -45,10 +45,10 @@ from .maps import MAPS, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, check_choices
-from .posture import content_mismatch, measure_posture, posture_problems
+from .posture import broken_body, content_mismatch, measure_posture, posture_problems
 from .restyle import FittedMap, Jerks, Restyler, layout_for
 from .rig import SAME_REST_DEG, STEADY_DEG, RigAlignment, RigRest, same_rig
-from .roles import JointMatch, match_joints
+from .roles import JointMatch, JointRoles, match_joints
 from .skeleton import Skeleton
 from .spaces import JointLayout, TiltSpace, make_space, quote
 from .stats import Gaussians
@@ -113,6 +113,33 @@ def _check_model_coverage(model: StyleModel, names: list[str], min_coverage: flo
             f"needed); not in it: {', '.join(lost)}. Fit the model from clips of the input's rig, or use such a "
             "clip as the style (a clip of another rig is matched and aligned), leave those joints out (--joints), "
             f"or accept less (--min-coverage {max(0.0, covered - 0.005):.2f})")
+
+
+def _check_styled_body(styled: ClipSource, source: ClipSource, reference: Reference, max_frames: int = 600) -> None:
+    """Refuse a transfer whose styled input (its first ``max_frames`` frames) bends a knee
+    backwards or crosses the legs where neither the input nor the reference does
+    (:func:`motionstyle.posture.broken_body`), naming the legs and the remedies."""
+    def head(clip: ClipSource) -> Motion:
+        rows: list[np.ndarray] = []
+        taken = 0
+        for block in clip.chunks():
+            rows.append(block[:max_frames - taken])
+            taken += len(rows[-1])
+            if taken >= max_frames:
+                break
+        return Motion(clip.skeleton, np.concatenate(rows), clip.frame_time)
+
+    if JointRoles.from_skeleton(source.skeleton).joint_of.keys().isdisjoint({"left_shin", "right_shin"}):
+        return  # no legs to break
+    up = up_axis(head(source))
+    sources = [measure_posture(head(source), up)]
+    if not isinstance(reference, StyleModel):
+        sources.append(measure_posture(head(reference)))
+    problems = broken_body(measure_posture(head(styled), up), sources)
+    if problems:
+        raise SkeletonError("the styled body would break: " + "; ".join(problems) + ". Leave the legs out "
+                            "(--joints upper-body), keep the feet as the map leaves them (--feet off), or pair the "
+                            "joints in a joint map (--map FILE)")
 
 
 def _check_posture(reference: ClipSource, alignment: RigAlignment, max_frames: int = 300) -> None:
@@ -554,6 +581,7 @@ class StyleTransfer(_Estimator):
             notes += content_mismatch(source, original, self.up)
         self.retimer_, self.time_map_ = _fit_timing(self.timing_mode(skeleton), self.up, StyledClip(source, self),
                                                     original, notes)
+        _check_styled_body(StyledClip(source, self), source, original)
         for note in notes:
             warnings.warn(note, MotionStyleWarning, stacklevel=2)
         return self
