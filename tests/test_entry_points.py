@@ -76,7 +76,7 @@ def test_every_bad_setting_fails_before_any_file_is_read(tmp_path, bad):
 def test_cli_bad_strength_is_reported_before_reading(tmp_path, capsys):
     code = main(["transfer", str(tmp_path / "missing.bvh"), "--style", str(tmp_path / "missing.style"),
                  "--strength", "2", "-o", str(tmp_path / "out.bvh")])
-    assert code == 2 and "strength must be between 0 and 1" in capsys.readouterr().err
+    assert code == 2 and "argument --strength: must be a number from 0 to 1, got 2.0" in capsys.readouterr().err
 
 
 def test_two_parts_cannot_both_own_the_root(tmp_path, neutral_walk):

@@ -211,8 +211,8 @@ def test_r9_a_huge_warmup_is_refused_before_any_allocation(tmp_path):
     walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
     proc = run_cli("stream", "--online", "--warmup", "1000000000", "--style", proud, "--skeleton", walk,
                    input="", limits={"RLIMIT_AS": 3 << 30})
-    user_error(proc, "warmup must be from 2 to 100,000 frames")
-    with pytest.raises(ms.StreamError, match="warmup must be from 2 to 100,000 frames"):
+    user_error(proc, "argument --warmup: must be a whole number from 2 to 100,000 frames, got 1000000000")
+    with pytest.raises(ms.StreamError, match="warmup must be a whole number from 2 to 100,000 frames, got 100001"):
         ms.OnlineStyleStream(ms.demo_walk(), ms.demo_walk().skeleton, warmup=100_001)
     assert ms.OnlineStyleStream(ms.demo_walk(), ms.demo_walk().skeleton, warmup=100_000).warmup == 100_000
 
@@ -222,7 +222,7 @@ def test_r9_a_huge_trail_is_refused(tmp_path):
 
     ms.write_bvh(ms.demo_walk(), tmp_path / "w.bvh")
     user_error(run_cli("render", tmp_path / "w.bvh", "--trail", "1e9", "-o", tmp_path / "r.gif"),
-               "the trail must be a number of seconds from 0 to 60, got 1e+09")
+               "argument --trail: must be a number from 0 to 60 seconds, got 1000000000.0")
     check_preview(tmp_path / "r.gif", 1, trail=60.0)
     assert not (tmp_path / "r.gif").exists()
 
@@ -346,8 +346,7 @@ def test_r17_a_number_of_64_characters_is_read():
 
 
 # ----------------------------------------------------------------------------- 18. absurd arguments, spoofing names
-@pytest.mark.parametrize("value, reason", [("0", "needs 1 or more, got 0"), ("-3", "needs 1 or more, got -3"),
-                                           ("two", "needs a whole number, got 'two'")])
+@pytest.mark.parametrize("value, reason", [("0", "got 0"), ("-3", "got -3"), ("two", "got 'two'")])
 def test_r18_a_worker_count_below_one_is_refused(tmp_path, capsys, value, reason):
     from motionstyle.cli import main
 
@@ -355,7 +354,7 @@ def test_r18_a_worker_count_below_one_is_refused(tmp_path, capsys, value, reason
     ms.write_bvh(ms.demo_walk(), tmp_path / "in" / "w.bvh")
     assert main(["batch", str(tmp_path / "in"), "--style", str(tmp_path / "in" / "w.bvh"), "-o",
                  str(tmp_path / "out"), f"--workers={value}"]) == 2
-    assert f"argument --workers: {reason}" in capsys.readouterr().err
+    assert f"argument --workers: must be a positive whole number, {reason}" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 

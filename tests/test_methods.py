@@ -140,7 +140,7 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
     legs = [j for j in ms.BodyGroups.from_skeleton(neutral_walk.skeleton).groups["lower-body"]]
     cols = neutral_walk.skeleton.rotation_index[legs].ravel()
     assert np.array_equal(styled.channels[:, cols], neutral_walk.channels[:, cols])
-    with pytest.raises(ms.SettingsError, match="between 0 and 1"):
+    with pytest.raises(ms.SettingsError, match="strength must be a number from 0 to 1"):
         ms.StyleTransfer(strength=1.5, timing="keep").fit(neutral_walk, reference)
 
 

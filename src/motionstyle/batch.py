@@ -47,7 +47,7 @@ from . import signals
 from .errors import InputError, MotionStyleError, OutputError, SettingsError
 from .io.bvh import check_precision
 from .io.gltf import check_gltf_settings
-from .options import check_choices
+from .options import check_settings
 from .pipeline import transfer_file, transfer_to_gltf
 from .transfer import Reference, StyleTransfer
 
@@ -227,7 +227,7 @@ def run_batch(
         exception is raised once every worker has stopped. Outputs written before are complete,
         so running the batch again finishes it.
     """
-    check_choices({"positions": positions, "suffix": suffix})  # before any file is read
+    check_settings({"workers": workers, "positions": positions, "suffix": suffix})  # before any file is read
     gltf = {"unit": unit, "up": up, "mesh": mesh}
     if suffix == ".bvh" and gltf != {"unit": None, "up": None, "mesh": True}:
         raise SettingsError("unit, up and mesh are for glTF outputs (suffix .glb or .gltf)")

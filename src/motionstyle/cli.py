@@ -16,7 +16,7 @@ import threading
 import warnings
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn, cast
 
 from .errors import InputError, MotionStyleError, SettingsError, did_you_mean
 from .options import (
@@ -29,6 +29,10 @@ from .options import (
     MAX_DECIMALS,
     PARAMETERS,
     PRECISIONS,
+    STRENGTH,
+    Choice,
+    Interval,
+    PerGroup,
     __version__,
 )
 from .signals import Terminated, terminating
@@ -86,7 +90,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default="demo", type=Path, help="output folder (default: demo/)")
     p.add_argument("--joints", default="all", help=_JOINTS_HELP)
     p.add_argument("--force", action="store_true", help="overwrite existing demo files")
-    p.add_argument("--preview", choices=["mp4", "gif", "none"],
+    _add_choice(p, "--preview",
                    help="also write preview.mp4 / preview.gif and stats.png (default: mp4 if the preview "
                    "extra is installed, else none)")
     _add_precision_option(p, "shortest")
@@ -173,8 +177,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_style_option(p)
     p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR", help="output folder")
     _add_transfer_options(p)
-    p.add_argument("--workers", type=_positive_int, default=os.cpu_count() or 1, metavar="N",
-                   help="worker processes (default: one per core)")
+    _add_number(p, "--workers", default=os.cpu_count() or 1, metavar="N", help="worker processes",
+                default_help="one per core")
     p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask distributed scheduler at ADDRESS "
                    "(e.g. tcp://10.0.0.5:8786); workers must share the file system")
     _add_positions_option(p)
@@ -208,19 +212,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a bad line: stop (stdin: exit 2; --listen: send the client an error line and close "
                    "its connection), or skip it (report it with its line number on stderr, or to the client, "
                    "and go on; stdin then exits 2 at the end) (default: stop)")
-    p.add_argument("--max-clients", type=_positive_int, default=64, metavar="N",
-                   help="--listen: clients served at once; one more gets an error line (default 64)")
-    p.add_argument("--line-timeout", type=float, default=10.0, metavar="SECONDS",
-                   help="--listen: close a client that takes longer to finish a line it began (default 10)")
-    p.add_argument("--idle-timeout", type=float, default=300.0, metavar="SECONDS",
-                   help="--listen: close a client that sends nothing, or reads nothing, for this long (default 300)")
+    _add_number(p, "--max-clients", default=64, metavar="N",
+                help="--listen: clients served at once; one more gets an error line")
+    _add_number(p, "--line-timeout", default=10.0, metavar="SECONDS",
+                help="--listen: close a client that takes longer to finish a line it began")
+    _add_number(p, "--idle-timeout", default=300.0, metavar="SECONDS",
+                help="--listen: close a client that sends nothing, or reads nothing, for this long")
     p.add_argument("--online", action="store_true", help="estimate the input statistics on the fly")
-    p.add_argument("--warmup", type=int, default=60, metavar="N",
-                   help="--online: frames passed through unchanged while statistics gather, 2 to 100000 (default 60)")
-    p.add_argument("--forgetting", type=float, default=0.999, metavar="F",
-                   help="--online: weight decay per frame, 1 = remember everything (default 0.999)")
-    p.add_argument("--refit-every", type=int, default=10, metavar="N",
-                   help="--online: refit the map every N frames (default 10)")
+    _add_number(p, "--warmup", default=60, metavar="N",
+                help="--online: frames passed through unchanged while statistics gather")
+    _add_number(p, "--forgetting", default=0.999, metavar="F",
+                help="--online: weight decay per frame, 1 = remember everything")
+    _add_number(p, "--refit-every", default=10, metavar="N", help="--online: refit the map every N frames")
     p.set_defaults(func=_cmd_stream)
 
     p = sub.add_parser("fit", help="pool one or more style clips into a saved style model",
@@ -274,13 +277,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--labels", help="comma-separated panel titles (default: file names)")
     p.add_argument("--fps", type=float, help="frame rate of the preview (default: the first clip's)")
     p.add_argument("--size", type=int, default=480, help="panel size in pixels (default: 480)")
-    p.add_argument("--up", choices=list(AXES), help="up axis (default: from the data)")
+    _add_choice(p, "--up", help="up axis (default: from the data)")
     p.add_argument("--start", type=float, default=0.0, metavar="SECONDS",
                    help="render from this time, in seconds from each clip's start (default: 0)")
     p.add_argument("--end", type=float, metavar="SECONDS", help="render up to this time, in seconds (default: the end)")
     _add_choice(p, "--highlight", help=highlight_help)
-    p.add_argument("--trail", type=float, default=0.0, metavar="SECONDS",
-                   help="draw the pelvis' path over the last SECONDS (at most 60) on the floor (default: 0, none)")
+    _add_number(p, "--trail", default=0.0, metavar="SECONDS",
+                help="draw the pelvis' path over the last SECONDS on the floor", default_help="0, none")
     _add_choice(p, "--camera", default="follow",
                    help="follow: the same oblique view in every panel; side, front: from each figure's left or "
                    "front (its mean facing); all follow the pelvis (default: follow)")
@@ -316,17 +319,45 @@ def build_parser() -> argparse.ArgumentParser:
                    help="BVH files; for a transfer: " + _ORDER_HELP)
     p.add_argument("-o", "--output", required=True, type=_file_output, help="HTML file to write")
     p.add_argument("--labels", help="comma-separated clip titles (default: file names)")
-    p.add_argument("--up", choices=list(AXES), help="up axis (default: from the data)")
+    _add_choice(p, "--up", help="up axis (default: from the data)")
     _add_choice(p, "--highlight", help=highlight_help)
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_view)
     return parser
 
 
+def _setting(flag: str) -> str:
+    """The keyword of :data:`PARAMETERS` an option sets: ``--min-coverage`` sets ``min_coverage``."""
+    return flag.removeprefix("--").replace("-", "_")
+
+
+def _add_number(p: argparse.ArgumentParser, flag: str, *, default: float, help: str,
+                default_help: str | None = None, **kwargs: Any) -> None:
+    """Add an option taking a number in the range :data:`PARAMETERS` gives its setting: its
+    ``type`` checks the range and its help says it."""
+    entry = cast(Interval, PARAMETERS[_setting(flag)])
+    p.add_argument(flag, type=_setting_type(_setting(flag)), default=default, **kwargs,
+                   help=f"{help} ({entry.describe()}; default: {default_help or f'{default:g}'})")
+
+
+def _setting_type(setting: str) -> Callable[[str], Any]:
+    """argparse type of a setting that takes a number: its entry of :data:`PARAMETERS` parses the
+    text and refuses it, saying what is allowed."""
+    entry = cast("Interval | PerGroup", PARAMETERS[setting])
+
+    def parse(text: str) -> Any:
+        try:
+            return entry.parse(text)
+        except ValueError as exc:
+            raise argparse.ArgumentTypeError(str(exc)) from None
+
+    return parse
+
+
 def _add_choice(p: argparse.ArgumentParser, flag: str, **kwargs: Any) -> None:
     """An option taking the names :data:`~motionstyle.options.PARAMETERS` lists for its setting
     (``--on-error``: ``on_error``)."""
-    p.add_argument(flag, choices=PARAMETERS[flag.removeprefix("--").replace("-", "_")].values, **kwargs)
+    p.add_argument(flag, choices=cast(Choice, PARAMETERS[_setting(flag)]).values, **kwargs)
 
 
 def _add_style_option(p: argparse.ArgumentParser) -> None:
@@ -342,8 +373,8 @@ def _add_gltf_options(p: argparse.ArgumentParser, up: bool = True) -> None:
                    f"{', '.join(LENGTH_UNITS)} (or in; cmu is CMU's 1/0.45 inch), or a number of metres per "
                    "file unit, e.g. 0.056444 for CMU (default: guessed from the body height)")
     if up:
-        p.add_argument("--up", choices=list(AXES),
-                       help="the BVH's up axis, for glTF output Y-up (default: from the data)")
+        _add_choice(p, "--up",
+                    help="the BVH's up axis, for glTF output Y-up (default: from the data)")
     p.add_argument("--no-mesh", action="store_true",
                    help="glTF output: the skinned skeleton alone (an armature), without the body of a capsule per bone")
 
@@ -368,7 +399,7 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
                    help=f"statistics on the file's Euler angles (euler, as the paper) or on rotation "
                    f"vectors about each joint's mean rotation (rotvec; order- and gimbal-lock-free) "
                    f"(default: {DEFAULT_SPACE})")
-    p.add_argument("--up", choices=list(AXES), help="world up axis for --root tilt (default: from the data)")
+    _add_choice(p, "--up", help="world up axis for --root tilt (default: from the data)")
     _add_choice(p, "--jitter", default="band",
                    help="band: split each joint's motion into a slow band (posture, swings: mapped in full) and a "
                    "fast one (capture noise: shrunk where it would be jerkier than both the input's and the "
@@ -377,15 +408,16 @@ def _add_transfer_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--map", type=Path, metavar="FILE",
                    help="joint map for a reference of another rig: a .toml ('InputJoint = \"RefJoint\"' lines) or "
                    ".json object; without it joints are matched by name, then spelling, then role (see info)")
-    p.add_argument("--min-coverage", type=float, default=0.8, metavar="F",
-                   help="share of the selected joints that must find a counterpart in the reference (default: 0.8)")
+    _add_number(p, "--min-coverage", default=0.8, metavar="F",
+                help="share of the selected joints that must find a counterpart in the reference")
     _add_choice(p, "--feet", default="root",
                    help="where the input plants a foot, the styled foot stays planted: root moves the root "
                    "under the styled legs (the style's stride and speed; the path's direction and heading stay "
                    "the input's; a clip that stays in place, a wave, keeps its footprints by IK); ik bends the "
                    "legs onto the input's path (to hit marks); off: the mapped rotations as they are (default: root)")
     p.add_argument("--strength", default="1", type=_strength, metavar="S",
-                   help="0..1, blended on the rotation; or per group, e.g. upper-body=1,lower-body=0.4 (default: 1)")
+                   help=f"how far the joints go from the input (0) to the full transfer (1), blended on the "
+                   f"rotation: {STRENGTH.describe()}, e.g. upper-body=1,lower-body=0.4 (default: 1)")
     _add_choice(p, "--root",
                    help="root rotation: keep it, transfer only the pelvis tilt (a hunch, a lean back; keeps the "
                    "heading and the path's direction), or transfer it in full (default: tilt when the selected "
@@ -463,20 +495,11 @@ def _bvh_output(text: str) -> Path | os.PathLike[str]:
     return STDOUT
 
 
-def _positive_int(text: str) -> int:
-    """argparse type of a count: a whole number, 1 or more."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"needs a whole number, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"needs 1 or more, got {value}")
-    return value
-
-
 def _strength(text: str) -> str:
-    """argparse type of ``--strength``: a group or joint named twice is refused (which would win?)."""
-    parts = [item.partition("=")[0].strip() for item in text.split(",") if "=" in item]
+    """argparse type of ``--strength``: as :data:`PARAMETERS` says, and a group or joint named
+    twice is refused (which would win?)."""
+    parsed = _setting_type("strength")(text)
+    parts = [spec for spec, _ in parsed] if isinstance(parsed, list) else []
     twice = next((part for k, part in enumerate(parts) if part in parts[:k]), None)
     if twice is not None:
         raise argparse.ArgumentTypeError(f"{_shown(twice)!r} is given twice in {_shown(text)!r}")
@@ -1057,7 +1080,7 @@ def _listen_address(text: str) -> tuple[str, int]:
     host, _, port = text.rpartition(":")
     if host.startswith("[") and host.endswith("]"):
         host = host[1:-1]
-    if not host or not (port.isascii() and port.isdigit()) or not 0 <= int(port) <= 65535:
+    if not host or not (port.isascii() and port.isdigit()) or PARAMETERS["port"].problem(int(port)):
         raise SettingsError(f"--listen needs HOST:PORT, got {text!r}")
     return host, int(port)
 

@@ -47,11 +47,11 @@ from typing import Any
 
 import numpy as np
 
-from .errors import SettingsError, SkeletonError
+from .errors import SkeletonError
 from .fk import Chain, RootPath, body_height, up_axis
 from .groups import BodyGroups, main_chain
 from .motion import ClipSource, Motion
-from .options import check_choices
+from .options import check_settings
 from .rotations import order_axes, quat_apply
 from .skeleton import Skeleton
 
@@ -201,14 +201,9 @@ class FootCleanup:
 
     def check_params(self) -> None:
         """Raise :class:`SettingsError` for a bad setting."""
-        check_choices({"plant": self.plant, "target": self.target})
-        for name in ("height", "speed", "blend_in", "blend", "min_contact", "max_drop", "soft_reach", "settle",
-                     "overlap", "coast", "tolerance"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
-                raise SettingsError(f"{name} must be a non-negative number, got {value!r}")
-        if self.soft_reach > 0.5:
-            raise SettingsError(f"soft_reach is a share of the leg's length up to 0.5, got {self.soft_reach!r}")
+        check_settings({name: getattr(self, name) for name in (
+            "plant", "target", "height", "speed", "blend_in", "blend", "min_contact", "max_drop", "soft_reach",
+            "settle", "overlap", "coast", "tolerance")})
 
     def fit(self, source: Motion | ClipSource) -> FootCleanup:
         """Find the legs, the up axis, the body height, each foot point's ground level and

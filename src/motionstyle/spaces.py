@@ -37,7 +37,7 @@ import numpy as np
 from .bands import FastBand
 from .errors import SettingsError, SkeletonError, StatisticsError
 from .motion import ClipSource
-from .options import check_choices
+from .options import check_settings
 from .rotations import (
     Unwrapper,
     euler_flip_frames,
@@ -465,7 +465,7 @@ def make_space(name: str, orders: tuple[str, ...], up: np.ndarray | None = None)
     """
     if name == TiltSpace.name:
         return TiltSpace(orders, up)
-    check_choices({"space": name})
+    check_settings({"space": name})
     return SPACES[name](orders)
 
 

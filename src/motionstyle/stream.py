@@ -13,7 +13,6 @@ first frames and then follows the input's statistics as frames arrive.
 from __future__ import annotations
 
 import gc
-import math
 import os
 import select
 import selectors
@@ -31,7 +30,7 @@ import numpy as np
 from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, SettingsError, StreamError
 from .io.lines import _channel_name, channel_bounds, format_block, format_line, max_line_bytes, parse_line, parse_lines
 from .motion import Motion, frame_time_problem
-from .options import check_choices
+from .options import check_settings
 from .restyle import FittedMap, Restyler
 from .skeleton import Skeleton
 from .stats import Accelerations, Gaussians
@@ -120,10 +119,6 @@ class StyleStream:
         return self._restyle(rows, out) if rows.shape[0] else out
 
 
-MAX_WARMUP = 100_000
-"""Most warm-up frames of an :class:`OnlineStyleStream` (they are kept until it is fitted)."""
-
-
 class OnlineStyleStream:
     """Style transfer for a live input whose statistics are not known in advance.
 
@@ -149,7 +144,7 @@ class OnlineStyleStream:
         in place, and must keep the input's timing (``timing="keep"``, as for
         :class:`StyleStream`). Default ``StyleTransfer(timing="keep")``.
     warmup : int, default 60
-        From 2 to :data:`MAX_WARMUP`.
+        From 2 to 100,000 (they are kept until the stream is fitted).
     forgetting : float, default 0.999
     refit_every : int, default 10
     frame_time : float, optional
@@ -168,11 +163,7 @@ class OnlineStyleStream:
     def __init__(self, reference: Reference, skeleton: Skeleton, transfer: StyleTransfer | None = None, *,
                  warmup: int = 60, forgetting: float = 0.999, refit_every: int = 10,
                  frame_time: float | None = None) -> None:
-        if not 0.0 < forgetting <= 1.0:
-            raise StreamError(f"forgetting must be in (0, 1], got {forgetting!r}")
-        if not 2 <= warmup <= MAX_WARMUP or refit_every < 1:
-            raise StreamError(f"warmup must be from 2 to {MAX_WARMUP:,} frames and refit_every at least 1, "
-                              f"got {warmup} and {refit_every}")
+        check_settings({"warmup": warmup, "forgetting": forgetting, "refit_every": refit_every}, error=StreamError)
         self.transfer = transfer or StyleTransfer(timing="keep")
         self.transfer.check_params()
         if self.transfer.timing_mode(skeleton) != "keep":
@@ -408,7 +399,7 @@ class _LineSession:
 
     def __init__(self, stream: AnyStream, name: str, on_error: str,
                  report: Callable[[MotionStyleError], None] | None) -> None:
-        check_choices({"on_error": on_error}, error=StreamError)
+        check_settings({"on_error": on_error}, error=StreamError)
         self.stream = stream
         self.n_channels = stream.skeleton.n_channels
         self.skeleton = stream.skeleton
@@ -668,12 +659,8 @@ class LineServer:
     def __init__(self, host: str = "127.0.0.1", port: int = 0, *, max_clients: int | None = 64,
                  idle_timeout: float = 300.0, line_timeout: float = 10.0, on_error: str = "stop",
                  log: Callable[[str], None] | None = None) -> None:
-        check_choices({"on_error": on_error}, error=StreamError)
-        if max_clients is not None and max_clients < 1:
-            raise StreamError(f"max_clients must be at least 1, got {max_clients!r}")
-        for name, value in (("idle_timeout", idle_timeout), ("line_timeout", line_timeout)):
-            if not 0 < value < math.inf:
-                raise StreamError(f"{name} must be a positive number of seconds, got {value!r}")
+        check_settings({"port": port, "on_error": on_error, "max_clients": max_clients, "idle_timeout": idle_timeout,
+                        "line_timeout": line_timeout}, error=StreamError)
         self.max_clients, self.idle_timeout, self.line_timeout = max_clients, idle_timeout, line_timeout
         self.on_error = on_error
         self._log = log if log is not None else (lambda message: None)

@@ -11,39 +11,27 @@ Examples
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 
 from .errors import SettingsError
 from .groups import BodyGroups
+from .options import STRENGTH
 from .skeleton import Skeleton
 
 
 def parse_strength(strength: float | str | dict) -> float | list[tuple[str, float]]:
-    """A strength setting as a number or ``[(group or joint, value), ...]``, values in [0, 1].
+    """A strength setting as a number or ``[(group or joint, value), ...]``, values in [0, 1]
+    (:data:`~motionstyle.options.STRENGTH`).
 
     Raises
     ------
     SettingsError
         For a value that is not a number in [0, 1] or an item without ``=``.
     """
-    if isinstance(strength, str) and "=" not in strength:
-        strength = _number(strength)
-    if isinstance(strength, (int, float)) and not isinstance(strength, bool):
-        return _number(strength)
-    if isinstance(strength, dict):
-        items = [(str(k), _number(v)) for k, v in strength.items()]
-    elif isinstance(strength, str):
-        items = []
-        for item in (i for i in strength.split(",") if i.strip()):
-            spec, sep, value = item.partition("=")
-            if not sep or not spec.strip():
-                raise SettingsError(f"strength item {item!r} must be GROUP=VALUE")
-            items.append((spec.strip(), _number(value)))
-    else:
-        raise SettingsError(f"strength must be a number, 'group=value,...' or a dict, got {strength!r}")
-    return items
+    try:
+        return STRENGTH.parse(strength)
+    except ValueError as exc:
+        raise SettingsError(f"strength {exc}") from None
 
 
 def resolve_strength(strength: float | str | dict, names: tuple[str, ...], skeleton: Skeleton) -> np.ndarray:
@@ -58,13 +46,3 @@ def resolve_strength(strength: float | str | dict, names: tuple[str, ...], skele
         chosen = {skeleton.names[j] for j in groups.select(spec)}
         values[[k for k, n in enumerate(names) if n in chosen]] = value
     return values
-
-
-def _number(text: Any) -> float:
-    try:
-        value = float(text)
-    except (TypeError, ValueError):
-        raise SettingsError(f"strength must be a number between 0 and 1, got {text!r}") from None
-    if not 0.0 <= value <= 1.0:
-        raise SettingsError(f"strength must be between 0 and 1, got {text!r}")
-    return value

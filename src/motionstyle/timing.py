@@ -51,7 +51,7 @@ from .errors import NotFittedError, SettingsError
 from .feet import FootCleaner, FootCleanup
 from .fk import body_height, root_speed, up_axis
 from .motion import ClipSource, Motion, frame_weights, interpolate_rows
-from .options import check_choices
+from .options import check_settings
 from .rotations import euler_to_quat
 from .skeleton import Skeleton
 
@@ -287,9 +287,8 @@ class Retimer:
 
     def check_params(self) -> None:
         """Raise :class:`SettingsError` for a bad setting."""
-        check_choices({"timing": self.mode}, decided=True)
-        if not (isinstance(self.min_correlation, (int, float)) and 0.0 < self.min_correlation < 1.0):
-            raise SettingsError(f"min_correlation must be a number between 0 and 1, got {self.min_correlation!r}")
+        check_settings({"timing": self.mode}, decided=True)
+        check_settings({"min_correlation": self.min_correlation})
 
     def fit(self, reference: Motion | ClipSource | CycleStats | None) -> Retimer:
         """Learn the reference's cycle statistics (from a clip, or given; None: none known)."""

@@ -44,7 +44,7 @@ from .groups import BodyGroups
 from .maps import MAPS, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
-from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, check_choices
+from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, check_settings
 from .posture import content_mismatch, measure_posture, posture_problems
 from .restyle import FittedMap, Jerks, Restyler, layout_for
 from .rig import SAME_REST_DEG, STEADY_DEG, RigAlignment, RigRest, same_rig
@@ -52,7 +52,7 @@ from .roles import JointMatch, match_joints
 from .skeleton import Skeleton
 from .spaces import JointLayout, TiltSpace, make_space, quote
 from .stats import Gaussians
-from .strength import parse_strength, resolve_strength
+from .strength import resolve_strength
 from .sway import PelvisSway, sway_spread
 from .timing import Retimer, TimeMap
 
@@ -467,13 +467,11 @@ class StyleTransfer(_Estimator):
         Raises
         ------
         SettingsError
-            For an unknown method, space or root mode, a strength out of [0, 1], a bad up
-            axis or ``min_variance``.
+            For a setting :data:`~motionstyle.options.PARAMETERS` refuses (an unknown method,
+            a strength out of [0, 1], ...), a bad up axis, joint map or joints.
         """
-        check_choices(self.get_params(deep=False))
-        if not (isinstance(self.min_variance, (int, float)) and np.isfinite(self.min_variance)
-                and self.min_variance > 0):
-            raise SettingsError(f"min_variance must be a positive number, got {self.min_variance!r}")
+        params = self.get_params(deep=False)
+        check_settings({name: value for name, value in params.items() if name != "up"})  # a vector: below
         if self.up is not None:
             try:
                 up = np.asarray(self.up, dtype=np.float64)
@@ -481,15 +479,11 @@ class StyleTransfer(_Estimator):
                 raise SettingsError(f"up must be a non-zero 3-vector, got {self.up!r}") from None
             if up.shape != (3,) or not np.isfinite(up).all() or not np.any(up):
                 raise SettingsError(f"up must be a non-zero 3-vector, got {self.up!r}")
-        if not (isinstance(self.min_coverage, (int, float)) and 0.0 <= self.min_coverage <= 1.0):
-            raise SettingsError(f"the minimum coverage (--min-coverage) must be a number from 0 to 1, "
-                                f"got {self.min_coverage!r}")
         if self.joint_map is not None and not (isinstance(self.joint_map, Mapping) and all(
                 isinstance(k, str) and isinstance(v, str) for k, v in self.joint_map.items())):
             raise SettingsError("joint_map must map input joint names to reference joint names (strings)")
         if not isinstance(self.joints, (str, list, tuple)) or not self.joints:
             raise SettingsError(f"joints must be a name, group or list of them, got {self.joints!r}")
-        parse_strength(self.strength)
 
     # ------------------------------------------------------------------ fitting
     def fit(self, source: Motion | ClipSource, reference: Reference) -> StyleTransfer:

@@ -24,7 +24,7 @@ import numpy as np
 
 from ..errors import SettingsError, SkeletonError
 from ..motion import Motion
-from ..options import check_choices
+from ..options import check_settings
 from .scene import ClipScene, Colour
 
 HEAT: tuple[tuple[float, Colour], ...] = (
@@ -90,7 +90,7 @@ class Highlight:
 
 def check_highlight(kind: str, n_clips: int) -> None:
     """Raise :class:`SettingsError` for an unknown ``kind`` or fewer than three clips."""
-    check_choices({"highlight": kind})
+    check_settings({"highlight": kind})
     if n_clips < 3:
         raise SettingsError("a highlight compares clips in the order INPUT REFERENCE OUTPUT: give at least three")
 

@@ -24,7 +24,7 @@ from PIL import Image, ImageDraw, ImageFont
 from ..errors import MotionError, SettingsError
 from ..io import atomic_write
 from ..motion import Motion
-from ..options import check_choices
+from ..options import check_settings
 from .highlight import HEAT, NEUTRAL, TRAFFIC, Highlight, check_highlight, compute_highlight
 from .scene import (
     BACKGROUND,
@@ -146,8 +146,6 @@ def render_frames(scenes: list[ClipScene], labels: list[str], size: int = 480, *
 
 
 _BLOCK = 256  # frames whose geometry is computed at once
-MAX_TRAIL = 60.0
-"""Longest pelvis trail drawn, in seconds (``trail=``, ``--trail``)."""
 
 
 class _Painter:
@@ -478,12 +476,11 @@ def check_preview(path: str | os.PathLike[str], n_clips: int, *, size: int = 480
         raise SettingsError(f"{path}: the preview must be .mp4, .gif or .png (one frame)")
     if size < 64 or size > 4096 or size % 2:
         raise SettingsError(f"size must be an even number of pixels from 64 to 4096, got {size}")
-    if not (np.isfinite(trail) and 0 <= trail <= MAX_TRAIL):
-        raise SettingsError(f"the trail must be a number of seconds from 0 to {MAX_TRAIL:g}, got {trail:g}")
+    check_settings({"trail": trail})
     if not (np.isfinite(start) and start >= 0) or (end is not None and not end > start):
         raise SettingsError(f"the part to render must start at 0 s or later and end after it, got {start:g} "
                             f"to {'the end' if end is None else f'{end:g}'}")
-    check_choices({"camera": camera})
+    check_settings({"camera": camera})
     if highlight is not None:
         check_highlight(highlight, n_clips)
 
@@ -528,7 +525,7 @@ def render_preview(
         The part to render, in seconds from each clip's start (default: all of it); a PNG shows
         the frame at ``start``.
     trail : float
-        Seconds of the pelvis' path to draw on the floor (default 0: none).
+        Seconds of the pelvis' path to draw on the floor, 0 to 60 (default 0: none).
     same_scale : bool
         Frame every panel's figure as the tallest one (default: each its own, so clips of
         other units or sizes fill their panels alike).

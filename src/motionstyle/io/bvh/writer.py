@@ -22,7 +22,7 @@ import numpy as np
 
 from ...errors import BvhError, MotionError, OutputError, SettingsError, printable
 from ...motion import Motion
-from ...options import MAX_DECIMALS, PRECISIONS, check_choices
+from ...options import MAX_DECIMALS, PRECISIONS, check_settings
 from ...portable import PortableLayout
 from ...skeleton import Skeleton
 from ..files import atomic_write
@@ -122,7 +122,7 @@ def write_bvh_chunks(template: Motion, n_frames: int, chunks: Iterable[np.ndarra
     1.0 89.0 2.0 0.0 0.0 0.0 10.0 0.0 0.0 0.0 0.0 0.0
     2.0 90.0 2.0 0.0 0.0 0.0 20.0 0.0 0.0 0.0 0.0 0.0
     """
-    check_choices({"positions": positions})
+    check_settings({"positions": positions})
     places = _channel_places(precision, template.skeleton.n_channels, source)
     if source is not None and (source.n_frames, source.skeleton.n_channels) != (n_frames, template.skeleton.n_channels):
         raise MotionError(f"{path}: the source {source.path} has {source.n_frames} frames of "
