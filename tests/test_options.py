@@ -162,8 +162,9 @@ def test_the_library_accepts_and_refuses_as_the_table_says(setting):
 
 @pytest.mark.parametrize("command, action", _ranged_options(), ids=lambda x: getattr(x, "dest", x))
 def test_every_option_with_a_range_reads_the_table(command, action):
-    """The option's type accepts and refuses each text as the table's entry does, with the
-    library's message for the same value; its help says the range."""
+    """The option's type accepts and refuses each text as the table's entry does, and so does the
+    library for the same value, in the same words (the library's but for the setting's name, and
+    "or None" where None is allowed); the option's help says the range."""
     entry = PARAMETERS[action.dest]
     assert entry.describe() in action.help
     for value in _edges(entry):
@@ -173,9 +174,10 @@ def test_every_option_with_a_range_reads_the_table(command, action):
             got = None
         except argparse.ArgumentTypeError as exc:
             got = str(exc)
-        assert got == entry.problem(_spelt(entry, text)), (command, action.dest, text)
-        library = _refusal(lambda name, v: LIBRARY_CHECKS[action.dest](**{name: v}), action.dest, _spelt(entry, text))
-        assert library == (None if got is None else f"{action.dest} {got}"), (command, action.dest, text)
+        value = _spelt(entry, text)
+        assert got == entry.problem(value, decided=True), (command, action.dest, text)
+        library = _refusal(lambda name, v: LIBRARY_CHECKS[action.dest](**{name: v}), action.dest, value)
+        assert library == (None if got is None else f"{action.dest} {entry.problem(value)}"), (command, action.dest)
 
 
 def _spelt(entry: Interval | PerGroup, text: str) -> object:
@@ -195,7 +197,7 @@ def test_a_number_out_of_range_exits_2_with_one_line(command, action, capsys):
     assert main([command, *ARGUMENTS[command], action.option_strings[0], bad]) == 2
     err = capsys.readouterr().err
     assert err == (f"motionstyle: error: {command}: argument {action.option_strings[0]}: "
-                   f"{entry.problem(interval.kind(bad))} (see motionstyle {command} --help)\n")
+                   f"{entry.problem(interval.kind(bad), decided=True)} (see motionstyle {command} --help)\n")
 
 
 def test_none_is_a_choice_only_where_the_default_is_decided_from_the_data():
@@ -222,7 +224,6 @@ def test_none_is_a_choice_only_where_the_default_is_decided_from_the_data():
     (Interval(int, 1, None, closed="neither"), "a whole number above 1"),
     (Interval(int, 2, 100_000, unit="frames"), "a whole number from 2 to 100,000 frames"),
     (Interval(float, None, 3, closed="left"), "a number below 3"),
-    (Interval(int, 1, None, optional=True), "a positive whole number (or None)"),
 ])
 def test_a_range_in_words(entry, words):
     assert entry.describe() == words
@@ -235,4 +236,6 @@ def test_strength_per_group():
     assert strength.problem("head=1.5") == "must be a number from 0 to 1, got 1.5"
     assert strength.problem("head") == "must be a number from 0 to 1, got 'head'"
     assert strength.problem("head=1,arms") == "item 'arms' must be GROUP=VALUE"
+    assert Interval(int, 1, None, optional=True).problem(0) == "must be a positive whole number (or None), got 0"
+    assert Interval(int, 1, None, optional=True).problem(None, decided=True).endswith("number, got None")
     assert strength.problem(None).startswith("must be a number from 0 to 1, or per body group or joint")

@@ -176,21 +176,23 @@ class Interval:
         positive = self.low == 0 and not low_in or self.kind is int and self.low == 1 and low_in
         if self.high is None and (positive or self.low == 0):
             sign = "positive" if positive else "non-negative"
-            return f"a {sign} {noun}{' of' + unit if unit else ''}{' (or None)' if self.optional else ''}"
+            return f"a {sign} {noun}{' of' + unit if unit else ''}"
         if self.low is not None and self.high is not None and low_in and high_in:
             bounds = f"from {self._shown(self.low)} to {self._shown(self.high)}"
         else:
             ends = [("at least" if low_in else "above", self.low), ("at most" if high_in else "below", self.high)]
             bounds = " and ".join(f"{words} {self._shown(bound)}" for words, bound in ends if bound is not None)
-        return f"a {noun} {bounds}{unit}{' (or None)' if self.optional else ''}"
+        return f"a {noun} {bounds}{unit}"
 
     def problem(self, value: object, decided: bool = False) -> str | None:
-        """What is wrong with ``value`` (``"must be ..., got ..."``), or None if it is allowed."""
-        number = _number(value)
-        if value is None and self.optional or number is not None and (
+        """What is wrong with ``value`` (``"must be ..., got ..."``), or None if it is allowed;
+        ``decided``: None is refused too."""
+        number, optional = _number(value), self.optional and not decided
+        if value is None and optional or number is not None and (
                 self.kind is float or isinstance(number, int)) and self._holds(number):
             return None
-        return f"must be {self.describe()}, got {value if number is None else number!r}"
+        shown = value if number is None else number
+        return f"must be {self.describe()}{' (or None)' if optional else ''}, got {shown!r}"
 
     def parse(self, value: object) -> int | float:
         """``value`` (a number or the text of one) as a number of ``kind``.
@@ -203,9 +205,9 @@ class Interval:
         if isinstance(value, str):
             with contextlib.suppress(ValueError):
                 value = self.kind(value.strip())
-        number, problem = _number(value), self.problem(value)
+        number, problem = _number(value), self.problem(value, decided=True)
         if problem or number is None:
-            raise ValueError(problem or f"must be {self.describe()}, got None")
+            raise ValueError(problem)
         return float(number) if self.kind is float else number
 
     def _holds(self, value: float) -> bool:
