@@ -373,8 +373,7 @@ def _add_gltf_options(p: argparse.ArgumentParser, up: bool = True) -> None:
                    f"{', '.join(LENGTH_UNITS)} (or in; cmu is CMU's 1/0.45 inch), or a number of metres per "
                    "file unit, e.g. 0.056444 for CMU (default: guessed from the body height)")
     if up:
-        _add_choice(p, "--up",
-                    help="the BVH's up axis, for glTF output Y-up (default: from the data)")
+        _add_choice(p, "--up", help="the BVH's up axis, for glTF output Y-up (default: from the data)")
     p.add_argument("--no-mesh", action="store_true",
                    help="glTF output: the skinned skeleton alone (an armature), without the body of a capsule per bone")
 
