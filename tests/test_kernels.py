@@ -7,6 +7,7 @@ import pytest
 from scipy import signal
 from scipy.spatial.transform import Rotation
 
+from motionstyle.bands import FastBand
 from motionstyle.kernels import headings, rotvec_decode, rotvec_encode, slerp_euler, sos_filter, turn_about
 from motionstyle.rotations import (
     euler_to_quat,
@@ -223,3 +224,14 @@ def test_the_sections_filter_equals_scipys_and_a_frame_at_a_time_the_whole():
     np.testing.assert_allclose(whole, expected, rtol=0, atol=1e-10)
     state = start.copy()
     assert np.array_equal(np.vstack([sos_filter(sos, x[f:f + 1], state) for f in range(len(x))]), whole)
+
+
+@pytest.mark.parametrize(("fps", "cutoff"), [(30, 3.0), (120, 3.0), (100, 0.3), (8, 3.0)])
+def test_the_band_design_is_scipys_butterworth_and_starts_settled(fps, cutoff):
+    band = FastBand.design(1.0 / fps, cutoff)
+    expected = signal.butter(2, band.cutoff_hz, btype="highpass", fs=fps, output="sos")
+    np.testing.assert_allclose(band.sos, expected, rtol=0, atol=1e-14)
+    first = np.array([[3.0, -7.0]])
+    np.testing.assert_allclose(band.state().split(np.repeat(first, 5, axis=0)), 0.0, atol=1e-12)
+    start = signal.sosfilt_zi(expected)[:, :, None] * first[0][None, None, :]
+    np.testing.assert_allclose(sos_filter(band.sos, first, start.copy()), band.state().split(first), atol=1e-10)

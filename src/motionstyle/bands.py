@@ -2,7 +2,8 @@
 
 A style lives in a joint's slow motion (its posture and swings, a walk's cycle at about 1 Hz);
 capture noise and tremor live in the fast part. :class:`FastBand` splits samples along time
-with a causal Butterworth high-pass (:func:`scipy.signal.butter`, second-order sections): the
+with a causal second-order Butterworth high-pass (the bilinear transform's closed form, as
+:func:`scipy.signal.butter` designs it to the last bits or two, without its 0.5 s import): the
 fast part is the high-passed samples, the slow part what is left, so the two always add up to
 the samples exactly. Being causal (each output frame depends on that frame and earlier ones
 only), the split costs a live stream no latency, and a clip split in blocks of any length, a
@@ -22,15 +23,14 @@ True
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 FAST_BAND_HZ = 3.0
 """Where the fast band starts: above a walk's or a wave's cycle and its first harmonics (0.5 to
 1.5 Hz), below most capture noise; chosen by the style benchmark (README, Quality)."""
-FAST_BAND_ORDER = 2
 SLOW_BAND_SLACK = 1.2
 """How much jerkier than the jerkier source's slow band a mapped slow band may be before it is
 shrunk: a causal split leaves some of the fast band in the slow one, and a style's swing at the
@@ -52,13 +52,17 @@ class FastBand:
     cutoff_hz: float
 
     @classmethod
-    def design(cls, frame_time: float, cutoff_hz: float = FAST_BAND_HZ, order: int = FAST_BAND_ORDER) -> FastBand:
+    def design(cls, frame_time: float, cutoff_hz: float = FAST_BAND_HZ) -> FastBand:
         """The high-pass for clips of ``frame_time`` seconds per frame; a cutoff at or above the
         Nyquist frequency is lowered to just below it (at such low frame rates every change
-        between frames is fast)."""
+        between frames is fast). With K = tan(π f_c Δt) (the prewarped cutoff) and
+        n = 1 / (1 + √2 K + K²): b = n (1, −2, 1), a = (1, 2 (K² − 1) n, (1 − √2 K + K²) n)."""
         nyquist = 0.5 / frame_time
         cutoff = min(cutoff_hz, 0.95 * nyquist)
-        return cls(signal.butter(order, cutoff, btype="highpass", fs=1.0 / frame_time, output="sos"), cutoff)
+        k = math.tan(math.pi * cutoff * frame_time)
+        n = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
+        sos = np.array([[n, -2.0 * n, n, 1.0, 2.0 * (k * k - 1.0) * n, (1.0 - math.sqrt(2.0) * k + k * k) * n]])
+        return cls(sos, cutoff)
 
     def state(self) -> BandState:
         """A fresh split for one clip."""
@@ -77,6 +81,7 @@ class BandState:
         """The fast band of the clip's next consecutive samples (n_frames, n_channels)."""
         from .kernels import sos_filter  # compiled on first use
 
-        if self._zi is None:
-            self._zi = np.ascontiguousarray(signal.sosfilt_zi(self._sos)[:, :, None] * samples[0][None, None, :])
+        if self._zi is None:  # the state of a filter that has seen the first sample forever: no fast band
+            settled = np.array([-self._sos[0, 0], self._sos[0, 2]])  # a high-pass passes nothing constant
+            self._zi = np.ascontiguousarray(settled[None, :, None] * samples[0][None, None, :])
         return sos_filter(self._sos, samples, self._zi)
