@@ -33,7 +33,8 @@ import numpy as np
 
 import motionstyle as ms
 from motionstyle.feet import find_legs
-from motionstyle.fk import body_height, forward_kinematics, up_axis
+from motionstyle.fk import forward_kinematics
+from motionstyle.root import body_height, up_axis
 
 STYLES = ("active", "angry", "childish", "chimpira", "feminine", "giant", "happy", "masculinity",
           "musical", "normal", "not-confident", "old", "proud", "sad", "tired")

@@ -285,8 +285,8 @@ def test_no_clip_of_the_shared_data_is_taken_for_the_other_content():
     walk -> walk or bye -> bye pair)."""
     from conftest import all_bandai_files
 
-    from motionstyle.fk import root_speed, up_axis
     from motionstyle.posture import LOCOMOTION, STANDING
+    from motionstyle.root import root_speed, up_axis
 
     files = all_bandai_files()
     if not files:

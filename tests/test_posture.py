@@ -21,8 +21,9 @@ from scipy.spatial.transform import Rotation
 import motionstyle as ms
 from motionstyle.cli import main
 from motionstyle.evaluate import evaluate
-from motionstyle.fk import forward_kinematics, up_axis
+from motionstyle.fk import forward_kinematics
 from motionstyle.posture import broken_body, measure_posture, posture_problems
+from motionstyle.root import up_axis
 
 RIGS = ("bandai", "apart", "cmu", "aalto")
 LEGS_AND_TRUNK = ("spine", "neck", "left thigh", "left shin", "left foot", "right thigh", "right shin", "right foot")

@@ -149,7 +149,7 @@ def z_up(motion: ms.Motion, scale: float) -> ms.Motion:
 
 def test_z_up_turns_the_clip():
     walk = ms.demo_walk()
-    assert ms.fk.up_axis(z_up(walk, 0.01)).tolist() == [0.0, 0.0, 1.0]
+    assert ms.root.up_axis(z_up(walk, 0.01)).tolist() == [0.0, 0.0, 1.0]
     height = np.ptp(forward_kinematics(z_up(walk, 0.01)).positions[0, :, 2])
     assert height == pytest.approx(np.ptp(forward_kinematics(walk).positions[0, :, 1]) * 0.01)
 

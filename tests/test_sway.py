@@ -15,8 +15,8 @@ import pytest
 from conftest import bandai
 
 import motionstyle as ms
-from motionstyle.fk import up_axis
 from motionstyle.model import load_style_model, save_style_model
+from motionstyle.root import up_axis
 from motionstyle.sway import PelvisSway, sway_spread
 
 UP = np.array([0.0, 1.0, 0.0])

@@ -51,12 +51,12 @@ from scipy.spatial.transform import Rotation
 
 from .errors import SkeletonError
 from .feet import FootCleanup
-from .fk import root_path, up_axis
 from .groups import BodyGroups
 from .motion import Motion
 from .posture import measure_posture
 from .rig import RigRest, align_reference, same_rig
 from .roles import match_joints
+from .root import root_path, up_axis
 from .rotations import euler_to_quat, log_map_deg, mean_rotation, swing_twist
 from .stats import Gaussians, gaussian_w2
 from .timing import gait, nearest_frames, time_normalised

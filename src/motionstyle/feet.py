@@ -48,10 +48,11 @@ from typing import Any
 import numpy as np
 
 from .errors import SkeletonError
-from .fk import Chain, RootPath, body_height, up_axis
+from .fk import Chain
 from .groups import BodyGroups, main_chain
 from .motion import ClipSource, Motion
 from .options import check_settings
+from .root import RootPath, body_height, up_axis
 from .rotations import order_axes, quat_apply
 from .skeleton import Skeleton
 

@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .groups import BodyGroups, rest_positions
 from .motion import Motion
 from .rotations import order_axes
 from .skeleton import Skeleton
@@ -121,94 +120,9 @@ class Chain:
                            self.parents, libm)
 
 
-def up_axis(motion: Motion) -> np.ndarray:
-    """The world up direction, a signed unit axis such as ``[0, 1, 0]``, found from the data:
-    the mean direction from the feet (leg groups' lowest points) to the head (head group),
-    snapped to the nearest axis. Falls back to +Y for a skeleton without legs or head.
-
-    Examples
-    --------
-    >>> import motionstyle as ms
-    >>> up_axis(ms.demo_walk()).tolist()  # the demo skeleton is Y-up
-    [0.0, 1.0, 0.0]
-    """
-    groups = BodyGroups.from_skeleton(motion.skeleton).groups
-    head, legs = list(groups["head"]), list(groups["lower-body"])
-    if not head or not legs:
-        return np.array([0.0, 1.0, 0.0])
-    step = max(1, motion.n_frames // 256)  # an average direction: 256 frames across the clip suffice
-    pose = forward_kinematics(motion if step == 1 else motion.with_channels(motion.channels[::step]))
-    direction = (pose.positions[:, head].mean(axis=1) - pose.positions[:, legs].mean(axis=1)).mean(axis=0)
-    axis = int(np.argmax(np.abs(direction)))
-    up = np.zeros(3)
-    up[axis] = np.sign(direction[axis]) or 1.0
-    return up
-
-
-class RootPath:
-    """The root's horizontal path, taken in block by block: its length, start and end (file
-    units), from the position channels of the root chain's last joint that has them (``Hips``
-    under a static ``joint_Root``; :func:`root_position_columns`). ``up`` is a unit vector."""
-
-    def __init__(self, skeleton: Skeleton, up: np.ndarray) -> None:
-        self.columns = root_position_columns(skeleton)
-        self.up = np.asarray(up, dtype=np.float64)
-        self.length, self.n_frames = 0.0, 0
-        self.start: np.ndarray | None = None
-        self.end: np.ndarray | None = None
-
-    def add(self, rows: np.ndarray) -> None:
-        """The clip's next block of channel rows."""
-        self.n_frames += rows.shape[0]
-        if self.columns is None or not rows.shape[0]:
-            return
-        track = rows[:, self.columns]
-        track = track - np.outer(track @ self.up, self.up)
-        joined = track if self.end is None else np.vstack([self.end, track])
-        self.length += float(np.linalg.norm(np.diff(joined, axis=0), axis=1).sum())
-        self.start = track[0] if self.start is None else self.start
-        self.end = track[-1:]
-
-
-def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: float,
-               up: np.ndarray | None = None) -> float | None:
-    """The root's mean horizontal speed in body heights per second (a walk: about 0.2–0.8; a
-    standing gesture: below 0.05), chunk by chunk (:class:`RootPath`); None if the root chain
-    has no position channels or the clip has fewer than two frames. The body height is the rest
-    pose's extent along ``up`` (found from the first chunk when omitted: one pass)."""
-    if root_position_columns(skeleton) is None:
-        return None
-    path: RootPath | None = None
-    for rows in chunks:
-        if path is None:
-            axis = np.abs(up if up is not None else up_axis(Motion(skeleton, rows, frame_time)))
-            path = RootPath(skeleton, np.eye(3)[int(np.argmax(axis))])
-        path.add(rows)
-    if path is None or path.n_frames < 2 or not (extent := body_height(skeleton, path.up)) > 0:
-        return None
-    return path.length / ((path.n_frames - 1) * frame_time) / float(extent)
-
-
-def root_position_columns(skeleton: Skeleton) -> np.ndarray | None:
-    """The X, Y, Z channel columns of the root chain's last joint with position channels (what
-    carries a clip along its path: ``Hips`` under a static ``joint_Root``), or None."""
-    placed = [j for j in BodyGroups.from_skeleton(skeleton).groups["root"] if skeleton.position_xyz(j).size]
-    return skeleton.position_xyz(placed[-1]) if placed else None
-
-
-def root_path(motion: Motion, up: np.ndarray) -> tuple[float, np.ndarray] | None:
-    """The root's horizontal path: its length and its end point less its start (file units),
-    or None without root position channels."""
-    path = RootPath(motion.skeleton, up)
-    path.add(np.asarray(motion.channels))
-    if path.start is None or path.end is None:
-        return None
-    return path.length, path.end[0] - path.start
-
-
-def body_height(skeleton: Skeleton, up: np.ndarray) -> float:
-    """The rest pose's extent along ``up`` (joints and End Sites), in file units: the length
-    that thresholds on heights and speeds are expressed in."""
-    points = rest_positions(skeleton)
-    ends = [points[j] + e for j, e in enumerate(skeleton.end_sites) if e is not None]
-    return float(np.ptp(np.vstack([points, *ends]) @ (np.asarray(up, float) / np.linalg.norm(up))))
+def rest_positions(skeleton: Skeleton) -> np.ndarray:
+    """Each joint's position in the rest pose (all rotations zero), shape (n_joints, 3)."""
+    pos = np.zeros((skeleton.n_joints, 3))
+    for j, p in enumerate(skeleton.parents):
+        pos[j] = skeleton.offsets[j] + (pos[p] if p >= 0 else 0.0)
+    return pos

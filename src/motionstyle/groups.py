@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import SkeletonError, did_you_mean, printable
+from .fk import rest_positions
 from .options import GROUP_NAMES
 from .skeleton import Skeleton
 
@@ -161,14 +162,6 @@ def _single_child_chain(skeleton: Skeleton, start: int) -> list[int]:
     while len(skeleton.children[chain[-1]]) == 1:
         chain.append(skeleton.children[chain[-1]][0])
     return chain
-
-
-def rest_positions(skeleton: Skeleton) -> np.ndarray:
-    """Each joint's position in the rest pose (all rotations zero), shape (n_joints, 3)."""
-    pos = np.zeros((skeleton.n_joints, 3))
-    for j, p in enumerate(skeleton.parents):
-        pos[j] = skeleton.offsets[j] + (pos[p] if p >= 0 else 0.0)
-    return pos
 
 
 def main_chain(skeleton: Skeleton, start: int) -> list[int]:

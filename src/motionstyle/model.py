@@ -70,11 +70,11 @@ import numpy as np
 
 from .bands import FastBand
 from .errors import BvhError, InputError, ModelError, MotionStyleWarning, SettingsError, SkeletonError, printable
-from .fk import up_axis
 from .groups import BodyGroups
 from .io import atomic_write
 from .io.bvh import MAX_ROTATION, parse_bvh, read_bvh_from
 from .motion import Motion
+from .root import up_axis
 from .skeleton import Skeleton, name_problem
 from .spaces import SPACES, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space
 from .stats import Accelerations, Gaussians, SampleStatistics

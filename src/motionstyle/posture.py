@@ -33,9 +33,10 @@ from typing import Any
 
 import numpy as np
 
-from .fk import forward_kinematics, root_speed, up_axis
+from .fk import forward_kinematics
 from .motion import ClipSource, Motion
 from .roles import SIDES, JointRoles
+from .root import root_speed, up_axis
 
 SEGMENTS: tuple[tuple[str, str, str], ...] = (
     ("spine", "pelvis", "chest"),
@@ -49,6 +50,9 @@ KNEE_BENT_DEG = 15.0
 """A knee bent less than this has no bending side to speak of."""
 CROSSED = 0.02
 """Feet crossed by more than this fraction of the body height count as crossed legs."""
+UNSURE_KNEE = 0.2
+"""Sources whose knee bends backwards in more than this share of frames show no bending side
+(generated or unusual clips): a styled knee is then not judged by it (:func:`broken_body`)."""
 CROSSED_OVER = 0.1
 """Feet crossed by more than this fraction of the body height are legs crossed over, not a narrow
 step (a proud walk's feet cross by up to 4%): what a styled body must not show unless its
@@ -97,7 +101,7 @@ class Posture:
 
 def measure_posture(motion: Motion, up: np.ndarray | None = None, max_frames: int | None = None) -> Posture:
     """The :class:`Posture` of ``motion`` (every ``n_frames // max_frames``-th frame if given),
-    ``up`` the world up axis (default :func:`~motionstyle.fk.up_axis`).
+    ``up`` the world up axis (default :func:`~motionstyle.root.up_axis`).
 
     Examples
     --------
@@ -200,7 +204,8 @@ def posture_problems(aligned: Posture, reference: Posture, tolerances: dict[str,
 def broken_body(styled: Posture, sources: list[Posture], tolerance: float = TOLERANCES["knees"]) -> list[str]:
     """What a styled body shows that none of its ``sources`` (the input, the reference) does, one
     phrase each: knees bent backwards or legs crossed in a share of frames more than
-    ``tolerance`` above the larger of the sources' shares. A style changes how a body moves; a
+    ``tolerance`` above the larger of the sources' shares (knees only where the sources bend
+    them one way: :data:`UNSURE_KNEE`). A style changes how a body moves; a
     knee that folds the wrong way or legs crossed over (beyond :data:`CROSSED_OVER`) are a broken
     body, not a style.
 
@@ -217,7 +222,7 @@ def broken_body(styled: Posture, sources: list[Posture], tolerance: float = TOLE
         for k, side in enumerate(SIDES):
             share, most = float(styled.knee_backwards[:, k].mean()), max((float(b[:, k].mean()) for b in known),
                                                                           default=0.0)
-            if share > most + tolerance:
+            if most <= UNSURE_KNEE and share > most + tolerance:  # sources whose knee has a bending side
                 problems.append(f"the {side} knee bent backwards in {share:.0%} of frames (sources up to {most:.0%})")
     if styled.leg_crossing is not None:
         share = float((styled.leg_crossing > CROSSED_OVER).mean())

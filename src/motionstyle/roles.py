@@ -60,7 +60,8 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError, SkeletonError, did_you_mean, printable
-from .groups import BodyGroups, main_chain, rest_positions
+from .fk import rest_positions
+from .groups import BodyGroups, main_chain
 from .skeleton import Skeleton
 
 SIDES = ("left", "right")

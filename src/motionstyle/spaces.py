@@ -403,7 +403,7 @@ class TiltSpace(RotvecSpace):
     orders : tuple of str
         The pelvis' rotation order (one joint).
     up : array-like of shape (3,)
-        World up axis of the clips (see :func:`motionstyle.fk.up_axis`).
+        World up axis of the clips (see :func:`motionstyle.root.up_axis`).
     """
 
     name = "tilt"

@@ -49,9 +49,9 @@ import numpy as np
 
 from .errors import NotFittedError, SettingsError
 from .feet import FootCleaner, FootCleanup
-from .fk import body_height, root_speed, up_axis
 from .motion import ClipSource, Motion, frame_weights, interpolate_rows
 from .options import check_settings
+from .root import body_height, root_speed, up_axis
 from .rotations import euler_to_quat
 from .skeleton import Skeleton
 

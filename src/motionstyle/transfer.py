@@ -39,7 +39,6 @@ import numpy as np
 from .bands import SLOW_BAND_SLACK, FastBand
 from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonError
 from .feet import FootCleanup
-from .fk import up_axis
 from .groups import BodyGroups
 from .maps import MAPS, bound_jitter
 from .model import StyleModel
@@ -49,6 +48,7 @@ from .posture import broken_body, content_mismatch, measure_posture, posture_pro
 from .restyle import FittedMap, Jerks, Restyler, layout_for
 from .rig import SAME_REST_DEG, STEADY_DEG, RigAlignment, RigRest, same_rig
 from .roles import JointMatch, JointRoles, match_joints
+from .root import up_axis
 from .skeleton import Skeleton
 from .spaces import JointLayout, TiltSpace, make_space, quote
 from .stats import Gaussians

@@ -71,7 +71,7 @@ false and its ``note`` says so.
 Up axis
 -------
 ``up`` gives the clip's up axis (``"y"``, ``"+z"``, ``"-x"``, ...); without it
-:func:`~motionstyle.fk.up_axis` finds it from the data (feet to head). Node 0 turns it to +Y
+:func:`~motionstyle.root.up_axis` finds it from the data (feet to head). Node 0 turns it to +Y
 with a proper rotation, so a right-handed clip stays one: +Z by -90 degrees about X, that is
 (x, y, z) -> (x, z, -y); -Z by +90 degrees about X; -Y by 180
 degrees about X; +X by +90 and -X by -90 degrees about Z. The joints' data are not changed.
@@ -100,10 +100,11 @@ import numpy as np
 import pygltflib
 
 from ..errors import MotionError, SettingsError
-from ..fk import forward_kinematics, up_axis
-from ..groups import BodyGroups, rest_positions
+from ..fk import forward_kinematics, rest_positions
+from ..groups import BodyGroups
 from ..motion import Motion
 from ..options import LENGTH_UNITS, __version__, length_unit
+from ..root import up_axis
 from ..rotations import quat_apply, quat_between
 from ..skeleton import Skeleton
 from .files import atomic_write

@@ -148,7 +148,7 @@ def compute_highlight(kind: str, motions: list[Motion], scene: ClipScene) -> Hig
 def _contacts(source: Motion, output: Motion, scene: ClipScene) -> Highlight:
     """Sliding speed of the output's feet where the input's are planted (see the module)."""
     from ..feet import FootCleanup
-    from ..fk import up_axis
+    from ..root import up_axis
     from ..timing import nearest_frames
 
     cleanup = FootCleanup(up=up_axis(source)).fit(source)

@@ -10,9 +10,10 @@ import numpy as np
 
 from ..errors import SettingsError
 from ..feet import find_legs
-from ..fk import forward_kinematics, up_axis
+from ..fk import forward_kinematics
 from ..groups import BodyGroups
 from ..motion import Motion
+from ..root import up_axis
 
 LEFT, RIGHT, CENTRE = 0, 1, 2
 Colour = tuple[int, int, int]
@@ -98,7 +99,7 @@ GRID_SHADES = tuple(blend(GRID, BACKGROUND, level / 5) for level in range(4))
 
 def prepare_scenes(motions: list[Motion], up: str | None = None) -> list[ClipScene]:
     """FK and a common Y-up frame for each clip; ``up`` is ``"x"``, ``"y"``, ``"z"`` (or with a
-    sign, ``"-z"``) or None (found from the first clip's data, :func:`motionstyle.fk.up_axis`).
+    sign, ``"-z"``) or None (found from the first clip's data, :func:`motionstyle.root.up_axis`).
 
     Examples
     --------
