@@ -46,7 +46,7 @@ True
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,6 +55,8 @@ from .errors import MotionError, NotFittedError, SkeletonError, printable
 from .fk import Chain
 from .groups import BodyGroups
 from .motion import ClipSource, Motion
+from .posture import measure_posture, posture_problems
+from .root import up_axis
 from .rotations import (
     euler_to_quat,
     order_axes,
@@ -313,6 +315,51 @@ def align_reference(reference: Motion, input_skeleton: Skeleton, pairs: Mapping[
                                           RigRest.of_clip(reference, STEADY_DEG))
     rows = alignment.transform(reference.channels)
     return Motion(input_skeleton, rows, reference.frame_time, reference.frame_time_text, reference.newline)
+
+
+class AlignedClip:
+    """A reference clip of another rig, read as rows of the input's skeleton (a :class:`ClipSource`):
+    each block of the reference converted by a fitted :class:`~motionstyle.rig.RigAlignment`."""
+
+    def __init__(self, reference: ClipSource, alignment: RigAlignment) -> None:
+        self.reference, self.alignment = reference, alignment
+
+    @property
+    def skeleton(self) -> Skeleton:
+        return self.alignment.input_skeleton_
+
+    @property
+    def frame_time(self) -> float:
+        return self.reference.frame_time
+
+    def chunks(self) -> Iterator[np.ndarray]:
+        for rows in self.reference.chunks():
+            yield self.alignment.transform(rows)
+
+
+def check_aligned_posture(reference: ClipSource, alignment: RigAlignment, max_frames: int = 300) -> None:
+    """Refuse an alignment whose reference, played on the input's rig as the transfer writes
+    it (the input's bones, the aligned rotations), does not keep the reference's world posture
+    on its own rig (segment directions, shoulders against hips, trunk lean, knees, feet:
+    :func:`motionstyle.posture.posture_problems`; every ``n // max_frames``-th frame).
+
+    Raises
+    ------
+    SkeletonError
+        Naming what differs and the remedies.
+    """
+    rows = np.concatenate(list(reference.chunks()))
+    if len(rows) < 1:
+        return
+    rows = rows[::-(-len(rows) // max_frames)]
+    own = Motion(reference.skeleton, rows, reference.frame_time)
+    aligned = Motion(alignment.input_skeleton_, alignment.transform(rows), reference.frame_time)
+    up = up_axis(own)
+    problems = posture_problems(measure_posture(aligned, up), measure_posture(own, up))
+    if problems:
+        raise SkeletonError("the reference aligned onto the input's rig does not keep its posture: "
+                            + "; ".join(problems) + ". Pair the joints in a joint map (--map FILE) or use a "
+                            "reference of the input's rig")
 
 
 def _along(skeleton: Skeleton, rows: np.ndarray, path: tuple[int, ...],

@@ -44,9 +44,9 @@ from .maps import MAPS, bound_jitter
 from .model import StyleModel
 from .motion import ClipSource, Motion
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, check_settings
-from .posture import broken_body, content_mismatch, measure_posture, posture_problems
+from .posture import broken_body, content_mismatch, measure_posture
 from .restyle import FittedMap, Jerks, Restyler, layout_for
-from .rig import SAME_REST_DEG, STEADY_DEG, RigAlignment, RigRest, same_rig
+from .rig import SAME_REST_DEG, STEADY_DEG, AlignedClip, RigAlignment, RigRest, check_aligned_posture, same_rig
 from .roles import JointMatch, JointRoles, match_joints
 from .root import up_axis
 from .skeleton import Skeleton
@@ -142,24 +142,6 @@ def _check_styled_body(styled: ClipSource, source: ClipSource, reference: Refere
                             "joints in a joint map (--map FILE)")
 
 
-def _check_posture(reference: ClipSource, alignment: RigAlignment, max_frames: int = 300) -> None:
-    """Refuse an alignment whose reference, played on the input's rig as the transfer writes
-    it (the input's bones, the aligned rotations), does not keep the reference's world posture
-    on its own rig (segment directions, shoulders against hips, trunk lean, knees, feet)."""
-    rows = np.concatenate(list(reference.chunks()))
-    if len(rows) < 1:
-        return
-    rows = rows[::-(-len(rows) // max_frames)]
-    own = Motion(reference.skeleton, rows, reference.frame_time)
-    aligned = Motion(alignment.input_skeleton_, alignment.transform(rows), reference.frame_time)
-    up = up_axis(own)
-    problems = posture_problems(measure_posture(aligned, up), measure_posture(own, up))
-    if problems:
-        raise SkeletonError("the reference aligned onto the input's rig does not keep its posture: "
-                            + "; ".join(problems) + ". Pair the joints in a joint map (--map FILE) or use a "
-                            "reference of the input's rig")
-
-
 def _fit_timing(timing: str, up: Any, styled: ClipSource, reference: Reference,
                 notes: list[str]) -> tuple[Retimer | None, TimeMap | None]:
     """The retimer fitted on the reference's cycles and the time map of the ``styled`` input
@@ -200,26 +182,6 @@ class StyledClip:
         restyle = self.transfer.restyler(self.source.skeleton)
         for rows in self.source.chunks():
             yield restyle(rows, np.array(rows, order="F"))
-
-
-class AlignedClip:
-    """A reference clip of another rig, read as rows of the input's skeleton (a :class:`ClipSource`):
-    each block of the reference converted by a fitted :class:`~motionstyle.rig.RigAlignment`."""
-
-    def __init__(self, reference: ClipSource, alignment: RigAlignment) -> None:
-        self.reference, self.alignment = reference, alignment
-
-    @property
-    def skeleton(self) -> Skeleton:
-        return self.alignment.input_skeleton_
-
-    @property
-    def frame_time(self) -> float:
-        return self.reference.frame_time
-
-    def chunks(self) -> Iterator[np.ndarray]:
-        for rows in self.reference.chunks():
-            yield self.alignment.transform(rows)
 
 
 class _Estimator:
@@ -626,7 +588,7 @@ class StyleTransfer(_Estimator):
         if extras:
             notes.append(f"{len(extras)} joints without a role and without a partner (fingers, thumbs, helpers below "
                          "paired joints) keep the input's rotations")
-        _check_posture(reference, alignment)
+        check_aligned_posture(reference, alignment)
         return AlignedClip(reference, alignment), available
 
     def _fit_map(self, layout: JointLayout, source: ClipSource, reference: Reference, space: str,
