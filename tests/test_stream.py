@@ -195,3 +195,15 @@ def test_the_online_statistics_take_in_every_frame_of_a_block():
     np.testing.assert_array_equal(block.gaussians().mean, frames.gaussians().mean)
     np.testing.assert_array_equal(block.gaussians().cov, frames.gaussians().cov)
     np.testing.assert_array_equal(block.accelerations().cov, frames.accelerations().cov)
+
+
+@pytest.mark.parametrize("warmup", [3, 4])
+def test_a_short_online_warmup_on_a_real_walk_styles_the_rest(neutral_walk, warmup):
+    """A body of three frames is not judged broken: one knee in three frames is no share."""
+    reference = ms.read_bvh(bandai("walk_proud_001"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        stream = OnlineStyleStream(reference, neutral_walk.skeleton, ms.StyleTransfer(timing="keep"), warmup=warmup)
+        out = np.array([stream.process(f).copy() for f in neutral_walk.channels])
+    assert np.array_equal(out[:warmup], neutral_walk.channels[:warmup])
+    assert not np.array_equal(out[warmup + 5:], neutral_walk.channels[warmup + 5:])

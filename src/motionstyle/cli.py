@@ -146,8 +146,9 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Map each selected joint's distribution of rotations in INPUT onto "
                        "the reference's (Kilias & Mousas 2017; by default with the minimum-displacement "
                        "map on rotation vectors, see --method and --space), then keep the feet the input "
-                       "plants planted (--feet). Root positions are kept (the foot clean-up may lower the pelvis "
-                       "a little); joints not selected and not in the legs are written exactly as read. Then the "
+                       "plants planted (--feet; by default the root moves under the styled legs, so the stride and "
+                       "the walking speed become the style's); joints not selected and not in the legs are "
+                       "written exactly as read. Then the "
                        "clip is resampled in time to the reference's tempo (--timing; the frame count changes and "
                        "is reported).",
                        epilog="example: motionstyle transfer walk.bvh --style proud_walk.bvh "
@@ -250,12 +251,12 @@ def build_parser() -> argparse.ArgumentParser:
                        "speed (file units/s) and stance ratio. An output of another length (retimed, --timing) is "
                        "compared time-normalised. Arguments: " + _ORDER_HELP + ".",
                        epilog="examples:\n  motionstyle evaluate walk.bvh proud.bvh walk_proud.bvh\n"
-                       "  motionstyle evaluate walk.bvh proud.bvh clean.bvh raw.bvh   # --feet keep vs off",
+                       "  motionstyle evaluate walk.bvh proud.bvh clean.bvh raw.bvh   # --feet root vs off",
                        formatter_class=_ExamplesFormatter)
     p.add_argument("input", type=inputs, help="the clip before the transfer")
     p.add_argument("reference", type=inputs, help="the style clip")
     p.add_argument("output", type=inputs, nargs="+",
-                   help="the restyled clip; several are compared side by side (e.g. made with --feet keep and off)")
+                   help="the restyled clip; several are compared side by side (e.g. made with --feet root and off)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
     p.set_defaults(func=_cmd_evaluate)
 

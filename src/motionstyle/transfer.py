@@ -115,10 +115,13 @@ def _check_model_coverage(model: StyleModel, names: list[str], min_coverage: flo
             f"or accept less (--min-coverage {max(0.0, covered - 0.005):.2f})")
 
 
-def _check_styled_body(styled: ClipSource, source: ClipSource, reference: Reference, max_frames: int = 600) -> None:
+def _check_styled_body(styled: ClipSource, source: ClipSource, reference: Reference, feet: str,
+                       max_frames: int = 600, min_frames: int = 30) -> None:
     """Refuse a transfer whose styled input (its first ``max_frames`` frames) bends a knee
     backwards or crosses the legs where neither the input nor the reference does
-    (:func:`motionstyle.posture.broken_body`), naming the legs and the remedies."""
+    (:func:`motionstyle.posture.broken_body`), naming the legs and the remedies. An input of
+    fewer than ``min_frames`` frames (a live stream's short warm-up) is not judged: one frame in
+    three is no share to speak of."""
     def head(clip: ClipSource) -> Motion:
         rows: list[np.ndarray] = []
         taken = 0
@@ -131,15 +134,18 @@ def _check_styled_body(styled: ClipSource, source: ClipSource, reference: Refere
 
     if JointRoles.from_skeleton(source.skeleton).joint_of.keys().isdisjoint({"left_shin", "right_shin"}):
         return  # no legs to break
-    up = up_axis(head(source))
-    sources = [measure_posture(head(source), up)]
+    first = head(source)
+    if first.n_frames < min_frames:
+        return
+    up = up_axis(first)
+    sources = [measure_posture(first, up)]
     if not isinstance(reference, StyleModel):
         sources.append(measure_posture(head(reference)))
     problems = broken_body(measure_posture(head(styled), up), sources)
     if problems:
+        unplanted = "" if feet == "off" else ", keep the feet as the map leaves them (--feet off)"
         raise SkeletonError("the styled body would break: " + "; ".join(problems) + ". Leave the legs out "
-                            "(--joints upper-body), keep the feet as the map leaves them (--feet off), or pair the "
-                            "joints in a joint map (--map FILE)")
+                            f"(--joints upper-body){unplanted}, or pair the joints in a joint map (--map FILE)")
 
 
 def _fit_timing(timing: str, up: Any, styled: ClipSource, reference: Reference,
@@ -537,7 +543,7 @@ class StyleTransfer(_Estimator):
             notes += content_mismatch(source, original, self.up)
         self.retimer_, self.time_map_ = _fit_timing(self.timing_mode(skeleton), self.up, StyledClip(source, self),
                                                     original, notes)
-        _check_styled_body(StyledClip(source, self), source, original)
+        _check_styled_body(StyledClip(source, self), source, original, self.feet)
         for note in notes:
             warnings.warn(note, MotionStyleWarning, stacklevel=2)
         return self
