@@ -203,3 +203,28 @@ def test_traceback_shows_the_stack_and_keeps_the_user_error_status(tmp_path, cap
     err = capsys.readouterr().err
     assert err.startswith("Traceback (most recent call last):")
     assert err.endswith(f"motionstyle: error: {missing}: cannot read: No such file or directory\n")
+
+
+class _InterruptedImport:
+    """A Ctrl-C arriving while a compiled module initialises: the import fails, the interrupt is
+    its context (as SciPy's extension modules report it)."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def find_spec(self, name, path=None, target=None):
+        if name != self.name:
+            return None
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise ImportError("initialization failed")  # noqa: B904 (the interrupt stays its context)
+
+
+def test_ctrl_c_while_a_module_loads_is_an_interruption(monkeypatch, tmp_path, capsys):
+    import sys
+
+    monkeypatch.delitem(sys.modules, "motionstyle.demo", raising=False)
+    monkeypatch.setattr(sys, "meta_path", [_InterruptedImport("motionstyle.demo"), *sys.meta_path])
+    assert main(["demo", "-o", str(tmp_path / "demo"), "--preview", "none"]) == 130
+    assert capsys.readouterr().err.strip().endswith("motionstyle: interrupted")

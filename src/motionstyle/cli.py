@@ -620,6 +620,11 @@ def _main(argv: list[str] | None) -> int:
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
             return EXIT_OK
+        except ImportError as exc:  # Ctrl-C inside a compiled module's import surfaces as its failure
+            if not isinstance(exc.__context__, KeyboardInterrupt):
+                raise
+            print("motionstyle: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPT
 
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
