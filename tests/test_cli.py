@@ -228,3 +228,17 @@ def test_ctrl_c_while_a_module_loads_is_an_interruption(monkeypatch, tmp_path, c
     monkeypatch.setattr(sys, "meta_path", [_InterruptedImport("motionstyle.demo"), *sys.meta_path])
     assert main(["demo", "-o", str(tmp_path / "demo"), "--preview", "none"]) == 130
     assert capsys.readouterr().err.strip().endswith("motionstyle: interrupted")
+
+
+@pytest.mark.parametrize(("command", "wrong"), [
+    (["fit", "{walk}", "-o", "{tmp}/model.bvh"], "model.bvh"),
+    (["plot", "{walk}", "{walk}", "{walk}", "--joint", "Head", "-o", "{tmp}/stats.txt"], "stats.txt"),
+    (["view", "{walk}", "-o", "{tmp}/player.png"], "player.png"),
+])
+def test_an_output_with_another_formats_suffix_is_refused(tmp_path, capsys, command, wrong):
+    """A model written as .bvh is read back as a model by every command that takes a clip."""
+    walk = str(bandai("walk_normal_001"))
+    argv = [a.format(walk=walk, tmp=tmp_path) for a in command]
+    assert main(argv) == 2
+    assert wrong in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []

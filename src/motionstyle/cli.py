@@ -235,7 +235,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "pose neither clip takes.",
                        epilog="example: motionstyle fit proud_1.bvh proud_2.bvh -o proud.style")
     p.add_argument("clips", nargs="+", type=inputs, metavar="CLIP", help="BVH clips of one style")
-    p.add_argument("-o", "--output", required=True, type=_file_output, help="model file to write (.style)")
+    p.add_argument("-o", "--output", required=True, type=_output_as(".style", ".npz"),
+                   help="model file to write (.style)")
     p.add_argument("--pool-anyway", action="store_true", help="pool clips that disagree (with a warning)")
     p.add_argument("--force", action="store_true", help="overwrite OUTPUT if it exists")
     p.set_defaults(func=_cmd_fit)
@@ -307,7 +308,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_choice(p, "--space", default=DEFAULT_SPACE,
                    help=f"samples to plot: Euler angles in the input's order, or rotation vectors about the "
                    f"reference's mean rotation (what the default transfer matches) (default: {DEFAULT_SPACE})")
-    p.add_argument("-o", "--png", required=True, type=_file_output, dest="png_path", help="PNG file to write")
+    p.add_argument("-o", "--png", required=True, type=_output_as(".png"), dest="png_path", help="PNG file to write")
     p.add_argument("--force", action="store_true", help="overwrite the PNG if it exists")
     p.set_defaults(func=_cmd_plot)
 
@@ -318,7 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
                        epilog="example: motionstyle view walk.bvh proud.bvh out.bvh -o view.html --highlight change")
     p.add_argument("clips", nargs="+", type=inputs, metavar="CLIP",
                    help="BVH files; for a transfer: " + _ORDER_HELP)
-    p.add_argument("-o", "--output", required=True, type=_file_output, help="HTML file to write")
+    p.add_argument("-o", "--output", required=True, type=_output_as(".html", ".htm"), help="HTML file to write")
     p.add_argument("--labels", help="comma-separated clip titles (default: file names)")
     _add_choice(p, "--up", help="up axis (default: from the data)")
     _add_choice(p, "--highlight", help=highlight_help)
@@ -512,6 +513,18 @@ def _file_output(text: str) -> Path:
         raise argparse.ArgumentTypeError("only BVH output (transfer, convert) can go to standard output ('-'); "
                                          "give a file name")
     return Path(text)
+
+
+def _output_as(*suffixes: str) -> Callable[[str], Path]:
+    """argparse type of a file output that must have one of ``suffixes`` (a model written as
+    ``.bvh`` would then be read back as a model by every command that takes a clip)."""
+    def output(text: str) -> Path:
+        path = _file_output(text)
+        if path.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"{text}: writes {' or '.join(suffixes)}, not "
+                                             f"{path.suffix or 'a name without a suffix'!r}")
+        return path
+    return output
 
 
 _PREVIEW_PACKAGES = {"PIL": "Pillow", "imageio_ffmpeg": "imageio-ffmpeg", "matplotlib": "matplotlib"}
