@@ -449,7 +449,7 @@ def _add_positions_option(p: argparse.ArgumentParser) -> None:
 
 
 def _add_precision_option(p: argparse.ArgumentParser, default: str) -> None:
-    p.add_argument("--precision", default=default, type=_precision, metavar="N",
+    p.add_argument("--precision", default=default, type=_precision, metavar="N|input|shortest",
                    help=f"the decimals of the values written: a number from 0 to {MAX_DECIMALS}; input: as many as "
                    "the value's channel has in the input file (values the transfer leaves keep their text either "
                    "way; a channel of whole numbers only, or of more than 17 decimals, as shortest); shortest: the "
