@@ -453,7 +453,7 @@ _POWERS = _powers_of_ten()
 _DIGIT_LIMITS = np.array([10**i for i in range(20)], np.uint64)  # the smallest number of i + 1 digits
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _mul_high(a: Any, b: Any) -> Any:
     """The high 64 bits of the 128-bit product of two uint64."""
     a_lo, a_hi = a & _MASK_32, a >> _U(32)
@@ -463,7 +463,7 @@ def _mul_high(a: Any, b: Any) -> Any:
     return (hi_lo >> _U(32)) + (cross >> _U(32)) + a_hi * b_hi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _round_to_odd(g1: Any, g0: Any, cp: Any) -> Any:
     """floor(g * cp / 2**127) with its lowest bit set if anything was cut off."""
     x1 = _mul_high(g0, cp)
@@ -585,7 +585,7 @@ def _put_value(bits: Any, powers: np.ndarray, powers_of_ten: np.ndarray, buffer:
     return pos + 2 + width
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _put_non_finite(bits: Any, buffer: np.ndarray, pos: int) -> int:
     """``NaN``, ``inf`` or ``-inf`` at ``buffer[pos:]``; the end."""
     if bits & _U(_C_MIN - 1):
@@ -601,9 +601,8 @@ def _put_non_finite(bits: Any, buffer: np.ndarray, pos: int) -> int:
 @njit(cache=True, inline="always")
 def _put_fixed(bits: Any, places: int, powers: np.ndarray, buffer: np.ndarray, pos: int) -> int:
     """Write the double with these bits at ``buffer[pos:]`` with ``places`` decimals, correctly
-    rounded (ties to even) as ``f"{value:.{places}f}"``; from 2**63 up, shortest. The end."""
-    if bits & _EXPONENT == _EXPONENT or (bits & _MASK_63) >> _U(52) >= _U(1023 + 63):
-        return _put_value(bits, powers, _DIGIT_LIMITS, buffer, pos)
+    rounded (ties to even) as ``f"{value:.{places}f}"``, for a finite value below 2**63 in
+    magnitude. The end."""
     if bits >> _U(63):
         buffer[pos] = 45  # -
         pos += 1
@@ -651,7 +650,7 @@ def _put_fixed(bits: Any, places: int, powers: np.ndarray, buffer: np.ndarray, p
 @njit(cache=True, inline="always")
 def _put(bits: Any, places: int, powers: np.ndarray, buffer: np.ndarray, pos: int) -> int:
     """One value, shortest (``places`` < 0) or with ``places`` decimals; the end."""
-    if places < 0:
+    if places < 0 or bits & _EXPONENT == _EXPONENT or (bits & _MASK_63) >> _U(52) >= _U(1023 + 63):
         return _put_value(bits, powers, _DIGIT_LIMITS, buffer, pos)
     return _put_fixed(bits, places, powers, buffer, pos)
 
