@@ -31,6 +31,7 @@ from numba import njit
 from .kernels import (
     _chain_world,
     _chain_world_tiles,
+    _copy,
     _exp,
     _log,
     _multiply,
@@ -115,7 +116,7 @@ def _two_bone(hip: np.ndarray, knee: np.ndarray, ankle: np.ndarray, target: np.n
     rx, ry, rz = target[0] - hip[0], target[1] - hip[1], target[2] - hip[2]  # reach
     thigh, shin = math.sqrt(tx * tx + ty * ty + tz * tz), math.sqrt(sx * sx + sy * sy + sz * sz)
     turn_hip[0], turn_hip[1], turn_hip[2], turn_hip[3] = 0.0, 0.0, 0.0, 1.0
-    turn_knee[:] = turn_hip
+    _copy(turn_hip, turn_knee)
     if thigh * shin <= 0.0:  # a bone of no length cannot bend
         return
     span = math.sqrt(ax * ax + ay * ay + az * az)
@@ -227,7 +228,7 @@ def _slerp(a: np.ndarray, b: np.ndarray, t: float, out: np.ndarray, work: np.nda
     _conjugate(a, work[0])
     _multiply(work[0], b, work[1])
     _log(work[1], work[2])
-    work[2, :3] *= t
+    work[2, 0], work[2, 1], work[2, 2] = work[2, 0] * t, work[2, 1] * t, work[2, 2] * t
     _exp(work[2], work[0])
     _multiply(a, work[0], out)
 
@@ -372,7 +373,7 @@ def new_state(n_legs: int, n_points: int) -> CleanupState:
 def _point(position: np.ndarray, world: np.ndarray, plan: CleanupPlan, leg: int, k: int, out: np.ndarray) -> None:
     """World position of foot point ``k`` of ``leg`` from one frame's kinematics."""
     s = plan.points[leg, k]
-    out[:] = position[s]
+    _copy(position[s], out)
     if plan.is_tip[leg, k]:
         _turn(world[s], plan.tips[leg, k, 0], plan.tips[leg, k, 1], plan.tips[leg, k, 2], out)
 
@@ -397,7 +398,7 @@ def _detect(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cleanup
                 _difference(point, state.last_points[leg, k], delta)
                 _level(delta, up)
                 moved = _norm(delta) / frame_time
-            state.last_points[leg, k] = point
+            _copy(point, state.last_points[leg, k])
             enter = enter or (above < settings.height and moved < settings.speed)
             stay = stay or (above < 2.0 * settings.height and moved < 2.0 * settings.speed)
         on, count, level, fresh = state.on[leg], state.touches[leg], state.level[leg], state.fresh[leg]
@@ -447,10 +448,13 @@ def _input_targets(f: int, plan: CleanupPlan, settings: CleanupSettings, state: 
             delta[:] = 0.0
             q[0], q[1], q[2], q[3] = 0.0, 0.0, 0.0, 1.0
         if not state.seen[0]:  # a clip's first frame has no earlier frame: its own
-            state.previous_shift[leg], state.previous_turn[leg] = delta, q
+            _copy(delta, state.previous_shift[leg])
+            _copy(q, state.previous_turn[leg])
         if onset[leg]:
-            state.shift[leg], state.heading[leg] = state.previous_shift[leg], state.previous_turn[leg]
-        state.previous_shift[leg], state.previous_turn[leg] = delta, q
+            _copy(state.previous_shift[leg], state.shift[leg])
+            _copy(state.previous_turn[leg], state.heading[leg])
+        _copy(delta, state.previous_shift[leg])
+        _copy(q, state.previous_turn[leg])
         _step(in_pos[foot], 1.0, state.shift[leg], targets[leg])
         # a foot still above its pin's height at touch-down settles onto it over ``settle`` (its
         # horizontal pin holds at once: no sliding), so the leg is not yanked straight
@@ -556,7 +560,7 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
         _step(delta, -settings.fall * along - settings.coast * _dot(state.root_step, up), up, delta)
     if state.seen[0]:
         _difference(delta, state.root_shift, state.root_step)
-    state.root_shift[:] = delta
+    _copy(delta, state.root_shift)
     for s in range(plan.parents.shape[0]):  # the styled kinematics below the pelvis move with it
         if plan.moved_by_pelvis[s]:
             _step(out_pos[s], 1.0, delta, out_pos[s])
@@ -564,7 +568,7 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
         for k in range(n_points):
             _point(out_pos, out_world, plan, leg, k, state.last_styled[leg, k])
     if plan.pelvis_columns[0] >= 0:
-        point[:] = delta
+        _copy(delta, point)
         if plan.pelvis_parent >= 0:
             inverse = np.empty(4)
             _conjugate(out_world[plan.pelvis_parent], inverse)
@@ -574,7 +578,7 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
             row_out[plan.pelvis_columns[a]] += point[a]
     for leg in range(n_legs):  # what the root cannot take: the IK, beyond the tolerance
         foot = plan.legs[leg, 2]
-        facings[leg] = out_world[foot]
+        _copy(out_world[foot], facings[leg])
         if contacts[f, leg]:
             pivot = state.pivot[leg]
             _point(out_pos, out_world, plan, leg, pivot, point)
@@ -667,17 +671,18 @@ def _pin_legs(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Clean
             # blending the target would snap the knee (near straight, a small change of reach
             # is a large one of bend)
             free_hip[0], free_hip[1], free_hip[2], free_hip[3] = 0.0, 0.0, 0.0, 1.0
-            free_knee[:] = free_hip
+            _copy(free_hip, free_knee)
             if depth[leg] > 0.0:
                 _reach(hip, knee, ankle, goal, pole, soft * lengths[leg], lengths[leg], free_hip, free_knee, ik_work)
-            turn_hip[:], turn_knee[:] = free_hip, free_knee
+            _copy(free_hip, turn_hip)
+            _copy(free_knee, turn_knee)
             if w > 0.0:
                 _reach(hip, knee, ankle, targets[leg], pole, soft * lengths[leg], lengths[leg], turn_hip,
                        turn_knee, ik_work)
                 _slerp(free_hip, turn_hip, w, both, spin)
-                turn_hip[:] = both
+                _copy(both, turn_hip)
                 _slerp(free_knee, turn_knee, w, both, spin)
-                turn_knee[:] = both
+                _copy(both, turn_knee)
         _multiply(turn_knee, turn_hip, both)
         _slerp(out_world[foot], facings[leg], w, facing, spin)
         # thigh: parent ⁻¹ · turn_hip · world
@@ -708,7 +713,7 @@ def _pin_legs(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Clean
             _conjugate(out_world[plan.pelvis_parent], inverse)
             _turn(inverse, up[0], up[1], up[2], point)
         else:
-            point[:] = up
+            _copy(up, point)
         for a in range(3):
             row_out[plan.pelvis_columns[a]] -= drop * point[a]
 

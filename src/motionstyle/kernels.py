@@ -274,6 +274,14 @@ def _twist_of(x: float, y: float, z: float, w: float, up0: float, up1: float,
 
 
 @njit(cache=True)
+def _copy(source: np.ndarray, out: np.ndarray) -> None:
+    """out[:] = source for vectors of one length, with no shape check (whose error message
+    costs seconds of compiling in every kernel that copies)."""
+    for i in range(out.shape[0]):
+        out[i] = source[i]
+
+
+@njit(cache=True)
 def _twist(q: np.ndarray, up: np.ndarray, out: np.ndarray) -> None:
     """The twist of q about the unit axis ``up`` (swing-twist decomposition, q = twist · swing)."""
     out[0], out[1], out[2], out[3] = _twist_of(q[0], q[1], q[2], q[3], up[0], up[1], up[2])
@@ -332,7 +340,7 @@ def _decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.nd
                 _euler_quat(near[f, j, 0], near[f, j, 1], near[f, j, 2], axes[j, 0], axes[j, 1], axes[j, 2], styled)
                 _twist(styled, up, heading)
                 _multiply(heading, q, styled)
-                q[:] = styled
+                _copy(styled, q)
             _quat_euler_near(q, axes[j, 0], axes[j, 1], axes[j, 2], near[f, j], out[f, j])
 
 
