@@ -38,6 +38,7 @@ from .kernels import (
     _quat_euler_near,
     _turn,
     _twist,
+    read_only,
     run_frames,
 )
 
@@ -758,7 +759,7 @@ def clean(rows_in: np.ndarray, rows_out: np.ndarray, plan: CleanupPlan, settings
     size = plan.parents.shape[0]
     kinematics, positions = np.empty((4, n, size, 4)), np.empty((2, n, size, 3))
     for k, rows in enumerate((rows_in, rows_out)):
-        run_frames(_chain_world, _chain_world_tiles, n, rows, plan.rotation_columns, plan.axes,
+        run_frames(_chain_world, _chain_world_tiles, n, read_only(rows), plan.rotation_columns, plan.axes,
                    plan.translation_columns, plan.offsets, plan.parents, False, kinematics[2 * k],
                    kinematics[2 * k + 1], positions[k])
     run: Any = _clean  # a compiled function: its arguments are checked when it is compiled, not by mypy

@@ -475,6 +475,14 @@ def _quats_tiles(angles: np.ndarray, axes: np.ndarray, libm: bool, out: np.ndarr
         _quats(angles, axes, libm, out, t * TILE, min(n, (t + 1) * TILE))
 
 
+def read_only(array: np.ndarray) -> np.ndarray:
+    """A read-only view of ``array``: a kernel's input, passed so, is compiled once, not once
+    for writable and once for read-only arrays."""
+    view = array.view()
+    view.flags.writeable = False
+    return view
+
+
 def run_frames(serial: Any, tiles: Any, n_frames: int, *args: Any) -> None:
     """Run a kernel over ``n_frames`` frames: ``serial(*args, 0, n_frames)`` for a short block (a
     live frame), ``tiles(*args)`` (the same per-frame work, tiles of frames on all cores) for a
@@ -509,7 +517,8 @@ def gather_columns(source: np.ndarray, columns: np.ndarray, out: np.ndarray) -> 
     """``out[:, k] = source[:, columns[k]]``, in tiles of frames: between row-major and
     column-major blocks several times faster than NumPy's strided copy, which walks one of
     them a whole column at a time (``benchmarks/run.py``). Returns ``out``."""
-    run_frames(_gather, _gather_tiles, source.shape[0], source, np.ascontiguousarray(columns, dtype=np.int64), out)
+    columns = np.ascontiguousarray(columns, dtype=np.int64)
+    run_frames(_gather, _gather_tiles, source.shape[0], read_only(source), columns, out)
     return out
 
 
@@ -608,8 +617,9 @@ def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray
     core of :class:`motionstyle.fk.Chain`."""
     n, size = rows.shape[0], parents.shape[0]
     local, world, position = np.empty((n, size, 4)), np.empty((n, size, 4)), np.empty((n, size, 3))
-    run_frames(_chain_world, _chain_world_tiles, n, np.asfortranarray(rows, dtype=np.float64), rotation_columns,
-               axes, translation_columns, offsets, parents, libm, local, world, position)
+    block = read_only(np.asfortranarray(rows, dtype=np.float64))
+    run_frames(_chain_world, _chain_world_tiles, n, block, rotation_columns, axes, translation_columns, offsets,
+               parents, libm, local, world, position)
     return local, world, position
 
 
