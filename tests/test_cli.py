@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import warnings
@@ -180,6 +181,23 @@ def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at
     assert kernels.euler_quats(np.zeros((1, 1, 3)), np.array([[2, 0, 1]])).shape == (1, 1, 4)  # cached
     assert capsys.readouterr().err == ""
     on_first_compile(None)
+
+
+def test_kernels_are_cached_in_the_temporary_folder_where_numba_finds_no_writable_one(monkeypatch):
+    import tempfile
+
+    import numba
+
+    from motionstyle import progress
+
+    def no_locator(**options):  # what Numba raises for a read-only package and home folder
+        raise RuntimeError("cannot cache function '_cache_probe': no locator available")
+
+    monkeypatch.setattr(numba, "njit", no_locator)
+    monkeypatch.setattr(numba.config, "CACHE_DIR", "")
+    with pytest.warns(ms.MotionStyleWarning, match="no writable folder"):
+        progress._find_cache_folder()
+    assert numba.config.CACHE_DIR == os.path.join(tempfile.gettempdir(), "motionstyle-kernels")
 
 
 def test_an_argument_error_names_the_program_once(capsys):

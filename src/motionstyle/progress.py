@@ -4,8 +4,13 @@ notice when a new install's first run compiles the kernels (Numba; about half a 
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
+import tempfile
+import warnings
 from collections.abc import Callable, Iterator
+
+from .errors import MotionStyleWarning
 
 
 @contextlib.contextmanager
@@ -64,12 +69,16 @@ def on_first_compile(notice: Callable[[], None] | None) -> None:
 
 
 def watch_compiles() -> None:
-    """Called by each module of compiled kernels as it loads (Numba is loaded then): from now
-    on, Numba starting to compile a motionstyle function gives :func:`on_first_compile`'s
-    notice. Loading a cached kernel compiles nothing and says nothing."""
+    """Called by each module of compiled kernels as it loads (Numba is loaded then), before
+    its kernels are defined: from now on, Numba starting to compile a motionstyle function
+    gives :func:`on_first_compile`'s notice. Loading a cached kernel compiles nothing and
+    says nothing. Where Numba finds no writable cache folder (an installed package's and the
+    home folder's read-only), the kernels are cached in the temporary folder, said once."""
     if _watching:
         return
     from numba.core import event
+
+    _find_cache_folder()
 
     class FirstCompile(event.Listener):
         def on_start(self, event: event.Event) -> None:
@@ -83,3 +92,19 @@ def watch_compiles() -> None:
 
     event.register("numba:compile", FirstCompile())
     _watching.append(True)
+
+
+def _cache_probe() -> None:
+    """A function of this package that Numba is asked to cache, to see whether it can."""
+
+
+def _find_cache_folder() -> None:
+    from numba import config, njit
+
+    try:
+        njit(cache=True)(_cache_probe)
+    except RuntimeError:  # Numba's "cannot cache function ...: no locator available"
+        folder = os.path.join(tempfile.gettempdir(), "motionstyle-kernels")
+        config.CACHE_DIR = folder  # type: ignore[attr-defined]  # read by Numba as each kernel is defined
+        warnings.warn(f"no writable folder for the compiled kernels' cache next to the package or in the home "
+                      f"folder: caching them in {folder}", MotionStyleWarning, stacklevel=2)
