@@ -177,7 +177,7 @@ def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at
     assert foreign(2) == 4  # another package's compile: no notice
     assert capsys.readouterr().err == ""
     assert njit(probe)(1) == 2 and njit(probe)(1.5) == 2.5  # two compiles, one notice
-    assert capsys.readouterr().err.count("compiling the kernels for this install") == 1
+    assert capsys.readouterr().err.count("compiling kernels for this install") == 1
     assert kernels.euler_quats(np.zeros((1, 1, 3)), np.array([[2, 0, 1]])).shape == (1, 1, 4)  # cached
     assert capsys.readouterr().err == ""
     on_first_compile(None)

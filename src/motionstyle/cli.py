@@ -567,8 +567,8 @@ def _demo_preview(choice: str | None) -> str | None:
 def _compile_notice() -> None:
     """On a terminal, as progress is (pipes and logs stay clean): why the first run waits."""
     if sys.stderr.isatty():
-        print("motionstyle: compiling the kernels for this install (once, about half a minute; cached "
-              "afterwards)", file=sys.stderr, flush=True)
+        print("motionstyle: compiling kernels for this install (each once: up to half a minute on the first "
+              "command, cached afterwards)", file=sys.stderr, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
