@@ -504,8 +504,8 @@ def test_quat_to_euler_near_mixed_orders():
 @pytest.mark.parametrize("order", ORDERS)
 @pytest.mark.parametrize("middle", [90.0, -90.0, 270.0, 89.9, -89.9])
 def test_quat_to_euler_near_at_and_near_gimbal_lock(order, middle):
-    """Exact gimbal lock: the same rotation comes back, and SciPy's warning does not leak out
-    (pytest runs with warnings as errors)."""
+    """Exact gimbal lock: the same rotation comes back, never further from the input than SciPy's
+    triple and its family (the last angle kept at the input's, the first taking the rest)."""
     rng = np.random.default_rng(0)
     angles = rng.uniform(-180.0, 180.0, size=(50, 1, 3))
     angles[:, 0, 1] = middle
@@ -514,9 +514,12 @@ def test_quat_to_euler_near_at_and_near_gimbal_lock(order, middle):
     assert_same_rotation(euler_to_quat(out, (order,)), quats, atol=1e-9)
     assert np.all(np.abs(out - angles) <= 180.0 + 1e-9)
     distance = np.sum((out - angles) ** 2, axis=-1).reshape(-1)
-    np.testing.assert_allclose(distance, family_distance_brute_force(quats, order, angles), rtol=1e-9, atol=1e-9)
+    family = family_distance_brute_force(quats, order, angles)
     if abs(middle) != 90.0 and middle != 270.0:
+        np.testing.assert_allclose(distance, family, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(out, angles, atol=1e-7)
+    else:
+        assert np.all(distance <= family + 1e-9)
 
 
 @pytest.mark.parametrize("order", ORDERS)

@@ -256,32 +256,16 @@ def quat_to_euler_near(quats: np.ndarray, orders: tuple[str, ...], near_deg: np.
     (a, b, c) or (a+180°, 180°−b, c+180°), plus whole turns, that lies closest to ``near_deg``.
 
     Writing output near the input's own angles keeps curves continuous and in the file's
-    representation: no 360° jumps and no 180° flips. At exact gimbal lock (middle angle ±90°)
-    only the sum or difference of the outer angles is defined; the triple returned is then
-    SciPy's, which encodes the same rotation but may lie further from ``near_deg``.
+    representation: no 360° jumps and no 180° flips. At gimbal lock (middle angle ±90°) only the
+    sum or difference of the outer angles is defined; the last angle is then kept at
+    ``near_deg``'s and the first takes the rest, so a locked frame stays beside its neighbours.
+    Runs on the compiled backend (:func:`motionstyle.kernels.euler_near`), the one rule every
+    decoding uses.
     """
-    from scipy.spatial.transform import Rotation
+    from .kernels import euler_near  # compiled on first use
 
-    n_frames, n_joints, _ = quats.shape
-    out = np.empty((n_frames, n_joints, 3))
-    for order, joints in _by_order(orders):
-        rot = Rotation.from_quat(quats[:, joints].reshape(-1, 4))
-        with warnings.catch_warnings():  # at exact gimbal lock SciPy warns; the triple is still right
-            warnings.filterwarnings("ignore", "Gimbal lock detected", UserWarning)
-            canonical = rot.as_euler(order, degrees=True).reshape(n_frames, -1, 3)
-        alternative = canonical * [1.0, -1.0, 1.0] + [180.0, 180.0, 180.0]
-        near = near_deg[:, joints]
-        best = None
-        for candidate in (canonical, alternative):
-            shifted = candidate + 360.0 * np.round((near - candidate) / 360.0)
-            distance = np.sum((shifted - near) ** 2, axis=-1)
-            if best is None:
-                best, best_distance = shifted, distance
-            else:
-                closer = distance < best_distance
-                best = np.where(closer[..., None], shifted, best)
-        out[:, joints] = best
-    return out
+    quats = np.asarray(quats, dtype=np.float64)
+    return euler_near(quats, order_axes(orders), np.broadcast_to(near_deg, quats.shape[:-1] + (3,)))
 
 
 def mean_rotation(quats: np.ndarray) -> np.ndarray:
