@@ -1,7 +1,5 @@
 """``python -m motionstyle``."""
 
-import sys
+from .cli import run
 
-from .cli import main
-
-sys.exit(main())
+run()

@@ -640,6 +640,22 @@ def _main(argv: list[str] | None) -> int:
             return EXIT_INTERRUPT
 
 
+def run() -> NoReturn:
+    """The ``motionstyle`` command: :func:`main`'s status as the process's. After a stop by a
+    signal the interpreter's teardown is skipped (the outputs are already cleaned up): a kernel
+    compile the signal cut short can leave LLVM's state to crash in its destructors at exit
+    (``free(): double free``), turning a clean 143 into an abort."""
+    status = main()
+    if status in (EXIT_INTERRUPT, EXIT_TERMINATED):
+        for stream in (sys.stdout, sys.stderr):
+            try:
+                stream.flush()
+            except (OSError, ValueError):  # a reader gone, a stream closed: nothing more to say
+                pass
+        os._exit(status)
+    sys.exit(status)
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     print(f"motionstyle: warning: {_shown(message)}", file=sys.stderr)
 
