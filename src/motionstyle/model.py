@@ -56,7 +56,6 @@ import io
 import json
 import math
 import os
-import re
 import stat
 import struct
 import warnings
@@ -72,7 +71,7 @@ from .bands import FastBand
 from .errors import BvhError, InputError, ModelError, MotionStyleWarning, SettingsError, SkeletonError, printable
 from .groups import BodyGroups
 from .io import atomic_write
-from .io.bvh import MAX_ROTATION, parse_bvh, read_bvh_from
+from .io.bvh import MAX_ROTATION, parse_hierarchy, read_bvh_from
 from .motion import Motion
 from .root import up_axis
 from .skeleton import Skeleton, name_problem
@@ -712,10 +711,8 @@ def _rig(hierarchy: object, names: list[str], path) -> Skeleton | None:
         return None
     if not isinstance(hierarchy, str) or len(hierarchy) > _MAX_HIERARCHY:
         raise ModelError(f"{path}: hierarchy must be a BVH hierarchy text (at most {_MAX_HIERARCHY} characters)")
-    channels = sum(int(n) for n in re.findall(r"CHANNELS\s+(\d{1,3})", hierarchy))
-    text = f"{hierarchy}MOTION\nFrames: 1\nFrame Time: 1\n{' '.join(['0'] * channels)}\n"
-    try:  # read as a one-frame BVH file: the reader's every check
-        skeleton = parse_bvh(text.encode("utf-8"), f"{path} (its rig)").skeleton
+    try:
+        skeleton = parse_hierarchy(hierarchy, f"{path} (its rig)")
     except BvhError as exc:
         raise ModelError(str(exc)) from None
     missing = [n for n in names if n not in skeleton]

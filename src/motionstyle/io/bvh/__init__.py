@@ -11,7 +11,7 @@ Examples
 """
 
 from ..lines import MAX_POSITION, MAX_ROTATION, channel_bounds, max_line_bytes, parse_motion_lines, write_frames
-from .header import MAX_DEPTH, MAX_HEADER_BYTES, BvhHeader
+from .header import MAX_DEPTH, MAX_HEADER_BYTES, BvhHeader, parse_hierarchy
 from .source import BvhSource, iter_bvh_frames, parse_bvh, read_bvh, read_bvh_from, read_bvh_header
 from .writer import check_precision, write_bvh, write_bvh_chunks
 
@@ -27,6 +27,7 @@ __all__ = [
     "iter_bvh_frames",
     "max_line_bytes",
     "parse_bvh",
+    "parse_hierarchy",
     "parse_motion_lines",
     "read_bvh",
     "read_bvh_from",

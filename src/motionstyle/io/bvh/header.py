@@ -258,6 +258,12 @@ class _Tokens:
         return value, token
 
 
+def parse_hierarchy(text: str, path: str | os.PathLike[str] | None = None) -> Skeleton:
+    """The skeleton of a BVH hierarchy text (``HIERARCHY`` up to, without, ``MOTION``), with the
+    checks a file's hierarchy gets (:class:`BvhError` naming ``path``, line and problem)."""
+    return _parse_hierarchy(text, text, path)
+
+
 def _parse_hierarchy(text: str, written: str, path: str | os.PathLike[str] | None,
                      spans: list[tuple[_Span, _Span]] | None = None) -> Skeleton:
     """The skeleton of ``text`` (iteratively: nesting is limited by :data:`MAX_DEPTH`, not by
