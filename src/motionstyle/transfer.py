@@ -115,9 +115,9 @@ def _check_model_coverage(model: StyleModel, names: list[str], min_coverage: flo
             f"or accept less (--min-coverage {max(0.0, covered - 0.005):.2f})")
 
 
-def _check_styled_body(styled: ClipSource, source: ClipSource, reference: Reference, feet: str,
+def _check_styled_body(transfer: _Estimator, source: ClipSource, reference: Reference, feet: str,
                        max_frames: int = 600, min_frames: int = 30) -> None:
-    """Refuse a transfer whose styled input (its first ``max_frames`` frames) bends a knee
+    """Refuse a ``transfer`` whose styled input (its first ``max_frames`` frames) bends a knee
     backwards or crosses the legs where neither the input nor the reference does
     (:func:`motionstyle.posture.broken_body`), naming the legs and the remedies. An input of
     fewer than ``min_frames`` frames (a live stream's short warm-up) is not judged: one frame in
@@ -141,7 +141,8 @@ def _check_styled_body(styled: ClipSource, source: ClipSource, reference: Refere
     sources = [measure_posture(first, up)]
     if not isinstance(reference, StyleModel):
         sources.append(measure_posture(head(reference)))
-    problems = broken_body(measure_posture(head(styled), up), sources)
+    styled = first.with_channels(np.concatenate(list(StyledClip(first, transfer).chunks())))
+    problems = broken_body(measure_posture(styled, up), sources)
     if problems:
         unplanted = "" if feet == "off" else ", keep the feet as the map leaves them (--feet off)"
         raise SkeletonError("the styled body would break: " + "; ".join(problems) + ". Leave the legs out "
@@ -543,7 +544,7 @@ class StyleTransfer(_Estimator):
             notes += content_mismatch(source, original, self.up)
         self.retimer_, self.time_map_ = _fit_timing(self.timing_mode(skeleton), self.up, StyledClip(source, self),
                                                     original, notes)
-        _check_styled_body(StyledClip(source, self), source, original, self.feet)
+        _check_styled_body(self, source, original, self.feet)
         for note in notes:
             warnings.warn(note, MotionStyleWarning, stacklevel=2)
         return self
