@@ -580,8 +580,6 @@ class StyleTransfer(_Estimator):
         alignment = RigAlignment().fit(skeleton, ref, match, RigRest.of_clip(source),
                                        RigRest.of_clip(reference, STEADY_DEG))
         turned = alignment.largest_turn_deg
-        if not renamed and turned == 0.0 and alignment.identity_:
-            return reference, available
         by_role = sum(match.how.get(n) == "role" for n in names)
         if renamed or turned >= SAME_REST_DEG:
             notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected "
