@@ -21,10 +21,10 @@ from motionstyle.pipeline import transfer_file
 
 CASES: dict[str, tuple[str, dict[str, Any], str]] = {
     # style, settings, digest of the output channels (float64, column-major bytes)
-    "proud-default": ("proud", {}, "6b103cefe044593f"),
-    "sad-default": ("sad", {}, "c321d735e439b467"),
+    "proud-default": ("proud", {}, "c3ceefd1abaa25ae"),
+    "sad-default": ("sad", {}, "c2bba290a79578e5"),
     "angry-paper-euler": ("angry", {"space": "euler", "method": "paper", "timing": "keep"}, "e5b57ced27e36cde"),
-    "old-ik-bound": ("old", {"feet": "ik", "jitter": "bound"}, "d432acf5c3df73b3"),
+    "old-ik-bound": ("old", {"feet": "ik", "jitter": "bound"}, "d48c6c6dc00b24d9"),
     "happy-upper-body": ("happy", {"joints": "upper-body"}, "fff5bf074bf9295d"),
 }
 
@@ -52,7 +52,7 @@ def test_model_file_and_stream_outputs_are_pinned(tmp_path: Path, neutral_walk: 
     assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "edec8b6caea015b3"
     transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], out, precision="shortest",
                   overwrite=True)  # every value written as the shortest decimal that reads back exactly
-    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "f1a2859422a33000"
+    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "307bf4ec947eae0a"
     transfer = ms.StyleTransfer(space="euler", timing="keep", feet="off", jitter="off").fit(neutral_walk, reference)
     stream = ms.StyleStream(transfer)
     rows = np.stack([stream.process(frame).copy() for frame in neutral_walk.channels])

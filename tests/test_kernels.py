@@ -8,7 +8,7 @@ from scipy import signal
 from scipy.spatial.transform import Rotation
 
 from motionstyle.bands import FastBand
-from motionstyle.kernels import headings, rotvec_decode, rotvec_encode, slerp_euler, sos_filter, turn_about
+from motionstyle.kernels import headings, rotvec_decode, rotvec_encode, sos_filter, turn_about
 from motionstyle.rotations import (
     euler_to_quat,
     exp_map_deg,
@@ -17,7 +17,6 @@ from motionstyle.rotations import (
     order_axes,
     quat_multiply,
     quat_to_euler_near,
-    slerp_quat,
     swing_twist,
 )
 
@@ -86,17 +85,6 @@ def test_tilt_kernels_equal_the_swing_twist_reference(order):
     decoded = rotvec_decode(moved, order_axes(orders), anchor, angles, up)
     reference = quat_multiply(heading, exp_map_deg(anchor, moved))
     np.testing.assert_allclose(decoded, quat_to_euler_near(reference, orders, angles), atol=1e-7)
-
-
-@pytest.mark.parametrize("order", ORDERS)
-def test_slerp_equals_the_numpy_slerp(order):
-    start, end = clip(order, seed=5), clip(order, seed=6)
-    orders = (order, order)
-    fraction = np.array([0.25, 0.8])
-    expected = quat_to_euler_near(slerp_quat(euler_to_quat(start, orders), euler_to_quat(end, orders), fraction),
-                                  orders, start)
-    np.testing.assert_allclose(slerp_euler(start, end, order_axes(orders), fraction), expected, atol=1e-7)
-    np.testing.assert_allclose(slerp_euler(start, end, order_axes(orders), np.zeros(2)), start, atol=1e-9)
 
 
 def test_one_frame_gives_the_same_bits_as_a_block():

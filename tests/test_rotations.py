@@ -29,7 +29,7 @@ from motionstyle.rotations import (
     reorder_euler_deg,
     rotation_from_scatter,
     rotvec_deg_to_quat,
-    slerp_quat,
+    slerp_euler,
     swing_twist,
     unwrap_deg,
 )
@@ -323,39 +323,48 @@ def test_log_of_exp_recovers_vectors_shorter_than_a_half_turn():
 
 
 # ---------------------------------------------------------------------------- slerp
+SLERP_ORDERS = ("ZXY", "XYZ", "YZX", "ZYX", "XZY")
+
+
+def random_euler(rng: np.random.Generator, n: int) -> np.ndarray:
+    return rng.uniform(-400.0, 400.0, size=(n, len(SLERP_ORDERS), 3)) * [1.0, 0.2, 1.0]
+
+
 def test_slerp_endpoints_and_halfway():
     rng = np.random.default_rng(0)
-    start, end = random_quats(rng, (20, 5)), random_quats(rng, (20, 5))
-    np.testing.assert_allclose(slerp_quat(start, end, np.zeros(5)), start, atol=1e-15)
-    assert_same_rotation(slerp_quat(start, end, np.ones(5)), end, atol=1e-12)
-    half = slerp_quat(start, end, np.full(5, 0.5))
-    total = angle_between_deg(start, end)
+    start, end = random_euler(rng, 20), random_euler(rng, 20)
+    q0, q1 = euler_to_quat(start, SLERP_ORDERS), euler_to_quat(end, SLERP_ORDERS)
+    np.testing.assert_allclose(slerp_euler(start, end, SLERP_ORDERS, np.zeros(5)), start, atol=1e-9)
+    assert_same_rotation(euler_to_quat(slerp_euler(start, end, SLERP_ORDERS, np.ones(5)), SLERP_ORDERS), q1,
+                         atol=1e-12)
+    half = euler_to_quat(slerp_euler(start, end, SLERP_ORDERS, np.full(5, 0.5)), SLERP_ORDERS)
+    total = angle_between_deg(q0, q1)
     assert np.all(total <= 180.0 + 1e-9)
-    np.testing.assert_allclose(angle_between_deg(start, half), total / 2, atol=1e-9)
-    np.testing.assert_allclose(angle_between_deg(half, end), total / 2, atol=1e-9)
+    np.testing.assert_allclose(angle_between_deg(q0, half), total / 2, atol=1e-9)
+    np.testing.assert_allclose(angle_between_deg(half, q1), total / 2, atol=1e-9)
 
 
-def test_slerp_matches_scipy_and_takes_the_short_way():
+@pytest.mark.parametrize("per", ["joint", "frame"])
+def test_slerp_matches_scipy_and_takes_the_short_way(per):
     rng = np.random.default_rng(0)
-    start, end = random_quats(rng, (20, 5)), random_quats(rng, (20, 5))
-    fraction = np.array([0.0, 0.1, 0.5, 0.75, 1.0])
-    out = slerp_quat(start, end, fraction)
+    start, end = random_euler(rng, 20), random_euler(rng, 20)
+    fraction = np.array([0.0, 0.1, 0.5, 0.75, 1.0]) if per == "joint" else rng.uniform(0.0, 1.0, size=(20, 1))
+    out = euler_to_quat(slerp_euler(start, end, SLERP_ORDERS, fraction), SLERP_ORDERS)
     assert out.shape == (20, 5, 4)
+    t = np.broadcast_to(fraction, (20, 5))
     for f, j in itertools.product(range(20), range(5)):
-        slerp = Slerp([0.0, 1.0], Rotation.from_quat(np.stack([start[f, j], end[f, j]])))
-        assert_same_rotation(out[f, j], slerp([fraction[j]]).as_quat()[0], atol=1e-12)
-    assert_same_rotation(slerp_quat(start, -end, fraction), out, atol=1e-12)
-    assert_same_rotation(slerp_quat(-start, end, fraction), out, atol=1e-12)
+        ends = Rotation.from_euler(SLERP_ORDERS[j], np.stack([start[f, j], end[f, j]]), degrees=True)
+        assert_same_rotation(out[f, j], Slerp([0.0, 1.0], ends)([t[f, j]]).as_quat()[0], atol=1e-12)
 
 
-def test_slerp_with_one_anchor_for_all_frames():
-    rng = np.random.default_rng(0)
-    start, end = random_quats(rng, (3,)), random_quats(rng, (10, 3))
-    fraction = np.array([0.2, 0.5, 0.9])
-    out = slerp_quat(start, end, fraction)
-    assert out.shape == (10, 3, 4)
-    for f in range(10):
-        assert_same_rotation(out[f], slerp_quat(start, end[f], fraction), atol=1e-14)
+def test_slerp_writes_the_triple_nearest_the_given_angles():
+    rng = np.random.default_rng(1)
+    start, end = random_euler(rng, 30), random_euler(rng, 30)
+    fraction = np.full(5, 0.3)
+    near_start = slerp_euler(start, end, SLERP_ORDERS, fraction)
+    assert np.all(np.abs(near_start - start) <= 180.0 + 1e-9)
+    turned = slerp_euler(start, end, SLERP_ORDERS, fraction, start + 720.0)
+    np.testing.assert_allclose(turned, near_start + 720.0, atol=1e-9)
 
 
 # ---------------------------------------------------------------------------- swing / twist

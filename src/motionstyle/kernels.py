@@ -523,31 +523,37 @@ def gather_columns(source: np.ndarray, columns: np.ndarray, out: np.ndarray) -> 
 
 
 @njit(cache=True)
-def _blend(start: np.ndarray, end: np.ndarray, axes: np.ndarray, fraction: np.ndarray, out: np.ndarray) -> None:
+def _blend(start: np.ndarray, end: np.ndarray, axes: np.ndarray, fraction: np.ndarray, near: np.ndarray,
+           out: np.ndarray) -> None:
     q0, q1, rel, v, e, q = np.empty(4), np.empty(4), np.empty(4), np.empty(3), np.empty(4), np.empty(4)
     for f in range(start.shape[0]):
         for j in range(start.shape[1]):
             i0, i1, i2 = axes[j, 0], axes[j, 1], axes[j, 2]
+            t = fraction[f, j]
             _euler_quat(start[f, j, 0], start[f, j, 1], start[f, j, 2], i0, i1, i2, q0)
             _euler_quat(end[f, j, 0], end[f, j, 1], end[f, j, 2], i0, i1, i2, q1)
             q0[0], q0[1], q0[2] = -q0[0], -q0[1], -q0[2]
             _multiply(q0, q1, rel)
             q0[0], q0[1], q0[2] = -q0[0], -q0[1], -q0[2]
             _log(rel, v)
-            v[0], v[1], v[2] = v[0] * fraction[j], v[1] * fraction[j], v[2] * fraction[j]
+            v[0], v[1], v[2] = v[0] * t, v[1] * t, v[2] * t
             _exp(v, e)
             _multiply(q0, e, q)
-            _quat_euler_near(q, i0, i1, i2, start[f, j], out[f, j])
+            _quat_euler_near(q, i0, i1, i2, near[f, j], out[f, j])
 
 
-def slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, axes: np.ndarray, fraction: np.ndarray) -> np.ndarray:
+def slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, axes: np.ndarray, fraction: np.ndarray,
+                near_deg: np.ndarray | None = None) -> np.ndarray:
     """Euler angles (degrees) of ``q0 · exp(t · log(q0⁻¹ · q1))`` between the rotations of
-    ``start_deg`` (t = 0) and ``end_deg`` (t = 1), ``fraction`` t per joint, each written as the
-    triple nearest ``start_deg``. Arrays of shape (n_frames, n_joints, 3); fraction (n_joints,)."""
+    ``start_deg`` (t = 0) and ``end_deg`` (t = 1), the shorter arc, each written as the triple
+    nearest ``near_deg`` (default ``start_deg``). Arrays of shape (n_frames, n_joints, 3);
+    ``fraction`` t broadcasts to (n_frames, n_joints): one per joint, or per frame as (n_frames, 1)."""
     start = np.ascontiguousarray(start_deg, dtype=np.float64)
+    near = start if near_deg is None else np.ascontiguousarray(np.broadcast_to(near_deg, start.shape),
+                                                                 dtype=np.float64)
+    t = np.ascontiguousarray(np.broadcast_to(np.asarray(fraction, dtype=np.float64), start.shape[:2]))
     out = np.empty_like(start)
-    _blend(start, np.ascontiguousarray(end_deg, dtype=np.float64), axes,
-           np.ascontiguousarray(fraction, dtype=np.float64), out)
+    _blend(start, np.ascontiguousarray(end_deg, dtype=np.float64), axes, t, near, out)
     return out
 
 

@@ -11,7 +11,7 @@ from typing import Protocol
 import numpy as np
 
 from .errors import MotionError, SkeletonError
-from .rotations import euler_to_quat, quat_to_euler_near, slerp_quat
+from .rotations import euler_to_quat, slerp_euler
 from .skeleton import Skeleton
 
 MIN_FRAME_TIME = 1e-6
@@ -373,17 +373,9 @@ def interpolate_rows(skeleton: Skeleton, rows: np.ndarray, index: np.ndarray, fr
     if rotating:
         cols = skeleton.rotation_index[rotating]
         orders = tuple(skeleton.rotation_order(j) for j in rotating)
-        out[:, cols] = _slerp_euler(c0[:, cols], c1[:, cols], frac, orders)
+        start, end = c0[:, cols], c1[:, cols]
+        near = start + frac[:, :, None] * (np.remainder(end - start + 180.0, 360.0) - 180.0)
+        out[:, cols] = slerp_euler(start, end, orders, frac, near)
     on_frame = frac[:, 0] == 0.0
     out[on_frame] = c0[on_frame]
     return out
-
-
-def _slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, fraction: np.ndarray,
-                 orders: tuple[str, ...]) -> np.ndarray:
-    """Slerp from ``start_deg`` to ``end_deg`` (both (n_frames, n_joints, 3) Euler degrees) by
-    ``fraction`` (n_frames, 1), as the equivalent Euler triple nearest the linear path."""
-    step = np.remainder(end_deg - start_deg + 180.0, 360.0) - 180.0
-    near = start_deg + fraction[:, :, None] * step
-    blend = slerp_quat(euler_to_quat(start_deg, orders), euler_to_quat(end_deg, orders), fraction)
-    return quat_to_euler_near(blend, orders, near)

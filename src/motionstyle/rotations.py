@@ -309,10 +309,16 @@ def exp_map_deg(anchor: np.ndarray, rotvec_deg: np.ndarray) -> np.ndarray:
     return quat_multiply(anchor, rotvec_deg_to_quat(rotvec_deg))
 
 
-def slerp_quat(start: np.ndarray, end: np.ndarray, fraction: np.ndarray) -> np.ndarray:
-    """``start · exp(t · log(start⁻¹ · end))`` per frame and joint; ``fraction`` (n_joints,)."""
-    delta = quat_to_rotvec_deg(quat_multiply(quat_conjugate(start), end))
-    return quat_multiply(start, rotvec_deg_to_quat(delta * np.asarray(fraction, float)[:, None]))
+def slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, orders: tuple[str, ...], fraction: np.ndarray,
+                near_deg: np.ndarray | None = None) -> np.ndarray:
+    """Slerp ``start · exp(t · log(start⁻¹ · end))`` (the shorter arc) between per-joint Euler
+    angles, (n_frames, n_joints, 3) each, written as the triple nearest ``near_deg`` (default
+    ``start_deg``) by the rule of :func:`quat_to_euler_near`. ``fraction`` t broadcasts to
+    (n_frames, n_joints): one per joint, or one per frame as (n_frames, 1). Runs on the compiled
+    backend (:func:`motionstyle.kernels.slerp_euler`)."""
+    from .kernels import slerp_euler as compiled  # compiled on first use
+
+    return compiled(start_deg, end_deg, order_axes(orders), fraction, near_deg)
 
 
 def swing_twist(quats: np.ndarray, axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
