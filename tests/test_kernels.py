@@ -223,3 +223,37 @@ def test_the_band_design_is_scipys_butterworth_and_starts_settled(fps, cutoff):
     np.testing.assert_allclose(band.state().split(np.repeat(first, 5, axis=0)), 0.0, atol=1e-12)
     start = signal.sosfilt_zi(expected)[:, :, None] * first[0][None, None, :]
     np.testing.assert_allclose(sos_filter(band.sos, first, start.copy()), band.state().split(first), atol=1e-10)
+
+
+
+LAYOUTS_SCRIPT = """
+import numpy as np
+from motionstyle import kernels
+from motionstyle.io.lines import _format_rows, format_block
+from motionstyle.rotations import euler_to_quat, mean_rotation, order_axes
+
+rng = np.random.default_rng(9)
+angles = rng.uniform(-200.0, 200.0, size=(40, 2, 3))
+orders = ("ZXY", "XYZ")
+axes, anchor = order_axes(orders), mean_rotation(euler_to_quat(angles, orders))
+for held in (angles, np.asfortranarray(angles), angles[::2], angles[:1]):
+    samples = kernels.rotvec_encode(held, axes, anchor)
+    kernels.rotvec_decode(samples, axes, anchor, held)
+    kernels.euler_quats(held, axes)
+    format_block(held.reshape(held.shape[0], -1), decimals=np.full(6, 3))
+    format_block(held.reshape(held.shape[0], -1))
+for kernel in (kernels._encode, kernels._decode, kernels._quats, _format_rows):
+    print(kernel.__name__, len(kernel.signatures))
+"""
+
+
+def test_each_column_kernel_is_compiled_once_whatever_layout_its_callers_hold():
+    """A first run compiles each kernel once: a slice, a C-order live frame and a column-major
+    block all reach one specialisation (each more costs seconds). In a fresh process, so no
+    other test's calls count."""
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-c", LAYOUTS_SCRIPT], capture_output=True, text=True, check=True)
+    counts = dict(line.split() for line in done.stdout.splitlines())
+    assert counts == {name: "1" for name in ("_encode", "_decode", "_quats", "_format_rows")}

@@ -244,10 +244,18 @@ def _exp(v: np.ndarray, out: np.ndarray) -> None:
 def _quat_euler_near(q: np.ndarray, i: int, j: int, k: int, near: np.ndarray, out: np.ndarray) -> None:
     """The Euler triple (degrees) of q in intrinsic order (i, j, k), written as the one of
     (a, b, c) and (a+180°, 180°−b, c+180°), plus whole turns, closest to ``near``."""
-    a, b, c, cos_b = _euler_raw(q[0], q[1], q[2], q[3], i, j, k)
+    out[0], out[1], out[2] = _euler_near_of(q[0], q[1], q[2], q[3], i, j, k, near[0], near[1], near[2])
+
+
+@njit(cache=True)
+def _euler_near_of(x: float, y: float, z: float, w: float, i: int, j: int, k: int, near_a: float, near_b: float,
+                   near_c: float) -> tuple[float, float, float]:
+    """:func:`_quat_euler_near` on scalars: compiled once, whatever the layout of the arrays
+    its callers hold."""
+    a, b, c, cos_b = _euler_raw(x, y, z, w, i, j, k)
     if cos_b <= _LOCKED:  # gimbal lock: only a ± c is defined; keep the outer angle nearest the input's
-        a, c = _locked_first(q[0], q[1], q[2], q[3], i, j, k, b, near[2]), near[2]
-    out[0], out[1], out[2] = _nearest_triple(a, b, c, near[0], near[1], near[2])
+        a, c = _locked_first(x, y, z, w, i, j, k, b, near_c), near_c
+    return _nearest_triple(a, b, c, near_a, near_b, near_c)
 
 
 @njit(cache=True)
@@ -483,6 +491,13 @@ def read_only(array: np.ndarray) -> np.ndarray:
     return view
 
 
+def frames_major(array: np.ndarray) -> np.ndarray:
+    """``array`` as float64 with each channel contiguous (Fortran order), copied only if it is
+    not: the kernels that read per-joint columns take one layout, so each is compiled once,
+    not once per layout a caller happens to hold (a slice, a C-order live frame)."""
+    return np.asarray(array, dtype=np.float64, order="F")
+
+
 def run_frames(serial: Any, tiles: Any, n_frames: int, *args: Any) -> None:
     """Run a kernel over ``n_frames`` frames: ``serial(*args, 0, n_frames)`` for a short block (a
     live frame), ``tiles(*args)`` (the same per-frame work, tiles of frames on all cores) for a
@@ -638,7 +653,7 @@ def rotvec_encode(angles_deg: np.ndarray, axes: np.ndarray, anchor: np.ndarray,
     ``log(anchor⁻¹ · q)``; with ``up``, of the rotation's swing away from the ``up`` axis (its
     tilt). angles (n_frames, n_joints, 3), any memory layout (read in place) → C order
     (statistics sum in memory order: their bits depend on it)."""
-    angles = np.asarray(angles_deg, dtype=np.float64)
+    angles = frames_major(angles_deg)
     out = np.empty(angles.shape)
     run_frames(_encode, _encode_tiles, angles.shape[0], angles, axes, np.ascontiguousarray(anchor, dtype=np.float64),
                _NO_UP if up is None else _unit(up), up is not None, out)
@@ -652,7 +667,7 @@ def rotvec_decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, nea
     :func:`motionstyle.rotations.quat_to_euler_near`). All of shape (n_frames, n_joints, 3),
     any memory layout (read in place); the result has the samples' layout."""
     v = np.asarray(samples, dtype=np.float64)
-    near = np.asarray(near_deg, dtype=np.float64)
+    near = frames_major(near_deg)
     out = np.empty_like(v)
     run_frames(_decode, _decode_tiles, v.shape[0], v, axes, np.ascontiguousarray(anchor, dtype=np.float64),
                _NO_UP if up is None else _unit(up), up is not None, near, out)
@@ -684,7 +699,7 @@ def euler_quats(angles_deg: np.ndarray, axes: np.ndarray, libm: bool = False) ->
     layout, read in place: with the polynomial sines (vectorised, as every kernel here), or
     with ``libm`` libm's (:func:`motionstyle.rotations.euler_to_quat`'s bits); the two agree
     to an ulp or two."""
-    angles = np.asarray(angles_deg, dtype=np.float64)
+    angles = frames_major(angles_deg)
     out = np.empty(angles.shape[:2] + (4,))
     run_frames(_quats, _quats_tiles, angles.shape[0], angles, axes, libm, out)
     return out

@@ -413,9 +413,10 @@ def _shortest_columns(n_channels: int) -> np.ndarray:
 
 
 def _checked_decimals(decimals: np.ndarray, n_channels: int) -> np.ndarray:
-    places = np.asarray(decimals, dtype=np.int64)
+    places = np.array(decimals, dtype=np.int64)  # a read-only copy: one compiled signature, as the shortest's
     if places.shape != (n_channels,) or ((places < _SHORTEST) | (places > MAX_DECIMALS)).any():
         raise ValueError(f"decimals must be {n_channels} counts from 0 to {MAX_DECIMALS} or -1, got {decimals!r}")
+    places.flags.writeable = False
     return places
 
 
