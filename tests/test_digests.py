@@ -21,10 +21,10 @@ from motionstyle.pipeline import transfer_file
 
 CASES: dict[str, tuple[str, dict[str, Any], str]] = {
     # style, settings, digest of the output channels (float64, column-major bytes)
-    "proud-default": ("proud", {}, "c3ceefd1abaa25ae"),
-    "sad-default": ("sad", {}, "c2bba290a79578e5"),
-    "angry-paper-euler": ("angry", {"space": "euler", "method": "paper", "timing": "keep"}, "e5b57ced27e36cde"),
-    "old-ik-bound": ("old", {"feet": "ik", "jitter": "bound"}, "d48c6c6dc00b24d9"),
+    "proud-default": ("proud", {}, "aa688080a6a2e23a"),
+    "sad-default": ("sad", {}, "bf1c76047bbf2393"),
+    "angry-paper-euler": ("angry", {"space": "euler", "method": "paper", "timing": "keep"}, "59a9c9610bafe85e"),
+    "old-ik-bound": ("old", {"feet": "ik", "jitter": "bound"}, "025eaa1efd8accfd"),
     "happy-upper-body": ("happy", {"joints": "upper-body"}, "fff5bf074bf9295d"),
 }
 
@@ -49,11 +49,11 @@ def test_model_file_and_stream_outputs_are_pinned(tmp_path: Path, neutral_walk: 
     assert digest(from_model.channels) == CASES["proud-default"][2]
     out = tmp_path / "out.bvh"
     transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], out)  # in the input's decimals
-    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "edec8b6caea015b3"
+    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "696dfcc6537eba7a"
     transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], out, precision="shortest",
                   overwrite=True)  # every value written as the shortest decimal that reads back exactly
-    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "307bf4ec947eae0a"
+    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "47b8d307c1e43ae6"
     transfer = ms.StyleTransfer(space="euler", timing="keep", feet="off", jitter="off").fit(neutral_walk, reference)
     stream = ms.StyleStream(transfer)
     rows = np.stack([stream.process(frame).copy() for frame in neutral_walk.channels])
-    assert digest(rows) == "72feed7bc1c2f17d"
+    assert digest(rows) == "de8fec8eac68e9fb"

@@ -122,7 +122,13 @@ def test_parts_transfer_equals_parts_applied_one_after_another(neutral_walk):
                              timing="keep").fit(neutral_walk, proud).transform(neutral_walk)
     lower = ms.StyleTransfer("lower-body", root="keep", feet="off", timing="keep")
     lower = lower.fit(neutral_walk, tired).transform(upper)
-    assert np.array_equal(both.channels, lower.channels)
+    # the thighs take the tilted pelvis's swing after every part's map (motionstyle.sway.LegsUnderPelvis):
+    # applied one after another, the second part maps thighs the first has turned already
+    skeleton = neutral_walk.skeleton
+    thighs = skeleton.rotation_index[[skeleton.index("UpperLeg_L"), skeleton.index("UpperLeg_R")]].reshape(-1)
+    rest = np.setdiff1d(np.arange(skeleton.n_channels), thighs)
+    assert np.array_equal(both.channels[:, rest], lower.channels[:, rest])
+    assert not np.array_equal(both.channels[:, thighs], lower.channels[:, thighs])
 
 
 @pytest.mark.filterwarnings("ignore::motionstyle.MotionStyleWarning")  # degenerate joints of generated data

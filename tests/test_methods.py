@@ -88,8 +88,9 @@ def test_mk_has_the_least_displacement_of_all_maps_to_the_reference_gaussian():
 @pytest.mark.parametrize("space", ["euler", "rotvec"])
 def test_real_walk_output_matches_reference_in_each_space(method, space, neutral_walk):
     reference = ms.read_bvh(bandai("walk_happy_001"))
+    # the map alone: no clean-up, no jitter bound, and no pelvis step turning the thigh after it
     transfer = ms.StyleTransfer(method=method, space=space, joints="Chest,Neck,Head,UpperArm_L,UpperLeg_R", feet="off",
-                                jitter="off", timing="keep")
+                                jitter="off", timing="keep", root="keep")
     styled = transfer.fit(neutral_walk, reference).transform(neutral_walk)
     out, ref = output_stats(transfer, styled), transfer.reference_stats_
     np.testing.assert_allclose(out.mean, ref.mean, atol=1e-6)
@@ -125,8 +126,10 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
         with pytest.raises(ms.SettingsError, match="strength 0 on every selected joint changes nothing"):
             ms.StyleTransfer(strength=nothing, timing="keep").fit(neutral_walk, reference)
     names = ["Chest", "UpperLeg_L", "LowerArm_R"]
-    half = ms.StyleTransfer(strength=0.5, joints=",".join(names), feet="off",
-                            timing="keep").fit(neutral_walk, reference)
+    # the blend alone (the pelvis step turns the thigh after it: motionstyle.sway.LegsUnderPelvis)
+    full = ms.StyleTransfer(feet="off", timing="keep", root="keep").fit(neutral_walk, reference).transform(neutral_walk)
+    half = ms.StyleTransfer(strength=0.5, joints=",".join(names), feet="off", timing="keep",
+                            root="keep").fit(neutral_walk, reference)
     half = half.transform(neutral_walk)
     q_in, q_full, q_half = (joint_quats(m, names) for m in (neutral_walk, full, half))
     def angle(a, b):

@@ -171,7 +171,9 @@ def test_a_style_from_another_rig_gives_the_same_body(ours, theirs, clips, outpu
     figures = measure_posture(at_30_fps(output)).summary()
     source, reference = (measure_posture(at_30_fps(c)).summary() for c in (clips[ours][0], clips[theirs][1]))
     assert figures["knees_backwards"] == 0.0
-    assert figures["leg_crossing"] <= 1.5 * max(source["leg_crossing"], reference["leg_crossing"]) + 0.01
+    # the legs keep their world rotation under the pelvis's swing (motionstyle.sway.LegsUnderPelvis):
+    # on the CMU-style input the feet cross 0.065 body heights, 0.063 before (the refusal is at 0.1)
+    assert figures["leg_crossing"] <= 1.5 * max(source["leg_crossing"], reference["leg_crossing"]) + 0.015
     for key in ("shoulder_twist", "trunk_lean"):
         low, high = sorted((source[key], reference[key]))
         assert low - 1.0 <= figures[key] <= high + 1.0, (key, figures[key], low, high)

@@ -124,3 +124,62 @@ def test_a_style_model_keeps_the_sway_and_an_older_one_says_it_has_none(neutral_
             archive.writestr(name, data)
     with pytest.warns(ms.MotionStyleWarning, match="no pelvis sway"):
         ms.StyleTransfer(timing="keep").fit(neutral_walk, load_style_model(tmp_path / "old.style"))
+
+
+def side_to_side(motion: ms.Motion) -> float:
+    """Peak to peak (3rd to 97th percentile) of the root's position across its path, less a
+    quadratic trend: how far the pelvis swings from side to side (file units)."""
+    from motionstyle.root import root_position_columns
+
+    up = up_axis(motion)
+    track = motion.channels[:, root_position_columns(motion.skeleton)]
+    track = track - np.outer(track @ up, up)
+    across = track @ np.cross(up, (track[-1] - track[0]) / np.linalg.norm(track[-1] - track[0]))
+    frames = np.arange(across.size)
+    across = across - np.polyval(np.polyfit(frames, across, 2), frames)
+    return float(np.percentile(across, 97) - np.percentile(across, 3))
+
+
+@pytest.mark.parametrize("style", ["proud", "sad", "feminine"])
+def test_the_styled_walk_does_not_waddle(neutral_walk, style):
+    """The tilted pelvis no longer swings the planted legs sideways (the root following the
+    feet then swung 2-3x the reference's from side to side: 21 cm for a proud walk, 7 in the
+    reference)."""
+    reference = ms.read_bvh(bandai(f"walk_{style}_001"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        out = ms.StyleTransfer().fit(neutral_walk, reference).transform(neutral_walk)
+    assert side_to_side(out) < 1.6 * side_to_side(reference)
+
+
+def test_the_legs_keep_the_pelvis_posture_and_take_its_swing(neutral_walk):
+    """A constant change of the pelvis (the style's posture) reaches the legs; a change within
+    each stride does not: the legs' world rotation stays the input's there."""
+    from motionstyle.rotations import euler_to_quat, quat_multiply
+    from motionstyle.sway import LegsUnderPelvis
+
+    skeleton = neutral_walk.skeleton
+    legs = LegsUnderPelvis.design("Hips", 1 / 30).on(skeleton)
+    hips = skeleton.rotation_index[skeleton.index("Hips")]
+    thigh = skeleton.rotation_index[skeleton.index("UpperLeg_L")]
+    rows = np.zeros((300, skeleton.n_channels))
+    rows[:, thigh] = 5.0
+    out = rows.copy()
+    out[:, hips[1]] = 8.0  # a lean held through the clip
+    styled = out.copy()
+    legs.apply(legs.input_pelvis(rows), styled, legs.state())
+    np.testing.assert_allclose(styled, out, atol=1e-9)
+
+    def world(block: np.ndarray) -> np.ndarray:
+        return quat_multiply(euler_to_quat(block[:, hips], ("ZXY",)), euler_to_quat(block[:, thigh], ("ZXY",)))
+
+    def apart(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.degrees(2 * np.arccos(np.minimum(1.0, np.abs(np.sum(a * b, axis=-1)))))[120:]  # settled
+
+    leaned = out.copy()
+    out[:, hips[2]] = 6.0 * np.sin(2 * np.pi * np.arange(300) / 30)  # a roll at 1 Hz, a stride's rhythm
+    styled = out.copy()
+    legs.apply(legs.input_pelvis(rows), styled, legs.state())
+    swung = apart(world(out), world(leaned)).max()
+    assert swung > 5.0  # without it, the roll reaches the legs
+    assert apart(world(styled), world(leaned)).max() < 0.25 * swung

@@ -99,10 +99,7 @@ def test_a_standing_gesture_without_a_clear_period_keeps_its_frames_with_a_warni
     assert np.array_equal(styled.channels, kept.channels)
 
 
-LONGER_STRIDE = pytest.mark.xfail(strict=True, reason="the styled stride is 15-18% longer than the reference's, "
-                                   "though the legs' swing in the world is not wider: too fast at its cadence")
-SHARED_WALKS = ["sad", pytest.param("proud", marks=LONGER_STRIDE),
-                pytest.param("not-confident", marks=LONGER_STRIDE), "old", "feminine", "angry"]
+SHARED_WALKS = ["sad", "proud", "not-confident", "old", "feminine", "angry"]
 
 
 def shared_walk_tempo(neutral_walk, style: str) -> tuple[dict, dict, dict]:
@@ -111,7 +108,7 @@ def shared_walk_tempo(neutral_walk, style: str) -> tuple[dict, dict, dict]:
     return gait(styled), gait(reference), gait(neutral_walk)
 
 
-@pytest.mark.parametrize("style", ["sad", "proud", "not-confident", "old", "feminine", "angry"])
+@pytest.mark.parametrize("style", SHARED_WALKS)
 def test_shared_walks_take_the_references_cadence_within_3_percent(neutral_walk, style):
     out, ref, before = shared_walk_tempo(neutral_walk, style)
     assert abs(out["cadence"] / ref["cadence"] - 1) <= 0.03 < abs(before["cadence"] / ref["cadence"] - 1)

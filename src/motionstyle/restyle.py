@@ -35,7 +35,7 @@ from .rotations import Unwrapper, order_axes
 from .skeleton import Skeleton
 from .spaces import JointLayout, Mapper, SampleSpace
 from .stats import Accelerations, Gaussians
-from .sway import PelvisSway, SwayState
+from .sway import LegsUnderPelvis, PelvisSway, SwayState
 
 
 class Jerks(NamedTuple):
@@ -163,11 +163,13 @@ class Restyler:
     """
 
     def __init__(self, steps: list[tuple[FittedMap, JointLayout]], skeleton: Skeleton,
-                 feet: FootCleanup | None = None, sway: PelvisSway | None = None) -> None:
+                 feet: FootCleanup | None = None, sway: PelvisSway | None = None,
+                 legs: LegsUnderPelvis | None = None) -> None:
         self.skeleton = skeleton
         self._steps = steps
         self._feet = feet
         self._sway = None if sway is None or sway.scale == 1.0 else sway.on(skeleton)
+        self._legs = None if legs is None else legs.on(skeleton)
         self._compiled = feet is not None or any(fitted.mapper is not None for fitted, _ in steps)
         """Whether compiled kernels do the work (then they copy the blocks too)."""
         self.reset()
@@ -178,6 +180,7 @@ class Restyler:
         self._bands = [fitted.band_state() for fitted, _ in self._steps]
         self._cleaner: FootCleaner | None = None if self._feet is None else self._feet.cleaner()
         self._swaying: SwayState | None = None if self._sway is None else self._sway.state()
+        self._legs_state: BandState | None = None if self._legs is None else self._legs.state()
 
     @property
     def maps(self) -> list[FittedMap]:
@@ -199,6 +202,7 @@ class Restyler:
 
     def __call__(self, rows: np.ndarray, out: np.ndarray) -> np.ndarray:
         """Write the styled block into ``out``: a copy of ``rows`` with the fitted joints mapped."""
+        pelvis = None if self._legs is None else self._legs.input_pelvis(rows)
         if out is not rows and self._compiled and rows.shape[0] > 1:
             from .kernels import gather_columns  # loaded already
 
@@ -209,6 +213,8 @@ class Restyler:
             fitted.apply(out, layout, unwrap, band)
         if self._sway is not None and self._swaying is not None:
             self._sway.apply(out, self._swaying)
+        if self._legs is not None and self._legs_state is not None and pelvis is not None:
+            self._legs.apply(pelvis, out, self._legs_state)
         if self._cleaner is not None:
             self._cleaner(rows, out)
         return out

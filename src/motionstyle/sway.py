@@ -26,19 +26,31 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .bands import BandState, FastBand
 from .motion import ClipSource
-from .rotations import order_axes
+from .rotations import (
+    euler_to_quat,
+    order_axes,
+    quat_conjugate,
+    quat_multiply,
+    quat_to_euler_near,
+    quat_to_rotvec_deg,
+    rotvec_deg_to_quat,
+)
 from .skeleton import Skeleton
 from .spaces import JointLayout
 
 SWAY_HZ = 0.3
 """Where the sway starts: below the slowest stride frequency of the shared walks (0.6 Hz), above a
 path's turning."""
+LEGS_HZ = 0.1
+"""Where the legs' share of the pelvis's swing starts (:class:`LegsUnderPelvis`): well below the
+slowest stride (0.6 Hz), so the causal high-pass takes a stride's swing nearly whole (its phase
+lead at 0.6 Hz is 14°, at 1 Hz 8°), and above a style's posture held for many strides."""
 MAX_SCALE = 3.0
 """The largest factor the sway is scaled by (a reference swaying much more than a nearly rigid
 input would otherwise amplify the input's noise)."""
@@ -156,3 +168,80 @@ def _scale_for(a: np.ndarray, b: np.ndarray, spread: float) -> float:
         roots = [(ab - math.sqrt(disc)) / bb, (ab + math.sqrt(disc)) / bb]
         t = min(roots, key=lambda r: abs(r))  # the smaller change
     return float(np.clip(1.0 - t, 0.0, MAX_SCALE))
+
+
+@dataclass(frozen=True, eq=False)
+class LegsUnderPelvis:
+    """The legs keep their world rotation while the styled pelvis swings within each stride.
+
+    ``root="tilt"`` maps the pelvis's tilt and scales its sway, and the legs hang from the
+    pelvis: where the styled pelvis rolls in another rhythm than the input's, its planted legs
+    swing sideways, the root follows the feet (the foot clean-up) and the walk waddles. A proud
+    output's pelvis went 21 cm from side to side against the reference's 7 (and the outputs'
+    paths measured up to 18% longer than the ground they cover). Here the first rotating joint
+    of each leg below the pelvis (the thigh, or a hip joint such as CMU's ``LHipJoint``) takes
+    the within-stride part of the difference ``P_out⁻¹ · P_in`` between the input's pelvis and
+    the styled one (its high-pass at :data:`LEGS_HZ`), as hips under a rolling pelvis do; the
+    slow part, the style's posture (a lean, a tilt held through the walk), the legs keep.
+    Causal, carried from block to block, so files, memory and a live stream agree.
+
+    Attributes
+    ----------
+    pelvis : str
+    band : FastBand
+        The high-pass for the clips' frame rate.
+    pelvis_columns, leg_columns : ndarray
+        The pelvis's rotation channels and the legs' first rotating joints' (3 each) in the
+        rows (set by :meth:`on`).
+    """
+
+    pelvis: str
+    band: FastBand
+    pelvis_columns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    leg_columns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    pelvis_order: str = ""
+    leg_orders: tuple[str, ...] = ()
+
+    @classmethod
+    def design(cls, pelvis: str, frame_time: float) -> LegsUnderPelvis:
+        """The legs of ``pelvis`` for clips of ``frame_time`` seconds per frame."""
+        return cls(pelvis, FastBand.design(frame_time, LEGS_HZ))
+
+    def on(self, skeleton: Skeleton) -> LegsUnderPelvis:
+        """These legs in rows of ``skeleton``: each branch below the pelvis but the largest
+        (the upper body), down to its first joint with rotation channels."""
+        from .groups import BodyGroups
+
+        joint = skeleton.index(self.pelvis)
+        upper = set(BodyGroups.from_skeleton(skeleton).groups["upper-body"])
+        legs = []
+        for leg in skeleton.children[joint]:
+            while not skeleton.has_rotation(leg) and len(skeleton.children[leg]) == 1:
+                leg = skeleton.children[leg][0]
+            if leg not in upper and skeleton.has_rotation(leg):
+                legs.append(leg)
+        return replace(self, pelvis_columns=skeleton.rotation_index[joint],
+                       leg_columns=skeleton.rotation_index[legs].reshape(-1),
+                       pelvis_order=skeleton.rotation_order(joint),
+                       leg_orders=tuple(skeleton.rotation_order(j) for j in legs))
+
+    def state(self) -> BandState:
+        """A fresh state for one clip."""
+        return self.band.state()
+
+    def input_pelvis(self, rows: np.ndarray) -> np.ndarray:
+        """The input's pelvis angles of a block, kept before the block is styled (in place)."""
+        return np.array(rows[:, self.pelvis_columns])
+
+    def apply(self, input_pelvis: np.ndarray, out: np.ndarray, state: BandState) -> None:
+        """Turn the legs of the styled rows ``out`` (in place) by the within-stride part of the
+        pelvis's change from ``input_pelvis``."""
+        if not self.leg_orders:
+            return
+        n, pelvis = out.shape[0], (self.pelvis_order,)
+        change = quat_multiply(quat_conjugate(euler_to_quat(np.asarray(out[:, self.pelvis_columns]), pelvis)),
+                               euler_to_quat(input_pelvis, pelvis))
+        turn = rotvec_deg_to_quat(state.split(quat_to_rotvec_deg(change)))
+        legs = np.asarray(out[:, self.leg_columns]).reshape(n, -1, 3)
+        turned = quat_multiply(turn[:, None], euler_to_quat(legs, self.leg_orders))
+        out[:, self.leg_columns] = quat_to_euler_near(turned, self.leg_orders, legs).reshape(n, -1)
