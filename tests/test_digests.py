@@ -21,10 +21,10 @@ from motionstyle.pipeline import transfer_file
 
 CASES: dict[str, tuple[str, dict[str, Any], str]] = {
     # style, settings, digest of the output channels (float64, column-major bytes)
-    "proud-default": ("proud", {}, "aa688080a6a2e23a"),
-    "sad-default": ("sad", {}, "bf1c76047bbf2393"),
-    "angry-paper-euler": ("angry", {"space": "euler", "method": "paper", "timing": "keep"}, "59a9c9610bafe85e"),
-    "old-ik-bound": ("old", {"feet": "ik", "jitter": "bound"}, "025eaa1efd8accfd"),
+    "proud-default": ("proud", {}, "53cb8233b526b05f"),
+    "sad-default": ("sad", {}, "2aff4f6b97284829"),
+    "angry-paper-euler": ("angry", {"space": "euler", "method": "paper", "timing": "keep"}, "9459e97dd967221d"),
+    "old-ik-bound": ("old", {"feet": "ik", "jitter": "bound"}, "8ae72a69199c301a"),
     "happy-upper-body": ("happy", {"joints": "upper-body"}, "fff5bf074bf9295d"),
 }
 
@@ -52,8 +52,8 @@ def test_model_file_and_stream_outputs_are_pinned(tmp_path: Path, neutral_walk: 
     assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "696dfcc6537eba7a"
     transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], out, precision="shortest",
                   overwrite=True)  # every value written as the shortest decimal that reads back exactly
-    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "47b8d307c1e43ae6"
+    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "17ef3d621403d11a"
     transfer = ms.StyleTransfer(space="euler", timing="keep", feet="off", jitter="off").fit(neutral_walk, reference)
     stream = ms.StyleStream(transfer)
     rows = np.stack([stream.process(frame).copy() for frame in neutral_walk.channels])
-    assert digest(rows) == "de8fec8eac68e9fb"
+    assert digest(rows) == "69989b330489b7e7"

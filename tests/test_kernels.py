@@ -257,3 +257,24 @@ def test_each_column_kernel_is_compiled_once_whatever_layout_its_callers_hold():
     done = subprocess.run([sys.executable, "-c", LAYOUTS_SCRIPT], capture_output=True, text=True, check=True)
     counts = dict(line.split() for line in done.stdout.splitlines())
     assert counts == {name: "1" for name in ("_encode", "_decode", "_quats", "_format_rows")}
+
+
+def test_turn_by_turns_in_the_parents_frame_and_writes_the_triple_nearest_the_input():
+    from motionstyle.kernels import rotation_change, turn_by
+
+    rng = np.random.default_rng(12)
+    orders = ("ZXY", "XYZ", "YZX")
+    angles = rng.uniform(-170.0, 170.0, size=(50, 3, 3)) * [1.0, 0.4, 1.0]
+    turn = rng.normal(0.0, 30.0, size=(50, 3))
+    out = turn_by(angles, order_axes(orders), turn)
+    for j, order in enumerate(orders):
+        expected = Rotation.from_rotvec(turn, degrees=True) * Rotation.from_euler(order, angles[:, j], degrees=True)
+        got = Rotation.from_euler(order, out[:, j], degrees=True)
+        assert np.all((expected.inv() * got).magnitude() < 1e-9)
+    assert np.abs(out - angles).max() < 180.0  # written near the input's angles, no whole turns
+    # rotation_change is what turns one clip's angles into another's, in the first one's frame
+    start, end = angles[:, 0], angles[:, 1]
+    axes = order_axes(("ZXY",))[0]
+    change = rotation_change(start, end, axes)
+    q_start, q_end = Rotation.from_euler("ZXY", start, degrees=True), Rotation.from_euler("ZXY", end, degrees=True)
+    assert np.all(((q_start * Rotation.from_rotvec(change, degrees=True)).inv() * q_end).magnitude() < 1e-9)

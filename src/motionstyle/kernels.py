@@ -790,21 +790,49 @@ def headings(angles_deg: np.ndarray, axes: np.ndarray, up: np.ndarray) -> np.nda
 
 
 @njit(cache=True)
-def _turn_about(angles: np.ndarray, i: int, j: int, k: int, up: np.ndarray, turn: np.ndarray,
-                out: np.ndarray) -> None:
-    q, near = np.empty(4), np.empty(3)
+def _turn_by(angles: np.ndarray, axes: np.ndarray, turn: np.ndarray, out: np.ndarray) -> None:
     for f in range(angles.shape[0]):
-        x, y, z, w = _quat_of_euler(angles[f, 0], angles[f, 1], angles[f, 2], i, j, k)
-        s, c = _sincos_deg(0.5 * turn[f])
-        q[0], q[1], q[2], q[3] = _product(s * up[0], s * up[1], s * up[2], c, x, y, z, w)
-        near[0], near[1], near[2] = angles[f, 0], angles[f, 1], angles[f, 2]
-        _quat_euler_near(q, i, j, k, near, out[f])
+        tx, ty, tz, tw = _exp_of(turn[f, 0], turn[f, 1], turn[f, 2])
+        for j in range(angles.shape[1]):
+            i0, i1, i2 = axes[j, 0], axes[j, 1], axes[j, 2]
+            a, b, c = angles[f, j, 0], angles[f, j, 1], angles[f, j, 2]
+            x, y, z, w = _quat_of_euler(a, b, c, i0, i1, i2)
+            x, y, z, w = _product(tx, ty, tz, tw, x, y, z, w)
+            out[f, j, 0], out[f, j, 1], out[f, j, 2] = _euler_near_of(x, y, z, w, i0, i1, i2, a, b, c)
+
+
+def turn_by(angles_deg: np.ndarray, axes: np.ndarray, turn_deg: np.ndarray) -> np.ndarray:
+    """Joints' Euler angles (n_frames, n_joints, 3), in the orders of ``axes`` (n_joints, 3),
+    turned by the rotation vectors ``turn_deg`` (n_frames, 3; degrees) in their parent's frame
+    (applied last: exp(v) · q), each written nearest the angles given."""
+    angles = np.ascontiguousarray(angles_deg, dtype=np.float64)
+    out = np.empty(angles.shape)
+    _turn_by(angles, axes, np.ascontiguousarray(turn_deg, dtype=np.float64), out)
+    return out
 
 
 def turn_about(angles_deg: np.ndarray, axes: np.ndarray, up: np.ndarray, turn_deg: np.ndarray) -> np.ndarray:
     """One joint's Euler angles (n_frames, 3) turned by ``turn_deg`` (n_frames,) about the unit
-    ``up`` axis of its parent's frame (applied last), each written nearest the angles given."""
-    angles = np.ascontiguousarray(angles_deg, dtype=np.float64)
-    out = np.empty(angles.shape)
-    _turn_about(angles, axes[0], axes[1], axes[2], _unit(up), np.ascontiguousarray(turn_deg, dtype=np.float64), out)
+    ``up`` axis of its parent's frame (applied last), each written nearest the angles given
+    (:func:`turn_by` about one axis)."""
+    turn = np.multiply.outer(np.asarray(turn_deg, dtype=np.float64), _unit(up))
+    return turn_by(np.asarray(angles_deg)[:, None], axes[None], turn)[:, 0]
+
+
+@njit(cache=True)
+def _change(start: np.ndarray, end: np.ndarray, i: int, j: int, k: int, out: np.ndarray) -> None:
+    for f in range(start.shape[0]):
+        sx, sy, sz, sw = _quat_of_euler(start[f, 0], start[f, 1], start[f, 2], i, j, k)
+        ex, ey, ez, ew = _quat_of_euler(end[f, 0], end[f, 1], end[f, 2], i, j, k)
+        x, y, z, w = _product(-sx, -sy, -sz, sw, ex, ey, ez, ew)
+        out[f, 0], out[f, 1], out[f, 2] = _log_of(x, y, z, w)
+
+
+def rotation_change(start_deg: np.ndarray, end_deg: np.ndarray, axes: np.ndarray) -> np.ndarray:
+    """Rotation vectors (degrees, n_frames × 3) of ``start⁻¹ · end``, one joint's Euler angles
+    (n_frames, 3) each in the order of ``axes`` (3,): what turns ``start`` into ``end``, in
+    ``start``'s frame."""
+    start = np.ascontiguousarray(start_deg, dtype=np.float64)
+    out = np.empty(start.shape)
+    _change(start, np.ascontiguousarray(end_deg, dtype=np.float64), axes[0], axes[1], axes[2], out)
     return out

@@ -32,15 +32,7 @@ import numpy as np
 
 from .bands import BandState, FastBand
 from .motion import ClipSource
-from .rotations import (
-    euler_to_quat,
-    order_axes,
-    quat_conjugate,
-    quat_multiply,
-    quat_to_euler_near,
-    quat_to_rotvec_deg,
-    rotvec_deg_to_quat,
-)
+from .rotations import order_axes
 from .skeleton import Skeleton
 from .spaces import JointLayout
 
@@ -193,14 +185,16 @@ class LegsUnderPelvis:
     pelvis_columns, leg_columns : ndarray
         The pelvis's rotation channels and the legs' first rotating joints' (3 each) in the
         rows (set by :meth:`on`).
+    pelvis_axes, leg_axes : ndarray
+        Their rotation orders' axes (:func:`~motionstyle.rotations.order_axes`).
     """
 
     pelvis: str
     band: FastBand
     pelvis_columns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     leg_columns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-    pelvis_order: str = ""
-    leg_orders: tuple[str, ...] = ()
+    pelvis_axes: np.ndarray = field(default_factory=lambda: np.zeros(3, np.int64))
+    leg_axes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
 
     @classmethod
     def design(cls, pelvis: str, frame_time: float) -> LegsUnderPelvis:
@@ -222,8 +216,8 @@ class LegsUnderPelvis:
                 legs.append(leg)
         return replace(self, pelvis_columns=skeleton.rotation_index[joint],
                        leg_columns=skeleton.rotation_index[legs].reshape(-1),
-                       pelvis_order=skeleton.rotation_order(joint),
-                       leg_orders=tuple(skeleton.rotation_order(j) for j in legs))
+                       pelvis_axes=order_axes((skeleton.rotation_order(joint),))[0],
+                       leg_axes=order_axes(tuple(skeleton.rotation_order(j) for j in legs)))
 
     def state(self) -> BandState:
         """A fresh state for one clip."""
@@ -236,12 +230,12 @@ class LegsUnderPelvis:
     def apply(self, input_pelvis: np.ndarray, out: np.ndarray, state: BandState) -> None:
         """Turn the legs of the styled rows ``out`` (in place) by the within-stride part of the
         pelvis's change from ``input_pelvis``."""
-        if not self.leg_orders:
+        from . import kernels  # compiled on first use
+
+        if not self.leg_axes.shape[0]:
             return
-        n, pelvis = out.shape[0], (self.pelvis_order,)
-        change = quat_multiply(quat_conjugate(euler_to_quat(np.asarray(out[:, self.pelvis_columns]), pelvis)),
-                               euler_to_quat(input_pelvis, pelvis))
-        turn = rotvec_deg_to_quat(state.split(quat_to_rotvec_deg(change)))
-        legs = np.asarray(out[:, self.leg_columns]).reshape(n, -1, 3)
-        turned = quat_multiply(turn[:, None], euler_to_quat(legs, self.leg_orders))
-        out[:, self.leg_columns] = quat_to_euler_near(turned, self.leg_orders, legs).reshape(n, -1)
+        n = out.shape[0]
+        change = kernels.rotation_change(out[:, self.pelvis_columns], input_pelvis, self.pelvis_axes)
+        legs = out[:, self.leg_columns].reshape(n, -1, 3)
+        turned = kernels.turn_by(legs, self.leg_axes, state.split(change))
+        out[:, self.leg_columns] = turned.reshape(n, -1)
