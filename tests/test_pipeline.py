@@ -107,3 +107,26 @@ def test_batch_output_folder_inside_the_input_folder_is_refused(tmp_path):
     with pytest.raises(ms.OutputError, match="the output folder is inside the input folder"):
         run_batch(tmp_path / "in", parts, tmp_path / "in" / "styled")
     assert not (tmp_path / "in" / "styled").exists()
+
+
+@pytest.mark.parametrize("settings", [
+    {}, {"root": "keep"}, {"feet": "off"}, {"feet": "ik"}, {"timing": "keep"}, {"timing": "phase"},
+    {"space": "euler"}, {"root": "keep", "feet": "off", "timing": "keep"}, {"joints": "upper-body"},
+    {"model": True}, {"parts": True},
+], ids=lambda s: ",".join(f"{k}={v}" for k, v in s.items()) or "defaults")
+def test_the_progress_total_is_known_before_the_first_chunk_and_reached(tmp_path, settings):
+    """The estimators count the passes their fit makes (a look at the first frames is none):
+    the bar's total never moves and the last chunk reaches it, whatever adds or drops a pass
+    (it moved back twice on a default transfer: 10 passes announced, 12 read)."""
+    settings = dict(settings)
+    reference: object = ms.read_bvh(bandai("walk_sad_001"))
+    if settings.pop("model", False):
+        reference = ms.fit_style_model([reference])
+    if settings.pop("parts", False):
+        parts = [(ms.StyleTransfer(joints="upper-body"), reference), (ms.StyleTransfer(joints="lower-body"), reference)]
+    else:
+        parts = [(ms.StyleTransfer(**settings), reference)]
+    calls = []
+    transfer_file(bandai("walk_normal_001"), parts, tmp_path / "out.bvh", progress=lambda d, t: calls.append((d, t)))
+    totals = {total for _, total in calls}
+    assert len(totals) == 1 and calls[-1][0] == calls[-1][1] and calls[-1][1] % 195 == 0, sorted(totals)

@@ -337,6 +337,36 @@ class ClipSource(Protocol):
         ...
 
 
+def take_rows(blocks: Iterable[np.ndarray], n_frames: int, n_channels: int) -> np.ndarray:
+    """The first ``n_frames`` rows of consecutive ``blocks`` (all of fewer), reading no block
+    more than needed (the blocks' generator is closed), shape (at most n_frames, n_channels)."""
+    rows: list[np.ndarray] = []
+    taken = 0
+    blocks = iter(blocks)
+    try:
+        for block in blocks:
+            rows.append(np.asarray(block[: n_frames - taken]))
+            taken += rows[-1].shape[0]
+            if taken >= n_frames:
+                break
+    finally:
+        close = getattr(blocks, "close", None)
+        if close is not None:
+            close()
+    return np.concatenate(rows) if rows else np.zeros((0, n_channels))
+
+
+def first_rows(clip: ClipSource, n_frames: int) -> np.ndarray:
+    """The first ``n_frames`` channel rows of ``clip`` (all of a shorter one): a look at a clip's
+    start (its up axis, a check of its first seconds), not a pass over it. A source that counts
+    its passes for a progress bar (a file's :class:`~motionstyle.io.BvhSource`) reads them by
+    its ``head``, which counts none."""
+    head = getattr(clip, "head", None)
+    if callable(head):
+        return np.asarray(head(n_frames))
+    return take_rows(clip.chunks(), n_frames, clip.skeleton.n_channels)
+
+
 def _literal_value(text: object) -> float:
     """The number a ``Frame Time:`` literal reads as (NaN if it reads as none)."""
     if not isinstance(text, str):

@@ -18,7 +18,6 @@ import numpy as np
 from .io import BvhSource, write_bvh_chunks
 from .io.bvh import check_precision
 from .io.gltf import GltfExport, check_gltf_settings, write_gltf
-from .model import StyleModel
 from .motion import Motion
 from .transfer import PartsTransfer, Reference, StyleTransfer
 
@@ -160,13 +159,7 @@ def _fit(input_path: str | os.PathLike[str], parts: Sequence[tuple[StyleTransfer
     transfer = PartsTransfer([settings for settings, _ in parts], timing_from=timing_from)
     transfer.check_params()
     source = BvhSource(input_path, chunk_frames=chunk_frames, progress=progress)
-    # per part: anchors and statistics (and the tilt's up axis, anchors, statistics), the foot
-    # clean-up's ground, the content check against a reference clip; then the passes that write
-    # and the input's cycles (contacts and rotations, after fitting the ground) for the timing part
-    timing, tempo = parts[transfer.timed_part(source.skeleton)]
-    retimes = timing.timing != "keep" and not (isinstance(tempo, StyleModel) and tempo.cycles is None)
-    source.passes = extra_passes + any(settings.cleans_feet(source.skeleton) for settings, _ in parts) + sum(
-        (5 if settings.root_mode(source.skeleton) == "tilt" else 2) + (not isinstance(reference, StyleModel))
-        for settings, reference in parts) + 2 * retimes
-    transfer.fit(source, [reference for _, reference in parts])
+    references = [reference for _, reference in parts]
+    source.passes = extra_passes + transfer.fit_passes(source.skeleton, references)
+    transfer.fit(source, references)
     return transfer, source

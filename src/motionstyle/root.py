@@ -20,6 +20,10 @@ from .groups import BodyGroups
 from .motion import Motion
 from .skeleton import Skeleton
 
+UP_AXIS_FRAMES = 4096
+"""Frames a clip's up axis is found from when only its start is looked at (a clip in memory's
+first chunk, whatever the source)."""
+
 
 def up_axis(motion: Motion) -> np.ndarray:
     """The world up direction, a signed unit axis such as ``[0, 1, 0]``, found from the data:

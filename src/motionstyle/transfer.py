@@ -42,13 +42,13 @@ from .feet import FootCleanup
 from .groups import BodyGroups
 from .maps import MAPS, bound_jitter
 from .model import StyleModel
-from .motion import ClipSource, Motion
+from .motion import ClipSource, Motion, first_rows
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, check_settings
 from .posture import broken_body, content_mismatch, measure_posture
 from .restyle import FittedMap, Jerks, Restyler, layout_for
 from .rig import SAME_REST_DEG, STEADY_DEG, AlignedClip, RigAlignment, RigRest, check_aligned_posture, same_rig
 from .roles import JointMatch, JointRoles, match_joints
-from .root import up_axis
+from .root import UP_AXIS_FRAMES, up_axis
 from .skeleton import Skeleton
 from .spaces import JointLayout, TiltSpace, make_space, quote
 from .stats import Gaussians
@@ -123,14 +123,7 @@ def _check_styled_body(transfer: _Estimator, source: ClipSource, reference: Refe
     fewer than ``min_frames`` frames (a live stream's short warm-up) is not judged: one frame in
     three is no share to speak of."""
     def head(clip: ClipSource) -> Motion:
-        rows: list[np.ndarray] = []
-        taken = 0
-        for block in clip.chunks():
-            rows.append(block[:max_frames - taken])
-            taken += len(rows[-1])
-            if taken >= max_frames:
-                break
-        return Motion(clip.skeleton, np.concatenate(rows), clip.frame_time)
+        return Motion(clip.skeleton, first_rows(clip, max_frames), clip.frame_time)
 
     if JointRoles.from_skeleton(source.skeleton).joint_of.keys().isdisjoint({"left_shin", "right_shin"}):
         return  # no legs to break
@@ -154,20 +147,22 @@ def _fit_timing(timing: str, up: Any, styled: ClipSource, reference: Reference,
     """The retimer fitted on the reference's cycles and the time map of the ``styled`` input
     (its cycles as the output will have them), or None, None with ``timing="keep"`` or a style
     model without cycles; notes what to warn about."""
-    if timing == "keep":
+    if not _retimes(timing, reference):
+        if timing != "keep":
+            notes.append(f"the timing is kept: {getattr(reference, 'cycles_reason', '')}")
         return None, None
     retimer = Retimer(timing, up=up)
-    if isinstance(reference, StyleModel):
-        if reference.cycles is None:
-            notes.append(f"the timing is kept: {reference.cycles_reason}")
-            return None, None
-        retimer.fit(reference.cycles)
-    else:
-        retimer.fit(reference)
+    retimer.fit(reference.cycles if isinstance(reference, StyleModel) else reference)
     plan, reason = retimer.time_map(styled)
     if reason:
         notes.append(reason)
     return retimer, plan
+
+
+def _retimes(timing: str, reference: Reference) -> bool:
+    """Whether a fit with ``timing`` and ``reference`` looks for the restyled input's cycles
+    (not with ``"keep"``, nor with a style model saved without cycle statistics)."""
+    return timing != "keep" and not (isinstance(reference, StyleModel) and reference.cycles is None)
 
 
 class StyledClip:
@@ -744,6 +739,18 @@ class StyleTransfer(_Estimator):
         pelvis = BodyGroups.from_skeleton(skeleton).pelvis
         return names + ([pelvis] if self.root_mode(skeleton) == "tilt" and pelvis is not None else [])
 
+    def fit_passes(self, skeleton: Skeleton, reference: Reference) -> int:
+        """How many times :meth:`fit` reads every frame of an input of ``skeleton`` styled
+        with ``reference``: what a progress bar counts (a look at the first frames is no pass).
+        Two for the map (anchors, statistics); with the tilt two more and one for the sway; one
+        for the foot clean-up's ground; one for the content check against a reference clip; two
+        for the restyled input's cycles when the timing changes."""
+        model = reference if isinstance(reference, StyleModel) else None
+        tilt = self.root_mode(skeleton) == "tilt" and not (model is not None and model.pelvis is None)
+        sway = tilt and not (model is not None and model.sway is None)
+        return (2 + 2 * tilt + sway + self.cleans_feet(skeleton) + (model is None)
+                + 2 * _retimes(self.timing_mode(skeleton), reference))
+
     def timing_mode(self, skeleton: Skeleton) -> str:
         """How clips of ``skeleton`` are retimed: ``timing``, or without it (the default)
         :data:`~motionstyle.options.DEFAULT_TIMING` when the selected joints include the legs
@@ -887,24 +894,44 @@ class PartsTransfer(_Estimator):
             raise SettingsError(f"{len(self.parts)} parts need {len(self.parts)} references, got {len(references)}")
         self.check_overlap(source.skeleton)
         self.timing_part_ = self.timed_part(source.skeleton)
-        owner = self.root_owner(source.skeleton)
-        self.parts_: list[StyleTransfer] = []
-        for k, (part, ref) in enumerate(zip(self.parts, references)):
-            fitted = part.clone().set_params(timing="keep")  # one timing for the whole body, below
-            if k != owner and fitted.root_mode(source.skeleton) != "keep":
-                fitted.set_params(root="keep")  # the pelvis is tilted once, by the owner
-            if any(done.feet_ is not None for done in self.parts_):
-                fitted.set_params(feet="off")  # one clean-up runs after all parts: fitted once
-            self.parts_.append(fitted.fit(source, ref))
-        timed = self.parts[self.timing_part_]
+        self.parts_: list[StyleTransfer] = [settings.fit(source, ref) for settings, ref in
+                                            zip(self._part_settings(source.skeleton), references)]
         notes: list[str] = []
-        # the part named by timing_from sets the tempo as asked; otherwise as it would alone
-        mode = (timed.timing or DEFAULT_TIMING) if self.timing_from is not None else timed.timing_mode(source.skeleton)
-        self.retimer_, self.time_map_ = _fit_timing(mode, timed.up, StyledClip(source, self),
+        self.retimer_, self.time_map_ = _fit_timing(self._timing_mode(source.skeleton),
+                                                    self.parts[self.timing_part_].up, StyledClip(source, self),
                                                     references[self.timing_part_], notes)
         for note in notes:
             warnings.warn(note, MotionStyleWarning, stacklevel=2)
         return self
+
+    def fit_passes(self, skeleton: Skeleton, references: Sequence[Reference]) -> int:
+        """How many times :meth:`fit` reads every frame of an input of ``skeleton`` (see
+        :meth:`StyleTransfer.fit_passes`): each part's, then the whole body's timing."""
+        timed = references[self.timed_part(skeleton)]
+        return (sum(part.fit_passes(skeleton, ref) for part, ref in zip(self._part_settings(skeleton), references))
+                + 2 * _retimes(self._timing_mode(skeleton), timed))
+
+    def _part_settings(self, skeleton: Skeleton) -> list[StyleTransfer]:
+        """Each part as it is fitted on clips of ``skeleton``: the input's timing (one timing for
+        the whole body, after), the pelvis tilted by its owner alone, one foot clean-up (the
+        first part's that cleans)."""
+        owner, cleans = self.root_owner(skeleton), False
+        settings = []
+        for k, part in enumerate(self.parts):
+            fitted = part.clone().set_params(timing="keep")
+            if k != owner and fitted.root_mode(skeleton) != "keep":
+                fitted.set_params(root="keep")
+            if cleans:
+                fitted.set_params(feet="off")
+            cleans = cleans or fitted.cleans_feet(skeleton)
+            settings.append(fitted)
+        return settings
+
+    def _timing_mode(self, skeleton: Skeleton) -> str:
+        """The whole body's timing: as asked of the part named by ``timing_from``, otherwise the
+        timed part's as it would be alone."""
+        timed = self.parts[self.timed_part(skeleton)]
+        return (timed.timing or DEFAULT_TIMING) if self.timing_from is not None else timed.timing_mode(skeleton)
 
     def retiming(self) -> tuple[Retimer, TimeMap | None] | None:
         if not hasattr(self, "parts_"):
@@ -938,12 +965,12 @@ def pelvis_joint(skeleton: Skeleton) -> str:
 
 
 def _clip_up(clip: ClipSource, up: Any) -> np.ndarray:
-    """``up`` if set, else the up axis found from the clip's first chunk."""
+    """``up`` if set, else the up axis found from the clip's first :data:`UP_AXIS_FRAMES` frames."""
     if up is not None:
         axis = np.asarray(up, dtype=np.float64)
         return axis / np.linalg.norm(axis)
-    first = next(iter(clip.chunks()), None)
-    if first is None or first.shape[0] == 0:
+    first = first_rows(clip, UP_AXIS_FRAMES)
+    if first.shape[0] == 0:
         return np.array([0.0, 1.0, 0.0])
     return up_axis(Motion(clip.skeleton, first, clip.frame_time))
 

@@ -20,7 +20,7 @@ from typing import Any, BinaryIO
 import numpy as np
 
 from ...errors import BvhError, printable
-from ...motion import Motion
+from ...motion import Motion, take_rows
 from ...options import MAX_DECIMALS
 from ...skeleton import Skeleton
 from ..lines import _count_line_ends, _long_line, max_line_bytes, parse_motion_lines
@@ -117,7 +117,8 @@ class BvhSource:
         Largest file kept in memory after its first read.
     progress : callable, optional
         ``progress(done, total)`` after each chunk: frames read over all passes so far, out of
-        ``passes × n_frames`` (``passes`` is what the caller expects, at least the passes begun).
+        ``passes × n_frames`` (``passes`` is what the caller expects, at least the passes begun;
+        a :meth:`head` is no pass).
 
     Examples
     --------
@@ -176,6 +177,11 @@ class BvhSource:
             if self.progress is not None:
                 self.progress(self._done, total)
             yield rows
+
+    def head(self, n_frames: int) -> np.ndarray:
+        """The first ``n_frames`` motion rows (all of a shorter file): a look at the clip's
+        start, not a pass (:attr:`progress` does not count it)."""
+        return take_rows(self._rows(), n_frames, self.skeleton.n_channels)
 
     def precision(self) -> np.ndarray:
         """Each channel's precision in the file: the most decimals its values are written with
