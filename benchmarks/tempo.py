@@ -56,7 +56,7 @@ def main() -> None:
                 styled = ms.StyleTransfer(timing=timing).fit(source, reference).transform(source)
             got[timing] = gait(styled)
             if timing == DEFAULT_TIMING:
-                paths.append((style, progression(reference), progression(styled)))
+                paths.append((style, root_speeds(reference), root_speeds(styled)))
             hits[timing][0] += abs(got[timing]["cadence"] / want["cadence"] - 1) <= 0.03
             hits[timing][1] += abs(got[timing]["speed"] / want["speed"] - 1) <= 0.15
         cells = [f"{want['cadence']:.2f}"] + [f"{got[t]['cadence']:.2f}" for t in TIMINGS]
@@ -72,14 +72,14 @@ def main() -> None:
           "side sway, reference | side sway, output |")
     print("|---|" + "---:|" * 6)
     near = 0
-    for style, want, got in paths:
-        near += abs(got["progression"] / want["progression"] - 1) <= 0.15
-        print(f"| {style} | " + " | ".join(f"{d[k]:.0f}" for k in ("path", "progression", "sway") for d in (want, got))
-              + " |")
+    for style, reference_speeds, output_speeds in paths:
+        near += abs(output_speeds["progression"] / reference_speeds["progression"] - 1) <= 0.15
+        print(f"| {style} | " + " | ".join(f"{d[k]:.0f}" for k in ("path", "progression", "sway")
+                                          for d in (reference_speeds, output_speeds)) + " |")
     print(f"\nprogression within 15% for {near}/{len(STYLES)} styles")
 
 
-def progression(motion: ms.Motion) -> dict[str, float]:
+def root_speeds(motion: ms.Motion) -> dict[str, float]:
     """The root's horizontal path speed, its progression (end less start over time) and its side
     sway (standard deviation of the velocity across the start-to-end direction), in file units
     (the walks': cm) per second, as ``gait``'s speed."""

@@ -21,10 +21,10 @@ from motionstyle.pipeline import transfer_file
 
 CASES: dict[str, tuple[str, dict[str, Any], str]] = {
     # style, settings, digest of the output channels (float64, column-major bytes)
-    "proud-default": ("proud", {}, "53cb8233b526b05f"),
-    "sad-default": ("sad", {}, "2aff4f6b97284829"),
-    "angry-paper-euler": ("angry", {"space": "euler", "method": "paper", "timing": "keep"}, "9459e97dd967221d"),
-    "old-ik-bound": ("old", {"feet": "ik", "jitter": "bound"}, "8ae72a69199c301a"),
+    "proud-default": ("proud", {}, "bc04da928ae409e2"),
+    "sad-default": ("sad", {}, "1b53819e73b5e766"),
+    "angry-paper-euler": ("angry", {"space": "euler", "method": "paper", "timing": "keep"}, "2f3b04eee46ea31a"),
+    "old-ik-bound": ("old", {"feet": "ik", "jitter": "bound"}, "d824d6df2d57a295"),
     "happy-upper-body": ("happy", {"joints": "upper-body"}, "fff5bf074bf9295d"),
 }
 
@@ -49,11 +49,11 @@ def test_model_file_and_stream_outputs_are_pinned(tmp_path: Path, neutral_walk: 
     assert digest(from_model.channels) == CASES["proud-default"][2]
     out = tmp_path / "out.bvh"
     transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], out)  # in the input's decimals
-    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "696dfcc6537eba7a"
+    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "73647e86a5c475d5"
     transfer_file(bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], out, precision="shortest",
                   overwrite=True)  # every value written as the shortest decimal that reads back exactly
-    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "17ef3d621403d11a"
+    assert hashlib.sha256(out.read_bytes()).hexdigest()[:16] == "12a5d1179e3cb906"
     transfer = ms.StyleTransfer(space="euler", timing="keep", feet="off", jitter="off").fit(neutral_walk, reference)
     stream = ms.StyleStream(transfer)
     rows = np.stack([stream.process(frame).copy() for frame in neutral_walk.channels])
-    assert digest(rows) == "69989b330489b7e7"
+    assert digest(rows) == "02cb6092609cbe90"

@@ -343,7 +343,8 @@ def test_an_output_written_with_root_positions_only_is_measured_with_its_own_cha
     portable = ms.read_bvh(tmp_path / "portable.bvh")
     assert portable.skeleton.channels != out.skeleton.channels
     faithful, folded = evaluate(neutral_walk, proud, out), evaluate(neutral_walk, proud, portable)
-    assert folded.foot_sliding == pytest.approx(faithful.foot_sliding, rel=1e-6)
+    # both are ~3e-6 cm/s (the feet planted): alike to a hundred-thousandth of a cm/s, or to 1e-6 of a real slide
+    assert folded.foot_sliding == pytest.approx(faithful.foot_sliding, rel=1e-6, abs=1e-5)
     assert folded.floor_penetration == pytest.approx(faithful.floor_penetration, abs=1e-6)
 
 

@@ -651,7 +651,8 @@ def rotvec_encode(angles_deg: np.ndarray, axes: np.ndarray, anchor: np.ndarray,
                   up: np.ndarray | None = None) -> np.ndarray:
     """Rotation vectors (degrees) of each rotation relative to its joint's ``anchor``:
     ``log(anchor⁻¹ · q)``; with ``up``, of the rotation's swing away from the ``up`` axis (its
-    tilt). angles (n_frames, n_joints, 3), any memory layout (read in place) → C order
+    tilt). angles (n_frames, n_joints, 3), any memory layout (read in place if column-major,
+    else copied so: :func:`frames_major`) → C order
     (statistics sum in memory order: their bits depend on it)."""
     angles = frames_major(angles_deg)
     out = np.empty(angles.shape)
@@ -665,7 +666,8 @@ def rotvec_decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, nea
     """Euler angles (degrees) of ``anchor · exp(v)`` — with ``up``, of ``heading(near) · anchor ·
     exp(v)`` — each the equivalent triple nearest ``near_deg`` (see
     :func:`motionstyle.rotations.quat_to_euler_near`). All of shape (n_frames, n_joints, 3),
-    any memory layout (read in place); the result has the samples' layout."""
+    any memory layout (``near_deg`` read in place if column-major, else copied so:
+    :func:`frames_major`); the result has the samples' layout."""
     v = np.asarray(samples, dtype=np.float64)
     near = frames_major(near_deg)
     out = np.empty_like(v)
@@ -696,9 +698,9 @@ def affine(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.
 
 def euler_quats(angles_deg: np.ndarray, axes: np.ndarray, libm: bool = False) -> np.ndarray:
     """Quaternions (n_frames, n_joints, 4) of Euler angles (n_frames, n_joints, 3), any memory
-    layout, read in place: with the polynomial sines (vectorised, as every kernel here), or
-    with ``libm`` libm's (:func:`motionstyle.rotations.euler_to_quat`'s bits); the two agree
-    to an ulp or two."""
+    layout (read in place if column-major, else copied so: :func:`frames_major`): with the
+    polynomial sines (vectorised, as every kernel here), or with ``libm`` libm's
+    (:func:`motionstyle.rotations.euler_to_quat`'s bits); the two agree to an ulp or two."""
     angles = frames_major(angles_deg)
     out = np.empty(angles.shape[:2] + (4,))
     run_frames(_quats, _quats_tiles, angles.shape[0], angles, axes, libm, out)

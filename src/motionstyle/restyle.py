@@ -3,8 +3,8 @@ channel rows (:class:`Restyler`), a live frame being a block of one row.
 
 A :class:`FittedMap` holds what a fit learned for a set of joints (spaces, Gaussians, the
 affine map, strength); a :class:`Restyler` carries one clip's state from block to block (the
-unwrapping, the band split, the foot clean-up), so a clip styled whole, in chunks or frame by
-frame gives the same bits. The estimators (:mod:`motionstyle.transfer`) make both.
+unwrapping, the band split, the legs under the pelvis, the sway, the foot clean-up), so a clip
+styled whole, in chunks or frame by frame gives the same bits. The estimators (:mod:`motionstyle.transfer`) make both.
 
 Examples
 --------
@@ -156,7 +156,8 @@ class FittedMap:
 
 class Restyler:
     """A fitted transfer applied to one clip's consecutive blocks of rows (of any length, a
-    single frame included), carrying the unwrapping state from block to block.
+    single frame included), carrying the unwrapping state (and the pelvis's and feet's) from
+    block to block.
 
     Made by :meth:`~motionstyle.transfer.StyleTransfer.restyler`; its ``transform``, the file pipeline
     and :class:`~motionstyle.stream.StyleStream` all apply a transfer through one.
@@ -211,10 +212,11 @@ class Restyler:
             out[...] = rows
         for (fitted, layout), unwrap, band in zip(self._steps, self._unwrappers, self._bands):  # disjoint joints
             fitted.apply(out, layout, unwrap, band)
+        if self._legs is not None:
+            assert self._legs_state is not None and pelvis is not None
+            self._legs.apply(pelvis, out, self._legs_state)
         if self._sway is not None and self._swaying is not None:
             self._sway.apply(out, self._swaying)
-        if self._legs is not None and self._legs_state is not None and pelvis is not None:
-            self._legs.apply(pelvis, out, self._legs_state)
         if self._cleaner is not None:
             self._cleaner(rows, out)
         return out

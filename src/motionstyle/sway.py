@@ -1,10 +1,11 @@
-"""The pelvis's turn within each stride, scaled to the reference's.
+"""The pelvis within each stride: its turn scaled to the reference's, its legs kept under its roll.
 
 Walking, the pelvis turns about the vertical with every step (the pelvic rotation, about 16°
-peak to peak in a brisk walk, half that in a proud or a hesitant one), and that turn lengthens
-the stride. ``root="tilt"`` maps the pelvis's tilt and keeps its heading, so without this the
-styled walk keeps the input's pelvic rotation and strides longer than the reference: a proud
-walk 17% too fast at the reference's cadence.
+peak to peak in a brisk walk, half that in a proud or a hesitant one). ``root="tilt"`` maps the
+pelvis's tilt and keeps its heading, so without :class:`PelvisSway` the styled walk keeps the
+input's pelvic rotation: a proud output turned its hips 17° peak to peak against the
+reference's 8°. And the legs hang from the pelvis, so without :class:`LegsUnderPelvis` the
+mapped tilt swings the planted legs sideways and the walk waddles.
 
 The heading angle about the up axis is split by a causal high-pass (:class:`~motionstyle.bands.FastBand`
 at :data:`SWAY_HZ`, below any stride frequency, above a path's turning) into the path's heading
@@ -26,7 +27,7 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -164,37 +165,39 @@ def _scale_for(a: np.ndarray, b: np.ndarray, spread: float) -> float:
 
 @dataclass(frozen=True, eq=False)
 class LegsUnderPelvis:
-    """The legs keep their world rotation while the styled pelvis swings within each stride.
+    """The legs keep their world rotation while the tilt map swings the pelvis within each stride.
 
-    ``root="tilt"`` maps the pelvis's tilt and scales its sway, and the legs hang from the
-    pelvis: where the styled pelvis rolls in another rhythm than the input's, its planted legs
-    swing sideways, the root follows the feet (the foot clean-up) and the walk waddles. A proud
-    output's pelvis went 21 cm from side to side against the reference's 7 (and the outputs'
-    paths measured up to 18% longer than the ground they cover). Here the first rotating joint
-    of each leg below the pelvis (the thigh, or a hip joint such as CMU's ``LHipJoint``) takes
-    the within-stride part of the difference ``P_out⁻¹ · P_in`` between the input's pelvis and
-    the styled one (its high-pass at :data:`LEGS_HZ`), as hips under a rolling pelvis do; the
-    slow part, the style's posture (a lean, a tilt held through the walk), the legs keep.
-    Causal, carried from block to block, so files, memory and a live stream agree.
+    ``root="tilt"`` maps the pelvis's tilt, and the legs hang from the pelvis: where the mapped
+    pelvis rolls in another rhythm than the input's, its planted legs swing sideways, the root
+    follows the feet (the foot clean-up) and the walk waddles. A proud output's pelvis went 21 cm
+    from side to side against the reference's 7 (and the outputs' paths measured up to 18%
+    longer than the ground they cover). Here the first rotating joint of each leg below the
+    pelvis (the thigh, or a hip joint such as CMU's ``LHipJoint``, which the foot clean-up's legs
+    skip) takes the within-stride part of the tilt map's change, ``P_map⁻¹ · P_in`` (its rotation
+    vector high-passed at :data:`LEGS_HZ`), as hips under a rolling pelvis do. The slow part, the
+    style's posture (a lean, a tilt held through the walk), still reaches the legs, and so does
+    the scaled sway (:class:`PelvisSway`, applied after): a pelvis turning about the vertical
+    carries its legs, and the stride, with it. Causal, carried from block to block, so files,
+    memory and a live stream agree. An upper-body transfer that tilts the pelvis keeps, so, its
+    legs where the input has them in the world (their channels change by the pelvis's swing).
 
     Attributes
     ----------
     pelvis : str
     band : FastBand
         The high-pass for the clips' frame rate.
-    pelvis_columns, leg_columns : ndarray
+    pelvis_columns, leg_columns : ndarray or None
         The pelvis's rotation channels and the legs' first rotating joints' (3 each) in the
-        rows (set by :meth:`on`).
-    pelvis_axes, leg_axes : ndarray
-        Their rotation orders' axes (:func:`~motionstyle.rotations.order_axes`).
+        rows, and ``pelvis_axes``, ``leg_axes`` their rotation orders' axes
+        (:func:`~motionstyle.rotations.order_axes`): set by :meth:`on`, None before.
     """
 
     pelvis: str
     band: FastBand
-    pelvis_columns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-    leg_columns: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
-    pelvis_axes: np.ndarray = field(default_factory=lambda: np.zeros(3, np.int64))
-    leg_axes: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
+    pelvis_columns: np.ndarray | None = None
+    leg_columns: np.ndarray | None = None
+    pelvis_axes: np.ndarray | None = None
+    leg_axes: np.ndarray | None = None
 
     @classmethod
     def design(cls, pelvis: str, frame_time: float) -> LegsUnderPelvis:
@@ -202,8 +205,9 @@ class LegsUnderPelvis:
         return cls(pelvis, FastBand.design(frame_time, LEGS_HZ))
 
     def on(self, skeleton: Skeleton) -> LegsUnderPelvis:
-        """These legs in rows of ``skeleton``: each branch below the pelvis but the largest
-        (the upper body), down to its first joint with rotation channels."""
+        """These legs in rows of ``skeleton``: each branch below the pelvis outside its upper
+        body (:class:`~motionstyle.groups.BodyGroups`), down to its first joint with rotation
+        channels."""
         from .groups import BodyGroups
 
         joint = skeleton.index(self.pelvis)
@@ -225,6 +229,7 @@ class LegsUnderPelvis:
 
     def input_pelvis(self, rows: np.ndarray) -> np.ndarray:
         """The input's pelvis angles of a block, kept before the block is styled (in place)."""
+        assert self.pelvis_columns is not None, "LegsUnderPelvis.on(skeleton) first"
         return np.array(rows[:, self.pelvis_columns])
 
     def apply(self, input_pelvis: np.ndarray, out: np.ndarray, state: BandState) -> None:
@@ -232,6 +237,8 @@ class LegsUnderPelvis:
         pelvis's change from ``input_pelvis``."""
         from . import kernels  # compiled on first use
 
+        assert self.leg_columns is not None and self.leg_axes is not None and self.pelvis_axes is not None, \
+            "LegsUnderPelvis.on(skeleton) first"
         if not self.leg_axes.shape[0]:
             return
         n = out.shape[0]

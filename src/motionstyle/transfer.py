@@ -395,9 +395,9 @@ class StyleTransfer(_Estimator):
     sway_ : PelvisSway or None
         With the tilt, the pelvis's turn within each stride scaled to the reference's
         (:mod:`motionstyle.sway`; None for a style model saved without it).
-    legs_ : LegsUnderPelvis or None
-        With the tilt, the legs kept under the styled pelvis's swing within each stride
-        (:class:`~motionstyle.sway.LegsUnderPelvis`).
+    legs_under_pelvis_ : LegsUnderPelvis or None
+        With the tilt, the legs kept under the tilt map's swing of the pelvis within each
+        stride (:class:`~motionstyle.sway.LegsUnderPelvis`).
     maps_ : list of FittedMap
         Every fitted map, applied in order (body, then pelvis tilt).
     joint_match_ : JointMatch
@@ -523,13 +523,13 @@ class StyleTransfer(_Estimator):
         strength = resolve_strength(self.strength, tuple(names), skeleton)
         body = self._fit_map(JointLayout.of(skeleton, names), source, reference, self.space, strength, notes)
         maps = [body]
-        self.tilt_, self.sway_, self.legs_ = None, None, None
+        self.tilt_, self.sway_, self.legs_under_pelvis_ = None, None, None
         self.root_ = self.root_mode(skeleton)
         if self.root_ == "tilt":
             try:
                 self.tilt_ = self._fit_tilt(skeleton, source, reference, notes)
                 maps.append(self.tilt_)
-                self.legs_ = LegsUnderPelvis.design(self.tilt_.layout.names[0], source.frame_time)
+                self.legs_under_pelvis_ = LegsUnderPelvis.design(self.tilt_.layout.names[0], source.frame_time)
                 self.sway_ = self._fit_sway(source, reference, notes)
             except SkeletonError as exc:  # the pelvis keeps the input's rotation: said, not refused
                 notes.append(f"the root's rotation is left as it is (root='tilt' cannot tilt it): {exc}")
@@ -791,7 +791,7 @@ class StyleTransfer(_Estimator):
             raise NotFittedError(f"call fit(source, reference) before using this {type(self).__name__}")
         skeleton = skeleton or self.skeleton_
         return Restyler([(m, layout_for(m, skeleton)) for m in self.maps_], skeleton, self.feet_, self.sway_,
-                        self.legs_)
+                        self.legs_under_pelvis_)
 
 
 class PartsTransfer(_Estimator):
@@ -946,7 +946,7 @@ class PartsTransfer(_Estimator):
         steps = [(m, layout_for(m, skeleton)) for part in self.parts_ for m in part.maps_]
         feet = next((part.feet_ for part in self.parts_ if part.feet_ is not None), None)
         sway = next((part.sway_ for part in self.parts_ if part.sway_ is not None), None)
-        legs = next((part.legs_ for part in self.parts_ if part.legs_ is not None), None)
+        legs = next((part.legs_under_pelvis_ for part in self.parts_ if part.legs_under_pelvis_ is not None), None)
         return Restyler(steps, skeleton, feet, sway, legs)
 
 

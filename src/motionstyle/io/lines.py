@@ -413,11 +413,12 @@ def _shortest_columns(n_channels: int) -> np.ndarray:
 
 
 def _checked_decimals(decimals: np.ndarray, n_channels: int) -> np.ndarray:
-    places = np.array(decimals, dtype=np.int64)  # a read-only copy: one compiled signature, as the shortest's
+    places = np.asarray(decimals, dtype=np.int64)
     if places.shape != (n_channels,) or ((places < _SHORTEST) | (places > MAX_DECIMALS)).any():
         raise ValueError(f"decimals must be {n_channels} counts from 0 to {MAX_DECIMALS} or -1, got {decimals!r}")
-    places.flags.writeable = False
-    return places
+    view = places.view()  # read-only, as the shortest's: one compiled signature
+    view.flags.writeable = False
+    return view
 
 
 # ---------------------------------------------------------------------------- shortest digits
