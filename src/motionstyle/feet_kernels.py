@@ -43,36 +43,39 @@ from .kernels import (
 )
 
 
-@njit(cache=True)
+# The 3-vector and quaternion helpers below (and kernels' _multiply, _copy, _turn) are inlined
+# by Numba: the clean-up calls them hundreds of times a frame, and as calls they made its pass
+# 2.5x slower (438 against 170 ms per 50,000 frames of a real walk), for 2 s more compiling once.
+@njit(cache=True, inline="always")
 def _dot(a: np.ndarray, b: np.ndarray) -> float:
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _norm(a: np.ndarray) -> float:
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _difference(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """out = a − b (3-vectors, no temporary array)."""
     out[0], out[1], out[2] = a[0] - b[0], a[1] - b[1], a[2] - b[2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _step(a: np.ndarray, scale: float, v: np.ndarray, out: np.ndarray) -> None:
     """out = a + scale · v (3-vectors, no temporary array)."""
     out[0], out[1], out[2] = a[0] + scale * v[0], a[1] + scale * v[1], a[2] + scale * v[2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _level(v: np.ndarray, up: np.ndarray) -> None:
     """Remove ``v``'s component along the unit axis ``up``, in place."""
     along = _dot(v, up)
     v[0], v[1], v[2] = v[0] - along * up[0], v[1] - along * up[1], v[2] - along * up[2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _conjugate(q: np.ndarray, out: np.ndarray) -> None:
     out[0], out[1], out[2], out[3] = -q[0], -q[1], -q[2], q[3]
 

@@ -222,7 +222,7 @@ def _euler_quat(a: float, b: float, c: float, i: int, j: int, k: int, q: np.ndar
     q[0], q[1], q[2], q[3] = _quat_of_euler(a, b, c, i, j, k)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _multiply(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """out = a ⊗ b (out must not alias a or b)."""
     out[0], out[1], out[2], out[3] = _product(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3])
@@ -281,7 +281,7 @@ def _twist_of(x: float, y: float, z: float, w: float, up0: float, up1: float,
     return 0.0, 0.0, 0.0, 1.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _copy(source: np.ndarray, out: np.ndarray) -> None:
     """out[:] = source for vectors of one length, with no shape check (whose error message
     costs seconds of compiling in every kernel that copies)."""
@@ -723,7 +723,7 @@ def _turned(qx: float, qy: float, qz: float, qw: float, v0: float, v1: float,
             v2 + qw * t2 + (qx * t1 - qy * t0))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _turn(q: np.ndarray, v0: float, v1: float, v2: float, out: np.ndarray) -> None:
     """out += q · v (the vector (v0, v1, v2) turned by unit quaternion q)."""
     o0, o1, o2 = _turned(q[0], q[1], q[2], q[3], v0, v1, v2)
