@@ -539,22 +539,28 @@ def gather_columns(source: np.ndarray, columns: np.ndarray, out: np.ndarray) -> 
 
 @njit(cache=True)
 def _blend(start: np.ndarray, end: np.ndarray, axes: np.ndarray, fraction: np.ndarray, near: np.ndarray,
-           out: np.ndarray) -> None:
-    q0, q1, rel, v, e, q = np.empty(4), np.empty(4), np.empty(4), np.empty(3), np.empty(4), np.empty(4)
-    for f in range(start.shape[0]):
+           out: np.ndarray, first: int, stop: int) -> None:
+    """Frames ``first:stop`` of :func:`slerp_euler`."""
+    for f in range(first, stop):
         for j in range(start.shape[1]):
             i0, i1, i2 = axes[j, 0], axes[j, 1], axes[j, 2]
             t = fraction[f, j]
-            _euler_quat(start[f, j, 0], start[f, j, 1], start[f, j, 2], i0, i1, i2, q0)
-            _euler_quat(end[f, j, 0], end[f, j, 1], end[f, j, 2], i0, i1, i2, q1)
-            q0[0], q0[1], q0[2] = -q0[0], -q0[1], -q0[2]
-            _multiply(q0, q1, rel)
-            q0[0], q0[1], q0[2] = -q0[0], -q0[1], -q0[2]
-            _log(rel, v)
-            v[0], v[1], v[2] = v[0] * t, v[1] * t, v[2] * t
-            _exp(v, e)
-            _multiply(q0, e, q)
-            _quat_euler_near(q, i0, i1, i2, near[f, j], out[f, j])
+            ax, ay, az, aw = _quat_of_euler(start[f, j, 0], start[f, j, 1], start[f, j, 2], i0, i1, i2)
+            bx, by, bz, bw = _quat_of_euler(end[f, j, 0], end[f, j, 1], end[f, j, 2], i0, i1, i2)
+            rx, ry, rz, rw = _product(-ax, -ay, -az, aw, bx, by, bz, bw)
+            vx, vy, vz = _log_of(rx, ry, rz, rw)
+            ex, ey, ez, ew = _exp_of(vx * t, vy * t, vz * t)
+            x, y, z, w = _product(ax, ay, az, aw, ex, ey, ez, ew)
+            out[f, j, 0], out[f, j, 1], out[f, j, 2] = _euler_near_of(x, y, z, w, i0, i1, i2, near[f, j, 0],
+                                                                       near[f, j, 1], near[f, j, 2])
+
+
+@njit(cache=True, parallel=True)
+def _blend_tiles(start: np.ndarray, end: np.ndarray, axes: np.ndarray, fraction: np.ndarray, near: np.ndarray,
+                 out: np.ndarray) -> None:
+    n = start.shape[0]
+    for t in prange((n + TILE - 1) // TILE):
+        _blend(start, end, axes, fraction, near, out, t * TILE, min(n, (t + 1) * TILE))
 
 
 def slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, axes: np.ndarray, fraction: np.ndarray,
@@ -568,7 +574,8 @@ def slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, axes: np.ndarray, fr
                                                                  dtype=np.float64)
     t = np.ascontiguousarray(np.broadcast_to(np.asarray(fraction, dtype=np.float64), start.shape[:2]))
     out = np.empty_like(start)
-    _blend(start, np.ascontiguousarray(end_deg, dtype=np.float64), axes, t, near, out)
+    run_frames(_blend, _blend_tiles, start.shape[0], start, np.ascontiguousarray(end_deg, dtype=np.float64), axes, t,
+               near, out)
     return out
 
 
