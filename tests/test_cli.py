@@ -159,6 +159,36 @@ def test_outputs_of_a_format_the_command_does_not_write_are_refused_in_one_line(
         assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize("command", ["transfer", "fit", "plot"])
+def test_an_output_that_is_a_folder_is_named_as_one(tmp_path, capsys, command):
+    """An existing folder given as the output file is refused as a folder (it was refused for
+    its missing suffix, which is not the point)."""
+    (tmp_path / "out").mkdir()
+    walk, proud = str(bandai("walk_normal_001")), str(bandai("walk_proud_001"))
+    args = {"transfer": ["transfer", walk, "--style", proud], "fit": ["fit", proud],
+            "plot": ["plot", walk, proud, walk]}[command]
+    assert main([*args, "-o", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "is a folder; give the output file's name" in err and "suffix" not in err
+    assert list((tmp_path / "out").iterdir()) == []
+
+
+def test_a_style_model_as_the_reference_of_plot_is_refused_as_evaluate_refuses_it(tmp_path, capsys):
+    """Both commands measure the reference's frames: a model is named as one, with the remedy
+    (plot said "not a BVH file: expected 'HIERARCHY'")."""
+    model = tmp_path / "tired.style"
+    walk, tired = str(bandai("walk_normal_001")), str(bandai("walk_tired_001"))
+    assert main(["fit", tired, "-o", str(model)]) == 0
+    capsys.readouterr()
+    for args in (["plot", walk, str(model), walk, "--joint", "Hips", "-o", str(tmp_path / "p.png")],
+                 ["evaluate", walk, str(model), walk]):
+        assert main(args) == 2
+        err = capsys.readouterr().err
+        assert f"{args[0]} needs the reference clip (a BVH file), not a style model" in err, err
+        assert "give one of the clips it was fitted on" in err
+    assert not (tmp_path / "p.png").exists()
+
+
 def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at_all(capsys, monkeypatch):
     from numba import njit
 

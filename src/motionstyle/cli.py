@@ -486,10 +486,12 @@ class _Inputs:
 def _bvh_output(text: str) -> Path | os.PathLike[str]:
     """argparse type of a BVH output (``transfer`` also writes glTF): ``-`` is standard output."""
     if text != "-":
+        _not_a_folder(text)
         suffix = Path(text).suffix.lower()
         if suffix not in (".bvh", ".glb", ".gltf"):
-            raise argparse.ArgumentTypeError(f"{text}: writes .bvh (or .glb/.gltf for transfer), not "
-                                             f"{suffix or 'a name without a suffix'!r}; export writes .npz")
+            raise argparse.ArgumentTypeError(f"{text}: the output is a .bvh file (transfer also writes .glb or "
+                                             f".gltf; motionstyle export writes .npz), not "
+                                             f"{suffix or 'a name without a suffix'!r}")
         return Path(text)
     from .io.files import STDOUT
 
@@ -512,7 +514,15 @@ def _file_output(text: str) -> Path:
     if text == "-":
         raise argparse.ArgumentTypeError("only BVH output (transfer, convert) can go to standard output ('-'); "
                                          "give a file name")
+    _not_a_folder(text)
     return Path(text)
+
+
+def _not_a_folder(text: str) -> None:
+    """Refuse an output file named by an existing folder, saying so (its suffix is not the point)."""
+    if Path(text).is_dir():
+        raise argparse.ArgumentTypeError(f"{text}: is a folder; give the output file's name (only batch "
+                                         "writes into a folder)")
 
 
 def _output_as(*suffixes: str) -> Callable[[str], Path]:
@@ -916,16 +926,24 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _reference_clip(path: Path | os.PathLike[str], command: str, why: str) -> Motion:
+    """The reference clip a command measures, read from ``path``; a style model (which keeps no
+    frames) is refused saying ``why`` the command needs them."""
+    from .model import StyleModel, load_reference
+
+    reference = load_reference(path)
+    if isinstance(reference, StyleModel):
+        raise InputError(f"{_shown(path)}: {command} needs the reference clip (a BVH file), not a style model: "
+                         f"{why}, which a model does not keep; give one of the clips it was fitted on")
+    return reference
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> int:
     from .evaluate import evaluate
     from .io import read_bvh
-    from .model import StyleModel, load_reference
 
-    source, reference = read_bvh(args.input), load_reference(args.reference)
-    if isinstance(reference, StyleModel):  # the measures compare the reference's own frames
-        raise InputError(f"{_shown(args.reference)}: evaluate needs the reference clip (a BVH file), not a style "
-                         "model: its jitter and mean rotations come from the clip's frames, which a model does not "
-                         "keep; give one of the clips it was fitted on")
+    source = read_bvh(args.input)
+    reference = _reference_clip(args.reference, "evaluate", "its jitter and mean rotations come from the clip's frames")
     outputs = [read_bvh(path) for path in args.output]
     results = [evaluate(source, reference, output) for output in outputs]
     if args.json:
@@ -1155,7 +1173,8 @@ def _cmd_plot(args: argparse.Namespace) -> int:
     from .render.plot import plot_joint_stats
 
     check_output_path(args.png_path, [args.input, args.reference, args.output], overwrite=args.force)
-    plot_joint_stats(read_bvh(args.input), read_bvh(args.reference), read_bvh(args.output), args.joint,
+    reference = _reference_clip(args.reference, "plot", "the plot shows the clip's frames")
+    plot_joint_stats(read_bvh(args.input), reference, read_bvh(args.output), args.joint,
                      args.png_path, space=args.space, overwrite=args.force)
     print(f"wrote {_shown(args.png_path)}", file=sys.stderr)
     return EXIT_OK
