@@ -189,6 +189,13 @@ def test_a_style_model_as_the_reference_of_plot_is_refused_as_evaluate_refuses_i
     assert not (tmp_path / "p.png").exists()
 
 
+@pytest.mark.parametrize("option", [["--warmup", "5"], ["--forgetting", "0.99"], ["--refit-every", "3"]])
+def test_an_online_option_without_online_is_refused_not_ignored(capsys, option):
+    walk, sad = str(bandai("walk_normal_001")), str(bandai("walk_sad_001"))
+    assert main(["stream", "--style", sad, "--skeleton", walk, *option]) == 2
+    assert f"stream: {option[0]} only with --online" in capsys.readouterr().err
+
+
 def test_the_first_compile_of_a_kernel_is_announced_once_and_a_cached_one_not_at_all(capsys, monkeypatch):
     from numba import njit
 

@@ -220,11 +220,12 @@ def build_parser() -> argparse.ArgumentParser:
     _add_number(p, "--idle-timeout", default=300.0, metavar="SECONDS",
                 help="--listen: close a client that sends nothing, or reads nothing, for this long")
     p.add_argument("--online", action="store_true", help="estimate the input statistics on the fly")
-    _add_number(p, "--warmup", default=60, metavar="N",
+    _add_number(p, "--warmup", default=ONLINE_DEFAULTS["warmup"], metavar="N",
                 help="--online: frames passed through unchanged while statistics gather")
-    _add_number(p, "--forgetting", default=0.999, metavar="F",
+    _add_number(p, "--forgetting", default=ONLINE_DEFAULTS["forgetting"], metavar="F",
                 help="--online: weight decay per frame, 1 = remember everything")
-    _add_number(p, "--refit-every", default=10, metavar="N", help="--online: refit the map every N frames")
+    _add_number(p, "--refit-every", default=ONLINE_DEFAULTS["refit_every"], metavar="N",
+                help="--online: refit the map every N frames")
     p.set_defaults(func=_cmd_stream)
 
     p = sub.add_parser("fit", help="pool one or more style clips into a saved style model",
@@ -331,6 +332,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _setting(flag: str) -> str:
     """The keyword of :data:`PARAMETERS` an option sets: ``--min-coverage`` sets ``min_coverage``."""
     return flag.removeprefix("--").replace("-", "_")
+
+
+ONLINE_DEFAULTS: dict[str, float] = {"warmup": 60, "forgetting": 0.999, "refit_every": 10}
+"""The defaults of ``stream``'s ``--online`` options (given without ``--online``, they are refused)."""
 
 
 def _add_number(p: argparse.ArgumentParser, flag: str, *, default: float, help: str,
@@ -1065,6 +1070,10 @@ def _cmd_stream(args: argparse.Namespace) -> int:
     from .stream import LineServer, OnlineStyleStream, StyleStream, run_line_stream
     from .transfer import PartsTransfer
 
+    changed = [f"--{name.replace('_', '-')}" for name, value in ONLINE_DEFAULTS.items() if getattr(args, name) != value]
+    if changed and not args.online:
+        raise SettingsError(f"stream: {', '.join(changed)} only with --online (without it the map is fitted once, "
+                            "offline, on the --skeleton clip)")
     if args.timing not in (None, "keep"):
         raise SettingsError(f"stream: --timing {args.timing} changes the number of frames, and a live stream "
                             "writes one styled frame per frame received; the stream keeps the input's timing "
