@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import inspect
 import math
+import warnings
 
 import pytest
 
@@ -124,7 +125,9 @@ def _check(cls: type, **settings) -> None:
 
 
 def _online(**settings) -> None:
-    ms.OnlineStyleStream(ms.demo_walk(), ms.demo_walk().skeleton, ms.StyleTransfer(timing="keep"), **settings)
+    with warnings.catch_warnings():  # a warm-up shorter than a stride is allowed, and warned about
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        ms.OnlineStyleStream(ms.demo_walk(), ms.demo_walk().skeleton, ms.StyleTransfer(timing="keep"), **settings)
 
 
 def _server(**settings) -> None:

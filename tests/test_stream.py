@@ -207,3 +207,32 @@ def test_a_short_online_warmup_on_a_real_walk_styles_the_rest(neutral_walk, warm
         out = np.array([stream.process(f).copy() for f in neutral_walk.channels])
     assert np.array_equal(out[:warmup], neutral_walk.channels[:warmup])
     assert not np.array_equal(out[warmup + 5:], neutral_walk.channels[warmup + 5:])
+
+
+def test_the_online_style_comes_in_without_a_jump_after_the_warm_up(neutral_walk):
+    """The frame after the warm-up was the styled clip's at once: the root 28 cm back and the arms
+    12-20 degrees away in one frame, on a walk stepping 5 cm a frame. The style now comes in over
+    half a second, the root starting from where the input has it."""
+    from motionstyle.root import root_position_columns
+
+    reference = ms.read_bvh(bandai("walk_proud_001"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        stream = OnlineStyleStream(reference, neutral_walk.skeleton, ms.StyleTransfer(timing="keep"), warmup=60)
+        out = np.array([stream.process(f).copy() for f in neutral_walk.channels])
+    root = root_position_columns(neutral_walk.skeleton)
+    steps = np.linalg.norm(np.diff(out[:, root], axis=0), axis=1)
+    input_steps = np.linalg.norm(np.diff(neutral_walk.channels[:, root], axis=0), axis=1)
+    assert steps[55:75].max() < 1.5 * input_steps.max()
+    rotations = np.setdiff1d(np.arange(neutral_walk.skeleton.n_channels), root)
+    turns = np.abs(np.diff(out[:, rotations], axis=0))
+    input_turns = np.abs(np.diff(neutral_walk.channels[:, rotations], axis=0))
+    assert turns[55:75].max() < 2.0 * input_turns.max() + 1.0
+    assert not np.array_equal(out[80:], neutral_walk.channels[80:])  # styled after the hand-over
+
+
+def test_an_online_warm_up_shorter_than_a_stride_is_warned_about(neutral_walk):
+    reference = ms.read_bvh(bandai("walk_proud_001"))
+    with pytest.warns(ms.MotionStyleWarning, match=r"a warm-up of 10 frames \(0.33 s\) is shorter than a stride.*"
+                                                   r"give at least 30 frames"):
+        OnlineStyleStream(reference, neutral_walk.skeleton, ms.StyleTransfer(timing="keep"), warmup=10)

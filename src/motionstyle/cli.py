@@ -525,7 +525,11 @@ def _file_output(text: str) -> Path:
 
 def _not_a_folder(text: str) -> None:
     """Refuse an output file named by an existing folder, saying so (its suffix is not the point)."""
-    if Path(text).is_dir():
+    try:
+        folder = Path(text).is_dir()
+    except OSError:  # a name too long to look up: the writer says so
+        folder = False
+    if folder:
         raise argparse.ArgumentTypeError(f"{text}: is a folder; give the output file's name (only batch "
                                          "writes into a folder)")
 

@@ -183,6 +183,11 @@ class Restyler:
         self._swaying: SwayState | None = None if self._sway is None else self._sway.state()
         self._legs_state: BandState | None = None if self._legs is None else self._legs.state()
 
+    def restart_feet(self) -> None:
+        """Start the foot clean-up afresh (the root back on the input's path, no foot planted),
+        the rest of the state carried on: where styling begins in the middle of a clip."""
+        self._cleaner = None if self._feet is None else self._feet.cleaner()
+
     @property
     def maps(self) -> list[FittedMap]:
         """The fitted maps, in the order they are applied."""

@@ -13,6 +13,7 @@ first frames and then follows the input's statistics as frames arrive.
 from __future__ import annotations
 
 import gc
+import math
 import os
 import select
 import selectors
@@ -29,7 +30,7 @@ import numpy as np
 
 from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, SettingsError, StreamError
 from .io.lines import _channel_name, channel_bounds, format_block, format_line, max_line_bytes, parse_line, parse_lines
-from .motion import Motion, frame_time_problem
+from .motion import Motion, frame_time_problem, interpolate_rows
 from .options import check_settings
 from .restyle import FittedMap, Restyler
 from .skeleton import Skeleton
@@ -119,11 +120,20 @@ class StyleStream:
         return self._restyle(rows, out) if rows.shape[0] else out
 
 
+MIN_WARMUP_SECONDS = 1.0
+"""The shortest online warm-up without a warning: a stride of the slowest walks."""
+HANDOVER_SECONDS = 0.5
+"""How long an online stream's style takes to come in after the warm-up (the styled frames are
+blended in from the input's, so nothing jumps)."""
+
+
 class OnlineStyleStream:
     """Style transfer for a live input whose statistics are not known in advance.
 
     The first ``warmup`` frames pass through unchanged; on the last of them the transfer is
-    fitted (anchors and statistics of the input from those frames). From then on the input's
+    fitted (anchors and statistics of the input from those frames), and the style comes in
+    over the next :data:`HANDOVER_SECONDS` (each joint's rotation slerped from the input's to
+    the styled one, the root followed by the feet from where the input has it). From then on the input's
     mean and covariance in each fitted space, and its jitter (the second moment and mean length
     of the samples' second differences, the jitter bound's budget), follow the frames with
     exponential forgetting:
@@ -178,6 +188,13 @@ class OnlineStyleStream:
         if problem:
             raise StreamError(f"frame_time {problem}, got {frame_time!r}")
         self.frame_time = float(frame_time)
+        self._handover = max(1.0, HANDOVER_SECONDS / self.frame_time)
+        if warmup * self.frame_time < MIN_WARMUP_SECONDS:
+            warnings.warn(f"a warm-up of {warmup} frames ({warmup * self.frame_time:.2f} s) is shorter than a "
+                          f"stride: the input's statistics from it can turn the styled body far from any pose "
+                          f"(a 10-frame warm-up dropped a walk's pelvis 38 cm); give at least "
+                          f"{math.ceil(MIN_WARMUP_SECONDS / self.frame_time - 1e-3)} frames (--warmup)",
+                          MotionStyleWarning, stacklevel=2)
         self.reset()
 
     def reset(self) -> None:
@@ -219,7 +236,13 @@ class OnlineStyleStream:
             running.update(frame[None])
         if (self.n_seen_ - self.warmup) % self.refit_every == 0:
             self._refit()
-        return self._restyle.frame(frame, out)
+        self._restyle.frame(frame, out)
+        coming = (self.n_seen_ - self.warmup) / self._handover
+        if coming < 1.0:  # the style comes in: from the input's frame to the styled one
+            share = coming * coming * (3.0 - 2.0 * coming)
+            out[...] = interpolate_rows(self.skeleton, np.stack([frame, out]), np.zeros(1, np.intp),
+                                        np.array([share]))[0]
+        return out
 
     def process_block(self, rows: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
         """:meth:`process` for each of consecutive frames of shape (n_frames, n_channels)."""
@@ -238,6 +261,7 @@ class OnlineStyleStream:
         self._running = [_RunningGaussians(m, warm, self.forgetting) for m in self.transfer_.maps_]
         self._restyle = self.transfer_.restyler(self.skeleton)
         self._restyle(self._buffer, np.empty_like(self._buffer))  # carry the unwrapping on from warm-up
+        self._restyle.restart_feet()  # the root starts from the input's, where the warm-up frames left it
 
     def _refit(self) -> None:
         settings = self.transfer_
