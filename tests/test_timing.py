@@ -318,3 +318,19 @@ def test_a_batch_retimes_each_take_as_a_transfer_does(tmp_path, neutral_walk):
     ms.write_bvh(quiet(ms.StyleTransfer(timing="phase").fit, neutral_walk, sad).transform(neutral_walk),
                  tmp_path / "memory.bvh")
     assert (tmp_path / "out" / "walk.bvh").read_bytes() == (tmp_path / "memory.bvh").read_bytes()
+
+
+@pytest.mark.parametrize("timing", ["cadence", "phase"])
+def test_a_retimed_output_is_measured_sliding_where_its_own_feet_are_planted(neutral_walk, timing):
+    """The input's contacts stretched to a retimed output's length fell off its planted feet at
+    each end (and within the stride with phase): chimpira measured 5.0 and 6.7 cm/s of sliding
+    with its feet planted. A clip that does slide still measures so at another length."""
+    from motionstyle.evaluate import evaluate
+
+    reference = ms.read_bvh(bandai("walk_chimpira_001"))
+    out = quiet(ms.StyleTransfer(timing=timing).fit, neutral_walk, reference).transform(neutral_walk)
+    assert out.n_frames != neutral_walk.n_frames
+    measured = evaluate(neutral_walk, reference, out)
+    assert measured.foot_sliding < 0.25 * measured.foot_sliding_before
+    sliding = evaluate(neutral_walk, reference, neutral_walk.resample(45))  # the input's own sliding, resampled
+    assert sliding.foot_sliding == pytest.approx(sliding.foot_sliding_before, rel=0.15)

@@ -37,8 +37,10 @@ The tempo of input, reference and output (:func:`motionstyle.timing.gait`): ``ca
 frequency, Hz), ``root_speed`` (file units per second) and ``stance`` (share of a stride a foot
 is planted), None where not measurable. An output of another length than the input (retimed,
 ``timing=``) is compared time-normalised: resampled to the input's frame count for the content
-change, the input's contacts stretched to its length for the feet; its jitter is its own (per
-second²).
+change, and for the feet the input's contacts stretched to its length where its own feet are
+planted too (stretched alone, they fell a frame or two off the output's at each end, and a
+phase warp moves them within the stride: a retimed walk with planted feet measured up to
+6.7 cm/s of sliding); its jitter is its own (per second²).
 """
 
 from __future__ import annotations
@@ -210,6 +212,10 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     feet = FootCleanup(up=up_axis(input_motion)).fit(input_motion)
     contacts = feet.contacts(input_motion)
     stretched = contacts[nearest_frames(input_motion.n_frames, timed.n_frames)]
+    if timed.n_frames != input_motion.n_frames:
+        # retimed: the input's contacts, stretched, fall a frame or two off the output's own at each end
+        # (and a phase warp moves them within the stride); a foot counts where both have it planted
+        stretched &= feet.contacts(timed)
     measured: list[float | None] = [*feet.measure(timed, stretched), *feet.measure(input_motion, contacts)]
     if not feet.legs_:
         measured = [None] * 4
