@@ -200,7 +200,7 @@ def test_export_command(tmp_path, capsys):
     before = out.read_bytes()
     assert main(["export", str(src), "-o", str(out)]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "already exists (use --force to overwrite)" in err
+    assert err.count("\n") == 1 and "already exists (use --force, or overwrite=True, to overwrite)" in err
     assert out.read_bytes() == before
     assert main(["export", str(bandai("walk_normal_002")), "-o", str(out), "--force"]) == 0
     assert read_npz(out).n_frames == 31

@@ -130,3 +130,12 @@ def test_the_progress_total_is_known_before_the_first_chunk_and_reached(tmp_path
     transfer_file(bandai("walk_normal_001"), parts, tmp_path / "out.bvh", progress=lambda d, t: calls.append((d, t)))
     totals = {total for _, total in calls}
     assert len(totals) == 1 and calls[-1][0] == calls[-1][1] and calls[-1][1] % 195 == 0, sorted(totals)
+
+
+@pytest.mark.parametrize("parts", ["proud_walk.bvh", [ms.read_bvh(bandai("walk_proud_001"))], [("x", "y")]],
+                         ids=["a path", "a clip alone", "no settings"])
+def test_transfer_file_names_what_parts_must_be(tmp_path, parts):
+    """A raw ``ValueError: not enough values to unpack`` was all a wrong ``parts`` got."""
+    with pytest.raises(ms.SettingsError, match=r"parts must be a list of \(StyleTransfer, reference\) pairs"):
+        transfer_file(bandai("walk_normal_001"), parts, tmp_path / "out.bvh")
+    assert not (tmp_path / "out.bvh").exists()

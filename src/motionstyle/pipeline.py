@@ -15,6 +15,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .errors import SettingsError, printable
 from .io import BvhSource, write_bvh_chunks
 from .io.bvh import check_precision
 from .io.gltf import GltfExport, check_gltf_settings, write_gltf
@@ -156,6 +157,10 @@ def _fit(input_path: str | os.PathLike[str], parts: Sequence[tuple[StyleTransfer
          progress: Progress | None, extra_passes: int,
          timing_from: int | None = None) -> tuple[PartsTransfer, BvhSource]:
     """The parts fitted on the file (settings checked before it is read), and its source."""
+    if isinstance(parts, (str, os.PathLike)) or not all(
+            isinstance(part, tuple) and len(part) == 2 and isinstance(part[0], StyleTransfer) for part in parts):
+        raise SettingsError("parts must be a list of (StyleTransfer, reference) pairs, such as "
+                            "[(StyleTransfer(), read_bvh('proud.bvh'))], got " + printable(repr(parts)[:200]))
     transfer = PartsTransfer([settings for settings, _ in parts], timing_from=timing_from)
     transfer.check_params()
     source = BvhSource(input_path, chunk_frames=chunk_frames, progress=progress)

@@ -97,7 +97,7 @@ def check_output_path(
     >>> check_output_path(folder / "styled.bvh")  # doctest: +ELLIPSIS
     Traceback (most recent call last):
         ...
-    motionstyle.errors.OutputError: ...styled.bvh: already exists (use --force to overwrite)
+    motionstyle.errors.OutputError: ...styled.bvh: already exists (use --force, or overwrite=True, to overwrite)
     >>> check_output_path(folder / "styled.bvh", overwrite=True).name
     'styled.bvh'
     >>> check_output_path(folder / "walk.bvh", [folder / "walk.bvh"])  # doctest: +ELLIPSIS
@@ -126,7 +126,7 @@ def check_output_path(
     existing = _existing(out)
     _check_name(out)
     if existing is not None and not overwrite:
-        raise OutputError(f"{out}: already exists (use --force to overwrite)")
+        raise OutputError(f"{out}: already exists (use --force, or overwrite=True, to overwrite)")
     if not out.parent.is_dir():  # said now, as the writer would say it after all the work
         code = errno.ENOTDIR if out.parent.exists() else errno.ENOENT
         raise OutputError(f"{out}: cannot write: {os.strerror(code)}")
@@ -166,7 +166,7 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
     ...     pass
     Traceback (most recent call last):
         ...
-    motionstyle.errors.OutputError: ...notes.txt: already exists (use --force to overwrite)
+    motionstyle.errors.OutputError: ...notes.txt: already exists (use --force, or overwrite=True, to overwrite)
     """
     if isinstance(path, Stdio):
         try:
@@ -180,7 +180,7 @@ def atomic_write(path: str | os.PathLike[str], *, overwrite: bool = False) -> It
     target = Path(path)
     existing = _existing(target)
     if existing is not None and not overwrite:
-        raise OutputError(f"{target}: already exists (use --force to overwrite)")
+        raise OutputError(f"{target}: already exists (use --force, or overwrite=True, to overwrite)")
     folder = target.parent if str(target.parent) else Path(".")
     _check_name(target)
     _remove_stale(folder)
@@ -350,14 +350,14 @@ def _commit(tmp: str, target: Path, overwrite: bool) -> None:
         try:
             os.link(tmp, target)
         except FileExistsError:
-            raise OutputError(f"{target}: already exists (use --force to overwrite)") from None
+            raise OutputError(f"{target}: already exists (use --force, or overwrite=True, to overwrite)") from None
         except OSError as exc:
             if exc.errno not in (errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.EXDEV, errno.EMLINK,
                                  errno.ENOSYS, errno.EACCES):
                 raise
             # no hard links here (FAT, some network file systems): the best that is left
             if os.path.lexists(target):
-                raise OutputError(f"{target}: already exists (use --force to overwrite)") from None
+                raise OutputError(f"{target}: already exists (use --force, or overwrite=True, to overwrite)") from None
             os.replace(tmp, target)
         else:
             with contextlib.suppress(OSError):
