@@ -125,11 +125,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("export", help="write a BVH clip as glTF/GLB (game engines, the web) or NumPy arrays (.npz)",
                        description="By the output's suffix.\n"
-                       ".glb/.gltf: the skeleton (one node per joint, names kept) with a skin of its joints\n"
-                       "(an armature in Blender), a body bound to it (a capsule per bone; --no-mesh for none)\n"
+                       ".glb/.gltf: the skeleton (one node per joint, names kept) with a skin of its joints "
+                       "(an armature in Blender), a body bound to it (a capsule per bone; --no-mesh for none) "
                        "and one animation, in metres and Y-up, for game engines, three.js and Blender.\n"
-                       ".npz: the clip's channels, joint names, parents, offsets, End Sites, frame time, local\n"
-                       "quaternions (x, y, z, w) and world positions of every joint (np.load(path) reads it;\n"
+                       ".npz: the clip's channels, joint names, parents, offsets, End Sites, frame time, local "
+                       "quaternions (x, y, z, w) and world positions of every joint (np.load(path) reads it; "
                        "the layout is in motionstyle.io.npz), for learning pipelines.",
                        epilog="examples:\n  motionstyle export walk.bvh -o walk.glb\n"
                        "  motionstyle export walk.bvh -o walk.glb --unit cm --up z\n"
