@@ -176,7 +176,8 @@ def build_parser() -> argparse.ArgumentParser:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("input_dir", type=Path, metavar="IN_DIR", help="folder with BVH files (searched recursively)")
     _add_style_option(p)
-    p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR", help="output folder")
+    p.add_argument("-o", "--output", required=True, type=Path, metavar="OUT_DIR",
+                   help="the folder the restyled files go to, in IN_DIR's layout (created if needed; outside IN_DIR)")
     _add_transfer_options(p)
     _add_number(p, "--workers", default=os.cpu_count() or 1, metavar="N", help="worker processes",
                 default_help="one per core")
