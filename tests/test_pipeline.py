@@ -132,10 +132,11 @@ def test_the_progress_total_is_known_before_the_first_chunk_and_reached(tmp_path
     assert len(totals) == 1 and calls[-1][0] == calls[-1][1] and calls[-1][1] % 195 == 0, sorted(totals)
 
 
-@pytest.mark.parametrize("parts", ["proud_walk.bvh", [ms.read_bvh(bandai("walk_proud_001"))], [("x", "y")]],
-                         ids=["a path", "a clip alone", "no settings"])
+@pytest.mark.parametrize("parts", ["a path", "a clip alone", "no settings"])
 def test_transfer_file_names_what_parts_must_be(tmp_path, parts):
     """A raw ``ValueError: not enough values to unpack`` was all a wrong ``parts`` got."""
+    parts = {"a path": "proud_walk.bvh", "a clip alone": [ms.read_bvh(bandai("walk_proud_001"))],
+             "no settings": [("x", "y")]}[parts]
     with pytest.raises(ms.SettingsError, match=r"parts must be a list of \(StyleTransfer, reference\) pairs"):
         transfer_file(bandai("walk_normal_001"), parts, tmp_path / "out.bvh")
     assert not (tmp_path / "out.bvh").exists()
