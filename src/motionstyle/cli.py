@@ -27,6 +27,7 @@ from .options import (
     GROUP_NAMES,
     LENGTH_UNITS,
     MAX_DECIMALS,
+    ONLINE_DEFAULTS,
     PARAMETERS,
     PRECISIONS,
     STRENGTH,
@@ -333,10 +334,6 @@ def build_parser() -> argparse.ArgumentParser:
 def _setting(flag: str) -> str:
     """The keyword of :data:`PARAMETERS` an option sets: ``--min-coverage`` sets ``min_coverage``."""
     return flag.removeprefix("--").replace("-", "_")
-
-
-ONLINE_DEFAULTS: dict[str, float] = {"warmup": 60, "forgetting": 0.999, "refit_every": 10}
-"""The defaults of ``stream``'s ``--online`` options (given without ``--online``, they are refused)."""
 
 
 def _add_number(p: argparse.ArgumentParser, flag: str, *, default: float, help: str,

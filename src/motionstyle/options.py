@@ -76,6 +76,9 @@ DEMO_PREVIEWS = ("mp4", "gif", "none")
 """The pictures the demo writes (``--preview``): a video, a GIF, or none."""
 DEFAULT_METHOD, DEFAULT_SPACE = "mk", "rotvec"  # chosen by benchmarks/quality.py (README)
 DEFAULT_TIMING = "cadence"  # chosen by benchmarks/style_recognition.py (README)
+ONLINE_DEFAULTS: dict[str, float] = {"warmup": 60, "forgetting": 0.999, "refit_every": 10}
+"""The defaults of an online stream's settings (:class:`~motionstyle.stream.OnlineStyleStream`,
+``stream --online``)."""
 GROUP_NAMES = (
     "all", "root", "upper-body", "lower-body", "spine", "head",
     "left-arm", "right-arm", "left-leg", "right-leg",

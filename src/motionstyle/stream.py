@@ -31,7 +31,7 @@ import numpy as np
 from .errors import BvhError, MotionStyleError, MotionStyleWarning, NotFittedError, SettingsError, StreamError
 from .io.lines import _channel_name, channel_bounds, format_block, format_line, max_line_bytes, parse_line, parse_lines
 from .motion import Motion, frame_time_problem, interpolate_rows
-from .options import check_settings
+from .options import ONLINE_DEFAULTS, check_settings
 from .restyle import FittedMap, Restyler
 from .skeleton import Skeleton
 from .stats import Accelerations, Gaussians
@@ -171,7 +171,8 @@ class OnlineStyleStream:
     """
 
     def __init__(self, reference: Reference, skeleton: Skeleton, transfer: StyleTransfer | None = None, *,
-                 warmup: int = 60, forgetting: float = 0.999, refit_every: int = 10,
+                 warmup: int = int(ONLINE_DEFAULTS["warmup"]), forgetting: float = ONLINE_DEFAULTS["forgetting"],
+                 refit_every: int = int(ONLINE_DEFAULTS["refit_every"]),
                  frame_time: float | None = None) -> None:
         check_settings({"warmup": warmup, "forgetting": forgetting, "refit_every": refit_every}, error=StreamError)
         self.transfer = transfer or StyleTransfer(timing="keep")

@@ -147,9 +147,11 @@ def _fit_timing(timing: str, up: Any, styled: ClipSource, reference: Reference,
     """The retimer fitted on the reference's cycles and the time map of the ``styled`` input
     (its cycles as the output will have them), or None, None with ``timing="keep"`` or a style
     model without cycles; notes what to warn about."""
+    if timing == "keep":
+        return None, None
     if not _retimes(timing, reference):
-        if timing != "keep":
-            notes.append(f"the timing is kept: {getattr(reference, 'cycles_reason', '')}")
+        assert isinstance(reference, StyleModel)  # saved without cycle statistics
+        notes.append(f"the timing is kept: {reference.cycles_reason}")
         return None, None
     retimer = Retimer(timing, up=up)
     retimer.fit(reference.cycles if isinstance(reference, StyleModel) else reference)
