@@ -192,6 +192,15 @@ CASES = {
                             "missing array 'tilt_anchor'"),
     "empty-tilt-joint": (lambda g: _with_metadata(g, tilt_joint=""), "tilt_joint must be"),  # found by fuzzing
     "metadata-not-bytes": (lambda g: _members(g) | {"metadata.npy": _npy(np.zeros(4))}, "metadata"),
+    "rest-not-unit": (lambda g: _forged(g, "rest_rotations", np.tile([0.0, 0.0, 0.0, 2.0], (3, 1))),
+                      "'rest_rotations' holds non-unit quaternions"),
+    "rest-huge": (lambda g: _forged(g, "rest_translations", np.full((3, 3), 1e300)), "beyond"),
+    "rest-spread": (lambda g: _forged(g, "rest_spread", np.full(3, 500.0)), "outside 0..180"),
+    "rest-in-part": (lambda g: {k: v for k, v in _members(g).items() if k != "rest_posed.npy"},
+                     "missing array 'rest_posed'"),
+    "rest-without-rig": (lambda g: _with_metadata(g, hierarchy=None), "unexpected array 'rest_"),
+    "parented-in-part": (lambda g: {k: v for k, v in _members(g).items() if k != "parented_anchor.npy"},
+                         "missing array 'parented_anchor'"),
 }
 
 

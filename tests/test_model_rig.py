@@ -1,5 +1,5 @@
-"""A style model keeps its clips' rig, so a transfer refuses a model of another rig (only clips
-can be aligned) and takes a model of the input's rig, other actors' takes included."""
+"""A style model keeps its clips' rig and rest, so a transfer takes a model of the input's rig as
+it is and aligns a model of another rig as it aligns the clips it was fitted on."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import zipfile
 import numpy as np
 import pytest
 from conftest import bandai
-from rerig import aalto_style, rerig
+from rerig import aalto_style, insert_joint, rerig
 
 import motionstyle as ms
 from motionstyle.cli import main
@@ -25,9 +25,12 @@ def _fitted(clips: list[ms.Motion], path):
     return load_style_model(path)
 
 
-def _rewritten(path, out, **changes):
+def _rewritten(path, out, drop=(), **changes):
+    """The model at ``path`` with its metadata changed (None: the key removed) and the members
+    starting with ``drop`` left out, written to ``out``."""
     with zipfile.ZipFile(path) as archive:
-        members = {info.filename: archive.read(info) for info in archive.infolist()}
+        members = {info.filename: archive.read(info) for info in archive.infolist()
+                   if not info.filename.startswith(tuple(drop))}
     meta = json.loads(np.load(io.BytesIO(members["metadata.npy"])).tobytes())
     for key, value in changes.items():
         if value is None:
@@ -54,29 +57,98 @@ def test_a_model_keeps_its_rig_and_gives_the_clips_bits(neutral_walk, tmp_path):
     assert np.array_equal(from_model.channels, from_clip.channels)
 
 
-def test_a_model_of_another_rig_is_refused(neutral_walk, tmp_path):
-    """An A-pose rig with the same joint names passes a check by name (every joint restyled in
-    the wrong frames, exit 0): the saved rest pose tells the rigs apart."""
-    sad = ms.read_bvh(bandai("walk_sad_001"))
-    model = _fitted([rerig(sad, bend={"UpperArm_L": (0, 0, -45), "UpperArm_R": (0, 0, 45)})],
-                    tmp_path / "sad-aalto.style")
-    with pytest.raises(ms.SkeletonError, match="another rig.*use those clips as the style"):
-        ms.StyleTransfer(timing="keep").fit(neutral_walk, model)
+def _styled(source: ms.Motion, reference, **settings) -> ms.Motion:
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        return ms.StyleTransfer(timing="keep", **settings).fit(source, reference).transform(source)
+
+
+def _a_pose(clip: ms.Motion) -> ms.Motion:
+    return rerig(clip, bend={"UpperArm_L": (0, 0, -45), "UpperArm_R": (0, 0, 45)})
+
+
+def test_a_model_of_another_rig_is_aligned_as_its_clip_is(neutral_walk, tmp_path):
+    """An A-pose rig with the input's joint names: by name alone every joint was restyled in the
+    wrong frames (exit 0), then such a model was refused; now the saved rest aligns it, and its
+    statistics move as the clip's rows do (the same map to round-off)."""
+    sad = _a_pose(ms.read_bvh(bandai("walk_sad_001")))
+    model = _fitted([sad], tmp_path / "sad-a-pose.style")
+    assert model.rest is not None and model.skeleton == sad.skeleton
+    from_model = ms.StyleTransfer(timing="keep", feet="off")
+    from_clip = ms.StyleTransfer(timing="keep", feet="off")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        from_model.fit(neutral_walk, model)
+        from_clip.fit(neutral_walk, sad)
+    for ours, theirs in zip(from_model.maps_, from_clip.maps_):
+        assert ours.layout.names == theirs.layout.names
+        np.testing.assert_allclose(ours.reference.mean, theirs.reference.mean, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(ours.reference.cov, theirs.reference.cov, rtol=1e-9, atol=1e-9)
+    np.testing.assert_allclose(from_model.transform(neutral_walk).channels, from_clip.transform(neutral_walk).channels,
+                               rtol=0, atol=1e-6)
     out = tmp_path / "out.bvh"
-    assert main(["transfer", str(bandai("walk_normal_001")), "--style", str(tmp_path / "sad-aalto.style"),
-                 "-o", str(out)]) == 2
-    assert not out.exists()
+    assert main(["transfer", str(bandai("walk_normal_001")), "--style", str(tmp_path / "sad-a-pose.style"),
+                 "-o", str(out)]) == 0
+    assert out.exists()
 
 
-def test_a_model_of_a_rig_with_other_names_is_refused_by_its_coverage(neutral_walk, tmp_path):
-    model = _fitted([aalto_style(ms.read_bvh(bandai("walk_sad_001")))], tmp_path / "sad-aalto.style")
-    with pytest.raises(ms.SkeletonError, match="are in the style model.*use such a clip as the style"):
+def test_a_model_of_a_rig_with_other_names_is_matched_by_role(neutral_walk, tmp_path):
+    sad = aalto_style(ms.read_bvh(bandai("walk_sad_001")))
+    model = _fitted([sad], tmp_path / "sad-aalto.style")
+    np.testing.assert_allclose(_styled(neutral_walk, model, feet="off").channels,
+                               _styled(neutral_walk, sad, feet="off").channels, rtol=0, atol=1e-5)
+
+
+def test_a_model_of_another_rig_saved_without_its_rest_is_refused(neutral_walk, tmp_path):
+    _fitted([_a_pose(ms.read_bvh(bandai("walk_sad_001")))], tmp_path / "sad.style")
+    old = load_style_model(_rewritten(tmp_path / "sad.style", tmp_path / "old.style", drop=("rest_",)))
+    assert old.rest is None and old.skeleton is not None
+    with pytest.raises(ms.SkeletonError, match="another rig and saved by an earlier version.*fit it again"):
+        ms.StyleTransfer(timing="keep").fit(neutral_walk, old)
+
+
+def test_a_model_of_another_rig_in_the_euler_space_is_refused(neutral_walk, tmp_path):
+    model = _fitted([_a_pose(ms.read_bvh(bandai("walk_sad_001")))], tmp_path / "sad.style")
+    with pytest.raises(ms.SkeletonError, match="space='euler' cannot take a style model of another rig"):
+        ms.StyleTransfer(timing="keep", space="euler").fit(neutral_walk, model)
+
+
+def test_moving_joints_the_input_has_none_for_are_named(neutral_walk, tmp_path):
+    """Two moving joints in one segment of the reference: a model keeps a joint after its parent,
+    not after two, so it cannot stand for them (the clip can, and is taken)."""
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    steps = np.linspace(0.0, 6.0, sad.n_frames)
+    spine = insert_joint(insert_joint(sad, "Chest", "Spine2", 5.0 * np.sin(steps)), "Spine2", "Spine3",
+                         5.0 * np.cos(steps))
+    model = _fitted([spine], tmp_path / "spine.style")
+    with pytest.raises(ms.SkeletonError, match=r"joints \(1\): Spine3 move, but the input's rig has no joint for them"):
         ms.StyleTransfer(timing="keep").fit(neutral_walk, model)
+    _styled(neutral_walk, spine)
+
+
+def test_a_clip_with_a_joint_inserted_is_another_rig(neutral_walk):
+    """Same names and rest directions, one moving joint more in the spine: taken as the same rig,
+    the chest's rotation was read in the wrong frame (relative to the inserted joint); aligned,
+    the reference means the motion it draws."""
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    spine = insert_joint(sad, "Chest", "Spine2", 5.0 * np.sin(np.linspace(0.0, 6.0, sad.n_frames)))
+    np.testing.assert_allclose(_styled(neutral_walk, spine, feet="off").channels,
+                               _styled(neutral_walk, sad, feet="off").channels, rtol=0, atol=1e-6)
+
+
+def test_a_model_read_back_aligns_to_the_same_bits(neutral_walk, tmp_path):
+    sad = aalto_style(ms.read_bvh(bandai("walk_sad_001")))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        fitted = ms.fit_style_model([sad])
+    loaded = _fitted([sad], tmp_path / "sad.style")
+    assert np.array_equal(_styled(neutral_walk, fitted).channels, _styled(neutral_walk, loaded).channels)
 
 
 def test_a_model_saved_without_its_rig_is_used_with_a_note(neutral_walk, tmp_path):
     _fitted([ms.read_bvh(bandai("walk_proud_001"))], tmp_path / "proud.style")
-    old = load_style_model(_rewritten(tmp_path / "proud.style", tmp_path / "old.style", hierarchy=None))
+    old = load_style_model(_rewritten(tmp_path / "proud.style", tmp_path / "old.style", drop=("rest_",),
+                                      hierarchy=None))
     assert old.skeleton is None
     with pytest.warns(ms.MotionStyleWarning, match="keeps no rig"):
         ms.StyleTransfer(timing="keep").fit(neutral_walk, old)

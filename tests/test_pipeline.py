@@ -7,6 +7,7 @@ import shutil
 import numpy as np
 import pytest
 from conftest import bandai
+from rerig import aalto_style
 
 import motionstyle as ms
 from motionstyle.batch import run_batch
@@ -112,7 +113,7 @@ def test_batch_output_folder_inside_the_input_folder_is_refused(tmp_path):
 @pytest.mark.parametrize("settings", [
     {}, {"root": "keep"}, {"feet": "off"}, {"feet": "ik"}, {"timing": "keep"}, {"timing": "phase"},
     {"space": "euler"}, {"root": "keep", "feet": "off", "timing": "keep"}, {"joints": "upper-body"},
-    {"model": True}, {"parts": True},
+    {"model": True}, {"parts": True}, {"rig": True}, {"rig": True, "model": True},
 ], ids=lambda s: ",".join(f"{k}={v}" for k, v in s.items()) or "defaults")
 def test_the_progress_total_is_known_before_the_first_chunk_and_reached(tmp_path, settings):
     """The estimators count the passes their fit makes (a look at the first frames is none):
@@ -120,6 +121,8 @@ def test_the_progress_total_is_known_before_the_first_chunk_and_reached(tmp_path
     (it moved back twice on a default transfer: 10 passes announced, 12 read)."""
     settings = dict(settings)
     reference: object = ms.read_bvh(bandai("walk_sad_001"))
+    if settings.pop("rig", False):  # aligning reads the input once more, for its rest
+        reference = aalto_style(reference)
     if settings.pop("model", False):
         reference = ms.fit_style_model([reference])
     if settings.pop("parts", False):

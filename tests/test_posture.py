@@ -164,7 +164,26 @@ def test_a_style_from_another_rig_gives_the_same_body(ours, theirs, clips, outpu
     hands' roll, which no bend shows, is the styles' own when the rigs differ by less than
     40°); no knee bent backwards, no legs crossed deeper than in the clips, shoulders and
     trunk between the input's and the reference's."""
-    output, same_rig = outputs[ours, theirs], outputs[ours, ours]
+    assert_the_same_body(outputs[ours, theirs], ours, theirs, clips, outputs)
+
+
+@pytest.mark.parametrize(("ours", "theirs"), [(a, b) for a, b in itertools.product(RIGS, RIGS) if a != b])
+def test_a_style_model_of_another_rig_gives_the_body_its_clip_gives(ours, theirs, clips, outputs):
+    """A model of the proud walk on another rig is aligned by its statistics as the clip is by
+    its frames: the map is the clip's to round-off (without the foot clean-up, whose contacts
+    such a difference can move, the rows too), and with the defaults the body is as sound."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        model = ms.fit_style_model([clips[theirs][1]])
+    source = clips[ours][0]
+    np.testing.assert_allclose(styled(source, model, feet="off").channels,
+                               styled(source, clips[theirs][1], feet="off").channels, rtol=0, atol=1e-4)
+    assert_the_same_body(styled(source, model), ours, theirs, clips, outputs)
+
+
+def assert_the_same_body(output: ms.Motion, ours: str, theirs: str, clips, outputs) -> None:
+    """What a style of another rig must give (see the test above)."""
+    same_rig = outputs[ours, ours]
     gaps = segment_gaps(output, same_rig)
     assert max(gaps[name] for name in LEGS_AND_TRUNK if name in gaps) < 5.0, gaps
     assert max(gaps.values()) < 20.0, gaps

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import warnings
 
@@ -294,13 +295,36 @@ def test_transform_refuses_a_clip_with_another_rotation_order():
         transfer.transform(other)
 
 
-def test_a_style_model_missing_joints_is_refused_as_a_clip_is():
-    """A model keeps joint names only: too few of the selected joints in it is the same refusal,
-    naming them and every remedy; the joints it lacks stay unchanged above the limit."""
+def test_a_style_model_is_matched_and_covered_as_a_clip_is():
+    """A model keeps its rig, so its joints are matched (by name, then role) and covered as its
+    clip's are: the same pairs, the same notes, the same map."""
     source = random_motion(chain_skeleton(5), seed=1)
-    model = ms.fit_style_model([random_motion(chain_skeleton(3), seed=2)])
+    clip = random_motion(chain_skeleton(3), seed=2)
+    model = ms.fit_style_model([clip])
+    settings = PAPER | {"space": "rotvec", "timing": "keep"}
+    fitted = []
+    notes = []
+    for reference in (clip, model):
+        with warnings.catch_warnings(record=True) as found:
+            warnings.simplefilter("always", ms.MotionStyleWarning)
+            fitted.append(ms.StyleTransfer(**settings).fit(source, reference))
+        notes.append([str(w.message) for w in found])
+    assert notes[0] == notes[1] and any("keep the input's rotations (2): J2, J3" in n for n in notes[0])
+    assert dict(fitted[0].joint_match_) == dict(fitted[1].joint_match_) == {"J0": "J0", "J1": "J1", "J4": "J2"}
+    np.testing.assert_allclose(fitted[0].matrix_, fitted[1].matrix_, rtol=0, atol=1e-9)
+
+
+def test_a_style_model_without_its_rig_missing_joints_is_refused_by_name():
+    """A model saved before models kept their rig has joint names only: too few of the selected
+    joints in it is the same refusal, naming them and every remedy; the joints it lacks stay
+    unchanged above the limit."""
+    source = random_motion(chain_skeleton(5), seed=1)
+    fitted = ms.fit_style_model([random_motion(chain_skeleton(3), seed=2)])
+    model = dataclasses.replace(fitted, skeleton=None, rest=None)
     with pytest.raises(ms.SkeletonError, match=r"only 50% of the selected joints are in the style model .* "
                                                r"not in it: J3, J4\..*--joints.*--min-coverage 0\.49"):
         ms.StyleTransfer(**PAPER, timing="keep").fit(source, model)
-    with pytest.warns(ms.MotionStyleWarning, match=r"not in the reference \(2\): J3, J4"):
+    with warnings.catch_warnings(record=True) as found:
+        warnings.simplefilter("always", ms.MotionStyleWarning)
         ms.StyleTransfer(**PAPER, min_coverage=0.5, timing="keep").fit(source, model)
+    assert any("not in the reference (2): J3, J4" in str(w.message) for w in found)

@@ -25,6 +25,14 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
 ``tilt_mean`` (1, 3), ``tilt_cov`` (1, 3, 3), ``tilt_anchor`` (1, 4), ``tilt_up`` (1, 3) optional
     The pelvis tilt (for ``--root tilt``), present when metadata ``tilt_joint`` names the
     pelvis: rotation vectors of the root rotation's swing away from the up axis ``tilt_up``.
+``parented_mean`` (J, 3), ``parented_cov`` (J, 3, 3), ``parented_anchor`` (J, 4), and their jerks, optional
+    The same as ``rotvec`` for each joint's rotation after its parent's (``parent · joint``; the
+    joint's own where the parent has no rotation): what a rig that has one joint for the two
+    (CMU's ``LHipJoint`` and ``LeftUpLeg``, a third spine joint) sees, so the model aligns onto
+    it (:func:`align_model`).
+``rest_rotations`` (R, 4), ``rest_translations`` (R, 3), ``rest_posed`` (R, 4), ``rest_spread`` (R,), optional
+    The first clip's :class:`~motionstyle.rig.RigRest` for the R joints of its rig (``hierarchy``):
+    what aligning the model onto another rig needs of its rest pose and rolls.
 ``cycles_stance`` (L,), ``cycles_phases`` (2L - 1,), optional
     The style's tempo (:class:`~motionstyle.timing.CycleStats`, for ``timing=``), when metadata
     ``cycles`` is ``{"kind": "steps" or "period", "frequency": Hz, "legs": L}`` (L = 0 for a
@@ -34,9 +42,9 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
     an earlier version (it keeps the input's timing, with a note).
 
 Metadata ``tilt_sway`` is the pelvis's sway (standard deviation in degrees, :mod:`motionstyle.sway`)
-and ``hierarchy`` the first clip's BVH hierarchy (its rig: a transfer refuses a model of another
-rig than the input's, since only clips can be aligned); either may be missing in a model saved
-by an earlier version.
+and ``hierarchy`` the first clip's BVH hierarchy (its rig: a transfer aligns a model of another
+rig onto the input's, as it does a clip); either may be missing in a model saved by an earlier
+version.
 
 Each space's arrays are what its :meth:`~motionstyle.spaces.SampleSpace.arrays` gives, prefixed
 with the space's name, beside its Gaussians' ``mean`` and ``cov``.
@@ -61,6 +69,7 @@ import struct
 import warnings
 import zipfile
 import zlib
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
@@ -73,14 +82,30 @@ from .groups import BodyGroups
 from .io import atomic_write
 from .io.bvh import MAX_ROTATION, parse_hierarchy, read_bvh_from
 from .motion import Motion
+from .rig import STEADY_DEG, RigAlignment, RigRest
 from .root import up_axis
+from .rotations import (
+    euler_to_quat,
+    exp_map_deg,
+    log_map_deg,
+    quat_apply,
+    quat_conjugate,
+    quat_multiply,
+    quat_to_euler_near,
+    swing_twist,
+)
 from .skeleton import Skeleton, name_problem
-from .spaces import SPACES, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space
+from .spaces import SPACES, AngleBlocks, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space, quote
 from .stats import Accelerations, Gaussians, SampleStatistics
 from .sway import sway_spread
 from .timing import CycleStats, find_cycles
 
+_IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
+
 FORMAT, VERSION = "motionstyle.style", 1
+PARENTED = "parented"
+"""The statistics of each joint's rotation after its parent's, beside a model's spaces (see the
+module docstring): what aligning it onto a rig with fewer joints there needs."""
 JERK_BANDS = ("", "slow_", "fast_")
 """Prefixes of the acceleration statistics a space may have: of its samples, of their slow and of
 their fast band (:mod:`motionstyle.bands`)."""
@@ -89,7 +114,8 @@ OLD_CYCLES = ("the style model has no cycle statistics (it was saved by an earli
 """Why a model has no cycles when its file predates them."""
 _ORDERS = {a + b + c for a in "XYZ" for b in "XYZ" for c in "XYZ" if len({a, b, c}) == 3}
 
-__all__ = ["ModelError", "StyleModel", "fit_style_model", "load_reference", "load_style_model", "save_style_model"]
+__all__ = ["ModelError", "StyleModel", "align_model", "fit_style_model", "load_reference", "load_style_model",
+           "model_poses", "save_style_model"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -104,7 +130,9 @@ class StyleModel:
         Each joint's rotation order in the fitted clips.
     spaces : dict of str to (SampleSpace, Gaussians)
         ``"euler"`` and ``"rotvec"`` for the joints; ``"tilt"`` for the pelvis, if the clips
-        have a rotating root chain.
+        have a rotating root chain; :data:`PARENTED` for each joint after its parent (to align
+        the model onto another rig). A model aligned onto another rig has only ``"rotvec"`` and
+        ``"tilt"``.
     sources : tuple of str
         The clips it was fitted on.
     jerks : dict of str to Accelerations
@@ -118,6 +146,10 @@ class StyleModel:
     skeleton : Skeleton or None
         The rig of the first clip (its hierarchy is saved), so a transfer can tell whether the
         input is of the same rig; None for a model saved by an earlier version.
+    rest : RigRest or None
+        The rig's bones as the first clip holds them (:meth:`RigRest.of_clip`), so the model can
+        be aligned onto another rig (:func:`align_model`); None for a model saved by an earlier
+        version, or one already aligned.
     """
 
     joints: tuple[str, ...]
@@ -129,6 +161,7 @@ class StyleModel:
     cycles_reason: str = OLD_CYCLES
     sway: float | None = None
     skeleton: Skeleton | None = None
+    rest: RigRest | None = None
 
     @property
     def n_frames(self) -> int:
@@ -242,7 +275,7 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     >>> neutral, proud = ms.demo_clips()
     >>> model = fit_style_model([proud], sources=["proud_walk.bvh"])
     >>> len(model.joints), model.n_frames, sorted(model.spaces), model.pelvis
-    (21, 150, ['euler', 'rotvec', 'tilt'], 'Hips')
+    (21, 150, ['euler', 'parented', 'rotvec', 'tilt'], 'Hips')
     >>> path = pathlib.Path(tempfile.mkdtemp()) / "proud.style"
     >>> save_style_model(model, path)
     >>> loaded = load_style_model(path)
@@ -266,6 +299,7 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         _check_rotations(clip, names, str(sources[k]) if k < len(sources) else f"clip {k + 1}")
     orders = JointLayout.of(first, names).orders
     fitted = {name: _fit_pooled(make_space(name, orders), clips, names) for name in SPACES}
+    fitted[PARENTED] = _fit_pooled(RotvecSpace(orders), clips, names, parented=True)
     labels = [str(sources[k]) if k < len(sources) else f"clip {k + 1}" for k in range(len(clips))]
     root = {first.names[j] for j in BodyGroups.from_skeleton(first).groups["root"]}
     # the root chain's heading is where a take walks, not its style: takes that walk opposite
@@ -294,9 +328,201 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         if stats.bands is not None:
             jerks[f"{name}_slow"], jerks[f"{name}_fast"] = stats.bands
     cycles, reason = pool_cycles(clips)
-    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks, cycles, reason, sway, first)
-    _check_arrays(_arrays(model), _meta(model), "the fitted style model")
+    model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks, cycles, reason, sway, first,
+                       RigRest.of_clip(clips[0], STEADY_DEG))
+    _check_arrays(_arrays(model), _meta(model) | {"rig": first}, "the fitted style model")
     return model
+
+
+def align_model(model: StyleModel, alignment: RigAlignment) -> tuple[StyleModel, list[str]]:
+    """``model``, fitted on clips of ``alignment``'s reference rig, as a model of its input rig,
+    and notes on what could not be aligned.
+
+    A paired input joint's rotation is a reference joint's between constant rotations
+    (:class:`~motionstyle.rig.JointRecipe`: the rest poses' turns, and the reference joints the
+    input's rig has no joint for, which must hold still: their means are taken), or a joint's
+    after its parent's (:data:`PARENTED`) between constants. Rotation vectors about the mean
+    rotation turn with the constant on the right: ``log((L·A·R)⁻¹ · L·q·R) = Rᵀ · log(A⁻¹·q)``,
+    so mean, covariance and accelerations move exactly as if the clips had been aligned. The
+    pelvis tilt takes the same constants, linearised at its mean (exact without a constant,
+    the common case); a left constant that tilts the world leaves the tilt out (noted). The
+    Euler statistics are of the other rig's axes and are not kept.
+
+    Raises
+    ------
+    SkeletonError
+        If a paired joint's rotation takes in reference joints that move (more joints of the
+        reference's than the model's pairs of joints can stand for), naming them.
+    """
+    theirs, ours = alignment.reference_skeleton_, alignment.input_skeleton_
+    single_space, single = model.spaces[RotvecSpace.name]
+    index = {name: i for i, name in enumerate(model.joints)}
+    moving: list[str] = []
+
+    def held(joints: tuple[int, ...]) -> np.ndarray:
+        """The product of these reference joints' local rotations, each at its mean (it must hold still)."""
+        product = _IDENTITY
+        for c in joints:
+            i = index.get(theirs.names[c])
+            if not theirs.has_rotation(c) or i is None:
+                continue
+            if np.trace(single.cov[i]) > STEADY_DEG ** 2:
+                moving.append(theirs.names[c])
+            product = quat_multiply(product, _anchor(single_space)[i])
+        return product
+
+    chosen: list[tuple[int, str, int, np.ndarray, np.ndarray]] = []  # joint, statistics, row, left, right
+    for j, recipe in alignment.recipes_.items():
+        k = recipe.down[-1]
+        if not ours.has_rotation(j) or theirs.names[k] not in index:
+            continue
+        key = PARENTED if PARENTED in model.spaces and len(recipe.down) >= 2 and not recipe.up else RotvecSpace.name
+        before = recipe.down[:-2] if key == PARENTED else recipe.down[:-1]
+        left = quat_multiply(quat_multiply(_IDENTITY if recipe.left is None else recipe.left,
+                                           quat_conjugate(held(recipe.up))), held(before))
+        chosen.append((j, key, index[theirs.names[k]], left, _IDENTITY if recipe.right is None else recipe.right))
+    if moving:
+        raise SkeletonError(f"the style model's joints {quote(sorted(set(moving)))} move, but the input's rig has no "
+                            "joint for them (they would be composed into a neighbour's rotation, which a model "
+                            "cannot do): use the clips it was fitted on as the style, or pair the joints in a "
+                            "joint map (--map FILE)")
+    names = tuple(ours.names[j] for j, *_ in chosen)
+    orders = tuple(ours.rotation_order(j) for j, *_ in chosen)
+    turns = np.stack([_rotation_matrix(quat_conjugate(right)) for *_, right in chosen])  # Rᵀ
+    anchors = np.stack([_positive(quat_multiply(quat_multiply(left, _anchor(model.spaces[key][0])[row]), right))
+                        for _, key, row, left, right in chosen])
+
+    keys = {key for _, key, *_ in chosen}
+
+    def rows(of: dict[str, np.ndarray]) -> np.ndarray:
+        """Each chosen joint's row of the array of its statistics' key."""
+        return np.stack([of[key][row] for _, key, row, *_ in chosen])
+
+    def turned(cov: np.ndarray) -> np.ndarray:
+        return turns @ cov @ np.swapaxes(turns, 1, 2)
+
+    space = RotvecSpace(orders)
+    space.anchor_ = anchors
+    mean = rows({key: model.spaces[key][1].mean for key in keys})
+    cov = rows({key: model.spaces[key][1].cov for key in keys})
+    gaussians = Gaussians(names, np.einsum("jab,jb->ja", turns, mean), turned(cov), model.n_frames)
+    spaces: dict[str, tuple[SampleSpace, Gaussians]] = {RotvecSpace.name: (space, gaussians)}
+    jerks: dict[str, Accelerations] = {}
+    for band in ("", "_slow", "_fast"):
+        found = {key: model.jerks.get(key + band) for key in keys}
+        sets = {key: jerk for key, jerk in found.items() if jerk is not None}
+        if len(sets) == len(found):
+            jerks[RotvecSpace.name + band] = Accelerations(
+                names, turned(rows({key: jerk.cov for key, jerk in sets.items()})),
+                rows({key: jerk.mean_norm for key, jerk in sets.items()}),
+                min(jerk.n_frames for jerk in sets.values()))
+    notes: list[str] = []
+    tilt = _aligned_tilt(model, alignment, held, notes)
+    sway = None
+    if tilt is not None:
+        spaces[TiltSpace.name], tilt_jerks = tilt
+        jerks |= tilt_jerks
+        sway = model.sway
+    if moving:  # the tilt's own constants
+        notes.append(f"the root's rotation is left as it is: the style model's joints {quote(sorted(set(moving)))} "
+                     "above its pelvis move, and the input's rig has no joint for them")
+    aligned = StyleModel(names, orders, spaces, model.sources, jerks, model.cycles, model.cycles_reason, sway, ours)
+    return aligned, notes
+
+
+def _aligned_tilt(model: StyleModel, alignment: RigAlignment, held: Callable[[tuple[int, ...]], np.ndarray],
+                  notes: list[str]) -> tuple[tuple[SampleSpace, Gaussians], dict[str, Accelerations]] | None:
+    """The model's pelvis tilt for the input's pelvis (see :func:`align_model`), or None (noted)."""
+    if model.pelvis is None:
+        return None
+    theirs, ours = alignment.reference_skeleton_, alignment.input_skeleton_
+    space, gaussians = model.spaces[TiltSpace.name]
+    pelvis = BodyGroups.from_skeleton(ours).pelvis
+    recipe = alignment.recipes_.get(ours.index(pelvis)) if pelvis is not None else None
+    if (pelvis is None or recipe is None or theirs.names[recipe.down[-1]] != model.pelvis or recipe.up
+            or not ours.has_rotation(recipe.joint)):
+        notes.append("the root's rotation is left as it is: the style model's pelvis has no partner on the input's rig")
+        return None
+    left = quat_multiply(_IDENTITY if recipe.left is None else recipe.left, held(recipe.down[:-1]))
+    right = _IDENTITY if recipe.right is None else recipe.right
+    up = space.up if isinstance(space, TiltSpace) and space.up is not None else None
+    anchor = _anchor(space)[0]
+    if up is None or np.linalg.norm(swing_twist(left, up)[1][:3]) > 1e-9:
+        notes.append("the root's rotation is left as it is: the input's rig turns the style model's pelvis about "
+                     "another axis than its up axis, so its tilt cannot be carried over")
+        return None
+    order = ours.rotation_order(recipe.joint)
+    tilt_jerks = {key: value for key, value in model.jerks.items() if key.split("_")[0] == TiltSpace.name}
+    if np.array_equal(left, _IDENTITY) and np.array_equal(right, _IDENTITY):
+        moved = TiltSpace.from_arrays((order,), space.arrays())
+        renamed = {key: Accelerations((pelvis,), j.cov, j.mean_norm, j.n_frames) for key, j in tilt_jerks.items()}
+        return (moved, Gaussians((pelvis,), gaussians.mean, gaussians.cov, gaussians.n_frames)), renamed
+    # the tilt after the constants depends on the tilt only (a left turn about the up axis is heading)
+    new_anchor = _positive(swing_twist(quat_multiply(anchor, right), up)[1])
+
+    def carried(v: np.ndarray) -> np.ndarray:
+        tilted = swing_twist(quat_multiply(exp_map_deg(anchor[None], v[None])[0], right), up)[1]
+        return log_map_deg(new_anchor[None], tilted[None, None])[0, 0]
+
+    step = 1e-3  # degrees: central differences, exact for the linear map of a right turn about the up axis
+    mean = gaussians.mean[0]
+    jacobian = np.stack([(carried(mean + step * e) - carried(mean - step * e)) / (2.0 * step) for e in np.eye(3)],
+                        axis=1)
+    moved = TiltSpace.from_arrays((order,), {"anchor": new_anchor[None], "up": up[None]})
+    cov = (jacobian @ gaussians.cov[0] @ jacobian.T)[None]
+    carried_jerks = {}
+    for key, jerk in tilt_jerks.items():
+        jerk_cov = jacobian @ jerk.cov[0] @ jacobian.T
+        scale = np.sqrt(np.trace(jerk_cov) / np.trace(jerk.cov[0])) if np.trace(jerk.cov[0]) > 0 else 1.0
+        carried_jerks[key] = Accelerations((pelvis,), jerk_cov[None], jerk.mean_norm * scale, jerk.n_frames)
+    return (moved, Gaussians((pelvis,), carried(mean)[None], cov, gaussians.n_frames)), carried_jerks
+
+
+def model_poses(model: StyleModel) -> Motion:
+    """Seven poses of ``model`` on its own rig: the mean rotation of every joint, then every joint
+    one standard deviation along each principal axis of its rotation vectors, both ways, all
+    joints together; the rest's translations (a check of an alignment's posture, as a clip's
+    frames are).
+
+    Raises
+    ------
+    ModelError
+        For a model that keeps no rig and rest (saved by an earlier version).
+    """
+    if model.skeleton is None or model.rest is None:
+        raise ModelError("the style model keeps no rig and rest (it was saved by an earlier version)")
+    space, gaussians = model.spaces[RotvecSpace.name]
+    values, vectors = np.linalg.eigh(gaussians.cov)
+    axes = vectors * np.sqrt(np.clip(values, 0.0, None))[:, None, :]  # (J, 3, 3): principal axes as columns
+    offsets = [np.zeros_like(gaussians.mean)] + [sign * axes[:, :, a] for a in range(3) for sign in (1.0, -1.0)]
+    samples = gaussians.mean[None] + np.stack(offsets)
+    quats = exp_map_deg(_anchor(space), samples)
+    skeleton = model.skeleton
+    layout = JointLayout.of(skeleton, model.joints)
+    rows = np.zeros((len(samples), skeleton.n_channels))
+    for j in range(skeleton.n_joints):
+        if len(skeleton.position_axes(j)) == 3:
+            rows[:, skeleton.position_xyz(j)] = model.rest.translations[j]
+    angles = quat_to_euler_near(quats, layout.orders, np.zeros((len(samples), len(model.joints), 3)))
+    rows[:, layout.columns.reshape(-1)] = angles.reshape(len(samples), -1)
+    return Motion(skeleton, rows, 1.0 / 30.0)
+
+
+def _rotation_matrix(q: np.ndarray) -> np.ndarray:
+    """The 3×3 matrix of the unit quaternion ``q`` (its columns: the turned axes)."""
+    return quat_apply(q, np.eye(3)).T
+
+
+def _anchor(space: SampleSpace) -> np.ndarray:
+    """The mean rotations of a rotation-vector space (a model's ``rotvec``, ``parented`` or ``tilt``)."""
+    if not isinstance(space, RotvecSpace):
+        raise ModelError(f"the style model's {space.name!r} statistics are not of rotation vectors")
+    return space.anchor_
+
+
+def _positive(q: np.ndarray) -> np.ndarray:
+    """``q`` with w ≥ 0, as anchors are kept."""
+    return q if q[3] >= 0 else -q
 
 
 def pool_cycles(clips: list[Motion]) -> tuple[CycleStats | None, str]:
@@ -354,11 +580,33 @@ def _check_rotations(clip: Motion, names: tuple[str, ...], source: str) -> None:
                              f"({frames.size} frames); no style model can be fitted on them")
 
 
-def _fit_pooled(space: SampleSpace, clips: list[Motion],
-                names: tuple[str, ...]) -> tuple[SampleSpace, SampleStatistics]:
-    blocks = [JointLayout.of(c.skeleton, names).angle_blocks(c, space.orders) for c in clips]
+def _fit_pooled(space: SampleSpace, clips: list[Motion], names: tuple[str, ...],
+                parented: bool = False) -> tuple[SampleSpace, SampleStatistics]:
+    """``space`` fitted on the named joints of all ``clips`` and their statistics (of each joint
+    after its parent, :data:`PARENTED`, if ``parented``)."""
+    blocks = [_parented_blocks(c, names, space.orders) if parented
+              else JointLayout.of(c.skeleton, names).angle_blocks(c, space.orders) for c in clips]
     space.fit(blocks)
     return space, space.statistics(blocks, names, [FastBand.design(c.frame_time) for c in clips])
+
+
+def _parented_blocks(clip: Motion, names: tuple[str, ...], orders: tuple[str, ...]) -> AngleBlocks:
+    """The named joints' rotations after their parents' (``parent · joint``; the joint's own
+    where the parent has no rotation), as Euler triples in ``orders`` nearest the joint's own."""
+    skeleton = clip.skeleton
+    own = JointLayout.of(skeleton, names)
+    parents = [int(skeleton.parents[skeleton.index(n)]) for n in names]
+    rotating = sorted({p for p in parents if p >= 0 and skeleton.has_rotation(p)})
+    above = JointLayout.of(skeleton, [skeleton.names[p] for p in rotating])
+    slot = [rotating.index(p) if p in rotating else len(rotating) for p in parents]  # the last: the identity
+
+    def blocks() -> Iterator[np.ndarray]:
+        angles = own.angles(clip.channels, orders)
+        parent = np.concatenate([euler_to_quat(above.angles(clip.channels), above.orders),
+                                 np.broadcast_to(_IDENTITY, (clip.n_frames, 1, 4))], axis=1)
+        yield quat_to_euler_near(quat_multiply(parent[:, slot], euler_to_quat(angles, orders)), orders, angles)
+
+    return blocks
 
 
 def _meta(model: StyleModel) -> dict:
@@ -381,6 +629,8 @@ def _arrays(model: StyleModel) -> dict[str, np.ndarray]:
         arrays |= {f"{name}_{key}": np.asarray(value) for key, value in space.arrays().items()}
     for name, jerk in model.jerks.items():
         arrays |= {f"{name}_jerk_cov": jerk.cov, f"{name}_jerk_norm": jerk.mean_norm}
+    if model.rest is not None:
+        arrays |= {f"rest_{key}": np.asarray(getattr(model.rest, key), dtype=np.float64) for key in _REST}
     if model.cycles is not None and model.cycles.kind == "steps":  # unknown (NaN) as -1: a model's arrays are finite
         arrays |= {f"cycles_{key}": np.nan_to_num(np.asarray(value, dtype=np.float64), nan=-1.0)
                    for key, value in (("stance", model.cycles.stance), ("phases", model.cycles.phases))}
@@ -398,7 +648,7 @@ def save_style_model(model: StyleModel, path: str | os.PathLike[str], *, overwri
         If ``path`` exists and ``overwrite`` is false, or cannot be written.
     """
     meta, arrays = _meta(model), _arrays(model)
-    _check_arrays(arrays, meta, "the style model")
+    _check_arrays(arrays, meta | {"rig": model.skeleton}, "the style model")
     arrays["metadata"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
     with atomic_write(path, overwrite=overwrite) as handle:
         np.savez(handle, **arrays)  # type: ignore[arg-type]  # numpy's stub types **kwds as allow_pickle
@@ -411,9 +661,12 @@ _MAX_METADATA = 16 << 20
 _NPY_HEADER = 4096  # an .npy member's header, at most (np.savez writes 128 bytes)
 _MAX_N_FRAMES = 1 << 53
 _MAX_HIERARCHY = 1 << 20  # characters: 10,000 joints
+_REST = ("rotations", "translations", "posed", "spread")
+"""The :class:`~motionstyle.rig.RigRest` attributes a model saves as ``rest_*`` arrays."""
 _ARRAYS = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "euler_flips", "rotvec_mean", "rotvec_cov",
-           "rotvec_anchor", "tilt_mean", "tilt_cov", "tilt_anchor", "tilt_up", "cycles_stance", "cycles_phases"} | {
-    f"{space}_{band}jerk_{kind}" for space in ("euler", "rotvec", "tilt") for band in JERK_BANDS
+           "rotvec_anchor", "parented_mean", "parented_cov", "parented_anchor", "tilt_mean", "tilt_cov", "tilt_anchor",
+           "tilt_up", "cycles_stance", "cycles_phases"} | {f"rest_{key}" for key in _REST} | {
+    f"{space}_{band}jerk_{kind}" for space in ("euler", "rotvec", PARENTED, "tilt") for band in JERK_BANDS
     for kind in ("cov", "norm")}
 _MEMBERS = {f"{key}.npy" for key in _ARRAYS | {"metadata"}}
 # what any fit gives, with a wide margin (the Euler statistics of unwrapped angles can exceed a turn)
@@ -486,11 +739,14 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
 
     jerks: dict[str, Accelerations] = {}
     spaces = {"euler": entry("euler", EulerSpace, names, orders), "rotvec": entry("rotvec", RotvecSpace, names, orders)}
+    if "parented_mean" in arrays:
+        spaces[PARENTED] = entry(PARENTED, RotvecSpace, names, orders)
     if meta.get("tilt_joint") is not None:
         spaces["tilt"] = entry("tilt", TiltSpace, (meta["tilt_joint"],), (meta["tilt_order"],))
     cycles, reason = _cycles_of(meta, arrays)
+    rest = RigRest(*(arrays[f"rest_{key}"] for key in _REST)) if "rest_rotations" in arrays else None
     return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks, cycles, reason, meta.get("tilt_sway"),
-                      meta.get("rig"))
+                      meta.get("rig"), rest)
 
 
 def _cycles_of(meta: dict, arrays: dict[str, np.ndarray]) -> tuple[CycleStats | None, str]:
@@ -516,7 +772,7 @@ def _check_zip_end(archive: BinaryIO, size: int, path) -> None:
     if end < 0 or len(data) - end < 22:
         raise ModelError(f"{path}: damaged style model (no zip directory)")
     entries, directory = struct.unpack("<HI", data[end + 10 : end + 16])
-    if entries > 64 or directory > 64 << 10:  # a model has 13 members at most, of short names
+    if entries > 64 or directory > 64 << 10:  # a model has 47 members at most, of short names
         raise ModelError(f"{path}: not a motionstyle style model (an archive of {entries} entries, "
                          f"{directory} bytes of directory)")
 
@@ -559,9 +815,13 @@ def _shapes(n: int, meta: dict) -> dict[str, tuple[tuple[int, ...], str]]:
     """Shape and dtype kinds of every array a model of ``n`` joints may hold."""
     shapes = {"euler_mean": (n, 3), "euler_cov": (n, 3, 3), "euler_first": (n, 3), "euler_gimbal": (n,),
               "rotvec_mean": (n, 3), "rotvec_cov": (n, 3, 3), "rotvec_anchor": (n, 4), "euler_flips": (n,),
-              "tilt_up": (1, 3)}
+              "parented_mean": (n, 3), "parented_cov": (n, 3, 3), "parented_anchor": (n, 4), "tilt_up": (1, 3)}
     shapes |= {f"{space}_{band}jerk_{kind}": (n, 3, 3) if kind == "cov" else (n,)
-               for space in ("euler", "rotvec") for band in JERK_BANDS for kind in ("cov", "norm")}
+               for space in ("euler", "rotvec", PARENTED) for band in JERK_BANDS for kind in ("cov", "norm")}
+    rig = meta.get("rig")
+    if rig is not None:
+        r = rig.n_joints
+        shapes |= {"rest_rotations": (r, 4), "rest_translations": (r, 3), "rest_posed": (r, 4), "rest_spread": (r,)}
     if meta.get("tilt_joint") is not None:
         shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4)}
         shapes |= {f"tilt_{band}jerk_{kind}": (1, 3, 3) if kind == "cov" else (1,)
@@ -608,7 +868,12 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
         required |= {"cycles_stance", "cycles_phases"}
     for key in sorted(required - set(arrays)):
         raise ModelError(f"{where}: missing array {key!r}")
-    for space in ("euler", "rotvec", "tilt"):  # the jitter statistics come as a pair or not at all
+    for group in ([f"rest_{key}" for key in _REST], ["parented_mean", "parented_cov", "parented_anchor"]):
+        if any(key in arrays for key in group):  # all of a group or none
+            for key in group:
+                if key not in arrays:
+                    raise ModelError(f"{where}: missing array {key!r}")
+    for space in ("euler", "rotvec", PARENTED, "tilt"):  # the jitter statistics come as a pair or not at all
         for band in JERK_BANDS:
             moment, length = f"{space}_{band}jerk_cov", f"{space}_{band}jerk_norm"
             if (moment in arrays) != (length in arrays):
@@ -618,7 +883,9 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
         shape, kinds = shapes.get(key, (None, "f"))
         if value.shape != shape or value.dtype.kind not in kinds:
             raise ModelError(f"{where}: array {key!r} has shape {value.shape} {value.dtype}, expected {shape} float")
-    joint_of = {key: (names if not key.startswith("tilt_") else [meta.get("tilt_joint")]) for key in arrays}
+    rig_names = list(meta["rig"].names) if meta.get("rig") is not None else []
+    joint_of = {key: (names if not key.startswith(("tilt_", "rest_")) else rig_names if key.startswith("rest_")
+                      else [meta.get("tilt_joint")]) for key in arrays}
     joint_of |= {key: [f"cycle statistic {k + 1}" for k in range(arrays[key].size)]
                  for key in arrays if key.startswith("cycles_")}
 
@@ -640,8 +907,12 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
             negative = np.linalg.eigvalsh(value).min(axis=1) < -1e-9 * scale[:, 0, 0]
             refuse(key, asymmetric.any(axis=(1, 2)) | negative,
                    "is not a covariance (symmetric, positive semi-definite)")
-        elif key.endswith("_anchor"):
+        elif key.endswith("_anchor") or key in ("rest_rotations", "rest_posed"):
             refuse(key, ~(np.abs(_norms(value) - 1) <= 1e-6), "holds non-unit quaternions")
+        elif key == "rest_translations":
+            refuse(key, np.abs(value) > _MAX_MEAN, f"has values beyond ±{_MAX_MEAN:g}")
+        elif key == "rest_spread":
+            refuse(key, (value < 0) | (value > 180), "holds angles outside 0..180 degrees")
         elif key == "tilt_up":
             refuse(key, ~(np.abs(_norms(value) - 1) <= 1e-6), "is not a unit vector")
         elif key.endswith("_jerk_norm"):

@@ -97,10 +97,12 @@ difference there is larger."""
 
 
 @dataclass(frozen=True)
-class _Path:
+class JointRecipe:
     """How one paired input joint's local transform is built from reference joints:
     ``left · R(lca→x)⁻¹ · R(lca→k) · right`` (see the module docstring); ``left`` also undoes
-    the rest rotations of the unpaired input joints between a and j."""
+    the rest rotations of the unpaired input joints between a and j. With R(·) the product of
+    the reference joints' local rotations along ``up`` and ``down``, the rotation is
+    ``left · R(up)⁻¹ · R(down) · right``: constant rotations about the reference partner's own."""
 
     joint: int
     left: np.ndarray | None  # G_a⁻¹, None for the identity
@@ -130,6 +132,8 @@ class RigAlignment:
     identity_ : bool
         Whether the rigs are the same, every joint paired with itself and every G the
         identity: ``transform`` then returns the rows as given.
+    recipes_ : dict of int to JointRecipe
+        How each paired input joint with rotations (or the root's position) is built.
     input_skeleton_, reference_skeleton_ : Skeleton
     """
 
@@ -187,13 +191,13 @@ class RigAlignment:
         self.pairs_ = dict(pairs)
         self.input_skeleton_, self.reference_skeleton_ = ours, theirs
         self._placed = placed
-        self._paths = [
-            _path(ours, theirs, partner, above, g, j, own)
+        self.recipes_ = {
+            j: _recipe(ours, theirs, partner, above, g, j, own)
             for j in range(ours.n_joints)
             if partner[j] >= 0 and (ours.has_rotation(j) or (j in placed))
-        ]
+        }
         self.identity_ = (ours == theirs and bool(np.all(partner == np.arange(ours.n_joints)))
-                          and all(p.copy for p in self._paths))
+                          and all(p.copy for p in self.recipes_.values()))
         self._rest_rows = _rest_rows(ours, own, partner < 0)
         return self
 
@@ -260,7 +264,7 @@ class RigAlignment:
         out = np.empty((n, ours.n_channels), order="F")  # column by column, as Motion stores them
         out[:] = self._rest_rows
         turned, joints = [], []
-        for path in self._paths:
+        for path in self.recipes_.values():
             j, k = path.joint, path.down[-1]
             placed = j in self._placed  # the take's trajectory; other bones keep the input's own translations
             rotates = ours.has_rotation(j) and not path.copy
@@ -291,10 +295,16 @@ class RigAlignment:
 
 
 def same_rig(input_skeleton: Skeleton, reference_skeleton: Skeleton, pairs: Mapping[str, str]) -> bool:
-    """Whether the reference's rig is the input's: every pair of joints by one name, rest
-    directions within :data:`SAME_REST_DEG` (their offsets' lengths may differ)."""
+    """Whether the reference's rig is the input's: every pair of joints by one name, under
+    parents that pair too (no joint inserted or left out between), rest directions within
+    :data:`SAME_REST_DEG` (their offsets' lengths may differ)."""
     if any(pairs[name] != name for name in pairs):
         return False
+    ours, theirs = input_skeleton, reference_skeleton
+    for name in pairs:
+        p, q = ours.parents[ours.index(name)], theirs.parents[theirs.index(name)]
+        if (p < 0) != (q < 0) or (p >= 0 and pairs.get(ours.names[p]) != theirs.names[q]):
+            return False
     return RigAlignment().fit(input_skeleton, reference_skeleton, pairs).largest_turn_deg < SAME_REST_DEG
 
 
@@ -508,9 +518,9 @@ def _snap(q: np.ndarray, tolerance_deg: float) -> np.ndarray:
     return _IDENTITY.copy() if 2.0 * np.degrees(np.arccos(min(q[3], 1.0))) < tolerance_deg else q
 
 
-def _path(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, above: np.ndarray, g: np.ndarray,
-          j: int, rest: RigRest) -> _Path:
-    """The recipe of paired input joint ``j`` (see :class:`_Path`)."""
+def _recipe(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, above: np.ndarray, g: np.ndarray,
+          j: int, rest: RigRest) -> JointRecipe:
+    """The recipe of paired input joint ``j`` (see :class:`JointRecipe`)."""
     a, k = int(above[j]), int(partner[j])
     x = int(partner[a]) if a >= 0 else -1
 
@@ -542,7 +552,7 @@ def _path(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, above: np.ndarr
     right = None if np.array_equal(g[j], _IDENTITY) else g[j]
     same = left is None and right is None and not up and down == (k,) and not shift.any()
     copies = not ours.has_rotation(j) or ours.rotation_order(j) == theirs.rotation_order(k)
-    return _Path(j, left, right, up, down, shift, same and copies)
+    return JointRecipe(j, left, right, up, down, shift, same and copies)
 
 
 def _rest_rows(skeleton: Skeleton, rest: RigRest, unpaired: np.ndarray) -> np.ndarray:

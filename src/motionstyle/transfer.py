@@ -41,7 +41,7 @@ from .errors import MotionStyleWarning, NotFittedError, SettingsError, SkeletonE
 from .feet import FootCleanup
 from .groups import BodyGroups
 from .maps import MAPS, bound_jitter
-from .model import StyleModel
+from .model import StyleModel, align_model, model_poses
 from .motion import ClipSource, Motion, first_rows
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, check_settings
 from .posture import broken_body, content_mismatch, measure_posture
@@ -50,7 +50,7 @@ from .rig import SAME_REST_DEG, STEADY_DEG, AlignedClip, RigAlignment, RigRest, 
 from .roles import JointMatch, JointRoles, match_joints
 from .root import UP_AXIS_FRAMES, up_axis
 from .skeleton import Skeleton
-from .spaces import JointLayout, TiltSpace, make_space, quote
+from .spaces import JointLayout, RotvecSpace, TiltSpace, make_space, quote
 from .stats import Gaussians
 from .strength import resolve_strength
 from .sway import LegsUnderPelvis, PelvisSway, sway_spread
@@ -85,21 +85,6 @@ def _check_coverage(match: JointMatch, names: list[str], min_coverage: float) ->
         f"{min_coverage:.0%} needed); unmatched: {listed}. Name the pairs in a joint map (--map FILE, lines "
         "\"InputJoint\" = \"ReferenceJoint\"), leave those joints out (--joints), or accept less "
         f"(--min-coverage {max(0.0, covered - 0.005):.2f})")
-
-
-def _check_model_rig(model: StyleModel, skeleton: Skeleton, notes: list[str]) -> None:
-    """Refuse a style model of another rig than the input's: its joints in common (a model's
-    statistics are by joint name, in its rig's rest frames; only clips can be aligned) at rest
-    directions further apart than :data:`~motionstyle.rig.SAME_REST_DEG`, naming the remedies."""
-    if model.skeleton is None:
-        notes.append("the style model keeps no rig (it was saved by an earlier version): it is taken to be of the "
-                     "input's rig; fit it again to have that checked")
-        return
-    pairs = {name: name for name in skeleton.names if name in model.skeleton}
-    if not same_rig(skeleton, model.skeleton, pairs):
-        raise SkeletonError("the style model was fitted on clips of another rig (other joint names or rest pose): "
-                            "use those clips as the style (a clip of another rig is matched and aligned onto the "
-                            "input's), or fit the model from clips of the input's rig")
 
 
 def _check_model_coverage(model: StyleModel, names: list[str], min_coverage: float) -> None:
@@ -509,10 +494,11 @@ class StyleTransfer(_Estimator):
         names, notes = self._selection(skeleton)
         original = reference
         inside: set[str] = set()  # joints a covered segment takes in: noted apart
-        if isinstance(reference, StyleModel):
+        if isinstance(reference, StyleModel) and reference.skeleton is None:
             available = set(reference.joints)
             _check_model_coverage(reference, names, self.min_coverage)
-            _check_model_rig(reference, skeleton, notes)
+            notes.append("the style model keeps no rig (it was saved by an earlier version): it is taken to be of "
+                         "the input's rig; fit it again to have that checked")
         else:
             reference, available = self._aligned(skeleton, names, reference, notes, source)
             inside = set(self.joint_match_.in_segments)
@@ -555,31 +541,47 @@ class StyleTransfer(_Estimator):
             raise NotFittedError(f"call fit(source, reference) before using this {type(self).__name__}")
         return None if self.retimer_ is None else (self.retimer_, self.time_map_)
 
-    def _aligned(self, skeleton: Skeleton, names: list[str], reference: ClipSource,
-                 notes: list[str], source: ClipSource) -> tuple[ClipSource, set[str]]:
+    def _aligned(self, skeleton: Skeleton, names: list[str], reference: Reference,
+                 notes: list[str], source: ClipSource) -> tuple[Reference, set[str]]:
         """``reference`` on the input's rig: its joints matched to the input's (by name, then
         role, or ``joint_map``) and its rotations expressed in the input's rest frames, on the
         bones the input's own clip holds (the reference itself when it is the same rig with
-        the same names), and the input joints it has rotations for.
+        the same names), and the input joints it has rotations for. A style model is aligned
+        by its statistics (:func:`~motionstyle.model.align_model`), its posture checked on
+        its :func:`~motionstyle.model.model_poses`.
 
         Raises
         ------
         SkeletonError
             If fewer than ``min_coverage`` of the selected joints find a counterpart (a joint
-            inside a segment the pairs cover counts as found), or if the aligned reference,
+            inside a segment the pairs cover counts as found), if the aligned reference,
             played on the input's rig as the transfer writes it, does not keep the reference's
-            posture (:func:`motionstyle.posture.posture_problems`).
+            posture (:func:`motionstyle.posture.posture_problems`), or for a style model of
+            another rig that cannot be aligned (saved without its rig's rest, in the Euler
+            space, or with moving joints the input's rig has none for).
         """
-        match = match_joints(skeleton, reference.skeleton, self.joint_map)
+        model = reference if isinstance(reference, StyleModel) else None
+        ref = reference.skeleton if model is None else model.skeleton
+        matched = self._matched(skeleton, reference)
+        if ref is None or matched is None:
+            raise SkeletonError("the style model keeps no rig to align (it was saved by an earlier version)")
+        match, same = matched
         self.joint_match_ = match
         _check_coverage(match, names, self.min_coverage)
-        ref = reference.skeleton
-        available = {n for n in match if ref.has_rotation(ref.index(match[n]))}
-        if same_rig(skeleton, ref, match):
+        available = {n for n in match if (match[n] in model.joints if model is not None
+                                          else ref.has_rotation(ref.index(match[n])))}
+        if same:
             return reference, available  # the same joints in the same rest pose: nothing to re-express
+        if model is not None and model.rest is None:
+            raise SkeletonError("the style model was fitted on clips of another rig and saved by an earlier version, "
+                                "without its rig's rest pose: fit it again (motionstyle fit), or use its clips as the "
+                                "style")
+        if model is not None and self.space != RotvecSpace.name:
+            raise SkeletonError(f"space={self.space!r} cannot take a style model of another rig (its statistics are "
+                                "about the other rig's axes): use the default space 'rotvec', or the model's clips")
         renamed = [n for n in names if n in match and match[n] != n]
-        alignment = RigAlignment().fit(skeleton, ref, match, RigRest.of_clip(source),
-                                       RigRest.of_clip(reference, STEADY_DEG))
+        other = reference.rest if isinstance(reference, StyleModel) else RigRest.of_clip(reference, STEADY_DEG)
+        alignment = RigAlignment().fit(skeleton, ref, match, RigRest.of_clip(source), other)
         turned = alignment.largest_turn_deg
         by_role = sum(match.how.get(n) == "role" for n in names)
         if renamed or turned >= SAME_REST_DEG:
@@ -594,8 +596,23 @@ class StyleTransfer(_Estimator):
         if extras:
             notes.append(f"{len(extras)} joints without a role and without a partner (fingers, thumbs, helpers below "
                          "paired joints) keep the input's rotations")
-        check_aligned_posture(reference, alignment)
-        return AlignedClip(reference, alignment), available
+        if not isinstance(reference, StyleModel):
+            check_aligned_posture(reference, alignment)
+            return AlignedClip(reference, alignment), available
+        check_aligned_posture(model_poses(reference), alignment)
+        aligned, found = align_model(reference, alignment)
+        notes += found
+        return aligned, set(aligned.joints)
+
+    def _matched(self, skeleton: Skeleton, reference: Reference) -> tuple[JointMatch, bool] | None:
+        """The reference's joints matched to those of ``skeleton`` (:func:`~motionstyle.roles.match_joints`
+        with ``joint_map``) and whether it is of that rig (:func:`~motionstyle.rig.same_rig`: used
+        as it is, else aligned); None for a style model that keeps no rig."""
+        rig = reference.skeleton
+        if rig is None:
+            return None
+        match = match_joints(skeleton, rig, self.joint_map)
+        return match, same_rig(skeleton, rig, match)
 
     def _fit_map(self, layout: JointLayout, source: ClipSource, reference: Reference, space: str,
                  strength: np.ndarray, notes: list[str], up: np.ndarray | None = None) -> FittedMap:
@@ -745,12 +762,15 @@ class StyleTransfer(_Estimator):
         """How many times :meth:`fit` reads every frame of an input of ``skeleton`` styled
         with ``reference``: what a progress bar counts (a look at the first frames is no pass).
         Two for the map (anchors, statistics); with the tilt two more and one for the sway; one
-        for the foot clean-up's ground; one for the content check against a reference clip; two
-        for the restyled input's cycles when the timing changes."""
+        for the foot clean-up's ground; one for the content check against a reference clip; one
+        for the input's rest when the reference is of another rig; two for the restyled input's
+        cycles when the timing changes."""
         model = reference if isinstance(reference, StyleModel) else None
         tilt = self.root_mode(skeleton) == "tilt" and not (model is not None and model.pelvis is None)
         sway = tilt and not (model is not None and model.sway is None)
-        return (2 + 2 * tilt + sway + self.cleans_feet(skeleton) + (model is None)
+        matched = self._matched(skeleton, reference)
+        aligns = matched is not None and not matched[1]
+        return (2 + 2 * tilt + sway + self.cleans_feet(skeleton) + (model is None) + aligns
                 + 2 * _retimes(self.timing_mode(skeleton), reference))
 
     def timing_mode(self, skeleton: Skeleton) -> str:
