@@ -134,6 +134,29 @@ def bench_kernel() -> None:
         f"SciPy {short.n_frames / scipy / 1e6:.2f} M frames/s", f"{scipy / ours:.1f}x", "faster than SciPy")
 
 
+LAYERS = (("the map alone", {"timing": "keep", "feet": "off", "root": "keep", "jitter": "off"}),
+          ("+ jitter bound", {"timing": "keep", "feet": "off", "root": "keep"}),
+          ("+ pelvis tilt, sway, legs", {"timing": "keep", "feet": "off"}),
+          ("+ foot clean-up", {"timing": "keep"}),
+          ("+ timing (the default)", {}))
+"""Each layer of the default transform, added one at a time (what each costs per frame)."""
+
+
+def bench_layers() -> None:
+    """The default in-memory transform layer by layer, on the embedded demo walk repeated to
+    about 20,000 frames, against the map alone (the paper's method) in the same run."""
+    neutral, proud = ms.demo_clips()
+    long = neutral.with_channels(np.concatenate([neutral.channels] * (20_000 // neutral.n_frames + 1)))
+    rates = []
+    for label, settings in LAYERS:
+        fitted = quiet_fit(ms.StyleTransfer(**settings), neutral, proud)
+        fitted.transform(long)  # the block size's kernels compiled
+        seconds = median_time(lambda fitted=fitted: fitted.transform(long), repeat=5)
+        rates.append(long.n_frames / seconds / 1e6)
+        row(f"transform, {label}", f"{rates[-1]:.2f} M frames/s", f"map alone {rates[0]:.2f} M/s",
+            f"{rates[0] / rates[-1]:.1f}x slower" if len(rates) > 1 else "", ">= 0.5 M frames/s (default)")
+
+
 def _scipy_quats(angles: np.ndarray, orders: tuple[str, ...]) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
@@ -337,6 +360,7 @@ def main() -> None:
     print(f"  {'figure':<38} {'motionstyle':>16} {'baseline (same run)':>26} {'ratio':>8}  target")
     with tempfile.TemporaryDirectory() as tmp:
         bench_kernel()
+        bench_layers()
         bench_cli(Path(tmp))
         bench_io(Path(tmp))
         bench_stream(Path(tmp))

@@ -216,12 +216,6 @@ _LOCKED = 1e-9
 
 
 # ---------------------------------------------------------------------------- array helpers
-@njit(cache=True)
-def _euler_quat(a: float, b: float, c: float, i: int, j: int, k: int, q: np.ndarray) -> None:
-    """q = q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees."""
-    q[0], q[1], q[2], q[3] = _quat_of_euler(a, b, c, i, j, k)
-
-
 @njit(cache=True, inline="always")
 def _multiply(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
     """out = a ⊗ b (out must not alias a or b)."""
@@ -335,21 +329,40 @@ def _encode_tiles(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: 
         _encode(angles, axes, anchor, up, tilt, out, t * TILE, min(n, (t + 1) * TILE))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
             near: np.ndarray, out: np.ndarray, start: int, stop: int) -> None:
-    """Frames ``start:stop`` of :func:`rotvec_decode`."""
-    e, q, heading, styled = np.empty(4), np.empty(4), np.empty(4), np.empty(4)
-    for j in range(samples.shape[1]):
-        for f in range(start, stop):
-            _exp(samples[f, j], e)
-            _multiply(anchor[j], e, q)
-            if tilt:
-                _euler_quat(near[f, j, 0], near[f, j, 1], near[f, j, 2], axes[j, 0], axes[j, 1], axes[j, 2], styled)
-                _twist(styled, up, heading)
-                _multiply(heading, q, styled)
-                _copy(styled, q)
-            _quat_euler_near(q, axes[j, 0], axes[j, 1], axes[j, 2], near[f, j], out[f, j])
+    """Frames ``start:stop`` of :func:`rotvec_decode`, buffered as :func:`_map`: joint by joint, a
+    loop over frames that LLVM vectorises, then the frames at gimbal lock, if any."""
+    n = stop - start
+    buffer = np.empty((12, n))
+    up0, up1, up2 = up[0], up[1], up[2]
+    for joint in range(samples.shape[1]):
+        i, j, k = axes[joint, 0], axes[joint, 1], axes[joint, 2]
+        ax, ay, az, aw = anchor[joint, 0], anchor[joint, 1], anchor[joint, 2], anchor[joint, 3]
+        near_a, near_b, near_c, v0, v1, v2 = buffer[0], buffer[1], buffer[2], buffer[3], buffer[4], buffer[5]
+        qx, qy, qz, qw, middle, cosine = buffer[6], buffer[7], buffer[8], buffer[9], buffer[10], buffer[11]
+        _load_joint(near, joint, start, near_a, near_b, near_c)
+        _load_joint(samples, joint, start, v0, v1, v2)
+        locked = 0
+        for f in range(n):
+            ex, ey, ez, ew = _exp_of(v0[f], v1[f], v2[f])
+            x, y, z, w = _product(ax, ay, az, aw, ex, ey, ez, ew)
+            if tilt:  # the input's heading put back: heading(near) · q
+                sx, sy, sz, sw = _quat_of_euler(near_a[f], near_b[f], near_c[f], i, j, k)
+                hx, hy, hz, hw = _twist_of(sx, sy, sz, sw, up0, up1, up2)
+                x, y, z, w = _product(hx, hy, hz, hw, x, y, z, w)
+            ea, eb, ec, cos_b = _euler_raw(x, y, z, w, i, j, k)
+            v0[f], v1[f], v2[f] = _nearest_triple(ea, eb, ec, near_a[f], near_b[f], near_c[f])
+            qx[f], qy[f], qz[f], qw[f], middle[f], cosine[f] = x, y, z, w, eb, cos_b
+            locked += cos_b <= _LOCKED
+        if locked:  # as _euler_near_of: the first outer angle solved, the last kept
+            for f in range(n):
+                if cosine[f] <= _LOCKED:
+                    ea = _locked_first(qx[f], qy[f], qz[f], qw[f], i, j, k, middle[f], near_c[f])
+                    v0[f], v1[f], v2[f] = _nearest_triple(ea, middle[f], near_c[f], near_a[f], near_b[f], near_c[f])
+        for f in range(n):
+            out[start + f, joint, 0], out[start + f, joint, 1], out[start + f, joint, 2] = v0[f], v1[f], v2[f]
 
 
 @njit(cache=True, parallel=True)
