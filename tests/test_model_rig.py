@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from conftest import bandai
 from rerig import aalto_style, insert_joint, rerig
+from scipy.spatial.transform import Rotation
 
 import motionstyle as ms
 from motionstyle.cli import main
@@ -105,6 +106,23 @@ def test_a_model_of_another_rig_saved_without_its_rest_is_refused(neutral_walk, 
     assert old.rest is None and old.skeleton is not None
     with pytest.raises(ms.SkeletonError, match="another rig and saved by an earlier version.*fit it again"):
         ms.StyleTransfer(timing="keep").fit(neutral_walk, old)
+
+
+def test_a_model_of_a_rig_with_a_tilted_pelvis_frame_keeps_its_tilt(neutral_walk, tmp_path):
+    """The pelvis frames 20° apart about a horizontal axis: the tilt's samples are no linear
+    image of the model's, so its Gaussian is carried by quadrature; the pelvis lands within 1.5°
+    of what the clip gives, the other joints within 0.05°."""
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    lean = rerig(sad, bend={"Hips": (20, 0, 0)})
+    model = _fitted([lean], tmp_path / "lean.style")
+    from_model, from_clip = (_styled(neutral_walk, ref, feet="off") for ref in (model, lean))
+    skeleton = neutral_walk.skeleton
+    pelvis = skeleton.index("Hips")
+    turn = [Rotation.from_euler(skeleton.rotation_order(pelvis), clip.channels[:, skeleton.rotation_index[pelvis]],
+                                degrees=True) for clip in (from_model, from_clip)]
+    assert np.degrees((turn[0].inv() * turn[1]).magnitude()).max() < 1.5
+    others = np.setdiff1d(np.arange(skeleton.n_channels), skeleton.rotation_index[pelvis])
+    np.testing.assert_allclose(from_model.channels[:, others], from_clip.channels[:, others], rtol=0, atol=0.05)
 
 
 def test_a_model_of_another_rig_in_the_euler_space_is_refused(neutral_walk, tmp_path):

@@ -96,7 +96,7 @@ from .rotations import (
 )
 from .skeleton import Skeleton, name_problem
 from .spaces import SPACES, AngleBlocks, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space, quote
-from .stats import Accelerations, Gaussians, SampleStatistics
+from .stats import Accelerations, Gaussians, SampleStatistics, sqrtm_psd
 from .sway import sway_spread
 from .timing import CycleStats, find_cycles
 
@@ -344,9 +344,12 @@ def align_model(model: StyleModel, alignment: RigAlignment) -> tuple[StyleModel,
     after its parent's (:data:`PARENTED`) between constants. Rotation vectors about the mean
     rotation turn with the constant on the right: ``log((L·A·R)⁻¹ · L·q·R) = Rᵀ · log(A⁻¹·q)``,
     so mean, covariance and accelerations move exactly as if the clips had been aligned. The
-    pelvis tilt takes the same constants, linearised at its mean (exact without a constant,
-    the common case); a left constant that tilts the world leaves the tilt out (noted). The
-    Euler statistics are of the other rig's axes and are not kept.
+    pelvis tilt takes the same constants: exact without them (the common case) or with a turn
+    about the up axis; otherwise its Gaussian is carried by quadrature and its accelerations by
+    the Jacobian at the mean, and the pelvis sway (measured about the model rig's pelvis frame)
+    is kept as it is, both approximations (a pelvis frame tilted 20° against the input's puts
+    the pelvis within 1.5° of what the clip gives); a left constant that tilts the world leaves
+    the tilt out (noted). The Euler statistics are of the other rig's axes and are not kept.
 
     Raises
     ------
@@ -461,21 +464,29 @@ def _aligned_tilt(model: StyleModel, alignment: RigAlignment, held: Callable[[tu
     new_anchor = _positive(swing_twist(quat_multiply(anchor, right), up)[1])
 
     def carried(v: np.ndarray) -> np.ndarray:
-        tilted = swing_twist(quat_multiply(exp_map_deg(anchor[None], v[None])[0], right), up)[1]
-        return log_map_deg(new_anchor[None], tilted[None, None])[0, 0]
+        """Tilt samples (n, 3) about the model's anchor, as samples about ``new_anchor`` after ``right``."""
+        tilted = swing_twist(quat_multiply(exp_map_deg(anchor[None], v[:, None])[:, 0], right), up)[1]
+        return log_map_deg(new_anchor[None], tilted[:, None])[:, 0]
 
-    step = 1e-3  # degrees: central differences, exact for the linear map of a right turn about the up axis
-    mean = gaussians.mean[0]
-    jacobian = np.stack([(carried(mean + step * e) - carried(mean - step * e)) / (2.0 * step) for e in np.eye(3)],
-                        axis=1)
+    # the Gaussian carried by Gauss-Hermite quadrature (3 nodes per axis: exact to degree 5), the
+    # accelerations (second differences, small) by the Jacobian at the mean
+    mean, cov = gaussians.mean[0], gaussians.cov[0]
+    nodes, weights = np.polynomial.hermite_e.hermegauss(3)
+    grid = np.stack(np.meshgrid(nodes, nodes, nodes, indexing="ij"), axis=-1).reshape(-1, 3)
+    weight = np.prod(np.stack(np.meshgrid(*(weights / weights.sum(),) * 3, indexing="ij"), axis=-1).reshape(-1, 3),
+                     axis=1)
+    images = carried(mean + grid @ sqrtm_psd(cov).T)
+    new_mean = weight @ images
+    new_cov = np.einsum("n,na,nb->ab", weight, images - new_mean, images - new_mean)
+    step = 1e-3  # degrees: central differences
+    jacobian = (carried(mean + step * np.eye(3)) - carried(mean - step * np.eye(3))).T / (2.0 * step)
     moved = TiltSpace.from_arrays((order,), {"anchor": new_anchor[None], "up": up[None]})
-    cov = (jacobian @ gaussians.cov[0] @ jacobian.T)[None]
     carried_jerks = {}
     for key, jerk in tilt_jerks.items():
         jerk_cov = jacobian @ jerk.cov[0] @ jacobian.T
         scale = np.sqrt(np.trace(jerk_cov) / np.trace(jerk.cov[0])) if np.trace(jerk.cov[0]) > 0 else 1.0
         carried_jerks[key] = Accelerations((pelvis,), jerk_cov[None], jerk.mean_norm * scale, jerk.n_frames)
-    return (moved, Gaussians((pelvis,), carried(mean)[None], cov, gaussians.n_frames)), carried_jerks
+    return (moved, Gaussians((pelvis,), new_mean[None], new_cov[None], gaussians.n_frames)), carried_jerks
 
 
 def model_poses(model: StyleModel) -> Motion:
