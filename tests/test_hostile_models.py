@@ -199,6 +199,9 @@ CASES = {
     "rest-in-part": (lambda g: {k: v for k, v in _members(g).items() if k != "rest_posed.npy"},
                      "missing array 'rest_posed'"),
     "rest-without-rig": (lambda g: _with_metadata(g, hierarchy=None), "unexpected array 'rest_"),
+    "sway-tilt-in-part": (lambda g: {k: v for k, v in _members(g).items() if k != "sway_tilt_cov.npy"},
+                          "missing array 'sway_tilt_cov'"),
+    "sway-tilt-not-cov": (lambda g: _forged(g, "sway_tilt_cov", -np.eye(3)[None]), "not a covariance"),
     "parented-in-part": (lambda g: {k: v for k, v in _members(g).items() if k != "parented_anchor.npy"},
                          "missing array 'parented_anchor'"),
 }

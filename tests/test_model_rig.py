@@ -110,8 +110,9 @@ def test_a_model_of_another_rig_saved_without_its_rest_is_refused(neutral_walk, 
 
 def test_a_model_of_a_rig_with_a_tilted_pelvis_frame_keeps_its_tilt(neutral_walk, tmp_path):
     """The pelvis frames 20° apart about a horizontal axis: the tilt's samples are no linear
-    image of the model's, so its Gaussian is carried by quadrature; the pelvis lands within 1.5°
-    of what the clip gives, the other joints within 0.05°."""
+    image of the model's, so its Gaussian is carried by quadrature, and the heading, so the sway,
+    gains a share of the tilt (carried by their moments: 1.3° off without them). The pelvis lands
+    within 0.1° of what the clip gives (0.02° measured), the other joints within 0.05°."""
     sad = ms.read_bvh(bandai("walk_sad_001"))
     lean = rerig(sad, bend={"Hips": (20, 0, 0)})
     model = _fitted([lean], tmp_path / "lean.style")
@@ -120,7 +121,7 @@ def test_a_model_of_a_rig_with_a_tilted_pelvis_frame_keeps_its_tilt(neutral_walk
     pelvis = skeleton.index("Hips")
     turn = [Rotation.from_euler(skeleton.rotation_order(pelvis), clip.channels[:, skeleton.rotation_index[pelvis]],
                                 degrees=True) for clip in (from_model, from_clip)]
-    assert np.degrees((turn[0].inv() * turn[1]).magnitude()).max() < 1.5
+    assert np.degrees((turn[0].inv() * turn[1]).magnitude()).max() < 0.1
     others = np.setdiff1d(np.arange(skeleton.n_channels), skeleton.rotation_index[pelvis])
     np.testing.assert_allclose(from_model.channels[:, others], from_clip.channels[:, others], rtol=0, atol=0.05)
 
@@ -154,8 +155,10 @@ def test_a_clip_with_a_joint_inserted_is_another_rig(neutral_walk):
                                _styled(neutral_walk, sad, feet="off").channels, rtol=0, atol=1e-6)
 
 
-def test_a_model_read_back_aligns_to_the_same_bits(neutral_walk, tmp_path):
-    sad = aalto_style(ms.read_bvh(bandai("walk_sad_001")))
+@pytest.mark.parametrize("rig", ["aalto", "tilted pelvis"])
+def test_a_model_read_back_aligns_to_the_same_bits(neutral_walk, tmp_path, rig):
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    sad = aalto_style(sad) if rig == "aalto" else rerig(sad, bend={"Hips": (20, 0, 0)})
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
         fitted = ms.fit_style_model([sad])

@@ -41,6 +41,10 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
     ``{"reason": ...}`` when the clips have no clear cycle; a model without the key was saved by
     an earlier version (it keeps the input's timing, with a note).
 
+``sway_tilt_cross`` (1, 3), ``sway_tilt_cov`` (1, 3, 3), optional, with the tilt
+    How the pelvis's sway moves with its tilt (:class:`~motionstyle.sway.SwayTiltMoments`): what
+    carrying the sway onto a rig whose pelvis frame is tilted against this one needs.
+
 Metadata ``tilt_sway`` is the pelvis's sway (standard deviation in degrees, :mod:`motionstyle.sway`)
 and ``hierarchy`` the first clip's BVH hierarchy (its rig: a transfer aligns a model of another
 rig onto the input's, as it does a clip); either may be missing in a model saved by an earlier
@@ -60,6 +64,7 @@ the same checks, so a model that is written can be read.
 
 from __future__ import annotations
 
+import functools
 import io
 import json
 import math
@@ -97,7 +102,7 @@ from .rotations import (
 from .skeleton import Skeleton, name_problem
 from .spaces import SPACES, AngleBlocks, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space, quote
 from .stats import Accelerations, Gaussians, SampleStatistics, sqrtm_psd
-from .sway import sway_spread
+from .sway import SwayTiltMoments, sway_spread
 from .timing import CycleStats, find_cycles
 
 _IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
@@ -150,6 +155,8 @@ class StyleModel:
         The rig's bones as the first clip holds them (:meth:`RigRest.of_clip`), so the model can
         be aligned onto another rig (:func:`align_model`); None for a model saved by an earlier
         version, or one already aligned.
+    sway_tilt : SwayTiltMoments or None
+        How the sway moves with the pelvis tilt, with the sway (None: not known).
     """
 
     joints: tuple[str, ...]
@@ -162,6 +169,7 @@ class StyleModel:
     sway: float | None = None
     skeleton: Skeleton | None = None
     rest: RigRest | None = None
+    sway_tilt: SwayTiltMoments | None = None
 
     @property
     def n_frames(self) -> int:
@@ -308,7 +316,7 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
     pelvis = {BodyGroups.from_skeleton(c.skeleton).pelvis for c in clips}
     ups = {tuple(up_axis(c)) for c in clips}
     pelvis_name = pelvis.pop() if len(pelvis) == 1 else None
-    sway = None
+    sway, moments = None, None
     if pelvis_name is not None and len(ups) == 1:
         joint = (pelvis_name,)
         tilt_order = JointLayout.of(first, joint).orders
@@ -318,6 +326,8 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         found = "; ".join(part for part in (found, tilt) if part)
         variances = [sway_spread(c, pelvis_name, up) ** 2 * c.n_frames for c in clips]
         sway = float(np.sqrt(sum(variances) / sum(c.n_frames for c in clips)))
+        each = [SwayTiltMoments.of_clip(c, pelvis_name, up, fitted[TiltSpace.name][0]) for c in clips]
+        moments = functools.reduce(SwayTiltMoments.pooled, each)
     if found and disagreeing == "refuse":
         raise DisagreementError(found)
     if found:
@@ -329,7 +339,7 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
             jerks[f"{name}_slow"], jerks[f"{name}_fast"] = stats.bands
     cycles, reason = pool_cycles(clips)
     model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks, cycles, reason, sway, first,
-                       RigRest.of_clip(clips[0], STEADY_DEG))
+                       RigRest.of_clip(clips[0], STEADY_DEG), moments)
     _check_arrays(_arrays(model), _meta(model) | {"rig": first}, "the fitted style model")
     return model
 
@@ -346,10 +356,10 @@ def align_model(model: StyleModel, alignment: RigAlignment) -> tuple[StyleModel,
     so mean, covariance and accelerations move exactly as if the clips had been aligned. The
     pelvis tilt takes the same constants: exact without them (the common case) or with a turn
     about the up axis; otherwise its Gaussian is carried by quadrature and its accelerations by
-    the Jacobian at the mean, and the pelvis sway (measured about the model rig's pelvis frame)
-    is kept as it is, both approximations (a pelvis frame tilted 20° against the input's puts
-    the pelvis within 1.5° of what the clip gives); a left constant that tilts the world leaves
-    the tilt out (noted). The Euler statistics are of the other rig's axes and are not kept.
+    the Jacobian at the mean, and the pelvis sway, whose heading gains the tilt's share there, by
+    its moments with the tilt (:class:`~motionstyle.sway.SwayTiltMoments`), to first order; a
+    left constant that tilts the world leaves the tilt out (noted). The Euler statistics are of
+    the other rig's axes and are not kept.
 
     Raises
     ------
@@ -423,9 +433,8 @@ def align_model(model: StyleModel, alignment: RigAlignment) -> tuple[StyleModel,
     tilt = _aligned_tilt(model, alignment, held, notes)
     sway = None
     if tilt is not None:
-        spaces[TiltSpace.name], tilt_jerks = tilt
+        spaces[TiltSpace.name], tilt_jerks, sway = tilt
         jerks |= tilt_jerks
-        sway = model.sway
     if moving:  # the tilt's own constants
         notes.append(f"the root's rotation is left as it is: the style model's joints {quote(sorted(set(moving)))} "
                      "above its pelvis move, and the input's rig has no joint for them")
@@ -434,8 +443,10 @@ def align_model(model: StyleModel, alignment: RigAlignment) -> tuple[StyleModel,
 
 
 def _aligned_tilt(model: StyleModel, alignment: RigAlignment, held: Callable[[tuple[int, ...]], np.ndarray],
-                  notes: list[str]) -> tuple[tuple[SampleSpace, Gaussians], dict[str, Accelerations]] | None:
-    """The model's pelvis tilt for the input's pelvis (see :func:`align_model`), or None (noted)."""
+                  notes: list[str]) -> tuple[tuple[SampleSpace, Gaussians], dict[str, Accelerations],
+                                             float | None] | None:
+    """The model's pelvis tilt, its accelerations and sway for the input's pelvis (see
+    :func:`align_model`), or None (noted)."""
     if model.pelvis is None:
         return None
     theirs, ours = alignment.reference_skeleton_, alignment.input_skeleton_
@@ -459,7 +470,7 @@ def _aligned_tilt(model: StyleModel, alignment: RigAlignment, held: Callable[[tu
     if np.array_equal(left, _IDENTITY) and np.array_equal(right, _IDENTITY):
         moved = TiltSpace.from_arrays((order,), space.arrays())
         renamed = {key: Accelerations((pelvis,), j.cov, j.mean_norm, j.n_frames) for key, j in tilt_jerks.items()}
-        return (moved, Gaussians((pelvis,), gaussians.mean, gaussians.cov, gaussians.n_frames)), renamed
+        return (moved, Gaussians((pelvis,), gaussians.mean, gaussians.cov, gaussians.n_frames)), renamed, model.sway
     # the tilt after the constants depends on the tilt only (a left turn about the up axis is heading)
     new_anchor = _positive(swing_twist(quat_multiply(anchor, right), up)[1])
 
@@ -486,7 +497,16 @@ def _aligned_tilt(model: StyleModel, alignment: RigAlignment, held: Callable[[tu
         jerk_cov = jacobian @ jerk.cov[0] @ jacobian.T
         scale = np.sqrt(np.trace(jerk_cov) / np.trace(jerk.cov[0])) if np.trace(jerk.cov[0]) > 0 else 1.0
         carried_jerks[key] = Accelerations((pelvis,), jerk_cov[None], jerk.mean_norm * scale, jerk.n_frames)
-    return (moved, Gaussians((pelvis,), new_mean[None], new_cov[None], gaussians.n_frames)), carried_jerks
+    sway = model.sway
+    if sway is not None and model.sway_tilt is not None:  # the heading gains heading(s · right), s the tilt
+
+        def heading(v: np.ndarray) -> np.ndarray:
+            twist = swing_twist(quat_multiply(exp_map_deg(anchor[None], v[:, None])[:, 0], right), up)[0]
+            return np.degrees(2.0 * np.arctan2(twist[:, :3] @ up, twist[:, 3]))
+
+        gradient = (heading(mean + step * np.eye(3)) - heading(mean - step * np.eye(3))) / (2.0 * step)
+        sway = model.sway_tilt.carried(sway, gradient)
+    return (moved, Gaussians((pelvis,), new_mean[None], new_cov[None], gaussians.n_frames)), carried_jerks, sway
 
 
 def model_poses(model: StyleModel) -> Motion:
@@ -642,6 +662,8 @@ def _arrays(model: StyleModel) -> dict[str, np.ndarray]:
         arrays |= {f"{name}_jerk_cov": jerk.cov, f"{name}_jerk_norm": jerk.mean_norm}
     if model.rest is not None:
         arrays |= {f"rest_{key}": np.asarray(getattr(model.rest, key), dtype=np.float64) for key in _REST}
+    if model.sway_tilt is not None:
+        arrays |= {"sway_tilt_cross": model.sway_tilt.cross[None], "sway_tilt_cov": model.sway_tilt.cov[None]}
     if model.cycles is not None and model.cycles.kind == "steps":  # unknown (NaN) as -1: a model's arrays are finite
         arrays |= {f"cycles_{key}": np.nan_to_num(np.asarray(value, dtype=np.float64), nan=-1.0)
                    for key, value in (("stance", model.cycles.stance), ("phases", model.cycles.phases))}
@@ -676,7 +698,8 @@ _REST = ("rotations", "translations", "posed", "spread")
 """The :class:`~motionstyle.rig.RigRest` attributes a model saves as ``rest_*`` arrays."""
 _ARRAYS = {"euler_mean", "euler_cov", "euler_first", "euler_gimbal", "euler_flips", "rotvec_mean", "rotvec_cov",
            "rotvec_anchor", "parented_mean", "parented_cov", "parented_anchor", "tilt_mean", "tilt_cov", "tilt_anchor",
-           "tilt_up", "cycles_stance", "cycles_phases"} | {f"rest_{key}" for key in _REST} | {
+           "tilt_up", "cycles_stance", "cycles_phases", "sway_tilt_cross", "sway_tilt_cov"} | {
+    f"rest_{key}" for key in _REST} | {
     f"{space}_{band}jerk_{kind}" for space in ("euler", "rotvec", PARENTED, "tilt") for band in JERK_BANDS
     for kind in ("cov", "norm")}
 _MEMBERS = {f"{key}.npy" for key in _ARRAYS | {"metadata"}}
@@ -756,8 +779,10 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
         spaces["tilt"] = entry("tilt", TiltSpace, (meta["tilt_joint"],), (meta["tilt_order"],))
     cycles, reason = _cycles_of(meta, arrays)
     rest = RigRest(*(arrays[f"rest_{key}"] for key in _REST)) if "rest_rotations" in arrays else None
+    moments = (SwayTiltMoments(arrays["sway_tilt_cross"][0], arrays["sway_tilt_cov"][0], n_frames)
+               if "sway_tilt_cross" in arrays else None)
     return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks, cycles, reason, meta.get("tilt_sway"),
-                      meta.get("rig"), rest)
+                      meta.get("rig"), rest, moments)
 
 
 def _cycles_of(meta: dict, arrays: dict[str, np.ndarray]) -> tuple[CycleStats | None, str]:
@@ -834,7 +859,8 @@ def _shapes(n: int, meta: dict) -> dict[str, tuple[tuple[int, ...], str]]:
         r = rig.n_joints
         shapes |= {"rest_rotations": (r, 4), "rest_translations": (r, 3), "rest_posed": (r, 4), "rest_spread": (r,)}
     if meta.get("tilt_joint") is not None:
-        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4)}
+        shapes |= {"tilt_mean": (1, 3), "tilt_cov": (1, 3, 3), "tilt_anchor": (1, 4), "sway_tilt_cross": (1, 3),
+                   "sway_tilt_cov": (1, 3, 3)}
         shapes |= {f"tilt_{band}jerk_{kind}": (1, 3, 3) if kind == "cov" else (1,)
                    for band in JERK_BANDS for kind in ("cov", "norm")}
     legs = _cycle_legs(meta)
@@ -879,7 +905,8 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
         required |= {"cycles_stance", "cycles_phases"}
     for key in sorted(required - set(arrays)):
         raise ModelError(f"{where}: missing array {key!r}")
-    for group in ([f"rest_{key}" for key in _REST], ["parented_mean", "parented_cov", "parented_anchor"]):
+    for group in ([f"rest_{key}" for key in _REST], ["parented_mean", "parented_cov", "parented_anchor"],
+                  ["sway_tilt_cross", "sway_tilt_cov"]):
         if any(key in arrays for key in group):  # all of a group or none
             for key in group:
                 if key not in arrays:
@@ -895,8 +922,8 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
         if value.shape != shape or value.dtype.kind not in kinds:
             raise ModelError(f"{where}: array {key!r} has shape {value.shape} {value.dtype}, expected {shape} float")
     rig_names = list(meta["rig"].names) if meta.get("rig") is not None else []
-    joint_of = {key: (names if not key.startswith(("tilt_", "rest_")) else rig_names if key.startswith("rest_")
-                      else [meta.get("tilt_joint")]) for key in arrays}
+    joint_of = {key: (names if not key.startswith(("tilt_", "sway_", "rest_")) else rig_names
+                      if key.startswith("rest_") else [meta.get("tilt_joint")]) for key in arrays}
     joint_of |= {key: [f"cycle statistic {k + 1}" for k in range(arrays[key].size)]
                  for key in arrays if key.startswith("cycles_")}
 
@@ -909,7 +936,7 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
     for key, value in arrays.items():
         refuse(key, ~np.isfinite(value), "has NaN or infinite values")
     for key, value in arrays.items():
-        if key.endswith(("_mean", "_first")):
+        if key.endswith(("_mean", "_first", "_cross")):
             refuse(key, np.abs(value) > _MAX_MEAN, f"has values beyond ±{_MAX_MEAN:g}")
         elif key.endswith("_cov"):
             refuse(key, np.abs(value) > _MAX_COV, f"has values beyond ±{_MAX_COV:g}")

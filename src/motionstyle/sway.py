@@ -35,7 +35,7 @@ from .bands import BandState, FastBand
 from .motion import ClipSource
 from .rotations import order_axes
 from .skeleton import Skeleton
-from .spaces import JointLayout
+from .spaces import JointLayout, SampleSpace
 
 SWAY_HZ = 0.3
 """Where the sway starts: below the slowest stride frequency of the shared walks (0.6 Hz), above a
@@ -138,6 +138,50 @@ def sway_spread(clip: ClipSource, joint: str, up: np.ndarray) -> float:
     """The standard deviation (degrees) of the sway of ``joint`` in ``clip``."""
     band = FastBand.design(clip.frame_time, SWAY_HZ)
     return float(np.std(_sway_of(clip, JointLayout.of(clip.skeleton, [joint]), np.asarray(up, float), band)))
+
+
+@dataclass(frozen=True, eq=False)
+class SwayTiltMoments:
+    """How a clip's sway moves with its pelvis tilt: what carrying the sway onto a rig whose
+    pelvis frame is tilted against the clip's needs. There the heading is this one plus, to first
+    order, ``g · v`` of the tilt sample v, so the sway's variance is
+    ``spread² + 2 g · cross + gᵀ · cov · g`` (:meth:`carried`).
+
+    Attributes
+    ----------
+    cross : ndarray of shape (3,)
+        The sway's covariance with the samples of the pelvis tilt (a fitted
+        :class:`~motionstyle.spaces.TiltSpace`'s, degrees), high-passed as the heading is.
+    cov : ndarray of shape (3, 3)
+        The covariance of those high-passed samples.
+    n_frames : int
+    """
+
+    cross: np.ndarray
+    cov: np.ndarray
+    n_frames: int
+
+    @classmethod
+    def of_clip(cls, clip: ClipSource, joint: str, up: np.ndarray, tilt: SampleSpace) -> SwayTiltMoments:
+        """The moments of ``joint``'s sway in ``clip`` with the samples of the fitted ``tilt``."""
+        layout = JointLayout.of(clip.skeleton, [joint])
+        band = FastBand.design(clip.frame_time, SWAY_HZ)
+        sway = _sway_of(clip, layout, np.asarray(up, float), band)
+        samples = np.concatenate([tilt.encode(block)[:, 0] for block in layout.angle_blocks(clip, tilt.orders)()])
+        tilts = band.state().split(samples)
+        sway, tilts = sway - sway.mean(), tilts - tilts.mean(axis=0)
+        return cls(tilts.T @ sway / len(sway), tilts.T @ tilts / len(sway), len(sway))
+
+    def pooled(self, other: SwayTiltMoments) -> SwayTiltMoments:
+        """These moments and ``other``'s together, weighed by their frames."""
+        a, b = self.n_frames, other.n_frames
+        return SwayTiltMoments((a * self.cross + b * other.cross) / (a + b), (a * self.cov + b * other.cov) / (a + b),
+                               a + b)
+
+    def carried(self, spread: float, gradient: np.ndarray) -> float:
+        """The sway's spread (degrees) where the heading gains ``gradient · v`` of the tilt sample v."""
+        g = np.asarray(gradient, dtype=np.float64)
+        return float(np.sqrt(max(0.0, spread ** 2 + 2.0 * g @ self.cross + g @ self.cov @ g)))
 
 
 def _sway_of(clip: ClipSource, layout: JointLayout, up: np.ndarray, band: FastBand) -> np.ndarray:
