@@ -54,11 +54,13 @@ def test_a_style_model_as_text_and_json(tmp_path, capsys):
     text = capsys.readouterr().out.splitlines()
     assert text[0] == f"{tmp_path / 'proud.style'}: style model, 2 clip(s), 120 frames"
     assert text[1] == "  clips: proud_1.bvh, proud_2.bvh"
-    assert text[2].startswith("  spaces: euler, rotvec")
-    assert text[3].startswith("  tempo: ") and text[4] == "29 joints:" and text[5] == "  Hips  order ZXY"
+    assert text[2].startswith("  spaces: euler, rotvec") and "parented" not in text[2]
+    assert text[3] == "  rig: kept, with its rest (aligns onto other rigs)"
+    assert text[4].startswith("  tempo: ") and text[5] == "29 joints:" and text[6] == "  Hips  order ZXY"
     info = info_json(capsys, tmp_path / "proud.style")
     assert info["format"] == "style model" and info["clips"] == ["proud_1.bvh", "proud_2.bvh"]
     assert info["frames"] == 120 and info["spaces"][:2] == ["euler", "rotvec"] and info["pelvis"] == model.pelvis
+    assert info["rig"] is True and info["aligns"] is True
     assert info["joints"][0] == {"name": "Hips", "rotation_order": "ZXY"} and len(info["joints"]) == 29
 
 

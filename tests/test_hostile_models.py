@@ -144,6 +144,10 @@ def _forged(good: bytes, key: str, array: np.ndarray) -> dict[str, bytes]:
     return _members(good) | {f"{key}.npy": _npy(array)}
 
 
+def _array(good: bytes, key: str) -> np.ndarray:
+    return np.load(io.BytesIO(_members(good)[f"{key}.npy"]))
+
+
 def _header_only(shape) -> bytes:
     """An .npy header declaring ``shape`` float64, with no data after it."""
     return _npy_header_bytes("<f8", shape)
@@ -202,6 +206,11 @@ CASES = {
     "sway-tilt-in-part": (lambda g: {k: v for k, v in _members(g).items() if k != "sway_tilt_cov.npy"},
                           "missing array 'sway_tilt_cov'"),
     "sway-tilt-not-cov": (lambda g: _forged(g, "sway_tilt_cov", -np.eye(3)[None]), "not a covariance"),
+    "rest-not-offsets": (lambda g: _forged(g, "rest_translations", _array(g, "rest_translations") + 1.0),
+                         "'rest_translations' does not hold its rig's OFFSETs"),
+    "orders-against-rig": (lambda g: _with_metadata(g, orders=["XYZ"] * 3), "has rotation order XYZ, its rig"),
+    "parented-without-jerks": (lambda g: {k: v for k, v in _members(g).items() if not k.startswith("parented_jerk")},
+                               "'rotvec_jerk_cov' comes without 'parented_jerk_cov'"),
     "parented-in-part": (lambda g: {k: v for k, v in _members(g).items() if k != "parented_anchor.npy"},
                          "missing array 'parented_anchor'"),
 }

@@ -16,7 +16,9 @@ from scipy.spatial.transform import Rotation
 
 import motionstyle as ms
 from motionstyle.cli import main
-from motionstyle.model import load_style_model, save_style_model
+from motionstyle.model import align_model, load_style_model, save_style_model
+from motionstyle.rig import RigAlignment
+from motionstyle.roles import match_joints
 
 
 def _fitted(clips: list[ms.Motion], path):
@@ -104,7 +106,7 @@ def test_a_model_of_another_rig_saved_without_its_rest_is_refused(neutral_walk, 
     _fitted([_a_pose(ms.read_bvh(bandai("walk_sad_001")))], tmp_path / "sad.style")
     old = load_style_model(_rewritten(tmp_path / "sad.style", tmp_path / "old.style", drop=("rest_",)))
     assert old.rest is None and old.skeleton is not None
-    with pytest.raises(ms.SkeletonError, match="another rig and saved by an earlier version.*fit it again"):
+    with pytest.raises(ms.SkeletonError, match="needs aligning onto the input's rig.*earlier version.*fit it again"):
         ms.StyleTransfer(timing="keep").fit(neutral_walk, old)
 
 
@@ -140,9 +142,41 @@ def test_moving_joints_the_input_has_none_for_are_named(neutral_walk, tmp_path):
     spine = insert_joint(insert_joint(sad, "Chest", "Spine2", 5.0 * np.sin(steps)), "Spine2", "Spine3",
                          5.0 * np.cos(steps))
     model = _fitted([spine], tmp_path / "spine.style")
-    with pytest.raises(ms.SkeletonError, match=r"joints \(1\): Spine3 move, but the input's rig has no joint for them"):
+    with pytest.raises(ms.SkeletonError, match=r"no joint for joints of the style model's rig that move \(1\): Spine3"):
         ms.StyleTransfer(timing="keep").fit(neutral_walk, model)
     _styled(neutral_walk, spine)
+
+
+def test_joints_held_at_their_mean_are_named(neutral_walk, tmp_path):
+    """Moving less than 2° (RMS), a joint the input has none for is taken at its mean: said, with
+    how much motion that leaves out (the chest was 1.2° off in every frame, with no note)."""
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    steps = np.linspace(0.0, 6.0, sad.n_frames)
+    spine = insert_joint(insert_joint(sad, "Chest", "Spine2", 2.5 * np.sin(steps)), "Spine2", "Spine3",
+                         2.5 * np.cos(steps))
+    model = _fitted([spine], tmp_path / "spine.style")
+    with pytest.warns(ms.MotionStyleWarning, match=r"taken at their mean rotation \(1\): Spine3 \(1\.\d° RMS\)"):
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", "a reference of another rig", ms.MotionStyleWarning)
+            ms.StyleTransfer(timing="keep").fit(neutral_walk, model)
+
+
+def test_a_model_is_aligned_only_from_its_own_rig(neutral_walk, tmp_path):
+    model = _fitted([aalto_style(ms.read_bvh(bandai("walk_sad_001")))], tmp_path / "sad.style")
+    other = ms.read_bvh(bandai("walk_proud_001")).skeleton
+    pairs = {name: name for name in neutral_walk.skeleton.names}
+    with pytest.raises(ms.SkeletonError, match="not from the style model's rig"):
+        align_model(model, RigAlignment().fit(neutral_walk.skeleton, other, pairs))
+
+
+def test_an_aligned_model_is_not_saved(neutral_walk, tmp_path):
+    model = _fitted([aalto_style(ms.read_bvh(bandai("walk_sad_001")))], tmp_path / "sad.style")
+    alignment = RigAlignment().fit(neutral_walk.skeleton, model.skeleton,
+                                   match_joints(neutral_walk.skeleton, model.skeleton), None, model.rest)
+    aligned, _ = align_model(model, alignment)
+    with pytest.raises(ms.ModelError, match="aligned onto another rig.*save the model it was aligned from"):
+        save_style_model(aligned, tmp_path / "aligned.style")
+    assert not (tmp_path / "aligned.style").exists()
 
 
 def test_a_clip_with_a_joint_inserted_is_another_rig(neutral_walk):

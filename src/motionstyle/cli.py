@@ -707,6 +707,9 @@ def _cmd_info(args: argparse.Namespace) -> int:
         print("  clips: " + (", ".join(map(_shown, info["clips"])) or "-"))
         pelvis = f" (pelvis tilt: {info['pelvis']})" if info["pelvis"] else ""
         print(f"  spaces: {', '.join(info['spaces'])}{pelvis}")
+        print("  rig: " + ("kept, with its rest (aligns onto other rigs)" if info["aligns"] else
+                           "kept, without its rest (inputs of this rig only; fit it again)" if info["rig"] else
+                           "not kept (saved by an earlier version)"))
         tempo = info["cycles"]
         print(f"  tempo: {tempo['frequency']:.2f} Hz {'strides' if tempo['kind'] == 'steps' else 'period'}"
               if tempo["kind"] else f"  tempo: none ({tempo['reason']})")
@@ -753,10 +756,13 @@ def _clip_info(motion: Motion) -> dict:
 
 
 def _model_info(model: StyleModel) -> dict:
-    """What `info` tells about a style model: its clips, frames, sample spaces and joints."""
+    """What `info` tells about a style model: its clips, frames, sample spaces, rig and joints."""
+    from .model import PARENTED
+
     cycles = model.cycles
     return {"format": "style model", "clips": list(model.sources), "frames": model.n_frames,
-            "spaces": list(model.spaces), "pelvis": model.pelvis,
+            "spaces": [name for name in model.spaces if name != PARENTED], "pelvis": model.pelvis,
+            "rig": model.skeleton is not None, "aligns": model.skeleton is not None and model.rest is not None,
             "cycles": {"kind": None if cycles is None else cycles.kind,
                        "frequency": None if cycles is None else cycles.frequency,
                        "reason": model.cycles_reason if cycles is None else ""},

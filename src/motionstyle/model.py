@@ -365,23 +365,24 @@ def align_model(model: StyleModel, alignment: RigAlignment) -> tuple[StyleModel,
     ------
     SkeletonError
         If a paired joint's rotation takes in reference joints that move (more joints of the
-        reference's than the model's pairs of joints can stand for), naming them.
+        reference's than the model's pairs of joints can stand for), naming them, or if
+        ``alignment`` is not from the model's rig.
     """
     theirs, ours = alignment.reference_skeleton_, alignment.input_skeleton_
+    if model.skeleton is None or theirs != model.skeleton:
+        raise SkeletonError("the alignment is not from the style model's rig: fit it on model.skeleton")
     single_space, single = model.spaces[RotvecSpace.name]
     index = {name: i for i, name in enumerate(model.joints)}
-    moving: list[str] = []
+    held_joints: set[str] = set()  # the reference joints taken at their mean rotation
 
     def held(joints: tuple[int, ...]) -> np.ndarray:
-        """The product of these reference joints' local rotations, each at its mean (it must hold still)."""
+        """The product of these reference joints' local rotations, each at its mean."""
         product = _IDENTITY
         for c in joints:
             i = index.get(theirs.names[c])
-            if not theirs.has_rotation(c) or i is None:
-                continue
-            if np.trace(single.cov[i]) > STEADY_DEG ** 2:
-                moving.append(theirs.names[c])
-            product = quat_multiply(product, _anchor(single_space)[i])
+            if theirs.has_rotation(c) and i is not None:
+                held_joints.add(theirs.names[c])
+                product = quat_multiply(product, _anchor(single_space)[i])
         return product
 
     chosen: list[tuple[int, str, int, np.ndarray, np.ndarray]] = []  # joint, statistics, row, left, right
@@ -394,11 +395,19 @@ def align_model(model: StyleModel, alignment: RigAlignment) -> tuple[StyleModel,
         left = quat_multiply(quat_multiply(_IDENTITY if recipe.left is None else recipe.left,
                                            quat_conjugate(held(recipe.up))), held(before))
         chosen.append((j, key, index[theirs.names[k]], left, _IDENTITY if recipe.right is None else recipe.right))
-    if moving:
-        raise SkeletonError(f"the style model's joints {quote(sorted(set(moving)))} move, but the input's rig has no "
-                            "joint for them (they would be composed into a neighbour's rotation, which a model "
-                            "cannot do): use the clips it was fitted on as the style, or pair the joints in a "
-                            "joint map (--map FILE)")
+    motion = {name: _motion_deg(model, name) for name in held_joints}
+    moved = sorted(name for name in held_joints if motion[name] > STEADY_DEG)
+    if moved:
+        raise SkeletonError("the input's rig has no joint for joints of the style model's rig that move "
+                            f"{quote(moved)}, and a model cannot compose them into a neighbour's rotation (a clip "
+                            "can): use the clips it was fitted on as the style, or pair the joints in a joint map "
+                            "(--map FILE)")
+    notes: list[str] = []
+    still = sorted(name for name in held_joints if motion[name] > 0.01)
+    if still:
+        notes.append(f"joints of the style model's rig that the input's rig has no joint for are taken at their mean "
+                     f"rotation {quote(f'{n} ({motion[n]:.1f}° RMS)' for n in still)}; their clips would keep that "
+                     "motion")
     names = tuple(ours.names[j] for j, *_ in chosen)
     orders = tuple(ours.rotation_order(j) for j, *_ in chosen)
     turns = np.stack([_rotation_matrix(quat_conjugate(right)) for *_, right in chosen])  # Rᵀ
@@ -429,15 +438,11 @@ def align_model(model: StyleModel, alignment: RigAlignment) -> tuple[StyleModel,
                 names, turned(rows({key: jerk.cov for key, jerk in sets.items()})),
                 rows({key: jerk.mean_norm for key, jerk in sets.items()}),
                 min(jerk.n_frames for jerk in sets.values()))
-    notes: list[str] = []
     tilt = _aligned_tilt(model, alignment, held, notes)
     sway = None
     if tilt is not None:
         spaces[TiltSpace.name], tilt_jerks, sway = tilt
         jerks |= tilt_jerks
-    if moving:  # the tilt's own constants
-        notes.append(f"the root's rotation is left as it is: the style model's joints {quote(sorted(set(moving)))} "
-                     "above its pelvis move, and the input's rig has no joint for them")
     aligned = StyleModel(names, orders, spaces, model.sources, jerks, model.cycles, model.cycles_reason, sway, ours)
     return aligned, notes
 
@@ -457,7 +462,13 @@ def _aligned_tilt(model: StyleModel, alignment: RigAlignment, held: Callable[[tu
             or not ours.has_rotation(recipe.joint)):
         notes.append("the root's rotation is left as it is: the style model's pelvis has no partner on the input's rig")
         return None
-    left = quat_multiply(_IDENTITY if recipe.left is None else recipe.left, held(recipe.down[:-1]))
+    above = held(recipe.down[:-1])
+    moving = [theirs.names[c] for c in recipe.down[:-1] if _motion_deg(model, theirs.names[c]) > STEADY_DEG]
+    if moving:
+        notes.append(f"the root's rotation is left as it is: joints of the style model's rig above its pelvis move "
+                     f"{quote(moving)}, and the input's rig has no joint for them")
+        return None
+    left = quat_multiply(_IDENTITY if recipe.left is None else recipe.left, above)
     right = _IDENTITY if recipe.right is None else recipe.right
     up = space.up if isinstance(space, TiltSpace) and space.up is not None else None
     anchor = _anchor(space)[0]
@@ -537,6 +548,12 @@ def model_poses(model: StyleModel) -> Motion:
     angles = quat_to_euler_near(quats, layout.orders, np.zeros((len(samples), len(model.joints), 3)))
     rows[:, layout.columns.reshape(-1)] = angles.reshape(len(samples), -1)
     return Motion(skeleton, rows, 1.0 / 30.0)
+
+
+def _motion_deg(model: StyleModel, joint: str) -> float:
+    """How far ``joint`` strays from its mean rotation in ``model`` (degrees, RMS; 0 without rotations)."""
+    gaussians = model.spaces[RotvecSpace.name][1]
+    return float(np.sqrt(np.trace(gaussians.cov[gaussians.names.index(joint)]))) if joint in gaussians.names else 0.0
 
 
 def _rotation_matrix(q: np.ndarray) -> np.ndarray:
@@ -680,6 +697,9 @@ def save_style_model(model: StyleModel, path: str | os.PathLike[str], *, overwri
     OutputError
         If ``path`` exists and ``overwrite`` is false, or cannot be written.
     """
+    if "euler" not in model.spaces:
+        raise ModelError("this style model was aligned onto another rig (align_model): save the model it was "
+                         "aligned from, which aligns onto any rig")
     meta, arrays = _meta(model), _arrays(model)
     _check_arrays(arrays, meta | {"rig": model.skeleton}, "the style model")
     arrays["metadata"] = np.frombuffer(json.dumps(meta).encode("utf-8"), dtype=np.uint8)
@@ -808,7 +828,7 @@ def _check_zip_end(archive: BinaryIO, size: int, path) -> None:
     if end < 0 or len(data) - end < 22:
         raise ModelError(f"{path}: damaged style model (no zip directory)")
     entries, directory = struct.unpack("<HI", data[end + 10 : end + 16])
-    if entries > 64 or directory > 64 << 10:  # a model has 47 members at most, of short names
+    if entries > 64 or directory > 64 << 10:  # a model has 48 members at most, of short names
         raise ModelError(f"{path}: not a motionstyle style model (an archive of {entries} entries, "
                          f"{directory} bytes of directory)")
 
@@ -911,6 +931,12 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
             for key in group:
                 if key not in arrays:
                     raise ModelError(f"{where}: missing array {key!r}")
+    if "parented_mean" in arrays:  # the same acceleration statistics as the joints' own
+        for band in JERK_BANDS:
+            own, after = f"rotvec_{band}jerk_cov", f"{PARENTED}_{band}jerk_cov"
+            if (own in arrays) != (after in arrays):
+                present, absent = (own, after) if own in arrays else (after, own)
+                raise ModelError(f"{where}: array {present!r} comes without {absent!r}")
     for space in ("euler", "rotvec", PARENTED, "tilt"):  # the jitter statistics come as a pair or not at all
         for band in JERK_BANDS:
             moment, length = f"{space}_{band}jerk_cov", f"{space}_{band}jerk_norm"
@@ -964,6 +990,30 @@ def _check_arrays(arrays: dict[str, np.ndarray], meta: dict, where: str) -> None
             refuse(key, (value < 0) | (value > meta["n_frames"]), "holds flip counts outside 0..n_frames")
         elif key.startswith("cycles_"):
             refuse(key, ((value < 0) | (value > 1)) & (value != -1), "holds shares outside 0..1 (or -1, unknown)")
+    rig = meta.get("rig")
+    if rig is not None:
+        _check_rig(arrays, meta, rig, refuse, where)
+
+
+def _check_rig(arrays: dict[str, np.ndarray], meta: dict, rig: Skeleton, refuse: Callable[..., None],
+               where: str) -> None:
+    """What a model's rig and rest must agree on: its joints' rotation orders, the OFFSETs of the
+    joints without position channels, no rest rotation where a joint has none."""
+    for name, order in zip(meta["joints"], meta["orders"]):
+        j = rig.index(name)
+        own = rig.rotation_order(j) if rig.has_rotation(j) else "none"
+        if own != order:
+            raise ModelError(f"{where}: joint '{printable(name, 60)}' has rotation order {order}, its rig {own}")
+    if "rest_translations" not in arrays:
+        return
+    offsets = np.asarray(rig.offsets, dtype=np.float64)
+    fixed = np.array([len(rig.position_axes(j)) != 3 for j in range(rig.n_joints)])
+    scale = max(1.0, float(np.abs(offsets).max(initial=0.0)))
+    refuse("rest_translations", fixed[:, None] & (np.abs(arrays["rest_translations"] - offsets) > 1e-9 * scale),
+           "does not hold its rig's OFFSETs")
+    still = np.array([not rig.has_rotation(j) for j in range(rig.n_joints)])
+    for key in ("rest_rotations", "rest_posed"):
+        refuse(key, still[:, None] & (np.abs(arrays[key] - _IDENTITY) > 1e-12), "turns a joint its rig cannot turn")
 
 
 def _metadata(raw: np.ndarray, path) -> dict:

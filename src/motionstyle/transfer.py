@@ -573,9 +573,9 @@ class StyleTransfer(_Estimator):
         if same:
             return reference, available  # the same joints in the same rest pose: nothing to re-express
         if model is not None and model.rest is None:
-            raise SkeletonError("the style model was fitted on clips of another rig and saved by an earlier version, "
-                                "without its rig's rest pose: fit it again (motionstyle fit), or use its clips as the "
-                                "style")
+            raise SkeletonError("the style model needs aligning onto the input's rig (another rig, or joints paired "
+                                "by a joint map), but it was saved by an earlier version, without its rig's rest pose: "
+                                "fit it again (motionstyle fit), or use its clips as the style")
         if model is not None and self.space != RotvecSpace.name:
             raise SkeletonError(f"space={self.space!r} cannot take a style model of another rig (its statistics are "
                                 "about the other rig's axes): use the default space 'rotvec', or the model's clips")
@@ -702,7 +702,7 @@ class StyleTransfer(_Estimator):
         pelvis = pelvis_joint(skeleton)
         if isinstance(reference, StyleModel):
             if reference.pelvis is None:
-                raise SkeletonError("root='tilt' needs a reference clip or a style model with pelvis tilt")
+                raise SkeletonError("the style model has no pelvis tilt for the input's pelvis")
             if reference.pelvis != pelvis:
                 raise SkeletonError(f"root='tilt': the reference's pelvis is {reference.pelvis!r}, "
                                     f"the input's {pelvis!r}")
