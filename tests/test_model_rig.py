@@ -11,7 +11,7 @@ import zipfile
 import numpy as np
 import pytest
 from conftest import bandai
-from rerig import aalto_style, insert_joint, rerig
+from rerig import aalto_style, cmu_style, insert_joint, rerig
 from scipy.spatial.transform import Rotation
 
 import motionstyle as ms
@@ -177,6 +177,17 @@ def test_an_aligned_model_is_not_saved(neutral_walk, tmp_path):
     with pytest.raises(ms.ModelError, match="aligned onto another rig.*save the model it was aligned from"):
         save_style_model(aligned, tmp_path / "aligned.style")
     assert not (tmp_path / "aligned.style").exists()
+
+
+def test_the_note_on_kept_joints_says_which_the_pelvis_roll_still_moves(neutral_walk):
+    """CMU's ``LHipJoint`` has no partner and keeps the input's rotation, but with the tilt it takes
+    the pelvis's roll within each stride (the legs stay under the pelvis): the note said it was kept."""
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    with warnings.catch_warnings(record=True) as found:
+        warnings.simplefilter("always", ms.MotionStyleWarning)
+        ms.StyleTransfer(timing="keep").fit(cmu_style(neutral_walk, sad), sad)
+    note = next(str(w.message) for w in found if "keep the input's rotations (4)" in str(w.message))
+    assert "the legs' first joints below the pelvis (2): LHipJoint, RHipJoint still take the pelvis's roll" in note
 
 
 def test_a_clip_with_a_joint_inserted_is_another_rig(neutral_walk):

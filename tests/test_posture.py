@@ -241,6 +241,14 @@ def test_evaluate_aligns_a_reference_of_another_rig(clips, outputs):
     assert across["posture_reference"] == measure_posture(clips["cmu"][1]).summary()
 
 
+def test_evaluate_measures_a_joint_both_sources_hold_still_against_a_still_joint(clips, outputs):
+    """The CMU-style input's ``LHipJoint`` holds a constant roll in input and reference; the output
+    moves it (the legs under the pelvis's roll). Against round-off its jitter ratio was 4e13."""
+    found = evaluate(clips["cmu"][0], clips["cmu"][1], outputs["cmu", "cmu"])
+    k = found.joints.index("LHipJoint")
+    assert 1.0 < found.jitter_ratio[k] < 100.0 and found.jitter_vs_sources[k] < 100.0
+
+
 def _bent_backwards(walk: ms.Motion, knee: str) -> ms.Motion:
     """``walk`` with ``knee``'s rotation mirrored across the leg's plane: it folds the other way."""
     values = np.array(walk.channels)

@@ -17,6 +17,8 @@ move in at least one of them):
 ``jitter_vs_sources``
     The output's mean angular acceleration over the larger of the input's and the reference's:
     above 1, the joint is jerkier than both clips it comes from (the summary names the worst).
+    Both ratios take a joint's sources as at least :data:`STILL_SHARE` of the input's median
+    joint acceleration: a joint both hold still has no jitter of its own to compare with.
 
 And overall, from forward kinematics, with the ground contacts the foot clean-up detects on the
 input (:class:`motionstyle.feet.FootCleanup`; where the feet should be planted):
@@ -63,6 +65,9 @@ from .rotations import euler_to_quat, log_map_deg, mean_rotation, swing_twist
 from .stats import Gaussians, gaussian_w2
 from .timing import gait, nearest_frames, time_normalised
 
+STILL_SHARE = 0.01
+"""A joint accelerating less than this share of the input's median joint is still: the jitter
+ratios take it as accelerating that much (a constant joint's round-off gave ratios of 1e13)."""
 POSTURE_FRAMES = 600
 """The posture is measured on at most this many frames of each clip (evenly spaced)."""
 
@@ -207,8 +212,11 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     acceleration_in = _angular_acceleration(q_in) / input_motion.frame_time**2
     acceleration_out = _angular_acceleration(q_timed) / timed.frame_time**2
     acceleration_ref = _angular_acceleration(q_ref) / reference.frame_time**2
-    jitter = acceleration_out / np.maximum(acceleration_in, 1e-12)
-    sources = acceleration_out / np.maximum(np.maximum(acceleration_in, acceleration_ref), 1e-12)
+    # a joint both sources hold still (CMU's LHipJoint) is measured against a still joint's share of
+    # the body's typical acceleration, not against round-off
+    still = max(STILL_SHARE * float(np.median(acceleration_in)), 1e-12) if acceleration_in.size else 1e-12
+    jitter = acceleration_out / np.maximum(acceleration_in, still)
+    sources = acceleration_out / np.maximum(np.maximum(acceleration_in, acceleration_ref), still)
     feet = FootCleanup(up=up_axis(input_motion)).fit(input_motion)
     contacts = feet.contacts(input_motion)
     stretched = contacts[nearest_frames(input_motion.n_frames, timed.n_frames)]

@@ -590,8 +590,13 @@ class StyleTransfer(_Estimator):
                          f"the input's rest pose (rest poses up to {turned:.0f}° apart)")
         kept = [n for n in names if match.in_segments.get(n)]
         if kept:
+            groups = BodyGroups.from_skeleton(skeleton).groups
+            hips = [n for n in kept if skeleton.index(n) in groups["lower-body"]
+                    and skeleton.parents[skeleton.index(n)] in groups["root"]]
+            rolled = (f"; with root='tilt' the legs' first joints below the pelvis {quote(hips)} still take the "
+                      "pelvis's roll within each stride" if hips and self.root_mode(skeleton) == "tilt" else "")
             notes.append(f"joints without a partner inside segments the reference covers keep the input's rotations "
-                         f"{quote(kept)}")
+                         f"{quote(kept)}{rolled}")
         extras = [n for n in names if n in match.in_segments and not match.in_segments[n]]
         if extras:
             notes.append(f"{len(extras)} joints without a role and without a partner (fingers, thumbs, helpers below "
