@@ -23,7 +23,7 @@ from motionstyle.cli import main
 from motionstyle.evaluate import evaluate
 from motionstyle.fk import forward_kinematics
 from motionstyle.posture import broken_body, measure_posture, posture_problems
-from motionstyle.root import up_axis
+from motionstyle.root import root_speed, up_axis
 
 RIGS = ("bandai", "apart", "cmu", "aalto")
 LEGS_AND_TRUNK = ("spine", "neck", "left thigh", "left shin", "left foot", "right thigh", "right shin", "right foot")
@@ -239,6 +239,19 @@ def test_evaluate_aligns_a_reference_of_another_rig(clips, outputs):
     assert across["style_distance"] < 1.5 * same["style_distance"]
     assert across["style_distance"] < 0.5 * across["style_distance_before"]
     assert across["posture_reference"] == measure_posture(clips["cmu"][1]).summary()
+
+
+@pytest.mark.parametrize("rig", ["apart", "cmu", "aalto"])
+def test_the_root_speed_in_body_heights_is_the_same_on_every_rig(rig, clips):
+    """The content check's speed divides by the body's height: the rest pose's was 100 cm on
+    Bandai-Namco's rig, 25 on the CMU-style one (a rest from a first pose), so one walk went 1.25
+    body heights/s on one rig and 4.96 on the other; the posed body is as tall on all."""
+    def speed(clip: ms.Motion) -> float:
+        found = root_speed(clip.skeleton, clip.chunks(), clip.frame_time)
+        assert found is not None
+        return found
+
+    assert speed(clips[rig][0]) == pytest.approx(speed(clips["bandai"][0]), rel=0.05)
 
 
 def test_evaluate_measures_a_joint_both_sources_hold_still_against_a_still_joint(clips, outputs):

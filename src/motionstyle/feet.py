@@ -233,9 +233,7 @@ class FootCleanup:
         self.up_ = np.array([0.0, 1.0, 0.0]) if up is None else up
         size = np.linalg.norm(poles, axis=1, keepdims=True)
         self.knee_poles_ = np.where(size > 0, poles / np.where(size > 0, size, 1.0), 0.0)
-        # the rest pose's extent, unless the clip stands another way up than its rest pose
-        extent = float(np.median(np.concatenate(extents))) if extents else 0.0
-        self.body_height_ = max(body_height(skeleton, self.up_), extent)
+        self.body_height_ = body_height(skeleton, self.up_, np.concatenate(extents) if extents else None)
         duration = max(((root.n_frames if root else 0) - 1) * self.frame_time_, 1e-300)
         speed_of_root = (root.length if root else 0.0) / duration / max(self.body_height_, 1e-300)
         self.plant_ = "ik" if self.plant == "root" and speed_of_root < STANDING_SPEED else self.plant

@@ -234,7 +234,7 @@ def broken_body(styled: Posture, sources: list[Posture], tolerance: float = TOLE
     return problems
 
 
-LOCOMOTION, STANDING = 0.3, 0.05  # root speed, body heights per second (walks: 0.2–1.9; gestures: 0.01–0.19)
+LOCOMOTION, STANDING = 0.3, 0.05  # root speed, body heights per second (walks: 0.14–1.4; gestures: 0.01–0.12)
 
 
 def content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> list[str]:

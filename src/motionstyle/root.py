@@ -75,22 +75,29 @@ class RootPath:
 
 
 def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: float,
-               up: np.ndarray | None = None) -> float | None:
-    """The root's mean horizontal speed in body heights per second (a walk: about 0.2–0.8; a
-    standing gesture: below 0.05), chunk by chunk (:class:`RootPath`); None if the root chain
-    has no position channels or the clip has fewer than two frames. The body height is the rest
-    pose's extent along ``up`` (found from the first chunk when omitted: one pass)."""
+               up: np.ndarray | None = None, relative: bool = True) -> float | None:
+    """The root's mean horizontal speed in body heights per second (a walk: about 0.2–0.9; a
+    standing gesture: below 0.05), or with ``relative=False`` in file units per second, chunk
+    by chunk (:class:`RootPath`); None if the root chain has no position channels or the clip
+    has fewer than two frames. The body height is :func:`body_height` with the first chunk's
+    poses, ``up`` found from the first chunk when omitted (one pass)."""
     if root_position_columns(skeleton) is None:
         return None
     path: RootPath | None = None
+    extents = None
     for rows in chunks:
         if path is None:
             axis = np.abs(up if up is not None else up_axis(Motion(skeleton, rows, frame_time)))
             path = RootPath(skeleton, np.eye(3)[int(np.argmax(axis))])
+            extents = posed_extents(Motion(skeleton, rows, frame_time), path.up) if relative and len(rows) else None
         path.add(rows)
-    if path is None or path.n_frames < 2 or not (extent := body_height(skeleton, path.up)) > 0:
+    if path is None or path.n_frames < 2:
         return None
-    return path.length / ((path.n_frames - 1) * frame_time) / float(extent)
+    speed = path.length / ((path.n_frames - 1) * frame_time)
+    if not relative:
+        return speed
+    extent = body_height(skeleton, path.up, extents)
+    return speed / extent if extent > 0 else None
 
 
 def root_position_columns(skeleton: Skeleton) -> np.ndarray | None:
@@ -110,9 +117,21 @@ def root_path(motion: Motion, up: np.ndarray) -> tuple[float, np.ndarray] | None
     return path.length, path.end[0] - path.start
 
 
-def body_height(skeleton: Skeleton, up: np.ndarray) -> float:
-    """The rest pose's extent along ``up`` (joints and End Sites), in file units: the length
-    that thresholds on heights and speeds are expressed in."""
+def body_height(skeleton: Skeleton, up: np.ndarray, posed: np.ndarray | None = None) -> float:
+    """The body's extent along ``up``, in file units: the length that thresholds on heights and
+    speeds are expressed in. The rest pose's (joints and End Sites), or with ``posed`` (each
+    posed frame's extent: :func:`posed_extents`) the larger of it and their median, as a rest
+    pose may lie another way up than the clip stands (one built from a first pose; the
+    Bandai-Namco rest is 100 cm tall, its actors 137)."""
     points = rest_positions(skeleton)
     ends = [points[j] + e for j, e in enumerate(skeleton.end_sites) if e is not None]
-    return float(np.ptp(np.vstack([points, *ends]) @ (np.asarray(up, float) / np.linalg.norm(up))))
+    rest = float(np.ptp(np.vstack([points, *ends]) @ (np.asarray(up, float) / np.linalg.norm(up))))
+    return rest if posed is None or not len(posed) else max(rest, float(np.median(posed)))
+
+
+def posed_extents(motion: Motion, up: np.ndarray, max_frames: int = 256) -> np.ndarray:
+    """Each frame's extent of the joints along the unit ``up`` (file units; every
+    ``n // max_frames``-th frame): how tall the body stands as posed."""
+    step = max(1, motion.n_frames // max_frames)
+    positions = forward_kinematics(motion if step == 1 else motion.with_channels(motion.channels[::step])).positions
+    return np.ptp(positions @ np.asarray(up, dtype=np.float64), axis=1)

@@ -51,7 +51,7 @@ from .errors import NotFittedError, SettingsError
 from .feet import FootCleaner, FootCleanup
 from .motion import ClipSource, Motion, frame_weights, interpolate_rows
 from .options import check_settings
-from .root import body_height, root_speed, up_axis
+from .root import root_speed, up_axis
 from .rotations import euler_to_quat
 from .skeleton import Skeleton
 
@@ -445,11 +445,11 @@ def gait(motion: Motion, up: np.ndarray | None = None) -> dict[str, float | None
     feet's median share of a stride on the ground); None where not measurable."""
     axis = up_axis(motion) if up is None else np.asarray(up, dtype=np.float64)
     found = find_cycles(motion, up=axis)
-    speed = root_speed(motion.skeleton, motion.chunks(), motion.frame_time, axis)
+    speed = root_speed(motion.skeleton, motion.chunks(), motion.frame_time, axis, relative=False)
     stats = found.stats
     stance = None
     if stats is not None and stats.kind == "steps" and np.isfinite(stats.stance).any():
         stance = float(np.nanmean(stats.stance))
     return {"cadence": None if stats is None else stats.frequency,
-            "speed": None if speed is None else speed * body_height(motion.skeleton, axis),
+            "speed": speed,
             "stance": stance}
