@@ -232,7 +232,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("fit", help="pool one or more style clips into a saved style model",
                        description="Pool the clips' per-joint distributions (Euler and rotation-vector "
-                       "statistics) into one style model file, usable wherever --style takes a BVH file. Clips "
+                       "statistics) into one style model file, usable wherever --style takes a BVH file, on "
+                       "inputs of the clips' rig or of another (the model keeps its rig and is aligned as its "
+                       "clips would be). Clips "
                        "that disagree (a joint held more than 30 degrees apart and 4 times its spread, e.g. elbows "
                        "out in one take and in in the other) are refused, naming the joints: pooled, they make a "
                        "pose neither clip takes.",
