@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 import warnings
 import zipfile
 
@@ -188,6 +189,21 @@ def test_the_note_on_kept_joints_says_which_the_pelvis_roll_still_moves(neutral_
         ms.StyleTransfer(timing="keep").fit(cmu_style(neutral_walk, sad), sad)
     note = next(str(w.message) for w in found if "keep the input's rotations (4)" in str(w.message))
     assert "the legs' first joints below the pelvis (2): LHipJoint, RHipJoint still take the pelvis's roll" in note
+
+
+def test_leaf_joints_whose_frames_the_clips_cannot_tell_are_named(neutral_walk, tmp_path):
+    """The CMU-style rig's hands and toes have frames 18–28° off Bandai-Namco's, which no bone shows
+    (Bandai-Namco's End Sites have no length): under 40° that is read as the styles' difference,
+    and the leaves came out turned by as much with a warning that named no joint. Clip and model
+    alike now name them."""
+    sad = cmu_style(ms.read_bvh(bandai("walk_sad_001")))
+    model = _fitted([sad], tmp_path / "sad.style")
+    for reference in (sad, model):
+        with warnings.catch_warnings(record=True) as found:
+            warnings.simplefilter("always", ms.MotionStyleWarning)
+            ms.StyleTransfer(timing="keep").fit(neutral_walk, reference)
+        note = next(str(w.message) for w in found if "frames no bone shows" in str(w.message))
+        assert re.search(r"\(4\): Hand_L \d+°, Hand_R \d+°, Toes_L \d+°, Toes_R \d+°", note), note
 
 
 def test_a_clip_with_a_joint_inserted_is_another_rig(neutral_walk):

@@ -97,7 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
     _add_precision_option(p, "shortest")
     p.set_defaults(func=_cmd_demo)
 
-    p = sub.add_parser("info", help="print a BVH file's skeleton, channels, timing and joint groups",
+    p = sub.add_parser("info", help="print a BVH file's skeleton, channels, timing and joint groups, or a "
+                       "style model's",
                        description="Print the skeleton tree with each joint's channels and rotation "
                        "order and role (what a joint is: pelvis, left_thigh..., used to match joints across "
                        "rigs), the frame count and rate, and the body-part groups found; for a style "
@@ -269,7 +270,7 @@ def build_parser() -> argparse.ArgumentParser:
     highlight_help = ("colour the last clip (the OUTPUT of INPUT REFERENCE OUTPUT), with a legend, by: change = each "
                       "joint's rotation change from the input (degrees), jitter = its jitter over the jerkier of "
                       "input and reference, contacts = the feet's sliding where the input plants them")
-    p = sub.add_parser("render", help="render clips side by side as an MP4 or GIF preview",
+    p = sub.add_parser("render", help="render clips side by side as an MP4 or GIF preview, or a PNG still",
                        description="Draw the clips side by side as stick figures (left side blue, right "
                        "red) on a ground grid with their shadows, one panel each, each figure framed at the "
                        "same share of its panel (--same-scale: all as the tallest), the camera following each "

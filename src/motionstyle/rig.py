@@ -94,6 +94,9 @@ TURN_DEG = 40.0
 """Where no bend shows it (a leaf, a straight limb), a joint's turn between two rigs read from
 their clips' mean local rotations is taken only beyond this (degrees), as the styles' own
 difference there is larger."""
+NOTED_TURN_DEG = 10.0
+"""Such a turn under :data:`TURN_DEG` but beyond this (degrees) is named
+(:attr:`RigAlignment.kept_turns_`): style or rig, the clips cannot tell."""
 
 
 @dataclass(frozen=True)
@@ -132,6 +135,10 @@ class RigAlignment:
     identity_ : bool
         Whether the rigs are the same, every joint paired with itself and every G the
         identity: ``transform`` then returns the rows as given.
+    kept_turns_ : dict of str to float
+        Input joints where no bone shows the frames (a leaf, a straight limb) and the clips'
+        mean local rotations differ by :data:`NOTED_TURN_DEG` to :data:`TURN_DEG` degrees:
+        taken as the styles' difference, kept; wrong where the rigs' frames differ there.
     recipes_ : dict of int to JointRecipe
         How each paired input joint with rotations (or the root's position) is built.
     input_skeleton_, reference_skeleton_ : Skeleton
@@ -181,6 +188,7 @@ class RigAlignment:
         # a root chain joint placed by position channels (Hips under joint_Root) is where the take
         # starts, not a bone: its offset says nothing about the rest pose
         placed = {j for j in BodyGroups.from_skeleton(ours).groups["root"] if len(ours.position_axes(j)) == 3}
+        self.kept_turns_: dict[str, float] = {}
         g = self._frames(ours, theirs, partner, above, (world_in, rest_in), (world_ref, rest_ref), placed)
         if postures and not np.array_equal(g, np.tile(_IDENTITY, (ours.n_joints, 1))):
             # other rest poses: the rolls the rest cannot show are read from the clips' mean poses (the same
@@ -226,7 +234,9 @@ class RigAlignment:
                 c = directions[main][3] if main is not None else -1
                 hinge = c >= 0 and max(spread_in[c], spread_ref[partner[c]]) <= HINGE_DEG
                 after = _next_bones(ours, partner, mean_in, mean_ref, j, c) if hinge else []
-                g[j] = _rolled(g[j], bone, after, means)
+                g[j], kept = _rolled(g[j], bone, after, means)
+                if kept is not None and kept >= NOTED_TURN_DEG:
+                    self.kept_turns_[ours.names[j]] = kept
             g[j] = _snap(g[j], self.tolerance_deg)
         return g
 
@@ -470,7 +480,7 @@ def _local_between(world: np.ndarray, a: int, j: int, g_a: np.ndarray | None, g_
 
 
 def _rolled(g: np.ndarray, bone: np.ndarray | None, after: list[tuple[np.ndarray, np.ndarray]],
-            means: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+            means: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, float | None]:
     """``g`` turned about the reference ``bone`` (the direction ``g`` aligns; None for a leaf,
     which turns whole) by the roll the rest pose cannot show.
 
@@ -478,7 +488,8 @@ def _rolled(g: np.ndarray, bone: np.ndarray | None, after: list[tuple[np.ndarray
     more, the roll turns the input's onto the reference's, seen across the bone: an elbow or
     knee bends the same way on both rigs; unchanged under :data:`ROLL_DEG`. Otherwise (a
     leaf, a straight limb) the turn makes the two clips' mean local rotations ``means``
-    (aligned reference, input) agree, beyond :data:`TURN_DEG` only.
+    (aligned reference, input) agree, beyond :data:`TURN_DEG` only. Also returns the turn
+    (degrees) left as the styles' difference under that, or None.
     """
     if bone is not None:
         u = bone / np.linalg.norm(bone)
@@ -494,15 +505,16 @@ def _rolled(g: np.ndarray, bone: np.ndarray | None, after: list[tuple[np.ndarray
         if dot or cross:
             angle = float(np.arctan2(cross, dot))
             if abs(np.degrees(angle)) < ROLL_DEG:
-                return g
-            return quat_multiply(np.append(np.sin(angle / 2.0) * u, np.cos(angle / 2.0)), g)
+                return g, None
+            return quat_multiply(np.append(np.sin(angle / 2.0) * u, np.cos(angle / 2.0)), g), None
     aligned, own = means
     d = quat_multiply(quat_conjugate(aligned), own)  # in the input's frame: g·d takes the aligned mean onto the input's
     if bone is not None:  # only its twist about the bone
         d = _twist(d, quat_apply(quat_conjugate(g), bone / np.linalg.norm(bone)))
-    if 2.0 * np.degrees(np.arccos(min(1.0, abs(float(d[3]))))) < TURN_DEG:
-        return g
-    return quat_multiply(g, d)
+    turn = 2.0 * np.degrees(np.arccos(min(1.0, abs(float(d[3])))))
+    if turn < TURN_DEG:
+        return g, turn
+    return quat_multiply(g, d), None
 
 
 def _twist(q: np.ndarray, axis: np.ndarray) -> np.ndarray:

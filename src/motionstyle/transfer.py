@@ -46,7 +46,17 @@ from .motion import ClipSource, Motion, first_rows
 from .options import DEFAULT_METHOD, DEFAULT_SPACE, DEFAULT_TIMING, check_settings
 from .posture import broken_body, content_mismatch, measure_posture
 from .restyle import FittedMap, Jerks, Restyler, layout_for
-from .rig import SAME_REST_DEG, STEADY_DEG, AlignedClip, RigAlignment, RigRest, check_aligned_posture, same_rig
+from .rig import (
+    NOTED_TURN_DEG,
+    SAME_REST_DEG,
+    STEADY_DEG,
+    TURN_DEG,
+    AlignedClip,
+    RigAlignment,
+    RigRest,
+    check_aligned_posture,
+    same_rig,
+)
 from .roles import JointMatch, JointRoles, match_joints
 from .root import UP_AXIS_FRAMES, up_axis
 from .skeleton import Skeleton
@@ -577,8 +587,9 @@ class StyleTransfer(_Estimator):
                                 "by a joint map), but it was saved by an earlier version, without its rig's rest pose: "
                                 "fit it again (motionstyle fit), or use its clips as the style")
         if model is not None and self.space != RotvecSpace.name:
-            raise SkeletonError(f"space={self.space!r} cannot take a style model of another rig (its statistics are "
-                                "about the other rig's axes): use the default space 'rotvec', or the model's clips")
+            raise SkeletonError(f"space={self.space!r} cannot take a style model of another rig (its Euler statistics "
+                                "are about the other rig's axes): use the default space 'rotvec', which across rigs "
+                                "is the one to use")
         renamed = [n for n in names if n in match and match[n] != n]
         other = reference.rest if isinstance(reference, StyleModel) else RigRest.of_clip(reference, STEADY_DEG)
         alignment = RigAlignment().fit(skeleton, ref, match, RigRest.of_clip(source), other)
@@ -597,6 +608,13 @@ class StyleTransfer(_Estimator):
                       "pelvis's roll within each stride" if hips and self.root_mode(skeleton) == "tilt" else "")
             notes.append(f"joints without a partner inside segments the reference covers keep the input's rotations "
                          f"{quote(kept)}{rolled}")
+        unsure = {n: turn for n, turn in alignment.kept_turns_.items() if n in names}
+        if unsure:
+            listed = quote(f"{n} {turn:.0f}°" for n, turn in unsure.items())
+            notes.append(f"joints whose frames no bone shows on both rigs (a leaf, a straight limb) differ between the "
+                         f"two clips' mean poses by {NOTED_TURN_DEG:.0f}–{TURN_DEG:.0f}°, read as the styles' "
+                         f"difference {listed}: where the rigs' frames differ there, they come out turned by up to as "
+                         "much (a reference of the input's rig avoids it)")
         extras = [n for n in names if n in match.in_segments and not match.in_segments[n]]
         if extras:
             notes.append(f"{len(extras)} joints without a role and without a partner (fingers, thumbs, helpers below "
