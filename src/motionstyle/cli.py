@@ -990,7 +990,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
                            *((_shown(path.name, 24), r.summary()["posture"]) for r, path in zip(results, args.output))):
         print(f"  {label:<24} {_measured(figures['shoulder_twist'], 10)} {_measured(figures['trunk_lean'], 8)} "
               f"{_share(figures['knees_backwards'], 10)} {_share(figures['crossed_legs'], 12)}")
-    print("style dist: 2-Wasserstein to the reference (deg; the root's heading left out); content: mean angle to "
+    print("style dist: 2-Wasserstein to the reference (deg; the root's heading left out; before: the input's, "
+          "how far the style had to go); content: mean angle to "
           "the input (deg); jitter: angular acceleration / input's (vs sources: / the jerkier of input and "
           "reference); path: the root's horizontal path (units); end: how far from the input's end it ends "
           "(units); sliding: foot "

@@ -598,7 +598,8 @@ class StyleTransfer(_Estimator):
         if renamed or turned >= SAME_REST_DEG:
             notes.append(f"a reference of another rig: {sum(n in match for n in names)} of {len(names)} selected "
                          f"joints matched ({len(renamed)} of other names, {by_role} by role), rotations expressed in "
-                         f"the input's rest pose (rest poses up to {turned:.0f}° apart)")
+                         f"the input's rest frames (its joint frames turned by up to {turned:.0f}° against the "
+                         "reference's: other rest poses or axis conventions)")
         kept = [n for n in names if match.in_segments.get(n)]
         if kept:
             groups = BodyGroups.from_skeleton(skeleton).groups
