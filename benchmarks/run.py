@@ -154,7 +154,8 @@ def bench_layers() -> None:
         seconds = median_time(lambda fitted=fitted: fitted.transform(long), repeat=5)
         rates.append(long.n_frames / seconds / 1e6)
         row(f"transform, {label}", f"{rates[-1]:.2f} M frames/s", f"map alone {rates[0]:.2f} M/s",
-            f"{rates[0] / rates[-1]:.1f}x slower" if len(rates) > 1 else "", ">= 0.5 M frames/s (default)")
+            f"{rates[0] / rates[-1]:.1f}x slower" if len(rates) > 1 else "",
+            ">= 0.5 M frames/s" if not settings else "")
 
 
 def _scipy_quats(angles: np.ndarray, orders: tuple[str, ...]) -> np.ndarray:

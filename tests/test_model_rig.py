@@ -12,7 +12,7 @@ import zipfile
 import numpy as np
 import pytest
 from conftest import bandai
-from rerig import aalto_style, cmu_style, insert_joint, rerig
+from rerig import aalto_style, cmu_style, insert_joint, rerig, without_joints
 from scipy.spatial.transform import Rotation
 
 import motionstyle as ms
@@ -204,6 +204,31 @@ def test_leaf_joints_whose_frames_the_clips_cannot_tell_are_named(neutral_walk, 
             ms.StyleTransfer(timing="keep").fit(neutral_walk, reference)
         note = next(str(w.message) for w in found if "frames no bone shows" in str(w.message))
         assert re.search(r"\(4\): Hand_L \d+°, Hand_R \d+°, Toes_L \d+°, Toes_R \d+°", note), note
+
+
+def test_a_model_is_covered_by_the_joints_it_has_statistics_for(neutral_walk, tmp_path):
+    """A model pooled from clips one of which lacks a joint keeps no statistics for it, though its
+    rig has it: matched on the rig, the joint counted as covered."""
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    model = _fitted([sad, without_joints(sad, ["Toes_L"])], tmp_path / "sad.style")
+    assert "Toes_L" not in model.joints and "Toes_L" in model.skeleton
+    with pytest.raises(ms.SkeletonError, match=r"unmatched: Toes_L \(its partner Toes_L has no rotations there\)"):
+        ms.StyleTransfer(timing="keep", min_coverage=1.0).fit(neutral_walk, model)
+
+
+def test_a_tilt_that_cannot_be_carried_is_one_note_with_its_reason(neutral_walk, tmp_path):
+    """Bandai-Namco's ``joint_Root`` made to move: a CMU-style input has no joint for it, so the
+    model's pelvis tilt cannot be carried over. That was two notes, one of them false (that the
+    model had no tilt)."""
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    rows = np.array(sad.channels)
+    rows[:, sad.skeleton.rotation_index[0][0]] += 10.0 * np.sin(np.linspace(0.0, 6.0, sad.n_frames))
+    model = _fitted([sad.with_channels(rows)], tmp_path / "moving-root.style")
+    with warnings.catch_warnings(record=True) as found:
+        warnings.simplefilter("always", ms.MotionStyleWarning)
+        ms.StyleTransfer(timing="keep").fit(cmu_style(neutral_walk, sad), model)
+    notes = [str(w.message) for w in found if "root's rotation is left" in str(w.message)]
+    assert len(notes) == 1 and "above its pelvis move (1): joint_Root" in notes[0], notes
 
 
 def test_a_clip_with_a_joint_inserted_is_another_rig(neutral_walk):

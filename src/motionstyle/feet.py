@@ -52,7 +52,7 @@ from .fk import Chain
 from .groups import BodyGroups, main_chain
 from .motion import ClipSource, Motion
 from .options import check_settings
-from .root import RootPath, body_height, up_axis
+from .root import RootPath, along, body_height, posed_extents, up_axis
 from .rotations import order_axes, quat_apply
 from .skeleton import Skeleton
 
@@ -88,16 +88,10 @@ def find_legs(skeleton: Skeleton) -> list[Leg]:
     return legs
 
 
-def _along(vectors: np.ndarray, axis: np.ndarray) -> np.ndarray:
-    """Components of ``vectors`` (..., 3) along ``axis``, element by element (``@`` goes through
-    BLAS, whose rounding depends on the block size: a live frame must give a whole clip's bits)."""
-    return vectors[..., 0] * axis[0] + vectors[..., 1] * axis[1] + vectors[..., 2] * axis[2]
-
-
 def _horizontal_speed(points: np.ndarray, before: np.ndarray, up: np.ndarray, frame_time: float) -> np.ndarray:
     """Horizontal speed of points (n, ...) frame to frame, ``before`` the frame preceding the block."""
     moved = points - np.concatenate([before, points[:-1]])
-    moved -= _along(moved, up)[..., None] * up
+    moved -= along(moved, up)[..., None] * up
     return np.linalg.norm(moved, axis=-1) / frame_time
 
 
@@ -223,11 +217,11 @@ class FootCleanup:
             root = root or RootPath(skeleton, up)
             root.add(rows)
             _, world, position = whole.world(rows)
-            extents.append(np.ptp(_along(position, up), axis=1))  # the body's height, frame by frame
+            extents.append(posed_extents(position, up))
             if self.legs_:
                 points = self._foot_points(whole, world, position)
                 poles += self._knee_sides(whole, world, position)
-                heights.append(_along(points, up))
+                heights.append(along(points, up))
                 speeds.append(_horizontal_speed(points, points[:1] if last is None else last, up, self.frame_time_))
                 last = points[-1:]
         self.up_ = np.array([0.0, 1.0, 0.0]) if up is None else up
@@ -311,7 +305,7 @@ class FootCleanup:
                 raise SkeletonError("the clip to measure must have the clean-up's joints")
             kinematics = Chain(motion.skeleton, kinematics.path)
         points = self._points(kinematics, np.asarray(motion.channels))[1]
-        heights = _along(points, self.up_) - self.ground_
+        heights = along(points, self.up_) - self.ground_
         speed = _horizontal_speed(points, points[:1], self.up_, motion.frame_time)[1:]  # (n - 1, legs, points)
         lowest = np.argmin(heights[1:], axis=-1)
         speed = np.take_along_axis(speed, lowest[..., None], axis=-1)[..., 0]

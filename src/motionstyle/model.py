@@ -64,7 +64,6 @@ the same checks, so a model that is written can be read.
 
 from __future__ import annotations
 
-import functools
 import io
 import json
 import math
@@ -102,7 +101,7 @@ from .rotations import (
 from .skeleton import Skeleton, name_problem
 from .spaces import SPACES, AngleBlocks, EulerSpace, JointLayout, RotvecSpace, SampleSpace, TiltSpace, make_space, quote
 from .stats import Accelerations, Gaussians, SampleStatistics, sqrtm_psd
-from .sway import SwayTiltMoments, sway_spread
+from .sway import SwayTiltMoments
 from .timing import CycleStats, find_cycles
 
 _IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
@@ -157,6 +156,10 @@ class StyleModel:
         version, or one already aligned.
     sway_tilt : SwayTiltMoments or None
         How the sway moves with the pelvis tilt, with the sway (None: not known).
+    aligned_from : Skeleton or None
+        For a model :func:`align_model` made, the rig it was fitted on (None: a fitted model).
+    tilt_reason : str
+        Why the model has no pelvis tilt, where it has none and the reason is known.
     """
 
     joints: tuple[str, ...]
@@ -170,6 +173,8 @@ class StyleModel:
     skeleton: Skeleton | None = None
     rest: RigRest | None = None
     sway_tilt: SwayTiltMoments | None = None
+    aligned_from: Skeleton | None = None
+    tilt_reason: str = ""
 
     @property
     def n_frames(self) -> int:
@@ -324,10 +329,9 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         fitted[TiltSpace.name] = _fit_pooled(TiltSpace(tilt_order, up), clips, joint)
         tilt = _disagreement(fitted[TiltSpace.name][0], clips, joint, labels, "tilt of ")
         found = "; ".join(part for part in (found, tilt) if part)
-        variances = [sway_spread(c, pelvis_name, up) ** 2 * c.n_frames for c in clips]
-        sway = float(np.sqrt(sum(variances) / sum(c.n_frames for c in clips)))
-        each = [SwayTiltMoments.of_clip(c, pelvis_name, up, fitted[TiltSpace.name][0]) for c in clips]
-        moments = functools.reduce(SwayTiltMoments.pooled, each)
+        moments = SwayTiltMoments.pooled([SwayTiltMoments.of_clip(c, pelvis_name, up, fitted[TiltSpace.name][0])
+                                          for c in clips])
+        sway = moments.spread
     if found and disagreeing == "refuse":
         raise DisagreementError(found)
     if found:
@@ -438,50 +442,51 @@ def align_model(model: StyleModel, alignment: RigAlignment) -> tuple[StyleModel,
                 names, turned(rows({key: jerk.cov for key, jerk in sets.items()})),
                 rows({key: jerk.mean_norm for key, jerk in sets.items()}),
                 min(jerk.n_frames for jerk in sets.values()))
-    tilt = _aligned_tilt(model, alignment, held, notes)
+    tilt, tilt_reason = _aligned_tilt(model, alignment, held)
     sway = None
     if tilt is not None:
         spaces[TiltSpace.name], tilt_jerks, sway = tilt
         jerks |= tilt_jerks
-    aligned = StyleModel(names, orders, spaces, model.sources, jerks, model.cycles, model.cycles_reason, sway, ours)
+    aligned = StyleModel(names, orders, spaces, model.sources, jerks, model.cycles, model.cycles_reason, sway, ours,
+                         aligned_from=theirs, tilt_reason=tilt_reason)
     return aligned, notes
 
 
-def _aligned_tilt(model: StyleModel, alignment: RigAlignment, held: Callable[[tuple[int, ...]], np.ndarray],
-                  notes: list[str]) -> tuple[tuple[SampleSpace, Gaussians], dict[str, Accelerations],
-                                             float | None] | None:
+_CarriedTilt = tuple[tuple[SampleSpace, Gaussians], dict[str, Accelerations], float | None]
+
+
+def _aligned_tilt(model: StyleModel, alignment: RigAlignment,
+                  held: Callable[[tuple[int, ...]], np.ndarray]) -> tuple[_CarriedTilt | None, str]:
     """The model's pelvis tilt, its accelerations and sway for the input's pelvis (see
-    :func:`align_model`), or None (noted)."""
+    :func:`align_model`), or None and why."""
     if model.pelvis is None:
-        return None
+        return None, model.tilt_reason
     theirs, ours = alignment.reference_skeleton_, alignment.input_skeleton_
     space, gaussians = model.spaces[TiltSpace.name]
     pelvis = BodyGroups.from_skeleton(ours).pelvis
     recipe = alignment.recipes_.get(ours.index(pelvis)) if pelvis is not None else None
     if (pelvis is None or recipe is None or theirs.names[recipe.down[-1]] != model.pelvis or recipe.up
             or not ours.has_rotation(recipe.joint)):
-        notes.append("the root's rotation is left as it is: the style model's pelvis has no partner on the input's rig")
-        return None
+        return None, "the style model's pelvis has no partner on the input's rig"
     above = held(recipe.down[:-1])
     moving = [theirs.names[c] for c in recipe.down[:-1] if _motion_deg(model, theirs.names[c]) > STEADY_DEG]
     if moving:
-        notes.append(f"the root's rotation is left as it is: joints of the style model's rig above its pelvis move "
-                     f"{quote(moving)}, and the input's rig has no joint for them")
-        return None
+        return None, (f"joints of the style model's rig above its pelvis move {quote(moving)}, and the input's rig "
+                      "has no joint for them")
     left = quat_multiply(_IDENTITY if recipe.left is None else recipe.left, above)
     right = _IDENTITY if recipe.right is None else recipe.right
     up = space.up if isinstance(space, TiltSpace) and space.up is not None else None
     anchor = _anchor(space)[0]
     if up is None or np.linalg.norm(swing_twist(left, up)[1][:3]) > 1e-9:
-        notes.append("the root's rotation is left as it is: the input's rig turns the style model's pelvis about "
-                     "another axis than its up axis, so its tilt cannot be carried over")
-        return None
+        return None, ("the input's rig turns the style model's pelvis about another axis than its up axis, so its "
+                      "tilt cannot be carried over")
     order = ours.rotation_order(recipe.joint)
     tilt_jerks = {key: value for key, value in model.jerks.items() if key.split("_")[0] == TiltSpace.name}
     if np.array_equal(left, _IDENTITY) and np.array_equal(right, _IDENTITY):
         moved = TiltSpace.from_arrays((order,), space.arrays())
         renamed = {key: Accelerations((pelvis,), j.cov, j.mean_norm, j.n_frames) for key, j in tilt_jerks.items()}
-        return (moved, Gaussians((pelvis,), gaussians.mean, gaussians.cov, gaussians.n_frames)), renamed, model.sway
+        return ((moved, Gaussians((pelvis,), gaussians.mean, gaussians.cov, gaussians.n_frames)), renamed,
+                model.sway), ""
     # the tilt after the constants depends on the tilt only (a left turn about the up axis is heading)
     new_anchor = _positive(swing_twist(quat_multiply(anchor, right), up)[1])
 
@@ -517,14 +522,14 @@ def _aligned_tilt(model: StyleModel, alignment: RigAlignment, held: Callable[[tu
 
         gradient = (heading(mean + step * np.eye(3)) - heading(mean - step * np.eye(3))) / (2.0 * step)
         sway = model.sway_tilt.carried(sway, gradient)
-    return (moved, Gaussians((pelvis,), new_mean[None], new_cov[None], gaussians.n_frames)), carried_jerks, sway
+    return ((moved, Gaussians((pelvis,), new_mean[None], new_cov[None], gaussians.n_frames)), carried_jerks, sway), ""
 
 
 def model_poses(model: StyleModel) -> Motion:
     """Seven poses of ``model`` on its own rig: the mean rotation of every joint, then every joint
     one standard deviation along each principal axis of its rotation vectors, both ways, all
-    joints together; the rest's translations (a check of an alignment's posture, as a clip's
-    frames are).
+    joints together; the rest's translations, and its rotations on joints without statistics (a
+    check of an alignment's posture, as a clip's frames are).
 
     Raises
     ------
@@ -541,10 +546,7 @@ def model_poses(model: StyleModel) -> Motion:
     quats = exp_map_deg(_anchor(space), samples)
     skeleton = model.skeleton
     layout = JointLayout.of(skeleton, model.joints)
-    rows = np.zeros((len(samples), skeleton.n_channels))
-    for j in range(skeleton.n_joints):
-        if len(skeleton.position_axes(j)) == 3:
-            rows[:, skeleton.position_xyz(j)] = model.rest.translations[j]
+    rows = np.tile(model.rest.rows(skeleton, np.ones(skeleton.n_joints, dtype=bool)), (len(samples), 1))
     angles = quat_to_euler_near(quats, layout.orders, np.zeros((len(samples), len(model.joints), 3)))
     rows[:, layout.columns.reshape(-1)] = angles.reshape(len(samples), -1)
     return Motion(skeleton, rows, 1.0 / 30.0)
@@ -697,7 +699,7 @@ def save_style_model(model: StyleModel, path: str | os.PathLike[str], *, overwri
     OutputError
         If ``path`` exists and ``overwrite`` is false, or cannot be written.
     """
-    if "euler" not in model.spaces:
+    if model.aligned_from is not None:
         raise ModelError("this style model was aligned onto another rig (align_model): save the model it was "
                          "aligned from, which aligns onto any rig")
     meta, arrays = _meta(model), _arrays(model)
@@ -799,8 +801,8 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
         spaces["tilt"] = entry("tilt", TiltSpace, (meta["tilt_joint"],), (meta["tilt_order"],))
     cycles, reason = _cycles_of(meta, arrays)
     rest = RigRest(*(arrays[f"rest_{key}"] for key in _REST)) if "rest_rotations" in arrays else None
-    moments = (SwayTiltMoments(arrays["sway_tilt_cross"][0], arrays["sway_tilt_cov"][0], n_frames)
-               if "sway_tilt_cross" in arrays else None)
+    moments = (SwayTiltMoments(meta["tilt_sway"], arrays["sway_tilt_cross"][0], arrays["sway_tilt_cov"][0], n_frames)
+               if "sway_tilt_cross" in arrays and meta.get("tilt_sway") is not None else None)
     return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks, cycles, reason, meta.get("tilt_sway"),
                       meta.get("rig"), rest, moments)
 

@@ -234,7 +234,10 @@ def broken_body(styled: Posture, sources: list[Posture], tolerance: float = TOLE
     return problems
 
 
-LOCOMOTION, STANDING = 0.3, 0.05  # root speed, body heights per second (walks: 0.14–1.4; gestures: 0.01–0.12)
+LOCOMOTION, STANDING = 0.3, 0.05
+"""Root speeds (body heights per second) of a clip that travels and of one that stands: apart
+enough that a clip between the two (a short walk, a stepping gesture) is neither (the shared
+walks: 0.14–1.4, their byes: 0.01–0.12; see :func:`~motionstyle.root.root_speed`)."""
 
 
 def content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> list[str]:

@@ -206,7 +206,7 @@ class RigAlignment:
         }
         self.identity_ = (ours == theirs and bool(np.all(partner == np.arange(ours.n_joints)))
                           and all(p.copy for p in self.recipes_.values()))
-        self._rest_rows = _rest_rows(ours, own, partner < 0)
+        self._rest_rows = own.rows(ours, partner < 0)
         return self
 
     def _frames(self, ours: Skeleton, theirs: Skeleton, partner: np.ndarray, above: np.ndarray,
@@ -567,22 +567,6 @@ def _recipe(ours: Skeleton, theirs: Skeleton, partner: np.ndarray, above: np.nda
     return JointRecipe(j, left, right, up, down, shift, same and copies)
 
 
-def _rest_rows(skeleton: Skeleton, rest: RigRest, unpaired: np.ndarray) -> np.ndarray:
-    """One row with the rest's translations in the position channels, its rotations on the
-    ``unpaired`` joints and zero rotations elsewhere."""
-    row = np.zeros(skeleton.n_channels)
-    for j in range(skeleton.n_joints):
-        if len(skeleton.position_axes(j)) == 3:
-            row[skeleton.position_xyz(j)] = rest.translations[j]
-    turning = [j for j in range(skeleton.n_joints) if unpaired[j] and skeleton.has_rotation(j)
-               and not np.array_equal(rest.rotations[j], _IDENTITY)]
-    if turning:
-        orders = tuple(skeleton.rotation_order(j) for j in turning)
-        angles = quat_to_euler_near(rest.rotations[None, turning], orders, np.zeros((1, len(turning), 3)))
-        row[skeleton.rotation_index[turning]] = angles[0]
-    return row
-
-
 @dataclass(frozen=True, eq=False)
 class RigRest:
     """A rig's bones as one clip holds them: the mean local rotation of each joint and the
@@ -656,6 +640,22 @@ class RigRest:
         if frames and placed:
             rest.translations[placed] = sums / frames
         return rest
+
+    def rows(self, skeleton: Skeleton, turned: np.ndarray) -> np.ndarray:
+        """One channel row of ``skeleton``: these translations in the position channels, these
+        rotations on the joints where ``turned`` is True (Euler, nearest zero), zero rotations
+        elsewhere."""
+        row = np.zeros(skeleton.n_channels)
+        for j in range(skeleton.n_joints):
+            if len(skeleton.position_axes(j)) == 3:
+                row[skeleton.position_xyz(j)] = self.translations[j]
+        turning = [j for j in range(skeleton.n_joints) if turned[j] and skeleton.has_rotation(j)
+                   and not np.array_equal(self.rotations[j], _IDENTITY)]
+        if turning:
+            orders = tuple(skeleton.rotation_order(j) for j in turning)
+            angles = quat_to_euler_near(self.rotations[None, turning], orders, np.zeros((1, len(turning), 3)))
+            row[skeleton.rotation_index[turning]] = angles[0]
+        return row
 
     def mean_pose(self, skeleton: Skeleton) -> tuple[np.ndarray, np.ndarray]:
         """World rotations (n_joints, 4) and positions of the joints and then their End Sites

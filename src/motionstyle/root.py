@@ -75,12 +75,12 @@ class RootPath:
 
 
 def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: float,
-               up: np.ndarray | None = None, relative: bool = True) -> float | None:
-    """The root's mean horizontal speed in body heights per second (a walk: about 0.2–0.9; a
-    standing gesture: below 0.05), or with ``relative=False`` in file units per second, chunk
-    by chunk (:class:`RootPath`); None if the root chain has no position channels or the clip
-    has fewer than two frames. The body height is :func:`body_height` with the first chunk's
-    poses, ``up`` found from the first chunk when omitted (one pass)."""
+               up: np.ndarray | None = None, per_body_height: bool = True) -> float | None:
+    """The root's mean horizontal speed in body heights per second (the shared walks 0.14–1.4,
+    their standing byes 0.01–0.12), or with ``per_body_height=False`` in file units per second,
+    chunk by chunk (:class:`RootPath`); None if the root chain has no position channels or the
+    clip has fewer than two frames. The body height is :func:`body_height` with the first
+    chunk's poses, ``up`` found from the first chunk when omitted (one pass)."""
     if root_position_columns(skeleton) is None:
         return None
     path: RootPath | None = None
@@ -89,12 +89,14 @@ def root_speed(skeleton: Skeleton, chunks: Iterable[np.ndarray], frame_time: flo
         if path is None:
             axis = np.abs(up if up is not None else up_axis(Motion(skeleton, rows, frame_time)))
             path = RootPath(skeleton, np.eye(3)[int(np.argmax(axis))])
-            extents = posed_extents(Motion(skeleton, rows, frame_time), path.up) if relative and len(rows) else None
+            if per_body_height and len(rows):
+                extents = posed_extents(forward_kinematics(Motion(skeleton, rows[::max(1, len(rows) // 256)],
+                                                                  frame_time)).positions, path.up)
         path.add(rows)
     if path is None or path.n_frames < 2:
         return None
     speed = path.length / ((path.n_frames - 1) * frame_time)
-    if not relative:
+    if not per_body_height:
         return speed
     extent = body_height(skeleton, path.up, extents)
     return speed / extent if extent > 0 else None
@@ -129,9 +131,13 @@ def body_height(skeleton: Skeleton, up: np.ndarray, posed: np.ndarray | None = N
     return rest if posed is None or not len(posed) else max(rest, float(np.median(posed)))
 
 
-def posed_extents(motion: Motion, up: np.ndarray, max_frames: int = 256) -> np.ndarray:
-    """Each frame's extent of the joints along the unit ``up`` (file units; every
-    ``n // max_frames``-th frame): how tall the body stands as posed."""
-    step = max(1, motion.n_frames // max_frames)
-    positions = forward_kinematics(motion if step == 1 else motion.with_channels(motion.channels[::step])).positions
-    return np.ptp(positions @ np.asarray(up, dtype=np.float64), axis=1)
+def posed_extents(positions: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Each frame's extent along ``up`` of the joints' world ``positions`` (n_frames, n_joints, 3),
+    file units: how tall the body stands as posed (for :func:`body_height`)."""
+    return np.ptp(along(positions, np.asarray(up, dtype=np.float64) / np.linalg.norm(up)), axis=1)
+
+
+def along(vectors: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Components of ``vectors`` (..., 3) along ``axis``, element by element (``@`` goes through
+    BLAS, whose rounding depends on the block size: a live frame must give a whole clip's bits)."""
+    return vectors[..., 0] * axis[0] + vectors[..., 1] * axis[1] + vectors[..., 2] * axis[2]

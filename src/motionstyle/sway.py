@@ -27,6 +27,7 @@ Examples
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -149,6 +150,8 @@ class SwayTiltMoments:
 
     Attributes
     ----------
+    spread : float
+        The sway's standard deviation (degrees), as :func:`sway_spread` measures it.
     cross : ndarray of shape (3,)
         The sway's covariance with the samples of the pelvis tilt (a fitted
         :class:`~motionstyle.spaces.TiltSpace`'s, degrees), high-passed as the heading is.
@@ -157,6 +160,7 @@ class SwayTiltMoments:
     n_frames : int
     """
 
+    spread: float
     cross: np.ndarray
     cov: np.ndarray
     n_frames: int
@@ -169,17 +173,22 @@ class SwayTiltMoments:
         sway = _sway_of(clip, layout, np.asarray(up, float), band)
         samples = np.concatenate([tilt.encode(block)[:, 0] for block in layout.angle_blocks(clip, tilt.orders)()])
         tilts = band.state().split(samples)
+        spread = float(np.std(sway))
         sway, tilts = sway - sway.mean(), tilts - tilts.mean(axis=0)
-        return cls(tilts.T @ sway / len(sway), tilts.T @ tilts / len(sway), len(sway))
+        return cls(spread, tilts.T @ sway / len(sway), tilts.T @ tilts / len(sway), len(sway))
 
-    def pooled(self, other: SwayTiltMoments) -> SwayTiltMoments:
-        """These moments and ``other``'s together, weighed by their frames."""
-        a, b = self.n_frames, other.n_frames
-        return SwayTiltMoments((a * self.cross + b * other.cross) / (a + b), (a * self.cov + b * other.cov) / (a + b),
-                               a + b)
+    @classmethod
+    def pooled(cls, parts: Sequence[SwayTiltMoments]) -> SwayTiltMoments:
+        """The clips' moments together, weighed by their frames (the spread: the root mean square
+        of theirs)."""
+        n = [part.n_frames for part in parts]
+        spread = math.sqrt(sum(part.spread ** 2 * k for part, k in zip(parts, n)) / sum(n))
+        cross = sum(part.cross * k for part, k in zip(parts, n)) / sum(n)
+        cov = sum(part.cov * k for part, k in zip(parts, n)) / sum(n)
+        return cls(spread, np.asarray(cross), np.asarray(cov), sum(n))
 
     def carried(self, spread: float, gradient: np.ndarray) -> float:
-        """The sway's spread (degrees) where the heading gains ``gradient · v`` of the tilt sample v."""
+        """``spread``, the sway's (degrees), where the heading gains ``gradient · v`` of the tilt sample v."""
         g = np.asarray(gradient, dtype=np.float64)
         return float(np.sqrt(max(0.0, spread ** 2 + 2.0 * g @ self.cross + g @ self.cov @ g)))
 

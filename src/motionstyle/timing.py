@@ -445,7 +445,7 @@ def gait(motion: Motion, up: np.ndarray | None = None) -> dict[str, float | None
     feet's median share of a stride on the ground); None where not measurable."""
     axis = up_axis(motion) if up is None else np.asarray(up, dtype=np.float64)
     found = find_cycles(motion, up=axis)
-    speed = root_speed(motion.skeleton, motion.chunks(), motion.frame_time, axis, relative=False)
+    speed = root_speed(motion.skeleton, motion.chunks(), motion.frame_time, axis, per_body_height=False)
     stats = found.stats
     stance = None
     if stats is not None and stats.kind == "steps" and np.isfinite(stats.stance).any():

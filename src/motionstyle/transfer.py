@@ -82,14 +82,17 @@ def _check_clip(value: object, name: str, model: bool = False) -> None:
                         f"got {type(value).__name__}")
 
 
-def _check_coverage(match: JointMatch, names: list[str], min_coverage: float) -> None:
-    """Refuse a match covering fewer than ``min_coverage`` of the selected joints, naming the
-    joints without a partner and every remedy."""
-    covered = match.coverage(names)
+def _check_coverage(match: JointMatch, names: list[str], min_coverage: float, available: set[str]) -> None:
+    """Refuse a match covering fewer than ``min_coverage`` of the selected joints (a joint covered:
+    its partner has rotations there, in the ``available`` joints, or it lies in a segment the pairs
+    cover), naming the joints without a partner and every remedy."""
+    covered_names = available | match.in_segments.keys()
+    covered = sum(n in covered_names for n in names) / len(names) if names else 1.0
     if covered >= min_coverage:
         return
-    lost = {n: match.unmatched.get(n) for n in names if n not in match and n not in match.in_segments}
-    listed = ", ".join(f"{n} ({role or 'no role'})" for n, role in lost.items())
+    lost = [n for n in names if n not in covered_names]
+    listed = ", ".join(f"{n} ({match.unmatched.get(n) or 'no role'})" if n not in match
+                       else f"{n} (its partner {match[n]} has no rotations there)" for n in lost)
     raise SkeletonError(
         f"only {covered:.0%} of the selected joints have a counterpart in the reference (at least "
         f"{min_coverage:.0%} needed); unmatched: {listed}. Name the pairs in a joint map (--map FILE, lines "
@@ -577,11 +580,14 @@ class StyleTransfer(_Estimator):
             raise SkeletonError("the style model keeps no rig to align (it was saved by an earlier version)")
         match, same = matched
         self.joint_match_ = match
-        _check_coverage(match, names, self.min_coverage)
         available = {n for n in match if (match[n] in model.joints if model is not None
                                           else ref.has_rotation(ref.index(match[n])))}
+        _check_coverage(match, names, self.min_coverage, available)
         if same:
             return reference, available  # the same joints in the same rest pose: nothing to re-express
+        if model is not None and model.aligned_from is not None:
+            raise SkeletonError("this style model was aligned onto another rig (align_model): align the model it was "
+                                "made from")
         if model is not None and model.rest is None:
             raise SkeletonError("the style model needs aligning onto the input's rig (another rig, or joints paired "
                                 "by a joint map), but it was saved by an earlier version, without its rig's rest pose: "
@@ -726,7 +732,7 @@ class StyleTransfer(_Estimator):
         pelvis = pelvis_joint(skeleton)
         if isinstance(reference, StyleModel):
             if reference.pelvis is None:
-                raise SkeletonError("the style model has no pelvis tilt for the input's pelvis")
+                raise SkeletonError(reference.tilt_reason or "the style model has no pelvis tilt")
             if reference.pelvis != pelvis:
                 raise SkeletonError(f"root='tilt': the reference's pelvis is {reference.pelvis!r}, "
                                     f"the input's {pelvis!r}")
