@@ -97,7 +97,7 @@ def test_a_model_of_another_rig_is_aligned_as_its_clip_is(neutral_walk, tmp_path
 
 
 def test_a_model_of_a_rig_with_other_names_is_matched_by_role(neutral_walk, tmp_path):
-    sad = aalto_style(ms.read_bvh(bandai("walk_sad_001")))
+    sad = aalto_style(ms.read_bvh(bandai("walk_sad_001"))).resample(30)  # at the input's rate, as a clip is read
     model = _fitted([sad], tmp_path / "sad-aalto.style")
     np.testing.assert_allclose(_styled(neutral_walk, model, feet="off").channels,
                                _styled(neutral_walk, sad, feet="off").channels, rtol=0, atol=1e-5)
@@ -127,6 +127,23 @@ def test_a_model_of_a_rig_with_a_tilted_pelvis_frame_keeps_its_tilt(neutral_walk
     assert np.degrees((turn[0].inv() * turn[1]).magnitude()).max() < 0.1
     others = np.setdiff1d(np.arange(skeleton.n_channels), skeleton.rotation_index[pelvis])
     np.testing.assert_allclose(from_model.channels[:, others], from_clip.channels[:, others], rtol=0, atol=0.05)
+
+
+def test_a_reference_at_another_frame_rate_is_read_at_the_inputs(neutral_walk):
+    """The jitter bound compares accelerations per frame, which a 120 fps clip has about 16x
+    smaller than a 30 fps one: a 120 fps reference read as it is bounded the map by a style it
+    took for still (the Aalto- and CMU-style references, at 100 and 120 fps, were recognised
+    36% and 50% of the time against 64% on the input's rig). Resampled to the input's rate, the
+    same walk at 120 fps gives the 30 fps walk's output."""
+    proud = ms.read_bvh(bandai("walk_proud_001"))
+    fast = proud.resample(120)
+    with pytest.warns(ms.MotionStyleWarning, match="the reference is at 120 fps, the input's 30: resampled"):
+        at_120 = ms.StyleTransfer(timing="keep").fit(neutral_walk, fast)
+    at_30 = ms.StyleTransfer(timing="keep").fit(neutral_walk, proud)
+    np.testing.assert_allclose(at_120.matrix_, at_30.matrix_, rtol=0, atol=0.3)  # 0.13 (1.4 read at 120 fps)
+    model = ms.fit_style_model([fast])
+    with pytest.warns(ms.MotionStyleWarning, match="style model's clips are at 120 fps.*at the input's frame rate"):
+        ms.StyleTransfer(timing="keep").fit(neutral_walk, model)
 
 
 def test_a_model_of_another_rig_in_the_euler_space_is_refused(neutral_walk, tmp_path):

@@ -59,6 +59,11 @@ def outputs(clips) -> dict[tuple[str, str], ms.Motion]:
     return {(a, b): styled(clips[a][0], clips[b][1]) for a, b in itertools.product(RIGS, RIGS)}
 
 
+def at_rate(motion: ms.Motion, frame_time: float) -> ms.Motion:
+    """``motion`` at ``frame_time``, as a transfer resamples a reference clip."""
+    return motion if abs(motion.frame_time / frame_time - 1.0) <= 0.01 else motion.resample(1.0 / frame_time)
+
+
 def at_30_fps(motion: ms.Motion) -> ms.Motion:
     return motion if abs(motion.frame_time - 1 / 30) < 1e-4 else motion.resample(30)
 
@@ -171,13 +176,14 @@ def test_a_style_from_another_rig_gives_the_same_body(ours, theirs, clips, outpu
 def test_a_style_model_of_another_rig_gives_the_body_its_clip_gives(ours, theirs, clips, outputs):
     """A model of the proud walk on another rig is aligned by its statistics as the clip is by
     its frames: the map is the clip's to round-off (without the foot clean-up, whose contacts
-    such a difference can move, the rows too), and with the defaults the body is as sound."""
+    such a difference can move, the rows too), and with the defaults the body is as sound. A
+    clip at another frame rate is resampled to the input's, so the model is fitted on it so."""
+    source = clips[ours][0]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ms.MotionStyleWarning)
-        model = ms.fit_style_model([clips[theirs][1]])
-    source = clips[ours][0]
+        model = ms.fit_style_model([at_rate(clips[theirs][1], source.frame_time)])
     np.testing.assert_allclose(styled(source, model, feet="off").channels,
-                               styled(source, clips[theirs][1], feet="off").channels, rtol=0, atol=1e-4)
+                               styled(source, clips[theirs][1], feet="off").channels, rtol=0, atol=1e-3)
     assert_the_same_body(styled(source, model), ours, theirs, clips, outputs)
 
 

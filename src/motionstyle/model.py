@@ -7,6 +7,9 @@ A NumPy ``.npz`` archive, read with ``allow_pickle=False`` (no code can be loade
 ``metadata``
     UTF-8 JSON as a uint8 array: ``{"format": "motionstyle.style", "version": 1,
     "joints": [...], "orders": [...], "n_frames": N, "sources": [...]}``.
+Metadata ``frame_time`` (optional) is the first clip's seconds per frame: the acceleration
+statistics are per frame of it.
+
 ``euler_mean`` (J, 3), ``euler_cov`` (J, 3, 3), ``euler_first`` (J, 3), ``euler_gimbal`` (J,)
     Statistics of the unwrapped Euler angles in each joint's ``orders`` (degrees, ddof=0).
 ``rotvec_mean`` (J, 3), ``rotvec_cov`` (J, 3, 3), ``rotvec_anchor`` (J, 4)
@@ -160,6 +163,9 @@ class StyleModel:
         For a model :func:`align_model` made, the rig it was fitted on (None: a fitted model).
     tilt_reason : str
         Why the model has no pelvis tilt, where it has none and the reason is known.
+    frame_time : float or None
+        Seconds per frame of the first clip, which the acceleration statistics are per frame of
+        (a transfer converts them to the input's); None for a model saved by an earlier version.
     """
 
     joints: tuple[str, ...]
@@ -175,6 +181,7 @@ class StyleModel:
     sway_tilt: SwayTiltMoments | None = None
     aligned_from: Skeleton | None = None
     tilt_reason: str = ""
+    frame_time: float | None = None
 
     @property
     def n_frames(self) -> int:
@@ -343,7 +350,7 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
             jerks[f"{name}_slow"], jerks[f"{name}_fast"] = stats.bands
     cycles, reason = pool_cycles(clips)
     model = StyleModel(names, orders, spaces, tuple(str(s) for s in sources), jerks, cycles, reason, sway, first,
-                       RigRest.of_clip(clips[0], STEADY_DEG), moments)
+                       RigRest.of_clip(clips[0], STEADY_DEG), moments, frame_time=float(clips[0].frame_time))
     _check_arrays(_arrays(model), _meta(model) | {"rig": first}, "the fitted style model")
     return model
 
@@ -448,7 +455,7 @@ def align_model(model: StyleModel, alignment: RigAlignment) -> tuple[StyleModel,
         spaces[TiltSpace.name], tilt_jerks, sway = tilt
         jerks |= tilt_jerks
     aligned = StyleModel(names, orders, spaces, model.sources, jerks, model.cycles, model.cycles_reason, sway, ours,
-                         aligned_from=theirs, tilt_reason=tilt_reason)
+                         aligned_from=theirs, tilt_reason=tilt_reason, frame_time=model.frame_time)
     return aligned, notes
 
 
@@ -665,7 +672,7 @@ def _meta(model: StyleModel) -> dict:
             "n_frames": model.n_frames, "sources": list(model.sources),
             "tilt_joint": None if tilt is None else tilt[1].names[0],
             "tilt_order": None if tilt is None else tilt[0].orders[0],
-            "tilt_sway": model.sway,
+            "tilt_sway": model.sway, "frame_time": model.frame_time,
             "hierarchy": None if model.skeleton is None else model.skeleton.to_hierarchy_text(),
             "cycles": ({"reason": model.cycles_reason} if model.cycles is None else
                        {"kind": model.cycles.kind, "frequency": model.cycles.frequency,
@@ -804,7 +811,7 @@ def _load_model(handle: BinaryIO, path: str | os.PathLike[str], head: bytes) -> 
     moments = (SwayTiltMoments(meta["tilt_sway"], arrays["sway_tilt_cross"][0], arrays["sway_tilt_cov"][0], n_frames)
                if "sway_tilt_cross" in arrays and meta.get("tilt_sway") is not None else None)
     return StyleModel(names, orders, spaces, tuple(meta["sources"]), jerks, cycles, reason, meta.get("tilt_sway"),
-                      meta.get("rig"), rest, moments)
+                      meta.get("rig"), rest, moments, frame_time=meta.get("frame_time"))
 
 
 def _cycles_of(meta: dict, arrays: dict[str, np.ndarray]) -> tuple[CycleStats | None, str]:
@@ -1062,6 +1069,10 @@ def _metadata(raw: np.ndarray, path) -> dict:
     if sway is not None and (tilt_joint is None or isinstance(sway, bool) or not isinstance(sway, (int, float))
                              or not 0.0 <= sway < 360.0):
         raise ModelError(f"{path}: tilt_sway must be the pelvis sway in degrees (0 to 360), with a tilt_joint")
+    frame_time = meta.get("frame_time")
+    if frame_time is not None and (isinstance(frame_time, bool) or not isinstance(frame_time, (int, float))
+                                   or not 1e-6 <= frame_time <= 60.0):
+        raise ModelError(f"{path}: frame_time must be the clips' seconds per frame (1e-6 to 60)")
     meta["rig"] = _rig(meta.get("hierarchy"), names, path)
     return meta
 

@@ -100,6 +100,30 @@ def _check_coverage(match: JointMatch, names: list[str], min_coverage: float, av
         f"(--min-coverage {max(0.0, covered - 0.005):.2f})")
 
 
+RATE_TOLERANCE = 0.01
+"""Frame times this close (relative) are one frame rate (files round them: 0.0333333, 0.0333), and
+per-frame accelerations differ by twice as much at most."""
+
+
+def _at_frame_time(reference: Reference, frame_time: float, notes: list[str]) -> Reference:
+    """A reference clip at the input's ``frame_time``: resampled (slerp) where its rate differs,
+    as the jitter bound compares accelerations per frame, which a 120 fps clip has about 16x
+    smaller than a 30 fps one (the style then read as still); a style model whose clips' rate
+    differs is noted (its statistics are per frame of them)."""
+    if reference.frame_time is None or abs(reference.frame_time / frame_time - 1.0) <= RATE_TOLERANCE:
+        return reference
+    rates = f"{1.0 / reference.frame_time:.4g} fps, the input's {1.0 / frame_time:.4g}"
+    if isinstance(reference, StyleModel):
+        notes.append(f"the style model's clips are at {rates}: its jitter statistics are per frame of its clips, so "
+                     "the jitter bound misjudges the style's; fit it from clips at the input's frame rate (resampled "
+                     "to it: Motion.resample)")
+        return reference
+    clip = reference if isinstance(reference, Motion) else Motion(
+        reference.skeleton, np.concatenate(list(reference.chunks())), reference.frame_time)
+    notes.append(f"the reference is at {rates}: resampled to the input's for its statistics")
+    return clip.resample(1.0 / frame_time)
+
+
 def _check_model_coverage(model: StyleModel, names: list[str], min_coverage: float) -> None:
     """Refuse a style model holding fewer than ``min_coverage`` of the selected joints (by
     name: a model keeps no skeleton to match roles on), naming them and every remedy."""
@@ -505,6 +529,7 @@ class StyleTransfer(_Estimator):
         _check_clip(reference, "reference", model=True)
         skeleton = source.skeleton
         names, notes = self._selection(skeleton)
+        reference = _at_frame_time(reference, source.frame_time, notes)
         original = reference
         inside: set[str] = set()  # joints a covered segment takes in: noted apart
         if isinstance(reference, StyleModel) and reference.skeleton is None:
