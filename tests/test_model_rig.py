@@ -152,13 +152,19 @@ def test_a_model_of_another_rig_in_the_euler_space_is_refused(neutral_walk, tmp_
         ms.StyleTransfer(timing="keep", space="euler").fit(neutral_walk, model)
 
 
+def _two_more_spine_joints(degrees: float) -> ms.Motion:
+    """The sad walk with ``Spine2`` and ``Spine3`` inserted above the chest, each turning by up to
+    ``degrees`` about its bone (the world motion kept)."""
+    sad = ms.read_bvh(bandai("walk_sad_001"))
+    steps = np.linspace(0.0, 6.0, sad.n_frames)
+    return insert_joint(insert_joint(sad, "Chest", "Spine2", degrees * np.sin(steps)), "Spine2", "Spine3",
+                        degrees * np.cos(steps))
+
+
 def test_moving_joints_the_input_has_none_for_are_named(neutral_walk, tmp_path):
     """Two moving joints in one segment of the reference: a model keeps a joint after its parent,
     not after two, so it cannot stand for them (the clip can, and is taken)."""
-    sad = ms.read_bvh(bandai("walk_sad_001"))
-    steps = np.linspace(0.0, 6.0, sad.n_frames)
-    spine = insert_joint(insert_joint(sad, "Chest", "Spine2", 5.0 * np.sin(steps)), "Spine2", "Spine3",
-                         5.0 * np.cos(steps))
+    spine = _two_more_spine_joints(5.0)
     model = _fitted([spine], tmp_path / "spine.style")
     with pytest.raises(ms.SkeletonError, match=r"no joint for joints of the style model's rig that move \(1\): Spine3"):
         ms.StyleTransfer(timing="keep").fit(neutral_walk, model)
@@ -168,10 +174,7 @@ def test_moving_joints_the_input_has_none_for_are_named(neutral_walk, tmp_path):
 def test_joints_held_at_their_mean_are_named(neutral_walk, tmp_path):
     """Moving less than 2° (RMS), a joint the input has none for is taken at its mean: said, with
     how much motion that leaves out (the chest was 1.2° off in every frame, with no note)."""
-    sad = ms.read_bvh(bandai("walk_sad_001"))
-    steps = np.linspace(0.0, 6.0, sad.n_frames)
-    spine = insert_joint(insert_joint(sad, "Chest", "Spine2", 2.5 * np.sin(steps)), "Spine2", "Spine3",
-                         2.5 * np.cos(steps))
+    spine = _two_more_spine_joints(2.5)
     model = _fitted([spine], tmp_path / "spine.style")
     with pytest.warns(ms.MotionStyleWarning, match=r"taken at their mean rotation \(1\): Spine3 \(1\.\d° RMS\)"):
         with warnings.catch_warnings():
