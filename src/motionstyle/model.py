@@ -497,10 +497,13 @@ def _aligned_tilt(model: StyleModel, alignment: RigAlignment,
     # the tilt after the constants depends on the tilt only (a left turn about the up axis is heading)
     new_anchor = _positive(swing_twist(quat_multiply(anchor, right), up)[1])
 
+    def after(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(twist, tilt) about the up axis of the rotations of tilt samples (n, 3) after ``right``."""
+        return swing_twist(quat_multiply(exp_map_deg(anchor[None], v[:, None])[:, 0], right), up)
+
     def carried(v: np.ndarray) -> np.ndarray:
         """Tilt samples (n, 3) about the model's anchor, as samples about ``new_anchor`` after ``right``."""
-        tilted = swing_twist(quat_multiply(exp_map_deg(anchor[None], v[:, None])[:, 0], right), up)[1]
-        return log_map_deg(new_anchor[None], tilted[:, None])[:, 0]
+        return log_map_deg(new_anchor[None], after(v)[1][:, None])[:, 0]
 
     # the Gaussian carried by Gauss-Hermite quadrature (3 nodes per axis: exact to degree 5), the
     # accelerations (second differences, small) by the Jacobian at the mean
@@ -524,7 +527,7 @@ def _aligned_tilt(model: StyleModel, alignment: RigAlignment,
     if sway is not None and model.sway_tilt is not None:  # the heading gains heading(s · right), s the tilt
 
         def heading(v: np.ndarray) -> np.ndarray:
-            twist = swing_twist(quat_multiply(exp_map_deg(anchor[None], v[:, None])[:, 0], right), up)[0]
+            twist = after(v)[0]
             return np.degrees(2.0 * np.arctan2(twist[:, :3] @ up, twist[:, 3]))
 
         gradient = (heading(mean + step * np.eye(3)) - heading(mean - step * np.eye(3))) / (2.0 * step)
