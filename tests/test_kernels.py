@@ -278,3 +278,33 @@ def test_turn_by_turns_in_the_parents_frame_and_writes_the_triple_nearest_the_in
     change = rotation_change(start, end, axes)
     q_start, q_end = Rotation.from_euler("ZXY", start, degrees=True), Rotation.from_euler("ZXY", end, degrees=True)
     assert np.all(((q_start * Rotation.from_rotvec(change, degrees=True)).inv() * q_end).magnitude() < 1e-9)
+
+
+def test_the_kernels_named_vectorised_inline_their_scalar_helpers_and_vectorise():
+    """Each kernel in ``VECTORISED`` (the one place the scalar helpers are inlined) exists, and
+    compiled afresh its loops over frames hold vector arithmetic: a renamed kernel or a helper
+    left as a call would leave them scalar (4-5x slower), with the same results."""
+    import re
+
+    from numba import njit
+
+    from motionstyle import kernels
+    from motionstyle.fk import Chain  # noqa: F401  (chain_world's caller)
+
+    angles, axes = clip("ZXY", n=40), order_axes(("ZXY", "ZXY"))
+    anchor = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
+    samples = kernels.rotvec_encode(angles, axes, anchor)
+    kernels.rotvec_decode(samples, axes, anchor, angles)
+    kernels.euler_quats(angles, axes)
+    kernels.affine(samples, np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3)), np.empty_like(samples))
+    kernels.rotvec_map(np.asfortranarray(angles.reshape(40, -1)), axes, anchor, anchor, np.tile(np.eye(3), (2, 1, 1)),
+                       np.zeros((2, 3)), np.asfortranarray(np.zeros((40, 6))), np.arange(6).reshape(2, 3))
+    kernels.chain_world(angles.reshape(40, -1), np.arange(6).reshape(2, 3), axes, -np.ones((2, 3), np.int64),
+                        np.ones((2, 3)), np.array([-1, 0]))
+    for name in sorted(kernels.VECTORISED):
+        kernel = getattr(kernels, name)
+        options = {key: value for key, value in kernel.targetoptions.items() if key not in ("nopython", "boundscheck")}
+        fresh = njit(**options)(kernel.py_func)  # not from the cache, whose code cannot be inspected
+        signature = kernel.signatures[0]
+        fresh.compile(signature)
+        assert re.search(r"<\d+ x double>", fresh.inspect_llvm(signature)), f"{name}: no vector arithmetic"

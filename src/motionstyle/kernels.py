@@ -56,6 +56,21 @@ watch_compiles()
 
 
 # ---------------------------------------------------------------------------- scalar math
+VECTORISED = frozenset({"_encode", "_decode", "_map", "_quats", "_chain_world"})
+"""The kernels whose loops over frames LLVM vectorises: the scalar helpers are inlined into them."""
+
+
+def _into_vectorised(call: Any, caller: Any, callee: Any) -> bool:
+    """Numba's inlining rule for the scalar helpers: inlined (before typing) into the kernels
+    whose loops LLVM vectorises, where a call would stop it (4-5x slower); called elsewhere,
+    each compiled once instead of typed again at every call site (4 s of a first run)."""
+    return caller.func_id.func_name in VECTORISED
+
+
+scalar = njit(cache=True, inline=_into_vectorised)
+"""The decorator of a scalar helper (numbers in, numbers out)."""
+
+
 # sin, cos and atan2 as branch-free polynomials, so LLVM vectorises the loops over frames that
 # call them (libm's are calls, one value at a time: about 7x slower). Both are accurate to an
 # ulp or two: the argument is reduced in degrees, exactly (d - 90 n is exact by Sterbenz's
@@ -65,7 +80,7 @@ _TAN_3_16 = 0.66817863791929891999  # tan(3 pi/16)
 _TAN_1_8 = 0.41421356237309504880  # tan(pi/8)
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _sincos_deg(d: float) -> tuple[float, float]:
     """(sin, cos) of ``d`` degrees."""
     n = math.floor(d / 90.0 + 0.5)  # the nearest quarter turn
@@ -83,7 +98,7 @@ def _sincos_deg(d: float) -> tuple[float, float]:
     return (-sin, -cos) if quarter >= 2.0 else (sin, cos)
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _atan2(y: float, x: float) -> float:
     """atan2(y, x) in radians (the signs of zeros as libm reads them)."""
     ax, ay = abs(x), abs(y)
@@ -101,13 +116,13 @@ def _atan2(y: float, x: float) -> float:
     return math.copysign(r, y)
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _pick(axis: int, p_i: float, p_j: float, p_k: float, i: int, j: int) -> float:
     """The component on ``axis`` of a vector given along an order's axes (i, j, k)."""
     return p_i if i == axis else (p_j if j == axis else p_k)
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _quat_of_euler(a: float, b: float, c: float, i: int, j: int, k: int) -> tuple[float, float, float, float]:
     """(x, y, z, w) of q_i(a) ⊗ q_j(b) ⊗ q_k(c), angles in degrees, with the polynomial sines."""
     sa, ca = _sincos_deg(0.5 * a)
@@ -116,14 +131,14 @@ def _quat_of_euler(a: float, b: float, c: float, i: int, j: int, k: int) -> tupl
     return _quat_of_halves(sa, ca, sb, cb, sc, cc, i, j, k)
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _sincos_half_libm(d: float) -> tuple[float, float]:
     """(sin, cos) of half of ``d`` degrees by libm, in NumPy's steps (``np.sin(np.radians(d) / 2)``)."""
     half = (d * (math.pi / 180.0)) / 2.0
     return math.sin(half), math.cos(half)
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _quat_of_euler_libm(a: float, b: float, c: float, i: int, j: int, k: int) -> tuple[float, float, float, float]:
     """:func:`_quat_of_euler` with libm's sines (not vectorised; the bits NumPy gives)."""
     sa, ca = _sincos_half_libm(a)
@@ -132,7 +147,7 @@ def _quat_of_euler_libm(a: float, b: float, c: float, i: int, j: int, k: int) ->
     return _quat_of_halves(sa, ca, sb, cb, sc, cc, i, j, k)
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _quat_of_halves(sa: float, ca: float, sb: float, cb: float, sc: float, cc: float, i: int, j: int,
                     k: int) -> tuple[float, float, float, float]:
     """(x, y, z, w) of q_i(a) ⊗ q_j(b) ⊗ q_k(c) from the sines and cosines of the half angles.
@@ -148,7 +163,7 @@ def _quat_of_halves(sa: float, ca: float, sb: float, cb: float, sc: float, cc: f
     return _pick(0, p_i, p_j, p_k, i, j), _pick(1, p_i, p_j, p_k, i, j), _pick(2, p_i, p_j, p_k, i, j), w
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _product(ax: float, ay: float, az: float, aw: float,
              bx: float, by: float, bz: float, bw: float) -> tuple[float, float, float, float]:
     """a ⊗ b."""
@@ -156,7 +171,7 @@ def _product(ax: float, ay: float, az: float, aw: float,
             aw * bz + bw * az + (ax * by - ay * bx), aw * bw - (ax * bx + ay * by + az * bz))
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _log_of(x: float, y: float, z: float, w: float) -> tuple[float, float, float]:
     """Rotation vector (degrees, angle ≤ 180°) of a unit quaternion."""
     s = -1.0 if w < 0.0 else 1.0
@@ -166,7 +181,7 @@ def _log_of(x: float, y: float, z: float, w: float) -> tuple[float, float, float
     return x * scale, y * scale, z * scale
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _exp_of(vx: float, vy: float, vz: float) -> tuple[float, float, float, float]:
     """Unit quaternion of a rotation vector in degrees."""
     x, y, z = vx * _RAD, vy * _RAD, vz * _RAD
@@ -176,12 +191,12 @@ def _exp_of(vx: float, vy: float, vz: float) -> tuple[float, float, float, float
     return x * scale, y * scale, z * scale, half_cos
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _nearest_turn(value: float, near: float) -> float:
     return value + 360.0 * math.floor((near - value) / 360.0 + 0.5)
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _nearest_triple(a: float, b: float, c: float, near_a: float, near_b: float,
                     near_c: float) -> tuple[float, float, float]:
     """Of (a, b, c) and (a+180°, 180°−b, c+180°), plus whole turns, the triple closest to the near one."""
@@ -192,7 +207,7 @@ def _nearest_triple(a: float, b: float, c: float, near_a: float, near_b: float,
     return (a2, b2, c2) if second < first else (a1, b1, c1)
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _euler_raw(x: float, y: float, z: float, w: float, i: int, j: int,
                k: int) -> tuple[float, float, float, float]:
     """The Euler triple (degrees) of a unit quaternion in intrinsic order (i, j, k), and the
@@ -262,7 +277,7 @@ def _locked_first(x: float, y: float, z: float, w: float, i: int, j: int, k: int
     return 2.0 * _atan2(s * _pick(i, ax, ay, az, 0, 1), s * aw) * _DEG
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _twist_of(x: float, y: float, z: float, w: float, up0: float, up1: float,
               up2: float) -> tuple[float, float, float, float]:
     """The twist of q about the unit axis ``up`` (swing-twist decomposition, q = twist · swing)."""
@@ -373,7 +388,7 @@ def _decode_tiles(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up:
         _decode(samples, axes, anchor, up, tilt, near, out, t * TILE, min(n, (t + 1) * TILE))
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _affine(v0: float, v1: float, v2: float, m: tuple[float, float, float, float, float, float, float, float, float],
             b: tuple[float, float, float]) -> tuple[float, float, float]:
     """``m · v + b`` of one sample (``m`` row by row) as ``((v0·m_a0 + b_a) + v1·m_a1) + v2·m_a2``
@@ -410,7 +425,7 @@ def _affine_tiles(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, o
         _affine_rows(samples, matrix, offset, out, t * TILE, min(n, (t + 1) * TILE))
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _mapped(a: float, b: float, c: float, i: int, j: int, k: int, inverse: tuple[float, float, float, float],
             m: tuple[float, float, float, float, float, float, float, float, float], offset: tuple[float, float, float],
             anchor: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
@@ -732,7 +747,7 @@ def _unit(up: np.ndarray) -> np.ndarray:
     return axis / np.linalg.norm(axis)
 
 
-@njit(cache=True, inline="always")
+@scalar
 def _turned(qx: float, qy: float, qz: float, qw: float, v0: float, v1: float,
             v2: float) -> tuple[float, float, float]:
     """The vector (v0, v1, v2) turned by the unit quaternion q."""
