@@ -453,6 +453,23 @@ def test_chunks_of_a_large_file_match_the_whole(tmp_path):
         assert np.array_equal(np.concatenate(list(iter_bvh_frames(path, chunk_frames))), motion.channels)
 
 
+def test_a_file_of_several_text_blocks_is_read_whole_into_one_motion(tmp_path):
+    """Over one 16 MiB block of text, each block's rows are copied into the motion as they are
+    parsed: the same values by every reader, and a file declaring more frames than it holds is
+    the frame-count error, not an allocation of the frames declared."""
+    motion = random_motion(chain_skeleton(20), 60_000, seed=9)
+    path = tmp_path / "big.bvh"
+    write_bvh_chunks(motion, motion.n_frames, motion.chunks(5000), path)
+    data = path.read_bytes()
+    assert len(data) > 2 * (16 << 20)
+    for whole in (ms.read_bvh(path).channels, parse_bvh(data).channels, np.concatenate(list(BvhSource(path).chunks()))):
+        assert np.array_equal(whole, motion.channels)
+    more = data.replace(b"Frames: 60000", b"Frames: 999999999", 1)
+    (tmp_path / "more.bvh").write_bytes(more)
+    with pytest.raises(ms.BvhError, match="'Frames: 999999999' declared but the file has 60000 frames"):
+        ms.read_bvh(tmp_path / "more.bvh")
+
+
 def test_file_names_with_control_characters_are_escaped_in_every_message(tmp_path):
     folder = tmp_path / "a\x1b[31mred"
     folder.mkdir()
