@@ -344,13 +344,22 @@ def bench_large(tmp: Path) -> None:
                            "-o", str(tmp / "hour_out.bvh")], capture_output=True, text=True, check=True)
     elapsed = time.perf_counter() - start
     peak_mb = int(proc.stdout.split()[-1]) / 1e3
+    numpy_script = tmp / "paper_map.py"
+    numpy_script.write_text(NUMPY_SCRIPT + f"\n{peak}\n")
+    start = time.perf_counter()
+    numpy_proc = subprocess.run([sys.executable, str(numpy_script), str(path), str(ref_path), str(tmp / "hour_np.bvh")],
+                                capture_output=True, text=True, check=True)
+    numpy_elapsed = time.perf_counter() - start
+    numpy_mb = int(numpy_proc.stdout.split()[-1]) / 1e3
     base = subprocess.run([sys.executable, "-c", f"import motionstyle.cli; {peak}"],
                           capture_output=True, text=True, check=True)
     base_mb = int(base.stdout.split()[-1]) / 1e3
     row("peak memory, end to end", f"{peak_mb:.0f} MB", f"array {array_mb:.0f} MB", f"{peak_mb / array_mb:.2f}x",
         "<= 3x the array")
     row("  of which importing motionstyle", f"{base_mb:.0f} MB", "", "", "")
-    row("time, end to end", f"{elapsed:.1f} s", f"{path.stat().st_size / 1e6:.0f} MB file", "", "")
+    row("time, end to end", f"{elapsed:.1f} s", f"NumPy script {numpy_elapsed:.1f} s",
+        f"{elapsed / numpy_elapsed:.2f}x", "<= 0.5x the script")
+    row("  the NumPy script's peak memory", f"{numpy_mb:.0f} MB", f"{path.stat().st_size / 1e6:.0f} MB file", "", "")
 
 
 def main() -> None:
