@@ -92,7 +92,8 @@ def test_a_still_clip_and_a_clip_without_a_period_are_left_as_they_are_with_the_
 def test_a_standing_gesture_without_a_clear_period_keeps_its_frames_with_a_warning():
     bye, reference = ms.read_bvh(bandai("bye_normal_001")), ms.read_bvh(bandai("bye_proud_001"))
     fitted, messages = warned(ms.StyleTransfer().fit, bye, reference)
-    assert any(re.search(r"input has no clear cycle \(its feet take 0 stride", m) for m in messages)
+    # the reference is a standing gesture too: said of it, without looking for the input's cycles
+    assert any(re.search(r"reference has no clear cycle \(its feet take 0 stride", m) for m in messages)
     styled = fitted.transform(bye)
     assert styled.n_frames == bye.n_frames
     kept = quiet(ms.StyleTransfer(timing="keep").fit, bye, reference).transform(bye)
@@ -334,3 +335,21 @@ def test_a_retimed_output_is_measured_sliding_where_its_own_feet_are_planted(neu
     assert measured.foot_sliding < 0.25 * measured.foot_sliding_before
     sliding = evaluate(neutral_walk, reference, neutral_walk.resample(45))  # the input's own sliding, resampled
     assert sliding.foot_sliding == pytest.approx(sliding.foot_sliding_before, rel=0.15)
+
+
+def test_a_reference_without_a_clear_cycle_reads_the_input_no_more_than_keeping_the_timing_does(tmp_path):
+    """Nothing would retime the input, so its restyled cycles are not looked for: the two
+    passes over it they cost (a third of a one-hour file's transfer) are not made."""
+    walk = ms.read_bvh(bandai("walk_normal_001"))
+    still = ms.Motion(walk.skeleton, np.tile(walk.channels[:1], (90, 1)) + np.random.default_rng(4).normal(
+        0, 2.0, (90, walk.skeleton.n_channels)), walk.frame_time)  # no steps, no period
+    assert find_cycles(still).stats is None
+    frames_read, notes = {}, {}
+    for timing in ("cadence", "keep"):
+        seen = [0]
+        source = ms.BvhSource(bandai("walk_normal_001"),
+                              progress=lambda done, total, seen=seen: seen.__setitem__(0, done))
+        _, notes[timing] = warned(ms.StyleTransfer(timing=timing, feet="off", root="keep").fit, source, still)
+        frames_read[timing] = seen[0]
+    assert any(m.startswith("the timing is kept: the reference has no clear cycle") for m in notes["cadence"])
+    assert frames_read["cadence"] == frames_read["keep"] > 0

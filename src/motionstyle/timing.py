@@ -317,12 +317,12 @@ class Retimer:
             raise NotFittedError("call fit(reference) before using this Retimer")
         if self.mode == "keep":
             return None, ""
-        found = clip if isinstance(clip, ClipCycles) else self.cycles(clip)
         ref = self.reference_
+        if ref is None:  # the clip is not read: nothing would retime it
+            return None, f"the timing is kept: the reference has no clear cycle ({self.reason_})"
+        found = clip if isinstance(clip, ClipCycles) else self.cycles(clip)
         if found.stats is None:
             return None, f"the timing is kept: the input has no clear cycle ({found.reason})"
-        if ref is None:
-            return None, f"the timing is kept: the reference has no clear cycle ({self.reason_})"
         mine = found.stats
         if mine.kind != ref.kind:
             what = {"steps": "steps", "period": "has no steps"}
