@@ -502,7 +502,7 @@ def _follow_root(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Cl
     for leg in range(n_legs):
         planted = contacts[f, leg]
         if planted:
-            lowest, pivot = 1e300, 0
+            lowest, pivot = 1e300, np.int64(0)
             for k in range(n_points):
                 _point(out_pos, out_world, plan, leg, k, point)
                 height = _dot(point, up) - plan.ground[leg, k]
