@@ -168,7 +168,7 @@ def test_write_refuses_to_overwrite_without_flag(tmp_path):
         (lambda t: t.replace("7 8 9\n", "7 8 9 10\n"), r"test.bvh:19: frame 1 has 10 values, expected 9"),
         (lambda t: t.replace("16 17 18", "16 x7 18"), r"test.bvh:20:22: frame 2: 'x7' is not a number"),
         (lambda t: t.replace("16 17 18", "16 nan 18"), r"test.bvh:20:22: frame 2: non-finite value 'nan'"),
-        (lambda t: t.replace("Frames: 2", "Frames: 3"), r"'Frames: 3' declared but the file has 2 frames"),
+        (lambda t: t.replace("Frames: 2", "Frames: 3"), r"test.bvh:21: 'Frames: 3' declared but the file has 2 frames"),
         (lambda t: t.replace("Frames: 2", "Frames: 999999999999"),
          r"'Frames: 999999999999' declared but the file has 2"),
         (lambda t: t + "1 2 3 4 5 6 7 8 9\n", r"test.bvh:21: more data than 'Frames: 2' declares"),

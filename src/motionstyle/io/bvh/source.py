@@ -379,11 +379,6 @@ def _motion(header: BvhHeader, blocks: list[np.ndarray]) -> Motion:
     return header.empty_motion().with_channels(rows)
 
 
-def _check_frame_count(count: int, header: BvhHeader, last_line: int, path) -> None:
-    if count != header.frames:
-        raise BvhError(f"'Frames: {header.frames}' declared but the file has {count} frames", path, last_line)
-
-
 def _last_line_end(data: bytes) -> int:
     """Offset just after the last complete line (0 if none); a CR at the very end is not a line
     end yet, since an LF may follow in the next block."""
@@ -397,7 +392,7 @@ def _iter_rows(handle: Any, header: BvhHeader, head: bytes, path: str | os.PathL
     """The motion rows of ``head`` and the rest of ``handle``, a block of text at a time, checked
     against ``Frames:``; at the end, ``noted`` gets the most decimals of each column."""
     n_channels = header.skeleton.n_channels
-    line, done = header.data_line, 0
+    line, done, chunk = header.data_line, 0, b""
     decimals = np.zeros(n_channels, np.int64)
     for chunk, line in _line_blocks(handle, head, path, block, n_channels, header.data_line):
         if not chunk.isspace():
@@ -405,8 +400,9 @@ def _iter_rows(handle: Any, header: BvhHeader, head: bytes, path: str | os.PathL
                                       skeleton=header.skeleton, decimals=decimals)
             done += rows.shape[0]
             yield rows
-        line += _count_line_ends(chunk)
-    _check_frame_count(done, header, line, path)
+    if done != header.frames:  # named at the line after the last one (counted only then)
+        raise BvhError(f"'Frames: {header.frames}' declared but the file has {done} frames", path,
+                       line + _count_line_ends(chunk))
     if noted is not None:
         noted(decimals)
 
