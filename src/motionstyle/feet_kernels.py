@@ -761,7 +761,7 @@ def clean(rows_in: np.ndarray, rows_out: np.ndarray, plan: CleanupPlan, settings
     # only: the same as frame by frame); then the clean-up, which carries its state, in order
     size = plan.parents.shape[0]
     kinematics, positions = np.empty((4, n, size, 4)), np.empty((2, n, size, 3))
-    for k, rows in enumerate((rows_in, rows_out)):
+    for k, rows in enumerate((rows_in,) if settings.detect_only else (rows_in, rows_out)):  # contacts: the input's
         run_frames(_chain_world, _chain_world_tiles, n, read_only(rows), plan.rotation_columns, plan.axes,
                    plan.translation_columns, plan.offsets, plan.parents, False, kinematics[2 * k],
                    kinematics[2 * k + 1], positions[k])
