@@ -42,6 +42,28 @@ def test_frame_by_frame_equals_whole_clip_bit_for_bit(neutral_walk):
     assert np.array_equal(again, whole.channels)
 
 
+@pytest.mark.parametrize("settings", [{}, {"root": "keep"}], ids=["defaults", "one-pass map"])
+def test_a_live_frame_runs_the_kernels_a_clip_compiled(neutral_walk, settings):
+    """A stream's frames, one at a time, take the kernels a transfer of a clip compiled, not
+    their own (a first stream after a first transfer compiled for 9 s): one row is a block
+    whose arrays have the block's compiled types."""
+    from motionstyle import feet_kernels, kernels
+
+    def compiled() -> set[tuple[str, tuple]]:
+        return {(name, signature) for module in (kernels, feet_kernels) for name, kernel in vars(module).items()
+                if hasattr(kernel, "overloads") for signature in kernel.overloads}
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ms.MotionStyleWarning)
+        transfer = ms.StyleTransfer(**settings, timing="keep").fit(neutral_walk, ms.read_bvh(bandai("walk_proud_001")))
+    transfer.transform(neutral_walk)
+    after_clip = compiled()
+    stream = StyleStream(transfer, neutral_walk.skeleton)
+    for frame in neutral_walk.channels[:3]:
+        stream.process(frame)
+    assert compiled() - after_clip == set()
+
+
 def test_line_protocol_equals_transform(neutral_walk):
     reference = ms.read_bvh(bandai("walk_proud_001"))
     transfer = fitted(neutral_walk, reference, joints="upper-body")

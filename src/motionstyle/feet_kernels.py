@@ -38,6 +38,7 @@ from .kernels import (
     _quat_euler_near,
     _turn,
     _twist,
+    channels_major,
     read_only,
     run_frames,
 )
@@ -723,13 +724,15 @@ def _pin_legs(f: int, plan: CleanupPlan, settings: CleanupSettings, state: Clean
 
 
 @njit(cache=True)
-def _clean(rows_out: np.ndarray, plan: CleanupPlan, settings: CleanupSettings, state: CleanupState,
+def _clean(rows_out_t: np.ndarray, plan: CleanupPlan, settings: CleanupSettings, state: CleanupState,
            contacts: np.ndarray, kinematics: np.ndarray, positions: np.ndarray) -> None:
     """The clean-up, frame after frame (its state carries over), given each frame's kinematics
     of the input and of the styled rows before the clean-up: ``kinematics`` (4, n, P, 4) holds
     their local and world rotations (input, input, styled, styled), ``positions`` (2, n, P, 3)
     their world positions: contacts, then the pins' targets (the input's footprints, or the root
-    moved under the styled legs), then the legs."""
+    moved under the styled legs), then the legs. ``rows_out_t``: the rows, transposed (see
+    :func:`~motionstyle.kernels.channels_major`)."""
+    rows_out = rows_out_t.T
     n_legs = plan.legs.shape[0]
     weight, settled, onset = np.empty(n_legs), np.empty(n_legs), np.empty(n_legs, np.bool_)
     targets, facings = np.empty((n_legs, 3)), np.empty((n_legs, 4))
@@ -762,9 +765,9 @@ def clean(rows_in: np.ndarray, rows_out: np.ndarray, plan: CleanupPlan, settings
     size = plan.parents.shape[0]
     kinematics, positions = np.empty((4, n, size, 4)), np.empty((2, n, size, 3))
     for k, rows in enumerate((rows_in,) if settings.detect_only else (rows_in, rows_out)):  # contacts: the input's
-        run_frames(_chain_world, _chain_world_tiles, n, read_only(rows), plan.rotation_columns, plan.axes,
-                   plan.translation_columns, plan.offsets, plan.parents, False, kinematics[2 * k],
+        run_frames(_chain_world, _chain_world_tiles, n, read_only(channels_major(rows)), plan.rotation_columns,
+                   plan.axes, plan.translation_columns, plan.offsets, plan.parents, False, kinematics[2 * k],
                    kinematics[2 * k + 1], positions[k])
     run: Any = _clean  # a compiled function: its arguments are checked when it is compiled, not by mypy
-    run(rows_out, plan, settings, state, contacts, kinematics, positions)  # any memory order
+    run(rows_out.T, plan, settings, state, contacts, kinematics, positions)  # in place, any memory order
     return contacts

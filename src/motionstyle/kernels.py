@@ -313,10 +313,12 @@ def _load_joint(angles: np.ndarray, joint: int, start: int, a: np.ndarray, b: np
 
 
 @njit(cache=True, error_model="numpy")
-def _encode(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
+def _encode(angles_t: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
             out: np.ndarray, start: int, stop: int) -> None:
-    """Frames ``start:stop`` of :func:`rotvec_encode`: joint by joint, the angles copied into a
-    contiguous buffer, a loop over frames that LLVM vectorises, the samples copied out."""
+    """Frames ``start:stop`` of :func:`rotvec_encode` (``angles_t``: :func:`channels_major`):
+    joint by joint, the angles copied into a contiguous buffer, a loop over frames that LLVM
+    vectorises, the samples copied out."""
+    angles = angles_t.T
     n = stop - start
     buffer = np.empty((6, n))
     up0, up1, up2 = up[0], up[1], up[2]
@@ -337,18 +339,20 @@ def _encode(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.nda
 
 
 @njit(cache=True, parallel=True)
-def _encode_tiles(angles: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
+def _encode_tiles(angles_t: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
                   out: np.ndarray) -> None:
-    n = angles.shape[0]
+    n = angles_t.shape[2]
     for t in prange((n + TILE - 1) // TILE):
-        _encode(angles, axes, anchor, up, tilt, out, t * TILE, min(n, (t + 1) * TILE))
+        _encode(angles_t, axes, anchor, up, tilt, out, t * TILE, min(n, (t + 1) * TILE))
 
 
 @njit(cache=True, error_model="numpy")
 def _decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
-            near: np.ndarray, out: np.ndarray, start: int, stop: int) -> None:
-    """Frames ``start:stop`` of :func:`rotvec_decode`, buffered as :func:`_map`: joint by joint, a
-    loop over frames that LLVM vectorises, then the frames at gimbal lock, if any."""
+            near_t: np.ndarray, out: np.ndarray, start: int, stop: int) -> None:
+    """Frames ``start:stop`` of :func:`rotvec_decode` (``near_t``: :func:`channels_major`),
+    buffered as :func:`_map`: joint by joint, a loop over frames that LLVM vectorises, then the
+    frames at gimbal lock, if any."""
+    near = near_t.T
     n = stop - start
     buffer = np.empty((12, n))
     up0, up1, up2 = up[0], up[1], up[2]
@@ -382,10 +386,10 @@ def _decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.nd
 
 @njit(cache=True, parallel=True)
 def _decode_tiles(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, up: np.ndarray, tilt: bool,
-                  near: np.ndarray, out: np.ndarray) -> None:
+                  near_t: np.ndarray, out: np.ndarray) -> None:
     n = samples.shape[0]
     for t in prange((n + TILE - 1) // TILE):
-        _decode(samples, axes, anchor, up, tilt, near, out, t * TILE, min(n, (t + 1) * TILE))
+        _decode(samples, axes, anchor, up, tilt, near_t, out, t * TILE, min(n, (t + 1) * TILE))
 
 
 @scalar
@@ -439,10 +443,13 @@ def _mapped(a: float, b: float, c: float, i: int, j: int, k: int, inverse: tuple
 
 
 @njit(cache=True, error_model="numpy")
-def _map(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, reference_anchor: np.ndarray,
-         matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, columns: np.ndarray, start: int, stop: int) -> None:
-    """Frames ``start:stop`` of :func:`rotvec_map`: joint by joint, a loop over frames that
-    LLVM vectorises (no call, no branch but selects), then the frames at gimbal lock, if any."""
+def _map(near_t: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, reference_anchor: np.ndarray,
+         matrix: np.ndarray, offset: np.ndarray, out_t: np.ndarray, columns: np.ndarray, start: int,
+         stop: int) -> None:
+    """Frames ``start:stop`` of :func:`rotvec_map` (``near_t``, ``out_t``: transposed, see
+    :func:`channels_major`): joint by joint, a loop over frames that LLVM vectorises (no call,
+    no branch but selects), then the frames at gimbal lock, if any."""
+    near, out = near_t.T, out_t.T
     # the angles; the rotations, their middle angles and its cosines
     buffer, quats = np.empty((3, stop - start)), np.empty((6, stop - start))
     for joint in range(axes.shape[0]):
@@ -476,17 +483,18 @@ def _map(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, referenc
 
 
 @njit(cache=True, parallel=True)
-def _map_tiles(near: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, reference_anchor: np.ndarray,
-               matrix: np.ndarray, offset: np.ndarray, out: np.ndarray, columns: np.ndarray) -> None:
-    n = near.shape[0]
+def _map_tiles(near_t: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray, reference_anchor: np.ndarray,
+               matrix: np.ndarray, offset: np.ndarray, out_t: np.ndarray, columns: np.ndarray) -> None:
+    n = near_t.shape[1]
     for t in prange((n + TILE - 1) // TILE):
-        _map(near, axes, source_anchor, reference_anchor, matrix, offset, out, columns, t * TILE,
+        _map(near_t, axes, source_anchor, reference_anchor, matrix, offset, out_t, columns, t * TILE,
              min(n, (t + 1) * TILE))
 
 
 @njit(cache=True, error_model="numpy")
-def _quats(angles: np.ndarray, axes: np.ndarray, libm: bool, out: np.ndarray, start: int, stop: int) -> None:
+def _quats(angles_t: np.ndarray, axes: np.ndarray, libm: bool, out: np.ndarray, start: int, stop: int) -> None:
     """Frames ``start:stop`` of :func:`euler_quats` (buffered as :func:`_encode`)."""
+    angles = angles_t.T
     n = stop - start
     buffer = np.empty((7, n))
     for joint in range(angles.shape[1]):
@@ -505,10 +513,10 @@ def _quats(angles: np.ndarray, axes: np.ndarray, libm: bool, out: np.ndarray, st
 
 
 @njit(cache=True, parallel=True)
-def _quats_tiles(angles: np.ndarray, axes: np.ndarray, libm: bool, out: np.ndarray) -> None:
-    n = angles.shape[0]
+def _quats_tiles(angles_t: np.ndarray, axes: np.ndarray, libm: bool, out: np.ndarray) -> None:
+    n = angles_t.shape[2]
     for t in prange((n + TILE - 1) // TILE):
-        _quats(angles, axes, libm, out, t * TILE, min(n, (t + 1) * TILE))
+        _quats(angles_t, axes, libm, out, t * TILE, min(n, (t + 1) * TILE))
 
 
 def read_only(array: np.ndarray) -> np.ndarray:
@@ -519,11 +527,13 @@ def read_only(array: np.ndarray) -> np.ndarray:
     return view
 
 
-def frames_major(array: np.ndarray) -> np.ndarray:
-    """``array`` as float64 with each channel contiguous (Fortran order), copied only if it is
-    not: the kernels that read per-joint columns take one layout, so each is compiled once,
-    not once per layout a caller happens to hold (a slice, a C-order live frame)."""
-    return np.asarray(array, dtype=np.float64, order="F")
+def channels_major(array: np.ndarray) -> np.ndarray:
+    """``array`` (frames first) as float64 with each channel contiguous, transposed: a
+    C-contiguous view with the frames last, copied only if its channels are not contiguous.
+    The kernels that read per-joint columns take this one layout (and read its ``.T``), so
+    each is compiled once, for a block and for a live frame alike: in frames-first form a
+    frame's rows (1, n) are flagged C-contiguous where a block's are Fortran-ordered."""
+    return np.asarray(array, dtype=np.float64, order="F").T
 
 
 def run_frames(serial: Any, tiles: Any, n_frames: int, *args: Any) -> None:
@@ -609,12 +619,13 @@ def slerp_euler(start_deg: np.ndarray, end_deg: np.ndarray, axes: np.ndarray, fr
 
 # ---------------------------------------------------------------------------- forward kinematics
 @njit(cache=True, error_model="numpy")
-def _chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray, translation_columns: np.ndarray,
-                 offsets: np.ndarray, parents: np.ndarray, libm: bool, local: np.ndarray, world: np.ndarray,
-                 position: np.ndarray, start: int, stop: int) -> None:
-    """Frames ``start:stop`` of :func:`chain_world`, joint by joint: the local rotations in a loop
-    over frames (with the polynomial sines, one LLVM vectorises: fastest on column-major rows),
-    then the world rotations and positions, parent first."""
+def _chain_world(rows_t: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray,
+                 translation_columns: np.ndarray, offsets: np.ndarray, parents: np.ndarray, libm: bool,
+                 local: np.ndarray, world: np.ndarray, position: np.ndarray, start: int, stop: int) -> None:
+    """Frames ``start:stop`` of :func:`chain_world` (``rows_t``: :func:`channels_major`), joint by
+    joint: the local rotations in a loop over frames (with the polynomial sines, one LLVM
+    vectorises), then the world rotations and positions, parent first."""
+    rows = rows_t.T
     local_rotations = np.empty((4, stop - start))
     for k in range(parents.shape[0]):
         p = parents[k]
@@ -652,12 +663,12 @@ def _chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarra
 
 
 @njit(cache=True, parallel=True)
-def _chain_world_tiles(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray,
+def _chain_world_tiles(rows_t: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray,
                        translation_columns: np.ndarray, offsets: np.ndarray, parents: np.ndarray, libm: bool,
                        local: np.ndarray, world: np.ndarray, position: np.ndarray) -> None:
-    n = rows.shape[0]
+    n = rows_t.shape[1]
     for t in prange((n + TILE - 1) // TILE):
-        _chain_world(rows, rotation_columns, axes, translation_columns, offsets, parents, libm, local, world,
+        _chain_world(rows_t, rotation_columns, axes, translation_columns, offsets, parents, libm, local, world,
                      position, t * TILE, min(n, (t + 1) * TILE))
 
 
@@ -673,7 +684,7 @@ def chain_world(rows: np.ndarray, rotation_columns: np.ndarray, axes: np.ndarray
     core of :class:`motionstyle.fk.Chain`."""
     n, size = rows.shape[0], parents.shape[0]
     local, world, position = np.empty((n, size, 4)), np.empty((n, size, 4)), np.empty((n, size, 3))
-    block = read_only(np.asfortranarray(rows, dtype=np.float64))
+    block = read_only(channels_major(rows))
     run_frames(_chain_world, _chain_world_tiles, n, block, rotation_columns, axes, translation_columns, offsets,
                parents, libm, local, world, position)
     return local, world, position
@@ -687,11 +698,11 @@ def rotvec_encode(angles_deg: np.ndarray, axes: np.ndarray, anchor: np.ndarray,
     """Rotation vectors (degrees) of each rotation relative to its joint's ``anchor``:
     ``log(anchor⁻¹ · q)``; with ``up``, of the rotation's swing away from the ``up`` axis (its
     tilt). angles (n_frames, n_joints, 3), any memory layout (read in place if column-major,
-    else copied so: :func:`frames_major`) → C order
+    else copied so: :func:`channels_major`) → C order
     (statistics sum in memory order: their bits depend on it)."""
-    angles = frames_major(angles_deg)
-    out = np.empty(angles.shape)
-    run_frames(_encode, _encode_tiles, angles.shape[0], angles, axes, np.ascontiguousarray(anchor, dtype=np.float64),
+    angles = channels_major(angles_deg)
+    out = np.empty(angles.shape[::-1])
+    run_frames(_encode, _encode_tiles, out.shape[0], angles, axes, np.ascontiguousarray(anchor, dtype=np.float64),
                _NO_UP if up is None else _unit(up), up is not None, out)
     return out
 
@@ -702,9 +713,9 @@ def rotvec_decode(samples: np.ndarray, axes: np.ndarray, anchor: np.ndarray, nea
     exp(v)`` — each the equivalent triple nearest ``near_deg`` (see
     :func:`motionstyle.rotations.quat_to_euler_near`). All of shape (n_frames, n_joints, 3),
     any memory layout (``near_deg`` read in place if column-major, else copied so:
-    :func:`frames_major`); the result has the samples' layout."""
+    :func:`channels_major`); the result has the samples' layout."""
     v = np.asarray(samples, dtype=np.float64)
-    near = frames_major(near_deg)
+    near = channels_major(near_deg)
     out = np.empty_like(v)
     run_frames(_decode, _decode_tiles, v.shape[0], v, axes, np.ascontiguousarray(anchor, dtype=np.float64),
                _NO_UP if up is None else _unit(up), up is not None, near, out)
@@ -719,8 +730,8 @@ def rotvec_map(near_deg: np.ndarray, axes: np.ndarray, source_anchor: np.ndarray
     (what :func:`rotvec_encode`, :func:`affine` and :func:`rotvec_decode` do in three).
     ``near_deg`` has shape (n_frames, 3·n_joints), ``out`` (n_frames, n_channels); column-major
     arrays (each channel contiguous) are read and written fastest."""
-    run_frames(_map, _map_tiles, near_deg.shape[0], near_deg, axes, source_anchor, reference_anchor, matrix, offset,
-               out, columns)
+    run_frames(_map, _map_tiles, near_deg.shape[0], channels_major(near_deg), axes, source_anchor, reference_anchor,
+               matrix, offset, out.T, columns)
 
 
 def affine(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.ndarray) -> np.ndarray:
@@ -733,12 +744,12 @@ def affine(samples: np.ndarray, matrix: np.ndarray, offset: np.ndarray, out: np.
 
 def euler_quats(angles_deg: np.ndarray, axes: np.ndarray, libm: bool = False) -> np.ndarray:
     """Quaternions (n_frames, n_joints, 4) of Euler angles (n_frames, n_joints, 3), any memory
-    layout (read in place if column-major, else copied so: :func:`frames_major`): with the
+    layout (read in place if column-major, else copied so: :func:`channels_major`): with the
     polynomial sines (vectorised, as every kernel here), or with ``libm`` libm's
     (:func:`motionstyle.rotations.euler_to_quat`'s bits); the two agree to an ulp or two."""
-    angles = frames_major(angles_deg)
-    out = np.empty(angles.shape[:2] + (4,))
-    run_frames(_quats, _quats_tiles, angles.shape[0], angles, axes, libm, out)
+    angles = channels_major(angles_deg)
+    out = np.empty(angles.shape[:0:-1] + (4,))
+    run_frames(_quats, _quats_tiles, out.shape[0], angles, axes, libm, out)
     return out
 
 
