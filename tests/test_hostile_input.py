@@ -241,7 +241,7 @@ def test_5_a_transfer_whose_input_is_replaced_midway_fails_and_writes_nothing(tm
             os.replace(other, path)
             swapped.append(True)
 
-    # what transfer_file does, with a source read again on every pass (as a file over 256 MiB is)
+    # what transfer_file does, with a source read again on every pass (as a file over 1 GiB is)
     source = BvhSource(path, chunk_frames=1000, cache_bytes=0, progress=progress)
     with pytest.raises(ms.BvhError, match="in.bvh: the file changed while it was being read"):
         transfer = PartsTransfer([ms.StyleTransfer(space="euler", timing="keep")]).fit(source, [reference])
@@ -468,6 +468,11 @@ def test_a_file_of_several_text_blocks_is_read_whole_into_one_motion(tmp_path):
     (tmp_path / "more.bvh").write_bytes(more)
     with pytest.raises(ms.BvhError, match="'Frames: 999999999' declared but the file has 60000 frames"):
         ms.read_bvh(tmp_path / "more.bvh")
+    blank = (b"HIERARCHY\nROOT Hips\n{\n  OFFSET 0 0 0\n  CHANNELS 0\n  End Site\n  {\n    OFFSET 0 1 0\n  }\n}\n"
+             b"MOTION\nFrames: 2\nFrame Time: 0.04\n" + b"\n" * (17 << 20))
+    (tmp_path / "blank.bvh").write_bytes(blank)
+    with pytest.raises(ms.BvhError, match=r"blank.bvh:\d+: 'Frames: 2' declared but the file has 0 frames"):
+        ms.read_bvh(tmp_path / "blank.bvh")
 
 
 def test_file_names_with_control_characters_are_escaped_in_every_message(tmp_path):

@@ -301,10 +301,17 @@ def test_the_kernels_named_vectorised_inline_their_scalar_helpers_and_vectorise(
                        np.zeros((2, 3)), np.asfortranarray(np.zeros((40, 6))), np.arange(6).reshape(2, 3))
     kernels.chain_world(angles.reshape(40, -1), np.arange(6).reshape(2, 3), axes, -np.ones((2, 3), np.int64),
                         np.ones((2, 3)), np.array([-1, 0]))
+    helpers = [name for name, value in vars(kernels).items()
+               if getattr(value, "targetoptions", {}).get("inline") is kernels._into_vectorised]
+    assert {"_quat_of_euler", "_log_of", "_exp_of", "_sincos_deg", "_euler_raw"} <= set(helpers)
     for name in sorted(kernels.VECTORISED):
         kernel = getattr(kernels, name)
         options = {key: value for key, value in kernel.targetoptions.items() if key not in ("nopython", "boundscheck")}
         fresh = njit(**options)(kernel.py_func)  # not from the cache, whose code cannot be inspected
         signature = kernel.signatures[0]
         fresh.compile(signature)
-        assert re.search(r"<\d+ x double>", fresh.inspect_llvm(signature)), f"{name}: no vector arithmetic"
+        module = fresh.inspect_llvm(signature)  # the kernel's own function (Numba's mangled name), not its callees'
+        code = re.search(rf"define [^\n]*{len(name)}{name}[^\n]*\n(.*?)\n}}\n", module, re.S)[1]
+        calls = [h for h in helpers if re.search(rf"call [^\n]*{len(h)}{h}", code)]
+        assert not calls, f"{name} calls {calls}"
+        assert len(re.findall(r"fmul (fast )?<\d+ x double>", code)) >= 20, f"{name}: its loops are not vectorised"

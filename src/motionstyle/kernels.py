@@ -64,7 +64,7 @@ def _into_vectorised(call: Any, caller: Any, callee: Any) -> bool:
     """Numba's inlining rule for the scalar helpers: inlined (before typing) into the kernels
     whose loops LLVM vectorises, where a call would stop it (4-5x slower); called elsewhere,
     each compiled once instead of typed again at every call site (4 s of a first run)."""
-    return caller.func_id.func_name in VECTORISED
+    return caller.func_id.modname == __name__ and caller.func_id.func_name in VECTORISED
 
 
 scalar = njit(cache=True, inline=_into_vectorised)
@@ -116,7 +116,7 @@ def _atan2(y: float, x: float) -> float:
     return math.copysign(r, y)
 
 
-@scalar
+@njit(cache=True, inline="always")  # a select: inlined everywhere (as a call, compiled once per literal axis)
 def _pick(axis: int, p_i: float, p_j: float, p_k: float, i: int, j: int) -> float:
     """The component on ``axis`` of a vector given along an order's axes (i, j, k)."""
     return p_i if i == axis else (p_j if j == axis else p_k)

@@ -2,8 +2,8 @@
 
 :func:`transfer_file` is the library's transfer on files: it fits a
 :class:`~motionstyle.transfer.PartsTransfer` on a :class:`~motionstyle.io.BvhSource` (a file
-that fits comfortably in memory is read once; a larger one is read in chunks on each pass, so
-an hour of 120 fps capture needs memory for one chunk) and writes ``transform_chunks`` of it.
+of up to 1 GiB, an hour of 120 fps capture, is read once and kept; a larger one is read in
+chunks on each pass, so it needs memory for one chunk) and writes ``transform_chunks`` of it.
 With ``precision="shortest"`` the file is identical to
 ``write_bvh(transfer.fit(motion, ...).transform(motion))``.
 """

@@ -114,9 +114,9 @@ class BvhSource:
         Frames per chunk: exactly, for a file kept in memory; else about that many frames'
         worth of text (10 bytes a value), 1 to 16 MiB of it.
     cache_bytes : int, default 1 GiB
-        Largest file kept in memory after its first read (its motion takes about as much
-        memory as its text: a one-hour take at 120 fps is 341 MB, read once instead of at every
-        pass, the whole transfer 1.5x faster).
+        Largest file kept in memory after its first read: its motion takes 8 bytes a value
+        (about as much as its text, for values written with 5 or 6 digits). A one-hour take at
+        120 fps (341 MB) is so read once instead of at every pass: the transfer 1.5x faster.
     progress : callable, optional
         ``progress(done, total)`` after each chunk: frames read over all passes so far, out of
         ``passes × n_frames`` (``passes`` is what the caller expects, at least the passes begun;
@@ -344,26 +344,24 @@ class _PRead:
 
 def _read_all(handle: Any, path: str | os.PathLike[str] | None, noted: Callable[[np.ndarray], None] | None = None,
               size: int | None = None) -> tuple[BvhHeader, Motion]:
-    """The header and the whole motion; given the ``size`` in bytes of what is left to read,
-    when it spans several blocks, each block of rows is copied into the motion as it is parsed
-    (memory: the motion and one block, not twice the motion)."""
+    """The header and the whole motion. Given the file's ``size`` in bytes, when its text spans
+    several blocks and its declared frames would take at most twice its size (8 bytes a value,
+    as a capture's values take in text), each block of rows is copied into the motion as it is
+    parsed: memory of the motion and a block, not twice the motion. Otherwise (a declaration
+    the text cannot hold is found out at its end) the blocks are kept and joined."""
     header, head = _read_header_from(handle, path)
     blocks = _iter_rows(handle, header, head, path, _BLOCK_MAX, noted)
-    if size is None or size <= _BLOCK_MAX:
+    n_channels = header.skeleton.n_channels
+    if size is None or size <= _BLOCK_MAX or header.frames * n_channels * 8 > 2 * size:
         return header, _motion(header, list(blocks))
-    # a motion line holds at least two bytes a value (a digit, then a blank or its line end),
-    # so a file declaring more frames than it has allocates no more than its size allows
-    capacity = min(header.frames, size // (2 * header.skeleton.n_channels) + 1)
-    rows = np.empty((capacity, header.skeleton.n_channels), order="F")
+    rows = np.empty((header.frames, n_channels), order="F")
     start = 0
     for block in blocks:  # at most ``Frames:`` rows in all (else a BvhError)
-        if start + block.shape[0] > capacity:  # more than its size held when it was opened
-            raise BvhError("the file changed while it was being read; run again once it is complete", path)
         rows[start : start + block.shape[0]] = block
         start += block.shape[0]
         del block
     rows.flags.writeable = False
-    return header, header.empty_motion().with_channels(rows[:start])
+    return header, header.empty_motion().with_channels(rows)
 
 
 def _motion(header: BvhHeader, blocks: list[np.ndarray]) -> Motion:
@@ -400,6 +398,7 @@ def _iter_rows(handle: Any, header: BvhHeader, head: bytes, path: str | os.PathL
                                       skeleton=header.skeleton, decimals=decimals)
             done += rows.shape[0]
             yield rows
+            del rows  # not kept while the next block is parsed
     if done != header.frames:  # named at the line after the last one (counted only then)
         raise BvhError(f"'Frames: {header.frames}' declared but the file has {done} frames", path,
                        line + _count_line_ends(chunk))
