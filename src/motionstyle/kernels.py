@@ -701,7 +701,7 @@ def rotvec_encode(angles_deg: np.ndarray, axes: np.ndarray, anchor: np.ndarray,
     else copied so: :func:`channels_major`) → C order
     (statistics sum in memory order: their bits depend on it)."""
     angles = channels_major(angles_deg)
-    out = np.empty(angles.shape[::-1])
+    out = np.empty(angles.T.shape)
     run_frames(_encode, _encode_tiles, out.shape[0], angles, axes, np.ascontiguousarray(anchor, dtype=np.float64),
                _NO_UP if up is None else _unit(up), up is not None, out)
     return out
@@ -748,7 +748,7 @@ def euler_quats(angles_deg: np.ndarray, axes: np.ndarray, libm: bool = False) ->
     polynomial sines (vectorised, as every kernel here), or with ``libm`` libm's
     (:func:`motionstyle.rotations.euler_to_quat`'s bits); the two agree to an ulp or two."""
     angles = channels_major(angles_deg)
-    out = np.empty(angles.shape[:0:-1] + (4,))
+    out = np.empty(angles.T.shape[:2] + (4,))
     run_frames(_quats, _quats_tiles, out.shape[0], angles, axes, libm, out)
     return out
 
