@@ -353,3 +353,8 @@ def test_a_reference_without_a_clear_cycle_reads_the_input_no_more_than_keeping_
         frames_read[timing] = seen[0]
     assert any(m.startswith("the timing is kept: the reference has no clear cycle") for m in notes["cadence"])
     assert frames_read["cadence"] == frames_read["keep"] > 0
+    for reference in (still, ms.read_bvh(bandai("walk_proud_001"))):  # without and with cycles
+        reports = []
+        quiet(transfer_file, bandai("walk_normal_001"), [(ms.StyleTransfer(), reference)], tmp_path / "out.bvh",
+              overwrite=True, progress=lambda done, total, reports=reports: reports.append((done, total)))
+        assert reports[-1][0] == reports[-1][1]  # the progress bar counts the passes made, and ends full

@@ -171,8 +171,7 @@ def _fit_timing(timing: str, up: Any, styled: ClipSource, reference: Reference,
     model without cycles; notes what to warn about."""
     if timing == "keep":
         return None, None
-    if not _retimes(timing, reference):
-        assert isinstance(reference, StyleModel)  # saved without cycle statistics
+    if isinstance(reference, StyleModel) and reference.cycles is None:  # saved without cycle statistics
         notes.append(f"the timing is kept: {reference.cycles_reason}")
         return None, None
     retimer = Retimer(timing, up=up)
@@ -183,10 +182,15 @@ def _fit_timing(timing: str, up: Any, styled: ClipSource, reference: Reference,
     return retimer, plan
 
 
-def _retimes(timing: str, reference: Reference) -> bool:
-    """Whether a fit with ``timing`` and ``reference`` looks for the restyled input's cycles
-    (not with ``"keep"``, nor with a style model saved without cycle statistics)."""
-    return timing != "keep" and not (isinstance(reference, StyleModel) and reference.cycles is None)
+def _retimes(timing: str, reference: Reference, up: Any) -> bool:
+    """Whether a fit with ``timing`` and ``reference`` looks for the restyled input's cycles:
+    not with ``"keep"``, nor with a reference without cycles (a style model saved without
+    them, or a clip in which none are found: nothing would retime the input)."""
+    if timing == "keep":
+        return False
+    if isinstance(reference, StyleModel):
+        return reference.cycles is not None
+    return Retimer(timing, up=up).fit(reference).reference_ is not None
 
 
 class StyledClip:
@@ -819,14 +823,14 @@ class StyleTransfer(_Estimator):
         Two for the map (anchors, statistics); with the tilt two more and one for the sway; one
         for the foot clean-up's ground; one for the content check against a reference clip; one
         for the input's rest when the reference is of another rig; two for the restyled input's
-        cycles when the timing changes."""
+        cycles when the timing changes and the reference has cycles (found here, for a clip)."""
         model = reference if isinstance(reference, StyleModel) else None
         tilt = self.root_mode(skeleton) == "tilt" and not (model is not None and model.pelvis is None)
         sway = tilt and not (model is not None and model.sway is None)
         matched = self._matched(skeleton, reference)
         aligns = matched is not None and not matched[1]
         return (2 + 2 * tilt + sway + self.cleans_feet(skeleton) + (model is None) + aligns
-                + 2 * _retimes(self.timing_mode(skeleton), reference))
+                + 2 * _retimes(self.timing_mode(skeleton), reference, self.up))
 
     def timing_mode(self, skeleton: Skeleton) -> str:
         """How clips of ``skeleton`` are retimed: ``timing``, or without it (the default)
@@ -984,9 +988,9 @@ class PartsTransfer(_Estimator):
     def fit_passes(self, skeleton: Skeleton, references: Sequence[Reference]) -> int:
         """How many times :meth:`fit` reads every frame of an input of ``skeleton`` (see
         :meth:`StyleTransfer.fit_passes`): each part's, then the whole body's timing."""
-        timed = references[self.timed_part(skeleton)]
+        timed = self.timed_part(skeleton)
         return (sum(part.fit_passes(skeleton, ref) for part, ref in zip(self._part_settings(skeleton), references))
-                + 2 * _retimes(self._timing_mode(skeleton), timed))
+                + 2 * _retimes(self._timing_mode(skeleton), references[timed], self.parts[timed].up))
 
     def _part_settings(self, skeleton: Skeleton) -> list[StyleTransfer]:
         """Each part as it is fitted on clips of ``skeleton``: the input's timing (one timing for
