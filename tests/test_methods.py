@@ -366,3 +366,18 @@ def test_fit_refuses_takes_that_disagree_and_names_the_joints(tmp_path):
     assert done.returncode == 2 and "LowerArm_L" in done.stderr and not (tmp_path / "proud.style").exists()
     done = subprocess.run([*command, "--pool-anyway"], capture_output=True, text=True)
     assert done.returncode == 0 and "disagree" in done.stderr
+
+
+def test_fit_refuses_takes_of_other_content_as_a_transfer_warns_of_them(tmp_path):
+    """A proud walk pooled with a proud wave: the poses agree (no joint 30° apart), but one take
+    travels and the other stands, so the model is neither's style (it misled with exit 0)."""
+    walk, bye = ms.read_bvh(bandai("walk_proud_001")), ms.read_bvh(bandai("bye_proud_001"))
+    with pytest.raises(ms.ModelError, match=r"the clips show different content: the clip walk's root travels at "
+                       r"\d\.\d\d body heights/s, the clip bye's at 0\.\d\d \(a locomotion against a standing clip\)"):
+        fit_style_model([walk, bye], ["walk", "bye"])
+    with pytest.warns(ms.MotionStyleWarning, match="different content"):
+        fit_style_model([walk, bye], ["walk", "bye"], disagreeing="warn")
+    done = subprocess.run([sys.executable, "-m", "motionstyle", "fit", str(bandai("walk_proud_001")),
+                           str(bandai("bye_proud_001")), "-o", str(tmp_path / "mixed.style")], capture_output=True,
+                          text=True)
+    assert done.returncode == 2 and "different content" in done.stderr and not (tmp_path / "mixed.style").exists()

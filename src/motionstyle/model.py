@@ -89,6 +89,7 @@ from .groups import BodyGroups
 from .io import atomic_write
 from .io.bvh import MAX_ROTATION, parse_hierarchy, read_bvh_from
 from .motion import Motion
+from .posture import different_content
 from .rig import STEADY_DEG, RigAlignment, RigRest
 from .root import up_axis
 from .rotations import (
@@ -339,6 +340,8 @@ def fit_style_model(clips: list[Motion], sources: list[str] | tuple[str, ...] = 
         moments = SwayTiltMoments.pooled([SwayTiltMoments.of_clip(c, pelvis_name, up, fitted[TiltSpace.name][0])
                                           for c in clips])
         sway = moments.spread
+    content = different_content(clips, [f"the clip {label}" for label in labels], None)
+    found = "; ".join(part for part in (found, content and f"the clips show different content: {content}") if part)
     if found and disagreeing == "refuse":
         raise DisagreementError(found)
     if found:

@@ -28,6 +28,7 @@ travels, the other stands).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -240,16 +241,24 @@ enough that a clip between the two (a short walk, a stepping gesture) is neither
 walks: 0.14–1.4, their byes: 0.01–0.12; see :func:`~motionstyle.root.root_speed`)."""
 
 
-def content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> list[str]:
-    """A note when one clip travels (root speed ≥ LOCOMOTION) and the other stands (≤ STANDING):
-    a walking style on a standing gesture, or the reverse, makes no sense joint by joint."""
+def different_content(clips: Sequence[ClipSource], labels: Sequence[str], up: Any) -> str:
+    """How the clips differ when one travels (root speed ≥ LOCOMOTION) and another stands
+    (≤ STANDING), ``"the X's root travels at ... body heights/s, the Y's at ..."``; "" if none
+    does. A walking style on a standing gesture, or the reverse, makes no sense joint by joint."""
     axis = None if up is None else np.asarray(up, dtype=np.float64)
-    a, b = (root_speed(clip.skeleton, clip.chunks(), clip.frame_time, axis) for clip in (source, reference))
-    if a is None or b is None:
-        return []
-    if max(a, b) >= LOCOMOTION and min(a, b) <= STANDING:
-        moving, still = ("input", "reference") if a > b else ("reference", "input")
-        return [f"the input and the reference show different content: the {moving}'s root travels at "
-                f"{max(a, b):.2f} body heights/s, the {still}'s at {min(a, b):.2f} (a locomotion against a "
-                f"standing clip); its style will not fit, joint by joint"]
-    return []
+    speeds = [(speed, label) for clip, label in zip(clips, labels)
+              if (speed := root_speed(clip.skeleton, clip.chunks(), clip.frame_time, axis)) is not None]
+    if not speeds:
+        return ""
+    (fast, moving), (slow, still) = max(speeds), min(speeds)
+    if fast >= LOCOMOTION and slow <= STANDING:
+        return (f"{moving}'s root travels at {fast:.2f} body heights/s, {still}'s at {slow:.2f} (a locomotion "
+                f"against a standing clip)")
+    return ""
+
+
+def content_mismatch(source: ClipSource, reference: ClipSource, up: Any) -> list[str]:
+    """A note when the input and the reference show different content (:func:`different_content`)."""
+    found = different_content((source, reference), ("the input", "the reference"), up)
+    return [f"the input and the reference show different content: {found}; its style will not fit, joint by "
+            "joint"] if found else []
