@@ -297,3 +297,14 @@ def test_an_output_with_another_formats_suffix_is_refused(tmp_path, capsys, comm
     assert main(argv) == 2
     assert wrong in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+def test_evaluate_names_the_output_whose_skeleton_is_not_the_inputs(tmp_path, capsys):
+    neutral, _ = ms.demo_clips()
+    other = tmp_path / "demo_walk.bvh"
+    ms.write_bvh(neutral, other)
+    walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
+    assert main(["evaluate", str(walk), str(proud), str(other)]) == 2
+    err = capsys.readouterr().err
+    assert f"{other}: the output must have the input's skeleton: it lacks (17): joint_Root, Shoulder_L" in err
+    assert "it has others (16): LeftShoulder" in err and f"(input: {walk})" in err

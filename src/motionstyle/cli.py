@@ -18,7 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn, cast
 
-from .errors import InputError, MotionStyleError, SettingsError, did_you_mean
+from .errors import InputError, MotionStyleError, SettingsError, SkeletonError, did_you_mean
 from .options import (
     AXES,
     DEFAULT_METHOD,
@@ -961,7 +961,12 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     source = read_bvh(args.input)
     reference = _reference_clip(args.reference, "evaluate", "its jitter and mean rotations come from the clip's frames")
     outputs = [read_bvh(path) for path in args.output]
-    results = [evaluate(source, reference, output) for output in outputs]
+    results = []
+    for path, output in zip(args.output, outputs):
+        try:
+            results.append(evaluate(source, reference, output))
+        except SkeletonError as exc:  # the library's message does not know the files
+            raise SkeletonError(f"{_shown(path)}: {exc} (input: {_shown(args.input)})") from None
     if args.json:
         dicts = [r.to_dict() | {"output": str(path)} for r, path in zip(results, args.output)]
         print(json.dumps(dicts[0] if len(dicts) == 1 else dicts, indent=2))

@@ -62,6 +62,7 @@ from .rig import RigRest, align_reference, same_rig
 from .roles import match_joints
 from .root import root_path, up_axis
 from .rotations import euler_to_quat, log_map_deg, mean_rotation, swing_twist
+from .spaces import quote
 from .stats import Gaussians, gaussian_w2
 from .timing import gait, nearest_frames, time_normalised
 
@@ -182,7 +183,11 @@ def evaluate(input_motion: Motion, reference: Motion, output: Motion) -> Evaluat
     """
     skel = input_motion.skeleton
     if output.skeleton.names != skel.names:
-        raise SkeletonError("the output must have the input's skeleton")
+        lacks = [n for n in skel.names if n not in output.skeleton]
+        others = [n for n in output.skeleton.names if n not in skel]
+        detail = "; ".join(part for part in (lacks and f"it lacks {quote(lacks)}",
+                                             others and f"it has others {quote(others)}") if part)
+        raise SkeletonError(f"the output must have the input's skeleton: {detail or 'its joints are in another order'}")
     if output.n_frames < 2 <= input_motion.n_frames:
         raise SkeletonError(f"the output has {output.n_frames} frame(s); a restyled clip has at least two")
     own_reference = reference  # its posture is measured on its own rig
