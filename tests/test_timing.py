@@ -171,7 +171,9 @@ def test_the_cli_prints_the_frame_count_change(tmp_path, capsys):
     assert main(["transfer", str(bandai("walk_normal_001")), "--style", str(bandai("walk_sad_001")),
                  "-o", str(out)]) == 0
     err = capsys.readouterr().err
-    found = re.search(r"joints restyled, 195 -> (\d+) frames \(\+(\d+); timing 0\.9\d Hz strides -> 0\.61 Hz "
+    # the first tempo is the restyled clip's (the contacts are found on the output), not the input's
+    found = re.search(r"joints restyled, 195 -> (\d+) frames \(\+(\d+); timing: the restyled clip's 0\.9\d Hz "
+                      r"strides -> the style's 0\.61 Hz "
                       r"\(x1\.5\d* frames\)\)", err)
     assert found and int(found[1]) == ms.read_bvh(out).n_frames == 195 + int(found[2])
     assert main(["transfer", str(bandai("walk_normal_001")), "--style", str(bandai("walk_sad_001")),

@@ -869,14 +869,14 @@ def _cmd_transfer(args: argparse.Namespace) -> int:
 
 
 def _frames_note(fitted: PartsTransfer) -> str:
-    """``"195 frames"``, or the change a retiming made: ``"195 -> 301 frames (0.94 Hz strides -> ...)"``."""
+    """``"195 frames"``, or the change a retiming made: ``"195 -> 301 frames (+106; timing: ...)"``."""
     n_frames = fitted.parts_[0].source_stats_.n_frames
     timing = fitted.retiming()
     plan = None if timing is None else timing[1]
     if plan is None:
         return f"{n_frames} frames"
     change = plan.n_out - n_frames
-    return f"{n_frames} -> {plan.n_out} frames ({change:+d}; timing {plan.note})"
+    return f"{n_frames} -> {plan.n_out} frames ({change:+d}; timing: {plan.note})"
 
 
 def _shown(path: object, limit: int | None = None) -> str:

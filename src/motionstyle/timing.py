@@ -330,7 +330,7 @@ class Retimer:
                           f"{what[ref.kind]}; their cycles do not compare")
         k = mine.frequency / ref.frequency
         last = (found.n_frames - 1) * k
-        note = f"{mine.describe()} -> {ref.frequency:.2f} Hz (x{k:.3g} frames)"
+        note = f"the restyled clip's {mine.describe()} -> the style's {ref.frequency:.2f} Hz (x{k:.3g} frames)"
         reason = ""
         if self.mode == "phase":
             knots, reason = _phase_knots(found, ref, k)
