@@ -123,8 +123,10 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
     one = ms.StyleTransfer(strength=1.0, feet="off", timing="keep").fit(neutral_walk, reference).transform(neutral_walk)
     assert np.array_equal(one.channels, full.channels)
     for nothing in (0, "upper-body=0,lower-body=0"):
-        with pytest.raises(ms.SettingsError, match="strength 0 on every selected joint changes nothing"):
-            ms.StyleTransfer(strength=nothing, timing="keep").fit(neutral_walk, reference)
+        for timing in ("keep", "cadence"):  # not a tempo-only transfer either
+            with pytest.raises(ms.SettingsError, match="strength 0 on every selected joint: no joint would change, "
+                               "and a clip is not retimed without its style"):
+                ms.StyleTransfer(strength=nothing, timing=timing).fit(neutral_walk, reference)
     names = ["Chest", "UpperLeg_L", "LowerArm_R"]
     # the blend alone (the pelvis step turns the thigh after it: motionstyle.sway.LegsUnderPelvis)
     full = ms.StyleTransfer(feet="off", timing="keep", root="keep").fit(neutral_walk, reference).transform(neutral_walk)

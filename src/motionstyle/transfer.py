@@ -806,7 +806,8 @@ class StyleTransfer(_Estimator):
         strength = resolve_strength(self.strength, tuple(names), skeleton)
         names = [n for n, value in zip(names, strength) if value > 0]
         if not names:
-            raise SettingsError("strength 0 on every selected joint changes nothing; give a strength above 0")
+            raise SettingsError("strength 0 on every selected joint: no joint would change, and a clip is not retimed "
+                                "without its style; give a strength above 0 somewhere")
         return names, notes
 
     def select_joints(self, skeleton: Skeleton) -> list[str]:
