@@ -685,7 +685,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
     from .progress import progress_bar
 
-    with progress_bar("rendering the demo preview") as progress:
+    label = "styling the demo walk" + (", then its preview" if preview is not None else "")
+    with progress_bar(label) as progress:
         report = run_demo(args.output, overwrite=args.force, joints=args.joints,
                           preview=preview, progress=progress, precision=args.precision)
     print("Distance of each joint's distribution to the reference's (2-Wasserstein, degrees):")
