@@ -239,7 +239,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "that disagree (a joint held more than 30 degrees apart and 4 times its spread, e.g. elbows "
                        "out in one take and in in the other) are refused, naming the joints: pooled, they make a "
                        "pose neither clip takes.",
-                       epilog="example: motionstyle fit proud_1.bvh proud_2.bvh -o proud.style")
+                       epilog="example: motionstyle fit tired_1.bvh tired_2.bvh -o tired.style")
     p.add_argument("clips", nargs="+", type=inputs, metavar="CLIP", help="BVH clips of one style")
     p.add_argument("-o", "--output", required=True, type=_output_as(".style", ".npz"),
                    help="model file to write (.style)")
