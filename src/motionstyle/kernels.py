@@ -797,15 +797,23 @@ def euler_near(quats: np.ndarray, axes: np.ndarray, near_deg: np.ndarray) -> np.
 # ---------------------------------------------------------------------------- filters
 @njit(cache=True)
 def _sos_filter(sos: np.ndarray, x: np.ndarray, state: np.ndarray, out: np.ndarray) -> None:
-    for channel in range(x.shape[1]):
-        for frame in range(x.shape[0]):
-            value = x[frame, channel]
-            for section in range(sos.shape[0]):
-                y = sos[section, 0] * value + state[section, 0, channel]
-                state[section, 0, channel] = sos[section, 1] * value - sos[section, 4] * y + state[section, 1, channel]
-                state[section, 1, channel] = sos[section, 2] * value - sos[section, 5] * y
-                value = y
-            out[frame, channel] = value
+    """Frame after frame, each section over all channels at once (a loop LLVM vectorises: the
+    channels are independent), each channel's arithmetic as alone."""
+    values = np.empty(x.shape[1])
+    for frame in range(x.shape[0]):
+        for channel in range(x.shape[1]):
+            values[channel] = x[frame, channel]
+        for section in range(sos.shape[0]):
+            b0, b1, b2, a1, a2 = sos[section, 0], sos[section, 1], sos[section, 2], sos[section, 4], sos[section, 5]
+            s0, s1 = state[section, 0], state[section, 1]
+            for channel in range(x.shape[1]):
+                value = values[channel]
+                y = b0 * value + s0[channel]
+                s0[channel] = b1 * value - a1 * y + s1[channel]
+                s1[channel] = b2 * value - a2 * y
+                values[channel] = y
+        for channel in range(x.shape[1]):
+            out[frame, channel] = values[channel]
 
 
 def sos_filter(sos: np.ndarray, samples: np.ndarray, state: np.ndarray) -> np.ndarray:
