@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -308,3 +309,18 @@ def test_evaluate_names_the_output_whose_skeleton_is_not_the_inputs(tmp_path, ca
     err = capsys.readouterr().err
     assert f"{other}: the output must have the input's skeleton: it lacks (17): joint_Root, Shoulder_L" in err
     assert "it has others (16): LeftShoulder" in err and f"(input: {walk})" in err
+
+
+def test_evaluate_measures_a_retimed_output_written_with_root_positions_only_as_the_full_one(tmp_path, capsys):
+    """--positions root (for three.js, PyMO) changes the channels, not the motion: a retimed such
+    output is measured as the one with every channel (it crashed finding its contacts)."""
+    walk, proud = bandai("walk_normal_001"), bandai("walk_proud_001")
+    full, portable = tmp_path / "full.bvh", tmp_path / "portable.bvh"
+    assert main(["transfer", str(walk), "--style", str(proud), "-o", str(full)]) == 0
+    assert main(["transfer", str(walk), "--style", str(proud), "--positions", "root", "-o", str(portable)]) == 0
+    assert ms.read_bvh(portable).n_frames != ms.read_bvh(walk).n_frames  # retimed
+    capsys.readouterr()
+    assert main(["evaluate", str(walk), str(proud), str(full), str(portable), "--json"]) == 0
+    measured = [entry["summary"] for entry in json.loads(capsys.readouterr().out)]
+    for key in ("foot_sliding", "floor_penetration", "style_distance", "path_length", "cadence", "stance"):
+        assert measured[0][key] == pytest.approx(measured[1][key], rel=1e-3), key  # rounded alike, not the same digits

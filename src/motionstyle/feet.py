@@ -42,6 +42,7 @@ Examples
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass
 from typing import Any
 
@@ -269,9 +270,21 @@ class FootCleanup:
         points, tips, is_tip = self._point_plan(kinematics)
         return position[:, points] + np.where(is_tip[..., None], quat_apply(world[:, points], tips), 0.0)
 
+    def _on(self, skeleton: Skeleton) -> FootCleanup:
+        """This fitted clean-up for clips of ``skeleton``: its own joints, perhaps with other
+        channels (an output written with ``positions="root"``)."""
+        if skeleton.channels == self.skeleton_.channels:
+            return self
+        if skeleton.names != self.skeleton_.names:
+            raise SkeletonError("the clip to measure must have the clean-up's joints")
+        moved = copy.copy(self)
+        moved.skeleton_ = skeleton
+        return moved
+
     def contacts(self, source: Motion | ClipSource) -> np.ndarray:
-        """The input's ground contacts, (n_frames, n_legs) booleans, as the clean-up detects them."""
-        tracker = FootCleaner(self, detect_only=True)
+        """The ground contacts of ``source`` (the input's, or a clip of its joints), (n_frames,
+        n_legs) booleans, as the clean-up detects them."""
+        tracker = FootCleaner(self._on(source.skeleton), detect_only=True)
         return np.concatenate([tracker(rows, np.array(rows)) for rows in source.chunks()])
 
     def _point_plan(self, kinematics: Chain) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -299,12 +312,7 @@ class FootCleanup:
         below its ground level. Contacts are the input's: where the feet should be planted."""
         if not self.legs_ or motion.n_frames < 2:
             return 0.0, 0.0
-        kinematics = self._kinematics()
-        if motion.skeleton.channels != self.skeleton_.channels:  # the same joints, other channels (--positions root)
-            if motion.skeleton.names != self.skeleton_.names:
-                raise SkeletonError("the clip to measure must have the clean-up's joints")
-            kinematics = Chain(motion.skeleton, kinematics.path)
-        points = self._points(kinematics, np.asarray(motion.channels))[1]
+        points = self._points(self._on(motion.skeleton)._kinematics(), np.asarray(motion.channels))[1]
         heights = along(points, self.up_) - self.ground_
         speed = _horizontal_speed(points, points[:1], self.up_, motion.frame_time)[1:]  # (n - 1, legs, points)
         lowest = np.argmin(heights[1:], axis=-1)
