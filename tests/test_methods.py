@@ -125,8 +125,13 @@ def test_strength_zero_is_the_input_one_is_the_transfer_half_is_halfway(neutral_
     for nothing in (0, "upper-body=0,lower-body=0"):
         for timing in ("keep", "cadence"):  # not a tempo-only transfer either
             with pytest.raises(ms.SettingsError, match="strength 0 on every selected joint: no joint would change, "
-                               "and a clip is not retimed without its style"):
+                               "and a clip's timing is not transferred without its style"):
                 ms.StyleTransfer(strength=nothing, timing=timing).fit(neutral_walk, reference)
+    with pytest.raises(ms.SettingsError, match="strength 0 on every selected joint"):  # before any data is read
+        ms.StyleTransfer(strength=0).check_params()
+    done = subprocess.run([sys.executable, "-m", "motionstyle", "transfer", "missing.bvh", "--style", "missing.bvh",
+                           "--strength", "0", "-o", "out.bvh"], capture_output=True, text=True)
+    assert done.returncode == 2 and "strength 0 on every selected joint" in done.stderr, done.stderr
     names = ["Chest", "UpperLeg_L", "LowerArm_R"]
     # the blend alone (the pelvis step turns the thigh after it: motionstyle.sway.LegsUnderPelvis)
     full = ms.StyleTransfer(feet="off", timing="keep", root="keep").fit(neutral_walk, reference).transform(neutral_walk)

@@ -62,7 +62,7 @@ from .root import UP_AXIS_FRAMES, up_axis
 from .skeleton import Skeleton
 from .spaces import JointLayout, RotvecSpace, TiltSpace, make_space, quote
 from .stats import Gaussians
-from .strength import resolve_strength
+from .strength import parse_strength, resolve_strength
 from .sway import LegsUnderPelvis, PelvisSway, sway_spread
 from .timing import Retimer, TimeMap
 
@@ -180,6 +180,10 @@ def _fit_timing(timing: str, up: Any, styled: ClipSource, reference: Reference,
     if reason:
         notes.append(reason)
     return retimer, plan
+
+
+_NO_STRENGTH = ("strength 0 on every selected joint: no joint would change, and a clip's timing is not transferred "
+                "without its style; give a strength above 0 somewhere")
 
 
 def _retimes(timing: str, reference: Reference, up: Any) -> bool:
@@ -506,6 +510,8 @@ class StyleTransfer(_Estimator):
             raise SettingsError("joint_map must map input joint names to reference joint names (strings)")
         if not isinstance(self.joints, (str, list, tuple)) or not self.joints:
             raise SettingsError(f"joints must be a name, group or list of them, got {self.joints!r}")
+        if parse_strength(self.strength) == 0.0:  # per group, known once the skeleton is (fit)
+            raise SettingsError(_NO_STRENGTH)
 
     # ------------------------------------------------------------------ fitting
     def fit(self, source: Motion | ClipSource, reference: Reference) -> StyleTransfer:
@@ -806,8 +812,7 @@ class StyleTransfer(_Estimator):
         strength = resolve_strength(self.strength, tuple(names), skeleton)
         names = [n for n, value in zip(names, strength) if value > 0]
         if not names:
-            raise SettingsError("strength 0 on every selected joint: no joint would change, and a clip is not retimed "
-                                "without its style; give a strength above 0 somewhere")
+            raise SettingsError(_NO_STRENGTH)
         return names, notes
 
     def select_joints(self, skeleton: Skeleton) -> list[str]:
