@@ -107,12 +107,15 @@ def test_mutated_joint_maps_read_or_raise_one_line(tmp_path_factory, seed, round
         (bytes(range(256)) * 4, "not a BVH file"),
         (b"\x89PNG\r\n\x1a\n" + bytes(500), "not a BVH file"),
         (MINIMAL.replace("Frames: 2", "Frames: \u00b2").encode(), "Frames: needs a whole number"),
+        (MINIMAL.replace("Frames: 2", "Frames: " + "9" * 23).encode(),
+         "Frames: 9{23} is more frames than a file can hold"),
         (MINIMAL.replace("CHANNELS 3", "CHANNELS \u00b3").encode(), "CHANNELS count must be a whole number"),
         (MINIMAL.replace("16 17 18", "16 17 1e999").encode(), "non-finite value '1e999'"),
         (MINIMAL.replace("16 17 18", "16 17 inf").encode(), "non-finite value 'inf'"),
         (MINIMAL.replace("}\nMOTION", "}\n}\nMOTION").encode(), "expected 'ROOT' or 'MOTION', got '}'"),
     ],
-    ids=["binary", "png", "unicode-digit-frames", "unicode-digit-channels", "overflow", "inf", "extra-brace"],
+    ids=["binary", "png", "unicode-digit-frames", "huge-frames", "unicode-digit-channels", "overflow", "inf",
+         "extra-brace"],
 )
 def test_more_malformed_input(data, message):
     with pytest.raises(ms.BvhError, match=message):

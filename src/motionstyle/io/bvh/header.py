@@ -399,6 +399,8 @@ def _parse_motion_header(
     if match is None:
         raise BvhError("expected 'Frames: <count>' after MOTION", path, line)
     text = match.group(1).decode("utf-8", "backslashreplace")
+    if re.fullmatch(r"[0-9]{16,}", text):
+        raise BvhError(f"Frames: {_shown(text)} is more frames than a file can hold (at most 15 digits)", path, line)
     if not re.fullmatch(r"[0-9]{1,15}", text):
         raise BvhError(f"Frames: needs a whole number, got '{_shown(text)}'", path, line)
     frames = int(text)
