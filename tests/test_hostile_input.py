@@ -191,6 +191,32 @@ def test_4_a_large_piped_input_is_spooled_and_read_on_every_pass(tmp_path):
         assert np.array_equal(rows, motion.channels)
 
 
+def test_4_a_piped_input_the_cache_holds_is_kept_as_one_array_not_twice(tmp_path):
+    """Read once, a pipe of many text blocks is copied block by block into its motion: about the
+    motion's memory, not its blocks and then their copy (twice the motion)."""
+    import tracemalloc
+
+    motion = random_motion(chain_skeleton(20), 40_000, seed=3)
+    path = tmp_path / "clip.bvh"
+    write_bvh_chunks(motion, motion.n_frames, motion.chunks(5000), path)
+    data = path.read_bytes()  # before tracing: the writer's copy is not the reader's memory
+    read, write = os.pipe()
+    writer = threading.Thread(target=lambda: (os.write(write, data), os.close(write)), daemon=True)
+    writer.start()
+    tracemalloc.start()
+    try:
+        source = BvhSource(f"/dev/fd/{read}", chunk_frames=500)  # blocks of 1 MiB of text
+        first = source.skeleton  # the pipe read, parsed and kept
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+        writer.join(5)
+        os.close(read)
+    assert first.n_channels == motion.skeleton.n_channels
+    assert np.array_equal(np.concatenate(list(source.chunks())), motion.channels)
+    assert peak < 1.4 * motion.channels.nbytes, (peak, motion.channels.nbytes)
+
+
 def test_4_a_pipe_cannot_be_read_twice_by_a_separate_header(tmp_path):
     path = tmp_path / "m.bvh"
     path.write_text(MINIMAL)

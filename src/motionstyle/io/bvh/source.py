@@ -104,8 +104,8 @@ class BvhSource:
     again for each pass, chunk by chunk, so memory stays proportional to ``chunk_frames``.
     A file that changes between passes (replaced, or modified in place: its device, inode,
     size, modification or change time differ) is a :class:`BvhError`, never a mix of two
-    files. A pipe, FIFO or device is read once: kept in memory, or spooled to an anonymous
-    temporary file if larger than ``cache_bytes``. Nothing is read before the first use.
+    files. A pipe, FIFO or device is read once: kept in memory if its motion fits
+    ``cache_bytes``, else spooled to an anonymous temporary file. Nothing is read before the first use.
 
     Parameters
     ----------
@@ -245,15 +245,30 @@ class BvhSource:
         weakref.finalize(self, spool.close)
         tee = _Tee(handle, spool, self.path)
         header, head = _read_header_from(tee, self.path)
-        kept: list[np.ndarray] | None = []
-        block = _block_bytes(self.chunk_frames, header.skeleton.n_channels)
+        n_channels = header.skeleton.n_channels
+        fits = header.frames * n_channels * 8 <= self.cache_bytes  # the declared motion
+        kept: list[np.ndarray] | None = []  # the first blocks; beyond one, copied into ``whole``
+        whole, start = None, 0
+        block = _block_bytes(self.chunk_frames, n_channels)
         for rows in _iter_rows(tee, header, head, self.path, block, self._note_precision):
-            if kept is not None:
+            if whole is not None:  # as a file's rows (_read_all): memory of the motion and a block
+                whole[start : start + rows.shape[0]] = rows
+                start += rows.shape[0]
+            elif kept is not None:
                 kept.append(rows)
-                if tee.written > self.cache_bytes:
+                if len(kept) == 2 and fits:
+                    whole = np.empty((header.frames, n_channels), order="F")
+                    for part in kept:
+                        whole[start : start + part.shape[0]] = part
+                        start += part.shape[0]
+                    kept = None
+                elif tee.written > self.cache_bytes:
                     kept = None
         self._header, self._spool = header, spool
-        if kept is not None:
+        if whole is not None:
+            whole.flags.writeable = False
+            self._motion = header.empty_motion().with_channels(whole)
+        elif kept is not None:
             self._motion = _motion(header, kept)
 
     def _rows(self) -> Iterator[np.ndarray]:
