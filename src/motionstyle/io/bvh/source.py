@@ -10,11 +10,12 @@ at a time, checked against ``Frames:``.
 from __future__ import annotations
 
 import io
+import itertools
 import os
 import stat
 import tempfile
 import weakref
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import Any, BinaryIO
 
 import numpy as np
@@ -246,30 +247,23 @@ class BvhSource:
         tee = _Tee(handle, spool, self.path)
         header, head = _read_header_from(tee, self.path)
         n_channels = header.skeleton.n_channels
-        fits = header.frames * n_channels * 8 <= self.cache_bytes  # the declared motion
-        kept: list[np.ndarray] | None = []  # the first blocks; beyond one, copied into ``whole``
-        whole, start = None, 0
-        block = _block_bytes(self.chunk_frames, n_channels)
-        for rows in _iter_rows(tee, header, head, self.path, block, self._note_precision):
-            if whole is not None:  # as a file's rows (_read_all): memory of the motion and a block
-                whole[start : start + rows.shape[0]] = rows
-                start += rows.shape[0]
-            elif kept is not None:
-                kept.append(rows)
-                if len(kept) == 2 and fits:
-                    whole = np.empty((header.frames, n_channels), order="F")
-                    for part in kept:
-                        whole[start : start + part.shape[0]] = part
-                        start += part.shape[0]
-                    kept = None
-                elif tee.written > self.cache_bytes:
-                    kept = None
-        self._header, self._spool = header, spool
-        if whole is not None:
-            whole.flags.writeable = False
-            self._motion = header.empty_motion().with_channels(whole)
-        elif kept is not None:
-            self._motion = _motion(header, kept)
+        blocks = _iter_rows(tee, header, head, self.path, _block_bytes(self.chunk_frames, n_channels),
+                            self._note_precision)
+        kept: list[np.ndarray] = []
+        motion: Motion | None = None
+        for rows in blocks:
+            kept.append(rows)
+            if len(kept) == 2 and header.frames * n_channels * 8 <= self.cache_bytes:  # the declared motion fits
+                motion = _motion(header, itertools.chain(kept, blocks), header.frames)  # as a file's
+                break
+            if tee.written > self.cache_bytes:  # too large to keep: read to the end, for the spool
+                kept = []
+                for _ in blocks:
+                    pass
+                break
+        else:
+            motion = _motion(header, kept)
+        self._header, self._spool, self._motion = header, spool, motion
 
     def _rows(self) -> Iterator[np.ndarray]:
         header = self.header
@@ -366,28 +360,27 @@ def _read_all(handle: Any, path: str | os.PathLike[str] | None, noted: Callable[
     the text cannot hold is found out at its end) the blocks are kept and joined."""
     header, head = _read_header_from(handle, path)
     blocks = _iter_rows(handle, header, head, path, _BLOCK_MAX, noted)
-    n_channels = header.skeleton.n_channels
-    if size is None or size <= _BLOCK_MAX or header.frames * n_channels * 8 > 2 * size:
+    if size is None or size <= _BLOCK_MAX or header.frames * header.skeleton.n_channels * 8 > 2 * size:
         return header, _motion(header, list(blocks))
-    rows = np.empty((header.frames, n_channels), order="F")
+    return header, _motion(header, blocks, header.frames)
+
+
+def _motion(header: BvhHeader, blocks: Iterable[np.ndarray], n_frames: int | None = None) -> Motion:
+    """The motion of consecutive blocks of rows: one block as it is, several copied into one
+    column-major array; with ``n_frames`` (``Frames:``, which the blocks add up to or a
+    :class:`BvhError` ends), each as it arrives and let go of once copied."""
+    if n_frames is None:
+        kept = list(blocks)
+        if len(kept) == 1:
+            kept[0].flags.writeable = False
+            return header.empty_motion().with_channels(kept[0])
+        n_frames, blocks = sum(b.shape[0] for b in kept), kept
+    rows = np.empty((n_frames, header.skeleton.n_channels), order="F")
     start = 0
-    for block in blocks:  # at most ``Frames:`` rows in all (else a BvhError)
+    for block in blocks:
         rows[start : start + block.shape[0]] = block
         start += block.shape[0]
-        del block
-    rows.flags.writeable = False
-    return header, header.empty_motion().with_channels(rows)
-
-
-def _motion(header: BvhHeader, blocks: list[np.ndarray]) -> Motion:
-    if len(blocks) == 1:
-        rows = blocks[0]
-    else:
-        rows = np.empty((sum(b.shape[0] for b in blocks), header.skeleton.n_channels), order="F")
-        start = 0
-        for block in blocks:
-            rows[start : start + block.shape[0]] = block
-            start += block.shape[0]
+        del block  # not kept while the next one is parsed
     rows.flags.writeable = False
     return header.empty_motion().with_channels(rows)
 
